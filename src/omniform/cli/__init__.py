@@ -1,0 +1,1 @@
+"""omniform.cli."""

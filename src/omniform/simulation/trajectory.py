@@ -1,0 +1,59 @@
+"""A logged episode: what figures, animations and the ``trajectories.npz`` file are made from."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, fields
+from pathlib import Path
+
+import numpy as np
+
+
+@dataclass
+class Trajectory:
+    """One episode sampled every ``sim.log_every`` steps.
+
+    Shapes use T samples, N robots and K obstacles (in scenario order).
+
+    Attributes:
+        t: (T,) time of each sample in s.
+        positions: (T, N, 2) robot positions in m.
+        velocities: (T, N, 2) velocity applied by the actuator model in m/s.
+        commands: (T, N, 2) controller output u_i before the actuator model in m/s.
+        zeta: (T, N, 2) diffusive avoidance state ζ_i (eq. 3.9).
+        wheel_speeds: (T, N, 4) mecanum wheel speeds FL, FR, RL, RR in rad/s.
+        centroid_reference: (T, 2) the point the centroid is steered to (goal or moving waypoint).
+        obstacle_offsets: (T, K, 2) displacement of each obstacle from its scenario geometry in m.
+        formation_error: (T,) e_f(t) of SPEC §5 in m.
+        episode: index of the episode in its batch.
+        seed: the episode's seed; rerunning that seed alone reproduces it exactly.
+    """
+
+    t: np.ndarray
+    positions: np.ndarray
+    velocities: np.ndarray
+    commands: np.ndarray
+    zeta: np.ndarray
+    wheel_speeds: np.ndarray
+    centroid_reference: np.ndarray
+    obstacle_offsets: np.ndarray
+    formation_error: np.ndarray
+    episode: int = 0
+    seed: int = 0
+
+    @property
+    def centroid(self) -> np.ndarray:
+        """(T, 2) true centroid of the robots."""
+        return self.positions.mean(axis=1)
+
+    def save_npz(self, path: str | Path) -> None:
+        """Write every field to a compressed ``.npz`` file."""
+        np.savez_compressed(Path(path), **{f.name: np.asarray(getattr(self, f.name)) for f in fields(self)})
+
+    @classmethod
+    def load_npz(cls, path: str | Path) -> Trajectory:
+        """Read a file written by :meth:`save_npz`."""
+        with np.load(Path(path)) as data:
+            kwargs = {f.name: data[f.name] for f in fields(cls)}
+        kwargs["episode"] = int(kwargs["episode"])
+        kwargs["seed"] = int(kwargs["seed"])
+        return cls(**kwargs)
