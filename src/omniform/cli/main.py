@@ -1,0 +1,118 @@
+"""The ``omniform`` command line.
+
+``omniform scenarios`` lists the built-in scenarios; ``omniform run SCENARIO`` runs one (a built-in
+name or a YAML file) and prints a summary table, or the SPEC §4 JSON object with ``--json``.
+Logs and progress go to stderr so stdout stays machine-readable.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import logging
+import sys
+from collections.abc import Sequence
+from pathlib import Path
+
+from omniform import __version__
+
+log = logging.getLogger("omniform")
+
+
+def _cmd_scenarios(args: argparse.Namespace) -> int:
+    from omniform.config import list_builtin
+
+    items = list_builtin()
+    width = max(len(n) for n, _ in items)
+    for name, desc in items:
+        print(f"{name:<{width}}  {desc}")
+    return 0
+
+
+def _cmd_run(args: argparse.Namespace) -> int:
+    from tqdm import tqdm
+
+    from omniform.config import load_scenario
+    from omniform.experiments.summary import summary_dict, summary_table
+    from omniform.simulation.engine import run_batch
+
+    scenario = load_scenario(args.scenario, args.set or ())
+    episodes = args.episodes if args.episodes is not None else scenario.sim.episodes
+    if episodes < 1:
+        raise ValueError("--episodes must be at least 1")
+    seed = args.seed if args.seed is not None else scenario.sim.seed
+    if seed < 0:
+        raise ValueError("--seed must be non-negative")
+    show = not args.quiet and sys.stderr.isatty() or args.progress
+    log_eps = tuple(range(min(episodes, args.log_episodes))) if args.out else ()
+    with tqdm(total=episodes, desc=f"{scenario.name}", unit="ep", file=sys.stderr, disable=not show) as bar:
+        batch = run_batch(scenario, episodes=episodes, seed=seed, log_episodes=log_eps, progress=bar.update)
+    summary = summary_dict(batch)
+    if args.out:
+        from omniform.experiments.outputs import write_outputs
+
+        paths = write_outputs(scenario, batch, summary, Path(args.out), animation=args.animation, progress=show)
+        for p in paths:
+            log.info("wrote %s", p)
+    if args.json:
+        json.dump(summary, sys.stdout)
+        sys.stdout.write("\n")
+    else:
+        print(summary_table(batch))
+        if args.out:
+            print(f"outputs    {args.out}/ ({len(paths)} files)")
+    return 0
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog="omniform", description="Distributed formation control of omni-wheeled robots with obstacle avoidance."
+    )
+    parser.add_argument("--version", action="version", version=f"omniform {__version__}")
+    parser.add_argument("-v", "--verbose", action="store_true", help="debug logging on stderr")
+    sub = parser.add_subparsers(dest="command", required=True)
+
+    p = sub.add_parser("scenarios", help="list the built-in scenarios")
+    p.set_defaults(func=_cmd_scenarios)
+
+    p = sub.add_parser("run", help="run a scenario's episodes and summarize them")
+    p.add_argument("scenario", help="a built-in scenario name (see `omniform scenarios`) or a YAML file")
+    p.add_argument("--episodes", "-n", type=int, help="number of episodes B (default: sim.episodes)")
+    p.add_argument("--seed", type=int, help="base seed S; episode b uses seed S+b (default: sim.seed)")
+    p.add_argument("--out", help="directory for summary.json, figures, animation and trajectories")
+    p.add_argument("--json", action="store_true", help="print the SPEC §4 JSON summary on stdout")
+    p.add_argument("--set", action="append", metavar="KEY=VALUE",
+                   help="override a scenario key, e.g. --set controller.gains.c_f=8 (repeatable)")
+    p.add_argument("--log-episodes", type=int, default=1, metavar="K",
+                   help="with --out, log and plot the first K episodes (default 1)")
+    p.add_argument("--animation", choices=("gif", "mp4"), default="gif", help="animation format (default gif)")
+    p.add_argument("--progress", action="store_true", help="show the progress bar even when stderr is not a terminal")
+    p.add_argument("--quiet", "-q", action="store_true", help="no progress bar")
+    p.set_defaults(func=_cmd_run)
+    return parser
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Entry point; returns the process exit code (2 for bad input)."""
+    from omniform.config import ScenarioError
+    from omniform.simulation.starts import StartError
+
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    logging.basicConfig(level=logging.DEBUG if args.verbose else logging.INFO, format="%(message)s", stream=sys.stderr)
+    logging.getLogger("matplotlib").setLevel(logging.WARNING)
+    try:
+        return int(args.func(args))
+    except ScenarioError as exc:
+        print(f"error: invalid scenario\n{exc}", file=sys.stderr)
+        return 2
+    except (StartError, ValueError, OSError) as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print("interrupted", file=sys.stderr)
+        return 130
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,93 @@
+"""Shared building blocks of the scenario models: number and point types, problem reporting.
+
+All scenario models use :data:`MODEL_CONFIG`: unknown keys are an error, instances are immutable
+and every float must be finite. Numbers are *strict*: YAML ``yes``/``"1.0"`` is not a number, but
+an integer is accepted wherever a float is expected.
+
+Validators that find a semantic problem raise :func:`problems` — a pydantic custom error that
+carries a list of ``(relative path, message)`` pairs, which the loader turns into path-named lines
+of a :class:`~omniform.config.errors.ScenarioError`.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from typing import Annotated, Any
+
+from pydantic import BeforeValidator, ConfigDict, Strict
+from pydantic_core import PydanticCustomError
+
+MODEL_CONFIG = ConfigDict(extra="forbid", frozen=True, allow_inf_nan=False)
+
+#: A finite real number; integers are accepted, booleans and strings are not.
+Num = Annotated[float, Strict()]
+#: An integer (booleans and floats are rejected).
+Int = Annotated[int, Strict()]
+#: A boolean (``true``/``false`` only; not 0/1 or strings).
+Bool = Annotated[bool, Strict()]
+
+#: Error type used for semantic problems found by validators.
+PROBLEM_TYPE = "scenario_problem"
+
+Problem = tuple[str, str]
+
+
+def problems(items: Sequence[Problem]) -> PydanticCustomError:
+    """Build the error a validator raises for one or more semantic problems.
+
+    Each item is ``(relative_path, message)``; ``relative_path`` is appended to the location of
+    the model that raised (``""`` for the model itself, ``"edges[2]"``, ``"min_speed"``, ...).
+    """
+    items = [(str(p), str(m)) for p, m in items]
+    summary = "; ".join(f"{p}: {m}" if p else m for p, m in items)
+    return PydanticCustomError(PROBLEM_TYPE, "{summary}", {"summary": summary, "problems": items})
+
+
+def problem(path: str, message: str) -> PydanticCustomError:
+    """Shorthand for :func:`problems` with a single item."""
+    return problems([(path, message)])
+
+
+def fmt_num(x: float) -> str:
+    """Format a number compactly for messages (``2``, ``0.15``, ``1.2346``)."""
+    if float(x).is_integer():
+        return str(int(x))
+    return f"{x:.6g}"
+
+
+def fmt_point(p: Sequence[float]) -> str:
+    """Format a point for messages: ``(4, 7)``."""
+    return "(" + ", ".join(fmt_num(v) for v in p) + ")"
+
+
+def _point_before(value: Any) -> Any:
+    """Check the outer shape of a point (a sequence of exactly two items) before item validation."""
+    if isinstance(value, (str, bytes)) or not isinstance(value, Sequence):
+        raise PydanticCustomError(
+            "point_type", "expected a point [x, y], got {got}", {"got": short_repr(value)}
+        )
+    if len(value) != 2:
+        raise PydanticCustomError(
+            "point_length",
+            "expected a point [x, y] of 2 numbers, got {n}",
+            {"n": f"{len(value)} item" + ("" if len(value) == 1 else "s")},
+        )
+    return tuple(value)
+
+
+#: A 2D point ``[x, y]`` in metres (stored as a tuple of two finite floats).
+Point = Annotated[tuple[Num, Num], BeforeValidator(_point_before)]
+
+
+def short_repr(value: Any, limit: int = 60) -> str:
+    """``repr`` of a user value, shortened for error messages."""
+    text = repr(value)
+    if len(text) > limit:
+        text = text[: limit - 3] + "..."
+    return text
+
+
+def dist(a: Sequence[float], b: Sequence[float]) -> float:
+    """Euclidean distance of two points."""
+    return math.hypot(a[0] - b[0], a[1] - b[1])

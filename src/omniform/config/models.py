@@ -1,0 +1,448 @@
+"""Section models of a scenario file (everything but ``world``; see ``obstacles.py``).
+
+Units: metres, seconds, radians. Every field documents its default; the fields without a default
+are ``robots.start``, ``formation.positions`` and ``goal`` (``position`` or ``waypoints``).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from itertools import combinations
+from typing import Annotated, Any, Literal
+
+import numpy as np
+from pydantic import BaseModel, BeforeValidator, Field, model_serializer, model_validator
+from pydantic_core import PydanticCustomError
+
+from .common import (
+    MODEL_CONFIG,
+    Bool,
+    Int,
+    Num,
+    Point,
+    Problem,
+    fmt_num,
+    fmt_point,
+    problem,
+    problems,
+    short_repr,
+)
+
+
+class RobotsConfig(BaseModel):
+    """The robots (scenario key ``robots``); robot i starts at ``start[i]``, indices from 0."""
+
+    model_config = MODEL_CONFIG
+
+    start: list[Point] = Field(
+        min_length=2, description="Start positions [[x, y], ...] (m), one per robot, N >= 2. Required."
+    )
+    start_noise_sd: Num = Field(
+        default=0.0,
+        ge=0,
+        description="SD of Gaussian noise added to each start coordinate per episode (m); default 0. "
+        "A draw that puts a body inside an obstacle or on another robot is redrawn.",
+    )
+    radius: Num = Field(
+        default=0.0, ge=0, description="Body radius for collision checks (m); default 0 = point robots."
+    )
+    max_start_redraws: Int = Field(
+        default=1000, ge=1, description="Maximum redraws of a noisy start per episode; default 1000."
+    )
+
+    @property
+    def n(self) -> int:
+        """Number of robots."""
+        return len(self.start)
+
+
+def _is_number(v: Any) -> bool:
+    return isinstance(v, (int, float)) and not isinstance(v, bool)
+
+
+def _weights_before(value: Any) -> Any:
+    """Validate ``formation.weights``: one positive number, or a list of positive numbers."""
+    if _is_number(value):
+        if not math.isfinite(value) or value <= 0:
+            raise problem("", f"must be a finite number > 0 (got {short_repr(value)})")
+        return float(value)
+    if isinstance(value, (list, tuple)):
+        bad: list[Problem] = []
+        for k, w in enumerate(value):
+            if not _is_number(w):
+                bad.append((f"[{k}]", f"expected a number, got {short_repr(w)}"))
+            elif not math.isfinite(w) or w <= 0:
+                bad.append((f"[{k}]", f"must be a finite number > 0 (got {short_repr(w)})"))
+        if bad:
+            raise problems(bad)
+        return [float(w) for w in value]
+    raise problem("", f"expected a number > 0 or a list of one per edge, got {short_repr(value)}")
+
+
+def _edge_before(value: Any) -> Any:
+    if isinstance(value, (str, bytes)) or not isinstance(value, Sequence) or len(value) != 2:
+        raise PydanticCustomError(
+            "edge_type", "expected an edge [i, j] of two robot indices, got {got}", {"got": short_repr(value)}
+        )
+    return tuple(value)
+
+
+#: An undirected edge ``[i, j]`` between robots i and j.
+Edge = Annotated[tuple[Int, Int], BeforeValidator(_edge_before)]
+
+
+def connected_components(n: int, edges: Sequence[tuple[int, int]]) -> list[list[int]]:
+    """Connected components of an undirected graph on nodes ``0..n-1``, each sorted, by smallest node."""
+    parent = list(range(n))
+
+    def find(i: int) -> int:
+        while parent[i] != i:
+            parent[i] = parent[parent[i]]
+            i = parent[i]
+        return i
+
+    for i, j in edges:
+        ri, rj = find(i), find(j)
+        if ri != rj:
+            parent[max(ri, rj)] = min(ri, rj)
+    groups: dict[int, list[int]] = {}
+    for i in range(n):
+        groups.setdefault(find(i), []).append(i)
+    return sorted(groups.values())
+
+
+class FormationConfig(BaseModel):
+    """Desired formation and communication graph (scenario key ``formation``)."""
+
+    model_config = MODEL_CONFIG
+
+    positions: list[Point] = Field(
+        min_length=2,
+        description="Desired positions p*_i [[x, y], ...] (m), one per robot, any common origin. Required.",
+    )
+    edges: list[Edge] | None = Field(
+        default=None,
+        description="Undirected graph edges [[i, j], ...]; default null = complete graph "
+        "(all pairs i < j in lexicographic order). Must be connected.",
+    )
+    weights: Annotated[float | list[float], BeforeValidator(_weights_before)] = Field(
+        default=1.0,
+        description="Edge weights w_ij > 0 (dimensionless): one number for all edges, or a list "
+        "with one per edge (in `edges` order); default 1.",
+    )
+
+    @property
+    def n(self) -> int:
+        """Number of robots (length of ``positions``)."""
+        return len(self.positions)
+
+    @model_validator(mode="after")
+    def _check_graph(self) -> FormationConfig:
+        found: list[Problem] = []
+        n = self.n
+        seen_pos: dict[tuple[float, float], int] = {}
+        for i, p in enumerate(self.positions):
+            if p in seen_pos:
+                found.append(
+                    (f"positions[{i}]", f"same desired position as positions[{seen_pos[p]}] {fmt_point(p)}")
+                )
+            else:
+                seen_pos[p] = i
+        edges_ok = True
+        if self.edges is not None:
+            seen: dict[frozenset[int], int] = {}
+            for k, (i, j) in enumerate(self.edges):
+                missing = [r for r in (i, j) if not 0 <= r < n]
+                if missing:
+                    found.extend(
+                        (f"edges[{k}]", f"robot {r} does not exist (robots are 0..{n - 1})") for r in missing
+                    )
+                    edges_ok = False
+                elif i == j:
+                    found.append((f"edges[{k}]", f"self edge [{i}, {j}]"))
+                    edges_ok = False
+                elif frozenset((i, j)) in seen:
+                    found.append((f"edges[{k}]", f"duplicate of edges[{seen[frozenset((i, j))]}] [{i}, {j}]"))
+                    edges_ok = False
+                else:
+                    seen[frozenset((i, j))] = k
+        n_edges = len(self.edges) if self.edges is not None else n * (n - 1) // 2
+        if isinstance(self.weights, list) and len(self.weights) != n_edges:
+            found.append(("weights", f"has {len(self.weights)} weights but there are {n_edges} edges"))
+        if edges_ok and self.edges is not None:
+            comps = connected_components(n, self.edges)
+            if len(comps) > 1:
+                text = " and ".join("{" + ", ".join(map(str, c)) + "}" for c in comps)
+                found.append(("edges", f"graph is not connected: components {text}"))
+        if found:
+            raise problems(found)
+        return self
+
+    def edge_list(self) -> list[tuple[int, int]]:
+        """Edges as ``(i, j)`` pairs (the complete graph when ``edges`` is null)."""
+        if self.edges is None:
+            return list(combinations(range(self.n), 2))
+        return [(int(i), int(j)) for i, j in self.edges]
+
+    def edge_array(self) -> np.ndarray:
+        """Edges as an ``(E, 2)`` int array."""
+        return np.asarray(self.edge_list(), dtype=int).reshape(-1, 2)
+
+    def weight_array(self) -> np.ndarray:
+        """Edge weights as an ``(E,)`` float array (aligned with :meth:`edge_array`)."""
+        n_edges = len(self.edge_list())
+        if isinstance(self.weights, list):
+            return np.asarray(self.weights, dtype=float)
+        return np.full(n_edges, float(self.weights))
+
+    def position_array(self) -> np.ndarray:
+        """Desired positions as an ``(N, 2)`` float array."""
+        return np.asarray(self.positions, dtype=float).reshape(-1, 2)
+
+    def laplacian(self) -> np.ndarray:
+        """Weighted graph Laplacian ``L = D - W`` as an ``(N, N)`` float array."""
+        L = np.zeros((self.n, self.n))
+        for (i, j), w in zip(self.edge_list(), self.weight_array(), strict=True):
+            L[i, j] -= w
+            L[j, i] -= w
+            L[i, i] += w
+            L[j, j] += w
+        return L
+
+
+class GoalConfig(BaseModel):
+    """Centroid goal (scenario key ``goal``): exactly one of ``position`` or ``waypoints``."""
+
+    model_config = MODEL_CONFIG
+
+    position: Point | None = Field(default=None, description="Centroid target [x, y] (m).")
+    waypoints: list[Point] | None = Field(
+        default=None,
+        description="Centroid waypoints [[x, y], ...] (m), at least one; the centroid reference moves "
+        "along them at `speed` and the last one is the final goal.",
+    )
+    tolerance: Num = Field(
+        default=0.2, gt=0, description="Distance of the centroid to the final goal counted as reached (m)."
+    )
+    speed: Num = Field(
+        default=0.3, gt=0, description="Speed of the moving centroid reference along the waypoints (m/s)."
+    )
+
+    @model_validator(mode="after")
+    def _one_kind(self) -> GoalConfig:
+        if (self.position is None) == (self.waypoints is None):
+            raise problem("", "give exactly one of 'position' or 'waypoints'")
+        if self.waypoints is not None and not self.waypoints:
+            raise problem("waypoints", "needs at least one point")
+        return self
+
+    @model_serializer(mode="wrap")
+    def _drop_unset(self, handler: Any) -> Any:
+        data = handler(self)
+        if isinstance(data, dict):
+            data = {k: v for k, v in data.items() if v is not None}
+        return data
+
+    @property
+    def final_goal(self) -> tuple[float, float]:
+        """The final centroid target: ``position`` or the last waypoint."""
+        if self.position is not None:
+            return self.position
+        assert self.waypoints is not None
+        return self.waypoints[-1]
+
+    @property
+    def points(self) -> list[tuple[float, float]]:
+        """All goal points in order (``[position]`` or the waypoints)."""
+        return [self.position] if self.position is not None else list(self.waypoints or [])
+
+
+class GainsConfig(BaseModel):
+    """Controller gains (``controller.gains``), all >= 0."""
+
+    model_config = MODEL_CONFIG
+
+    c_f: Num = Field(default=10.0, ge=0, description="Formation gain c_f (1/s); default 10.")
+    c_p: Num = Field(default=1.0, ge=0, description="Centroid proportional gain c_P (1/s); default 1.")
+    c_i: Num = Field(default=0.9, ge=0, description="Centroid integral gain c_I (1/s^2); default 0.9.")
+    c_d: Num = Field(
+        default=0.0, ge=0, description="Centroid derivative gain c_D (dimensionless); default 0."
+    )
+    c_alpha: Num = Field(default=400.0, ge=0, description="Avoidance gain c_alpha (m^2/s^2); default 400.")
+    c_zeta: Num = Field(default=10.0, ge=0, description="Diffusion gain c_zeta (1/s); default 10.")
+
+
+class TermsConfig(BaseModel):
+    """Switches for the terms of u_i = u^f + u^g + u^o (``controller.terms``); all default true."""
+
+    model_config = MODEL_CONFIG
+
+    formation: Bool = Field(default=True, description="Formation term u^f; default true.")
+    group: Bool = Field(default=True, description="Group (centroid PID) term u^g; default true.")
+    avoidance: Bool = Field(default=True, description="Obstacle avoidance term; default true.")
+    diffusion: Bool = Field(
+        default=True, description="Diffuse avoidance through zeta (else u^o = own alpha); default true."
+    )
+
+
+class FixesConfig(BaseModel):
+    """Improvements over the thesis equations (``controller.fixes``); null = the variant's choice."""
+
+    model_config = MODEL_CONFIG
+
+    alpha_continuous: Bool | None = Field(
+        default=None, description="Make alpha continuous (zero) at the safe distance; default null."
+    )
+    zeta_leak: Num | None = Field(
+        default=None, ge=0, description="Leak rate of zeta (1/s), >= 0; default null."
+    )
+    tangential: Num | None = Field(
+        default=None,
+        ge=0,
+        description="Share of alpha turned tangential toward the goal side (dimensionless), >= 0; "
+        "default null.",
+    )
+    anti_windup: Num | None = Field(
+        default=None,
+        gt=0,
+        description="Clamp on |gamma|, the centroid error integral (m*s), > 0; default null.",
+    )
+    zeta_max: Num | None = Field(default=None, gt=0, description="Clamp on |zeta| (m/s), > 0; default null.")
+    direct: Num | None = Field(
+        default=None,
+        ge=0,
+        description="Share of the robot's own u_alpha added directly to u_i^o = zeta_i (dimensionless), "
+        ">= 0; default null.",
+    )
+    robot_avoidance: Bool | None = Field(
+        default=None,
+        description="Treat other robots' bodies within controller.robot_safe_distance as obstacles "
+        "(not diffused); default null.",
+    )
+
+
+class ControllerConfig(BaseModel):
+    """The controller (scenario key ``controller``)."""
+
+    model_config = MODEL_CONFIG
+
+    type: Literal["reactive", "dwa"] = Field(
+        default="reactive", description="reactive | dwa; default reactive."
+    )
+    variant: Literal["default", "thesis"] = Field(
+        default="default", description="default (best measured) | thesis (equations as written)."
+    )
+    gains: GainsConfig = Field(default_factory=GainsConfig, description="Gains (see GainsConfig).")
+    safe_distance: Num = Field(default=0.5, gt=0, description="Avoidance radius R_safe (m); default 0.5.")
+    robot_safe_distance: Num = Field(
+        default=0.3,
+        gt=0,
+        description="Distance between robot bodies (m) below which robots avoid each other "
+        "(with fixes.robot_avoidance); default 0.3.",
+    )
+    centroid: Literal["coordinator", "local", "consensus"] = Field(
+        default="coordinator",
+        description="How a robot knows the centroid: coordinator (thesis eq. 3.5) | local | consensus.",
+    )
+    consensus_gain: Num = Field(
+        default=10.0, gt=0, description="Gain of the consensus centroid estimator (1/s); default 10."
+    )
+    derivative_filter: Num = Field(
+        default=0.1, gt=0, description="Time constant of the filter on rho = de/dt (s); default 0.1."
+    )
+    terms: TermsConfig = Field(default_factory=TermsConfig, description="Term switches (see TermsConfig).")
+    fixes: FixesConfig = Field(default_factory=FixesConfig, description="Fixes (see FixesConfig).")
+
+
+class ActuatorConfig(BaseModel):
+    """Velocity profile of the robots (scenario key ``actuator``, thesis §4.2.2)."""
+
+    model_config = MODEL_CONFIG
+
+    enabled: Bool = Field(default=True, description="Apply the profile (false = ideal p' = u); default true.")
+    max_speed: Num = Field(default=0.7, gt=0, description="Maximum speed (m/s); default 0.7.")
+    max_accel: Num = Field(default=1.0, gt=0, description="Maximum acceleration (m/s^2); default 1.0.")
+    deadzone: Num = Field(
+        default=0.03, ge=0, description="Commands below this speed give 0 (m/s); default 0.03."
+    )
+    min_speed: Num = Field(
+        default=0.1, ge=0, description="Minimum speed above the deadzone (m/s); default 0.1."
+    )
+    s_curve_width: Num = Field(
+        default=0.01, gt=0, description="Width of the logistic step at the deadzone (m/s); default 0.01."
+    )
+
+    @model_validator(mode="after")
+    def _ordered(self) -> ActuatorConfig:
+        if self.deadzone > self.min_speed:
+            raise problem(
+                "deadzone", f"must be <= min_speed ({fmt_num(self.deadzone)} > {fmt_num(self.min_speed)})"
+            )
+        if self.min_speed > self.max_speed:
+            raise problem(
+                "min_speed", f"must be <= max_speed ({fmt_num(self.min_speed)} > {fmt_num(self.max_speed)})"
+            )
+        return self
+
+
+class RobotModelConfig(BaseModel):
+    """Mecanum base geometry (scenario key ``robot``), Nexus robot values."""
+
+    model_config = MODEL_CONFIG
+
+    wheel_base: Num = Field(default=0.30, gt=0, description="Wheel span l_x + l_y (m); default 0.30.")
+    wheel_radius: Num = Field(default=0.05, gt=0, description="Wheel radius (m); default 0.05.")
+
+
+class SensingConfig(BaseModel):
+    """Sensing (scenario key ``sensing``)."""
+
+    model_config = MODEL_CONFIG
+
+    mode: Literal["ideal", "lidar"] = Field(default="ideal", description="ideal | lidar; default ideal.")
+
+
+class SimConfig(BaseModel):
+    """Simulation settings (scenario key ``sim``)."""
+
+    model_config = MODEL_CONFIG
+
+    dt: Num = Field(default=0.01, gt=0, description="Time step (s); default 0.01.")
+    t_max: Num = Field(default=300.0, gt=0, description="Horizon (s), >= dt; default 300.")
+    seed: Int = Field(default=0, ge=0, description="Base random seed; default 0.")
+    episodes: Int = Field(default=1, ge=1, description="Number of Monte-Carlo episodes; default 1.")
+    log_every: Int = Field(default=10, ge=1, description="Steps between logged samples; default 10.")
+
+    @model_validator(mode="after")
+    def _horizon(self) -> SimConfig:
+        if self.t_max < self.dt:
+            raise problem("t_max", f"must be >= dt ({fmt_num(self.t_max)} < {fmt_num(self.dt)})")
+        return self
+
+    @property
+    def n_steps(self) -> int:
+        """Number of steps to cover ``t_max`` (``ceil(t_max / dt)``, robust to rounding)."""
+        return max(1, math.ceil(self.t_max / self.dt - 1e-9))
+
+
+class SuccessConfig(BaseModel):
+    """Success criteria (scenario key ``success``, SPEC §5)."""
+
+    model_config = MODEL_CONFIG
+
+    formation_tolerance: Num = Field(
+        default=0.1, gt=0, description="Maximum formation error at the goal (m); default 0.1."
+    )
+    settle_time: Num = Field(
+        default=1.0, ge=0, description="Time the centroid must stay within tolerance (s); default 1."
+    )
+    stall_time: Num = Field(
+        default=30.0, gt=0, description="Time without progress before 'stalled' (s); default 30."
+    )
+    stall_progress: Num = Field(
+        default=0.1,
+        gt=0,
+        description="Improvement of the best centroid-to-goal distance needed within stall_time (m); "
+        "default 0.1.",
+    )

@@ -1,0 +1,109 @@
+"""The :class:`Scenario` model: one scenario file, fully validated (SPEC §3)."""
+
+from __future__ import annotations
+
+from pydantic import BaseModel, Field, model_validator
+
+from .common import MODEL_CONFIG, Problem, dist, fmt_num, fmt_point, problems
+from .models import (
+    ActuatorConfig,
+    ControllerConfig,
+    FormationConfig,
+    GoalConfig,
+    RobotModelConfig,
+    RobotsConfig,
+    SensingConfig,
+    SimConfig,
+    SuccessConfig,
+)
+from .obstacles import WorldConfig
+
+
+def positions_mismatch(n_positions: int, n_robots: int) -> Problem:
+    """The problem reported when ``formation.positions`` and ``robots.start`` differ in length."""
+    return (
+        "formation.positions",
+        f"has {n_positions} positions but robots.start has {n_robots} robots (one per robot)",
+    )
+
+
+class Scenario(BaseModel):
+    """A complete scenario. Only ``robots``, ``formation`` and ``goal`` are required.
+
+    Cross-field rules: ``formation.positions`` has one entry per robot; no two desired positions
+    closer than ``2 * robots.radius``; no two starts closer than ``2 * robots.radius``; with
+    ``robots.start_noise_sd == 0`` no start body may touch an obstacle (at t = 0).
+    """
+
+    model_config = MODEL_CONFIG
+
+    name: str = Field(default="unnamed", description="Scenario name; default the file or built-in name.")
+    description: str = Field(default="", description="Free text; the first line is a summary.")
+    robots: RobotsConfig = Field(description="Robots (see RobotsConfig). Required.")
+    formation: FormationConfig = Field(description="Formation and graph (see FormationConfig). Required.")
+    goal: GoalConfig = Field(description="Centroid goal (see GoalConfig). Required.")
+    world: WorldConfig = Field(default_factory=WorldConfig, description="Obstacles; default none.")
+    controller: ControllerConfig = Field(default_factory=ControllerConfig, description="Controller.")
+    actuator: ActuatorConfig = Field(default_factory=ActuatorConfig, description="Velocity profile.")
+    robot: RobotModelConfig = Field(default_factory=RobotModelConfig, description="Mecanum base geometry.")
+    sensing: SensingConfig = Field(default_factory=SensingConfig, description="Sensing mode.")
+    sim: SimConfig = Field(default_factory=SimConfig, description="Simulation settings.")
+    success: SuccessConfig = Field(default_factory=SuccessConfig, description="Success criteria.")
+
+    @property
+    def n_robots(self) -> int:
+        """Number of robots N."""
+        return len(self.robots.start)
+
+    @property
+    def summary(self) -> str:
+        """First line of the description (or the empty string)."""
+        return self.description.strip().splitlines()[0].strip() if self.description.strip() else ""
+
+    @model_validator(mode="after")
+    def _cross_checks(self) -> Scenario:
+        found: list[Problem] = []
+        n = self.n_robots
+        m = self.formation.n
+        if m != n:
+            found.append(positions_mismatch(m, n))
+        r = self.robots.radius
+        if r > 0:
+            pos = self.formation.positions
+            for i in range(len(pos)):
+                for j in range(i + 1, len(pos)):
+                    d = dist(pos[i], pos[j])
+                    if d < 2 * r:
+                        found.append(
+                            (
+                                f"formation.positions[{j}]",
+                                f"impossible formation: desired positions of robots {i} and {j} are "
+                                f"{fmt_num(d)} m apart, less than 2*robots.radius = {fmt_num(2 * r)} m",
+                            )
+                        )
+            starts = self.robots.start
+            for i in range(n):
+                for j in range(i + 1, n):
+                    d = dist(starts[i], starts[j])
+                    if d < 2 * r:
+                        found.append(
+                            (
+                                f"robots.start[{j}]",
+                                f"robots {i} and {j} start {fmt_num(d)} m apart, overlapping "
+                                f"(less than 2*robots.radius = {fmt_num(2 * r)} m)",
+                            )
+                        )
+        if self.robots.start_noise_sd == 0:
+            for i, p in enumerate(self.robots.start):
+                for k, obs in enumerate(self.world.obstacles):
+                    if obs.signed_distance(p) - r <= 0:
+                        what = "lies inside or on the boundary of" if r == 0 else "overlaps"
+                        found.append(
+                            (
+                                f"robots.start[{i}]",
+                                f"robot {i} at {fmt_point(p)} {what} world.obstacles[{k}] ({obs.kind})",
+                            )
+                        )
+        if found:
+            raise problems(found)
+        return self

@@ -1,0 +1,136 @@
+"""Controller, actuator and success parameters resolved from a scenario into one float array.
+
+The numba kernels read parameters by the index constants below; :func:`resolve_fixes` is the one
+place that says what the ``thesis`` and ``default`` variants differ in (docs/controller.md gives
+the measured effect of each fix).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+(
+    C_F,
+    C_P,
+    C_I,
+    C_D,
+    C_ALPHA,
+    C_ZETA,
+    R_SAFE,
+    T_FORMATION,
+    T_GROUP,
+    T_AVOID,
+    T_DIFFUSION,
+    ALPHA_CONTINUOUS,
+    ZETA_LEAK,
+    TANGENTIAL,
+    ANTI_WINDUP,
+    ZETA_MAX,
+    DIRECT,
+    ROBOT_SAFE,
+    D_TAU,
+    CENTROID,
+    K_CONSENSUS,
+    ACT_ENABLED,
+    DEADZONE,
+    MIN_SPEED,
+    MAX_SPEED,
+    MAX_ACCEL,
+    S_WIDTH,
+    DT,
+    RADIUS,
+    GOAL_TOL,
+    SETTLE,
+    FORM_TOL,
+    STALL_TIME,
+    STALL_PROGRESS,
+    REF_SPEED,
+    LOOKAHEAD,
+    N_PARAMS,
+) = range(37)
+
+CENTROID_SOURCES = {"coordinator": 0, "local": 1, "consensus": 2}
+
+
+@dataclass(frozen=True)
+class Fixes:
+    """The changes over the equations as written (0 / False = as in the thesis)."""
+
+    alpha_continuous: bool
+    zeta_leak: float
+    tangential: float
+    anti_windup: float
+    zeta_max: float
+    direct: float
+    robot_avoidance: bool
+
+
+THESIS_FIXES = Fixes(alpha_continuous=False, zeta_leak=0.0, tangential=0.0, anti_windup=0.0, zeta_max=0.0, direct=0.0, robot_avoidance=False
+)
+DEFAULT_FIXES = Fixes(alpha_continuous=True, zeta_leak=0.5, tangential=1.0, anti_windup=1.0, zeta_max=0.0, direct=1.0, robot_avoidance=True
+)
+
+
+def resolve_fixes(controller: object) -> Fixes:
+    """The variant's fixes, each overridable by ``controller.fixes.<name>`` in the scenario."""
+    base = THESIS_FIXES if controller.variant == "thesis" else DEFAULT_FIXES  # type: ignore[attr-defined]
+    f = controller.fixes  # type: ignore[attr-defined]
+    return Fixes(
+        alpha_continuous=base.alpha_continuous if f.alpha_continuous is None else bool(f.alpha_continuous),
+        zeta_leak=base.zeta_leak if f.zeta_leak is None else float(f.zeta_leak),
+        tangential=base.tangential if f.tangential is None else float(f.tangential),
+        anti_windup=base.anti_windup if f.anti_windup is None else float(f.anti_windup),
+        zeta_max=base.zeta_max if f.zeta_max is None else float(f.zeta_max),
+        direct=base.direct if f.direct is None else float(f.direct),
+        robot_avoidance=base.robot_avoidance if f.robot_avoidance is None else bool(f.robot_avoidance),
+    )
+
+
+def build_params(scenario: object) -> np.ndarray:
+    """(N_PARAMS,) float64 parameter vector for the kernels from a validated scenario."""
+    s = scenario
+    c = s.controller  # type: ignore[attr-defined]
+    g = c.gains
+    fx = resolve_fixes(c)
+    a = s.actuator  # type: ignore[attr-defined]
+    p = np.zeros(N_PARAMS)
+    p[C_F] = g.c_f
+    p[C_P] = g.c_p
+    p[C_I] = g.c_i
+    # eq. 3.5 as printed has +c_D ρ (negative damping); see control.reactive.group_term
+    p[C_D] = -g.c_d if c.variant == "thesis" else g.c_d
+    p[C_ALPHA] = g.c_alpha
+    p[C_ZETA] = g.c_zeta
+    p[R_SAFE] = c.safe_distance
+    p[T_FORMATION] = float(c.terms.formation)
+    p[T_GROUP] = float(c.terms.group)
+    p[T_AVOID] = float(c.terms.avoidance)
+    p[T_DIFFUSION] = float(c.terms.diffusion)
+    p[ALPHA_CONTINUOUS] = float(fx.alpha_continuous)
+    p[ZETA_LEAK] = fx.zeta_leak
+    p[TANGENTIAL] = fx.tangential
+    p[ANTI_WINDUP] = fx.anti_windup
+    p[ZETA_MAX] = fx.zeta_max
+    p[DIRECT] = fx.direct
+    p[ROBOT_SAFE] = c.robot_safe_distance if fx.robot_avoidance else 0.0
+    p[D_TAU] = c.derivative_filter
+    p[CENTROID] = CENTROID_SOURCES[c.centroid]
+    p[K_CONSENSUS] = c.consensus_gain
+    p[ACT_ENABLED] = float(a.enabled)
+    p[DEADZONE] = a.deadzone
+    p[MIN_SPEED] = a.min_speed
+    p[MAX_SPEED] = a.max_speed
+    p[MAX_ACCEL] = a.max_accel
+    p[S_WIDTH] = a.s_curve_width
+    p[DT] = s.sim.dt  # type: ignore[attr-defined]
+    p[RADIUS] = s.robots.radius  # type: ignore[attr-defined]
+    p[GOAL_TOL] = s.goal.tolerance  # type: ignore[attr-defined]
+    p[SETTLE] = s.success.settle_time  # type: ignore[attr-defined]
+    p[FORM_TOL] = s.success.formation_tolerance  # type: ignore[attr-defined]
+    p[STALL_TIME] = s.success.stall_time  # type: ignore[attr-defined]
+    p[STALL_PROGRESS] = s.success.stall_progress  # type: ignore[attr-defined]
+    p[REF_SPEED] = s.goal.speed  # type: ignore[attr-defined]
+    p[LOOKAHEAD] = 1.0
+    return p

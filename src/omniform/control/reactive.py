@@ -1,0 +1,148 @@
+"""The thesis' reactive control law, one robot at a time, from local information only (SPEC §2).
+
+u_i = u_i^f + u_i^g + u_i^o (eq. 3.2). Every function here takes what robot i can sense or is
+told by its graph neighbours: relative neighbour positions p_j − p_i, the vectors p_i − p*_{i,k}
+from obstacle boundary points to the robot, the neighbours' broadcast ζ_j, and its own estimate of
+the centroid error. Nothing here sees another robot's absolute state.
+
+The functions are ``@njit`` so the fused batch simulator calls them per robot without overhead;
+they are equally callable from Python with numpy arrays (the ROS 2 node does that).
+Arrays use K for the number of neighbour slots (only the first ``count`` are used) and M for
+obstacle points.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit
+
+
+@njit(cache=True)
+def formation_term(rel: np.ndarray, desired_rel: np.ndarray, w: np.ndarray, count: int, c_f: float) -> tuple[float, float]:
+    """Formation term u_i^f = c_f Σ_j w_ij ((p_j − p_i) − (p*_j − p*_i)) (eq. 3.3).
+
+    Args:
+        rel: (K, 2) measured p_j − p_i of the neighbours.
+        desired_rel: (K, 2) desired p*_j − p*_i.
+        w: (K,) edge weights w_ij.
+        count: number of valid neighbour rows.
+        c_f: formation gain (1/s).
+    """
+    ux = 0.0
+    uy = 0.0
+    for k in range(count):
+        ux += w[k] * (rel[k, 0] - desired_rel[k, 0])
+        uy += w[k] * (rel[k, 1] - desired_rel[k, 1])
+    return c_f * ux, c_f * uy
+
+
+@njit(cache=True)
+def avoidance_input(
+    away: np.ndarray,
+    count: int,
+    safe_distance: float,
+    c_alpha: float,
+    continuous: bool,
+    tangential: float,
+    goal_dx: float,
+    goal_dy: float,
+) -> tuple[float, float]:
+    """Avoidance input u_{α_i} = c_α Σ_k α_i^k (eq. 3.7/3.10).
+
+    Thesis form: α_i^k = (p_i − p*_{i,k})/d² for d ≤ R_safe, else 0, which jumps from 0 to 1/R_safe
+    at the safe distance. With ``continuous`` the magnitude is 1/d − d/R_safe², zero at R_safe and
+    the same 1/d singularity at the boundary. ``tangential`` adds that share of the magnitude along
+    the boundary tangent on the side of the goal direction, so a robot whose goal lies straight
+    behind an obstacle slides around it instead of stalling.
+
+    Args:
+        away: (M, 2) vectors p_i − p*_{i,k} from each obstacle's closest boundary point to the robot.
+        count: number of valid rows.
+        safe_distance: R_safe in m.
+        c_alpha: gain c_α (m²/s).
+        continuous: use the continuous magnitude.
+        tangential: share of the tangential component (0 = thesis).
+        goal_dx, goal_dy: direction toward the goal (need not be normalized).
+    """
+    ax = 0.0
+    ay = 0.0
+    gn = math.sqrt(goal_dx * goal_dx + goal_dy * goal_dy)
+    for k in range(count):
+        dx = away[k, 0]
+        dy = away[k, 1]
+        d = math.sqrt(dx * dx + dy * dy)
+        if d > safe_distance or d < 1e-9:
+            continue
+        mag = 1.0 / d
+        if continuous:
+            mag -= d / (safe_distance * safe_distance)
+        nx = dx / d
+        ny = dy / d
+        ax += mag * nx
+        ay += mag * ny
+        if tangential > 0.0 and gn > 0.0:
+            tx = -ny
+            ty = nx
+            if tx * goal_dx + ty * goal_dy < 0.0:
+                tx = -tx
+                ty = -ty
+            ax += tangential * mag * tx
+            ay += tangential * mag * ty
+    return c_alpha * ax, c_alpha * ay
+
+
+@njit(cache=True)
+def zeta_rate(
+    zx: float,
+    zy: float,
+    zeta_nbr: np.ndarray,
+    w: np.ndarray,
+    count: int,
+    c_zeta: float,
+    alpha_x: float,
+    alpha_y: float,
+    leak: float,
+) -> tuple[float, float]:
+    """ζ_i' = c_ζ Σ_j w_ij (ζ_j − ζ_i) + u_{α_i} − λ ζ_i (eq. 3.9; λ = ``leak``, 0 in the thesis).
+
+    Args:
+        zx, zy: own ζ_i.
+        zeta_nbr: (K, 2) neighbours' broadcast ζ_j.
+        w: (K,) edge weights.
+        count: number of valid neighbour rows.
+        c_zeta: diffusion gain (1/s).
+        alpha_x, alpha_y: u_{α_i} from :func:`avoidance_input`.
+        leak: λ in 1/s; without it Σζ never decays after an encounter.
+    """
+    dx = 0.0
+    dy = 0.0
+    for k in range(count):
+        dx += w[k] * (zeta_nbr[k, 0] - zx)
+        dy += w[k] * (zeta_nbr[k, 1] - zy)
+    return c_zeta * dx + alpha_x - leak * zx, c_zeta * dy + alpha_y - leak * zy
+
+
+@njit(cache=True, inline="always")
+def group_term(
+    ex: float, ey: float, gamma_x: float, gamma_y: float, rho_x: float, rho_y: float, c_p: float, c_i: float, c_d: float
+) -> tuple[float, float]:
+    """Group term u^g = −c_P e + c_I γ − c_D ρ on the centroid error e = p_cen − p_ref (eq. 3.5).
+
+    γ' = −e is the integral state and ρ ≈ de/dt the filtered derivative. Eq. 3.5 as printed adds
+    +c_D ρ, which feeds the error's growth back (negative damping); the ``thesis`` variant reproduces
+    it by passing a negated ``c_d``, every other caller gets real damping.
+    """
+    return -c_p * ex + c_i * gamma_x - c_d * rho_x, -c_p * ey + c_i * gamma_y - c_d * rho_y
+
+
+@njit(cache=True, inline="always")
+def clamp_norm(x: float, y: float, limit: float) -> tuple[float, float]:
+    """(x, y) scaled down to norm ``limit`` if longer; ``limit`` ≤ 0 means no clamp."""
+    if limit <= 0.0:
+        return x, y
+    n = math.sqrt(x * x + y * y)
+    if n > limit:
+        return x * limit / n, y * limit / n
+    return x, y

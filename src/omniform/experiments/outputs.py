@@ -1,0 +1,68 @@
+"""Files written by ``omniform run --out DIR``: figures, animation, trajectories, summary."""
+
+from __future__ import annotations
+
+import json
+import logging
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from omniform.simulation.engine import BatchResult
+from omniform.viz.scene import ObstacleDrawing, SceneDrawing
+
+log = logging.getLogger(__name__)
+
+
+def scene_from_scenario(scenario: Any) -> SceneDrawing:
+    """What the figures draw, from a validated scenario."""
+    obstacles = []
+    for o in scenario.world.obstacles:
+        d = o.model_dump(by_alias=True)
+        moving = bool(d.get("motion"))
+        if d.get("circle") is not None:
+            obstacles.append(ObstacleDrawing("circle", np.asarray([d["circle"]["center"]]), float(d["circle"]["radius"]), moving))
+        elif d.get("polygon") is not None:
+            obstacles.append(ObstacleDrawing("polygon", np.asarray(d["polygon"]), 0.0, moving))
+        else:
+            obstacles.append(ObstacleDrawing("segment", np.asarray([d["segment"]["from"], d["segment"]["to"]]), 0.0, moving))
+    g = scenario.goal
+    return SceneDrawing(
+        obstacles=tuple(obstacles),
+        safe_distance=float(scenario.controller.safe_distance),
+        goal=np.asarray(g.final_goal, dtype=float),
+        waypoints=None if g.waypoints is None else np.asarray(g.waypoints, dtype=float),
+        goal_tolerance=float(g.tolerance),
+        robot_radius=float(scenario.robots.radius),
+        edges=scenario.formation.edge_array(),
+        desired=np.asarray(scenario.formation.positions, dtype=float),
+        title=f"{scenario.name} ({scenario.controller.type}, {scenario.controller.variant})",
+    )
+
+
+def write_outputs(
+    scenario: Any, batch: BatchResult, summary: dict[str, Any], out: Path, animation: str = "gif", progress: bool = True
+) -> list[Path]:
+    """Write summary.json, then per logged episode trajectories, Fig. 5.1 / 5.2-style PNGs and an animation.
+
+    Returns the paths written.
+    """
+    from omniform.viz.animation import write_animation
+    from omniform.viz.figures import plot_distance_errors, plot_run
+
+    out.mkdir(parents=True, exist_ok=True)
+    written = []
+    p = out / "summary.json"
+    p.write_text(json.dumps(summary, indent=2) + "\n")
+    written.append(p)
+    scene = scene_from_scenario(scenario)
+    for e, traj in sorted(batch.trajectories.items()):
+        stem = f"episode{e:04d}"
+        npz = out / f"{stem}_trajectories.npz"
+        traj.save_npz(npz)
+        written.append(npz)
+        written.append(plot_run(scene, traj, out / f"{stem}_paths.png"))
+        written.append(plot_distance_errors(scene, traj, out / f"{stem}_distance_errors.png"))
+        written.append(write_animation(scene, traj, out / f"{stem}_animation.{animation}", progress=progress))
+    return written

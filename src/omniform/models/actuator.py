@@ -1,0 +1,78 @@
+"""The Nexus velocity profile (thesis §4.2.2, Fig. 4.3) applied to a commanded velocity vector.
+
+Speed s = ‖u‖ is shaped and the direction of u is kept:
+
+* s < deadzone → 0 (no jitter);
+* above the deadzone, at least ``min_speed``: a logistic S-curve centred halfway between deadzone
+  and ``min_speed`` (width ``s_curve_width``) lifts small commands smoothly to ``min_speed``;
+  commands above ``min_speed`` pass unchanged;
+* at most ``max_speed``;
+* the applied velocity vector changes by at most ``max_accel·dt`` per step.
+
+With the profile switched off the command is applied as it is (p' = u).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit
+
+
+@njit(cache=True, inline="always")
+def shaped_speed(s: float, deadzone: float, min_speed: float, max_speed: float, width: float) -> float:
+    """Speed after deadzone, S-curve and saturation, for a commanded speed s ≥ 0 (m/s)."""
+    if s < deadzone:
+        return 0.0
+    centre = 0.5 * (deadzone + min_speed)
+    lifted = min_speed / (1.0 + math.exp(-(s - centre) / width))
+    return min(max(s, lifted), max_speed)
+
+
+@njit(cache=True, inline="always")
+def actuate(
+    ux: float,
+    uy: float,
+    vx: float,
+    vy: float,
+    dt: float,
+    enabled: bool,
+    deadzone: float,
+    min_speed: float,
+    max_speed: float,
+    max_accel: float,
+    width: float,
+) -> tuple[float, float]:
+    """Velocity applied this step given command u and the previous applied velocity v (m/s)."""
+    if not enabled:
+        return ux, uy
+    s = math.sqrt(ux * ux + uy * uy)
+    tx = 0.0
+    ty = 0.0
+    if s > 0.0:
+        k = shaped_speed(s, deadzone, min_speed, max_speed, width) / s
+        tx = ux * k
+        ty = uy * k
+    dx = tx - vx
+    dy = ty - vy
+    dv = math.sqrt(dx * dx + dy * dy)
+    lim = max_accel * dt
+    if dv > lim:
+        dx *= lim / dv
+        dy *= lim / dv
+    return vx + dx, vy + dy
+
+
+def velocity_profile(
+    speeds: np.ndarray,
+    deadzone: float = 0.03,
+    min_speed: float = 0.1,
+    max_speed: float = 0.7,
+    width: float = 0.01,
+) -> np.ndarray:
+    """Vectorized :func:`shaped_speed` for plotting Fig. 4.3 and testing; speeds any shape (m/s)."""
+    s = np.asarray(speeds, dtype=np.float64)
+    centre = 0.5 * (deadzone + min_speed)
+    lifted = min_speed / (1.0 + np.exp(-(s - centre) / width))
+    return np.where(s < deadzone, 0.0, np.minimum(np.maximum(s, lifted), max_speed))
