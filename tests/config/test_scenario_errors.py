@@ -39,7 +39,9 @@ def test_unknown_key_without_close_match_lists_keys(minimal: dict[str, Any]) -> 
 
 
 def test_typo_inside_list_item(minimal: dict[str, Any]) -> None:
-    minimal["world"] = {"obstacles": [{"circle": {"center": [5, 5], "radius": 1}}, {"circle": {"centre": [1, 2]}}]}
+    minimal["world"] = {
+        "obstacles": [{"circle": {"center": [5, 5], "radius": 1}}, {"circle": {"centre": [1, 2]}}]
+    }
     msg = error_of(minimal)
     assert "world.obstacles[1].circle.centre: unknown key; did you mean 'center'?" in msg.splitlines()
 
@@ -54,7 +56,9 @@ def test_typo_inside_list_item(minimal: dict[str, Any]) -> None:
         (("formation", "weights"), "formation.weights"),
     ],
 )
-def test_non_finite_numbers_rejected(minimal: dict[str, Any], bad: float, where: tuple[Any, ...], path: str) -> None:
+def test_non_finite_numbers_rejected(
+    minimal: dict[str, Any], bad: float, where: tuple[Any, ...], path: str
+) -> None:
     node: Any = minimal
     for key in where[:-1]:
         node = node.setdefault(key, {})
@@ -121,7 +125,10 @@ def test_edge_to_missing_robot(minimal: dict[str, Any]) -> None:
 def test_duplicate_and_self_edges(minimal: dict[str, Any]) -> None:
     minimal["formation"]["edges"] = [[0, 1], [1, 2], [2, 2], [1, 0]]
     lines = error_of(minimal).splitlines()
-    assert lines == ["formation.edges[2]: self edge [2, 2]", "formation.edges[3]: duplicate of edges[0] [1, 0]"]
+    assert lines == [
+        "formation.edges[2]: self edge [2, 2]",
+        "formation.edges[3]: duplicate of edges[0] [1, 0]",
+    ]
 
 
 def test_bad_edge_shape(minimal: dict[str, Any]) -> None:
@@ -129,7 +136,9 @@ def test_bad_edge_shape(minimal: dict[str, Any]) -> None:
     assert error_of(minimal).startswith("formation.edges[0]: expected an edge [i, j]")
 
 
-@pytest.mark.parametrize(("weights", "path"), [(-1, "formation.weights"), ([1, 0, 2], "formation.weights[1]")])
+@pytest.mark.parametrize(
+    ("weights", "path"), [(-1, "formation.weights"), ([1, 0, 2], "formation.weights[1]")]
+)
 def test_non_positive_weights(minimal: dict[str, Any], weights: Any, path: str) -> None:
     minimal["formation"]["weights"] = weights
     (line,) = error_of(minimal).splitlines()
@@ -157,7 +166,9 @@ def test_impossible_formation_for_body_radius(minimal: dict[str, Any]) -> None:
     minimal["robots"]["radius"] = 0.6
     minimal["robots"]["start"] = [[0, 0], [5, 0], [0, 5]]
     lines = error_of(minimal).splitlines()
-    assert lines[0].startswith("formation.positions[1]: impossible formation: desired positions of robots 0 and 1")
+    assert lines[0].startswith(
+        "formation.positions[1]: impossible formation: desired positions of robots 0 and 1"
+    )
 
 
 def test_overlapping_starts(minimal: dict[str, Any]) -> None:
@@ -193,15 +204,25 @@ def test_start_inside_obstacle_allowed_with_noise(minimal: dict[str, Any]) -> No
         ({}, "world.obstacles[0]: give exactly one shape key of 'circle', 'polygon', 'segment' (got none)"),
         (
             {"circle": {"center": [9, 9], "radius": 1}, "segment": {"from": [20, 0], "to": [20, 1]}},
-            "world.obstacles[0]: give exactly one shape key of 'circle', 'polygon', 'segment' (got circle, segment)",
+            "world.obstacles[0]: give exactly one shape key of 'circle', 'polygon', 'segment' "
+            "(got circle, segment)",
         ),
-        ({"polygon": [[5, 5], [6, 5]]}, "world.obstacles[0].polygon: a polygon needs at least 3 vertices, got 2"),
+        (
+            {"polygon": [[5, 5], [6, 5]]},
+            "world.obstacles[0].polygon: a polygon needs at least 3 vertices, got 2",
+        ),
         (
             {"polygon": [[5, 5], [6, 5], [5, 6], [6, 6]]},
             "world.obstacles[0].polygon: polygon is not convex (at vertex 2)",
         ),
-        ({"polygon": [[5, 5], [6, 5], [7, 5]]}, "world.obstacles[0].polygon: polygon folds back on itself at vertex 0"),
-        ({"segment": {"from": [5, 5], "to": [5, 5]}}, "world.obstacles[0].segment.to: segment end points are identical (5, 5)"),
+        (
+            {"polygon": [[5, 5], [6, 5], [7, 5]]},
+            "world.obstacles[0].polygon: polygon folds back on itself at vertex 0",
+        ),
+        (
+            {"segment": {"from": [5, 5], "to": [5, 5]}},
+            "world.obstacles[0].segment.to: segment end points are identical (5, 5)",
+        ),
         ({"circle": {"center": [5, 5], "radius": 0}}, "world.obstacles[0].circle.radius: must be > 0, got 0"),
         (
             {"circle": {"center": [5, 5], "radius": 1}, "motion": {"waypoints": [[6, 6]]}},

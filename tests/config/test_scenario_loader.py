@@ -71,7 +71,10 @@ def test_override_does_not_mutate_input(minimal: dict[str, Any]) -> None:
         ("sim.episode=5", "sim.episode: unknown key; did you mean 'episodes'?"),
         ("controler.type=dwa", "controler: unknown key; did you mean 'controller'?"),
         ("sim.dt.x=1", "sim.dt.x: unknown key (sim.dt is not a mapping)"),
-        ("world.obstacles[7].circle.radius=1", "world.obstacles[7]: index out of range (world.obstacles has 2 items)"),
+        (
+            "world.obstacles[7].circle.radius=1",
+            "world.obstacles[7]: index out of range (world.obstacles has 2 items)",
+        ),
         ("sim.episodes", "--set: expected KEY=VALUE, got 'sim.episodes'"),
     ],
 )
@@ -176,4 +179,20 @@ def test_segment_alias() -> None:
 def test_models_are_frozen(minimal: dict[str, Any]) -> None:
     s = scenario_from_dict(minimal)
     with pytest.raises(ValueError):
-        s.sim.dt = 1.0  # type: ignore[misc]
+        s.sim.dt = 1.0
+
+
+def test_non_string_key_in_yaml(tmp_path: Path) -> None:
+    path = write(
+        tmp_path,
+        "robots: {start: [[0, 0], [1, 0]]}\nformation: {positions: [[0, 0], [1, 0]]}\n"
+        "goal: {position: [5, 5]}\nsim: {1: 2}\n",
+    )
+    with pytest.raises(ScenarioError, match=r"^sim\.1: unknown key; keys must be strings$"):
+        load_scenario(path)
+
+
+def test_override_index_out_of_range_inside_point() -> None:
+    with pytest.raises(ScenarioError, match=r"robots\.start\[0\]\[2\]: index out of range"):
+        load_scenario("thesis-numerical", ["robots.start[0][2]=3"])
+    assert load_scenario("thesis-numerical", ["robots.start[0][1]=3"]).robots.start[0] == (5, 3)

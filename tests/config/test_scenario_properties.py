@@ -14,9 +14,15 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 from pydantic import BaseModel
 
-from omniform.config import Scenario, ScenarioError, load_scenario, scenario_from_dict, scenario_hash
-from omniform.config import scenario_to_yaml
-from omniform.config.errors import model_keys, model_of
+from omniform.config import (
+    Scenario,
+    ScenarioError,
+    load_scenario,
+    scenario_from_dict,
+    scenario_hash,
+    scenario_to_yaml,
+)
+from omniform.config.errors import item_type, model_keys, model_of
 
 SETTINGS = settings(max_examples=60, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 
@@ -47,7 +53,10 @@ def obstacle(draw: st.DrawFn) -> dict[str, Any]:
         sign = draw(st.sampled_from([1, -1]))
         out = {
             "polygon": [
-                [cx + r * math.cos(phase + sign * 2 * math.pi * i / k), cy + r * math.sin(phase + sign * 2 * math.pi * i / k)]
+                [
+                    cx + r * math.cos(phase + sign * 2 * math.pi * i / k),
+                    cy + r * math.sin(phase + sign * 2 * math.pi * i / k),
+                ]
                 for i in range(k)
             ]
         }
@@ -93,13 +102,17 @@ def scenario_dict(draw: st.DrawFn) -> dict[str, Any]:
         edges = {tuple(sorted((order[i], order[i + 1]))) for i in range(n - 1)}
         pairs = [(i, j) for i in range(n) for j in range(i + 1, n)]
         edges |= set(draw(st.lists(st.sampled_from(pairs), max_size=4)))
-        data["formation"]["edges"] = [list(e) if draw(st.booleans()) else list(e)[::-1] for e in sorted(edges)]
+        data["formation"]["edges"] = [
+            list(e) if draw(st.booleans()) else list(e)[::-1] for e in sorted(edges)
+        ]
         n_edges = len(edges)
     else:
         n_edges = n * (n - 1) // 2
     if draw(st.booleans()):
         data["formation"]["weights"] = (
-            draw(num(0.01, 5)) if draw(st.booleans()) else draw(st.lists(num(0.01, 5), min_size=n_edges, max_size=n_edges))
+            draw(num(0.01, 5))
+            if draw(st.booleans())
+            else draw(st.lists(num(0.01, 5), min_size=n_edges, max_size=n_edges))
         )
     if draw(st.booleans()):
         data["world"] = {"obstacles": draw(st.lists(obstacle(), max_size=4))}
@@ -118,21 +131,25 @@ def scenario_dict(draw: st.DrawFn) -> dict[str, Any]:
             "gains": maybe(draw, gains),
             "safe_distance": draw(num(0.01, 3)),
             "centroid": draw(st.sampled_from(["coordinator", "local", "consensus"])),
-            "terms": maybe(draw, {k: draw(st.booleans()) for k in ("formation", "group", "avoidance", "diffusion")}),
+            "terms": maybe(
+                draw, {k: draw(st.booleans()) for k in ("formation", "group", "avoidance", "diffusion")}
+            ),
             "fixes": maybe(draw, fixes),
         }
         data["controller"] = maybe(draw, controller)
     if draw(st.booleans()):
         dz, lo, hi = sorted([draw(st.floats(0, 0.2)), draw(st.floats(0, 0.5)), draw(st.floats(0.6, 3))])
-        data["actuator"] = maybe(
-            draw, {"deadzone": dz, "min_speed": lo, "max_speed": hi, "max_accel": draw(num(0.1, 5)), "enabled": draw(st.booleans())}
-        )
+        data["actuator"] = {
+            "deadzone": dz,
+            "min_speed": lo,
+            "max_speed": hi,
+            "max_accel": draw(num(0.1, 5)),
+            "enabled": draw(st.booleans()),
+        }
     if draw(st.booleans()):
         dt = draw(st.floats(0.001, 0.1))
-        data["sim"] = maybe(
-            draw,
-            {"dt": dt, "t_max": dt * draw(st.integers(1, 10**5)), "seed": draw(st.integers(0, 2**31)), "episodes": draw(st.integers(1, 100))},
-        )
+        sim = {"seed": draw(st.integers(0, 2**31)), "episodes": draw(st.integers(1, 100))}
+        data["sim"] = {"dt": dt, "t_max": dt * draw(st.integers(1, 10**5)), **maybe(draw, sim)}
     if draw(st.booleans()):
         data["success"] = {"formation_tolerance": draw(num(0.01, 1)), "settle_time": draw(num(0, 5))}
     if draw(st.booleans()):
@@ -169,8 +186,6 @@ def _all_field_keys(model: type[BaseModel], seen: set[str] | None = None) -> set
         seen.add(key)
         sub = model_of(tp)
         if sub is None:
-            from omniform.config.errors import item_type
-
             sub = model_of(item_type(tp, 0)) if item_type(tp, 0) is not None else None
         if sub is not None and sub is not model:
             _all_field_keys(sub, seen)
@@ -226,7 +241,9 @@ def _leaves(node: Any, path: tuple[Any, ...] = ()) -> list[tuple[Any, ...]]:
     pick=st.integers(0, 10**6),
     junk=st.sampled_from([math.nan, math.inf, -1e300, "x", None, [], [1, 2, 3], {"a": 1}, True, -1, 0]),
 )
-def test_random_bad_value_never_escapes_as_other_exception(data: dict[str, Any], pick: int, junk: Any) -> None:
+def test_random_bad_value_never_escapes_as_other_exception(
+    data: dict[str, Any], pick: int, junk: Any
+) -> None:
     corrupt = copy.deepcopy(data)
     leaves = [p for p in _leaves(corrupt) if p]
     where = leaves[pick % len(leaves)]

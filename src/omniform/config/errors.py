@@ -203,6 +203,9 @@ def problems_from_validation_error(
         if e["type"] == PROBLEM_TYPE:
             items = (e.get("ctx") or {}).get("problems") or [("", e.get("msg", ""))]
             out.extend((join_path(path, rel) or "scenario", msg) for rel, msg in items)
+        elif e["type"] == "invalid_key":
+            key_path = join_path(format_path((*prefix, *loc[:-1])), str(loc[-1]) if loc else "")
+            out.append((key_path or "scenario", "unknown key; keys must be strings"))
         elif e["type"] == "extra_forbidden" and loc:
             parent = model_of(annotation_at(root, loc[:-1]))
             valid = list(model_keys(parent)) if parent is not None else []

@@ -159,10 +159,10 @@ def apply_override(data: MutableMapping[str, Any], raw: str) -> None:
                 raise ScenarioError([(format_path(here), unknown_key_message(part, list(keys)))])
             tp = keys[part]
         else:
-            sub = item_type(tp, part)
-            if sub is None or not isinstance(node, list):
+            if item_type(tp, 0) is None or not isinstance(node, list):
                 raise ScenarioError([(format_path(here), f"{format_path(parts[:depth])} is not a list")])
-            if part >= len(node):
+            sub = item_type(tp, part)
+            if sub is None or part >= len(node):
                 raise ScenarioError(
                     [
                         (

@@ -370,7 +370,9 @@ class ActuatorConfig(BaseModel):
         default=0.1, ge=0, description="Minimum speed above the deadzone (m/s); default 0.1."
     )
     s_curve_width: Num = Field(
-        default=0.01, gt=0, description="Width of the logistic step at the deadzone (m/s); default 0.01."
+        default=0.0025,
+        gt=0,
+        description="Width of the logistic S-curve just above the deadzone (m/s); default 0.0025.",
     )
 
     @model_validator(mode="after")

@@ -2,7 +2,9 @@
 
 from __future__ import annotations
 
-from pydantic import BaseModel, Field, model_validator
+from typing import Annotated
+
+from pydantic import BaseModel, Field, Strict, model_validator
 
 from .common import MODEL_CONFIG, Problem, dist, fmt_num, fmt_point, problems
 from .models import (
@@ -17,6 +19,8 @@ from .models import (
     SuccessConfig,
 )
 from .obstacles import WorldConfig
+
+Str = Annotated[str, Strict()]
 
 
 def positions_mismatch(n_positions: int, n_robots: int) -> Problem:
@@ -37,8 +41,8 @@ class Scenario(BaseModel):
 
     model_config = MODEL_CONFIG
 
-    name: str = Field(default="unnamed", description="Scenario name; default the file or built-in name.")
-    description: str = Field(default="", description="Free text; the first line is a summary.")
+    name: Str = Field(default="unnamed", description="Scenario name; default the file or built-in name.")
+    description: Str = Field(default="", description="Free text; the first line is a summary.")
     robots: RobotsConfig = Field(description="Robots (see RobotsConfig). Required.")
     formation: FormationConfig = Field(description="Formation and graph (see FormationConfig). Required.")
     goal: GoalConfig = Field(description="Centroid goal (see GoalConfig). Required.")

@@ -19,7 +19,7 @@ import numpy as np
 from numba import njit
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def formation_term(rel: np.ndarray, desired_rel: np.ndarray, w: np.ndarray, count: int, c_f: float) -> tuple[float, float]:
     """Formation term u_i^f = c_f Σ_j w_ij ((p_j − p_i) − (p*_j − p*_i)) (eq. 3.3).
 
@@ -38,7 +38,7 @@ def formation_term(rel: np.ndarray, desired_rel: np.ndarray, w: np.ndarray, coun
     return c_f * ux, c_f * uy
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def avoidance_input(
     away: np.ndarray,
     count: int,
@@ -93,7 +93,7 @@ def avoidance_input(
     return c_alpha * ax, c_alpha * ay
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def zeta_rate(
     zx: float,
     zy: float,
@@ -124,7 +124,7 @@ def zeta_rate(
     return c_zeta * dx + alpha_x - leak * zx, c_zeta * dy + alpha_y - leak * zy
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, inline="always", error_model="numpy")
 def group_term(
     ex: float, ey: float, gamma_x: float, gamma_y: float, rho_x: float, rho_y: float, c_p: float, c_i: float, c_d: float
 ) -> tuple[float, float]:
@@ -137,7 +137,7 @@ def group_term(
     return -c_p * ex + c_i * gamma_x - c_d * rho_x, -c_p * ey + c_i * gamma_y - c_d * rho_y
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, inline="always", error_model="numpy")
 def clamp_norm(x: float, y: float, limit: float) -> tuple[float, float]:
     """(x, y) scaled down to norm ``limit`` if longer; ``limit`` ≤ 0 means no clamp."""
     if limit <= 0.0:

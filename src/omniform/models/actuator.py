@@ -3,9 +3,9 @@
 Speed s = ‖u‖ is shaped and the direction of u is kept:
 
 * s < deadzone → 0 (no jitter);
-* above the deadzone, at least ``min_speed``: a logistic S-curve centred halfway between deadzone
-  and ``min_speed`` (width ``s_curve_width``) lifts small commands smoothly to ``min_speed``;
-  commands above ``min_speed`` pass unchanged;
+* above the deadzone, at least ``min_speed``: a logistic S-curve of width w = ``s_curve_width``
+  centred at deadzone + 4w lifts small commands from ≈ 0 at the deadzone (1.8 % of ``min_speed``)
+  to ``min_speed`` (98 % of it at deadzone + 8w); commands above ``min_speed`` pass unchanged;
 * at most ``max_speed``;
 * the applied velocity vector changes by at most ``max_accel·dt`` per step.
 
@@ -20,17 +20,17 @@ import numpy as np
 from numba import njit
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, inline="always", error_model="numpy")
 def shaped_speed(s: float, deadzone: float, min_speed: float, max_speed: float, width: float) -> float:
     """Speed after deadzone, S-curve and saturation, for a commanded speed s ≥ 0 (m/s)."""
     if s < deadzone:
         return 0.0
-    centre = 0.5 * (deadzone + min_speed)
+    centre = deadzone + 4.0 * width
     lifted = min_speed / (1.0 + math.exp(-(s - centre) / width))
     return min(max(s, lifted), max_speed)
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, inline="always", error_model="numpy")
 def actuate(
     ux: float,
     uy: float,
@@ -69,10 +69,10 @@ def velocity_profile(
     deadzone: float = 0.03,
     min_speed: float = 0.1,
     max_speed: float = 0.7,
-    width: float = 0.01,
+    width: float = 0.0025,
 ) -> np.ndarray:
     """Vectorized :func:`shaped_speed` for plotting Fig. 4.3 and testing; speeds any shape (m/s)."""
     s = np.asarray(speeds, dtype=np.float64)
-    centre = 0.5 * (deadzone + min_speed)
+    centre = deadzone + 4.0 * width
     lifted = min_speed / (1.0 + np.exp(-(s - centre) / width))
     return np.where(s < deadzone, 0.0, np.minimum(np.maximum(s, lifted), max_speed))

@@ -18,7 +18,7 @@ from omniform.control.params import build_params
 from omniform.formation.graph import neighbour_table
 from omniform.models.mecanum import wheel_speeds
 from omniform.simulation import kernel as K
-from omniform.simulation.starts import draw_start, episode_seed
+from omniform.simulation.starts import draw_starts, episode_seed
 from omniform.simulation.trajectory import Trajectory
 from omniform.world.world import World
 
@@ -179,13 +179,10 @@ def run_batch(
     t0 = time.perf_counter()
     n = c.start.shape[0]
     seeds = [episode_seed(base, b) for b in range(b_total)]
-    starts = np.empty((b_total, n, 2))
-    redraws = np.zeros(b_total, dtype=np.int64)
-    for b, sd_seed in enumerate(seeds):
-        starts[b], redraws[b] = draw_start(
-            c.start, float(s.robots.start_noise_sd), float(s.robots.radius), c.world, c.offsets[0],  # type: ignore[attr-defined]
-            sd_seed, int(s.robots.max_start_redraws),  # type: ignore[attr-defined]
-        )
+    starts, redraws = draw_starts(
+        c.start, float(s.robots.start_noise_sd), float(s.robots.radius), c.world, c.offsets[0],  # type: ignore[attr-defined]
+        seeds, int(s.robots.max_start_redraws),  # type: ignore[attr-defined]
+    )
     logged = sorted({e for e in log_episodes if 0 <= e < b_total})
     n_rows = c.n_steps // c.log_every + 1
     log = np.zeros((max(len(logged), 1), n_rows, n, K.LOG_FIELDS))

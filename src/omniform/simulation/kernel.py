@@ -42,7 +42,7 @@ STATUS_NAMES = (None, None, "collision", "timeout", "stalled", "formation")
 LOG_FIELDS = 6  # px, py, vx, vy, ux, uy per robot; zeta logged separately
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, inline="always", error_model="numpy")
 def path_point(path: np.ndarray, cum: np.ndarray, s: float) -> tuple[float, float]:
     """Point at arc length s along the reference polyline ``path`` (W, 2) with cumulative lengths ``cum``."""
     w = path.shape[0]
@@ -58,7 +58,7 @@ def path_point(path: np.ndarray, cum: np.ndarray, s: float) -> tuple[float, floa
     return path[k, 0] + f * (path[k + 1, 0] - path[k, 0]), path[k, 1] + f * (path[k + 1, 1] - path[k, 1])
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def simulate_episode(
     p0: np.ndarray,
     desired: np.ndarray,
@@ -134,6 +134,11 @@ def simulate_episode(
     rel = np.zeros((kmax, 2))
     znb = np.zeros((kmax, 2))
     away = np.zeros((max(n_obs, n, 1), 2))
+    cp = np.zeros((n, max(n_obs, 1), 3))
+    pair = np.zeros((n, n))
+    dstar0 = np.zeros(n)
+    for j in range(1, n):
+        dstar0[j] = math.sqrt((desired[j, 0] - desired[0, 0]) ** 2 + (desired[j, 1] - desired[0, 1]) ** 2)
     dcen_x = 0.0
     dcen_y = 0.0
     for i in range(n):
@@ -175,6 +180,9 @@ def simulate_episode(
                     p[i, 0], p[i, 1], kinds[k], circles[k], segs, seg_range[k, 0], seg_range[k, 1],
                     offsets[step, k, 0], offsets[step, k, 1],
                 )
+                cp[i, k, 0] = qx
+                cp[i, k, 1] = qy
+                cp[i, k, 2] = d
                 clear = d - radius
                 if clear < min_clear:
                     min_clear = clear
@@ -190,6 +198,8 @@ def simulate_episode(
                         min_clear = min(min_clear, -radius)
             for j in range(i + 1, n):
                 sep = math.sqrt((p[i, 0] - p[j, 0]) ** 2 + (p[i, 1] - p[j, 1]) ** 2)
+                pair[i, j] = sep
+                pair[j, i] = sep
                 if sep < min_sep:
                     min_sep = sep
                 if radius > 0.0 and sep < 2.0 * radius:
@@ -208,9 +218,7 @@ def simulate_episode(
         ef_max = max(ef_max, ef)
         samples += 1
         for j in range(1, n):
-            dd = math.sqrt((p[j, 0] - p[0, 0]) ** 2 + (p[j, 1] - p[0, 1]) ** 2)
-            dd_star = math.sqrt((desired[j, 0] - desired[0, 0]) ** 2 + (desired[j, 1] - desired[0, 1]) ** 2)
-            err = abs(dd - dd_star)
+            err = abs(pair[0, j] - dstar0[j])
             dist_err[j, 0] += err
             dist_err[j, 1] += err * err
         if collided:
@@ -272,10 +280,9 @@ def simulate_episode(
             ufx, ufy = formation_term(rel, desired_rel[i], nbr_w[i], cnt, prm[P.C_F])
             m = 0
             for k in range(n_obs):
-                qx, qy, d = closest_on_obstacle(
-                    p[i, 0], p[i, 1], kinds[k], circles[k], segs, seg_range[k, 0], seg_range[k, 1],
-                    offsets[step, k, 0], offsets[step, k, 1],
-                )
+                qx = cp[i, k, 0]
+                qy = cp[i, k, 1]
+                d = cp[i, k, 2]
                 if d - radius <= r_safe:
                     # clearance is measured from the body; the law sees the boundary point as if the
                     # robot were a point `radius` closer
@@ -298,14 +305,12 @@ def simulate_episode(
                 mr = 0
                 for j in range(n):
                     if j != i:
-                        bx = p[i, 0] - p[j, 0]
-                        by = p[i, 1] - p[j, 1]
-                        nrm = math.sqrt(bx * bx + by * by)
+                        nrm = pair[i, j]
                         gap = nrm - 2.0 * radius
                         if nrm > 1e-12 and gap <= r_robot:
                             sc = max(gap, 1e-6) / nrm
-                            away[mr, 0] = bx * sc
-                            away[mr, 1] = by * sc
+                            away[mr, 0] = (p[i, 0] - p[j, 0]) * sc
+                            away[mr, 1] = (p[i, 1] - p[j, 1]) * sc
                             mr += 1
                 urx, ury = avoidance_input(away, mr, r_robot, prm[P.C_ALPHA], True, 0.0, 0.0, 0.0)
             if diffusion:
@@ -393,7 +398,7 @@ def simulate_episode(
     metrics[M_EVENT_Y] = ev_y
 
 
-@njit(cache=True, parallel=True)
+@njit(cache=True, parallel=True, error_model="numpy")
 def simulate_batch(
     p0: np.ndarray,
     desired: np.ndarray,

@@ -43,23 +43,58 @@ def draw_start(
     n = start.shape[0]
     pos = start + sd * rng.standard_normal((n, 2)) if sd > 0 else start.astype(np.float64).copy()
     redraws = 0
+    while True:
+        bad = infeasible(pos, radius, world, offsets0)
+        if not bad.any():
+            return pos, redraws
+        i = int(np.argmax(bad))
+        if sd <= 0:
+            raise StartError(f"robot {i}'s start {pos[i].tolist()} is inside an obstacle or on another robot")
+        redraws += 1
+        if redraws > max_redraws:
+            raise StartError(
+                f"no collision-free start found after {max_redraws} redraws "
+                f"(start_noise_sd={sd} m); lower the noise or move the starts"
+            )
+        pos[i] = start[i] + sd * rng.standard_normal(2)
+
+
+def infeasible(pos: np.ndarray, radius: float, world: World, offsets0: np.ndarray) -> np.ndarray:
+    """(..., N) bool: robot i's start overlaps an obstacle or an earlier robot (index < i).
+
+    Args:
+        pos: (..., N, 2) start positions of one or many episodes.
+    """
+    n = pos.shape[-2]
+    bad = np.zeros(pos.shape[:-1], dtype=bool)
+    if world.n_obstacles:
+        bad |= np.any(signed_distances(world, pos, offsets0) <= radius, axis=-1)
     min_sep = max(2.0 * radius, MIN_POINT_SEPARATION)
-    for i in range(n):
-        while True:
-            ok = True
-            if world.n_obstacles:
-                ok = bool(np.all(signed_distances(world, pos[i], offsets0) > radius))
-            if ok and i:
-                ok = bool(np.all(np.hypot(*(pos[:i] - pos[i]).T) >= min_sep))
-            if ok:
-                break
-            if sd <= 0:
-                raise StartError(f"robot {i}'s start {pos[i].tolist()} is inside an obstacle or on another robot")
-            redraws += 1
-            if redraws > max_redraws:
-                raise StartError(
-                    f"no collision-free start found after {max_redraws} redraws "
-                    f"(start_noise_sd={sd} m); lower the noise or move the starts"
-                )
-            pos[i] = start[i] + sd * rng.standard_normal(2)
+    diff = pos[..., :, None, :] - pos[..., None, :, :]
+    dist = np.hypot(diff[..., 0], diff[..., 1])
+    earlier = np.tril(np.ones((n, n), dtype=bool), k=-1)
+    bad |= np.any((dist < min_sep) & earlier, axis=-1)
+    return bad
+
+
+def draw_starts(
+    start: np.ndarray, sd: float, radius: float, world: World, offsets0: np.ndarray, seeds: list[int], max_redraws: int
+) -> tuple[np.ndarray, np.ndarray]:
+    """:func:`draw_start` for many episodes: (B, N, 2) starts and (B,) redraw counts.
+
+    The first draws of all episodes are checked in one vectorized call; only episodes with an
+    infeasible draw go through the redraw loop, so each episode's result is exactly the one
+    :func:`draw_start` gives for its seed alone.
+    """
+    n = start.shape[0]
+    b = len(seeds)
+    if sd > 0:
+        noise = np.stack([np.random.default_rng(s).standard_normal((n, 2)) for s in seeds]) if b else np.zeros((0, n, 2))
+        pos = start[None] + sd * noise
+    else:
+        pos = np.broadcast_to(start.astype(np.float64), (b, n, 2)).copy()
+    redraws = np.zeros(b, dtype=np.int64)
+    bad = infeasible(pos, radius, world, offsets0).any(axis=-1) if b else np.zeros(0, dtype=bool)
+    for e in np.flatnonzero(bad):
+        pos[e], redraws[e] = draw_start(start, sd, radius, world, offsets0, seeds[e], max_redraws)
     return pos, redraws

@@ -22,7 +22,7 @@ KIND_POLYGON = 1
 KIND_SEGMENT = 2
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, inline="always", error_model="numpy")
 def closest_on_segment(px: float, py: float, ax: float, ay: float, bx: float, by: float) -> tuple[float, float]:
     """Closest point to (px, py) on the segment a-b."""
     dx = bx - ax
@@ -35,7 +35,7 @@ def closest_on_segment(px: float, py: float, ax: float, ay: float, bx: float, by
     return ax + t * dx, ay + t * dy
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, inline="always", error_model="numpy")
 def closest_on_circle(px: float, py: float, cx: float, cy: float, r: float) -> tuple[float, float, float]:
     """Closest boundary point of the circle (c, r) to p and the signed distance.
 
@@ -50,7 +50,7 @@ def closest_on_circle(px: float, py: float, cx: float, cy: float, r: float) -> t
     return cx + r * vx / n, cy + r * vy / n, n - r
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def closest_on_chain(
     px: float, py: float, segs: np.ndarray, start: int, stop: int, ox: float, oy: float
 ) -> tuple[float, float, float]:
@@ -73,7 +73,7 @@ def closest_on_chain(
     return bx, by, best
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def inside_convex(px: float, py: float, segs: np.ndarray, start: int, stop: int, ox: float, oy: float) -> bool:
     """Whether p is strictly inside the convex polygon whose edges are ``segs[start:stop]`` in order."""
     sign = 0.0
@@ -90,7 +90,7 @@ def inside_convex(px: float, py: float, segs: np.ndarray, start: int, stop: int,
     return True
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def closest_on_obstacle(
     px: float,
     py: float,
@@ -118,7 +118,7 @@ def closest_on_obstacle(
     return qx, qy, d
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def segments_cross(
     ax: float, ay: float, bx: float, by: float, cx: float, cy: float, dx: float, dy: float
 ) -> bool:
@@ -130,7 +130,7 @@ def segments_cross(
     return d1 * d2 < 0.0 and d3 * d4 < 0.0
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _closest_many(
     pts: np.ndarray,
     kinds: np.ndarray,

@@ -1,0 +1,1 @@
+"""omniform.perception: a simulated lidar and perception from one lidar scan (SPEC §1, §2)."""
