@@ -123,6 +123,9 @@ def _parse_key(key: str, raw: str) -> list[str | int]:
     return parts
 
 
+_EXP_NUMBER = re.compile(r"[-+]?\d+(\.\d*)?[eE][-+]?\d+")
+
+
 def parse_override(raw: str) -> tuple[list[str | int], Any]:
     """Split ``dotted.key=value`` into key parts and the YAML-parsed value."""
     if "=" not in raw:
@@ -134,6 +137,9 @@ def parse_override(raw: str) -> tuple[list[str | int], Any]:
     except yaml.YAMLError as err:
         problem = getattr(err, "problem", None) or str(err)
         raise ScenarioError([(format_path(parts), f"malformed value {text!r} in --set: {problem}")]) from None
+    if isinstance(value, str) and _EXP_NUMBER.fullmatch(value.strip()):
+        # YAML 1.1 reads 1e9 (no dot) as a string; on the command line it is meant as a number
+        value = float(value)
     return parts, value
 
 

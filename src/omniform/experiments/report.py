@@ -103,8 +103,10 @@ class SuccessTable:
 
     def grid(self) -> list[list[str]]:
         """The table as strings: header row, one row per row value, totals, Wilson intervals."""
-        corner = f"{short_key(self.row_key or '')} \\ {short_key(self.col_key)}" if self.col_key else (
-            short_key(self.row_key) if self.row_key else ""
+        corner = (
+            f"{short_key(self.row_key or '')} \\ {short_key(self.col_key)}"
+            if self.col_key
+            else (short_key(self.row_key) if self.row_key else "")
         )
         cols = [fmt_value(v) for v in self.col_values] if self.col_key else ["successes"]
         out = [[corner, *cols, "total"]]
@@ -115,9 +117,19 @@ class SuccessTable:
                 line.append(str(k) if n == self.expected else f"{k}/{n}")
             line.append(_frac(self.row_total(r)))
             out.append(line)
-        out.append(["total", *(_frac(self.column_total(c)) for c in range(len(self.col_values))), _frac(self.total())])
         out.append(
-            ["rate [Wilson 95 %]", *(_rate(self.column_total(c)) for c in range(len(self.col_values))), _rate(self.total())]
+            [
+                "total",
+                *(_frac(self.column_total(c)) for c in range(len(self.col_values))),
+                _frac(self.total()),
+            ]
+        )
+        out.append(
+            [
+                "rate [Wilson 95 %]",
+                *(_rate(self.column_total(c)) for c in range(len(self.col_values))),
+                _rate(self.total()),
+            ]
         )
         return out
 
@@ -169,7 +181,15 @@ def to_csv(rows: Sequence[Sequence[Any]]) -> str:
 
 def cell_stats(store: ResultStore, cell: CellRecord) -> CellStats:
     rows = store.cell_rows(
-        cell, ("success", "failure", "formation_rmse", "time_to_goal", "distance_rmse_to_robot0", "distance_sd_to_robot0")
+        cell,
+        (
+            "success",
+            "failure",
+            "formation_rmse",
+            "time_to_goal",
+            "distance_rmse_to_robot0",
+            "distance_sd_to_robot0",
+        ),
     )
     s = CellStats(cell=cell, n=len(rows), successes=sum(1 for r in rows if r["success"]))
     s.failures = Counter(str(r["failure"]) for r in rows if not r["success"] and r["failure"])
@@ -219,24 +239,46 @@ def success_tables(record: SweepRecord, stats: Sequence[CellStats]) -> list[Succ
             chosen[(r, c)] = s
         if chosen:
             tables.append(
-                SuccessTable(record.name, row_key, col_key, fixed, row_values, col_values, chosen, record.episodes)
+                SuccessTable(
+                    record.name, row_key, col_key, fixed, row_values, col_values, chosen, record.episodes
+                )
             )
     return tables
 
 
 def cells_csv(record: SweepRecord, stats: Sequence[CellStats]) -> str:
     keys = record.grid_keys
-    head = ["cell", *keys, "episodes", "successes", "success_rate", "wilson_lo", "wilson_hi",
-            *(f"failure_{f}" for f in FAILURES), "median_formation_rmse", "median_time_to_goal", "scenario_hash"]
+    head = [
+        "cell",
+        *keys,
+        "episodes",
+        "successes",
+        "success_rate",
+        "wilson_lo",
+        "wilson_hi",
+        *(f"failure_{f}" for f in FAILURES),
+        "median_formation_rmse",
+        "median_time_to_goal",
+        "scenario_hash",
+    ]
     rows: list[list[Any]] = [head]
     for s in stats:
         lo, hi = s.interval
-        rows.append([
-            s.cell.cell, *(fmt_value(s.cell.params.get(k)) for k in keys), s.n, s.successes, f"{s.rate:.4f}",
-            f"{lo:.4f}", f"{hi:.4f}", *(s.failures.get(f, 0) for f in FAILURES),
-            "" if s.median_formation_rmse is None else f"{s.median_formation_rmse:.6g}",
-            "" if s.median_time_to_goal is None else f"{s.median_time_to_goal:.6g}", s.cell.scenario_hash,
-        ])
+        rows.append(
+            [
+                s.cell.cell,
+                *(fmt_value(s.cell.params.get(k)) for k in keys),
+                s.n,
+                s.successes,
+                f"{s.rate:.4f}",
+                f"{lo:.4f}",
+                f"{hi:.4f}",
+                *(s.failures.get(f, 0) for f in FAILURES),
+                "" if s.median_formation_rmse is None else f"{s.median_formation_rmse:.6g}",
+                "" if s.median_time_to_goal is None else f"{s.median_time_to_goal:.6g}",
+                s.cell.scenario_hash,
+            ]
+        )
     return to_csv(rows)
 
 
@@ -247,7 +289,12 @@ def robustness_grid(stats: Sequence[CellStats]) -> list[list[str]] | None:
     if not with_data:
         return None
     m = max(len(s.distance_rmse) for s in with_data)
-    head = ["cell", *(f"RMSE robot {j + 1}" for j in range(m)), *(f"SD robot {j + 1}" for j in range(m)), "episodes"]
+    head = [
+        "cell",
+        *(f"RMSE robot {j + 1}" for j in range(m)),
+        *(f"SD robot {j + 1}" for j in range(m)),
+        "episodes",
+    ]
     rows = [head]
     for s in with_data:
         rm = [f"{x:.4f}" for x in s.distance_rmse] + [""] * (m - len(s.distance_rmse))
@@ -315,7 +362,13 @@ def write_report(
             tables, stats = sweep_report(store, rec)
             n = sum(s.n for s in stats)
             expected = rec.episodes * len(stats)
-            parts.append(f"## {rec.name}\n\n{len(stats)} cells, {n}/{expected} episodes stored.\n")
+            versions = store.code_versions(store.cells(rec.id))
+            note = (
+                f" Rows come from {len(versions)} versions of the simulation code."
+                if len(versions) > 1
+                else ""
+            )
+            parts.append(f"## {rec.name}\n\n{len(stats)} cells, {n}/{expected} episodes stored.{note}\n")
             for t in tables:
                 md = t.markdown()
                 parts.append(md)
@@ -332,8 +385,13 @@ def write_report(
             paths.append(p)
             rob = robustness_grid(stats)
             if rob is not None:
-                md = (f"### {rec.name} — robustness (Table 5.3 form)\n\nError of each robot's distance to robot 0: "
-                      "RMSE and SD over time, mean over the cell's episodes (m).\n\n" + markdown_table(rob) + "\n")
+                md = (
+                    f"### {rec.name} — robustness (Table 5.3 form)\n\n"
+                    "Error of each robot's distance to robot 0: "
+                    "RMSE and SD over time, mean over the cell's episodes (m).\n\n"
+                    + markdown_table(rob)
+                    + "\n"
+                )
                 parts.append(md)
                 for suffix, text in ((".md", md), (".csv", to_csv(rob))):
                     p = out / f"{slugify(rec.name)}_robustness{suffix}"

@@ -24,6 +24,7 @@ from __future__ import annotations
 import json
 import sqlite3
 import time
+from collections import Counter
 from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -35,7 +36,8 @@ if TYPE_CHECKING:
 
 SCHEMA_VERSION = 1
 
-#: ``(column, SQL type, kind)`` of the per-episode metrics; kind "json" = a list stored as JSON text.
+#: ``(column, SQL type, kind)`` of the per-episode values (the ``EpisodeResult`` fields, then ``code``,
+#: the fingerprint of the simulation code that computed the row); kind "json" = a list as JSON text.
 METRIC_COLUMNS: tuple[tuple[str, str, str], ...] = (
     ("episode", "INTEGER", "int"),
     ("success", "INTEGER", "bool"),
@@ -52,6 +54,7 @@ METRIC_COLUMNS: tuple[tuple[str, str, str], ...] = (
     ("end_time", "REAL", "real"),
     ("failure_position", "TEXT", "json"),
     ("start_redraws", "INTEGER", "int"),
+    ("code", "TEXT", "text"),
 )
 
 _METRICS_SQL = ",\n    ".join(f"{name} {tp}" for name, tp, _ in METRIC_COLUMNS)
@@ -91,8 +94,13 @@ CREATE TABLE IF NOT EXISTS episodes (
 """
 
 #: Columns that describe an episode's content (everything but the row id).
-ROW_COLUMNS: tuple[str, ...] = ("scenario_hash", "seed", "sweep", "cell", "params") + tuple(
-    name for name, _, _ in METRIC_COLUMNS
+ROW_COLUMNS: tuple[str, ...] = (
+    "scenario_hash",
+    "seed",
+    "sweep",
+    "cell",
+    "params",
+    *(name for name, _, _ in METRIC_COLUMNS),
 )
 
 
@@ -160,7 +168,15 @@ class ResultStore:
                 "VALUES (?, ?, ?, ?, ?, ?, ?) ON CONFLICT(name) DO UPDATE SET source=excluded.source, "
                 "content=excluded.content, grid_keys=excluded.grid_keys, episodes=excluded.episodes, "
                 "updated=excluded.updated",
-                (sweep.name, sweep.source, sweep.content, json.dumps(sweep.grid_keys), sweep.spec.episodes, now, now),
+                (
+                    sweep.name,
+                    sweep.source,
+                    sweep.content,
+                    json.dumps(sweep.grid_keys),
+                    sweep.spec.episodes,
+                    now,
+                    now,
+                ),
             )
             sid = int(self.conn.execute("SELECT id FROM sweeps WHERE name=?", (sweep.name,)).fetchone()[0])
             self.conn.execute("DELETE FROM cells WHERE sweep_id=?", (sid,))
@@ -211,6 +227,19 @@ class ResultStore:
 
     # -- reading
 
+    def code_versions(self, cells: Iterable[CellRecord] | Iterable[Cell]) -> Counter[str]:
+        """How many stored rows of these cells each code fingerprint produced."""
+        out: Counter[str] = Counter()
+        for c in cells:
+            cur = self.conn.execute(
+                "SELECT code, COUNT(*) FROM episodes "
+                "WHERE scenario_hash=? AND seed>=? AND seed<? GROUP BY code",
+                (c.scenario_hash, c.seed_base, c.seed_base + c.episodes),
+            )
+            for code, k in cur:
+                out[str(code)] += int(k)
+        return out
+
     def existing_seeds(self, scenario_hash: str, lo: int, hi: int) -> set[int]:
         """Seeds in ``[lo, hi)`` stored for a scenario hash."""
         cur = self.conn.execute(
@@ -222,9 +251,18 @@ class ResultStore:
         return int(self.conn.execute("SELECT COUNT(*) FROM episodes").fetchone()[0])
 
     def sweeps(self) -> list[SweepRecord]:
-        cur = self.conn.execute("SELECT id, name, source, content, grid_keys, episodes FROM sweeps ORDER BY id")
+        cur = self.conn.execute(
+            "SELECT id, name, source, content, grid_keys, episodes FROM sweeps ORDER BY id"
+        )
         return [
-            SweepRecord(int(r["id"]), r["name"], r["source"], r["content"], json.loads(r["grid_keys"]), int(r["episodes"]))
+            SweepRecord(
+                int(r["id"]),
+                r["name"],
+                r["source"],
+                r["content"],
+                json.loads(r["grid_keys"]),
+                int(r["episodes"]),
+            )
             for r in cur
         ]
 
@@ -236,8 +274,12 @@ class ResultStore:
         )
         return [
             CellRecord(
-                int(r["sweep_id"]), int(r["cell"]), json.loads(r["params"]), r["scenario_hash"],
-                int(r["seed_base"]), int(r["episodes"]),
+                int(r["sweep_id"]),
+                int(r["cell"]),
+                json.loads(r["params"]),
+                r["scenario_hash"],
+                int(r["seed_base"]),
+                int(r["episodes"]),
             )
             for r in cur
         ]
@@ -248,7 +290,8 @@ class ResultStore:
             if c not in ROW_COLUMNS:
                 raise ValueError(f"unknown column {c!r}")
         cur = self.conn.execute(
-            f"SELECT {', '.join(columns)} FROM episodes WHERE scenario_hash=? AND seed>=? AND seed<? ORDER BY seed",
+            f"SELECT {', '.join(columns)} FROM episodes "
+            "WHERE scenario_hash=? AND seed>=? AND seed<? ORDER BY seed",
             (cell.scenario_hash, cell.seed_base, cell.seed_base + cell.episodes),
         )
         return [_decode(dict(r)) for r in cur]

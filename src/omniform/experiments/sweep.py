@@ -14,8 +14,11 @@ from __future__ import annotations
 
 import contextlib
 import dataclasses
+import functools
+import hashlib
 import itertools
 import json
+import logging
 import multiprocessing
 import os
 import signal
@@ -37,6 +40,8 @@ from omniform.config.errors import problems_from_validation_error
 
 if TYPE_CHECKING:
     from omniform.experiments.store import ResultStore
+
+log = logging.getLogger("omniform")
 
 BUILTIN_PACKAGE = "omniform.experiments"
 BUILTIN_DIR = "builtin_sweeps"
@@ -84,8 +89,12 @@ class SweepFile(BaseModel):
 
     name: str = Field(default="", description="Sweep name; default the file or built-in name.")
     description: str = Field(default="", description="Free text; the first line is a summary.")
-    base: str = Field(description="Base scenario: a built-in name or a YAML path (relative to the sweep file).")
-    set_: dict[str, Any] = Field(default_factory=dict, alias="set", description="Overrides: dotted key -> value.")
+    base: str = Field(
+        description="Base scenario: a built-in name or a YAML path (relative to the sweep file)."
+    )
+    set_: dict[str, Any] = Field(
+        default_factory=dict, alias="set", description="Overrides: dotted key -> value."
+    )
     grid: dict[str, GridValues] = Field(
         default_factory=dict, description="Dotted scenario key -> list of values; the cells are the product."
     )
@@ -112,7 +121,7 @@ class Cell:
     @property
     def label(self) -> str:
         """``c_f=8, c_alpha=300`` (last part of each key)."""
-        return ", ".join(f"{short_key(k)}={fmt_value(v)}" for k, v in self.params.items()) or "base"
+        return _label(self.params)
 
     @property
     def seeds(self) -> range:
@@ -168,6 +177,10 @@ def fmt_value(v: Any) -> str:
     if isinstance(v, (str, int, float)):
         return str(v)
     return json.dumps(v)
+
+
+def _label(params: Mapping[str, Any]) -> str:
+    return ", ".join(f"{short_key(k)}={fmt_value(v)}" for k, v in params.items()) or "base"
 
 
 def override(key: str, value: Any) -> str:
@@ -227,14 +240,18 @@ def load_sweep(source: str | Path) -> Sweep:
     return sweep_from_text(text, label=label, name_hint=hint, directory=directory)
 
 
-def sweep_from_text(text: str, label: str = "<string>", name_hint: str = "", directory: Path | None = None) -> Sweep:
+def sweep_from_text(
+    text: str, label: str = "<string>", name_hint: str = "", directory: Path | None = None
+) -> Sweep:
     """Parse and validate sweep YAML text (see :func:`load_sweep`)."""
     try:
         data = parse_yaml(text, label)
     except ScenarioError as err:
         raise SweepError(err.problems, source=label) from None
     if not isinstance(data, Mapping):
-        raise SweepError([("sweep", f"expected a mapping at the top level, got {short_repr(data)}")], source=label)
+        raise SweepError(
+            [("sweep", f"expected a mapping at the top level, got {short_repr(data)}")], source=label
+        )
     try:
         spec = SweepFile.model_validate(data)
     except ValidationError as err:
@@ -302,17 +319,16 @@ def _resolve(spec: SweepFile, text: str, label: str, name_hint: str, directory: 
             if len(where) == len(combos) or p.startswith(("set.", "base")):
                 found.append((p, m))
             else:
-                shown = "; ".join(
-                    f"cell {i} ({', '.join(f'{short_key(k)}={fmt_value(v)}' for k, v in params_of[i].items())})"
-                    for i in where[:3]
-                )
+                shown = "; ".join(f"cell {i} ({_label(params_of[i])})" for i in where[:3])
                 more = f" and {len(where) - 3} more" if len(where) > 3 else ""
                 found.append((p, f"{m} (in {shown}{more})" if keys else m))
         raise SweepError(found, source=label)
     seen: dict[str, int] = {}
     for c in cells:
         if c.scenario_hash in seen:
-            found.append(("grid", f"cells {seen[c.scenario_hash]} and {c.index} resolve to the same scenario"))
+            found.append(
+                ("grid", f"cells {seen[c.scenario_hash]} and {c.index} resolve to the same scenario")
+            )
         seen.setdefault(c.scenario_hash, c.index)
     if found:
         raise SweepError(found, source=label)
@@ -324,8 +340,42 @@ def _resolve(spec: SweepFile, text: str, label: str, name_hint: str, directory: 
 # Running one chunk (in a worker)
 
 
+#: Packages whose source decides the episodes' numbers (fingerprinted into every stored row).
+CODE_PACKAGES = ("config", "control", "formation", "metrics", "models", "simulation", "world")
+
+
+@functools.lru_cache(maxsize=1)
+def code_fingerprint() -> str:
+    """Short SHA-256 of the simulation source (``omniform.{config,control,...}``) and version.
+
+    Stored with every row so a store can tell when rows were computed by different code (the
+    scenario hash cannot: it only covers the scenario).
+    """
+    import omniform
+
+    h = hashlib.sha256(str(getattr(omniform, "__version__", "")).encode())
+    root = resources.files("omniform")
+    for pkg in CODE_PACKAGES:
+        files: list[Any] = []
+        stack = [root.joinpath(pkg)]
+        while stack:
+            d = stack.pop()
+            if not d.is_dir():
+                continue
+            for e in d.iterdir():
+                if e.is_dir() and e.name != "__pycache__":
+                    stack.append(e)
+                elif e.name.endswith((".py", ".yaml")):
+                    files.append(e)
+        for f in sorted(files, key=lambda e: str(e)):
+            h.update(f"{pkg}/{f.name}".encode())
+            h.update(f.read_bytes())
+    return h.hexdigest()[:16]
+
+
 def run_chunk(scenario_data: dict[str, Any], seed: int, n: int) -> list[dict[str, Any]]:
-    """Run episodes ``seed .. seed+n-1`` of a scenario (given as its JSON dump); one dict per episode.
+    """Run episodes ``seed .. seed+n-1`` of a scenario (given as its JSON dump); one dict per episode
+    (the ``EpisodeResult`` fields plus ``code``, the :func:`code_fingerprint` of the worker).
 
     Module-level and free of state so it can run in a worker process or on a Dask worker.
     """
@@ -333,7 +383,8 @@ def run_chunk(scenario_data: dict[str, Any], seed: int, n: int) -> list[dict[str
 
     scenario = Scenario.model_validate(scenario_data)
     batch = run_batch(scenario, episodes=n, seed=seed, log_episodes=(), chunk=max(n, 1))
-    return [dataclasses.asdict(r) for r in batch.results]
+    code = code_fingerprint()
+    return [{**dataclasses.asdict(r), "code": code} for r in batch.results]
 
 
 def _init_worker(threads: int, parent: int) -> None:
@@ -359,7 +410,7 @@ def _init_worker(threads: int, parent: int) -> None:
     with contextlib.suppress(Exception):
         import numba
 
-        numba.set_num_threads(max(1, min(threads, numba.config.NUMBA_NUM_THREADS)))
+        numba.set_num_threads(max(1, min(threads, int(getattr(numba.config, "NUMBA_NUM_THREADS", threads)))))
 
 
 def default_workers() -> int:
@@ -373,7 +424,7 @@ def default_workers() -> int:
 
 @dataclass
 class SweepProgress:
-    """Counts of a sweep run (also carried by :class:`SweepInterrupted`)."""
+    """Counts of a sweep run (also carried by :class:`SweepInterruptedError`)."""
 
     total: int
     stored_before: int
@@ -385,7 +436,7 @@ class SweepProgress:
         return self.stored_before + self.inserted
 
 
-class SweepInterrupted(Exception):
+class SweepInterruptedError(Exception):
     """Raised by :func:`run_sweep` after a clean stop on Ctrl-C (finished chunks are stored)."""
 
     def __init__(self, progress: SweepProgress) -> None:
@@ -417,7 +468,9 @@ def _iter_local(
         return
     threads = max(1, (os.cpu_count() or 1) // workers)
     ctx = multiprocessing.get_context("spawn")
-    ex = ProcessPoolExecutor(workers, mp_context=ctx, initializer=_init_worker, initargs=(threads, os.getpid()))
+    ex = ProcessPoolExecutor(
+        workers, mp_context=ctx, initializer=_init_worker, initargs=(threads, os.getpid())
+    )
     pending: dict[Future[list[dict[str, Any]]], Chunk] = {}
     queue = list(tasks)
     queue.reverse()
@@ -476,11 +529,21 @@ def run_sweep(
         on_start: called once with ``(episodes to compute, episodes already stored)``.
 
     Raises:
-        SweepInterrupted: on Ctrl-C, after cancelling pending chunks (finished ones are stored).
+        SweepInterruptedError: on Ctrl-C, after cancelling pending chunks (finished ones are stored).
     """
     store.register_sweep(sweep)
     todo, have = missing_chunks(sweep, store)
     state = SweepProgress(total=sweep.total_episodes, stored_before=have)
+    if have:
+        versions = store.code_versions(sweep.cells)
+        other = sum(k for code, k in versions.items() if code != code_fingerprint())
+        if other:
+            log.warning(
+                "warning: %d stored episodes of sweep %s were computed by another version of the simulation "
+                "code; they are kept (use a new --store to recompute everything)",
+                other,
+                sweep.name,
+            )
     if on_start is not None:
         on_start(sum(ch.n for ch in todo), have)
     if not todo:
@@ -507,7 +570,7 @@ def run_sweep(
     except KeyboardInterrupt:
         with contextlib.suppress(BaseException):
             results.close()
-        raise SweepInterrupted(state) from None
+        raise SweepInterruptedError(state) from None
     finally:
         if own_client is not None:
             with contextlib.suppress(Exception):

@@ -26,7 +26,7 @@ def _show_progress(args: argparse.Namespace) -> bool:
 
 def _cmd_sweep(args: argparse.Namespace) -> int:
     from omniform.experiments.sweep import (
-        SweepInterrupted,
+        SweepInterruptedError,
         default_workers,
         list_builtin_sweeps,
         load_sweep,
@@ -46,10 +46,15 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
     sweep = load_sweep(args.sweep)
     chunks = sweep.chunks()
     if args.dry_run:
-        print(f"sweep {sweep.name}: {len(sweep.cells)} cells x {sweep.spec.episodes} episodes, {len(chunks)} chunks")
+        print(
+            f"sweep {sweep.name}: {len(sweep.cells)} cells x {sweep.spec.episodes} episodes, "
+            f"{len(chunks)} chunks"
+        )
         for c in sweep.cells:
-            print(f"  cell {c.index:>3}  {c.label}  seeds {c.seed_base}..{c.seed_base + c.episodes - 1}  "
-                  f"hash {c.scenario_hash[:12]}")
+            print(
+                f"  cell {c.index:>3}  {c.label}  seeds {c.seed_base}..{c.seed_base + c.episodes - 1}  "
+                f"hash {c.scenario_hash[:12]}"
+            )
         return 0
     from tqdm import tqdm
 
@@ -57,21 +62,45 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
 
     show = _show_progress(args)
     workers = args.workers if args.workers is not None else default_workers()
-    where = f"scheduler {args.scheduler}" if args.scheduler else f"{workers} worker{'s' if workers != 1 else ''}"
+    where = (
+        f"scheduler {args.scheduler}" if args.scheduler else f"{workers} worker{'s' if workers != 1 else ''}"
+    )
     bars: list[Any] = []
 
     def on_start(todo: int, have: int) -> None:
-        log.info("sweep %s: %d cells, %d episodes (%d stored, %d to run) on %s",
-                 sweep.name, len(sweep.cells), sweep.total_episodes, have, todo, where)
-        bars.append(tqdm(total=sweep.total_episodes, initial=have, desc=sweep.name, unit="ep",
-                         file=sys.stderr, disable=not show, smoothing=0.1))
+        log.info(
+            "sweep %s: %d cells, %d episodes (%d stored, %d to run) on %s",
+            sweep.name,
+            len(sweep.cells),
+            sweep.total_episodes,
+            have,
+            todo,
+            where,
+        )
+        bars.append(
+            tqdm(
+                total=sweep.total_episodes,
+                initial=have,
+                desc=sweep.name,
+                unit="ep",
+                file=sys.stderr,
+                disable=not show,
+                smoothing=0.1,
+            )
+        )
 
     t0 = time.perf_counter()
     with ResultStore(args.store) as store:
         try:
-            state = run_sweep(sweep, store, workers=workers, scheduler=args.scheduler,
-                              progress=lambda n: bars[0].update(n), on_start=on_start)
-        except SweepInterrupted as stop:
+            state = run_sweep(
+                sweep,
+                store,
+                workers=workers,
+                scheduler=args.scheduler,
+                progress=lambda n: bars[0].update(n),
+                on_start=on_start,
+            )
+        except SweepInterruptedError as stop:
             if bars:
                 bars[0].close()
             again = ["omniform", "sweep", args.sweep, "--store", args.store]
@@ -79,15 +108,21 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
                 again += ["--workers", str(args.workers)]
             if args.scheduler:
                 again += ["--scheduler", args.scheduler]
-            print(f"interrupted: {stop.progress.stored}/{stop.progress.total} episodes stored in {args.store}; "
-                  f"resume with: {shlex.join(again)}", file=sys.stderr)
+            print(
+                f"interrupted: {stop.progress.stored}/{stop.progress.total} episodes stored in {args.store}; "
+                f"resume with: {shlex.join(again)}",
+                file=sys.stderr,
+            )
             return 130
         finally:
             if bars:
                 bars[0].close()
     wall = time.perf_counter() - t0
-    print(f"sweep {sweep.name}: {len(sweep.cells)} cells, {state.stored}/{state.total} episodes in {args.store} "
-          f"({state.computed} run now in {wall:.1f} s)")
+    print(
+        f"sweep {sweep.name}: {len(sweep.cells)} cells, {state.stored}/{state.total} episodes "
+        f"in {args.store} "
+        f"({state.computed} run now in {wall:.1f} s)"
+    )
     print(f"tables: omniform report {shlex.quote(args.store)}")
     return 0
 
@@ -131,12 +166,19 @@ def add_subcommands(sub: Any) -> None:
     p = sub.add_parser("sweep", help="run a parameter sweep into a results store (resumable)")
     p.add_argument("sweep", nargs="?", help="a built-in sweep name (see --list) or a sweep YAML file")
     p.add_argument("--store", default=DEFAULT_STORE, help=f"SQLite results store (default {DEFAULT_STORE})")
-    p.add_argument("--workers", "-j", type=int, metavar="K",
-                   help="local worker processes (default min(2, cpu count); 1 runs inline)")
+    p.add_argument(
+        "--workers",
+        "-j",
+        type=int,
+        metavar="K",
+        help="local worker processes (default min(2, cpu count); 1 runs inline)",
+    )
     p.add_argument("--scheduler", metavar="tcp://HOST:PORT", help="run the chunks on this Dask scheduler")
     p.add_argument("--list", action="store_true", help="list the built-in sweeps")
     p.add_argument("--dry-run", action="store_true", help="validate, print the cells and exit")
-    p.add_argument("--progress", action="store_true", help="show the progress bar even when stderr is not a terminal")
+    p.add_argument(
+        "--progress", action="store_true", help="show the progress bar even when stderr is not a terminal"
+    )
     p.add_argument("--quiet", "-q", action="store_true", help="no progress bar")
     p.set_defaults(func=_cmd_sweep)
 
@@ -147,20 +189,41 @@ def add_subcommands(sub: Any) -> None:
     p.add_argument("--no-plots", action="store_true", help="no heatmap PNGs")
     p.set_defaults(func=_cmd_report)
 
-    p = sub.add_parser("tune", help="search controller gains with Optuna (TPE) for success, then formation RMSE")
+    p = sub.add_parser(
+        "tune", help="search controller gains with Optuna (TPE) for success, then formation RMSE"
+    )
     p.add_argument("scenario", help="a built-in scenario name or a YAML file")
-    p.add_argument("--trials", "-t", type=int, required=True, help="total trials of the study (resumed studies count theirs)")
+    p.add_argument(
+        "--trials",
+        "-t",
+        type=int,
+        required=True,
+        help="total trials of the study (resumed studies count theirs)",
+    )
     p.add_argument("--episodes", "-n", type=int, default=100, help="episodes per trial (default 100)")
-    p.add_argument("--seed", type=int, default=0, help="base seed of the episodes and of the sampler (default 0)")
-    p.add_argument("--param", action="append", metavar="NAME=LO:HI[:log]",
-                   help="a gain (c_f, c_p, c_i, c_d, c_alpha, c_zeta) or dotted scenario key to search "
-                        "(repeatable; default c_f, c_p, c_i, c_alpha, c_zeta)")
+    p.add_argument(
+        "--seed", type=int, default=0, help="base seed of the episodes and of the sampler (default 0)"
+    )
+    p.add_argument(
+        "--param",
+        action="append",
+        metavar="NAME=LO:HI[:log]",
+        help="a gain (c_f, c_p, c_i, c_d, c_alpha, c_zeta) or dotted scenario key to search "
+        "(repeatable; default c_f, c_p, c_i, c_alpha, c_zeta)",
+    )
     p.add_argument("--set", action="append", metavar="KEY=VALUE", help="override a scenario key (repeatable)")
     p.add_argument("--storage", help="Optuna storage URL, e.g. sqlite:///tune.db (makes the study resumable)")
     p.add_argument("--study", help="study name (default: derived from the scenario and the search space)")
-    p.add_argument("--validate", type=int, default=0, metavar="B",
-                   help="re-run the best gains on B fresh seeds after the search (default 0 = off)")
-    p.add_argument("--progress", action="store_true", help="show the progress bar even when stderr is not a terminal")
+    p.add_argument(
+        "--validate",
+        type=int,
+        default=0,
+        metavar="B",
+        help="re-run the best gains on B fresh seeds after the search (default 0 = off)",
+    )
+    p.add_argument(
+        "--progress", action="store_true", help="show the progress bar even when stderr is not a terminal"
+    )
     p.add_argument("--quiet", "-q", action="store_true", help="no progress bar")
     p.set_defaults(func=_cmd_tune)
 
@@ -179,7 +242,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     from omniform.simulation.starts import StartError
 
     args = build_parser().parse_args(argv)
-    logging.basicConfig(level=logging.DEBUG if args.verbose else logging.INFO, format="%(message)s", stream=sys.stderr)
+    logging.basicConfig(
+        level=logging.DEBUG if args.verbose else logging.INFO, format="%(message)s", stream=sys.stderr
+    )
     logging.getLogger("matplotlib").setLevel(logging.WARNING)
     try:
         return int(args.func(args))

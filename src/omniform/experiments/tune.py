@@ -78,7 +78,11 @@ def parse_param(text: str) -> ParamSpec:
         import difflib
 
         close = difflib.get_close_matches(name, GAINS, n=1, cutoff=0.6)
-        hint = f"; did you mean '{close[0]}'?" if close else f" (gains: {', '.join(GAINS)}, or a dotted scenario key)"
+        hint = (
+            f"; did you mean '{close[0]}'?"
+            if close
+            else f" (gains: {', '.join(GAINS)}, or a dotted scenario key)"
+        )
         raise ValueError(f"--param {text!r}: unknown parameter {name!r}{hint}")
     return ParamSpec(short_name(key), key, low, high, log)
 
@@ -210,20 +214,30 @@ def tune(
     if remaining:
         from tqdm import tqdm
 
-        with tqdm(total=trials, initial=len(finished), desc=study_name, unit="trial", file=sys.stderr,
-                  disable=not progress) as bar:
+        with tqdm(
+            total=trials,
+            initial=len(finished),
+            desc=study_name,
+            unit="trial",
+            file=sys.stderr,
+            disable=not progress,
+        ) as bar:
             study.optimize(objective, n_trials=remaining, callbacks=[lambda _s, _t: bar.update(1)])
     best = study.best_trial
     ev = Evaluation(
-        int(best.user_attrs["successes"]), int(best.user_attrs["episodes"]),
-        float(best.user_attrs["median_formation_rmse"]), seed,
+        int(best.user_attrs["successes"]),
+        int(best.user_attrs["episodes"]),
+        float(best.user_attrs["median_formation_rmse"]),
+        seed,
     )
     baseline = None
     for t in study.trials:
         if t.user_attrs.get("baseline") and t.state == optuna.trial.TrialState.COMPLETE:
             baseline = Evaluation(
-                int(t.user_attrs["successes"]), int(t.user_attrs["episodes"]),
-                float(t.user_attrs["median_formation_rmse"]), seed,
+                int(t.user_attrs["successes"]),
+                int(t.user_attrs["episodes"]),
+                float(t.user_attrs["median_formation_rmse"]),
+                seed,
             )
     validation = None
     best_params = {p.name: float(best.params[p.name]) for p in space}
@@ -232,23 +246,34 @@ def tune(
         validation = evaluate(scenario, validate, seed + episodes)
     n_done = sum(1 for t in study.trials if t.state == optuna.trial.TrialState.COMPLETE)
     return TuneResult(
-        study_name=study_name, storage=storage, trials=n_done, best_number=best.number, best_params=best_params,
-        keys={p.name: p.key for p in space}, best=ev, baseline=baseline, validation=validation,
+        study_name=study_name,
+        storage=storage,
+        trials=n_done,
+        best_number=best.number,
+        best_params=best_params,
+        keys={p.name: p.key for p in space},
+        best=ev,
+        baseline=baseline,
+        validation=validation,
     )
 
 
 def _line(label: str, ev: Evaluation) -> str:
     lo, hi = ev.interval
-    return (f"{label}: {ev.successes}/{ev.episodes} = {100 * ev.rate:.1f} % [Wilson 95 %: {100 * lo:.1f}, "
-            f"{100 * hi:.1f}] (seeds {ev.seed}..{ev.seed + ev.episodes - 1}), "
-            f"median formation RMSE {ev.median_formation_rmse:.4f} m")
+    return (
+        f"{label}: {ev.successes}/{ev.episodes} = {100 * ev.rate:.1f} % [Wilson 95 %: {100 * lo:.1f}, "
+        f"{100 * hi:.1f}] (seeds {ev.seed}..{ev.seed + ev.episodes - 1}), "
+        f"median formation RMSE {ev.median_formation_rmse:.4f} m"
+    )
 
 
 def format_result(res: TuneResult) -> str:
     """The terminal summary of a study."""
     where = f" in {res.storage}" if res.storage else " (in memory: pass --storage to make it resumable)"
-    lines = [f"study {res.study_name}{where}: {res.trials} trials",
-             f"best trial {res.best_number}: objective {res.best.objective:.4f}"]
+    lines = [
+        f"study {res.study_name}{where}: {res.trials} trials",
+        f"best trial {res.best_number}: objective {res.best.objective:.4f}",
+    ]
     for name, v in res.best_params.items():
         lines.append(f"  {res.keys[name]} = {v:.6g}")
     lines.append(_line("success", res.best))

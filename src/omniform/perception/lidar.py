@@ -29,6 +29,7 @@ from dataclasses import dataclass
 
 import numpy as np
 from numba import njit, prange
+from scipy.special import ndtri
 
 from omniform.world.geometry import KIND_CIRCLE, KIND_POLYGON
 
@@ -130,6 +131,12 @@ _S31 = np.uint64(31)
 _S32 = np.uint64(32)
 _LO32 = np.uint64(0xFFFFFFFF)
 _INV32 = 1.0 / 4294967296.0
+
+# standard normal quantiles on a uniform grid; a uniform u maps to the linear interpolation at
+# u·cells, which is the normal distribution truncated at ±3.8σ (exact to the table's resolution)
+_NORMAL_CELLS = 4096
+NORMAL_TABLE = ndtri(np.clip(np.arange(_NORMAL_CELLS + 1) / _NORMAL_CELLS, 0.25 / _NORMAL_CELLS,
+                             1.0 - 0.25 / _NORMAL_CELLS))
 
 
 @njit(cache=True, inline="always", error_model="numpy")
@@ -284,6 +291,7 @@ def _scan_kernel(
     dropout: float,
     seeds: np.ndarray,
     step: np.uint64,
+    normal_table: np.ndarray,
     out: np.ndarray,
 ) -> None:
     B = positions.shape[0]
@@ -349,45 +357,27 @@ def _scan_kernel(
                 if t < min_range or t > max_range:
                     row[j] = np.inf
             continue
-        # one hash per pair of beams: two 32-bit uniforms → two Box–Muller normals;
-        # a second hash gives the two dropout uniforms
+        # one hash per beam: 32 bits for the dropout, 32 bits for the Gaussian (inverse-CDF table)
         base = _mix64(seeds[b] ^ _mix64(step * _GOLDEN + _GOLDEN))
-        pair0 = np.uint64(i * ((beams + 1) // 2))
-        for p in range((beams + 1) // 2):
-            j0 = 2 * p
-            j1 = j0 + 1
-            t0 = row[j0]
-            t1 = row[j1] if j1 < beams else np.inf
-            if t0 > max_range and t1 > max_range:
-                row[j0] = np.inf
-                if j1 < beams:
-                    row[j1] = np.inf
+        row0 = np.uint64(i * beams + 1)
+        for j in range(beams):
+            t = row[j]
+            if t > max_range:
+                row[j] = np.inf
                 continue
-            h = _mix64(base + (pair0 + np.uint64(p + 1)) * _GOLDEN)
-            g = _mix64(h ^ _M1)
-            z0 = 0.0
-            z1 = 0.0
+            h = _mix64(base + (row0 + np.uint64(j)) * _GOLDEN)
+            if _unit32(h >> _S32) < dropout:
+                row[j] = np.inf
+                continue
             if noise_sd_rel > 0.0:
-                rad = math.sqrt(-2.0 * math.log(_unit32(h >> _S32)))
-                th = TWO_PI * _unit32(h & _LO32)
-                z0 = rad * math.cos(th)
-                z1 = rad * math.sin(th)
-            d0 = _unit32(g >> _S32) < dropout
-            d1 = _unit32(g & _LO32) < dropout
-            row[j0] = _measure(t0, z0, d0, noise_sd_rel, min_range, max_range)
-            if j1 < beams:
-                row[j1] = _measure(t1, z1, d1, noise_sd_rel, min_range, max_range)
-
-
-@njit(cache=True, inline="always", error_model="numpy")
-def _measure(t: float, z: float, drop: bool, noise_sd_rel: float, min_range: float, max_range: float) -> float:
-    """The reported range for true range t, standard normal z and the dropout flag."""
-    if t > max_range or drop:
-        return np.inf
-    m = t + noise_sd_rel * t * z
-    if m < min_range or m > max_range:
-        return np.inf
-    return m
+                x = _unit32(h & _LO32) * _NORMAL_CELLS
+                c = int(x)
+                z = normal_table[c] + (x - c) * (normal_table[c + 1] - normal_table[c])
+                t = t + noise_sd_rel * t * z
+            if t < min_range or t > max_range:
+                row[j] = np.inf
+            else:
+                row[j] = t
 
 
 def episode_seeds(rng: np.random.Generator, episodes: int) -> np.ndarray:
@@ -471,7 +461,7 @@ def scan(
         float(cfg.mount_offset[0]), float(cfg.mount_offset[1]), float(cfg.mount_yaw),
         cfg.first_angle, cfg.angle_increment, float(cfg.min_range), float(cfg.max_range),
         float(cfg.shroud_radius), float(cfg.noise_sd_rel), float(cfg.dropout),
-        np.ascontiguousarray(sd), np.uint64(step), res,
+        np.ascontiguousarray(sd), np.uint64(step), NORMAL_TABLE, res,
     )
     return res
 

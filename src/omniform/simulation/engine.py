@@ -173,7 +173,13 @@ def run_batch(
         A :class:`BatchResult` with one :class:`EpisodeResult` per episode.
     """
     s = scenario
+    if s.controller.type != "reactive":  # type: ignore[attr-defined]
+        raise ValueError(f"controller.type {s.controller.type!r} is not available in this version; use 'reactive'")  # type: ignore[attr-defined]
+    if s.sensing.mode != "ideal":  # type: ignore[attr-defined]
+        raise ValueError(f"sensing.mode {s.sensing.mode!r} is not available in the batch engine yet; use 'ideal'")  # type: ignore[attr-defined]
     b_total = int(episodes if episodes is not None else s.sim.episodes)  # type: ignore[attr-defined]
+    if b_total < 1:
+        raise ValueError("the number of episodes must be at least 1")
     base = int(seed if seed is not None else s.sim.seed)  # type: ignore[attr-defined]
     c = compile_scenario(s)
     t0 = time.perf_counter()
