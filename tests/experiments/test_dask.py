@@ -13,9 +13,9 @@ def test_dask_cluster_rows_equal_local(small_sweep: Path, small_store: Path, tmp
 
     sweep = load_sweep(small_sweep)
     db = tmp_path / "dask.db"
-    with LocalCluster(n_workers=1, processes=False, threads_per_worker=1, dashboard_address=None) as cluster:
-        with ResultStore(db) as store:
-            state = run_sweep(sweep, store, scheduler=cluster.scheduler_address)
+    cluster = LocalCluster(n_workers=1, processes=False, threads_per_worker=1, dashboard_address=None)
+    with cluster, ResultStore(db) as store:
+        state = run_sweep(sweep, store, scheduler=cluster.scheduler_address)
     assert state.inserted == sweep.total_episodes
     with ResultStore(db) as a, ResultStore(small_store) as b:
         assert a.all_rows() == b.all_rows()

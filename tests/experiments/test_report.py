@@ -5,6 +5,7 @@ from __future__ import annotations
 import csv
 import sqlite3
 from pathlib import Path
+from typing import Any
 
 import pytest
 
@@ -13,7 +14,7 @@ from omniform.experiments.store import ResultStore
 from omniform.experiments.sweep_cli import main
 
 
-def _sql(db: Path, query: str, *args: object) -> list[tuple[object, ...]]:
+def _sql(db: Path, query: str, *args: object) -> list[tuple[Any, ...]]:
     con = sqlite3.connect(str(db))
     try:
         return con.execute(query, args).fetchall()
@@ -57,9 +58,14 @@ def test_report_tables_equal_sql_counts(small_store: Path, tmp_path: Path) -> No
             assert body["total"][i] == f"{k}/{n}"
             for c_f in (8, 10):
                 cell = next(
-                    c.cell for c in cells.values()
-                    if c.params == {"controller.gains.c_f": c_f, "controller.gains.c_alpha": alpha,
-                                    "controller.variant": variant}
+                    c.cell
+                    for c in cells.values()
+                    if c.params
+                    == {
+                        "controller.gains.c_f": c_f,
+                        "controller.gains.c_alpha": alpha,
+                        "controller.variant": variant,
+                    }
                 )
                 assert body[str(c_f)][i] == str(per_cell[cell][0])  # full cells show the bare count
         assert body["rate [Wilson 95 %]"][0].endswith("]")
@@ -67,7 +73,8 @@ def test_report_tables_equal_sql_counts(small_store: Path, tmp_path: Path) -> No
 
     rmse = _sql(
         small_store,
-        "SELECT cell, AVG(json_extract(distance_rmse_to_robot0, '$[0]')) FROM episodes GROUP BY cell ORDER BY cell",
+        "SELECT cell, AVG(json_extract(distance_rmse_to_robot0, '$[0]')) FROM episodes "
+        "GROUP BY cell ORDER BY cell",
     )
     with (out / "small_robustness.csv").open(encoding="utf-8") as f:
         rob = list(csv.reader(f))

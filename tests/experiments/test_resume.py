@@ -41,20 +41,31 @@ def _count(db: Path) -> int:
 
 def _start(sweep: Path, db: Path, workers: int) -> subprocess.Popen[str]:
     env = dict(os.environ, NUMBA_NUM_THREADS="1")
-    cmd = [sys.executable, "-m", "omniform.experiments.sweep_cli", "sweep", str(sweep), "--store", str(db),
-           "--workers", str(workers)]
+    cmd = [
+        sys.executable,
+        "-m",
+        "omniform.experiments.sweep_cli",
+        "sweep",
+        str(sweep),
+        "--store",
+        str(db),
+        "--workers",
+        str(workers),
+    ]
     return subprocess.Popen(cmd, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
 
 
-def _wait_part_filled(proc: subprocess.Popen[str], db: Path, low: int, total: int, timeout: float = 60) -> int:
-    end = time.monotonic() + timeout
+def _wait_part_filled(proc: subprocess.Popen[str], db: Path, low: int, total: int) -> int:
+    end = time.monotonic() + 60.0
     while time.monotonic() < end:
         n = _count(db)
         if low <= n < total:
             return n
         if proc.poll() is not None:
-            out, err = proc.communicate()
-            pytest.fail(f"sweep ended (rc {proc.returncode}) with {n}/{total} rows before it could be stopped\n{err}")
+            _, err = proc.communicate()
+            pytest.fail(
+                f"sweep ended (rc {proc.returncode}) with {n}/{total} rows before it was stopped\n{err}"
+            )
         time.sleep(0.005)
     proc.kill()
     pytest.fail("no rows appeared in time")
@@ -103,7 +114,7 @@ def test_ctrl_c_stops_cleanly(tmp_path: Path) -> None:
     proc = _start(sweep_file, db, workers=2)
     _wait_part_filled(proc, db, 2, 40)
     proc.send_signal(signal.SIGINT)
-    out, err = proc.communicate(timeout=60)
+    _, err = proc.communicate(timeout=60)
     assert proc.returncode == 130, err
     assert "interrupted:" in err and "resume with: omniform sweep" in err
     n = _count(db)

@@ -16,12 +16,21 @@ def test_cells_seeds_and_chunks(small_sweep: Path) -> None:
     assert sw.name == "small"
     assert len(sw.cells) == 8 and sw.total_episodes == 96
     c3 = sw.cells[3]
-    assert c3.params == {"controller.gains.c_f": 8, "controller.gains.c_alpha": 400, "controller.variant": "default"}
+    assert c3.params == {
+        "controller.gains.c_f": 8,
+        "controller.gains.c_alpha": 400,
+        "controller.variant": "default",
+    }
     assert c3.seed_base == 5 + 3 * 12  # per_cell: offset
     expected = load_scenario(
         "thesis-numerical",
-        ["robots.start_noise_sd=1.0", "sim.t_max=100", "controller.gains.c_f=8", "controller.gains.c_alpha=400",
-         "controller.variant=default"],
+        [
+            "robots.start_noise_sd=1.0",
+            "sim.t_max=100",
+            "controller.gains.c_f=8",
+            "controller.gains.c_alpha=400",
+            "controller.variant=default",
+        ],
     )
     assert c3.scenario_hash == scenario_hash(expected)
     chunks = [ch for ch in sw.chunks() if ch.cell == 3]
@@ -88,8 +97,9 @@ def test_other_errors() -> None:
 
 def test_cli_bad_file_exit_2(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     p = tmp_path / "bad.yaml"
-    p.write_text("base: thesis-numerical\ngrid: {controller.gains.c_ff: [8]}\nepisodes: 3\n", encoding="utf-8")
+    p.write_text("base: thesis-numerical\ngrid: {controller.gains.c_ff: [8]}\nepisodes: 3\n", "utf-8")
     assert main(["sweep", str(p), "--store", str(tmp_path / "r.db")]) == 2
     err = capsys.readouterr().err
-    assert "error: invalid sweep" in err and "grid.controller.gains.c_ff: unknown key; did you mean 'c_f'?" in err
+    assert "error: invalid sweep" in err
+    assert "grid.controller.gains.c_ff: unknown key; did you mean 'c_f'?" in err
     assert not (tmp_path / "r.db").exists()

@@ -15,10 +15,11 @@ OVERRIDES = ["robots.start_noise_sd=1.0", "sim.t_max=80"]
 def test_tune_resumes_from_storage(tmp_path: Path) -> None:
     storage = f"sqlite:///{tmp_path / 'tune.db'}"
     params = [parse_param("c_f=5:15"), parse_param("c_alpha=200:600:log")]
-    first = tune("thesis-numerical", trials=3, episodes=6, params=params, overrides=OVERRIDES, storage=storage)
+    kw = {"episodes": 6, "params": params, "overrides": OVERRIDES, "storage": storage}
+    first = tune("thesis-numerical", trials=3, **kw)  # type: ignore[arg-type]
     assert first.trials == 3 and first.baseline is not None
-    assert first.baseline.successes <= first.best.successes or first.baseline.objective <= first.best.objective
-    again = tune("thesis-numerical", trials=4, episodes=6, params=params, overrides=OVERRIDES, storage=storage)
+    assert first.best.objective >= first.baseline.objective
+    again = tune("thesis-numerical", trials=4, **kw)  # type: ignore[arg-type]
     assert again.study_name == first.study_name and again.trials == 4
     assert again.best.objective >= first.best.objective
     assert again.best.interval == wilson_interval(again.best.successes, 6)

@@ -1,0 +1,289 @@
+"""Neighbour detection and tracking from one robot's scan clusters, in the robot's own frame.
+
+A neighbour is seen as an arc of its lidar shroud (a cylinder of known radius). Per scan:
+
+1. *Candidates*: clusters that fit a small circle (extent ≤ 2·shroud radius + margin).
+2. *Centre*: least-squares fit of a circle with the known radius to the cluster's points,
+   started from the mean point pushed outward along its bearing by the radius (the returns lie
+   on the near side of the shroud).
+3. *Association*: every tracked neighbour has a prediction (last estimate plus its smoothed
+   per-scan displacement, moved by the robot's own motion when given); candidates are assigned
+   to predictions by minimum total distance (Hungarian, ``scipy.optimize.linear_sum_assignment``)
+   inside a gate. Lost neighbours are re-acquired afterwards from the remaining candidates, near
+   their stale estimate or their formation prior, inside a wider gate.
+4. *State*: a neighbour unmatched for fewer than ``lost_after`` scans is COASTING (its prediction
+   is reported, still valid), then LOST (its last estimate is kept as a stale value, not valid),
+   and RECOVERED on the scan it is matched again.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass
+from enum import IntEnum
+
+import numpy as np
+from scipy.optimize import linear_sum_assignment
+
+from omniform.perception.clustering import Cluster
+
+__all__ = [
+    "NeighbourEstimate",
+    "NeighbourState",
+    "NeighbourTracker",
+    "TrackerParams",
+    "fit_known_circle",
+    "robot_candidates",
+]
+
+_INFEASIBLE = 1e9
+
+
+class NeighbourState(IntEnum):
+    """Per-neighbour track state."""
+
+    TRACKED = 0  # matched this scan
+    COASTING = 1  # unmatched for < lost_after scans: the prediction is reported (valid)
+    LOST = 2  # unmatched for >= lost_after scans (or never seen): stale estimate, not valid
+    RECOVERED = 3  # matched this scan after having been LOST
+
+
+@dataclass(frozen=True)
+class TrackerParams:
+    """Neighbour tracking parameters (lengths in m).
+
+    Attributes:
+        shroud_radius: radius of the other robots' lidar shrouds.
+        margin: a robot candidate's extent may exceed the shroud diameter by this much (noise).
+        gate: largest distance between a prediction and a matched centre.
+        recover_gate: the same for re-acquiring a LOST (or not yet seen) neighbour.
+        lost_after: consecutive unmatched scans before a neighbour is LOST.
+        velocity_gain: smoothing of the per-scan displacement estimate (0 = constant position).
+        max_step: cap on the predicted displacement per scan.
+    """
+
+    shroud_radius: float = 0.1
+    margin: float = 0.08
+    gate: float = 0.5
+    recover_gate: float = 0.8
+    lost_after: int = 3
+    velocity_gain: float = 0.5
+    max_step: float = 0.3
+
+
+@dataclass(frozen=True)
+class NeighbourEstimate:
+    """Output of :meth:`NeighbourTracker.update`, one row per tracked neighbour.
+
+    Attributes:
+        ids: (K,) robot indices of the neighbours, in the order given to the tracker.
+        rel: (K, 2) estimated p_j − p_i in the robot frame in m (stale for LOST rows).
+        valid: (K,) bool, whether ``rel`` is current (TRACKED, RECOVERED or COASTING).
+        states: (K,) :class:`NeighbourState` values.
+        cluster: (K,) index of the matched cluster in this scan's cluster list, −1 if none.
+        misses: (K,) consecutive unmatched scans.
+    """
+
+    ids: np.ndarray
+    rel: np.ndarray
+    valid: np.ndarray
+    states: np.ndarray
+    cluster: np.ndarray
+    misses: np.ndarray
+
+
+def fit_known_circle(points: np.ndarray, radius: float, iterations: int = 10) -> np.ndarray:
+    """Centre (2,) of the circle of the given radius that best fits ``points`` (robot frame).
+
+    Gauss–Newton on the residuals ‖p_k − c‖ − radius, started from the mean point pushed outward
+    (away from the sensor at the origin) by ``radius``; one point gives that start value itself.
+    """
+    pts = np.asarray(points, dtype=np.float64).reshape(-1, 2)
+    m = pts.mean(axis=0)
+    n = float(np.hypot(*m))
+    c0 = m + radius * m / n if n > 1e-12 else m
+    if pts.shape[0] < 2 or radius <= 0.0:
+        return c0
+    c = c0.copy()
+    for _ in range(iterations):
+        d = pts - c
+        dist = np.hypot(d[:, 0], d[:, 1])
+        dist = np.where(dist < 1e-12, 1e-12, dist)
+        res = dist - radius
+        J = -d / dist[:, None]
+        A = J.T @ J + 1e-9 * np.eye(2)
+        step = np.linalg.solve(A, -J.T @ res)
+        c = c + step
+        if float(np.hypot(*step)) < 1e-7:
+            break
+    # a diverged fit (too few points, collinear noise) falls back to the start value
+    if not np.all(np.isfinite(c)) or float(np.hypot(*(c - c0))) > 2.0 * radius:
+        return c0
+    return np.asarray(c)
+
+
+def robot_candidates(clusters: Sequence[Cluster], shroud_radius: float, margin: float) -> list[int]:
+    """Indices of the clusters small enough to be another robot's shroud."""
+    limit = 2.0 * shroud_radius + margin
+    return [k for k, c in enumerate(clusters) if c.extent <= limit]
+
+
+def _rot(a: float) -> np.ndarray:
+    c, s = np.cos(a), np.sin(a)
+    return np.array([[c, -s], [s, c]])
+
+
+class NeighbourTracker:
+    """Keeps the identity of any number of neighbours of one robot through a run.
+
+    Args:
+        ids: robot indices of the neighbours to track. Track every other robot of the formation,
+            not only graph neighbours, so teammates are not mistaken for obstacles; use the graph
+            neighbours' rows in the controller.
+        predicted_rel: (K, 2) their expected p_j − p_i in the robot frame at the start (the desired
+            formation p*_j − p*_i, rotated into the robot frame).
+        params: tracking parameters.
+    """
+
+    def __init__(self, ids: Sequence[int], predicted_rel: np.ndarray, params: TrackerParams | None = None):
+        self.params = TrackerParams() if params is None else params
+        self.ids = np.asarray(list(ids), dtype=np.int64)
+        prior = np.asarray(predicted_rel, dtype=np.float64).reshape(-1, 2)
+        if prior.shape[0] != self.ids.shape[0]:
+            raise ValueError(f"{self.ids.shape[0]} neighbour ids but {prior.shape[0]} predicted positions")
+        self.prior = prior.copy()
+        self.reset()
+
+    @classmethod
+    def from_formation(
+        cls,
+        robot: int,
+        neighbours: Sequence[int],
+        desired: np.ndarray,
+        heading: float = 0.0,
+        params: TrackerParams | None = None,
+    ) -> NeighbourTracker:
+        """A tracker for ``robot`` whose predictions are the desired offsets p*_j − p*_i.
+
+        Args:
+            desired: (N, 2) desired positions of the formation in the world frame.
+            heading: the robot's initial yaw in rad (world → robot frame rotation).
+        """
+        d = np.asarray(desired, dtype=np.float64)
+        nb = list(neighbours)
+        rel = d[nb] - d[robot] if nb else np.zeros((0, 2))
+        return cls(nb, rel @ _rot(heading), params)  # row-vector form of R(−heading)·v
+
+    @property
+    def size(self) -> int:
+        return int(self.ids.shape[0])
+
+    def reset(self) -> None:
+        """Back to the start: every neighbour LOST (not yet seen) at its formation prior."""
+        k = self.size
+        self.est = self.prior.copy()
+        self.vel = np.zeros((k, 2))
+        self.states = np.full(k, int(NeighbourState.LOST), dtype=np.int64)
+        self.misses = np.full(k, self.params.lost_after, dtype=np.int64)
+        self.seen = np.zeros(k, dtype=bool)
+        self.yaw = 0.0  # accumulated own rotation since the start (rotates the prior)
+
+    def _move(self, own_motion: Sequence[float] | np.ndarray | None) -> np.ndarray:
+        """Apply the robot's own motion (dx, dy, dyaw in the previous robot frame); returns the
+        previous estimates expressed in the new frame."""
+        if own_motion is None:
+            return self.est.copy()
+        dx, dy, dyaw = (float(v) for v in own_motion)
+        inv = _rot(dyaw)  # rows @ R(dyaw) = R(−dyaw) applied to each row
+        self.vel = self.vel @ inv
+        self.yaw += dyaw
+        return np.asarray((self.est - np.array([dx, dy])) @ inv)
+
+    def update(
+        self,
+        clusters: Sequence[Cluster],
+        own_motion: Sequence[float] | np.ndarray | None = None,
+        candidates: Sequence[int] | None = None,
+    ) -> NeighbourEstimate:
+        """Associate this scan's clusters with the neighbours.
+
+        Args:
+            clusters: the scan's clusters (:func:`~omniform.perception.clustering.cluster_scan`).
+            own_motion: the robot's displacement (dx, dy) and rotation dyaw since the previous scan,
+                in the previous robot frame (odometry); without it neighbours are predicted with
+                their relative velocity only.
+            candidates: indices of robot-candidate clusters; by default :func:`robot_candidates`.
+        """
+        p = self.params
+        k = self.size
+        moved = self._move(own_motion)
+        step = self.vel.copy()
+        norm = np.hypot(step[:, 0], step[:, 1])
+        over = norm > p.max_step
+        step[over] *= (p.max_step / norm[over])[:, None]
+        pred = moved + step
+        prior_now = self.prior @ _rot(self.yaw)
+
+        cand = robot_candidates(clusters, p.shroud_radius, p.margin) if candidates is None else list(candidates)
+        centres = np.array([fit_known_circle(clusters[c].points, p.shroud_radius) for c in cand]).reshape(-1, 2)
+        matched = np.full(k, -1, dtype=np.int64)  # index into cand
+        taken = np.zeros(len(cand), dtype=bool)
+
+        active = np.flatnonzero(self.states != NeighbourState.LOST)
+        lost = np.flatnonzero(self.states == NeighbourState.LOST)
+        for rows, refs, gate in (
+            (active, [pred], p.gate),
+            (lost, [moved, prior_now], p.recover_gate),
+        ):
+            free = np.flatnonzero(~taken)
+            if rows.size == 0 or free.size == 0:
+                continue
+            cost = np.full((rows.size, free.size), np.inf)
+            for ref in refs:
+                diff = ref[rows][:, None, :] - centres[free][None, :, :]
+                cost = np.minimum(cost, np.hypot(diff[..., 0], diff[..., 1]))
+            feasible = cost <= gate
+            if not feasible.any():
+                continue
+            r_idx, c_idx = linear_sum_assignment(np.where(feasible, cost, _INFEASIBLE))
+            for a, b in zip(r_idx, c_idx, strict=True):
+                if feasible[a, b]:
+                    matched[rows[a]] = free[b]
+                    taken[free[b]] = True
+
+        new_states = np.empty(k, dtype=np.int64)
+        cluster_of = np.full(k, -1, dtype=np.int64)
+        for j in range(k):
+            if matched[j] >= 0:
+                meas = centres[matched[j]]
+                if self.states[j] != NeighbourState.LOST:
+                    disp = meas - moved[j]
+                    self.vel[j] = (1.0 - p.velocity_gain) * self.vel[j] + p.velocity_gain * disp
+                else:
+                    self.vel[j] = 0.0
+                was_lost = self.states[j] == NeighbourState.LOST and self.seen[j]
+                new_states[j] = NeighbourState.RECOVERED if was_lost else NeighbourState.TRACKED
+                self.est[j] = meas
+                self.misses[j] = 0
+                self.seen[j] = True
+                cluster_of[j] = cand[matched[j]]
+            else:
+                self.misses[j] += 1
+                if self.misses[j] >= p.lost_after:
+                    new_states[j] = NeighbourState.LOST
+                    self.est[j] = moved[j]  # stale: only the robot's own (known) motion applied
+                    self.vel[j] = 0.0
+                else:
+                    new_states[j] = NeighbourState.COASTING
+                    self.est[j] = pred[j]
+                    self.vel[j] *= 0.5
+        self.states = new_states
+        valid = new_states != NeighbourState.LOST
+        return NeighbourEstimate(
+            ids=self.ids.copy(),
+            rel=self.est.copy(),
+            valid=valid,
+            states=new_states.copy(),
+            cluster=cluster_of,
+            misses=self.misses.copy(),
+        )
