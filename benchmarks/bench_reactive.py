@@ -17,8 +17,8 @@ import os
 import platform
 import time
 
-import numpy as np
 import numba
+import numpy as np
 
 from omniform.config import load_scenario
 from omniform.simulation.engine import run_batch
@@ -105,14 +105,18 @@ def main() -> None:
     args = ap.parse_args()
     s = load_scenario("thesis-numerical", ["robots.start_noise_sd=1.0", "sim.t_max=60"])
     run_batch(s, episodes=2)  # compile / load the cached kernel
-    print(f"machine: {platform.machine()} {platform.processor() or ''} cpus={os.cpu_count()} "
-          f"numba_threads={numba.get_num_threads()} python={platform.python_version()} numpy={np.__version__}")
+    print(
+        f"machine: {platform.machine()} {platform.processor() or ''} cpus={os.cpu_count()} "
+        f"numba_threads={numba.get_num_threads()} python={platform.python_version()} numpy={np.__version__}"
+    )
     base = max(python_loop_baseline(args.baseline_steps) for _ in range(args.repeat))
     print(f"python per-robot loop     : {base:14,.0f} agent-steps/s")
     for b in (1, args.episodes):
         rate, steps = kernel_rate(s, b, args.repeat)
-        print(f"fused kernel B={b:<5}      : {rate:14,.0f} agent-steps/s  ({steps:,.0f} agent-steps/run)"
-              f"  x{rate / base:,.0f} vs loop")
+        print(
+            f"fused kernel B={b:<5}      : {rate:14,.0f} agent-steps/s  ({steps:,.0f} agent-steps/run)"
+            f"  x{rate / base:,.0f} vs loop"
+        )
 
 
 if __name__ == "__main__":

@@ -28,7 +28,7 @@ def test_shape_error_decays_at_cf_lambda2():
     lap = laplacian(4, s.formation.edge_array(), s.formation.weight_array())
     lam2 = algebraic_connectivity(lap)
     assert lam2 == pytest.approx(2.0)  # 4-cycle: eigenvalues 0, 2, 2, 4
-    w, v = np.linalg.eigh(lap)
+    _, v = np.linalg.eigh(lap)
     fiedler = v[:, 1]
     start = np.asarray(SQUARE["formation"]["positions"], float) + 0.3 * np.c_[fiedler, -fiedler]
     s = _formation_only(start.tolist(), c_f=1.5)
@@ -50,8 +50,13 @@ def test_generic_start_decays_no_slower_than_lambda2():
 
 
 def test_batch_equals_single_runs(thesis):
-    s = make({**thesis.model_dump(by_alias=True), "robots": {**thesis.robots.model_dump(), "start_noise_sd": 1.0},
-              "sim": {**thesis.sim.model_dump(), "t_max": 60.0}})
+    s = make(
+        {
+            **thesis.model_dump(by_alias=True),
+            "robots": {**thesis.robots.model_dump(), "start_noise_sd": 1.0},
+            "sim": {**thesis.sim.model_dump(), "t_max": 60.0},
+        }
+    )
     batch = run_batch(s, episodes=6, seed=40, log_episodes=(3,))
     for r in batch.results:
         single = run_batch(s, episodes=1, seed=r.seed, log_episodes=(0,))
@@ -75,7 +80,12 @@ def test_thesis_numerical_default_succeeds(thesis):
 def test_thesis_variant_winds_up_zeta(thesis):
     """The equations as written: ζ keeps what every encounter added (no leak), so the formation
     is pushed far past the goal."""
-    s = make({**thesis.model_dump(by_alias=True), "controller": {**thesis.controller.model_dump(), "variant": "thesis"}})
+    s = make(
+        {
+            **thesis.model_dump(by_alias=True),
+            "controller": {**thesis.controller.model_dump(), "variant": "thesis"},
+        }
+    )
     out = run_batch(s, log_episodes=(0,))
     traj = out.trajectories[0]
     assert not out.results[0].success

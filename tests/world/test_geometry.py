@@ -33,11 +33,23 @@ obstacles = st.one_of(
     st.builds(lambda x, y, r: {"circle": {"center": [x, y], "radius": r}}, coord, coord, st.floats(0.1, 3)),
     st.builds(
         lambda x, y, w, h, a: {"polygon": _rotated_rect(x, y, w, h, a)},
-        coord, coord, st.floats(0.2, 4), st.floats(0.2, 4), st.floats(0, np.pi),
+        coord,
+        coord,
+        st.floats(0.2, 4),
+        st.floats(0.2, 4),
+        st.floats(0, np.pi),
     ),
-    st.builds(lambda a, b, c, d: {"segment": {"from": [a, b], "to": [c + 0.5, d]}}, coord, coord, coord, coord)
-    .filter(lambda o: np.hypot(o["segment"]["from"][0] - o["segment"]["to"][0],
-                               o["segment"]["from"][1] - o["segment"]["to"][1]) > 0.1),
+    st.builds(
+        lambda a, b, c, d: {"segment": {"from": [a, b], "to": [c + 0.5, d]}}, coord, coord, coord, coord
+    ).filter(
+        lambda o: (
+            np.hypot(
+                o["segment"]["from"][0] - o["segment"]["to"][0],
+                o["segment"]["from"][1] - o["segment"]["to"][1],
+            )
+            > 0.1
+        )
+    ),
 )
 
 
@@ -62,11 +74,13 @@ def test_closest_point_is_on_boundary_and_nearest(obs, px, py):
 
 
 def test_signed_distance_negative_inside():
-    world = World.from_obstacles([
-        {"circle": {"center": [0, 0], "radius": 1.0}},
-        {"polygon": [[5, 0], [7, 0], [7, 2], [5, 2]]},
-        {"segment": {"from": [0, 5], "to": [4, 5]}},
-    ])
+    world = World.from_obstacles(
+        [
+            {"circle": {"center": [0, 0], "radius": 1.0}},
+            {"polygon": [[5, 0], [7, 0], [7, 2], [5, 2]]},
+            {"segment": {"from": [0, 5], "to": [4, 5]}},
+        ]
+    )
     _, d = closest_points(world, np.array([[0.5, 0.0], [6.0, 1.5], [2.0, 5.0]]))
     assert d[0, 0] == pytest.approx(-0.5)
     assert d[1, 1] == pytest.approx(-0.5)
@@ -74,10 +88,15 @@ def test_signed_distance_negative_inside():
 
 
 def test_vectorized_shapes_and_moving_offsets():
-    world = World.from_obstacles([
-        {"circle": {"center": [0, 0], "radius": 1.0}, "motion": {"velocity": [1.0, 0.0]}},
-        {"circle": {"center": [0, 5], "radius": 1.0}, "motion": {"waypoints": [[4, 5]], "speed": 2.0, "loop": True}},
-    ])
+    world = World.from_obstacles(
+        [
+            {"circle": {"center": [0, 0], "radius": 1.0}, "motion": {"velocity": [1.0, 0.0]}},
+            {
+                "circle": {"center": [0, 5], "radius": 1.0},
+                "motion": {"waypoints": [[4, 5]], "speed": 2.0, "loop": True},
+            },
+        ]
+    )
     off = world.offsets(np.array([0.0, 1.0, 2.0, 3.0]))
     np.testing.assert_allclose(off[:, 0], [[0, 0], [1, 0], [2, 0], [3, 0]])
     # out 4 m at 2 m/s, then back: at t = 3 s it is 2 m out again

@@ -43,7 +43,7 @@ def _cmd_run(args: argparse.Namespace) -> int:
     seed = args.seed if args.seed is not None else scenario.sim.seed
     if seed < 0:
         raise ValueError("--seed must be non-negative")
-    show = not args.quiet and sys.stderr.isatty() or args.progress
+    show = (not args.quiet and sys.stderr.isatty()) or args.progress
     log_eps = tuple(range(min(episodes, args.log_episodes))) if args.out else ()
     with tqdm(total=episodes, desc=f"{scenario.name}", unit="ep", file=sys.stderr, disable=not show) as bar:
         batch = run_batch(scenario, episodes=episodes, seed=seed, log_episodes=log_eps, progress=bar.update)
@@ -51,7 +51,9 @@ def _cmd_run(args: argparse.Namespace) -> int:
     if args.out:
         from omniform.experiments.outputs import write_outputs
 
-        paths = write_outputs(scenario, batch, summary, Path(args.out), animation=args.animation, progress=show)
+        paths = write_outputs(
+            scenario, batch, summary, Path(args.out), animation=args.animation, progress=show
+        )
         for p in paths:
             log.info("wrote %s", p)
     if args.json:
@@ -66,7 +68,8 @@ def _cmd_run(args: argparse.Namespace) -> int:
 
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
-        prog="omniform", description="Distributed formation control of omni-wheeled robots with obstacle avoidance."
+        prog="omniform",
+        description="Distributed formation control of omni-wheeled robots with obstacle avoidance.",
     )
     parser.add_argument("--version", action="version", version=f"omniform {__version__}")
     parser.add_argument("-v", "--verbose", action="store_true", help="debug logging on stderr")
@@ -81,12 +84,25 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--seed", type=int, help="base seed S; episode b uses seed S+b (default: sim.seed)")
     p.add_argument("--out", help="directory for summary.json, figures, animation and trajectories")
     p.add_argument("--json", action="store_true", help="print the SPEC §4 JSON summary on stdout")
-    p.add_argument("--set", action="append", metavar="KEY=VALUE",
-                   help="override a scenario key, e.g. --set controller.gains.c_f=8 (repeatable)")
-    p.add_argument("--log-episodes", type=int, default=1, metavar="K",
-                   help="with --out, log and plot the first K episodes (default 1)")
-    p.add_argument("--animation", choices=("gif", "mp4"), default="gif", help="animation format (default gif)")
-    p.add_argument("--progress", action="store_true", help="show the progress bar even when stderr is not a terminal")
+    p.add_argument(
+        "--set",
+        action="append",
+        metavar="KEY=VALUE",
+        help="override a scenario key, e.g. --set controller.gains.c_f=8 (repeatable)",
+    )
+    p.add_argument(
+        "--log-episodes",
+        type=int,
+        default=1,
+        metavar="K",
+        help="with --out, log and plot the first K episodes (default 1)",
+    )
+    p.add_argument(
+        "--animation", choices=("gif", "mp4"), default="gif", help="animation format (default gif)"
+    )
+    p.add_argument(
+        "--progress", action="store_true", help="show the progress bar even when stderr is not a terminal"
+    )
     p.add_argument("--quiet", "-q", action="store_true", help="no progress bar")
     p.set_defaults(func=_cmd_run)
 
@@ -103,7 +119,9 @@ def main(argv: Sequence[str] | None = None) -> int:
 
     parser = build_parser()
     args = parser.parse_args(argv)
-    logging.basicConfig(level=logging.DEBUG if args.verbose else logging.INFO, format="%(message)s", stream=sys.stderr)
+    logging.basicConfig(
+        level=logging.DEBUG if args.verbose else logging.INFO, format="%(message)s", stream=sys.stderr
+    )
     logging.getLogger("matplotlib").setLevel(logging.WARNING)
     try:
         return int(args.func(args))

@@ -11,6 +11,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from omniform.config import ControllerConfig, Scenario
+
 (
     C_F,
     C_P,
@@ -67,16 +69,30 @@ class Fixes:
     robot_avoidance: bool
 
 
-THESIS_FIXES = Fixes(alpha_continuous=False, zeta_leak=0.0, tangential=0.0, anti_windup=0.0, zeta_max=0.0, direct=0.0, robot_avoidance=False
+THESIS_FIXES = Fixes(
+    alpha_continuous=False,
+    zeta_leak=0.0,
+    tangential=0.0,
+    anti_windup=0.0,
+    zeta_max=0.0,
+    direct=0.0,
+    robot_avoidance=False,
 )
-DEFAULT_FIXES = Fixes(alpha_continuous=True, zeta_leak=0.5, tangential=1.0, anti_windup=1.0, zeta_max=0.0, direct=1.0, robot_avoidance=True
+DEFAULT_FIXES = Fixes(
+    alpha_continuous=True,
+    zeta_leak=0.5,
+    tangential=1.0,
+    anti_windup=1.0,
+    zeta_max=0.0,
+    direct=1.0,
+    robot_avoidance=True,
 )
 
 
-def resolve_fixes(controller: object) -> Fixes:
+def resolve_fixes(controller: ControllerConfig) -> Fixes:
     """The variant's fixes, each overridable by ``controller.fixes.<name>`` in the scenario."""
-    base = THESIS_FIXES if controller.variant == "thesis" else DEFAULT_FIXES  # type: ignore[attr-defined]
-    f = controller.fixes  # type: ignore[attr-defined]
+    base = THESIS_FIXES if controller.variant == "thesis" else DEFAULT_FIXES
+    f = controller.fixes
     return Fixes(
         alpha_continuous=base.alpha_continuous if f.alpha_continuous is None else bool(f.alpha_continuous),
         zeta_leak=base.zeta_leak if f.zeta_leak is None else float(f.zeta_leak),
@@ -88,13 +104,13 @@ def resolve_fixes(controller: object) -> Fixes:
     )
 
 
-def build_params(scenario: object) -> np.ndarray:
+def build_params(scenario: Scenario) -> np.ndarray:
     """(N_PARAMS,) float64 parameter vector for the kernels from a validated scenario."""
     s = scenario
-    c = s.controller  # type: ignore[attr-defined]
+    c = s.controller
     g = c.gains
     fx = resolve_fixes(c)
-    a = s.actuator  # type: ignore[attr-defined]
+    a = s.actuator
     p = np.zeros(N_PARAMS)
     p[C_F] = g.c_f
     p[C_P] = g.c_p
@@ -124,13 +140,13 @@ def build_params(scenario: object) -> np.ndarray:
     p[MAX_SPEED] = a.max_speed
     p[MAX_ACCEL] = a.max_accel
     p[S_WIDTH] = a.s_curve_width
-    p[DT] = s.sim.dt  # type: ignore[attr-defined]
-    p[RADIUS] = s.robots.radius  # type: ignore[attr-defined]
-    p[GOAL_TOL] = s.goal.tolerance  # type: ignore[attr-defined]
-    p[SETTLE] = s.success.settle_time  # type: ignore[attr-defined]
-    p[FORM_TOL] = s.success.formation_tolerance  # type: ignore[attr-defined]
-    p[STALL_TIME] = s.success.stall_time  # type: ignore[attr-defined]
-    p[STALL_PROGRESS] = s.success.stall_progress  # type: ignore[attr-defined]
-    p[REF_SPEED] = s.goal.speed  # type: ignore[attr-defined]
+    p[DT] = s.sim.dt
+    p[RADIUS] = s.robots.radius
+    p[GOAL_TOL] = s.goal.tolerance
+    p[SETTLE] = s.success.settle_time
+    p[FORM_TOL] = s.success.formation_tolerance
+    p[STALL_TIME] = s.success.stall_time
+    p[STALL_PROGRESS] = s.success.stall_progress
+    p[REF_SPEED] = s.goal.speed
     p[LOOKAHEAD] = 1.0
     return p

@@ -20,7 +20,9 @@ from numba import njit
 
 
 @njit(cache=True, error_model="numpy")
-def formation_term(rel: np.ndarray, desired_rel: np.ndarray, w: np.ndarray, count: int, c_f: float) -> tuple[float, float]:
+def formation_term(
+    rel: np.ndarray, desired_rel: np.ndarray, w: np.ndarray, count: int, c_f: float
+) -> tuple[float, float]:
     """Formation term u_i^f = c_f Σ_j w_ij ((p_j − p_i) − (p*_j − p*_i)) (eq. 3.3).
 
     Args:
@@ -126,7 +128,15 @@ def zeta_rate(
 
 @njit(cache=True, inline="always", error_model="numpy")
 def group_term(
-    ex: float, ey: float, gamma_x: float, gamma_y: float, rho_x: float, rho_y: float, c_p: float, c_i: float, c_d: float
+    ex: float,
+    ey: float,
+    gamma_x: float,
+    gamma_y: float,
+    rho_x: float,
+    rho_y: float,
+    c_p: float,
+    c_i: float,
+    c_d: float,
 ) -> tuple[float, float]:
     """Group term u^g = −c_P e + c_I γ − c_D ρ on the centroid error e = p_cen − p_ref (eq. 3.5).
 

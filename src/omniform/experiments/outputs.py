@@ -22,11 +22,19 @@ def scene_from_scenario(scenario: Any) -> SceneDrawing:
         d = o.model_dump(by_alias=True)
         moving = bool(d.get("motion"))
         if d.get("circle") is not None:
-            obstacles.append(ObstacleDrawing("circle", np.asarray([d["circle"]["center"]]), float(d["circle"]["radius"]), moving))
+            obstacles.append(
+                ObstacleDrawing(
+                    "circle", np.asarray([d["circle"]["center"]]), float(d["circle"]["radius"]), moving
+                )
+            )
         elif d.get("polygon") is not None:
             obstacles.append(ObstacleDrawing("polygon", np.asarray(d["polygon"]), 0.0, moving))
         else:
-            obstacles.append(ObstacleDrawing("segment", np.asarray([d["segment"]["from"], d["segment"]["to"]]), 0.0, moving))
+            obstacles.append(
+                ObstacleDrawing(
+                    "segment", np.asarray([d["segment"]["from"], d["segment"]["to"]]), 0.0, moving
+                )
+            )
     g = scenario.goal
     return SceneDrawing(
         obstacles=tuple(obstacles),
@@ -42,7 +50,12 @@ def scene_from_scenario(scenario: Any) -> SceneDrawing:
 
 
 def write_outputs(
-    scenario: Any, batch: BatchResult, summary: dict[str, Any], out: Path, animation: str = "gif", progress: bool = True
+    scenario: Any,
+    batch: BatchResult,
+    summary: dict[str, Any],
+    out: Path,
+    animation: str = "gif",
+    progress: bool = True,
 ) -> list[Path]:
     """Write summary.json, then per logged episode trajectories, Fig. 5.1 / 5.2-style PNGs and an animation.
 

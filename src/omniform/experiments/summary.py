@@ -71,21 +71,25 @@ def summary_table(batch: BatchResult) -> str:
         lines.append("failures   " + ", ".join(f"{c}: {m}" for c, m in causes.most_common()))
     if n <= 10:
         lines.append("")
-        lines.append(f"{'ep':>3} {'seed':>6} {'result':>10} {'t_goal s':>9} {'clear m':>8} {'sep m':>7} "
-                     f"{'e_f rmse':>9} {'e_f final':>9}")
+        lines.append(
+            f"{'ep':>3} {'seed':>6} {'result':>10} {'t_goal s':>9} {'clear m':>8} {'sep m':>7} "
+            f"{'e_f rmse':>9} {'e_f final':>9}"
+        )
         for r in rs:
             res = "success" if r.success else str(r.failure)
             tg = f"{r.time_to_goal:.1f}" if r.time_to_goal is not None else "-"
             cl = f"{r.min_obstacle_clearance:.3f}" if r.min_obstacle_clearance is not None else "-"
-            lines.append(f"{r.episode:>3} {r.seed:>6} {res:>10} {tg:>9} {cl:>8} {r.min_robot_separation:>7.3f} "
-                         f"{r.formation_rmse:>9.4f} {r.final_formation_error:>9.4f}")
+            lines.append(
+                f"{r.episode:>3} {r.seed:>6} {res:>10} {tg:>9} {cl:>8} {r.min_robot_separation:>7.3f} "
+                f"{r.formation_rmse:>9.4f} {r.final_formation_error:>9.4f}"
+            )
     else:
         import numpy as np
 
         ok = [r for r in rs if r.success]
         if ok:
-            tg = np.array([r.time_to_goal for r in ok], dtype=float)
-            lines.append(f"t_goal     median {np.median(tg):.1f} s (successful episodes)")
+            t_goal = np.array([r.time_to_goal for r in ok], dtype=float)
+            lines.append(f"t_goal     median {np.median(t_goal):.1f} s (successful episodes)")
         clear = [r.min_obstacle_clearance for r in rs if r.min_obstacle_clearance is not None]
         if clear:
             lines.append(f"clearance  min {min(clear):.3f} m, median {float(np.median(clear)):.3f} m")

@@ -171,9 +171,7 @@ def short_key(key: str) -> str:
 
 
 def fmt_value(v: Any) -> str:
-    """A grid value for labels and table headers (``8``, ``0.7``, ``thesis``)."""
-    if isinstance(v, float) and v.is_integer():
-        return str(int(v))
+    """A grid value for labels and table headers, as written (``8``, ``1.0``, ``0.7``, ``thesis``)."""
     if isinstance(v, (str, int, float)):
         return str(v)
     return json.dumps(v)

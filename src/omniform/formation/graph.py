@@ -27,7 +27,9 @@ def algebraic_connectivity(lap: np.ndarray) -> float:
     return float(np.sort(np.linalg.eigvalsh(lap))[1])
 
 
-def neighbour_table(n: int, edges: np.ndarray, weights: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def neighbour_table(
+    n: int, edges: np.ndarray, weights: np.ndarray
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Padded neighbour lists for the kernels.
 
     Returns:

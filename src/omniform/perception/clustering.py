@@ -120,12 +120,15 @@ class ClusterParams:
         jump_min: smallest distance threshold between consecutive points of one cluster in m.
         jump_factor: the threshold grows as ``jump_factor · Δθ · range`` (Δθ the angle between the
             two beams), so distant objects whose returns are farther apart stay whole.
+        noise_rel: range noise allowance added to the threshold, as a share of the range
+            (3 × the default 1 % noise).
         max_gap: number of missing (inf) beams bridged inside a cluster (dropouts).
         min_points: clusters with fewer points are dropped (isolated noise).
     """
 
     jump_min: float = 0.1
     jump_factor: float = 3.0
+    noise_rel: float = 0.03
     max_gap: int = 2
     min_points: int = 1
 
@@ -169,7 +172,8 @@ def cluster_scan(ranges: np.ndarray, cfg: LidarConfig, params: ClusterParams | N
     """Split a validated scan into clusters of consecutive returns.
 
     Two returns ``p`` (beam a) and ``q`` (beam b > a, with at most ``max_gap`` inf beams between
-    them) belong to one cluster when ``‖p − q‖ ≤ max(jump_min, jump_factor·(b − a)·Δθ·max(r_a, r_b))``.
+    them) belong to one cluster when
+    ``‖p − q‖ ≤ max(jump_min, jump_factor·(b − a)·Δθ·r) + noise_rel·r`` with ``r = max(r_a, r_b)``.
     On a full-circle lidar the first and the last cluster are merged when they meet that test
     across the ±180° seam.
     """
@@ -181,21 +185,18 @@ def cluster_scan(ranges: np.ndarray, cfg: LidarConfig, params: ClusterParams | N
         return []
     inc = cfg.angle_increment
 
-    def joins(a: int, b: int, steps: int) -> bool:
-        if steps - 1 > p.max_gap:
-            return False
-        thr = max(p.jump_min, p.jump_factor * steps * inc * max(r[a], r[b]))
-        return bool(np.hypot(*(pts[a] - pts[b])) <= thr)
+    def joins(a: np.ndarray, b: np.ndarray, steps: np.ndarray) -> np.ndarray:
+        far = np.maximum(r[a], r[b])
+        thr = np.maximum(p.jump_min, p.jump_factor * steps * inc * far) + p.noise_rel * far
+        d = pts[a] - pts[b]
+        return np.asarray((steps - 1 <= p.max_gap) & (np.hypot(d[:, 0], d[:, 1]) <= thr))
 
-    groups: list[list[int]] = [[int(finite[0])]]
-    for a, b in zip(finite[:-1], finite[1:], strict=True):
-        if joins(int(a), int(b), int(b - a)):
-            groups[-1].append(int(b))
-        else:
-            groups.append([int(b)])
+    a_idx, b_idx = finite[:-1], finite[1:]
+    breaks = np.flatnonzero(~joins(a_idx, b_idx, b_idx - a_idx)) + 1
+    groups = [g.tolist() for g in np.split(finite, breaks)]
     if cfg.full_circle and len(groups) > 1:
         last, first = groups[-1][-1], groups[0][0]
-        if joins(last, first, first + cfg.beams - last):
+        if joins(np.array([last]), np.array([first]), np.array([first + cfg.beams - last]))[0]:
             groups[0] = groups.pop() + groups[0]
     elif cfg.full_circle and len(groups) == 1 and finite.size > 1:
         # one cluster all around: start it after its largest internal gap so it reads in order

@@ -14,10 +14,11 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from omniform.config import Scenario
 from omniform.control.params import build_params
 from omniform.formation.graph import neighbour_table
 from omniform.models.mecanum import wheel_speeds
-from omniform.simulation import kernel as K
+from omniform.simulation import kernel as K  # noqa: N812
 from omniform.simulation.starts import draw_starts, episode_seed
 from omniform.simulation.trajectory import Trajectory
 from omniform.world.world import World
@@ -79,19 +80,19 @@ class Compiled:
     log_every: int
 
 
-def reference_path(scenario: object, start_centroid: np.ndarray) -> np.ndarray:
+def reference_path(scenario: Scenario, start_centroid: np.ndarray) -> np.ndarray:
     """(W, 2) the centroid reference: the goal point, or the waypoints in order."""
-    g = scenario.goal  # type: ignore[attr-defined]
+    g = scenario.goal
     if g.waypoints is not None:
         return np.asarray(g.waypoints, dtype=np.float64).reshape(-1, 2)
     return np.asarray(g.position, dtype=np.float64).reshape(1, 2)
 
 
-def compile_scenario(scenario: object) -> Compiled:
+def compile_scenario(scenario: Scenario) -> Compiled:
     """Arrays for :func:`omniform.simulation.kernel.simulate_batch` from a validated scenario."""
     s = scenario
-    f = s.formation  # type: ignore[attr-defined]
-    start = np.asarray(s.robots.start, dtype=np.float64)  # type: ignore[attr-defined]
+    f = s.formation
+    start = np.asarray(s.robots.start, dtype=np.float64)
     desired = np.asarray(f.positions, dtype=np.float64)
     n = start.shape[0]
     nbr, nbr_w, nbr_cnt = neighbour_table(n, f.edge_array(), f.weight_array())
@@ -99,12 +100,14 @@ def compile_scenario(scenario: object) -> Compiled:
     for i in range(n):
         for k in range(nbr_cnt[i]):
             desired_rel[i, k] = desired[nbr[i, k]] - desired[i]
-    world = World.from_obstacles([o.model_dump(by_alias=True) for o in s.world.obstacles])  # type: ignore[attr-defined]
-    dt = float(s.sim.dt)  # type: ignore[attr-defined]
-    n_steps = math.ceil(float(s.sim.t_max) / dt - 1e-9)  # type: ignore[attr-defined]
+    world = World.from_obstacles([o.model_dump(by_alias=True) for o in s.world.obstacles])
+    dt = float(s.sim.dt)
+    n_steps = math.ceil(float(s.sim.t_max) / dt - 1e-9)
     offsets = world.offsets(np.arange(n_steps + 1) * dt)
     ref = reference_path(s, start.mean(axis=0))
-    cum = np.concatenate([[0.0], np.cumsum(np.hypot(*np.diff(ref, axis=0).T))]) if len(ref) > 1 else np.zeros(1)
+    cum = (
+        np.concatenate([[0.0], np.cumsum(np.hypot(*np.diff(ref, axis=0).T))]) if len(ref) > 1 else np.zeros(1)
+    )
     return Compiled(
         world=world,
         start=start,
@@ -118,12 +121,18 @@ def compile_scenario(scenario: object) -> Compiled:
         ref_cum=cum,
         params=build_params(s),
         n_steps=n_steps,
-        log_every=int(s.sim.log_every),  # type: ignore[attr-defined]
+        log_every=int(s.sim.log_every),
     )
 
 
 def _episode_result(
-    b: int, seed: int, m: np.ndarray, path_len: np.ndarray, dist_err: np.ndarray, redraws: int, has_obstacles: bool
+    b: int,
+    seed: int,
+    m: np.ndarray,
+    path_len: np.ndarray,
+    dist_err: np.ndarray,
+    redraws: int,
+    has_obstacles: bool,
 ) -> EpisodeResult:
     status = int(m[K.M_STATUS])
     samples = max(m[K.M_SAMPLES], 1.0)
@@ -152,7 +161,7 @@ def _episode_result(
 
 
 def run_batch(
-    scenario: object,
+    scenario: Scenario,
     episodes: int | None = None,
     seed: int | None = None,
     log_episodes: Sequence[int] = (0,),
@@ -173,21 +182,30 @@ def run_batch(
         A :class:`BatchResult` with one :class:`EpisodeResult` per episode.
     """
     s = scenario
-    if s.controller.type != "reactive":  # type: ignore[attr-defined]
-        raise ValueError(f"controller.type {s.controller.type!r} is not available in this version; use 'reactive'")  # type: ignore[attr-defined]
-    if s.sensing.mode != "ideal":  # type: ignore[attr-defined]
-        raise ValueError(f"sensing.mode {s.sensing.mode!r} is not available in the batch engine yet; use 'ideal'")  # type: ignore[attr-defined]
-    b_total = int(episodes if episodes is not None else s.sim.episodes)  # type: ignore[attr-defined]
+    if s.controller.type != "reactive":
+        raise ValueError(
+            f"controller.type {s.controller.type!r} is not available in this version; use 'reactive'"
+        )
+    if s.sensing.mode != "ideal":
+        raise ValueError(
+            f"sensing.mode {s.sensing.mode!r} is not available in the batch engine yet; use 'ideal'"
+        )
+    b_total = int(episodes if episodes is not None else s.sim.episodes)
     if b_total < 1:
         raise ValueError("the number of episodes must be at least 1")
-    base = int(seed if seed is not None else s.sim.seed)  # type: ignore[attr-defined]
+    base = int(seed if seed is not None else s.sim.seed)
     c = compile_scenario(s)
     t0 = time.perf_counter()
     n = c.start.shape[0]
     seeds = [episode_seed(base, b) for b in range(b_total)]
     starts, redraws = draw_starts(
-        c.start, float(s.robots.start_noise_sd), float(s.robots.radius), c.world, c.offsets[0],  # type: ignore[attr-defined]
-        seeds, int(s.robots.max_start_redraws),  # type: ignore[attr-defined]
+        c.start,
+        float(s.robots.start_noise_sd),
+        float(s.robots.radius),
+        c.world,
+        c.offsets[0],
+        seeds,
+        int(s.robots.max_start_redraws),
     )
     logged = sorted({e for e in log_episodes if 0 <= e < b_total})
     n_rows = c.n_steps // c.log_every + 1
@@ -204,9 +222,29 @@ def run_batch(
     for lo in range(0, b_total, chunk):
         hi = min(b_total, lo + chunk)
         K.simulate_batch(
-            starts[lo:hi], c.desired, c.desired_rel, c.nbr, c.nbr_w, c.nbr_cnt, w.kinds, w.circles,
-            w.segments, w.seg_range, c.offsets, c.ref_path, c.ref_cum, c.params, c.n_steps, c.log_every,
-            slot[lo:hi], metrics[lo:hi], path_len[lo:hi], dist_err[lo:hi], log, log_zeta, log_ref,
+            starts[lo:hi],
+            c.desired,
+            c.desired_rel,
+            c.nbr,
+            c.nbr_w,
+            c.nbr_cnt,
+            w.kinds,
+            w.circles,
+            w.segments,
+            w.seg_range,
+            c.offsets,
+            c.ref_path,
+            c.ref_cum,
+            c.params,
+            c.n_steps,
+            c.log_every,
+            slot[lo:hi],
+            metrics[lo:hi],
+            path_len[lo:hi],
+            dist_err[lo:hi],
+            log,
+            log_zeta,
+            log_ref,
         )
         if progress is not None:
             progress(hi - lo)
@@ -228,16 +266,16 @@ def run_batch(
             velocities=vel.copy(),
             commands=log[k, :rows, :, 4:6].copy(),
             zeta=log_zeta[k, :rows].copy(),
-            wheel_speeds=wheel_speeds(vel, 0.0, float(s.robot.wheel_base), float(s.robot.wheel_radius)),  # type: ignore[attr-defined]
+            wheel_speeds=wheel_speeds(vel, 0.0, float(s.robot.wheel_base), float(s.robot.wheel_radius)),
             centroid_reference=log_ref[k, :rows].copy(),
             obstacle_offsets=c.offsets[steps].copy(),
-            formation_error=formation_error(log[k, :rows, :, 0:2], c.desired, s.formation.edge_array()),  # type: ignore[attr-defined]
+            formation_error=formation_error(log[k, :rows, :, 0:2], c.desired, s.formation.edge_array()),
             episode=e,
             seed=seeds[e],
         )
     return BatchResult(
-        scenario=str(s.name),  # type: ignore[attr-defined]
-        controller=str(s.controller.type),  # type: ignore[attr-defined]
+        scenario=str(s.name),
+        controller=str(s.controller.type),
         results=results,
         wall_time_s=wall,
         trajectories=trajectories,

@@ -16,7 +16,7 @@ import math
 import numpy as np
 from numba import njit, prange
 
-from omniform.control import params as P
+from omniform.control import params as P  # noqa: N812
 from omniform.control.reactive import avoidance_input, clamp_norm, formation_term, group_term, zeta_rate
 from omniform.models.actuator import actuate
 from omniform.world.geometry import KIND_SEGMENT, closest_on_obstacle, segments_cross
@@ -177,8 +177,15 @@ def simulate_episode(
         for i in range(n):
             for k in range(n_obs):
                 qx, qy, d = closest_on_obstacle(
-                    p[i, 0], p[i, 1], kinds[k], circles[k], segs, seg_range[k, 0], seg_range[k, 1],
-                    offsets[step, k, 0], offsets[step, k, 1],
+                    p[i, 0],
+                    p[i, 1],
+                    kinds[k],
+                    circles[k],
+                    segs,
+                    seg_range[k, 0],
+                    seg_range[k, 1],
+                    offsets[step, k, 0],
+                    offsets[step, k, 1],
                 )
                 cp[i, k, 0] = qx
                 cp[i, k, 1] = qy
@@ -192,8 +199,16 @@ def simulate_episode(
                     s0 = seg_range[k, 0]
                     ox = offsets[step, k, 0]
                     oy = offsets[step, k, 1]
-                    if segments_cross(p_old[i, 0], p_old[i, 1], p[i, 0], p[i, 1], segs[s0, 0] + ox,
-                                      segs[s0, 1] + oy, segs[s0, 2] + ox, segs[s0, 3] + oy):
+                    if segments_cross(
+                        p_old[i, 0],
+                        p_old[i, 1],
+                        p[i, 0],
+                        p[i, 1],
+                        segs[s0, 0] + ox,
+                        segs[s0, 1] + oy,
+                        segs[s0, 2] + ox,
+                        segs[s0, 3] + oy,
+                    ):
                         collided = True
                         min_clear = min(min_clear, -radius)
             for j in range(i + 1, n):
@@ -295,8 +310,14 @@ def simulate_episode(
                         away[m, 1] = ay_ * sc
                         m += 1
             uax, uay = avoidance_input(
-                away, m, r_safe, prm[P.C_ALPHA], prm[P.ALPHA_CONTINUOUS] > 0.5, prm[P.TANGENTIAL],
-                -e[i, 0], -e[i, 1],
+                away,
+                m,
+                r_safe,
+                prm[P.C_ALPHA],
+                prm[P.ALPHA_CONTINUOUS] > 0.5,
+                prm[P.TANGENTIAL],
+                -e[i, 0],
+                -e[i, 1],
             )
             urx = 0.0
             ury = 0.0
@@ -322,8 +343,17 @@ def simulate_episode(
             else:
                 uox = uax
                 uoy = uay
-            ugx, ugy = group_term(e[i, 0], e[i, 1], gamma[i, 0], gamma[i, 1], rho[i, 0], rho[i, 1],
-                                  prm[P.C_P], prm[P.C_I], prm[P.C_D])
+            ugx, ugy = group_term(
+                e[i, 0],
+                e[i, 1],
+                gamma[i, 0],
+                gamma[i, 1],
+                rho[i, 0],
+                rho[i, 1],
+                prm[P.C_P],
+                prm[P.C_I],
+                prm[P.C_D],
+            )
             u[i, 0] = prm[P.T_FORMATION] * ufx + prm[P.T_GROUP] * ugx + prm[P.T_AVOID] * (uox + urx)
             u[i, 1] = prm[P.T_FORMATION] * ufy + prm[P.T_GROUP] * ugy + prm[P.T_AVOID] * (uoy + ury)
         # --- log the state this control acted on
@@ -340,8 +370,17 @@ def simulate_episode(
         # --- actuator and integration
         for i in range(n):
             v[i, 0], v[i, 1] = actuate(
-                u[i, 0], u[i, 1], v[i, 0], v[i, 1], dt, act_on, prm[P.DEADZONE], prm[P.MIN_SPEED],
-                prm[P.MAX_SPEED], prm[P.MAX_ACCEL], prm[P.S_WIDTH],
+                u[i, 0],
+                u[i, 1],
+                v[i, 0],
+                v[i, 1],
+                dt,
+                act_on,
+                prm[P.DEADZONE],
+                prm[P.MIN_SPEED],
+                prm[P.MAX_SPEED],
+                prm[P.MAX_ACCEL],
+                prm[P.S_WIDTH],
             )
             if logging and step % log_every == 0:
                 log[step // log_every, i, 2] = v[i, 0]
@@ -353,8 +392,12 @@ def simulate_episode(
             p[i, 1] += v[i, 1] * dt
             path_len[i] += math.sqrt(v[i, 0] ** 2 + v[i, 1] ** 2) * dt
             if diffusion:
-                zeta[i, 0], zeta[i, 1] = clamp_norm(zeta[i, 0] + dzeta[i, 0] * dt, zeta[i, 1] + dzeta[i, 1] * dt, zmax)
-            gamma[i, 0], gamma[i, 1] = clamp_norm(gamma[i, 0] - e[i, 0] * dt, gamma[i, 1] - e[i, 1] * dt, windup)
+                zeta[i, 0], zeta[i, 1] = clamp_norm(
+                    zeta[i, 0] + dzeta[i, 0] * dt, zeta[i, 1] + dzeta[i, 1] * dt, zmax
+                )
+            gamma[i, 0], gamma[i, 1] = clamp_norm(
+                gamma[i, 0] - e[i, 0] * dt, gamma[i, 1] - e[i, 1] * dt, windup
+            )
             if step == 0:
                 e_prev[i, 0] = e[i, 0]
                 e_prev[i, 1] = e[i, 1]
@@ -363,7 +406,10 @@ def simulate_episode(
             e_prev[i, 0] = e[i, 0]
             e_prev[i, 1] = e[i, 1]
             rx, ry = path_point(ref_path, ref_cum, ref_s[i])
-            if ref_s[i] < path_total and (est[i, 0] - rx) ** 2 + (est[i, 1] - ry) ** 2 < prm[P.LOOKAHEAD] ** 2:
+            if (
+                ref_s[i] < path_total
+                and (est[i, 0] - rx) ** 2 + (est[i, 1] - ry) ** 2 < prm[P.LOOKAHEAD] ** 2
+            ):
                 ref_s[i] = min(path_total, ref_s[i] + prm[P.REF_SPEED] * dt)
         if centroid_mode == 2:
             for i in range(n):
@@ -432,7 +478,27 @@ def simulate_batch(
         slot = log_slot[b]
         s = max(slot, 0)
         simulate_episode(
-            p0[b], desired, desired_rel, nbr, nbr_w, nbr_cnt, kinds, circles, segs, seg_range, offsets,
-            ref_path, ref_cum, prm, n_steps, log_every, metrics[b], path_len[b], dist_err[b],
-            log[s], log_zeta[s], log_ref[s], slot >= 0,
+            p0[b],
+            desired,
+            desired_rel,
+            nbr,
+            nbr_w,
+            nbr_cnt,
+            kinds,
+            circles,
+            segs,
+            seg_range,
+            offsets,
+            ref_path,
+            ref_cum,
+            prm,
+            n_steps,
+            log_every,
+            metrics[b],
+            path_len[b],
+            dist_err[b],
+            log[s],
+            log_zeta[s],
+            log_ref[s],
+            slot >= 0,
         )

@@ -23,7 +23,13 @@ def episode_seed(base_seed: int, episode: int) -> int:
 
 
 def draw_start(
-    start: np.ndarray, sd: float, radius: float, world: World, offsets0: np.ndarray, seed: int, max_redraws: int
+    start: np.ndarray,
+    sd: float,
+    radius: float,
+    world: World,
+    offsets0: np.ndarray,
+    seed: int,
+    max_redraws: int,
 ) -> tuple[np.ndarray, int]:
     """One episode's start positions.
 
@@ -78,7 +84,13 @@ def infeasible(pos: np.ndarray, radius: float, world: World, offsets0: np.ndarra
 
 
 def draw_starts(
-    start: np.ndarray, sd: float, radius: float, world: World, offsets0: np.ndarray, seeds: list[int], max_redraws: int
+    start: np.ndarray,
+    sd: float,
+    radius: float,
+    world: World,
+    offsets0: np.ndarray,
+    seeds: list[int],
+    max_redraws: int,
 ) -> tuple[np.ndarray, np.ndarray]:
     """:func:`draw_start` for many episodes: (B, N, 2) starts and (B,) redraw counts.
 
@@ -89,7 +101,11 @@ def draw_starts(
     n = start.shape[0]
     b = len(seeds)
     if sd > 0:
-        noise = np.stack([np.random.default_rng(s).standard_normal((n, 2)) for s in seeds]) if b else np.zeros((0, n, 2))
+        noise = (
+            np.stack([np.random.default_rng(s).standard_normal((n, 2)) for s in seeds])
+            if b
+            else np.zeros((0, n, 2))
+        )
         pos = start[None] + sd * noise
     else:
         pos = np.broadcast_to(start.astype(np.float64), (b, n, 2)).copy()

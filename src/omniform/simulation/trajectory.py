@@ -47,7 +47,8 @@ class Trajectory:
 
     def save_npz(self, path: str | Path) -> None:
         """Write every field to a compressed ``.npz`` file."""
-        np.savez_compressed(Path(path), **{f.name: np.asarray(getattr(self, f.name)) for f in fields(self)})
+        arrays = {f.name: np.asarray(getattr(self, f.name)) for f in fields(self)}
+        np.savez_compressed(Path(path), **arrays)  # type: ignore[arg-type]
 
     @classmethod
     def load_npz(cls, path: str | Path) -> Trajectory:

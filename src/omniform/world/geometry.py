@@ -23,7 +23,9 @@ KIND_SEGMENT = 2
 
 
 @njit(cache=True, inline="always", error_model="numpy")
-def closest_on_segment(px: float, py: float, ax: float, ay: float, bx: float, by: float) -> tuple[float, float]:
+def closest_on_segment(
+    px: float, py: float, ax: float, ay: float, bx: float, by: float
+) -> tuple[float, float]:
     """Closest point to (px, py) on the segment a-b."""
     dx = bx - ax
     dy = by - ay
@@ -74,7 +76,9 @@ def closest_on_chain(
 
 
 @njit(cache=True, error_model="numpy")
-def inside_convex(px: float, py: float, segs: np.ndarray, start: int, stop: int, ox: float, oy: float) -> bool:
+def inside_convex(
+    px: float, py: float, segs: np.ndarray, start: int, stop: int, ox: float, oy: float
+) -> bool:
     """Whether p is strictly inside the convex polygon whose edges are ``segs[start:stop]`` in order."""
     sign = 0.0
     for s in range(start, stop):
@@ -159,7 +163,9 @@ def _closest_many(
             out_d[q, k] = d
 
 
-def closest_points(world: object, points: np.ndarray, offsets: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+def closest_points(
+    world: object, points: np.ndarray, offsets: np.ndarray | None = None
+) -> tuple[np.ndarray, np.ndarray]:
     """Closest boundary point of every obstacle to every query point.
 
     Args:

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from collections.abc import Mapping
+
 import numpy as np
 
 
@@ -33,9 +35,7 @@ def polyline_point(path: np.ndarray, s: np.ndarray | float, loop: bool = False) 
     return pts[idx] + frac[..., None] * seg[idx]
 
 
-def motion_offsets(
-    reference: np.ndarray, motion: dict | None, times: np.ndarray
-) -> np.ndarray:
+def motion_offsets(reference: np.ndarray, motion: Mapping | None, times: np.ndarray) -> np.ndarray:
     """Displacement of one obstacle at each time.
 
     Args:
@@ -54,6 +54,8 @@ def motion_offsets(
         return np.zeros((len(t), 2))
     if motion.get("velocity") is not None:
         return t[:, None] * np.asarray(motion["velocity"], dtype=np.float64)[None, :]
-    path = np.vstack([np.asarray(reference, dtype=np.float64)[None, :], np.asarray(motion["waypoints"], float)])
+    path = np.vstack(
+        [np.asarray(reference, dtype=np.float64)[None, :], np.asarray(motion["waypoints"], float)]
+    )
     pos = polyline_point(path, float(motion["speed"]) * t, loop=bool(motion.get("loop", False)))
     return pos - np.asarray(reference, dtype=np.float64)[None, :]
