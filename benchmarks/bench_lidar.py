@@ -11,6 +11,7 @@ import argparse
 import os
 import platform
 import time
+from collections.abc import Callable
 
 import numpy as np
 
@@ -98,7 +99,7 @@ def scan_numpy(world: World, positions: np.ndarray, headings: np.ndarray, cfg: L
     return noisy
 
 
-def timed(fn, repeats: int) -> float:  # type: ignore[no-untyped-def]
+def timed(fn: Callable[[], object], repeats: int) -> float:
     best = np.inf
     for _ in range(repeats):
         t0 = time.perf_counter()
@@ -141,8 +142,8 @@ def main() -> None:
           f"python {platform.python_version()} | os.cpu_count() = {os.cpu_count()}")
     print(f"setup: B={args.episodes} episodes x 4 robots, {cfg.beams} beams, {world.n_obstacles} obstacles "
           f"({len(world.segments)} segments), noise {cfg.noise_sd_rel:.0%} of range, dropout {cfg.dropout}")
-    print(f"numba kernel : {t_numba * 1e3:8.2f} ms per batch  -> {robot_scans / t_numba:12,.0f} robot-scans/s")
-    print(f"numpy baseline: {t_numpy * 1e3:8.2f} ms per batch  -> {robot_scans / t_numpy:12,.0f} robot-scans/s")
+    for name, t in (("numba kernel  ", t_numba), ("numpy baseline", t_numpy)):
+        print(f"{name}: {t * 1e3:8.2f} ms per batch  -> {robot_scans / t:12,.0f} robot-scans/s")
     print(f"speed-up numba / numpy: {t_numpy / t_numba:.1f}x   (noiseless results agree: {agree})")
     print(f"target >= 200,000 robot-scans/s: {'met' if robot_scans / t_numba >= 2e5 else 'NOT met'}")
 

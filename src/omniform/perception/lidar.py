@@ -193,8 +193,8 @@ def _window(
     phi_lo: float, phi_hi: float, shift: int, amin: float, inc: float, beams: int
 ) -> tuple[int, int]:
     """Beam index range [lo, hi] whose angles lie in [phi_lo, phi_hi] + shift·2π (clamped)."""
-    lo = int(math.ceil((phi_lo + shift * TWO_PI - amin) / inc - 1e-9))
-    hi = int(math.floor((phi_hi + shift * TWO_PI - amin) / inc + 1e-9))
+    lo = math.ceil((phi_lo + shift * TWO_PI - amin) / inc - 1e-9)
+    hi = math.floor((phi_hi + shift * TWO_PI - amin) / inc + 1e-9)
     if lo < 0:
         lo = 0
     if hi > beams - 1:
@@ -442,7 +442,8 @@ def scan(
         if o.ndim == 2:
             o = o[None]
         if o.shape[1:] != (K, 2) or o.shape[0] not in (1, B):
-            raise ValueError(f"offsets must be (K, 2) or (B, K, 2) with K={K}, B={B}; got {np.shape(offsets)}")
+            raise ValueError(
+                f"offsets must be (K, 2) or (B, K, 2) with K={K}, B={B}; got {np.shape(offsets)}")
         off = np.ascontiguousarray(np.broadcast_to(o, (B, K, 2)))
     if seeds is not None:
         sd = np.asarray(seeds).astype(np.uint64).reshape(-1)

@@ -224,8 +224,12 @@ class NeighbourTracker:
         pred = moved + step
         prior_now = self.prior @ _rot(self.yaw)
 
-        cand = robot_candidates(clusters, p.shroud_radius, p.margin) if candidates is None else list(candidates)
-        centres = np.array([fit_known_circle(clusters[c].points, p.shroud_radius) for c in cand]).reshape(-1, 2)
+        if candidates is None:
+            cand = robot_candidates(clusters, p.shroud_radius, p.margin)
+        else:
+            cand = list(candidates)
+        fits = [fit_known_circle(clusters[c].points, p.shroud_radius) for c in cand]
+        centres = np.array(fits).reshape(-1, 2)
         matched = np.full(k, -1, dtype=np.int64)  # index into cand
         taken = np.zeros(len(cand), dtype=bool)
 

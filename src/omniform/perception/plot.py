@@ -89,7 +89,8 @@ def plot_scan(
         nb = result.neighbours
         found = 0 if nb is None else int(nb.valid.sum())
         total = 0 if nb is None else int(nb.ids.size)
-        sub = f"{len(result.clusters)} clusters, neighbours {found}/{total}, {result.obstacles.count} obstacles"
+        sub = (f"{len(result.clusters)} clusters, neighbours {found}/{total}, "
+               f"{result.obstacles.count} obstacles")
         ax.set_title(f"{title}\n{sub}" if title else sub, fontsize=10)
     elif title:
         ax.set_title(title, fontsize=10)
