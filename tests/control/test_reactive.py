@@ -83,3 +83,12 @@ def test_clamp_norm():
     assert clamp_norm(3.0, 4.0, 1.0) == pytest.approx((0.6, 0.8))
     assert clamp_norm(3.0, 4.0, 0.0) == (3.0, 4.0)
     assert math.hypot(*clamp_norm(0.1, 0.1, 1.0)) == pytest.approx(math.hypot(0.1, 0.1))
+
+
+def test_group_scale_keeps_formation_authority():
+    from omniform.control.reactive import group_scale
+
+    # v = (0.5, 0), g = (0, 10), max 0.7: ‖(0.5, 10 s)‖ = 0.7 → s = sqrt(0.49 − 0.25)/10
+    assert group_scale(0.5, 0.0, 0.0, 10.0, 0.7) == pytest.approx(math.sqrt(0.24) / 10)
+    assert group_scale(0.1, 0.0, 0.2, 0.0, 0.7) == 1.0
+    assert group_scale(0.9, 0.0, 1.0, 0.0, 0.7) == 0.0

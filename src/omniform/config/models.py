@@ -320,6 +320,11 @@ class FixesConfig(BaseModel):
         description="Treat other robots' bodies within controller.robot_safe_distance as obstacles "
         "(not diffused); default null.",
     )
+    group_priority: Bool | None = Field(
+        default=None,
+        description="Scale the group term down first when the command exceeds actuator.max_speed, so "
+        "formation and avoidance keep their authority; default null.",
+    )
 
 
 class ControllerConfig(BaseModel):

@@ -32,6 +32,7 @@ from omniform.config import ControllerConfig, Scenario
     ZETA_MAX,
     DIRECT,
     ROBOT_SAFE,
+    GROUP_PRIORITY,
     D_TAU,
     CENTROID,
     K_CONSENSUS,
@@ -51,7 +52,7 @@ from omniform.config import ControllerConfig, Scenario
     REF_SPEED,
     LOOKAHEAD,
     N_PARAMS,
-) = range(37)
+) = range(38)
 
 CENTROID_SOURCES = {"coordinator": 0, "local": 1, "consensus": 2}
 
@@ -67,6 +68,7 @@ class Fixes:
     zeta_max: float
     direct: float
     robot_avoidance: bool
+    group_priority: bool
 
 
 THESIS_FIXES = Fixes(
@@ -77,6 +79,7 @@ THESIS_FIXES = Fixes(
     zeta_max=0.0,
     direct=0.0,
     robot_avoidance=False,
+    group_priority=False,
 )
 DEFAULT_FIXES = Fixes(
     alpha_continuous=True,
@@ -86,6 +89,7 @@ DEFAULT_FIXES = Fixes(
     zeta_max=0.0,
     direct=1.0,
     robot_avoidance=True,
+    group_priority=False,
 )
 
 
@@ -101,6 +105,7 @@ def resolve_fixes(controller: ControllerConfig) -> Fixes:
         zeta_max=base.zeta_max if f.zeta_max is None else float(f.zeta_max),
         direct=base.direct if f.direct is None else float(f.direct),
         robot_avoidance=base.robot_avoidance if f.robot_avoidance is None else bool(f.robot_avoidance),
+        group_priority=base.group_priority if f.group_priority is None else bool(f.group_priority),
     )
 
 
@@ -130,6 +135,7 @@ def build_params(scenario: Scenario) -> np.ndarray:
     p[ANTI_WINDUP] = fx.anti_windup
     p[ZETA_MAX] = fx.zeta_max
     p[DIRECT] = fx.direct
+    p[GROUP_PRIORITY] = float(fx.group_priority)
     p[ROBOT_SAFE] = c.robot_safe_distance if fx.robot_avoidance else 0.0
     p[D_TAU] = c.derivative_filter
     p[CENTROID] = CENTROID_SOURCES[c.centroid]

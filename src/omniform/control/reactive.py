@@ -156,3 +156,23 @@ def clamp_norm(x: float, y: float, limit: float) -> tuple[float, float]:
     if n > limit:
         return x * limit / n, y * limit / n
     return x, y
+
+
+@njit(cache=True, inline="always", error_model="numpy")
+def group_scale(vx: float, vy: float, gx: float, gy: float, max_speed: float) -> float:
+    """Largest s in [0, 1] with ‖v + s·g‖ ≤ max_speed, for v = u^f + u^o and g = u^g.
+
+    Scaling the group term alone before the actuator saturates keeps the formation and avoidance
+    terms' authority: when the sum is clipped to the maximum speed as a whole, an error along the
+    direction of travel cannot be corrected while the group term dominates. If v alone is already
+    faster than ``max_speed`` the group term is dropped (s = 0).
+    """
+    if (vx + gx) ** 2 + (vy + gy) ** 2 <= max_speed * max_speed:
+        return 1.0
+    vv = vx * vx + vy * vy
+    if vv >= max_speed * max_speed:
+        return 0.0
+    gg = gx * gx + gy * gy
+    vg = vx * gx + vy * gy
+    # ‖v + s g‖² = max²: gg s² + 2 vg s + (vv − max²) = 0, positive root
+    return (-vg + math.sqrt(vg * vg - gg * (vv - max_speed * max_speed))) / gg

@@ -17,7 +17,14 @@ import numpy as np
 from numba import njit, prange
 
 from omniform.control import params as P  # noqa: N812
-from omniform.control.reactive import avoidance_input, clamp_norm, formation_term, group_term, zeta_rate
+from omniform.control.reactive import (
+    avoidance_input,
+    clamp_norm,
+    formation_term,
+    group_scale,
+    group_term,
+    zeta_rate,
+)
 from omniform.models.actuator import actuate
 from omniform.world.geometry import KIND_SEGMENT, closest_on_obstacle, segments_cross
 
@@ -106,6 +113,7 @@ def simulate_episode(
     radius = prm[P.RADIUS]
     r_safe = prm[P.R_SAFE]
     r_robot = prm[P.ROBOT_SAFE]
+    group_priority = prm[P.GROUP_PRIORITY] > 0.5 and prm[P.ACT_ENABLED] > 0.5
     centroid_mode = int(prm[P.CENTROID])
     leak = prm[P.ZETA_LEAK]
     zmax = prm[P.ZETA_MAX]
@@ -354,8 +362,17 @@ def simulate_episode(
                 prm[P.C_I],
                 prm[P.C_D],
             )
-            u[i, 0] = prm[P.T_FORMATION] * ufx + prm[P.T_GROUP] * ugx + prm[P.T_AVOID] * (uox + urx)
-            u[i, 1] = prm[P.T_FORMATION] * ufy + prm[P.T_GROUP] * ugy + prm[P.T_AVOID] * (uoy + ury)
+            gs = 1.0
+            if group_priority:
+                gs = group_scale(
+                    prm[P.T_FORMATION] * ufx + prm[P.T_AVOID] * (uox + urx),
+                    prm[P.T_FORMATION] * ufy + prm[P.T_AVOID] * (uoy + ury),
+                    prm[P.T_GROUP] * ugx,
+                    prm[P.T_GROUP] * ugy,
+                    prm[P.MAX_SPEED],
+                )
+            u[i, 0] = prm[P.T_FORMATION] * ufx + gs * prm[P.T_GROUP] * ugx + prm[P.T_AVOID] * (uox + urx)
+            u[i, 1] = prm[P.T_FORMATION] * ufy + gs * prm[P.T_GROUP] * ugy + prm[P.T_AVOID] * (uoy + ury)
         # --- log the state this control acted on
         if logging and step % log_every == 0:
             row = step // log_every
