@@ -25,6 +25,8 @@ def shaped_speed(s: float, deadzone: float, min_speed: float, max_speed: float, 
     """Speed after deadzone, S-curve and saturation, for a commanded speed s ≥ 0 (m/s)."""
     if s < deadzone:
         return 0.0
+    if s >= min_speed:
+        return min(s, max_speed)  # the S-curve is below min_speed ≤ s here
     centre = deadzone + 4.0 * width
     lifted = min_speed / (1.0 + math.exp(-(s - centre) / width))
     return min(max(s, lifted), max_speed)

@@ -26,7 +26,10 @@ from omniform.control.reactive import (
     zeta_rate,
 )
 from omniform.models.actuator import actuate
+from omniform.simulation.cache import invalidate_stale_kernel_cache
 from omniform.world.geometry import KIND_SEGMENT, closest_on_obstacle, segments_cross
+
+invalidate_stale_kernel_cache()
 
 ST_RUNNING, ST_SUCCESS, ST_COLLISION, ST_TIMEOUT, ST_STALLED, ST_FORMATION = range(6)
 STATUS_NAMES = (None, None, "collision", "timeout", "stalled", "formation")
