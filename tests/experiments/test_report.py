@@ -9,9 +9,9 @@ from typing import Any
 
 import pytest
 
+from omniform.cli.main import main
 from omniform.experiments.report import write_report
 from omniform.experiments.store import ResultStore
-from omniform.experiments.sweep_cli import main
 
 
 def _sql(db: Path, query: str, *args: object) -> list[tuple[Any, ...]]:

@@ -44,7 +44,7 @@ def _start(sweep: Path, db: Path, workers: int) -> subprocess.Popen[str]:
     cmd = [
         sys.executable,
         "-m",
-        "omniform.experiments.sweep_cli",
+        "omniform.cli.main",
         "sweep",
         str(sweep),
         "--store",

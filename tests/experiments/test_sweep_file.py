@@ -6,9 +6,9 @@ from pathlib import Path
 
 import pytest
 
+from omniform.cli.main import main
 from omniform.config import load_scenario, scenario_hash
 from omniform.experiments.sweep import SweepError, builtin_sweep_names, load_sweep, sweep_from_text
-from omniform.experiments.sweep_cli import main
 
 
 def test_cells_seeds_and_chunks(small_sweep: Path) -> None:

@@ -11,7 +11,6 @@ import logging
 import shlex
 import sys
 import time
-from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
@@ -228,36 +227,7 @@ def add_subcommands(sub: Any) -> None:
     p.set_defaults(func=_cmd_tune)
 
 
-def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(prog="omniform", description="omniform sweeps, reports and tuning.")
-    parser.add_argument("-v", "--verbose", action="store_true", help="debug logging on stderr")
-    sub = parser.add_subparsers(dest="command", required=True)
-    add_subcommands(sub)
-    return parser
-
-
-def main(argv: Sequence[str] | None = None) -> int:
-    """Stand-alone entry point with the main CLI's error handling (exit 2 for bad input)."""
-    from omniform.config import ScenarioError
-    from omniform.simulation.starts import StartError
-
-    args = build_parser().parse_args(argv)
-    logging.basicConfig(
-        level=logging.DEBUG if args.verbose else logging.INFO, format="%(message)s", stream=sys.stderr
-    )
-    logging.getLogger("matplotlib").setLevel(logging.WARNING)
-    try:
-        return int(args.func(args))
-    except ScenarioError as exc:
-        print(f"error: invalid scenario\n{exc}", file=sys.stderr)
-        return 2
-    except (StartError, ValueError, OSError) as exc:
-        print(f"error: {exc}", file=sys.stderr)
-        return 2
-    except KeyboardInterrupt:
-        print("interrupted", file=sys.stderr)
-        return 130
-
-
 if __name__ == "__main__":
+    from omniform.cli.main import main
+
     sys.exit(main())
