@@ -15,6 +15,8 @@ import numpy as np
 from pydantic import BaseModel, BeforeValidator, Field, model_serializer, model_validator
 from pydantic_core import PydanticCustomError
 
+from omniform.formation.graph import laplacian
+
 from .common import (
     MODEL_CONFIG,
     Bool,
@@ -202,13 +204,7 @@ class FormationConfig(BaseModel):
 
     def laplacian(self) -> np.ndarray:
         """Weighted graph Laplacian ``L = D - W`` as an ``(N, N)`` float array."""
-        L = np.zeros((self.n, self.n))
-        for (i, j), w in zip(self.edge_list(), self.weight_array(), strict=True):
-            L[i, j] -= w
-            L[j, i] -= w
-            L[i, i] += w
-            L[j, j] += w
-        return L
+        return laplacian(self.n, self.edge_array(), self.weight_array())
 
 
 class GoalConfig(BaseModel):
