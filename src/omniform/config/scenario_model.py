@@ -6,6 +6,7 @@ from typing import Annotated
 
 from pydantic import BaseModel, Field, Strict, model_validator
 
+from .backend import Backend, MujocoConfig
 from .common import MODEL_CONFIG, Problem, dist, fmt_num, fmt_point, problems
 from .models import (
     ActuatorConfig,
@@ -53,6 +54,12 @@ class Scenario(BaseModel):
     sensing: SensingConfig = Field(default_factory=SensingConfig, description="Sensing mode.")
     sim: SimConfig = Field(default_factory=SimConfig, description="Simulation settings.")
     success: SuccessConfig = Field(default_factory=SuccessConfig, description="Success criteria.")
+    backend: Backend = Field(
+        default="batch", description="Simulation backend: batch (2D engine) | mujoco (physics); default batch"
+    )
+    mujoco: MujocoConfig = Field(
+        default_factory=MujocoConfig, description="MuJoCo physics settings (see MujocoConfig)."
+    )
 
     @property
     def n_robots(self) -> int:

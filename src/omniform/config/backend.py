@@ -1,0 +1,133 @@
+"""Simulation backend choice and the MuJoCo physics settings (scenario keys ``backend``, ``mujoco``).
+
+``backend: batch`` (the default) runs the 2D batch engine; ``backend: mujoco`` builds the world as a
+MuJoCo model and simulates every robot as a rigid Nexus body with contacts (see docs/mujoco.md).
+The ``mujoco`` section is read only by the MuJoCo backend; its defaults are the Nexus robot of
+SPEC §2 (0.425 × 0.375 × 0.1 m, 20 kg).
+"""
+
+from __future__ import annotations
+
+from typing import Annotated, Literal
+
+from pydantic import BaseModel, BeforeValidator, Field, model_validator
+
+from .common import MODEL_CONFIG, Int, Num, fmt_num, problem, short_repr
+
+BACKENDS = ("batch", "mujoco")
+#: Height of the chassis bottom above the floor (m): the wheel radius of the Nexus.
+GROUND_CLEARANCE = 0.05
+
+
+def _size_before(value: object) -> object:
+    if isinstance(value, (str, bytes)) or not isinstance(value, (list, tuple)) or len(value) != 3:
+        raise problem("", f"expected [length, width, height] in m, got {short_repr(value)}")
+    return tuple(value)
+
+
+#: Box extents (length along x, width along y, height) in m.
+Size3 = Annotated[tuple[Num, Num, Num], BeforeValidator(_size_before)]
+
+
+class OdometryConfig(BaseModel):
+    """Noise on the odometry the controllers read (``mujoco.odometry``); zero = the true body pose.
+
+    The noise is a random walk, like wheel odometry that drifts: every physics step adds a Gaussian
+    error whose SD is proportional to the distance (or angle) travelled in that step.
+    """
+
+    model_config = MODEL_CONFIG
+
+    position_sd_rel: Num = Field(
+        default=0.0, ge=0, description="Position drift SD per metre travelled (dimensionless); default 0."
+    )
+    yaw_sd_rel: Num = Field(
+        default=0.0, ge=0, description="Heading drift SD per radian turned (dimensionless); default 0."
+    )
+    yaw_sd_per_m: Num = Field(
+        default=0.0, ge=0, description="Heading drift SD per metre travelled (rad/m); default 0."
+    )
+
+    @property
+    def noisy(self) -> bool:
+        """Whether any drift is configured."""
+        return self.position_sd_rel > 0 or self.yaw_sd_rel > 0 or self.yaw_sd_per_m > 0
+
+
+class MujocoConfig(BaseModel):
+    """MuJoCo physics settings (scenario key ``mujoco``, used with ``backend: mujoco``)."""
+
+    model_config = MODEL_CONFIG
+
+    timestep: Num = Field(
+        default=0.005,
+        gt=0,
+        description="Physics time step (s); sim.dt must be a whole multiple of it; default 0.005.",
+    )
+    body_size: Size3 = Field(
+        default=(0.425, 0.375, 0.1), description="Nexus chassis length, width, height (m); default the Nexus."
+    )
+    body_mass: Num = Field(default=20.0, gt=0, description="Robot mass (kg); default 20.")
+    servo_gain: Num = Field(
+        default=400.0,
+        gt=0,
+        description="Velocity servo gain k_v of the x/y actuators (N·s/m): force = k_v (v_ref − v); "
+        "the response time constant is body_mass / servo_gain; default 400 (0.05 s).",
+    )
+    force_limit: Num = Field(
+        default=60.0, gt=0, description="Force limit of each x/y actuator (N); default 60 (3 m/s² at 20 kg)."
+    )
+    yaw_servo_gain: Num = Field(
+        default=20.0, gt=0, description="Velocity servo gain of the yaw actuator (N·m·s/rad); default 20."
+    )
+    torque_limit: Num = Field(default=10.0, gt=0, description="Yaw torque limit (N·m); default 10.")
+    rolling_resistance: Num = Field(
+        default=2.0,
+        ge=0,
+        description="Dry friction of the wheels on the x/y motion (N, joint frictionloss); default 2.",
+    )
+    friction: Num = Field(
+        default=0.5, ge=0, description="Sliding friction coefficient of body–obstacle contacts; default 0.5."
+    )
+    obstacle_height: Num = Field(default=0.5, gt=0, description="Height of every obstacle (m); default 0.5.")
+    wall_thickness: Num = Field(
+        default=0.02,
+        gt=0,
+        description="Thickness of wall segments for contacts and drawing (m); the lidar sees the "
+        "segment itself (zero thickness, as in the 2D engine); default 0.02.",
+    )
+    shroud_height: Num = Field(
+        default=0.1,
+        gt=0,
+        description="Height of the lidar shroud cylinder on top of the chassis (m); the lidar scans at "
+        "its middle; default 0.1.",
+    )
+    odometry: OdometryConfig = Field(default_factory=OdometryConfig, description="Odometry noise.")
+    camera: Literal["top", "chase"] = Field(
+        default="top",
+        description="Video camera: top (the whole scene from above) | chase (follows the centroid); "
+        "default top.",
+    )
+    video_size: tuple[Int, Int] = Field(
+        default=(640, 480), description="Video width and height in pixels (multiples of 16); default 640x480."
+    )
+    video_fps: Num = Field(default=20.0, gt=0, description="Video frames per second of sim time; default 20.")
+
+    @model_validator(mode="after")
+    def _check(self) -> MujocoConfig:
+        w, h = self.video_size
+        if w < 16 or h < 16 or w % 16 or h % 16:
+            raise problem("video_size", f"needs multiples of 16 >= 16, got {w}x{h}")
+        if self.body_size[2] <= 0 or min(self.body_size) <= 0:
+            raise problem("body_size", f"extents must be > 0, got {self.body_size}")
+        chassis_top = GROUND_CLEARANCE + self.body_size[2]
+        if self.obstacle_height <= chassis_top + self.shroud_height / 2:
+            raise problem(
+                "obstacle_height",
+                f"must exceed the lidar height {fmt_num(chassis_top + self.shroud_height / 2)} m so the "
+                f"lidars see the obstacles (got {fmt_num(self.obstacle_height)})",
+            )
+        return self
+
+
+Backend = Literal["batch", "mujoco"]
