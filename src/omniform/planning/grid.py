@@ -1,0 +1,146 @@
+"""Occupancy grids of the world or of observed obstacle points, and their C-space (thesis §4.2.4).
+
+Cell (r, c) covers x ∈ [x0 + c·res, x0 + (c+1)·res), y ∈ [y0 + r·res, y0 + (r+1)·res); its centre
+is (x0 + (c + ½)·res, y0 + (r + ½)·res). Rows are y, columns x.
+
+C-space of a translating disc footprint of radius ρ (Fig. 4.4: slide the footprint along the
+obstacle boundary) is the obstacle set grown by ρ. A cell is *free* when its centre is farther
+than ρ + res/√2 from every obstacle. The extra half diagonal makes grid paths safe between cell
+centres: any point of a segment joining two free neighbouring centres (or of any segment that only
+crosses free cells) lies within res/√2 of a free centre, so, the distance being 1-Lipschitz, its
+clearance is at least ρ.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from omniform.planning.edt import distance_transform
+from omniform.world.geometry import signed_distances
+from omniform.world.world import World
+
+
+@dataclass(frozen=True)
+class GridFrame:
+    """Placement of an (H, W) grid in the world: lower-left corner (x0, y0) and cell size in m."""
+
+    x0: float
+    y0: float
+    resolution: float
+    shape: tuple[int, int]
+
+    @classmethod
+    def covering(cls, lo: np.ndarray, hi: np.ndarray, resolution: float) -> GridFrame:
+        """The smallest grid of cell size ``resolution`` whose cells cover the box [lo, hi]."""
+        w = max(1, math.ceil((float(hi[0]) - float(lo[0])) / resolution - 1e-9))
+        h = max(1, math.ceil((float(hi[1]) - float(lo[1])) / resolution - 1e-9))
+        return cls(float(lo[0]), float(lo[1]), float(resolution), (h, w))
+
+    def centres(self) -> np.ndarray:
+        """(H, W, 2) cell centres in m."""
+        h, w = self.shape
+        xs = self.x0 + (np.arange(w) + 0.5) * self.resolution
+        ys = self.y0 + (np.arange(h) + 0.5) * self.resolution
+        gx, gy = np.meshgrid(xs, ys)
+        return np.stack([gx, gy], axis=-1)
+
+    def centre(self, cell: tuple[int, int]) -> np.ndarray:
+        """(2,) centre of cell (r, c) in m."""
+        r, c = cell
+        return np.array([self.x0 + (c + 0.5) * self.resolution, self.y0 + (r + 0.5) * self.resolution])
+
+    def cell_of(self, point: np.ndarray) -> tuple[int, int]:
+        """(r, c) of the cell containing ``point`` (may lie outside the grid)."""
+        c = math.floor((float(point[0]) - self.x0) / self.resolution)
+        r = math.floor((float(point[1]) - self.y0) / self.resolution)
+        return r, c
+
+    def contains(self, cell: tuple[int, int]) -> bool:
+        r, c = cell
+        return 0 <= r < self.shape[0] and 0 <= c < self.shape[1]
+
+
+@dataclass(frozen=True)
+class CSpace:
+    """A planning map: which cells the footprint centre may occupy.
+
+    Attributes:
+        frame: grid placement.
+        free: (H, W) bool, True where the footprint centre is safe.
+        clearance: (H, W) distance from each cell centre to the nearest obstacle in m (inf if none).
+        inflation: the footprint radius ρ the map was built for (m).
+    """
+
+    frame: GridFrame
+    free: np.ndarray
+    clearance: np.ndarray
+    inflation: float
+
+
+def world_bounds(
+    world: World, points: np.ndarray, padding: float, offsets: np.ndarray | None = None
+) -> tuple[np.ndarray, np.ndarray]:
+    """Bounding box of ``points`` (P, 2) and every obstacle's extent, padded by ``padding`` m."""
+    pts = [np.asarray(points, dtype=float).reshape(-1, 2)]
+    off = np.zeros((world.n_obstacles, 2)) if offsets is None else offsets
+    for k in range(world.n_obstacles):
+        cx, cy, r = world.circles[k]
+        if r > 0:
+            pts.append(np.array([[cx - r, cy - r], [cx + r, cy + r]]) + off[k])
+        s0, s1 = world.seg_range[k]
+        if s1 > s0:
+            seg = world.segments[s0:s1]
+            pts.append(np.concatenate([seg[:, 0:2], seg[:, 2:4]]) + off[k])
+    allp = np.concatenate(pts)
+    return allp.min(axis=0) - padding, allp.max(axis=0) + padding
+
+
+def cspace_from_world(
+    world: World,
+    frame: GridFrame,
+    inflation: float,
+    static_only: bool = True,
+    offsets: np.ndarray | None = None,
+) -> CSpace:
+    """C-space of the world's obstacles for a disc footprint of radius ``inflation`` (exact distances).
+
+    Moving obstacles are left out with ``static_only`` (the local planner deals with them); their
+    ``offsets`` (K, 2) place them otherwise.
+    """
+    keep = ~world.moving if static_only else np.ones(world.n_obstacles, dtype=bool)
+    centres = frame.centres()
+    if world.n_obstacles and keep.any():
+        sd = signed_distances(world, centres, offsets)[..., keep]
+        clear = np.maximum(sd.min(axis=-1), 0.0)
+    else:
+        clear = np.full(frame.shape, np.inf)
+    free = clear > inflation + frame.resolution / math.sqrt(2.0)
+    return CSpace(frame, free, clear, float(inflation))
+
+
+def occupancy_from_points(frame: GridFrame, points: np.ndarray) -> np.ndarray:
+    """(H, W) bool: the cells that hold at least one of ``points`` (P, 2) (points outside are dropped)."""
+    occ = np.zeros(frame.shape, dtype=bool)
+    pts = np.asarray(points, dtype=float).reshape(-1, 2)
+    if len(pts) == 0:
+        return occ
+    c = np.floor((pts[:, 0] - frame.x0) / frame.resolution).astype(np.int64)
+    r = np.floor((pts[:, 1] - frame.y0) / frame.resolution).astype(np.int64)
+    ok = (r >= 0) & (r < frame.shape[0]) & (c >= 0) & (c < frame.shape[1])
+    occ[r[ok], c[ok]] = True
+    return occ
+
+
+def cspace_from_occupancy(frame: GridFrame, occupied: np.ndarray, inflation: float) -> CSpace:
+    """C-space of an occupancy grid (obstacle points binned into cells) for a disc footprint.
+
+    A point anywhere in an occupied cell is within res/√2 of its centre, so the centre distance is
+    reduced by that much to stay conservative.
+    """
+    res = frame.resolution
+    clear = np.maximum(distance_transform(occupied, res) - res / math.sqrt(2.0), 0.0)
+    free = clear > inflation + res / math.sqrt(2.0)
+    return CSpace(frame, free, clear, float(inflation))
