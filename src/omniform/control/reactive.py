@@ -8,7 +8,8 @@ the centroid error. Nothing here sees another robot's absolute state.
 The functions are ``@njit`` so the fused batch simulator calls them per robot without overhead;
 they are equally callable from Python with numpy arrays (the ROS 2 node does that).
 Arrays use K for the number of neighbour slots (only the first ``count`` are used) and M for
-obstacle points.
+obstacle points. :func:`reactive_command` composes the terms into one robot's command and
+:func:`advance_state` steps that robot's controller state; every backend calls these two.
 """
 
 from __future__ import annotations
@@ -17,6 +18,8 @@ import math
 
 import numpy as np
 from numba import njit
+
+from omniform.control import params as P  # noqa: N812
 
 
 @njit(cache=True, error_model="numpy")
@@ -176,3 +179,164 @@ def group_scale(vx: float, vy: float, gx: float, gy: float, max_speed: float) ->
     vg = vx * gx + vy * gy
     # ‖v + s g‖² = max²: gg s² + 2 vg s + (vv − max²) = 0, positive root
     return (-vg + math.sqrt(vg * vg - gg * (vv - max_speed * max_speed))) / gg
+
+
+@njit(cache=True, inline="always", error_model="numpy")
+def centroid_estimate(
+    mode: int,
+    px: float,
+    py: float,
+    dx: float,
+    dy: float,
+    qx: float,
+    qy: float,
+    cx: float,
+    cy: float,
+) -> tuple[float, float]:
+    """Robot i's estimate of the group centroid.
+
+    Args:
+        mode: 0 coordinator (the thesis' central coordinator tells the true centroid (cx, cy)),
+            1 local (own position plus the desired offset p*_cen − p*_i = (dx, dy)),
+            2 consensus (x_i = p_i + q_i with q' = −k Σ_j w_ij (x_i − x_j), so mean(x) = mean(p)).
+        px, py: own position (odometry).
+        dx, dy: desired offset from p*_i to the desired centroid.
+        qx, qy: consensus correction q_i.
+        cx, cy: the coordinator's centroid (read in mode 0 only).
+    """
+    if mode == 0:
+        return cx, cy
+    if mode == 1:
+        return px + dx, py + dy
+    return px + qx, py + qy
+
+
+@njit(cache=True, inline="always", error_model="numpy")
+def reactive_command(
+    rel: np.ndarray,
+    desired_rel: np.ndarray,
+    w: np.ndarray,
+    cnt: int,
+    away: np.ndarray,
+    n_away: int,
+    robots: np.ndarray,
+    n_robots: int,
+    zeta: np.ndarray,
+    znb: np.ndarray,
+    gamma: np.ndarray,
+    rho: np.ndarray,
+    ex: float,
+    ey: float,
+    scratch: np.ndarray,
+    prm: np.ndarray,
+) -> tuple[float, float, float, float]:
+    """One robot's command u_i = u_i^f + u_i^g + u_i^o (eq. 3.2) and its ζ_i' (eq. 3.9).
+
+    Clearance is measured from the robot's body (disc of ``prm[RADIUS]``): the law sees each
+    obstacle point as if the robot were a point that much closer, and another robot's body as
+    2·radius closer than its centre.
+
+    Args:
+        rel: (K, 2) measured p_j − p_i of the neighbour slots.
+        desired_rel: (K, 2) desired p*_j − p*_i.
+        w: (K,) edge weights; a neighbour that is not seen gets weight 0.
+        cnt: number of neighbour slots in use.
+        away: (M, 2) p_i − q for the obstacle boundary points q the robot senses; first n_away valid.
+        robots: (R, 2) p_i − p_j for the other robots it senses (centres); first n_robots valid.
+        zeta: (2,) own ζ_i; znb: (K, 2) the neighbours' broadcast ζ_j.
+        gamma: (2,) integral state γ_i; rho: (2,) filtered derivative ρ_i (eq. 3.5).
+        ex, ey: the robot's estimate of the centroid error e = p_cen − p_ref.
+        scratch: (max(M, R, 1), 2) work space.
+        prm: parameter vector (``control.params``).
+
+    Returns:
+        (u_x, u_y, ζ'_x, ζ'_y).
+    """
+    radius = prm[P.RADIUS]
+    r_safe = prm[P.R_SAFE]
+    r_robot = prm[P.ROBOT_SAFE]
+    ufx, ufy = formation_term(rel, desired_rel, w, cnt, prm[P.C_F])
+    m = 0
+    for k in range(n_away):
+        ax_ = away[k, 0]
+        ay_ = away[k, 1]
+        nrm = math.sqrt(ax_ * ax_ + ay_ * ay_)
+        if nrm - radius <= r_safe and nrm > 1e-12:
+            sc = max(nrm - radius, 1e-6) / nrm
+            scratch[m, 0] = ax_ * sc
+            scratch[m, 1] = ay_ * sc
+            m += 1
+    uax, uay = avoidance_input(
+        scratch, m, r_safe, prm[P.C_ALPHA], prm[P.ALPHA_CONTINUOUS] > 0.5, prm[P.TANGENTIAL], -ex, -ey
+    )
+    urx = 0.0
+    ury = 0.0
+    if r_robot > 0.0:
+        mr = 0
+        for k in range(n_robots):
+            ax_ = robots[k, 0]
+            ay_ = robots[k, 1]
+            nrm = math.sqrt(ax_ * ax_ + ay_ * ay_)
+            gap = nrm - 2.0 * radius
+            if nrm > 1e-12 and gap <= r_robot:
+                sc = max(gap, 1e-6) / nrm
+                scratch[mr, 0] = ax_ * sc
+                scratch[mr, 1] = ay_ * sc
+                mr += 1
+        urx, ury = avoidance_input(scratch, mr, r_robot, prm[P.C_ALPHA], True, 0.0, 0.0, 0.0)
+    dzx = 0.0
+    dzy = 0.0
+    if prm[P.T_DIFFUSION] > 0.5:
+        dzx, dzy = zeta_rate(zeta[0], zeta[1], znb, w, cnt, prm[P.C_ZETA], uax, uay, prm[P.ZETA_LEAK])
+        uox = zeta[0] + prm[P.DIRECT] * uax
+        uoy = zeta[1] + prm[P.DIRECT] * uay
+    else:
+        uox = uax
+        uoy = uay
+    ugx, ugy = group_term(ex, ey, gamma[0], gamma[1], rho[0], rho[1], prm[P.C_P], prm[P.C_I], prm[P.C_D])
+    vx = prm[P.T_FORMATION] * ufx + prm[P.T_AVOID] * (uox + urx)
+    vy = prm[P.T_FORMATION] * ufy + prm[P.T_AVOID] * (uoy + ury)
+    gx = prm[P.T_GROUP] * ugx
+    gy = prm[P.T_GROUP] * ugy
+    gs = 1.0
+    if prm[P.GROUP_PRIORITY] > 0.5 and prm[P.ACT_ENABLED] > 0.5:
+        gs = group_scale(vx, vy, gx, gy, prm[P.MAX_SPEED])
+    return vx + gs * gx, vy + gs * gy, dzx, dzy
+
+
+@njit(cache=True, inline="always", error_model="numpy")
+def advance_state(
+    zeta: np.ndarray,
+    dzx: float,
+    dzy: float,
+    gamma: np.ndarray,
+    rho: np.ndarray,
+    e_prev: np.ndarray,
+    ex: float,
+    ey: float,
+    first: bool,
+    prm: np.ndarray,
+) -> None:
+    """Step one robot's controller state by dt in place (explicit Euler).
+
+    ζ += ζ' dt, bounded by ``ZETA_MAX`` (eq. 3.9); γ' = −e, bounded by ``ANTI_WINDUP`` (eq. 3.5);
+    ρ follows de/dt through a first-order filter of time constant ``D_TAU``.
+
+    Args:
+        zeta, gamma, rho, e_prev: (2,) states, updated in place.
+        dzx, dzy: ζ' from :func:`reactive_command`.
+        ex, ey: the centroid error the command used.
+        first: True on the first step (no previous error yet).
+    """
+    dt = prm[P.DT]
+    if prm[P.T_DIFFUSION] > 0.5:
+        zeta[0], zeta[1] = clamp_norm(zeta[0] + dzx * dt, zeta[1] + dzy * dt, prm[P.ZETA_MAX])
+    gamma[0], gamma[1] = clamp_norm(gamma[0] - ex * dt, gamma[1] - ey * dt, prm[P.ANTI_WINDUP])
+    if first:
+        e_prev[0] = ex
+        e_prev[1] = ey
+    gain = dt / max(prm[P.D_TAU], dt)
+    rho[0] += gain * ((ex - e_prev[0]) / dt - rho[0])
+    rho[1] += gain * ((ey - e_prev[1]) / dt - rho[1])
+    e_prev[0] = ex
+    e_prev[1] = ey

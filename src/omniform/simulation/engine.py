@@ -1,8 +1,10 @@
-"""The batch engine: a scenario's episodes run together in the fused kernel.
+"""The batch engine: a scenario's episodes run together.
 
 Everything that is the same for all episodes (world, graph, obstacle motion, parameters) is
-compiled into arrays once; each episode gets its own seed and start. The batch is cut into chunks
-so a progress bar can report on long runs.
+compiled into arrays once (:mod:`omniform.simulation.compile`); each episode gets its own seed and
+start. Ideal sensing with the reactive controller on the 2D plant runs in the fused kernel (cut
+into chunks so a progress bar can report on long runs); every other combination of sensing,
+controller and backend runs in the stepped engine (:mod:`omniform.simulation.stepper`).
 """
 
 from __future__ import annotations
@@ -11,17 +13,29 @@ import math
 import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 
 from omniform.config import Scenario
-from omniform.control.params import build_params
-from omniform.formation.graph import neighbour_table
+from omniform.control import params as P  # noqa: N812
 from omniform.models.mecanum import wheel_speeds
 from omniform.simulation import kernel as K  # noqa: N812
+from omniform.simulation import scoring as S  # noqa: N812
+from omniform.simulation.compile import Compiled, compile_scenario, reference_path
 from omniform.simulation.starts import draw_starts, episode_seed
 from omniform.simulation.trajectory import Trajectory
-from omniform.world.world import World
+
+__all__ = [
+    "BatchResult",
+    "Compiled",
+    "EpisodeResult",
+    "compile_scenario",
+    "engine_for",
+    "formation_error",
+    "reference_path",
+    "run_batch",
+]
 
 
 @dataclass
@@ -44,6 +58,7 @@ class EpisodeResult:
     end_time: float
     failure_position: list[float] | None
     start_redraws: int
+    extras: dict[str, Any] = field(default_factory=dict)
 
 
 @dataclass
@@ -61,70 +76,6 @@ class BatchResult:
         return sum(r.success for r in self.results) / max(len(self.results), 1)
 
 
-@dataclass(frozen=True)
-class Compiled:
-    """A scenario turned into the kernel's arrays."""
-
-    world: World
-    start: np.ndarray
-    desired: np.ndarray
-    desired_rel: np.ndarray
-    nbr: np.ndarray
-    nbr_w: np.ndarray
-    nbr_cnt: np.ndarray
-    offsets: np.ndarray
-    ref_path: np.ndarray
-    ref_cum: np.ndarray
-    params: np.ndarray
-    n_steps: int
-    log_every: int
-
-
-def reference_path(scenario: Scenario, start_centroid: np.ndarray) -> np.ndarray:
-    """(W, 2) the centroid reference: the goal point, or the waypoints in order."""
-    g = scenario.goal
-    if g.waypoints is not None:
-        return np.asarray(g.waypoints, dtype=np.float64).reshape(-1, 2)
-    return np.asarray(g.position, dtype=np.float64).reshape(1, 2)
-
-
-def compile_scenario(scenario: Scenario) -> Compiled:
-    """Arrays for :func:`omniform.simulation.kernel.simulate_batch` from a validated scenario."""
-    s = scenario
-    f = s.formation
-    start = np.asarray(s.robots.start, dtype=np.float64)
-    desired = np.asarray(f.positions, dtype=np.float64)
-    n = start.shape[0]
-    nbr, nbr_w, nbr_cnt = neighbour_table(n, f.edge_array(), f.weight_array())
-    desired_rel = np.zeros((n, nbr.shape[1], 2))
-    for i in range(n):
-        for k in range(nbr_cnt[i]):
-            desired_rel[i, k] = desired[nbr[i, k]] - desired[i]
-    world = World.from_obstacles([o.model_dump(by_alias=True) for o in s.world.obstacles])
-    dt = float(s.sim.dt)
-    n_steps = math.ceil(float(s.sim.t_max) / dt - 1e-9)
-    offsets = world.offsets(np.arange(n_steps + 1) * dt)
-    ref = reference_path(s, start.mean(axis=0))
-    cum = (
-        np.concatenate([[0.0], np.cumsum(np.hypot(*np.diff(ref, axis=0).T))]) if len(ref) > 1 else np.zeros(1)
-    )
-    return Compiled(
-        world=world,
-        start=start,
-        desired=desired,
-        desired_rel=desired_rel,
-        nbr=nbr,
-        nbr_w=nbr_w,
-        nbr_cnt=nbr_cnt,
-        offsets=np.ascontiguousarray(offsets),
-        ref_path=np.ascontiguousarray(ref),
-        ref_cum=cum,
-        params=build_params(s),
-        n_steps=n_steps,
-        log_every=int(s.sim.log_every),
-    )
-
-
 def _episode_result(
     b: int,
     seed: int,
@@ -133,81 +84,53 @@ def _episode_result(
     dist_err: np.ndarray,
     redraws: int,
     has_obstacles: bool,
+    extras: dict[str, Any] | None = None,
 ) -> EpisodeResult:
-    status = int(m[K.M_STATUS])
-    samples = max(m[K.M_SAMPLES], 1.0)
+    status = int(m[S.M_STATUS])
+    samples = max(m[S.M_SAMPLES], 1.0)
     mean_err = dist_err[1:, 0] / samples
     rmse = np.sqrt(dist_err[1:, 1] / samples)
     sd = np.sqrt(np.maximum(dist_err[1:, 1] / samples - mean_err**2, 0.0))
-    success = status == K.ST_SUCCESS
+    success = status == S.ST_SUCCESS
     return EpisodeResult(
         episode=b,
         seed=seed,
         success=success,
-        failure=K.STATUS_NAMES[status],
-        time_to_goal=float(m[K.M_TIME_TO_GOAL]) if success else None,
-        min_obstacle_clearance=float(m[K.M_MIN_CLEARANCE]) if has_obstacles else None,
-        min_robot_separation=float(m[K.M_MIN_SEPARATION]),
-        formation_rmse=float(math.sqrt(m[K.M_EF_SUMSQ] / samples)),
-        max_formation_error=float(m[K.M_EF_MAX]),
-        final_formation_error=float(m[K.M_EF_FINAL]),
+        failure=S.STATUS_NAMES[status],
+        time_to_goal=float(m[S.M_TIME_TO_GOAL]) if success else None,
+        min_obstacle_clearance=float(m[S.M_MIN_CLEARANCE]) if has_obstacles else None,
+        min_robot_separation=float(m[S.M_MIN_SEPARATION]),
+        formation_rmse=float(math.sqrt(m[S.M_EF_SUMSQ] / samples)),
+        max_formation_error=float(m[S.M_EF_MAX]),
+        final_formation_error=float(m[S.M_EF_FINAL]),
         distance_rmse_to_robot0=[float(x) for x in rmse],
         distance_sd_to_robot0=[float(x) for x in sd],
         path_length=[float(x) for x in path_len],
-        end_time=float(m[K.M_END_TIME]),
-        failure_position=None if success else [float(m[K.M_EVENT_X]), float(m[K.M_EVENT_Y])],
+        end_time=float(m[S.M_END_TIME]),
+        failure_position=None if success else [float(m[S.M_EVENT_X]), float(m[S.M_EVENT_Y])],
         start_redraws=redraws,
+        extras=dict(extras or {}),
     )
 
 
-def run_batch(
-    scenario: Scenario,
-    episodes: int | None = None,
-    seed: int | None = None,
-    log_episodes: Sequence[int] = (0,),
-    chunk: int = 512,
-    progress: Callable[[int], None] | None = None,
-) -> BatchResult:
-    """Run a scenario's episodes.
+_KERNEL_PARTS = ("ideal", "reactive", "batch")
 
-    Args:
-        scenario: a validated :class:`omniform.config.Scenario`.
-        episodes: number of episodes B (default ``sim.episodes``).
-        seed: base seed S (default ``sim.seed``); episode b uses seed S + b.
-        log_episodes: episode indices whose trajectories are logged.
-        chunk: episodes per kernel call (the progress granularity).
-        progress: called with the number of episodes finished after each chunk.
 
-    Returns:
-        A :class:`BatchResult` with one :class:`EpisodeResult` per episode.
-    """
-    s = scenario
-    if s.controller.type != "reactive":
-        raise ValueError(
-            f"controller.type {s.controller.type!r} is not available in this version; use 'reactive'"
-        )
-    if s.sensing.mode != "ideal":
-        raise ValueError(
-            f"sensing.mode {s.sensing.mode!r} is not available in the batch engine yet; use 'ideal'"
-        )
-    b_total = int(episodes if episodes is not None else s.sim.episodes)
-    if b_total < 1:
-        raise ValueError("the number of episodes must be at least 1")
-    base = int(seed if seed is not None else s.sim.seed)
-    c = compile_scenario(s)
-    t0 = time.perf_counter()
-    n = c.start.shape[0]
-    seeds = [episode_seed(base, b) for b in range(b_total)]
-    starts, redraws = draw_starts(
-        c.start,
-        float(s.robots.start_noise_sd),
-        float(s.robots.radius),
-        c.world,
-        c.offsets[0],
-        seeds,
-        int(s.robots.max_start_redraws),
-    )
-    logged = sorted({e for e in log_episodes if 0 <= e < b_total})
+def engine_for(scenario: Scenario) -> tuple[str, str, str]:
+    """(sensing, controller, plant) part names a scenario runs with (see ``simulation.stepper``)."""
+    backend = str(getattr(scenario, "backend", "batch"))
+    return str(scenario.sensing.mode), str(scenario.controller.type), backend
+
+
+def _run_kernel(
+    c: Compiled,
+    starts: np.ndarray,
+    logged: Sequence[int],
+    chunk: int,
+    progress: Callable[[int], None] | None,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """All episodes through the fused kernel, in chunks; returns score, path_len, dist_err, logs."""
+    b_total, n = starts.shape[0], starts.shape[1]
     n_rows = c.n_steps // c.log_every + 1
     log = np.zeros((max(len(logged), 1), n_rows, n, K.LOG_FIELDS))
     log_zeta = np.zeros((max(len(logged), 1), n_rows, n, 2))
@@ -215,7 +138,7 @@ def run_batch(
     slot = -np.ones(b_total, dtype=np.int64)
     for k, e in enumerate(logged):
         slot[e] = k
-    metrics = np.zeros((b_total, K.N_METRICS))
+    metrics = np.zeros((b_total, S.N_SCORE))
     path_len = np.zeros((b_total, n))
     dist_err = np.zeros((b_total, n, 2))
     w = c.world
@@ -248,15 +171,78 @@ def run_batch(
         )
         if progress is not None:
             progress(hi - lo)
+    return metrics, path_len, dist_err, log, log_zeta, log_ref
+
+
+def run_batch(
+    scenario: Scenario,
+    episodes: int | None = None,
+    seed: int | None = None,
+    log_episodes: Sequence[int] = (0,),
+    chunk: int = 512,
+    progress: Callable[[int], None] | None = None,
+    engine: str = "auto",
+) -> BatchResult:
+    """Run a scenario's episodes.
+
+    Args:
+        scenario: a validated :class:`omniform.config.Scenario`.
+        episodes: number of episodes B (default ``sim.episodes``).
+        seed: base seed S (default ``sim.seed``); episode b uses seed S + b.
+        log_episodes: episode indices whose trajectories are logged.
+        chunk: episodes per kernel call (the progress granularity).
+        progress: called with the number of episodes finished (after each chunk, or as they end).
+        engine: "auto" (the fused kernel where it applies, else the stepped engine), "kernel" or
+            "stepper" (to force one; the kernel covers ideal sensing + reactive + 2D only).
+
+    Returns:
+        A :class:`BatchResult` with one :class:`EpisodeResult` per episode.
+    """
+    s = scenario
+    b_total = int(episodes if episodes is not None else s.sim.episodes)
+    if b_total < 1:
+        raise ValueError("the number of episodes must be at least 1")
+    base = int(seed if seed is not None else s.sim.seed)
+    parts = engine_for(s)
+    if engine not in ("auto", "kernel", "stepper"):
+        raise ValueError(f"engine must be 'auto', 'kernel' or 'stepper', not {engine!r}")
+    if engine == "kernel" and parts != _KERNEL_PARTS:
+        raise ValueError(f"the fused kernel runs {_KERNEL_PARTS}, not {parts}")
+    use_kernel = parts == _KERNEL_PARTS and engine != "stepper"
+    c = compile_scenario(s)
+    t0 = time.perf_counter()
+    seeds = [episode_seed(base, b) for b in range(b_total)]
+    starts, redraws = draw_starts(
+        c.start,
+        float(s.robots.start_noise_sd),
+        float(s.robots.radius),
+        c.world,
+        c.offsets[0],
+        seeds,
+        int(s.robots.max_start_redraws),
+    )
+    logged = sorted({e for e in log_episodes if 0 <= e < b_total})
+    w = c.world
+    extras: list[dict[str, Any]] = [{} for _ in range(b_total)]
+    if use_kernel:
+        metrics, path_len, dist_err, log, log_zeta, log_ref = _run_kernel(c, starts, logged, chunk, progress)
+    else:
+        from omniform.simulation.stepper import Setup, run_stepped
+
+        out = run_stepped(Setup(s, c, starts, seeds), *parts, logged=logged, progress=progress)
+        metrics, path_len, dist_err = out.score, out.path_len, out.dist_err
+        log, log_zeta, log_ref, extras = out.log, out.log_zeta, out.log_ref, out.extras
     wall = time.perf_counter() - t0
     results = [
-        _episode_result(b, seeds[b], metrics[b], path_len[b], dist_err[b], int(redraws[b]), w.n_obstacles > 0)
+        _episode_result(
+            b, seeds[b], metrics[b], path_len[b], dist_err[b], int(redraws[b]), w.n_obstacles > 0, extras[b]
+        )
         for b in range(b_total)
     ]
     trajectories = {}
-    dt = float(c.params[K.P.DT])
+    dt = float(c.params[P.DT])
     for k, e in enumerate(logged):
-        end_step = round(metrics[e, K.M_END_TIME] / dt)
+        end_step = round(metrics[e, S.M_END_TIME] / dt)
         rows = max(1, -(-end_step // c.log_every))
         steps = np.arange(rows) * c.log_every
         vel = log[k, :rows, :, 2:4]

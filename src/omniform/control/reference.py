@@ -1,0 +1,50 @@
+"""The centroid reference: a goal point or waypoints, and how each robot's reference moves along them.
+
+The reference is a polyline (W, 2) with cumulative arc lengths (W,). Each robot keeps its own arc
+length s_i (local state): it advances at ``goal.speed`` while the robot's centroid estimate is within
+the look-ahead distance of the point at s_i, so the group term pulls along the waypoints without
+running away from a formation that is held up by an obstacle.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numba import njit
+
+from omniform.control import params as P  # noqa: N812
+
+
+def cumulative_length(path: np.ndarray) -> np.ndarray:
+    """(W,) arc length at each vertex of the polyline ``path`` (W, 2); zeros(1) for a single point."""
+    p = np.asarray(path, dtype=np.float64).reshape(-1, 2)
+    if len(p) == 1:
+        return np.zeros(1)
+    return np.concatenate([[0.0], np.cumsum(np.sqrt(np.sum(np.diff(p, axis=0) ** 2, axis=1)))])
+
+
+@njit(cache=True, inline="always", error_model="numpy")
+def path_point(path: np.ndarray, cum: np.ndarray, s: float) -> tuple[float, float]:
+    """Point at arc length s along the reference polyline ``path`` (W, 2) with cumulative lengths ``cum``."""
+    w = path.shape[0]
+    if w == 1 or s <= 0.0:
+        return path[0, 0], path[0, 1]
+    if s >= cum[w - 1]:
+        return path[w - 1, 0], path[w - 1, 1]
+    k = 0
+    while k < w - 2 and cum[k + 1] < s:
+        k += 1
+    seg = cum[k + 1] - cum[k]
+    f = (s - cum[k]) / seg if seg > 0.0 else 0.0
+    return path[k, 0] + f * (path[k + 1, 0] - path[k, 0]), path[k, 1] + f * (path[k + 1, 1] - path[k, 1])
+
+
+@njit(cache=True, inline="always", error_model="numpy")
+def advance_reference(
+    s: float, est_x: float, est_y: float, path: np.ndarray, cum: np.ndarray, prm: np.ndarray
+) -> float:
+    """A robot's reference arc length after one step, given its centroid estimate (est_x, est_y)."""
+    total = cum[cum.shape[0] - 1]
+    rx, ry = path_point(path, cum, s)
+    if s < total and (est_x - rx) ** 2 + (est_y - ry) ** 2 < prm[P.LOOKAHEAD] ** 2:
+        return min(total, s + prm[P.REF_SPEED] * prm[P.DT])
+    return s

@@ -1,0 +1,76 @@
+"""A scenario turned into the arrays every engine reads (world, graph, motion, parameters)."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from omniform.config import Scenario
+from omniform.control.params import build_params
+from omniform.control.reference import cumulative_length
+from omniform.formation.graph import neighbour_table
+from omniform.world.world import World
+
+
+@dataclass(frozen=True)
+class Compiled:
+    """A scenario turned into the kernel's arrays."""
+
+    world: World
+    start: np.ndarray
+    desired: np.ndarray
+    desired_rel: np.ndarray
+    nbr: np.ndarray
+    nbr_w: np.ndarray
+    nbr_cnt: np.ndarray
+    offsets: np.ndarray
+    ref_path: np.ndarray
+    ref_cum: np.ndarray
+    params: np.ndarray
+    n_steps: int
+    log_every: int
+
+
+def reference_path(scenario: Scenario, start_centroid: np.ndarray) -> np.ndarray:
+    """(W, 2) the centroid reference: the goal point, or the waypoints in order."""
+    g = scenario.goal
+    if g.waypoints is not None:
+        return np.asarray(g.waypoints, dtype=np.float64).reshape(-1, 2)
+    return np.asarray(g.position, dtype=np.float64).reshape(1, 2)
+
+
+def compile_scenario(scenario: Scenario) -> Compiled:
+    """Arrays for :func:`omniform.simulation.kernel.simulate_batch` from a validated scenario."""
+    s = scenario
+    f = s.formation
+    start = np.asarray(s.robots.start, dtype=np.float64)
+    desired = np.asarray(f.positions, dtype=np.float64)
+    n = start.shape[0]
+    nbr, nbr_w, nbr_cnt = neighbour_table(n, f.edge_array(), f.weight_array())
+    desired_rel = np.zeros((n, nbr.shape[1], 2))
+    for i in range(n):
+        for k in range(nbr_cnt[i]):
+            desired_rel[i, k] = desired[nbr[i, k]] - desired[i]
+    world = World.from_obstacles([o.model_dump(by_alias=True) for o in s.world.obstacles])
+    dt = float(s.sim.dt)
+    n_steps = math.ceil(float(s.sim.t_max) / dt - 1e-9)
+    offsets = world.offsets(np.arange(n_steps + 1) * dt)
+    ref = reference_path(s, start.mean(axis=0))
+    cum = cumulative_length(ref)
+    return Compiled(
+        world=world,
+        start=start,
+        desired=desired,
+        desired_rel=desired_rel,
+        nbr=nbr,
+        nbr_w=nbr_w,
+        nbr_cnt=nbr_cnt,
+        offsets=np.ascontiguousarray(offsets),
+        ref_path=np.ascontiguousarray(ref),
+        ref_cum=cum,
+        params=build_params(s),
+        n_steps=n_steps,
+        log_every=int(s.sim.log_every),
+    )

@@ -1,0 +1,279 @@
+"""Ground-truth observation of the world and the metrics of SPEC §5, one step at a time.
+
+Every engine scores with these functions (the fused kernel inlines them, the stepped engine calls
+the batched form), so outcomes are comparable whatever the sensing, controller or plant.
+
+An episode's running metrics live in one float vector ``sc`` of length ``N_SCORE``: the first
+``N_METRICS`` entries are the reported metrics, the rest is bookkeeping (settle and stall clocks).
+Outcome codes in ``sc[M_STATUS]``: see ``STATUS_NAMES``.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit, prange
+
+from omniform.control import params as P  # noqa: N812
+from omniform.control.reference import path_point
+from omniform.world.geometry import KIND_SEGMENT, closest_on_obstacle, segments_cross
+
+ST_RUNNING, ST_SUCCESS, ST_COLLISION, ST_TIMEOUT, ST_STALLED, ST_FORMATION, ST_UNREACHABLE = range(7)
+STATUS_NAMES = (None, None, "collision", "timeout", "stalled", "formation", "unreachable")
+
+(
+    M_STATUS,
+    M_TIME_TO_GOAL,
+    M_MIN_CLEARANCE,
+    M_MIN_SEPARATION,
+    M_EF_SUMSQ,
+    M_SAMPLES,
+    M_EF_MAX,
+    M_EF_FINAL,
+    M_END_TIME,
+    M_EVENT_X,
+    M_EVENT_Y,
+    N_METRICS,
+) = range(12)
+S_SINCE, S_BEST, S_BEST_T, N_SCORE = range(N_METRICS, N_METRICS + 4)
+
+
+@njit(cache=True, inline="always", error_model="numpy")
+def score_init(sc: np.ndarray) -> None:
+    """Reset one episode's score vector ``sc`` (N_SCORE,)."""
+    sc[:] = 0.0
+    sc[M_STATUS] = ST_RUNNING
+    sc[M_TIME_TO_GOAL] = np.nan
+    sc[M_MIN_CLEARANCE] = np.inf
+    sc[M_MIN_SEPARATION] = np.inf
+    sc[M_EVENT_X] = np.nan
+    sc[M_EVENT_Y] = np.nan
+    sc[S_SINCE] = -1.0
+    sc[S_BEST] = np.inf
+
+
+@njit(cache=True, inline="always", error_model="numpy")
+def observe_world(
+    p: np.ndarray,
+    kinds: np.ndarray,
+    circles: np.ndarray,
+    segs: np.ndarray,
+    seg_range: np.ndarray,
+    off: np.ndarray,
+    cp: np.ndarray,
+    pair: np.ndarray,
+) -> None:
+    """Closest boundary point of every obstacle to every robot, and robot–robot distances.
+
+    Args:
+        p: (N, 2) positions.
+        kinds, circles, segs, seg_range: the world (``world.world.World``).
+        off: (K, 2) obstacle displacements at this step.
+        cp: (N, K, 3) output: closest point (x, y) and distance (negative inside a polygon).
+        pair: (N, N) output: centre distances.
+    """
+    n = p.shape[0]
+    for i in range(n):
+        for k in range(kinds.shape[0]):
+            qx, qy, d = closest_on_obstacle(
+                p[i, 0], p[i, 1], kinds[k], circles[k], segs, seg_range[k, 0], seg_range[k, 1],
+                off[k, 0], off[k, 1],
+            )
+            cp[i, k, 0] = qx
+            cp[i, k, 1] = qy
+            cp[i, k, 2] = d
+        pair[i, i] = 0.0
+        for j in range(i + 1, n):
+            sep = math.sqrt((p[i, 0] - p[j, 0]) ** 2 + (p[i, 1] - p[j, 1]) ** 2)
+            pair[i, j] = sep
+            pair[j, i] = sep
+
+
+@njit(cache=True, inline="always", error_model="numpy")
+def score_step(
+    step: int,
+    p: np.ndarray,
+    p_old: np.ndarray,
+    cp: np.ndarray,
+    pair: np.ndarray,
+    kinds: np.ndarray,
+    segs: np.ndarray,
+    seg_range: np.ndarray,
+    off: np.ndarray,
+    nbr: np.ndarray,
+    nbr_cnt: np.ndarray,
+    desired_rel: np.ndarray,
+    dstar0: np.ndarray,
+    n_edges: int,
+    ref_min: float,
+    ref_path: np.ndarray,
+    ref_cum: np.ndarray,
+    prm: np.ndarray,
+    sc: np.ndarray,
+    dist_err: np.ndarray,
+) -> bool:
+    """Score the state at ``step`` (after :func:`observe_world`); True while the episode goes on.
+
+    Collisions (body disc of ``RADIUS`` against obstacle boundaries, wall crossings between
+    steps, robot–robot overlap), clearance and separation minima, the formation error e_f
+    (SPEC §5), the Table 5.3 distance errors to robot 0 (``dist_err`` (N, 2): sum and sum of
+    squares, row 0 unused), success (centroid within tolerance of the final goal for the settle
+    time with e_f ≤ tolerance, reference at its end) and stall (no progress for ``STALL_TIME``).
+
+    Args:
+        ref_min: the least advanced robot reference arc length (a path is done when all are).
+        dstar0: (N,) desired distance of each robot to robot 0.
+        n_edges: number of graph edges.
+    """
+    n = p.shape[0]
+    n_obs = kinds.shape[0]
+    t = step * prm[P.DT]
+    radius = prm[P.RADIUS]
+    cx = 0.0
+    cy = 0.0
+    for i in range(n):
+        cx += p[i, 0] / n
+        cy += p[i, 1] / n
+    min_clear = sc[M_MIN_CLEARANCE]
+    min_sep = sc[M_MIN_SEPARATION]
+    collided = False
+    for i in range(n):
+        for k in range(n_obs):
+            clear = cp[i, k, 2] - radius
+            if clear < min_clear:
+                min_clear = clear
+            if clear < 0.0:
+                collided = True
+            if step > 0 and kinds[k] == KIND_SEGMENT:
+                s0 = seg_range[k, 0]
+                ox = off[k, 0]
+                oy = off[k, 1]
+                if segments_cross(
+                    p_old[i, 0], p_old[i, 1], p[i, 0], p[i, 1],
+                    segs[s0, 0] + ox, segs[s0, 1] + oy, segs[s0, 2] + ox, segs[s0, 3] + oy,
+                ):
+                    collided = True
+                    min_clear = min(min_clear, -radius)
+        for j in range(i + 1, n):
+            sep = pair[i, j]
+            if sep < min_sep:
+                min_sep = sep
+            if radius > 0.0 and sep < 2.0 * radius:
+                collided = True
+    sc[M_MIN_CLEARANCE] = min_clear
+    sc[M_MIN_SEPARATION] = min_sep
+    acc = 0.0
+    for i in range(n):
+        for k in range(nbr_cnt[i]):
+            j = nbr[i, k]
+            if j > i:
+                ex_ = p[j, 0] - p[i, 0] - desired_rel[i, k, 0]
+                ey_ = p[j, 1] - p[i, 1] - desired_rel[i, k, 1]
+                acc += ex_ * ex_ + ey_ * ey_
+    ef = math.sqrt(acc / max(n_edges, 1))
+    sc[M_EF_SUMSQ] += ef * ef
+    sc[M_EF_MAX] = max(sc[M_EF_MAX], ef)
+    sc[M_EF_FINAL] = ef
+    sc[M_SAMPLES] += 1
+    sc[M_END_TIME] = t
+    for j in range(1, n):
+        err = abs(pair[0, j] - dstar0[j])
+        dist_err[j, 0] += err
+        dist_err[j, 1] += err * err
+    if collided:
+        sc[M_STATUS] = ST_COLLISION
+        sc[M_EVENT_X] = cx
+        sc[M_EVENT_Y] = cy
+        return False
+    total = ref_cum[ref_cum.shape[0] - 1]
+    gx = ref_path[ref_path.shape[0] - 1, 0]
+    gy = ref_path[ref_path.shape[0] - 1, 1]
+    to_goal = math.sqrt((cx - gx) ** 2 + (cy - gy) ** 2)
+    in_goal = to_goal <= prm[P.GOAL_TOL] and ref_min >= total - 1e-9
+    if in_goal:
+        if sc[S_SINCE] < 0.0:
+            sc[S_SINCE] = t
+        if t - sc[S_SINCE] >= prm[P.SETTLE] - 1e-12 and ef <= prm[P.FORM_TOL]:
+            sc[M_STATUS] = ST_SUCCESS
+            sc[M_TIME_TO_GOAL] = sc[S_SINCE]
+            return False
+    else:
+        sc[S_SINCE] = -1.0
+    rx0, ry0 = path_point(ref_path, ref_cum, ref_min)
+    progress = (total - ref_min) + math.sqrt((cx - rx0) ** 2 + (cy - ry0) ** 2)
+    if progress < sc[S_BEST] - prm[P.STALL_PROGRESS]:
+        sc[S_BEST] = progress
+        sc[S_BEST_T] = t
+    elif not in_goal and t - sc[S_BEST_T] > prm[P.STALL_TIME]:
+        sc[M_STATUS] = ST_STALLED
+        sc[M_EVENT_X] = cx
+        sc[M_EVENT_Y] = cy
+        return False
+    return True
+
+
+@njit(cache=True, inline="always", error_model="numpy")
+def score_finish(sc: np.ndarray, p: np.ndarray, prm: np.ndarray) -> None:
+    """Close an episode that ran to the horizon: ``timeout``, or ``formation`` if it settled at the
+    goal but never within the formation tolerance."""
+    if sc[M_STATUS] != ST_RUNNING:
+        return
+    n = p.shape[0]
+    sc[M_STATUS] = ST_TIMEOUT
+    if sc[S_SINCE] >= 0.0 and sc[M_END_TIME] - sc[S_SINCE] >= prm[P.SETTLE] - 1e-12:
+        sc[M_STATUS] = ST_FORMATION
+    cx = 0.0
+    cy = 0.0
+    for i in range(n):
+        cx += p[i, 0] / n
+        cy += p[i, 1] / n
+    sc[M_EVENT_X] = cx
+    sc[M_EVENT_Y] = cy
+
+
+def formation_constants(desired: np.ndarray, nbr: np.ndarray, nbr_cnt: np.ndarray) -> tuple[np.ndarray, int]:
+    """(N,) desired distances to robot 0 and the number of undirected edges, for :func:`score_step`."""
+    dstar0 = np.sqrt(np.sum((desired - desired[0]) ** 2, axis=1))
+    dstar0[0] = 0.0
+    n_edges = int(sum(int(np.sum(nbr[i, : nbr_cnt[i]] > i)) for i in range(len(nbr_cnt))))
+    return dstar0, n_edges
+
+
+@njit(cache=True, parallel=True, error_model="numpy")
+def score_batch(
+    step: int,
+    p: np.ndarray,
+    p_old: np.ndarray,
+    kinds: np.ndarray,
+    circles: np.ndarray,
+    segs: np.ndarray,
+    seg_range: np.ndarray,
+    off: np.ndarray,
+    nbr: np.ndarray,
+    nbr_cnt: np.ndarray,
+    desired_rel: np.ndarray,
+    dstar0: np.ndarray,
+    n_edges: int,
+    ref_min: np.ndarray,
+    ref_path: np.ndarray,
+    ref_cum: np.ndarray,
+    prm: np.ndarray,
+    sc: np.ndarray,
+    dist_err: np.ndarray,
+    cp: np.ndarray,
+    pair: np.ndarray,
+) -> None:
+    """:func:`observe_world` and :func:`score_step` for every running episode of a batch.
+
+    Shapes: p, p_old (B, N, 2); off (K, 2) for this step; ref_min (B,); sc (B, N_SCORE);
+    dist_err (B, N, 2); cp (B, N, K, 3) and pair (B, N, N) outputs (the ideal observation).
+    """
+    for b in prange(p.shape[0]):
+        if sc[b, M_STATUS] != ST_RUNNING:
+            continue
+        observe_world(p[b], kinds, circles, segs, seg_range, off, cp[b], pair[b])
+        score_step(
+            step, p[b], p_old[b], cp[b], pair[b], kinds, segs, seg_range, off, nbr, nbr_cnt, desired_rel,
+            dstar0, n_edges, ref_min[b], ref_path, ref_cum, prm, sc[b], dist_err[b],
+        )

@@ -1,0 +1,88 @@
+"""The stepped engine: same results as the fused kernel, pluggable parts, aborts and contacts."""
+
+import numpy as np
+import pytest
+
+from omniform.config import load_scenario
+from omniform.simulation import scoring as S  # noqa: N812
+from omniform.simulation import stepper
+from omniform.simulation.engine import run_batch
+
+
+@pytest.mark.parametrize(
+    ("name", "overrides"),
+    [
+        ("thesis-numerical", ["robots.start_noise_sd=1", "sim.t_max=40"]),
+        ("thesis-numerical", ["robots.start_noise_sd=1", "sim.t_max=40", "controller.centroid=consensus"]),
+        ("thesis-numerical", ["robots.start_noise_sd=1", "sim.t_max=40", "controller.centroid=coordinator"]),
+        ("hexagon-field", ["sim.t_max=30"]),
+        ("moving-crossing", []),
+        ("wall-gap", []),
+    ],
+)
+def test_stepper_reproduces_fused_kernel(name, overrides):
+    """Ideal sensing + reactive + kinematic plant in the stepper is the fused kernel, bit for bit:
+    the two share every compiled function, so any difference is a bug in one of the loops."""
+    s = load_scenario(name, overrides)
+    a = run_batch(s, episodes=5, seed=11, log_episodes=(2,), engine="kernel")
+    b = run_batch(s, episodes=5, seed=11, log_episodes=(2,), engine="stepper")
+    assert [r.failure for r in a.results] == [r.failure for r in b.results]
+    assert a.results == b.results
+    ta, tb = a.trajectories[2], b.trajectories[2]
+    np.testing.assert_array_equal(ta.positions, tb.positions)
+    np.testing.assert_array_equal(ta.commands, tb.commands)
+    np.testing.assert_array_equal(ta.zeta, tb.zeta)
+    np.testing.assert_array_equal(ta.centroid_reference, tb.centroid_reference)
+
+
+def test_kernel_engine_refuses_what_it_cannot_run():
+    s = load_scenario("thesis-numerical", ["sensing.mode=lidar"])
+    with pytest.raises(ValueError, match="fused kernel"):
+        run_batch(s, engine="kernel")
+    with pytest.raises(ValueError, match="engine must be"):
+        run_batch(load_scenario("thesis-numerical"), engine="warp")
+
+
+def test_unknown_part_is_a_clear_error():
+    with pytest.raises(ValueError, match=r"no plant named .nope.; available: .*batch"):
+        stepper.make_part("plant", "nope", None)  # type: ignore[arg-type]
+    with pytest.raises(ValueError, match="unknown part kind"):
+        stepper.register("actuator", "x", "a:b")
+
+
+class _GiveUp(stepper.ReactiveController):
+    """Reactive, but declares episode 1 unreachable at step 50."""
+
+    def command(self, step, odom, obs, centroid, active):
+        if step == 50:
+            self.abort[1] = S.ST_UNREACHABLE
+        return super().command(step, odom, obs, centroid, active)
+
+
+class _Bump(stepper.KinematicPlant):
+    """Kinematic, but reports a physical contact in episode 0 at step 20."""
+
+    def __init__(self, setup):
+        super().__init__(setup)
+        self.contact = np.zeros(setup.episodes, dtype=bool)
+
+    def step(self, step, u, omega, active):
+        super().step(step, u, omega, active)
+        self.contact[0] = step == 19
+
+
+def test_controller_abort_and_plant_contact_end_episodes():
+    stepper.register("controller", "test-give-up", _GiveUp)
+    stepper.register("plant", "test-bump", _Bump)
+    s = load_scenario("thesis-numerical", ["robots.start_noise_sd=1", "sim.t_max=5"])
+    from omniform.simulation.compile import compile_scenario
+    from omniform.simulation.starts import draw_starts
+
+    c = compile_scenario(s)
+    starts, _ = draw_starts(c.start, 1.0, 0.0, c.world, c.offsets[0], [0, 1, 2], 10)
+    out = stepper.run_stepped(stepper.Setup(s, c, starts, [0, 1, 2]), "ideal", "test-give-up", "test-bump")
+    status = out.score[:, S.M_STATUS].astype(int).tolist()
+    assert status == [S.ST_COLLISION, S.ST_UNREACHABLE, S.ST_TIMEOUT]
+    assert out.score[0, S.M_END_TIME] == pytest.approx(0.20)
+    assert out.score[1, S.M_END_TIME] == pytest.approx(0.50)
+    assert S.STATUS_NAMES[S.ST_UNREACHABLE] == "unreachable"
