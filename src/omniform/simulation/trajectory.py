@@ -26,6 +26,8 @@ class Trajectory:
         formation_error: (T,) e_f(t) of SPEC §5 in m.
         episode: index of the episode in its batch.
         seed: the episode's seed; rerunning that seed alone reproduces it exactly.
+        planned_path: (P, 2) the global planner's path for the centroid in m (the last plan of the
+            episode), or None when no planner ran. Drawn in panel (c) of thesis Figs. 5.2–5.5.
     """
 
     t: np.ndarray
@@ -39,6 +41,7 @@ class Trajectory:
     formation_error: np.ndarray
     episode: int = 0
     seed: int = 0
+    planned_path: np.ndarray | None = None
 
     @property
     def centroid(self) -> np.ndarray:
@@ -47,14 +50,16 @@ class Trajectory:
 
     def save_npz(self, path: str | Path) -> None:
         """Write every field to a compressed ``.npz`` file."""
-        arrays = {f.name: np.asarray(getattr(self, f.name)) for f in fields(self)}
+        # an absent optional field is left out of the file (an object array would need pickle)
+        present = [f.name for f in fields(self) if getattr(self, f.name) is not None]
+        arrays = {name: np.asarray(getattr(self, name)) for name in present}
         np.savez_compressed(Path(path), **arrays)  # type: ignore[arg-type]
 
     @classmethod
     def load_npz(cls, path: str | Path) -> Trajectory:
         """Read a file written by :meth:`save_npz`."""
         with np.load(Path(path)) as data:
-            kwargs = {f.name: data[f.name] for f in fields(cls)}
+            kwargs = {f.name: data[f.name] for f in fields(cls) if f.name in data.files}
         kwargs["episode"] = int(kwargs["episode"])
         kwargs["seed"] = int(kwargs["seed"])
         return cls(**kwargs)
