@@ -30,28 +30,27 @@ Size3 = Annotated[tuple[Num, Num, Num], BeforeValidator(_size_before)]
 
 
 class OdometryConfig(BaseModel):
-    """Noise on the odometry the controllers read (``mujoco.odometry``); zero = the true body pose.
+    """Drift of the odometry the controllers read (``mujoco.odometry``); zero = the true body pose.
 
-    The noise is a random walk, like wheel odometry that drifts: every physics step adds a Gaussian
-    error whose SD is proportional to the distance (or angle) travelled in that step.
+    The error is a random walk, like wheel odometry: over a distance D travelled the position error
+    has SD ``position_sd`` · √D per axis, and the heading error SD ``yaw_sd`` · √(angle turned) plus
+    ``yaw_sd_per_m`` · √D; the robot integrates its motion with its drifted heading.
     """
 
     model_config = MODEL_CONFIG
 
-    position_sd_rel: Num = Field(
-        default=0.0, ge=0, description="Position drift SD per metre travelled (dimensionless); default 0."
+    position_sd: Num = Field(
+        default=0.0, ge=0, description="Position drift (m per √m travelled, per axis); default 0."
     )
-    yaw_sd_rel: Num = Field(
-        default=0.0, ge=0, description="Heading drift SD per radian turned (dimensionless); default 0."
-    )
+    yaw_sd: Num = Field(default=0.0, ge=0, description="Heading drift (rad per √rad turned); default 0.")
     yaw_sd_per_m: Num = Field(
-        default=0.0, ge=0, description="Heading drift SD per metre travelled (rad/m); default 0."
+        default=0.0, ge=0, description="Heading drift from travel (rad per √m travelled); default 0."
     )
 
     @property
     def noisy(self) -> bool:
         """Whether any drift is configured."""
-        return self.position_sd_rel > 0 or self.yaw_sd_rel > 0 or self.yaw_sd_per_m > 0
+        return self.position_sd > 0 or self.yaw_sd > 0 or self.yaw_sd_per_m > 0
 
 
 class MujocoConfig(BaseModel):
@@ -69,13 +68,13 @@ class MujocoConfig(BaseModel):
     )
     body_mass: Num = Field(default=20.0, gt=0, description="Robot mass (kg); default 20.")
     servo_gain: Num = Field(
-        default=400.0,
+        default=1000.0,
         gt=0,
         description="Velocity servo gain k_v of the x/y actuators (N·s/m): force = k_v (v_ref − v); "
-        "the response time constant is body_mass / servo_gain; default 400 (0.05 s).",
+        "the response time constant is body_mass / servo_gain; default 1000 (0.02 s).",
     )
     force_limit: Num = Field(
-        default=60.0, gt=0, description="Force limit of each x/y actuator (N); default 60 (3 m/s² at 20 kg)."
+        default=100.0, gt=0, description="Force limit of each x/y actuator (N); default 100 (5 m/s² at 20 kg)"
     )
     yaw_servo_gain: Num = Field(
         default=20.0, gt=0, description="Velocity servo gain of the yaw actuator (N·m·s/rad); default 20."

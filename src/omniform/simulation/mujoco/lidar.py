@@ -1,0 +1,155 @@
+"""The lidar by MuJoCo ray casting, with the 2D engine's range model and noise.
+
+Every robot casts ``cfg.beams`` horizontal rays (``mujoco.mj_multiRay``) from its lidar, at the
+middle of its shroud, against geom group 1 (obstacles, wall centre planes, the other robots'
+shrouds), excluding its own body (so it never sees its own shroud). The beam angles, mount offset
+and yaw follow :mod:`omniform.perception.lidar` (ROS ``LaserScan`` conventions): beam ``j`` at
+``first_angle + j·angle_increment`` in the lidar frame, which is the body frame turned by
+``mount_yaw``; the body's yaw is the simulated hinge angle.
+
+The range model is the 2D engine's, draw for draw: the same counter-based hash of (episode seed,
+scan step, robot, beam) decides dropouts and the Gaussian noise (``noise_sd_rel`` × range), so with
+equal true ranges both engines report equal noisy ranges.
+"""
+
+from __future__ import annotations
+
+import math
+
+import mujoco
+import numpy as np
+from numba import njit
+
+from omniform.perception.lidar import (
+    _GOLDEN,
+    _LO32,
+    _NORMAL_CELLS,
+    _S32,
+    NORMAL_TABLE,
+    LidarConfig,
+    _mix64,
+    _unit32,
+    beam_angles,
+)
+from omniform.simulation.mujoco.model import LIDAR_GROUPS, MujocoScene
+
+__all__ = ["RayLidar", "range_model"]
+
+
+@njit(cache=True, error_model="numpy")
+def _range_model_kernel(
+    ranges: np.ndarray,
+    min_range: float,
+    max_range: float,
+    noise_sd_rel: float,
+    dropout: float,
+    seeds: np.ndarray,
+    step: np.uint64,
+    normal_table: np.ndarray,
+) -> None:
+    # the noise section of perception.lidar._scan_kernel, on (B, N, beams) true ranges in place
+    B, N, beams = ranges.shape
+    noisy = noise_sd_rel > 0.0 or dropout > 0.0
+    for b in range(B):
+        base = _mix64(seeds[b] ^ _mix64(step * _GOLDEN + _GOLDEN))
+        for i in range(N):
+            row = ranges[b, i]
+            if not noisy:
+                for j in range(beams):
+                    if row[j] < min_range or row[j] > max_range:
+                        row[j] = np.inf
+                continue
+            row0 = np.uint64(i * beams + 1)
+            for j in range(beams):
+                t = row[j]
+                if t > max_range:
+                    row[j] = np.inf
+                    continue
+                h = _mix64(base + (row0 + np.uint64(j)) * _GOLDEN)
+                if _unit32(h >> _S32) < dropout:
+                    row[j] = np.inf
+                    continue
+                if noise_sd_rel > 0.0:
+                    x = _unit32(h & _LO32) * _NORMAL_CELLS
+                    c = int(x)
+                    z = normal_table[c] + (x - c) * (normal_table[c + 1] - normal_table[c])
+                    t = t + noise_sd_rel * t * z
+                row[j] = np.inf if (t < min_range or t > max_range) else t
+
+
+def range_model(ranges: np.ndarray, cfg: LidarConfig, seeds: np.ndarray, step: int) -> np.ndarray:
+    """Apply the lidar's range limits, dropouts and noise to true ranges, in place.
+
+    Args:
+        ranges: (B, N, beams) float64 true ranges in m (``inf`` = nothing hit).
+        cfg: the lidar.
+        seeds: (B,) per-episode noise seeds (as :func:`omniform.perception.lidar.scan` takes them).
+        step: the scan counter.
+
+    Returns:
+        ``ranges``, with ``inf`` for no return.
+    """
+    sd = np.ascontiguousarray(np.asarray(seeds).astype(np.uint64).reshape(-1))
+    if ranges.ndim != 3 or sd.shape[0] != ranges.shape[0]:
+        raise ValueError(f"ranges must be (B, N, beams) with B = {sd.shape[0]} seeds, got {ranges.shape}")
+    _range_model_kernel(ranges, float(cfg.min_range), float(cfg.max_range), float(cfg.noise_sd_rel),
+                        float(cfg.dropout), sd, np.uint64(step), NORMAL_TABLE)
+    return ranges
+
+
+class RayLidar:
+    """Ray-cast scans of every robot of a :class:`MujocoScene`.
+
+    Args:
+        scene: the compiled scene.
+        cfg: the lidar (beams, field of view, mount, range limits, noise).
+    """
+
+    def __init__(self, scene: MujocoScene, cfg: LidarConfig):
+        self.scene = scene
+        self.cfg = cfg
+        self.angles = beam_angles(cfg, body_frame=True)
+        self._vec = np.zeros((cfg.beams, 3))
+        self._dist = np.zeros(cfg.beams)
+        self._geom = np.zeros(cfg.beams, dtype=np.int32)
+        self._pnt = np.zeros(3)
+
+    def true_ranges(self, data: mujoco.MjData, out: np.ndarray) -> np.ndarray:
+        """(N, beams) noise-free ranges of every robot in one episode (``inf`` = nothing hit).
+
+        ``data`` must have current kinematics (``mj_kinematics`` after moving bodies).
+        """
+        sc = self.scene
+        m = sc.model
+        mx, my = (float(v) for v in self.cfg.mount_offset)
+        for i in range(sc.n_robots):
+            x, y, yaw = (float(data.qpos[a]) for a in sc.qpos[i])
+            c, s = math.cos(yaw), math.sin(yaw)
+            self._pnt[0] = x + c * mx - s * my
+            self._pnt[1] = y + s * mx + c * my
+            self._pnt[2] = sc.lidar_height
+            a = self.angles + yaw
+            self._vec[:, 0] = np.cos(a)
+            self._vec[:, 1] = np.sin(a)
+            mujoco.mj_multiRay(m, data, self._pnt, self._vec.reshape(-1), LIDAR_GROUPS, True,
+                               int(sc.robot_bodies[i]), self._geom, self._dist, None, self.cfg.beams,
+                               float(self.cfg.max_range))
+            row = out[i]
+            row[:] = self._dist
+            row[self._geom < 0] = np.inf
+        return out
+
+    def scan(self, datas: list[mujoco.MjData], seeds: np.ndarray, step: int,
+             out: np.ndarray | None = None) -> np.ndarray:
+        """(B, N, beams) scans of every robot of every episode, with the range model applied.
+
+        Args:
+            datas: one ``MjData`` per episode, kinematics current.
+            seeds: (B,) noise seeds; ``step``: the scan counter (see :func:`range_model`).
+            out: optional (B, N, beams) float64 buffer.
+        """
+        B, N = len(datas), self.scene.n_robots
+        res = np.empty((B, N, self.cfg.beams)) if out is None else out
+        for b, d in enumerate(datas):
+            self.true_ranges(d, res[b])
+        return range_model(res, self.cfg, seeds, step)
