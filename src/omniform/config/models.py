@@ -30,6 +30,8 @@ from .common import (
     problems,
     short_repr,
 )
+from .planning import DWAConfig
+from .sensing import SensingConfig as SensingConfig  # the sensing section lives in sensing.py
 
 
 class RobotsConfig(BaseModel):
@@ -354,6 +356,9 @@ class ControllerConfig(BaseModel):
     )
     terms: TermsConfig = Field(default_factory=TermsConfig, description="Term switches (see TermsConfig).")
     fixes: FixesConfig = Field(default_factory=FixesConfig, description="Fixes (see FixesConfig).")
+    dwa: DWAConfig = Field(
+        default_factory=DWAConfig, description="DWA parameters, used with type dwa (see DWAConfig)."
+    )
 
 
 class ActuatorConfig(BaseModel):
@@ -396,14 +401,6 @@ class RobotModelConfig(BaseModel):
 
     wheel_base: Num = Field(default=0.30, gt=0, description="Wheel span l_x + l_y (m); default 0.30.")
     wheel_radius: Num = Field(default=0.05, gt=0, description="Wheel radius (m); default 0.05.")
-
-
-class SensingConfig(BaseModel):
-    """Sensing (scenario key ``sensing``)."""
-
-    model_config = MODEL_CONFIG
-
-    mode: Literal["ideal", "lidar"] = Field(default="ideal", description="ideal | lidar; default ideal.")
 
 
 class SimConfig(BaseModel):

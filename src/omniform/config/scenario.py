@@ -36,6 +36,7 @@ from .models import (
 )
 from .obstacles import CircleShape, MotionConfig, ObstacleConfig, SegmentShape, WorldConfig
 from .scenario_model import Scenario
+from .sensing import LidarSensingConfig, PerceptionConfig
 
 __all__ = [
     "ActuatorConfig",
@@ -45,8 +46,10 @@ __all__ = [
     "FormationConfig",
     "GainsConfig",
     "GoalConfig",
+    "LidarSensingConfig",
     "MotionConfig",
     "ObstacleConfig",
+    "PerceptionConfig",
     "Point",
     "RobotModelConfig",
     "RobotsConfig",

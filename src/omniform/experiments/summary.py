@@ -2,8 +2,11 @@
 
 from __future__ import annotations
 
+import math
 from collections import Counter
 from typing import Any
+
+import numpy as np
 
 from omniform.metrics.stats import wilson_interval
 from omniform.simulation.engine import BatchResult
@@ -24,6 +27,13 @@ RESULT_KEYS = (
 )
 
 
+#: failure causes a run warns about on stderr (a timeout or collision is visible in the table already;
+#: a formation that gave up, or has no path, is what a user must be told about and where)
+WARN_FAILURES = ("stalled", "unreachable")
+#: episodes reported one line each; the others are summarised in one line
+WARN_LINES = 5
+
+
 def _round(x: Any, nd: int = 4) -> Any:
     if isinstance(x, float):
         return round(x, nd)
@@ -41,8 +51,10 @@ def summary_dict(batch: BatchResult) -> dict[str, Any]:
     results = []
     for r in batch.results:
         d = {key: _round(getattr(r, key)) for key in RESULT_KEYS}
-        d["failure_time"] = None if r.success else round(r.end_time, 3)
+        d["failure_time"] = None if r.failure_time is None else round(r.failure_time, 3)
         d["failure_position"] = _round(r.failure_position)
+        # per-episode additions of the engine's parts (e.g. perception quality in lidar sensing)
+        d.update({key: _round(v) for key, v in r.extras.items()})
         results.append(d)
     return {
         "scenario": batch.scenario,
@@ -84,8 +96,6 @@ def summary_table(batch: BatchResult) -> str:
                 f"{r.formation_rmse:>9.4f} {r.final_formation_error:>9.4f}"
             )
     else:
-        import numpy as np
-
         ok = [r for r in rs if r.success]
         if ok:
             t_goal = np.array([r.time_to_goal for r in ok], dtype=float)
@@ -95,3 +105,43 @@ def summary_table(batch: BatchResult) -> str:
             lines.append(f"clearance  min {min(clear):.3f} m, median {float(np.median(clear)):.3f} m")
         lines.append(f"e_f rmse   median {float(np.median([r.formation_rmse for r in rs])):.4f} m")
     return "\n".join(lines)
+
+
+def _when_where(t: float | None, pos: Any) -> str:
+    text = f"at t = {t:.1f} s" if t is not None else "at an unknown time"
+    if pos is not None and len(pos) == 2 and all(math.isfinite(float(v)) for v in pos):
+        text += f" near ({float(pos[0]):.2f}, {float(pos[1]):.2f})"
+    return text
+
+
+def failure_warnings(batch: BatchResult, limit: int = WARN_LINES) -> list[str]:
+    """Lines telling when and where episodes stalled or found no path to the goal.
+
+    One line per episode for the first ``limit`` of them, e.g.
+    ``episode 3 stalled at t = 41.2 s near (2.10, 3.40)`` (the place is the centroid when the
+    failure was detected); the remaining ones are summarised in one line with their count per
+    cause, time range and median place. Empty when no episode failed that way.
+    """
+    bad = [r for r in batch.results if r.failure in WARN_FAILURES]
+    lines = [
+        f"episode {r.episode} {r.failure} {_when_where(r.failure_time, r.failure_position)}"
+        for r in bad[:limit]
+    ]
+    rest = bad[limit:]
+    if rest:
+        counts = Counter(str(r.failure) for r in rest)
+        times = [r.failure_time for r in rest if r.failure_time is not None]
+        places = [r.failure_position for r in rest if r.failure_position is not None]
+        text = (
+            f"... and {len(rest)} more episodes ("
+            + ", ".join(f"{c}: {m}" for c, m in counts.most_common())
+            + ")"
+        )
+        if times:
+            text += f" between t = {min(times):.1f} and {max(times):.1f} s"
+        if places:
+            med = np.nanmedian(np.asarray(places, dtype=float), axis=0)
+            if np.all(np.isfinite(med)):
+                text += f", median place ({med[0]:.2f}, {med[1]:.2f})"
+        lines.append(text + "; --json lists failure_time and failure_position per episode")
+    return lines

@@ -10,7 +10,8 @@ A neighbour is seen as an arc of its lidar shroud (a cylinder of known radius). 
    per-scan displacement, moved by the robot's own motion when given); candidates are assigned
    to predictions by minimum total distance (Hungarian, ``scipy.optimize.linear_sum_assignment``)
    inside a gate. Lost neighbours are re-acquired afterwards from the remaining candidates, near
-   their stale estimate or their formation prior, inside a wider gate.
+   their stale estimate or their formation prior, inside a wider gate (``recover_gate``; a
+   neighbour never seen yet uses ``acquire_gate``, around its start prediction).
 4. *State*: a neighbour unmatched for fewer than ``lost_after`` scans is COASTING (its prediction
    is reported, still valid), then LOST (its last estimate is kept as a stale value, not valid),
    and RECOVERED on the scan it is matched again.
@@ -56,7 +57,9 @@ class TrackerParams:
         shroud_radius: radius of the other robots' lidar shrouds.
         margin: a robot candidate's extent may exceed the shroud diameter by this much (noise).
         gate: largest distance between a prediction and a matched centre.
-        recover_gate: the same for re-acquiring a LOST (or not yet seen) neighbour.
+        recover_gate: the same for re-acquiring a LOST neighbour.
+        acquire_gate: the same for a neighbour never seen yet (its start prediction may be off by
+            the placement error); ``None`` = ``recover_gate``.
         lost_after: consecutive unmatched scans before a neighbour is LOST.
         velocity_gain: smoothing of the per-scan displacement estimate (0 = constant position).
         max_step: cap on the predicted displacement per scan.
@@ -66,6 +69,7 @@ class TrackerParams:
     margin: float = 0.08
     gate: float = 0.5
     recover_gate: float = 0.8
+    acquire_gate: float | None = None
     lost_after: int = 3
     velocity_gain: float = 0.5
     max_step: float = 0.3
@@ -140,18 +144,32 @@ class NeighbourTracker:
         ids: robot indices of the neighbours to track. Track every other robot of the formation,
             not only graph neighbours, so teammates are not mistaken for obstacles; use the graph
             neighbours' rows in the controller.
-        predicted_rel: (K, 2) their expected p_j − p_i in the robot frame at the start (the desired
-            formation p*_j − p*_i, rotated into the robot frame).
+        predicted_rel: (K, 2) their expected p_j − p_i in the robot frame (the desired formation
+            p*_j − p*_i, rotated into the robot frame): the reference for re-acquiring a LOST
+            neighbour, and the start prediction unless ``start_rel`` is given.
         params: tracking parameters.
+        start_rel: (K, 2) their expected p_j − p_i at the start, when the robots are placed
+            somewhere else than in formation (e.g. the nominal start positions); default
+            ``predicted_rel``.
     """
 
-    def __init__(self, ids: Sequence[int], predicted_rel: np.ndarray, params: TrackerParams | None = None):
+    def __init__(
+        self,
+        ids: Sequence[int],
+        predicted_rel: np.ndarray,
+        params: TrackerParams | None = None,
+        start_rel: np.ndarray | None = None,
+    ):
         self.params = TrackerParams() if params is None else params
         self.ids = np.asarray(list(ids), dtype=np.int64)
         prior = np.asarray(predicted_rel, dtype=np.float64).reshape(-1, 2)
         if prior.shape[0] != self.ids.shape[0]:
             raise ValueError(f"{self.ids.shape[0]} neighbour ids but {prior.shape[0]} predicted positions")
         self.prior = prior.copy()
+        start = prior if start_rel is None else np.asarray(start_rel, dtype=np.float64).reshape(-1, 2)
+        if start.shape != prior.shape:
+            raise ValueError(f"start_rel must be {prior.shape}, got {start.shape}")
+        self.start = start.copy()
         self.reset()
 
     @classmethod
@@ -162,26 +180,33 @@ class NeighbourTracker:
         desired: np.ndarray,
         heading: float = 0.0,
         params: TrackerParams | None = None,
+        start: np.ndarray | None = None,
     ) -> NeighbourTracker:
         """A tracker for ``robot`` whose predictions are the desired offsets p*_j − p*_i.
 
         Args:
             desired: (N, 2) desired positions of the formation in the world frame.
             heading: the robot's initial yaw in rad (world → robot frame rotation).
+            start: (N, 2) expected start positions (world frame) when they differ from the
+                formation; they give the start prediction.
         """
         d = np.asarray(desired, dtype=np.float64)
         nb = list(neighbours)
         rel = d[nb] - d[robot] if nb else np.zeros((0, 2))
-        return cls(nb, rel @ _rot(heading), params)  # row-vector form of R(−heading)·v
+        start_rel = None
+        if start is not None:
+            s0 = np.asarray(start, dtype=np.float64)
+            start_rel = (s0[nb] - s0[robot] if nb else np.zeros((0, 2))) @ _rot(heading)
+        return cls(nb, rel @ _rot(heading), params, start_rel)  # row-vector form of R(−heading)·v
 
     @property
     def size(self) -> int:
         return int(self.ids.shape[0])
 
     def reset(self) -> None:
-        """Back to the start: every neighbour LOST (not yet seen) at its formation prior."""
+        """Back to the start: every neighbour LOST (not yet seen) at its start prediction."""
         k = self.size
-        self.est = self.prior.copy()
+        self.est = self.start.copy()
         self.vel = np.zeros((k, 2))
         self.states = np.full(k, int(NeighbourState.LOST), dtype=np.int64)
         self.misses = np.full(k, self.params.lost_after, dtype=np.int64)
@@ -235,9 +260,11 @@ class NeighbourTracker:
 
         active = np.flatnonzero(self.states != NeighbourState.LOST)
         lost = np.flatnonzero(self.states == NeighbourState.LOST)
+        acquire = p.recover_gate if p.acquire_gate is None else p.acquire_gate
+        lost_gate = np.where(self.seen[lost], p.recover_gate, acquire)
         for rows, refs, gate in (
-            (active, [pred], p.gate),
-            (lost, [moved, prior_now], p.recover_gate),
+            (active, [pred], np.full(active.size, p.gate)),
+            (lost, [moved, prior_now], lost_gate),
         ):
             free = np.flatnonzero(~taken)
             if rows.size == 0 or free.size == 0:
@@ -246,7 +273,7 @@ class NeighbourTracker:
             for ref in refs:
                 diff = ref[rows][:, None, :] - centres[free][None, :, :]
                 cost = np.minimum(cost, np.hypot(diff[..., 0], diff[..., 1]))
-            feasible = cost <= gate
+            feasible = cost <= gate[:, None]
             if not feasible.any():
                 continue
             r_idx, c_idx = linear_sum_assignment(np.where(feasible, cost, _INFEASIBLE))

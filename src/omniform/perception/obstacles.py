@@ -49,6 +49,9 @@ class ObstacleParams:
         split_tol_rel: the split tolerance grows with the range by this factor (3 × the default
             1 % range noise).
         min_circle_points: fewer returns are never fitted with a circle.
+        fit_range: clusters whose closest return is farther than this (m) are not fitted: their
+            shape is a ``"point"`` at the closest return, which is then also the closest point
+            (saves time where the controllers do not act; default inf = fit every cluster).
     """
 
     circle_ratio: float = 0.5
@@ -56,6 +59,7 @@ class ObstacleParams:
     split_tol_min: float = 0.03
     split_tol_rel: float = 0.03
     min_circle_points: int = 5
+    fit_range: float = float("inf")
 
 
 @dataclass(frozen=True)
@@ -218,7 +222,7 @@ def fit_obstacle(cluster: Cluster, params: ObstacleParams | None = None) -> tupl
     p = ObstacleParams() if params is None else params
     pts = cluster.points
     nearest = cluster.closest_point
-    if len(pts) < 3:
+    if len(pts) < 3 or float(np.hypot(*nearest)) > p.fit_range:
         return FittedShape("point", center=nearest.copy()), nearest
     tol = np.maximum(p.split_tol_min, p.split_tol_rel * cluster.ranges)
     segs, poly_rms = fit_polyline(pts, tol)

@@ -82,6 +82,8 @@ class BatchPerception:
         headings: (B, N) initial yaw (rad); zero when omitted.
         max_obstacles: M, obstacle rows kept per robot (nearest first).
         tracker_params, cluster_params, obstacle_params: see the respective modules.
+        start: (N, 2) or (B, N, 2) expected start positions (world frame), the trackers' start
+            prediction; default ``desired``.
 
     :meth:`update` returns arrays in each robot's own frame; rotate by its heading to use them in
     the world frame.
@@ -98,6 +100,7 @@ class BatchPerception:
         tracker_params: TrackerParams | None = None,
         cluster_params: ClusterParams | None = None,
         obstacle_params: ObstacleParams | None = None,
+        start: np.ndarray | None = None,
     ):
         self.cfg = cfg
         self.episodes = episodes
@@ -108,8 +111,11 @@ class BatchPerception:
         self.obstacle_params = obstacle_params
         tp = TrackerParams(shroud_radius=cfg.shroud_radius) if tracker_params is None else tracker_params
         hd = np.zeros((episodes, self.n_robots)) if headings is None else np.asarray(headings, dtype=float)
+        s0 = None if start is None else np.broadcast_to(np.asarray(start, dtype=float),
+                                                         (episodes, self.n_robots, 2))
         self.trackers = [
-            [NeighbourTracker.from_formation(i, neighbours[i], desired, float(hd[b, i]), tp)
+            [NeighbourTracker.from_formation(i, neighbours[i], desired, float(hd[b, i]), tp,
+                                             None if s0 is None else s0[b])
              for i in range(self.n_robots)]
             for b in range(episodes)
         ]

@@ -1,0 +1,125 @@
+"""The ``sensing`` section of a scenario: ideal sensing, or a simulated lidar and perception.
+
+Units: metres, seconds, radians. With ``mode: ideal`` (the default) the other keys are ignored.
+With ``mode: lidar`` every robot carries a simulated 2D lidar (RPLidar A1 defaults, SPEC §2) and
+the controllers get neighbours and obstacle points from perception of its scans
+(:mod:`omniform.perception`, docs/perception.md).
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Literal
+
+from pydantic import BaseModel, Field, model_validator
+
+from .common import MODEL_CONFIG, Bool, Int, Num, Point, fmt_num, problem
+
+__all__ = ["LidarSensingConfig", "PerceptionConfig", "SensingConfig"]
+
+
+class LidarSensingConfig(BaseModel):
+    """The simulated lidar of every robot (``sensing.lidar``), RPLidar A1 defaults."""
+
+    model_config = MODEL_CONFIG
+
+    beams: Int = Field(default=360, ge=1, le=100_000, description="Beams per scan; default 360 (1°).")
+    fov: Num = Field(
+        default=2.0 * math.pi,
+        gt=0,
+        le=2.0 * math.pi + 1e-9,
+        description="Field of view (rad), centred on the lidar's forward axis; default 2π (full circle).",
+    )
+    min_range: Num = Field(
+        default=0.15, ge=0, description="Closest measurable range (m); closer returns read as none; 0.15."
+    )
+    max_range: Num = Field(default=12.0, gt=0, description="Farthest measurable range (m); default 12.")
+    rate_hz: Num = Field(
+        default=5.5,
+        gt=0,
+        description="Scans per second (Hz); default 5.5. Between scans the controllers keep the last scan.",
+    )
+    noise_sd_rel: Num = Field(
+        default=0.01, ge=0, description="Gaussian range noise SD as a share of the range; default 0.01 (1 %)."
+    )
+    dropout: Num = Field(
+        default=0.01, ge=0, le=1, description="Probability that a return reads as none (inf); default 0.01."
+    )
+    shroud_radius: Num = Field(
+        default=0.1, ge=0, description="Radius of the cylinder around each robot that other lidars see (m)."
+    )
+    mount_offset: Point = Field(
+        default=(0.0, 0.0), description="Lidar position in the robot frame [x forward, y left] (m); [0, 0]."
+    )
+    mount_yaw: Num = Field(default=0.0, description="Lidar rotation against the robot frame (rad); 0.")
+    noise_seed: Int | None = Field(
+        default=None,
+        ge=0,
+        description="Base seed of the range noise; default null = the episode seed (sim.seed + episode), "
+        "so an episode's noise does not depend on the batch. Set it to redraw the noise with the same "
+        "starts.",
+    )
+
+    @model_validator(mode="after")
+    def _ranges(self) -> LidarSensingConfig:
+        if self.min_range >= self.max_range:
+            raise problem(
+                "min_range",
+                f"must be < max_range ({fmt_num(self.min_range)} >= {fmt_num(self.max_range)})",
+            )
+        return self
+
+
+class PerceptionConfig(BaseModel):
+    """Perception of the scans (``sensing.perception``), see docs/perception.md."""
+
+    model_config = MODEL_CONFIG
+
+    gate: Num = Field(
+        default=0.5,
+        gt=0,
+        description="Largest distance of a tracked neighbour's prediction to its match (m); default 0.5.",
+    )
+    recover_gate: Num = Field(
+        default=0.8, gt=0, description="The same for re-acquiring a lost neighbour (m); default 0.8."
+    )
+    acquire_gate: Num = Field(
+        default=1.0,
+        gt=0,
+        description="The same for a neighbour not seen yet, around its start prediction (m); default 1.",
+    )
+    lost_after: Int = Field(
+        default=3, ge=1, description="Scans without a match before a neighbour counts as lost; default 3."
+    )
+    start_prior: Literal["start", "formation"] = Field(
+        default="start",
+        description="Where neighbours are expected at the first scan: start (the nominal robots.start "
+        "offsets) | formation (the desired offsets); default start.",
+    )
+    max_obstacles: Int = Field(
+        default=16, ge=1, description="Obstacle points kept per robot and scan, nearest first; default 16."
+    )
+    fit_range: Num = Field(
+        default=2.0,
+        gt=0,
+        description="Obstacle clusters nearer than this (m) get a fitted outline (circle or polyline) "
+        "and its closest point; farther ones their closest return; default 2.",
+    )
+    compensate_motion: Bool = Field(
+        default=True,
+        description="Between scans, shift the last scan's points by the robot's own odometry; default true.",
+    )
+
+
+class SensingConfig(BaseModel):
+    """Sensing (scenario key ``sensing``)."""
+
+    model_config = MODEL_CONFIG
+
+    mode: Literal["ideal", "lidar"] = Field(default="ideal", description="ideal | lidar; default ideal.")
+    lidar: LidarSensingConfig = Field(
+        default_factory=LidarSensingConfig, description="The simulated lidar (mode lidar)."
+    )
+    perception: PerceptionConfig = Field(
+        default_factory=PerceptionConfig, description="Perception of the scans (mode lidar)."
+    )

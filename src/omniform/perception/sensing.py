@@ -1,0 +1,258 @@
+"""Lidar sensing for the stepped engine (``sensing.mode: lidar``).
+
+Every robot carries the simulated lidar of :mod:`omniform.perception.lidar`: at the scan rate the
+whole batch is scanned at once (the other robots' shrouds are in the world, so robots occlude each
+other), every scan goes through the compiled perception of :mod:`omniform.perception.fast`, and the
+result becomes each robot's :class:`~omniform.simulation.stepper.Observation`:
+
+* ``rel``: the graph neighbours' tracked centres, rotated from the robot frame by its heading;
+  ``rel_valid`` False while a neighbour is LOST;
+* ``robots``: every other robot the robot tracks (so robot–robot avoidance sees teammates);
+* ``away``: robot − closest point of every obstacle cluster (teammates are never obstacles once
+  tracked), nearest first.
+
+Between scans the controller keeps the last scan. With ``perception.compensate_motion`` (default)
+every vector of it is moved by the robot's own odometry since the scan (p_i − q and p_j − p_i
+change with the robot's own motion; the others' motion is only seen at the next scan). Also
+extrapolating the neighbours with their tracked velocity was measured and dropped: the velocity
+estimate lags the actuator's accelerations, and amplified by c_f it drove thesis-numerical into a
+limit cycle around the goal (stalled, 0/4 without noise) where own-motion compensation alone
+succeeds. Each robot's trackers follow every other robot; the odometry of its own motion between
+scans is passed to them.
+
+Perception quality is scored against ground truth at every scan and added to the run summary
+(:meth:`LidarSensing.episode_extras`): see docs/perception.md, "Quality in the run summary".
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+
+from omniform.config.sensing import SensingConfig
+from omniform.perception.fast import FastPerception
+from omniform.perception.lidar import LidarConfig, scan
+from omniform.perception.neighbours import TrackerParams
+from omniform.perception.obstacles import ObstacleParams
+
+__all__ = ["FALSE_NEIGHBOUR_ERROR", "LidarSensing", "lidar_config"]
+
+#: A valid neighbour estimate farther than this (m) from the true neighbour is a false detection.
+FALSE_NEIGHBOUR_ERROR = 0.25
+_SEED_TAG = 0x6C69646172  # keeps the lidar noise stream apart from the start draws of the same seed
+
+
+def lidar_config(sensing: SensingConfig) -> LidarConfig:
+    """The :class:`LidarConfig` of a scenario's ``sensing.lidar`` section."""
+    c = sensing.lidar
+    return LidarConfig(
+        beams=int(c.beams), fov=float(c.fov), min_range=float(c.min_range), max_range=float(c.max_range),
+        rate_hz=float(c.rate_hz), noise_sd_rel=float(c.noise_sd_rel), dropout=float(c.dropout),
+        shroud_radius=float(c.shroud_radius), mount_yaw=float(c.mount_yaw),
+        mount_offset=(float(c.mount_offset[0]), float(c.mount_offset[1])),
+    )
+
+
+def _rotate(v: np.ndarray, c: np.ndarray, s: np.ndarray) -> np.ndarray:
+    """Rotate (B, N, ..., 2) vectors by per-(b, i) angles with cos c and sin s (B, N)."""
+    c = c.reshape(c.shape + (1,) * (v.ndim - 3))
+    s = s.reshape(s.shape + (1,) * (v.ndim - 3))
+    out = np.empty_like(v)
+    out[..., 0] = c * v[..., 0] - s * v[..., 1]
+    out[..., 1] = s * v[..., 0] + c * v[..., 1]
+    return out
+
+
+class LidarSensing:
+    """The ``lidar`` sensing part of the stepped engine (see the module docstring).
+
+    Args:
+        setup: a :class:`omniform.simulation.stepper.Setup` (scenario, compiled arrays, starts, seeds).
+    """
+
+    def __init__(self, setup: Any):
+        s = setup.scenario
+        c = setup.compiled
+        self.compiled = c
+        self.sensing: SensingConfig = s.sensing
+        self.cfg = lidar_config(s.sensing)
+        pc = s.sensing.perception
+        self.B, self.N = int(setup.episodes), int(setup.robots)
+        B, N = self.B, self.N
+        self.others = [[j for j in range(N) if j != i] for i in range(N)]
+        self.tracker_params = TrackerParams(
+            shroud_radius=self.cfg.shroud_radius, gate=float(pc.gate), recover_gate=float(pc.recover_gate),
+            acquire_gate=float(pc.acquire_gate), lost_after=int(pc.lost_after),
+        )
+        self.obstacle_params = ObstacleParams(fit_range=float(pc.fit_range))
+        self.max_obstacles = int(pc.max_obstacles)
+        self.start_prior = c.start if pc.start_prior == "start" else c.desired
+        self.compensate = bool(pc.compensate_motion)
+        base = s.sensing.lidar.noise_seed
+        seeds = [int(x) for x in setup.seeds] if base is None else [int(base) + b for b in range(B)]
+        self.seeds = np.array([(x ^ _SEED_TAG) & 0x7FFFFFFFFFFFFFFF for x in seeds], dtype=np.uint64)
+        # graph-neighbour slot k of robot i → its track row among "every other robot"
+        nbr, cnt = c.nbr, c.nbr_cnt
+        self.slot_track = np.zeros(nbr.shape, dtype=np.int64)
+        for i in range(N):
+            for k in range(int(cnt[i])):
+                j = int(nbr[i, k])
+                self.slot_track[i, k] = j if j < i else j - 1
+        self.slot_ok = np.arange(nbr.shape[1])[None, :] < cnt[:, None]  # (N, K)
+        from omniform.simulation.stepper import Observation
+
+        self.obs = Observation.empty(B, N, nbr.shape[1], self.max_obstacles, N - 1)
+        self.perception: FastPerception | None = None
+        self.n_scans = 0
+        self.next_scan = 0.0
+        self.ranges = np.full((B, N, self.cfg.beams), np.inf)
+        # the last scan, world-aligned, and where / when it was taken
+        T = max(N - 1, 1)
+        self.scan_rel = np.zeros((B, N, T, 2))
+        self.scan_valid = np.zeros((B, N, T), dtype=np.bool_)
+        self.scan_away = np.zeros((B, N, self.max_obstacles, 2))
+        self.scan_count = np.zeros((B, N), dtype=np.int64)
+        self.scan_pos = np.zeros((B, N, 2))
+        self.scan_yaw = np.zeros((B, N))
+        # perception quality accumulators per episode
+        self.q_nb_sum = np.zeros(B)
+        self.q_nb_max = np.zeros(B)
+        self.q_nb_n = np.zeros(B, dtype=np.int64)
+        self.q_nb_total = np.zeros(B, dtype=np.int64)
+        self.q_missed = np.zeros(B, dtype=np.int64)
+        self.q_false = np.zeros(B, dtype=np.int64)
+        self.q_ob_sum = np.zeros(B)
+        self.q_ob_max = np.zeros(B)
+        self.q_ob_n = np.zeros(B, dtype=np.int64)
+        self.q_scans = np.zeros(B, dtype=np.int64)
+
+    # --- scanning ------------------------------------------------------------------------------
+
+    def _scan(self, truth: Any) -> None:
+        act = np.asarray(truth.active, dtype=bool)
+        pos = np.asarray(truth.position, dtype=np.float64)
+        yaw = np.asarray(truth.yaw, dtype=np.float64)
+        if self.perception is None:
+            self.perception = FastPerception(
+                self.B, self.others, self.compiled.desired, self.cfg, headings=yaw,
+                max_obstacles=self.max_obstacles, tracker_params=self.tracker_params,
+                obstacle_params=self.obstacle_params, start=self.start_prior,
+            )
+            motion = None
+        else:
+            # odometry since the previous scan, in the previous robot frame
+            d = pos - self.scan_pos
+            c, s = np.cos(self.scan_yaw), np.sin(self.scan_yaw)
+            dyaw = (yaw - self.scan_yaw + np.pi) % (2.0 * np.pi) - np.pi
+            motion = np.stack([c * d[..., 0] + s * d[..., 1], -s * d[..., 0] + c * d[..., 1], dyaw], axis=-1)
+        w = self.compiled.world
+        idx = np.flatnonzero(act)
+        if idx.size:
+            off = np.asarray(truth.offsets, dtype=np.float64) if w.n_obstacles else None
+            self.ranges[idx] = scan(
+                w.kinds, w.circles, w.segments, w.seg_range, pos[idx], yaw[idx], offsets=off, cfg=self.cfg,
+                seeds=self.seeds[idx], step=self.n_scans,
+            )
+        self.n_scans += 1
+        rel, valid, away, count = self.perception.update(self.ranges, motion, act)
+        c, s = np.cos(yaw), np.sin(yaw)
+        T = rel.shape[2]
+        self.scan_rel[act, :, :T] = _rotate(rel, c, s)[act]
+        self.scan_valid[act, :, :T] = valid[act]
+        self.scan_away[act] = _rotate(away, c, s)[act]
+        self.scan_count[act] = count[act]
+        self.scan_pos[act] = pos[act]
+        self.scan_yaw[act] = yaw[act]
+        self._score(truth, act)
+
+    def _score(self, truth: Any, act: np.ndarray) -> None:
+        """Perception quality of this scan against ground truth (episodes in ``act``)."""
+        c = self.compiled
+        pos = np.asarray(truth.position)
+        N = self.N
+        nbr = np.where(self.slot_ok, c.nbr, 0)  # (N, K)
+        true_rel = pos[:, nbr] - pos[:, :, None, :]  # (B, N, K, 2)
+        tr = np.broadcast_to(self.slot_track, (self.B, *self.slot_track.shape))
+        est = np.take_along_axis(self.scan_rel, tr[..., None], axis=2)
+        val = np.take_along_axis(self.scan_valid, tr, axis=2) & self.slot_ok[None]
+        err = np.hypot(*(est - true_rel).transpose(3, 0, 1, 2))  # (B, N, K)
+        ok = self.slot_ok[None] & act[:, None, None]
+        good = val & ok & (err <= FALSE_NEIGHBOUR_ERROR)
+        self.q_nb_total += ok.sum(axis=(1, 2))
+        self.q_missed += (ok & ~val).sum(axis=(1, 2))
+        self.q_false += (ok & val & (err > FALSE_NEIGHBOUR_ERROR)).sum(axis=(1, 2))
+        self.q_nb_sum += np.where(good, err, 0.0).sum(axis=(1, 2))
+        self.q_nb_n += good.sum(axis=(1, 2))
+        self.q_nb_max = np.maximum(self.q_nb_max, np.where(good, err, 0.0).max(axis=(1, 2), initial=0.0))
+        self.q_scans += act * N
+        if c.world.n_obstacles == 0:
+            return
+        # true closest points of the obstacles the controllers could act on, vs the nearest perceived one
+        cp = np.asarray(truth.closest)  # (B, N, K, 3)
+        near = (cp[..., 2] <= min(float(self.sensing.perception.fit_range), self.cfg.max_range)) & (
+            cp[..., 2] >= self.cfg.min_range
+        )
+        near &= act[:, None, None]
+        if not near.any():
+            return
+        perceived = pos[:, :, None, :] - self.scan_away  # (B, N, M, 2) world points
+        rows = np.arange(self.max_obstacles)[None, None, :] < self.scan_count[..., None]
+        d = np.hypot(*(perceived[:, :, None, :, :] - cp[:, :, :, None, :2]).transpose(4, 0, 1, 2, 3))
+        d = np.where(rows[:, :, None, :], d, np.inf).min(axis=3)  # (B, N, K)
+        d = np.where(near, d, 0.0)
+        finite = near & np.isfinite(d)
+        self.q_ob_sum += np.where(finite, d, 0.0).sum(axis=(1, 2))
+        self.q_ob_n += near.sum(axis=(1, 2))
+        # an obstacle within range but not perceived at all counts with its distance as error
+        d = np.where(near & ~np.isfinite(d), cp[..., 2], d)
+        self.q_ob_sum += np.where(near & ~finite, d, 0.0).sum(axis=(1, 2))
+        self.q_ob_max = np.maximum(self.q_ob_max, np.where(near, d, 0.0).max(axis=(1, 2)))
+
+    # --- the Sensing protocol -------------------------------------------------------------------
+
+    def observe(self, truth: Any) -> Any:
+        if truth.t >= self.next_scan - 1e-9:
+            self._scan(truth)
+            while self.next_scan <= truth.t + 1e-9:
+                self.next_scan += self.cfg.period
+        o = self.obs
+        act = np.asarray(truth.active, dtype=bool)
+        pos = np.asarray(truth.position)
+        rel = self.scan_rel
+        if self.compensate:
+            moved = (pos - self.scan_pos)[:, :, None, :]  # own displacement since the scan
+            rel = rel - moved
+            away = self.scan_away + moved
+        else:
+            away = self.scan_away
+        K = o.rel.shape[2]
+        tr = np.broadcast_to(self.slot_track, (self.B, *self.slot_track.shape))
+        o.rel[act] = np.take_along_axis(rel, tr[..., None], axis=2)[act][:, :, :K]
+        o.rel_valid[act] = (np.take_along_axis(self.scan_valid, tr, axis=2) & self.slot_ok[None])[act]
+        o.away[act] = away[act]
+        o.away_count[act] = self.scan_count[act]
+        # every tracked teammate, for robot–robot avoidance: p_i − p_j = −rel
+        R = o.robots.shape[2]
+        if self.N > 1:
+            v = self.scan_valid[:, :, :R]
+            order = np.argsort(~v, axis=2, kind="stable")  # valid rows first
+            o.robots[act] = -np.take_along_axis(rel[:, :, :R], order[..., None], axis=2)[act]
+            o.robots_count[act] = v.sum(axis=2)[act]
+        return o
+
+    def episode_extras(self, b: int) -> dict[str, Any]:
+        """Perception quality of episode b (lengths in m, counts in robot-neighbour scan samples)."""
+        n_nb = int(self.q_nb_n[b])
+        n_ob = int(self.q_ob_n[b])
+        return {
+            "lidar_scans": int(self.q_scans[b]),
+            "neighbour_error_mean": float(self.q_nb_sum[b] / n_nb) if n_nb else None,
+            "neighbour_error_max": float(self.q_nb_max[b]) if n_nb else None,
+            "neighbour_samples": int(self.q_nb_total[b]),
+            "missed_neighbours": int(self.q_missed[b]),
+            "false_neighbours": int(self.q_false[b]),
+            "obstacle_error_mean": float(self.q_ob_sum[b] / n_ob) if n_ob else None,
+            "obstacle_error_max": float(self.q_ob_max[b]) if n_ob else None,
+        }
+
