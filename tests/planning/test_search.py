@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import itertools
 import math
 
 import numpy as np
@@ -115,5 +116,5 @@ def test_shortcut_is_never_longer_and_stays_free() -> None:
     cells = astar(free, 10, 2, 10, 18)
     short = shortcut(free, cells)
     assert path_length_cells(short) <= path_length_cells(cells) + 1e-12
-    for a, b in zip(short[:-1], short[1:], strict=True):
+    for a, b in itertools.pairwise(short):
         assert line_of_sight(free, a[0], a[1], b[0], b[1])

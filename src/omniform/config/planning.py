@@ -4,8 +4,8 @@ Thesis §3.2 (eq. 3.12–3.14) and §4.2.4 (C-space of the formation). Units: me
 radians. Every default is documented with its unit; ``null`` means "derived", as stated per field.
 
 The formation *footprint* is the disc that covers every robot body around the formation centroid;
-``null`` derives it from the desired positions: max_i ‖p*_i − mean(p*)‖ + robots.radius + 0.1 m
-(the thesis' 0.8 m square with its 0.2 m Nexus bodies gives ≈ 0.87 m, the thesis used 0.9 m).
+``null`` derives it from the desired positions: max_i ‖p*_i − mean(p*)‖ + robots.radius (the
+thesis' 0.8 m square with 0.29 m bodies gives 0.86 m; the thesis used 0.9 m).
 """
 
 from __future__ import annotations
@@ -15,7 +15,7 @@ from pydantic import BaseModel, Field, model_validator
 from .common import MODEL_CONFIG, Bool, Int, Num, Point, fmt_num, problem
 
 #: What the derived footprint adds around the outermost robot body (m).
-FOOTPRINT_MARGIN = 0.1
+FOOTPRINT_MARGIN = 0.0
 
 
 class DWAWeightsConfig(BaseModel):
@@ -134,11 +134,12 @@ class DWAConfig(BaseModel):
     costmap_resolution: Num = Field(
         default=0.05, gt=0, description="Cell size of the local costmap (m); default 0.05."
     )
-    obstacle_memory: Num = Field(
-        default=0.0,
-        ge=0,
-        description="How long a robot keeps obstacle points it no longer senses in its costmap (s), "
-        "placed by its own odometry; default 0 = current observation only.",
+    obstacle_model: str = Field(
+        default="lines",
+        pattern="^(lines|points)$",
+        description="How a sensed obstacle point enters the costmap: lines (it is the closest point of a "
+        "convex obstacle, which lies entirely beyond the line through it normal to the robot's view: "
+        "that support line is marked) | points (the point alone, for dense scans); default lines.",
     )
     clearance_max: Num = Field(
         default=1.0, gt=0, description="Clearance beyond which the clearance term is 0 (m); default 1."
@@ -218,9 +219,10 @@ class PlanningConfig(BaseModel):
         "(controller.dwa.footprint or its derived value).",
     )
     margin: Num = Field(
-        default=0.1,
+        default=0.0,
         ge=0,
-        description="Extra clearance added to the inflation (m); default 0.1.",
+        description="Extra clearance added to the inflation (m); default 0 (the grid already keeps "
+        "resolution/sqrt(2) more).",
     )
     bounds: tuple[Point, Point] | None = Field(
         default=None,

@@ -126,8 +126,8 @@ def make_samples(theta: float, vx0: float, vy0: float, w0: float, prm: np.ndarra
 @njit(cache=True, inline="always", error_model="numpy")
 def field_clearance(field: np.ndarray, x0: float, y0: float, res: float, x: float, y: float) -> float:
     """Distance-field value (m) of the cell containing (x, y); ``FREE_CLEARANCE`` outside the map."""
-    c = int(math.floor((x - x0) / res))
-    r = int(math.floor((y - y0) / res))
+    c = math.floor((x - x0) / res)
+    r = math.floor((y - y0) / res)
     if r < 0 or c < 0 or r >= field.shape[0] or c >= field.shape[1]:
         return FREE_CLEARANCE
     return field[r, c]

@@ -56,8 +56,8 @@ def build_field(
     occ[:, :] = False
     marked = 0
     for m in range(count):
-        c = int(math.floor((points[m, 0] - x0) / res))
-        r = int(math.floor((points[m, 1] - y0) / res))
+        c = math.floor((points[m, 0] - x0) / res)
+        r = math.floor((points[m, 1] - y0) / res)
         if 0 <= r < h and 0 <= c < w:
             occ[r, c] = True
             marked += 1
@@ -99,3 +99,98 @@ def build_fields(
         origins[r, 0] = x0
         origins[r, 1] = y0
         build_field(points[r], counts[r], x0, y0, res, occ[r], sq[r], fields[r])
+
+
+@njit(cache=True, error_model="numpy")
+def mark_observation(
+    px: float,
+    py: float,
+    away: np.ndarray,
+    count: int,
+    lines: bool,
+    x0: float,
+    y0: float,
+    res: float,
+    occ: np.ndarray,
+) -> int:
+    """Mark a robot's obstacle observation in its costmap; returns the number of marked samples.
+
+    Args:
+        px, py: the robot's own position (odometry).
+        away: (M, 2) vectors p_i − q to the sensed obstacle points q (first ``count`` rows).
+        lines: mark each point's support line instead of the point. For the closest point q of a
+            convex obstacle (circle, convex polygon, wall segment) the whole obstacle satisfies
+            (x − q)·(p_i − q) ≤ 0, so the line through q normal to p_i − q bounds it: the map
+            then never shows free space where the obstacle is.
+        x0, y0, res: map corner and cell size; occ: (H, W) bool, marked in place.
+    """
+    h, w = occ.shape
+    span = math.sqrt(2.0) * max(h, w) * res
+    n_line = int(span / (0.5 * res)) + 1
+    marked = 0
+    for m in range(count):
+        qx = px - away[m, 0]
+        qy = py - away[m, 1]
+        nrm = math.sqrt(away[m, 0] ** 2 + away[m, 1] ** 2)
+        if not lines or nrm < 1e-12:
+            c = math.floor((qx - x0) / res)
+            r = math.floor((qy - y0) / res)
+            if 0 <= r < h and 0 <= c < w:
+                occ[r, c] = True
+                marked += 1
+            continue
+        tx = -away[m, 1] / nrm
+        ty = away[m, 0] / nrm
+        for k in range(-n_line, n_line + 1):
+            sx = qx + tx * k * 0.5 * res
+            sy = qy + ty * k * 0.5 * res
+            c = math.floor((sx - x0) / res)
+            r = math.floor((sy - y0) / res)
+            if 0 <= r < h and 0 <= c < w:
+                occ[r, c] = True
+                marked += 1
+    return marked
+
+
+@njit(cache=True, parallel=True, error_model="numpy")
+def build_observation_fields(
+    position: np.ndarray,
+    away: np.ndarray,
+    counts: np.ndarray,
+    centroids: np.ndarray,
+    lines: bool,
+    res: float,
+    active: np.ndarray,
+    origins: np.ndarray,
+    fields: np.ndarray,
+    occ: np.ndarray,
+    sq: np.ndarray,
+) -> None:
+    """Every active robot's costmap from its own observation, centred on its centroid estimate.
+
+    Args:
+        position: (R, 2) own positions; away: (R, M, 2) and counts: (R,) the observations.
+        centroids: (R, 2) centroid estimates; active: (R,) bool.
+        origins: (R, 2), fields: (R, H, W) outputs; occ, sq: (R, H, W) scratch.
+    """
+    n = fields.shape[1]
+    margin = math.sqrt(2.0) * res
+    for r in prange(position.shape[0]):
+        if not active[r]:
+            continue
+        x0, y0 = costmap_origin(centroids[r, 0], centroids[r, 1], n, res)
+        origins[r, 0] = x0
+        origins[r, 1] = y0
+        o = occ[r]
+        o[:, :] = False
+        marked = mark_observation(position[r, 0], position[r, 1], away[r], counts[r], lines, x0, y0, res, o)
+        f = fields[r]
+        if marked == 0:
+            f[:, :] = FREE_CLEARANCE
+            continue
+        s = sq[r]
+        squared_edt(o, s)
+        for a in range(n):
+            for b in range(n):
+                v = s[a, b]
+                f[a, b] = FREE_CLEARANCE if v >= FAR else math.sqrt(v) * res - margin

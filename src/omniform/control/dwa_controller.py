@@ -1,0 +1,342 @@
+"""``controller.type: dwa`` for the stepped engine: u_i = u_i^f + u_i^dwa (eq. 3.14).
+
+Every robot i, from its own observation only:
+
+1. estimates the formation centroid from its neighbours' relative positions (for a robot it does
+   not see, the desired offset p*_j − p*_i stands in): ĉ_i = p_i + (1/N) Σ_j est(p_j − p_i);
+2. every ``controller.dwa.period`` builds its local costmap centred on ĉ_i from its sensed obstacle
+   points (``control.dwa_costmap``) and runs DWA for the centroid with the formation footprint
+   (``control.dwa``), which gives u_i^dwa (held until the next decision);
+3. adds its own formation term u_i^f (eq. 3.3, ``control.reactive.formation_term``) every step.
+
+The reference path is the planner's (``planning.enabled``), else the straight line through the
+goal points. ``controller.centroid`` applies to the reactive law only; DWA always uses ĉ_i.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+from numba import njit, prange
+
+from omniform.config import Scenario
+from omniform.control import dwa as D  # noqa: N812
+from omniform.control import params as P  # noqa: N812
+from omniform.control.dwa_costmap import build_observation_fields, costmap_cells
+from omniform.control.dwa_path import locate_batch, pad_paths, progress
+from omniform.control.reactive import formation_term
+from omniform.planning.planner import PlannedPath
+from omniform.planning.scenario import (
+    footprint_radius,
+    goal_points,
+    make_planner,
+    straight_reference,
+    warn_unreachable,
+)
+from omniform.simulation.scoring import ST_UNREACHABLE
+
+
+def dwa_params(scenario: Scenario, has_path: bool) -> np.ndarray:
+    """(N_DWA_PARAMS,) parameter vector of :mod:`omniform.control.dwa` from a scenario."""
+    d = scenario.controller.dwa
+    a = scenario.actuator
+    w = d.weights
+    p = np.zeros(D.N_DWA_PARAMS)
+    p[D.V_MAX] = float(d.max_speed if d.max_speed is not None else a.max_speed)
+    p[D.A_MAX] = float(d.max_accel if d.max_accel is not None else a.max_accel)
+    p[D.W_MAX] = d.max_omega
+    p[D.ALPHA_MAX] = d.max_alpha
+    p[D.PERIOD] = d.period
+    p[D.HORIZON] = d.horizon
+    p[D.DT] = d.dt
+    p[D.FOOTPRINT] = footprint_radius(scenario)
+    p[D.CLEAR_MAX] = d.clearance_max
+    p[D.DECAY] = d.obstacle_decay
+    p[D.FORWARD] = d.forward_point
+    p[D.PATH_SCALE] = d.path_scale
+    p[D.N_VX], p[D.N_VY], p[D.N_W] = d.samples
+    p[D.HAS_PATH] = float(has_path)
+    p[D.W_SIGMA] = w.sigma
+    p[D.W_HEADING] = w.heading
+    p[D.W_CLEARANCE] = w.clearance
+    p[D.W_VELOCITY] = w.velocity
+    p[D.W_OSCILLATION] = w.oscillation
+    p[D.W_OBSTACLE] = w.obstacle
+    p[D.W_GOAL_FRONT] = w.goal_front
+    p[D.W_ALIGNMENT] = w.alignment
+    p[D.W_PATH] = w.path
+    p[D.W_GOAL] = w.goal
+    return p
+
+
+@njit(cache=True, parallel=True, error_model="numpy")
+def centroid_estimates(
+    position: np.ndarray,
+    rel: np.ndarray,
+    rel_valid: np.ndarray,
+    nbr: np.ndarray,
+    nbr_cnt: np.ndarray,
+    desired: np.ndarray,
+    out: np.ndarray,
+) -> None:
+    """ĉ_i = p_i + (1/N) Σ_j est(p_j − p_i): measured for seen neighbours, desired otherwise.
+
+    Args:
+        position: (B, N, 2) own odometry; rel (B, N, K, 2), rel_valid (B, N, K): the observation.
+        nbr, nbr_cnt: neighbour table; desired: (N, 2) p*_i.
+        out: (B, N, 2) centroid estimates.
+    """
+    b_n, n = position.shape[0], position.shape[1]
+    for b in prange(b_n):
+        for i in range(n):
+            sx = 0.0
+            sy = 0.0
+            for j in range(n):
+                sx += desired[j, 0] - desired[i, 0]
+                sy += desired[j, 1] - desired[i, 1]
+            for k in range(nbr_cnt[i]):
+                if rel_valid[b, i, k]:
+                    j = nbr[i, k]
+                    sx += rel[b, i, k, 0] - (desired[j, 0] - desired[i, 0])
+                    sy += rel[b, i, k, 1] - (desired[j, 1] - desired[i, 1])
+            out[b, i, 0] = position[b, i, 0] + sx / n
+            out[b, i, 1] = position[b, i, 1] + sy / n
+
+
+@njit(cache=True, parallel=True, error_model="numpy")
+def formation_batch(
+    rel: np.ndarray,
+    rel_valid: np.ndarray,
+    desired_rel: np.ndarray,
+    nbr_w: np.ndarray,
+    nbr_cnt: np.ndarray,
+    c_f: float,
+    active: np.ndarray,
+    out: np.ndarray,
+) -> None:
+    """u_i^f (eq. 3.3) for every robot; an unseen neighbour's weight is 0. out: (B, N, 2)."""
+    b_n, n, k_n = rel.shape[0], rel.shape[1], rel.shape[2]
+    for b in prange(b_n):
+        if not active[b]:
+            continue
+        w = np.zeros(k_n)
+        for i in range(n):
+            for k in range(nbr_cnt[i]):
+                w[k] = nbr_w[i, k] if rel_valid[b, i, k] else 0.0
+            out[b, i, 0], out[b, i, 1] = formation_term(rel[b, i], desired_rel[i], w, nbr_cnt[i], c_f)
+
+
+class DWAController:
+    """The DWA controller of every robot of every episode (stepper ``Controller`` protocol).
+
+    State per (episode, robot): the virtual heading θ, the last DWA velocity and ω, the progress
+    along the reference path, and the robot's progress along the scenario's own goal polyline
+    (``ref_s``, which the scorer reads).
+    """
+
+    def __init__(self, setup: Any) -> None:
+        s: Scenario = setup.scenario
+        c = setup.compiled
+        b, n = setup.episodes, setup.robots
+        self.scenario = s
+        self.compiled = c
+        d = s.controller.dwa
+        self.cfg = d
+        self.b, self.n = b, n
+        self.zeta = np.zeros((b, n, 2))
+        self.ref_s = np.zeros((b, n))
+        self.abort = np.zeros(b, dtype=np.int64)
+        self.omega = np.zeros((b, n))
+        self.u = np.zeros((b, n, 2))
+        self.uf = np.zeros((b, n, 2))
+        self.theta = np.zeros(b * n)
+        self.v_dwa = np.zeros((b * n, 2))
+        self.w_dwa = np.zeros(b * n)
+        self.ok = np.ones(b * n, dtype=np.bool_)
+        self.no_admissible = np.zeros(b, dtype=np.int64)
+        self.s_path = np.zeros(b * n)
+        self.window = np.zeros((b * n, 2), dtype=np.int64)
+        self.targets = np.zeros((b * n, 2))
+        self.centroids = np.zeros((b, n, 2))
+        self.every = max(1, round(float(d.period) / float(c.params[P.DT])))
+        self.res = float(d.costmap_resolution)
+        m = costmap_cells(float(d.costmap_size), self.res)
+        self.fields = np.zeros((b * n, m, m))
+        self.origins = np.zeros((b * n, 2))
+        self.occ = np.zeros((b * n, m, m), dtype=np.bool_)
+        self.sq = np.zeros((b * n, m, m))
+        self.lines = d.obstacle_model == "lines"
+        self.episode = np.repeat(np.arange(b), n)
+        self.reach = float(self.cfg.max_speed or s.actuator.max_speed) * d.horizon * d.dt
+        starts = setup.starts.mean(axis=1)
+        self.planning = bool(s.planning.enabled)
+        self.observed_map = self.planning and s.sensing.mode != "ideal"
+        self.planners: list[Any] = []
+        self.next_replan = np.zeros(b)
+        paths: list[np.ndarray] = []
+        self.replans = np.zeros(b, dtype=np.int64)
+        if self.planning:
+            shared = (
+                None if self.observed_map else make_planner(s, c.world, setup.starts.reshape(-1, 2), False)
+            )
+            for e in range(b):
+                pl = (
+                    make_planner(s, c.world, setup.starts.reshape(-1, 2), True)
+                    if self.observed_map
+                    else shared
+                )
+                self.planners.append(pl)
+                path = pl.plan(starts[e], goal_points(s)) if pl is not None else None
+                if path is None:
+                    warn_unreachable(s, starts[e], e)
+                    self.abort[e] = ST_UNREACHABLE
+                    path = straight_reference(s, starts[e])
+                self.replans[e] = 1
+                paths.append(path.points)
+        else:
+            paths = [straight_reference(s, starts[e]).points for e in range(b)]
+        self.paths, self.cums, self.counts = pad_paths(paths)
+        self.prm = dwa_params(s, self.planning)
+
+    # -- planning in lidar mode: the map grows from what the robots sense
+    def _replan(self, step: int, odom: Any, obs: Any, active: np.ndarray) -> None:
+        t = step * float(self.compiled.params[P.DT])
+        changed = False
+        for e in np.nonzero(active)[0]:
+            pl = self.planners[e]
+            cnt = obs.away_count[e]
+            pts = [odom.position[e, i] - obs.away[e, i, : cnt[i]] for i in range(self.n)]
+            pl.observe(np.concatenate(pts))
+            if t < self.next_replan[e]:
+                continue
+            self.next_replan[e] = t + float(self.scenario.planning.replan_period)
+            if not pl.needs_replan():
+                continue
+            start = self.centroids[e].mean(axis=0)
+            path: PlannedPath | None = pl.plan(start, self._remaining_goals(int(e)))
+            self.replans[e] += 1
+            if path is None:
+                warn_unreachable(self.scenario, start, int(e))
+                self.abort[e] = ST_UNREACHABLE
+                continue
+            self._set_path(int(e), path.points)
+            changed = True
+        if changed:
+            self.s_path[:] = np.where(np.isin(self.episode, np.nonzero(active)[0]), 0.0, self.s_path)
+
+    def _remaining_goals(self, e: int) -> np.ndarray:
+        """Goal points not yet passed by episode e's slowest robot (along the scenario's polyline)."""
+        g = goal_points(self.scenario)
+        cum = self.compiled.ref_cum
+        done = self.ref_s[e].min()
+        keep = cum >= done - 1e-9 if len(g) == len(cum) else np.ones(len(g), dtype=bool)
+        keep[-1] = True
+        return g[keep]
+
+    def _set_path(self, e: int, points: np.ndarray) -> None:
+        p = np.asarray(points, dtype=np.float64)
+        width = self.paths.shape[1]
+        if len(p) > width:
+            grow = len(p) - width
+            self.paths = np.concatenate([self.paths, np.repeat(self.paths[:, -1:], grow, axis=1)], axis=1)
+            self.cums = np.concatenate([self.cums, np.repeat(self.cums[:, -1:], grow, axis=1)], axis=1)
+        cum = np.concatenate([[0.0], np.cumsum(np.hypot(*np.diff(p, axis=0).T))])
+        self.paths[e, : len(p)] = p
+        self.paths[e, len(p) :] = p[-1]
+        self.cums[e, : len(p)] = cum
+        self.cums[e, len(p) :] = cum[-1]
+        self.counts[e] = len(p)
+        self.s_path[self.episode == e] = 0.0
+
+    def command(
+        self, step: int, odom: Any, obs: Any, centroid: np.ndarray, active: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray]:
+        c = self.compiled
+        centroid_estimates(odom.position, obs.rel, obs.rel_valid, c.nbr, c.nbr_cnt, c.desired, self.centroids)
+        formation_batch(
+            obs.rel, obs.rel_valid, c.desired_rel, c.nbr_w, c.nbr_cnt, float(c.params[P.C_F]), active, self.uf
+        )
+        if self.observed_map:
+            self._replan(step, odom, obs, active)
+        if step % self.every == 0:
+            self._advance_goal_progress(active)
+            robots = np.repeat(active, self.n)
+            cen = self.centroids.reshape(-1, 2)
+            pos = odom.position.reshape(-1, 2)
+            away = obs.away.reshape(-1, obs.away.shape[2], 2)
+            build_observation_fields(
+                pos,
+                away,
+                obs.away_count.reshape(-1),
+                cen,
+                self.lines,
+                self.res,
+                robots,
+                self.origins,
+                self.fields,
+                self.occ,
+                self.sq,
+            )
+            locate_batch(
+                self.paths,
+                self.cums,
+                self.counts,
+                self.episode,
+                cen,
+                robots,
+                2.0,
+                float(self.cfg.lookahead),
+                self.reach,
+                self.s_path,
+                self.window,
+                self.targets,
+            )
+            D.choose_batch(
+                self.fields,
+                self.origins,
+                self.res,
+                cen,
+                self.theta,
+                self.v_dwa.copy(),
+                self.w_dwa.copy(),
+                self.paths,
+                self.cums,
+                self.episode,
+                self.window,
+                self.targets,
+                robots,
+                self.prm,
+                self.v_dwa,
+                self.w_dwa,
+                self.ok,
+            )
+            self.theta[robots] += self.w_dwa[robots] * float(self.cfg.period)
+            bad = (~self.ok).reshape(self.b, self.n).any(axis=1) & active
+            self.no_admissible[bad] += 1
+        self.u[active] = self.uf[active] + self.v_dwa.reshape(self.b, self.n, 2)[active]
+        return self.u, self.omega
+
+    def _advance_goal_progress(self, active: np.ndarray) -> None:
+        """Each robot's progress along the scenario's goal polyline, from its own centroid estimate."""
+        c = self.compiled
+        if len(c.ref_cum) < 2:
+            return
+        total = float(c.ref_cum[-1])
+        end = c.ref_path[-1]
+        tol = float(self.scenario.goal.tolerance)
+        for e in np.nonzero(active)[0]:
+            for i in range(self.n):
+                x, y = self.centroids[e, i]
+                s = progress(c.ref_path, c.ref_cum, len(c.ref_cum), x, y, self.ref_s[e, i], 1.0)
+                # on the last leg and within the goal tolerance the polyline counts as done
+                if s >= total - 2.0 * tol and (x - end[0]) ** 2 + (y - end[1]) ** 2 <= tol * tol:
+                    s = total
+                self.ref_s[e, i] = s
+
+    def episode_extras(self, b: int) -> dict[str, Any]:
+        out: dict[str, Any] = {"dwa_decisions_without_admissible_sample": int(self.no_admissible[b])}
+        if self.planning:
+            out["planned_path_length"] = float(self.cums[b, self.counts[b] - 1])
+            out["replans"] = int(self.replans[b])
+        return out
