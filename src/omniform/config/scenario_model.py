@@ -20,6 +20,7 @@ from .models import (
     SuccessConfig,
 )
 from .obstacles import WorldConfig
+from .planning import PlanningConfig
 
 Str = Annotated[str, Strict()]
 
@@ -54,6 +55,9 @@ class Scenario(BaseModel):
     sensing: SensingConfig = Field(default_factory=SensingConfig, description="Sensing mode.")
     sim: SimConfig = Field(default_factory=SimConfig, description="Simulation settings.")
     success: SuccessConfig = Field(default_factory=SuccessConfig, description="Success criteria.")
+    planning: PlanningConfig = Field(
+        default_factory=PlanningConfig, description="Global planning (see PlanningConfig); default off."
+    )
     backend: Backend = Field(
         default="batch", description="Simulation backend: batch (2D engine) | mujoco (physics); default batch"
     )
