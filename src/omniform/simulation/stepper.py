@@ -175,7 +175,10 @@ Factory = Callable[[Setup], Any]
 _REGISTRY: dict[str, dict[str, str | Factory]] = {
     "sensing": {"ideal": "omniform.simulation.stepper:IdealSensing"},
     "controller": {"reactive": "omniform.simulation.stepper:ReactiveController"},
-    "plant": {"batch": "omniform.simulation.stepper:KinematicPlant"},
+    "plant": {
+        "batch": "omniform.simulation.stepper:KinematicPlant",
+        "mujoco": "omniform.simulation.mujoco.plant:MujocoPlant",
+    },
 }
 
 
@@ -380,7 +383,8 @@ def _run(
                 log[k, row, :, 0:2] = pl.position[e]
                 log_zeta[k, row] = ctrl.zeta[e]
                 log_ref[k, row] = _path_point(c.ref_path, c.ref_cum, ref_min[e])
-        odom = Odometry(pl.position, pl.velocity, pl.yaw)
+        # a plant with its own odometry (MuJoCo: dead reckoning with drift) reports it; else the truth
+        odom = pl.odometry() if hasattr(pl, "odometry") else Odometry(pl.position, pl.velocity, pl.yaw)
         u, omega = ctrl.command(step, odom, obs, cen, active)
         aborted = (ctrl.abort != 0) & active
         if aborted.any():
