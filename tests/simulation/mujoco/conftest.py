@@ -2,6 +2,11 @@
 
 from __future__ import annotations
 
+import os
+
+# before anything imports mujoco, which picks its GL backend on import (as omniform.simulation.mujoco does)
+os.environ.setdefault("MUJOCO_GL", "egl")
+
 from typing import Any
 
 import pytest

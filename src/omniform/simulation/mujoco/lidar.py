@@ -117,10 +117,11 @@ class RayLidar:
     def true_ranges(self, data: mujoco.MjData, out: np.ndarray) -> np.ndarray:
         """(N, beams) noise-free ranges of every robot in one episode (``inf`` = nothing hit).
 
-        ``data`` must have current kinematics (``mj_kinematics`` after moving bodies).
         """
         sc = self.scene
         m = sc.model
+        # geom poses of the current qpos and mocap positions (mj_step leaves them one step behind)
+        mujoco.mj_kinematics(m, data)
         mx, my = (float(v) for v in self.cfg.mount_offset)
         for i in range(sc.n_robots):
             x, y, yaw = (float(data.qpos[a]) for a in sc.qpos[i])
@@ -144,7 +145,7 @@ class RayLidar:
         """(B, N, beams) scans of every robot of every episode, with the range model applied.
 
         Args:
-            datas: one ``MjData`` per episode, kinematics current.
+            datas: one ``MjData`` per episode.
             seeds: (B,) noise seeds; ``step``: the scan counter (see :func:`range_model`).
             out: optional (B, N, beams) float64 buffer.
         """

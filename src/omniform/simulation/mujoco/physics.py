@@ -101,7 +101,6 @@ class MujocoPhysics:
         self._rng = [np.random.default_rng([int(s), 0x0D0]) for s in np.asarray(seeds).reshape(-1)]
         self.odom_position = self.position.copy()
         self.odom_yaw = self.yaw.copy()
-        self._a = self.scene.actuators
 
     def _place_obstacles(self, t: float) -> None:
         if self._moving.size == 0:
@@ -125,17 +124,15 @@ class MujocoPhysics:
         """
         sc = self.scene
         m = self.model
-        N = sc.n_robots
         self.contact[:] = False
         p_before = self.position.copy()
         yaw_before = self.yaw.copy()
         run = [b for b in range(self.episodes) if active is None or active[b]]
+        ctrl = np.zeros(sc.actuators.shape)  # (N, 3): vx, vy, ω set-points of one episode
         for b in run:
-            ctrl = self.datas[b].ctrl
-            for i in range(N):
-                ctrl[self._a[i, 0]] = v_ref[b, i, 0]
-                ctrl[self._a[i, 1]] = v_ref[b, i, 1]
-                ctrl[self._a[i, 2]] = 0.0 if w_ref is None else w_ref[b, i]
+            ctrl[:, :2] = v_ref[b]
+            ctrl[:, 2] = 0.0 if w_ref is None else w_ref[b]
+            self.datas[b].ctrl[sc.actuators] = ctrl
         for s in range(self.substeps):
             t_next = self.t + (s + 1) * self.h
             self._place_obstacles(t_next)
@@ -147,14 +144,11 @@ class MujocoPhysics:
         self.t += self.substeps * self.h
         for b in run:
             d = self.datas[b]
-            mujoco.mj_kinematics(m, d)  # geom poses of the new state, for the lidar and the video
             q = d.qpos[sc.qpos]
             v = d.qvel[sc.qvel]
-            self.position[b, :, 0] = q[:, 0]
-            self.position[b, :, 1] = q[:, 1]
+            self.position[b] = q[:, :2]
             self.yaw[b] = q[:, 2]
-            self.velocity[b, :, 0] = v[:, 0]
-            self.velocity[b, :, 1] = v[:, 1]
+            self.velocity[b] = v[:, :2]
         self._odometry(p_before, yaw_before, active)
 
     def _contacts(self, b: int, d: mujoco.MjData, t: float) -> None:

@@ -81,10 +81,13 @@ class MujocoPlant:
         ph.step(self.setpoint, omega, act)
         self.yaw[:] = (ph.yaw + math.pi) % (2.0 * math.pi) - math.pi
 
-    @property
-    def odometry(self) -> tuple[np.ndarray, np.ndarray]:
-        """(position (B, N, 2), yaw (B, N)) as the robots' odometry reports them (with drift)."""
-        return self.physics.odom_position, self.physics.odom_yaw
+    def odometry(self) -> Any:
+        """The robots' own :class:`~omniform.simulation.stepper.Odometry`: dead reckoning of the
+        simulated motion with the drift of ``mujoco.odometry`` (the true pose without drift)."""
+        from omniform.simulation.stepper import Odometry
+
+        ph = self.physics
+        return Odometry(ph.odom_position, self.velocity, (ph.odom_yaw + math.pi) % (2.0 * math.pi) - math.pi)
 
     def episode_extras(self, b: int) -> dict[str, Any]:
         c = self.physics.collisions[b]

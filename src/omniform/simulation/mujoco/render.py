@@ -41,9 +41,9 @@ class SceneRenderer:
             self.renderer = mujoco.Renderer(self.scene.model, height=h, width=w)
         except Exception as exc:  # the GL backends raise assorted types
             raise RuntimeError(
-                f"MuJoCo cannot render offscreen ({type(exc).__name__}: {exc}); install the EGL libraries "
-                "(Debian: libegl1 libegl-mesa0 libgl1-mesa-dri libopengl0, run `make setup`) or set "
-                "MUJOCO_GL=osmesa with libosmesa6"
+                f"MuJoCo cannot render offscreen ({type(exc).__name__}: {exc}); set MUJOCO_GL=egl before "
+                "mujoco is first imported and install the EGL libraries (Debian: libegl1 libegl-mesa0 "
+                "libgl1-mesa-dri libopengl0, `make setup`), or use MUJOCO_GL=osmesa with libosmesa6"
             ) from None
         self.data = mujoco.MjData(self.scene.model)
         self.camera = mujoco.MjvCamera()
