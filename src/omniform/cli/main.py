@@ -33,7 +33,7 @@ def _cmd_run(args: argparse.Namespace) -> int:
     from tqdm import tqdm
 
     from omniform.config import load_scenario
-    from omniform.experiments.summary import summary_dict, summary_table
+    from omniform.experiments.summary import failure_warnings, summary_dict, summary_table
     from omniform.simulation.engine import run_batch
 
     scenario = load_scenario(args.scenario, args.set or ())
@@ -47,6 +47,8 @@ def _cmd_run(args: argparse.Namespace) -> int:
     log_eps = tuple(range(min(episodes, args.log_episodes))) if args.out else ()
     with tqdm(total=episodes, desc=f"{scenario.name}", unit="ep", file=sys.stderr, disable=not show) as bar:
         batch = run_batch(scenario, episodes=episodes, seed=seed, log_episodes=log_eps, progress=bar.update)
+    for line in failure_warnings(batch):
+        print(f"warning: {line}", file=sys.stderr)
     summary = summary_dict(batch)
     if args.out:
         from omniform.experiments.outputs import write_outputs

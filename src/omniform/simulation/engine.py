@@ -60,6 +60,11 @@ class EpisodeResult:
     start_redraws: int
     extras: dict[str, Any] = field(default_factory=dict)
 
+    @property
+    def failure_time(self) -> float | None:
+        """Time in s at which the episode ended without success (the failure was detected), else None."""
+        return None if self.success else self.end_time
+
 
 @dataclass
 class BatchResult:
