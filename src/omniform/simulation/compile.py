@@ -33,9 +33,15 @@ class Compiled:
     log_every: int
 
 
-def reference_path(scenario: Scenario, start_centroid: np.ndarray) -> np.ndarray:
-    """(W, 2) the centroid reference: the goal point, or the waypoints in order."""
+def reference_path(scenario: Scenario, start_centroid: np.ndarray, world: World | None = None) -> np.ndarray:
+    """(W, 2) the centroid reference: the goal point, or the waypoints in order; for the reactive
+    controller with ``planning.enabled`` (and a ``world``), the planned path from the start centroid
+    (``planning.scenario.planned_reference``, which raises ``UnreachableGoal`` when there is none)."""
     g = scenario.goal
+    if world is not None and scenario.planning.enabled and scenario.controller.type == "reactive":
+        from omniform.planning.scenario import planned_reference
+
+        return planned_reference(scenario, world, start_centroid)
     if g.waypoints is not None:
         return np.asarray(g.waypoints, dtype=np.float64).reshape(-1, 2)
     return np.asarray(g.position, dtype=np.float64).reshape(1, 2)
@@ -57,7 +63,7 @@ def compile_scenario(scenario: Scenario) -> Compiled:
     dt = float(s.sim.dt)
     n_steps = math.ceil(float(s.sim.t_max) / dt - 1e-9)
     offsets = world.offsets(np.arange(n_steps + 1) * dt)
-    ref = reference_path(s, start.mean(axis=0))
+    ref = reference_path(s, start.mean(axis=0), world)
     cum = cumulative_length(ref)
     return Compiled(
         world=world,
