@@ -100,3 +100,22 @@ def plan_reference(scenario: Scenario, world: World, start: np.ndarray) -> Plann
     if path is None:
         warn_unreachable(scenario, np.asarray(start, dtype=float))
     return path
+
+
+class UnreachableGoal(ValueError):
+    """No collision-free path for the formation footprint from the start to the goal."""
+
+
+def planned_reference(scenario: Scenario, world: World, start: np.ndarray) -> np.ndarray:
+    """(P, 2) the planned centroid reference for the reactive controller's group term.
+
+    Raises:
+        UnreachableGoal: the goal cannot be reached (after the warning on the log).
+    """
+    path = plan_reference(scenario, world, np.asarray(start, dtype=float))
+    if path is None:
+        raise UnreachableGoal(
+            f"{scenario.name}: the goal cannot be reached by the formation (footprint "
+            f"{inflation_radius(scenario):.2f} m): no collision-free path"
+        )
+    return path.points
