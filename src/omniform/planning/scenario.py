@@ -102,7 +102,7 @@ def plan_reference(scenario: Scenario, world: World, start: np.ndarray) -> Plann
     return path
 
 
-class UnreachableGoal(ValueError):
+class UnreachableGoalError(ValueError):
     """No collision-free path for the formation footprint from the start to the goal."""
 
 
@@ -110,11 +110,11 @@ def planned_reference(scenario: Scenario, world: World, start: np.ndarray) -> np
     """(P, 2) the planned centroid reference for the reactive controller's group term.
 
     Raises:
-        UnreachableGoal: the goal cannot be reached (after the warning on the log).
+        UnreachableGoalError: the goal cannot be reached (after the warning on the log).
     """
     path = plan_reference(scenario, world, np.asarray(start, dtype=float))
     if path is None:
-        raise UnreachableGoal(
+        raise UnreachableGoalError(
             f"{scenario.name}: the goal cannot be reached by the formation (footprint "
             f"{inflation_radius(scenario):.2f} m): no collision-free path"
         )

@@ -36,7 +36,7 @@ class Compiled:
 def reference_path(scenario: Scenario, start_centroid: np.ndarray, world: World | None = None) -> np.ndarray:
     """(W, 2) the centroid reference: the goal point, or the waypoints in order; for the reactive
     controller with ``planning.enabled`` (and a ``world``), the planned path from the start centroid
-    (``planning.scenario.planned_reference``, which raises ``UnreachableGoal`` when there is none)."""
+    (``planning.scenario.planned_reference``, which raises ``UnreachableGoalError`` when there is none)."""
     g = scenario.goal
     if world is not None and scenario.planning.enabled and scenario.controller.type == "reactive":
         from omniform.planning.scenario import planned_reference
