@@ -355,13 +355,19 @@ def _run(
     kinds = w.kinds if w.n_obstacles else np.zeros(0, dtype=np.int64)
     p_old = pl.position.copy()
     dt = float(c.params[P.DT])
+    # a plant that detects collisions physically (MuJoCo contacts) is their only judge: the scorer
+    # then treats the robots as points, and the plant reports the bodies' clearances itself
+    score_prm = c.params
+    if pl.contact is not None:
+        score_prm = c.params.copy()
+        score_prm[P.RADIUS] = 0.0
     running = b_total
     for step in range(c.n_steps + 1):
         off = c.offsets[step]
         ref_min = ctrl.ref_s.min(axis=1)
         S.score_batch(
             step, pl.position, p_old, kinds, w.circles, w.segments, w.seg_range, off, c.nbr, c.nbr_cnt,
-            c.desired_rel, dstar0, n_edges, ref_min, c.ref_path, c.ref_cum, c.params, sc, dist_err, cp, pair,
+            c.desired_rel, dstar0, n_edges, ref_min, c.ref_path, c.ref_cum, score_prm, sc, dist_err, cp, pair,
         )
         if pl.contact is not None:
             hit = pl.contact & (sc[:, S.M_STATUS] == S.ST_RUNNING)
