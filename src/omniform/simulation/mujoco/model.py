@@ -31,7 +31,13 @@ import numpy as np
 
 from omniform.config.backend import GROUND_CLEARANCE
 
-__all__ = ["LIDAR_GROUPS", "MujocoScene", "build_scene", "lidar_shroud_radius", "scene_xml"]
+__all__ = [
+    "CLEARANCE_RANGE", "LIDAR_GROUPS", "MujocoScene", "build_scene", "lidar_shroud_radius", "scene_xml",
+]
+
+#: Chassis contact gap (m): MuJoCo (≥ 3.9) reports geoms nearer than margin + gap as contacts but
+#: makes forces only below the margin (0), so the collision detector measures the body clearances.
+CLEARANCE_RANGE = 1.0
 
 #: ``geomgroup`` mask for ray casts: only group 1 (obstacles, wall planes, shrouds).
 LIDAR_GROUPS = np.array([0, 1, 0, 0, 0, 0], dtype=np.uint8)
@@ -156,6 +162,7 @@ def _robot_xml(
         f'<joint name="robot{i}_yaw" type="hinge" axis="0 0 1"/>'
         f'<geom name="robot{i}_chassis" type="box" size="{_f(length / 2, width / 2, h / 2)}" '
         f'mass="{float(cfg.body_mass):.6g}" group="2" contype="1" conaffinity="3" '
+        f'margin="0" gap="{CLEARANCE_RANGE:.6g}" '
         f'friction="{float(cfg.friction):.6g} 0.005 0.0001" rgba="{rgba} 1"/>'
         f'<geom name="robot{i}_front" type="box" size="0.04 0.04 0.005" '
         f'pos="{_f(length / 2 - 0.05, 0, h / 2)}" '

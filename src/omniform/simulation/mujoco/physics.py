@@ -7,7 +7,10 @@ bodies placed at :meth:`omniform.world.world.World.offsets` of each physics step
 
 A collision is a physical event: a contact between a robot's chassis and an obstacle or another
 robot's chassis with penetration (MuJoCo contact distance < 0), found in ``mjData.contact`` after
-every physics step. The first one per episode (time, robot, what it hit, where) is kept.
+every physics step. The first one per episode (time, robot, what it hit, where) is kept. The chassis
+carry a contact gap of :data:`~omniform.simulation.mujoco.model.CLEARANCE_RANGE` (margin 0), so MuJoCo
+also reports, without forces, every obstacle or chassis nearer than that: the least such distance is
+the body clearance (separation) of the episode.
 """
 
 from __future__ import annotations
@@ -18,7 +21,7 @@ from typing import Any
 import mujoco
 import numpy as np
 
-from omniform.simulation.mujoco.model import MujocoScene, build_scene
+from omniform.simulation.mujoco.model import CLEARANCE_RANGE, MujocoScene, build_scene
 from omniform.world.world import World
 
 __all__ = ["Collision", "MujocoPhysics"]
@@ -96,6 +99,10 @@ class MujocoPhysics:
         self.contact = np.zeros(B, dtype=bool)
         self.contact_steps = np.zeros(B, dtype=np.int64)
         self.collisions: list[Collision | None] = [None] * B
+        # least chassis–obstacle and chassis–chassis distances seen (m), measured from the contacts
+        # MuJoCo reports within the chassis' margin (inactive until they touch); inf = never that close
+        self.body_clearance = np.full(B, np.inf)
+        self.body_separation = np.full(B, np.inf)
         odo = scenario.mujoco.odometry
         self._odo = odo if odo.noisy else None
         self._rng = [np.random.default_rng([int(s), 0x0D0]) for s in np.asarray(seeds).reshape(-1)]
@@ -153,27 +160,33 @@ class MujocoPhysics:
 
     def _contacts(self, b: int, d: mujoco.MjData, t: float) -> None:
         sc = self.scene
-        hit = False
-        for c in range(d.ncon):
-            con = d.contact[c]
-            if con.dist >= 0.0:
-                continue
-            g1, g2 = int(con.geom1), int(con.geom2)
-            r1, r2 = sc.robot_of_geom[g1], sc.robot_of_geom[g2]
-            if r1 < 0 and r2 < 0:
-                continue
-            hit = True
-            if self.collisions[b] is None:
-                robot = int(r1 if r1 >= 0 else r2)
-                other_geom = g2 if r1 >= 0 else g1
-                r_other = sc.robot_of_geom[other_geom]
-                k = int(sc.obstacle_of_geom[other_geom])
-                other = f"robot {int(r_other)}" if r_other >= 0 else f"obstacle {k}"
-                self.collisions[b] = Collision(t, robot, other, (float(con.pos[0]), float(con.pos[1])),
-                                               float(-con.dist))
-        if hit:
-            self.contact[b] = True
-            self.contact_steps[b] += 1
+        con = d.contact
+        geom = con.geom[: d.ncon]
+        dist = con.dist[: d.ncon]
+        rob = sc.robot_of_geom[geom]  # (ncon, 2)
+        obs = sc.obstacle_of_geom[geom]
+        with_obstacle = ((rob[:, 0] >= 0) & (obs[:, 1] >= 0)) | ((rob[:, 1] >= 0) & (obs[:, 0] >= 0))
+        with_robot = (rob[:, 0] >= 0) & (rob[:, 1] >= 0)
+        near = dist < CLEARANCE_RANGE  # a chassis pair sums both gaps
+        with_obstacle &= near
+        with_robot &= near
+        if with_obstacle.any():
+            self.body_clearance[b] = min(self.body_clearance[b], float(dist[with_obstacle].min()))
+        if with_robot.any():
+            self.body_separation[b] = min(self.body_separation[b], float(dist[with_robot].min()))
+        hit = np.flatnonzero((dist < 0.0) & (with_obstacle | with_robot))
+        if hit.size == 0:
+            return
+        self.contact[b] = True
+        self.contact_steps[b] += 1
+        if self.collisions[b] is None:
+            c = int(hit[np.argmin(dist[hit])])
+            first = 0 if rob[c, 0] >= 0 else 1
+            other = 1 - first
+            what = f"robot {int(rob[c, other])}" if rob[c, other] >= 0 else f"obstacle {int(obs[c, other])}"
+            pos = con.pos[c]
+            self.collisions[b] = Collision(t, int(rob[c, first]), what, (float(pos[0]), float(pos[1])),
+                                           float(-dist[c]))
 
     def _odometry(self, p_before: np.ndarray, yaw_before: np.ndarray, active: np.ndarray | None) -> None:
         """Dead reckoning from the true motion of this step, with drift (``mujoco.odometry``)."""

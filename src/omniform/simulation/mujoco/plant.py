@@ -90,9 +90,13 @@ class MujocoPlant:
         return Odometry(ph.odom_position, self.velocity, (ph.odom_yaw + math.pi) % (2.0 * math.pi) - math.pi)
 
     def episode_extras(self, b: int) -> dict[str, Any]:
-        c = self.physics.collisions[b]
+        ph = self.physics
+        c = ph.collisions[b]
+        clear, sep = float(ph.body_clearance[b]), float(ph.body_separation[b])
         return {
             "backend": "mujoco",
             "contact": None if c is None else c.as_dict(),
-            "contact_time_s": round(float(self.physics.contact_steps[b]) * self.physics.h, 4),
+            "contact_time_s": round(float(ph.contact_steps[b]) * ph.h, 4),
+            "body_clearance": round(clear, 4) if np.isfinite(clear) else None,
+            "body_separation": round(sep, 4) if np.isfinite(sep) else None,
         }
