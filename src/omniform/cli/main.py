@@ -111,6 +111,10 @@ def build_parser() -> argparse.ArgumentParser:
     from omniform.experiments.sweep_cli import add_subcommands
 
     add_subcommands(sub)
+
+    from omniform.experiments.compare_cli import add_subcommand as add_compare
+
+    add_compare(sub)
     return parser
 
 

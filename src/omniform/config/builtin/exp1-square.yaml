@@ -1,0 +1,28 @@
+name: exp1-square
+description: |
+  Thesis experiment 1 (§5.2, Fig. 5.2): the 0.8 m square formation drives along the boundary of a 2 m x 2 m square.
+  Four Nexus robots (body radius 0.29 m, the circle around the 0.425 x 0.375 m base), cycle graph
+  0-1-2-3-0, so robot 2 is diagonal to robot 0 (distance 1.131 m, as the thesis' agent 3). No
+  obstacles; the centroid reference moves through the corner waypoints at 0.2 m/s and ends where it
+  started. Thesis robot limits (§4.2.2): 0.03 m/s deadzone, 0.1 m/s minimum, 0.7 m/s, 1 m/s^2.
+  Starts are the desired square plus 3 cm Gaussian noise per coordinate ("approximately in formation").
+robots:
+  start: [[0.4, -0.4], [0.4, 0.4], [-0.4, 0.4], [-0.4, -0.4]]
+  start_noise_sd: 0.03
+  radius: 0.29
+formation:
+  positions: [[0.4, -0.4], [0.4, 0.4], [-0.4, 0.4], [-0.4, -0.4]]
+  edges: [[0, 1], [1, 2], [2, 3], [3, 0]]
+goal:
+  waypoints: [[0, 0], [2, 0], [2, 2], [0, 2], [0, 0]]
+  speed: 0.2
+  tolerance: 0.1
+controller:
+  # gains for the 0.8 m Nexus formation, chosen by measurement over exp2-exp4 together (docs/scenarios.md)
+  gains: {c_f: 15, c_p: 0.3, c_i: 0.1, c_alpha: 20, c_zeta: 10}
+  safe_distance: 0.3
+  robot_safe_distance: 0.2
+  fixes: {zeta_leak: 5.0}
+actuator: {max_speed: 0.7, max_accel: 1.0, deadzone: 0.03, min_speed: 0.1}
+sim: {t_max: 120}
+success: {formation_tolerance: 0.05}
