@@ -146,14 +146,9 @@ class LidarSensing:
             c, s = np.cos(self.scan_yaw), np.sin(self.scan_yaw)
             dyaw = (yaw - self.scan_yaw + np.pi) % (2.0 * np.pi) - np.pi
             motion = np.stack([c * d[..., 0] + s * d[..., 1], -s * d[..., 0] + c * d[..., 1], dyaw], axis=-1)
-        w = self.compiled.world
         idx = np.flatnonzero(act)
         if idx.size:
-            off = np.asarray(truth.offsets, dtype=np.float64) if w.n_obstacles else None
-            self.ranges[idx] = scan(
-                w.kinds, w.circles, w.segments, w.seg_range, pos[idx], yaw[idx], offsets=off, cfg=self.cfg,
-                seeds=self.seeds[idx], step=self.n_scans,
-            )
+            self.ranges[idx] = self._cast(truth, idx)
         self.n_scans += 1
         rel, valid, away, count = self.perception.update(self.ranges, motion, act)
         c, s = np.cos(yaw), np.sin(yaw)
@@ -165,6 +160,19 @@ class LidarSensing:
         self.scan_pos[act] = pos[act]
         self.scan_yaw[act] = yaw[act]
         self._score(truth, act)
+
+    def _cast(self, truth: Any, idx: np.ndarray) -> np.ndarray:
+        """(len(idx), N, beams) scans of the episodes ``idx`` at the true poses, noise drawn from
+        ``self.seeds[idx]`` and the scan counter: the 2D ray caster of :mod:`omniform.perception.lidar`
+        (the MuJoCo backend overrides this to cast its rays in the physics world)."""
+        w = self.compiled.world
+        pos = np.asarray(truth.position, dtype=np.float64)[idx]
+        yaw = np.asarray(truth.yaw, dtype=np.float64)[idx]
+        off = np.asarray(truth.offsets, dtype=np.float64) if w.n_obstacles else None
+        return scan(
+            w.kinds, w.circles, w.segments, w.seg_range, pos, yaw, offsets=off, cfg=self.cfg,
+            seeds=self.seeds[idx], step=self.n_scans,
+        )
 
     def _score(self, truth: Any, act: np.ndarray) -> None:
         """Perception quality of this scan against ground truth (episodes in ``act``)."""
