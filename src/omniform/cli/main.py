@@ -115,6 +115,10 @@ def build_parser() -> argparse.ArgumentParser:
     from omniform.experiments.compare_cli import add_subcommand as add_compare
 
     add_compare(sub)
+
+    from omniform.deploy.ros2.cli import add_subcommands as add_ros_subcommands
+
+    add_ros_subcommands(sub)
     return parser
 
 

@@ -1,0 +1,290 @@
+"""``omniform ros agent``: one robot's controller as a ROS 2 node (namespace ``/<prefix><i>``).
+
+Subscribes ``scan`` (sensor_msgs/LaserScan), ``odom`` (nav_msgs/Odometry), ``goal``
+(geometry_msgs/PoseStamped, frame ``world``: replaces the scenario's goal) and every graph
+neighbour j's ``/<prefix><j>/zeta`` (geometry_msgs/Vector3Stamped; with the consensus centroid also
+``/<prefix><j>/centroid``, geometry_msgs/PointStamped). Publishes ``cmd_vel`` (geometry_msgs/Twist,
+body frame), ``zeta``, ``centroid`` (consensus) and ``status`` (std_msgs/String, JSON: state,
+warnings, latency).
+
+The command is computed in the scan callback (:class:`omniform.deploy.ros2.core.AgentCore`) and
+published at once; a watchdog timer publishes a zero command while the scan or odometry is stale or
+a neighbour is lost, and on shutdown the node sends a last zero command. ROS parameters (``--ros-args
+-p name:=value``) override the settings: ``centroid``, ``scan_timeout``, ``odom_timeout``,
+``neighbour_timeout``, ``prior``, ``odom_origin`` ([x, y, yaw]), ``shroud_radius``,
+``lidar_mount`` ([x, y, yaw]), ``sample_gain``, ``watchdog_rate`` (Hz), ``status_rate`` (Hz).
+"""
+
+from __future__ import annotations
+
+import json
+import logging
+import math
+import signal
+import threading
+import time
+from collections import deque
+from typing import Any
+
+import numpy as np
+
+from omniform.config import Scenario
+from omniform.deploy.ros2.core import AgentCore, AgentSettings
+from omniform.perception.lidar import LidarConfig
+
+log = logging.getLogger("omniform.ros.agent")
+
+__all__ = ["run_agent"]
+
+_PARAMS: dict[str, Any] = {
+    "centroid": "",
+    "scan_timeout": 0.6,
+    "odom_timeout": 0.25,
+    "neighbour_timeout": 1.0,
+    "prior": "start",
+    "odom_origin": [0.0, 0.0, 0.0],
+    "shroud_radius": 0.1,
+    "lidar_mount": [0.0, 0.0, 0.0],
+    "sample_gain": 1.0,
+    "watchdog_rate": 10.0,
+    "status_rate": 2.0,
+}
+
+
+def lidar_from_scan(m: Any, shroud_radius: float, mount: tuple[float, float, float]) -> LidarConfig:
+    """The :class:`LidarConfig` a ``LaserScan`` describes (beams, angles, limits, rate)."""
+    beams = len(m.ranges)
+    if beams < 1 or m.angle_increment <= 0:
+        raise ValueError(f"unusable LaserScan: {beams} ranges, angle_increment {m.angle_increment}")
+    fov = abs(m.angle_increment) * beams
+    if abs(fov - 2 * math.pi) < 1e-4 or fov > 2 * math.pi:
+        fov = 2 * math.pi  # a full circle whose float32 increment does not add up to 2π exactly
+    rate = 1.0 / m.scan_time if m.scan_time > 0 else 5.5
+    return LidarConfig(
+        beams=beams,
+        fov=fov,
+        min_range=max(float(m.range_min), 0.0),
+        max_range=float(m.range_max),
+        rate_hz=rate,
+        noise_sd_rel=0.0,
+        dropout=0.0,
+        shroud_radius=shroud_radius,
+        mount_offset=(mount[0], mount[1]),
+        mount_yaw=mount[2],
+        angle_min=float(m.angle_min),
+    )
+
+
+def run_agent(
+    scenario: Scenario,
+    robot: int,
+    prefix: str = "robot",
+    sim_time: bool = False,
+    ros_args: list[str] | None = None,
+    stats_path: str | None = None,
+) -> dict[str, Any]:
+    """Run robot ``robot``'s node until SIGINT/SIGTERM; returns its final statistics."""
+    import rclpy
+    from geometry_msgs.msg import PointStamped, PoseStamped, Twist, Vector3Stamped
+    from nav_msgs.msg import Odometry
+    from rclpy.parameter import Parameter
+    from rclpy.qos import QoSProfile, ReliabilityPolicy
+    from rclpy.signals import SignalHandlerOptions
+    from sensor_msgs.msg import LaserScan
+    from std_msgs.msg import String
+
+    from omniform.deploy.ros2 import msgs
+
+    if not 0 <= robot < scenario.n_robots:
+        raise ValueError(
+            f"--robot {robot} does not exist: the scenario has robots 0..{scenario.n_robots - 1}"
+        )
+    rclpy.init(args=["omniform", *(ros_args or [])], signal_handler_options=SignalHandlerOptions.NO)
+    stop = threading.Event()
+
+    def _on_signal(signum: int, frame: object) -> None:
+        stop.set()
+
+    old = {s: signal.signal(s, _on_signal) for s in (signal.SIGINT, signal.SIGTERM)}
+    ns = f"/{prefix}{robot}"
+    node = rclpy.create_node(
+        "omniform_agent",
+        namespace=ns,
+        parameter_overrides=[Parameter("use_sim_time", Parameter.Type.BOOL, True)] if sim_time else [],
+    )
+    for k, v in _PARAMS.items():
+        node.declare_parameter(k, v)
+
+    def par(k: str) -> Any:
+        return node.get_parameter(k).value
+
+    settings = AgentSettings(
+        robot=robot,
+        centroid=par("centroid") or None,
+        scan_timeout=float(par("scan_timeout")),
+        odom_timeout=float(par("odom_timeout")),
+        neighbour_timeout=float(par("neighbour_timeout")),
+        prior=str(par("prior")),
+        odom_origin=tuple(float(x) for x in par("odom_origin")),  # type: ignore[arg-type]
+        sample_gain=float(par("sample_gain")),
+    )
+    core = AgentCore(scenario, settings)
+    core.warm_up()  # before the subscriptions exist, so the bridge waits for a ready agent
+    shroud = float(par("shroud_radius"))
+    mount = tuple(float(x) for x in par("lidar_mount"))
+    qos = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
+    pub_cmd = node.create_publisher(Twist, "cmd_vel", qos)
+    pub_zeta = node.create_publisher(Vector3Stamped, "zeta", qos)
+    pub_status = node.create_publisher(String, "status", qos)
+    pub_centroid = (
+        node.create_publisher(PointStamped, "centroid", qos) if core.centroid == "consensus" else None
+    )
+    lock = threading.Lock()
+    latency: deque[float] = deque(maxlen=2000)
+    counts = {"scans": 0, "commands": 0, "zero_commands": 0}
+    last_warn: list[str] = []
+    lidar_set = False
+
+    def now() -> float:
+        return node.get_clock().now().nanoseconds * 1e-9
+
+    def publish_status(t: float) -> None:
+        d = core.status(t)
+        lat = np.asarray(latency) * 1e3
+        d["latency_ms"] = (
+            {
+                "median": round(float(np.median(lat)), 3),
+                "p95": round(float(np.percentile(lat, 95)), 3),
+                "samples": int(lat.size),
+            }
+            if lat.size
+            else None
+        )
+        d["counts"] = dict(counts)
+        d["centroid_source"] = core.centroid
+        pub_status.publish(String(data=json.dumps(d)))
+        codes = [w["code"] for w in d["warnings"]]
+        for w in d["warnings"]:
+            if w["code"] not in last_warn:
+                node.get_logger().warning(w["message"])
+        last_warn[:] = codes
+
+    def on_scan(m: LaserScan) -> None:
+        nonlocal lidar_set
+        t0 = time.perf_counter()
+        with lock:
+            if not lidar_set:
+                core.set_lidar(lidar_from_scan(m, shroud, mount))  # type: ignore[arg-type]
+                lidar_set = True
+            t = msgs.seconds(m.header.stamp)
+            ranges = np.asarray(m.ranges, dtype=np.float64)
+            if ranges.shape[0] != core.lidar.beams:
+                node.get_logger().error(
+                    f"scan has {ranges.shape[0]} beams, expected {core.lidar.beams}; ignored"
+                )
+                return
+            u = core.on_scan(ranges, t)
+            pub_cmd.publish(msgs.twist(float(u[0]), float(u[1])))
+            latency.append(time.perf_counter() - t0)
+            counts["scans"] += 1
+            counts["commands"] += 1
+            pub_zeta.publish(msgs.vector_stamped(float(core.zeta[0]), float(core.zeta[1]), t, "world"))
+            if pub_centroid is not None:
+                est = core.centroid_estimate()
+                if est is not None:
+                    pc = PointStamped()
+                    pc.header.stamp = msgs.stamp(t)
+                    pc.header.frame_id = "world"
+                    pc.point = msgs.point(*est)
+                    pub_centroid.publish(pc)
+
+    def on_odom(m: Odometry) -> None:
+        p = m.pose.pose
+        o = p.orientation
+        with lock:
+            v = m.twist.twist
+            core.on_odom(
+                p.position.x,
+                p.position.y,
+                msgs.quat_to_yaw(o.x, o.y, o.z, o.w),
+                msgs.seconds(m.header.stamp),
+                v.linear.x,
+                v.linear.y,
+                v.angular.z,
+            )
+
+    def on_goal(m: PoseStamped) -> None:
+        if m.header.frame_id not in ("", "world"):
+            node.get_logger().error(f"goal in frame {m.header.frame_id!r} ignored: give it in 'world'")
+            return
+        with lock:
+            core.set_goal([(m.pose.position.x, m.pose.position.y)])
+        node.get_logger().info(f"new goal ({m.pose.position.x:.2f}, {m.pose.position.y:.2f})")
+
+    def on_zeta(j: int, m: Vector3Stamped) -> None:
+        with lock:
+            # the later of arrival and send time: under a busy sim clock the arrival time can lag
+            # the scans it is compared with, and across robots the sender's clock can lag ours
+            core.on_neighbour_zeta(j, m.vector.x, m.vector.y, max(now(), msgs.seconds(m.header.stamp)))
+
+    def on_centroid(j: int, m: PointStamped) -> None:
+        with lock:
+            core.on_neighbour_centroid(j, m.point.x, m.point.y)
+
+    def watchdog() -> None:
+        t = now()
+        with lock:
+            safe, _ = core.check(t)
+            if not safe:
+                pub_cmd.publish(msgs.twist(0.0, 0.0))
+                counts["zero_commands"] += 1
+
+    def status_tick() -> None:
+        with lock:
+            publish_status(now())
+
+    node.create_subscription(LaserScan, "scan", on_scan, qos)
+    node.create_subscription(Odometry, "odom", on_odom, qos)
+    node.create_subscription(PoseStamped, "goal", on_goal, qos)
+    for j in core.neighbours:
+        node.create_subscription(Vector3Stamped, f"/{prefix}{j}/zeta", lambda m, j=j: on_zeta(j, m), qos)
+        if core.centroid == "consensus":
+            node.create_subscription(
+                PointStamped, f"/{prefix}{j}/centroid", lambda m, j=j: on_centroid(j, m), qos
+            )
+    node.create_timer(1.0 / float(par("watchdog_rate")), watchdog)
+    node.create_timer(1.0 / float(par("status_rate")), status_tick)
+    node.get_logger().info(
+        f"robot {robot}: neighbours {core.neighbours}, centroid {core.centroid}, sim time {sim_time}"
+    )
+    try:
+        while not stop.is_set() and rclpy.ok():
+            rclpy.spin_once(node, timeout_sec=0.05)
+        with lock:
+            pub_cmd.publish(msgs.twist(0.0, 0.0))  # never leave a moving command behind
+            counts["zero_commands"] += 1
+            publish_status(now())
+        time.sleep(0.05)
+        lat = np.asarray(latency) * 1e3
+        stats = {
+            "robot": robot,
+            "latency_ms": {
+                "median": float(np.median(lat)),
+                "p95": float(np.percentile(lat, 95)),
+                "max": float(lat.max()),
+                "samples": int(lat.size),
+            }
+            if lat.size
+            else None,
+            "counts": counts,
+            "warnings_at_exit": last_warn,
+        }
+        if stats_path:
+            with open(stats_path, "w") as f:
+                json.dump(stats, f)
+        return stats
+    finally:
+        node.destroy_node()
+        rclpy.try_shutdown()
+        for sig, handler in old.items():
+            signal.signal(sig, handler)

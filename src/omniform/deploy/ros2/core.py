@@ -1,0 +1,502 @@
+"""One robot's agent, free of ROS: scan + odometry + neighbours' broadcasts → velocity command and status.
+
+The ROS 2 node (:mod:`omniform.deploy.ros2.agent_node`) feeds an :class:`AgentCore` with what arrives on
+its topics and publishes what it returns; tests drive it directly. Per scan it runs the simulators'
+perception (:func:`omniform.perception.pipeline.perceive` with a
+:class:`~omniform.perception.neighbours.NeighbourTracker` that keeps every other robot's identity) and
+the shared reactive law (:func:`omniform.control.reactive.reactive_command`, eq. 3.2–3.11, and
+:func:`~omniform.control.reactive.advance_state`), from local information only: the robot's own
+odometry, its scan, and its graph neighbours' broadcast ζ_j (and, with the ``consensus`` centroid,
+their centroid estimates). There is no master: the centroid source is ``local`` (own position plus
+the desired offset to the formation's centre) or ``consensus``.
+
+Timing: the command is computed once per scan and held (zero-order hold), like a lidar-driven robot.
+The controller's internal states (ζ, γ, ρ, the reference progress, the consensus correction) are
+integrated between scans in sub-steps of the scenario's ``sim.dt`` with the previous scan's inputs
+held, so the diffusion ζ' = c_ζ Σ w_ij (ζ_j − ζ_i) + u_α stays stable at a 5.5 Hz scan rate where a
+single Euler step of 0.18 s would not (c_ζ·T·λ_max(L) ≫ 2).
+
+Safety (thesis §2.10): the command is zero, with a warning, when the last scan or odometry is older
+than its timeout, or when a graph neighbour's broadcast has not been heard for
+``neighbour_timeout`` (``neighbour_lost``: the neighbour's process or link died; a formation that
+goes on without it is not the formation that was planned). ``stalled`` (no progress toward the goal
+for ``success.stall_time``) and ``unreachable`` (the robot's goal slot lies inside an obstacle its
+lidar sees) are warnings only.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from omniform.config import Scenario
+from omniform.control import params as P  # noqa: N812
+from omniform.control.reactive import advance_state, centroid_estimate, reactive_command
+from omniform.control.reference import advance_reference, cumulative_length, path_point
+from omniform.formation.graph import neighbour_table
+from omniform.perception.lidar import LidarConfig
+from omniform.perception.neighbours import NeighbourState, NeighbourTracker
+from omniform.perception.pipeline import perceive
+
+__all__ = ["AgentCore", "AgentSettings", "Warning_"]
+
+CENTROIDS = ("local", "consensus")
+
+
+@dataclass(frozen=True)
+class AgentSettings:
+    """Settings of one agent (ROS parameters of the same names override them).
+
+    Attributes:
+        robot: index i of the robot in the scenario.
+        centroid: ``local`` or ``consensus`` (no master); default the scenario's
+            ``controller.centroid`` when it is one of them, else ``local``.
+        scan_timeout: s without a scan before the robot stops; default 0.6 (≈ 3 periods at 5.5 Hz).
+        odom_timeout: s without odometry before the robot stops; default 0.25.
+        neighbour_timeout: s without a graph neighbour's ζ before ``neighbour_lost``; default 1.0.
+        prior: ``start`` (the neighbours are expected where the scenario's ``robots.start`` puts them)
+            or ``formation`` (at the desired offsets): the tracker's initial predictions.
+        lidar: the lidar geometry (beams, angles, range limits, shroud radius of the others).
+        odom_origin: (x, y, yaw) of the odometry frame in the scenario's world frame; zero when the
+            odometry is already in the world frame (the bridge), a robot's start pose on hardware.
+        sample_gain: κ of the sampled-data limit on the formation gain, c_f ≤ κ / (2 T d_i) with T
+            the scan period and d_i = Σ_j w_ij (0 = no limit); default 1. See :func:`formation_gain`.
+    """
+
+    robot: int
+    centroid: str | None = None
+    scan_timeout: float = 0.6
+    odom_timeout: float = 0.25
+    neighbour_timeout: float = 1.0
+    prior: str = "start"
+    lidar: LidarConfig = field(default_factory=LidarConfig)
+    odom_origin: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    sample_gain: float = 1.0
+
+
+@dataclass(frozen=True)
+class Warning_:
+    """An active warning: ``code`` is stable (scan_stale, odom_stale, neighbour_lost, stalled,
+    unreachable, waiting), ``message`` says what to do."""
+
+    code: str
+    message: str
+
+
+def _rot(yaw: float) -> np.ndarray:
+    c, s = math.cos(yaw), math.sin(yaw)
+    return np.array([[c, -s], [s, c]])
+
+
+class AgentCore:
+    """Robot ``settings.robot``'s perception, controller state and watchdog.
+
+    Args:
+        scenario: the validated scenario (formation, graph, gains, goal, actuator, success).
+        settings: agent settings.
+
+    Raises:
+        ValueError: robot index out of range, or an unsupported centroid source.
+    """
+
+    def __init__(self, scenario: Scenario, settings: AgentSettings):
+        s = scenario
+        n = s.n_robots
+        i = settings.robot
+        if not 0 <= i < n:
+            raise ValueError(f"robot {i} does not exist: the scenario has robots 0..{n - 1}")
+        centroid = settings.centroid or (
+            s.controller.centroid if s.controller.centroid in CENTROIDS else "local"
+        )
+        if centroid not in CENTROIDS:
+            raise ValueError(
+                f"centroid source {centroid!r} needs a master; use one of {', '.join(CENTROIDS)}"
+            )
+        if settings.prior not in ("start", "formation"):
+            raise ValueError(f"prior must be 'start' or 'formation', got {settings.prior!r}")
+        self.scenario = s
+        self.settings = settings
+        self.robot = i
+        self.centroid = centroid
+        self.prm = build_agent_params(s, centroid)
+        self.dt = float(s.sim.dt)
+        nbr, w, cnt = neighbour_table(n, s.formation.edge_array(), s.formation.weight_array())
+        self.neighbours = [int(j) for j in nbr[i, : cnt[i]]]
+        self.weights = np.asarray(w[i, : cnt[i]], dtype=np.float64)
+        desired = s.formation.position_array()
+        self.desired_rel = np.ascontiguousarray(desired[self.neighbours] - desired[i]).reshape(-1, 2)
+        self.offset_to_centre = desired.mean(axis=0) - desired[i]
+        self.c_f = float(self.prm[P.C_F])
+        self.set_lidar(settings.lidar)
+        self.others = [j for j in range(n) if j != i]
+        prior_src = np.asarray(s.robots.start, dtype=np.float64) if settings.prior == "start" else desired
+        self._prior_world = prior_src[self.others] - prior_src[i]
+        self.tracker: NeighbourTracker | None = None
+        self.set_goal(s.goal.points)
+        k = max(len(self.neighbours), 1)
+        self.zeta = np.zeros(2)
+        self.gamma = np.zeros(2)
+        self.rho = np.zeros(2)
+        self.e_prev = np.zeros(2)
+        self.q = np.zeros(2)
+        self.first = True
+        self.zeta_nbr = np.zeros((k, 2))
+        self.centroid_nbr = np.full((k, 2), np.nan)
+        self.heard = np.full(k, -math.inf)  # last time each neighbour's ζ arrived (node clock, s)
+        self.ever_heard = np.zeros(k, dtype=bool)
+        self.pose: tuple[float, float, float] | None = None  # world x, y, yaw
+        self.odom_vel = (0.0, 0.0, 0.0)  # world vx, vy and yaw rate
+        self.odom_t = -math.inf
+        self.scan_t = -math.inf
+        self.last_scan_pose: tuple[float, float, float] | None = None
+        self.last_control_t: float | None = None
+        self.u = np.zeros(2)
+        self.e = np.zeros(2)
+        self.best = math.inf
+        self.best_t = 0.0
+        self.start_t: float | None = None
+        self.unreachable = False
+        self.blocked_scans = 0
+        self.neighbour_states = np.full(len(self.others), int(NeighbourState.LOST))
+        self._held: tuple[np.ndarray, np.ndarray, int, np.ndarray, int] | None = None
+        self._scratch = np.zeros((64, 2))
+
+    def set_lidar(self, cfg: LidarConfig) -> None:
+        """The lidar's geometry and rate (the node takes them from the first LaserScan)."""
+        self.lidar = cfg
+        self.prm[P.C_F] = formation_gain(
+            self.c_f, cfg.period, float(self.weights.sum()), self.settings.sample_gain
+        )
+
+    def warm_up(self) -> None:
+        """Compile (or load from numba's cache) everything a scan runs, without touching the state,
+        so the first real scan is answered in milliseconds instead of seconds."""
+        ranges = np.full(self.lidar.beams, np.inf)
+        ranges[: max(self.lidar.beams // 8, 1)] = 2.0
+        perceive(ranges, self.lidar, NeighbourTracker(self.others, self._prior_world))
+        k = max(len(self.neighbours), 1)
+        z = np.zeros(2)
+        reactive_command(
+            np.zeros((k, 2)),
+            np.zeros((k, 2)),
+            np.zeros(k),
+            0,
+            np.ones((1, 2)),
+            1,
+            np.ones((1, 2)),
+            1,
+            z,
+            np.zeros((k, 2)),
+            z.copy(),
+            z.copy(),
+            0.0,
+            0.0,
+            np.zeros((4, 2)),
+            self.prm,
+        )
+        advance_state(z.copy(), 0.0, 0.0, z.copy(), z.copy(), z.copy(), 0.0, 0.0, True, self.prm)
+        advance_reference(0.0, 0.0, 0.0, self.path, self.cum, self.prm)
+        centroid_estimate(1, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
+
+    # --- inputs --------------------------------------------------------------------------------
+
+    def set_goal(self, points: list[tuple[float, float]] | np.ndarray) -> None:
+        """A new centroid goal (one point or waypoints, world frame); the reference restarts."""
+        self.path = np.ascontiguousarray(np.asarray(points, dtype=np.float64).reshape(-1, 2))
+        self.cum = cumulative_length(self.path)
+        self.ref_s = 0.0
+        self.best = math.inf
+
+    def on_odom(
+        self, x: float, y: float, yaw: float, t: float, vx: float = 0.0, vy: float = 0.0, wz: float = 0.0
+    ) -> None:
+        """Own odometry at time t: pose in the odometry frame, twist (vx, vy, wz) in the body frame."""
+        ox, oy, oyaw = self.settings.odom_origin
+        c, s = math.cos(oyaw), math.sin(oyaw)
+        self.pose = (ox + c * x - s * y, oy + s * x + c * y, yaw + oyaw)
+        cy, sy = math.cos(self.pose[2]), math.sin(self.pose[2])
+        self.odom_vel = (cy * vx - sy * vy, sy * vx + cy * vy, wz)
+        self.odom_t = t
+
+    def pose_at(self, t: float) -> tuple[float, float, float]:
+        """The odometry pose extrapolated to time t with the odometry's own twist.
+
+        Scans and odometry arrive on separate topics, so the latest odometry can be a few periods
+        older (or newer) than the scan; a local centroid estimate that lags by a different amount
+        on every robot would bend the formation by the group term's disagreement.
+        """
+        assert self.pose is not None
+        dt = min(max(t - self.odom_t, -self.settings.odom_timeout), self.settings.odom_timeout)
+        x, y, yaw = self.pose
+        vx, vy, wz = self.odom_vel
+        return x + vx * dt, y + vy * dt, yaw + wz * dt
+
+    def on_neighbour_zeta(self, j: int, zx: float, zy: float, t: float) -> None:
+        """Neighbour j's broadcast ζ_j, heard at time t."""
+        k = self.neighbours.index(j)
+        self.zeta_nbr[k] = (zx, zy)
+        self.heard[k] = t
+        self.ever_heard[k] = True
+
+    def on_neighbour_centroid(self, j: int, cx: float, cy: float) -> None:
+        """Neighbour j's centroid estimate x_j (consensus source)."""
+        self.centroid_nbr[self.neighbours.index(j)] = (cx, cy)
+
+    # --- per scan --------------------------------------------------------------------------------
+
+    def on_scan(self, ranges: np.ndarray, t: float) -> np.ndarray:
+        """Perceive one scan taken at time t and return the body-frame command (vx, vy) in m/s.
+
+        Returns zeros (and sets warnings) while unsafe: no odometry yet, stale odometry, or a lost
+        graph neighbour.
+        """
+        self.scan_t = t
+        if self.pose is None or t - self.odom_t > self.settings.odom_timeout:
+            self.u[:] = 0.0
+            return self.u.copy()
+        x, y, yaw = self.pose_at(t)
+        if self.start_t is None:
+            self.start_t = t
+            self.best_t = t
+            # a neighbour that never speaks is lost one timeout after this robot started
+            self.heard[~self.ever_heard] = t
+        if self.tracker is None:
+            prior = self._prior_world @ _rot(yaw)  # row form of R(−yaw)·v: world → robot frame
+            self.tracker = NeighbourTracker(self.others, prior)
+        motion = None
+        if self.last_scan_pose is not None:
+            px, py, pyaw = self.last_scan_pose
+            d = _rot(-pyaw) @ np.array([x - px, y - py])
+            motion = (float(d[0]), float(d[1]), float(yaw - pyaw))
+        self.last_scan_pose = (x, y, yaw)
+        res = perceive(ranges, self.lidar, self.tracker, motion)
+        nb = res.neighbours
+        assert nb is not None
+        self.neighbour_states = nb.states.copy()
+        r = _rot(yaw)
+        rel_all = nb.rel @ r.T  # robot frame → world axes
+        idx = [self.others.index(j) for j in self.neighbours]
+        rel = np.ascontiguousarray(rel_all[idx]).reshape(-1, 2) if idx else np.zeros((1, 2))
+        valid = nb.valid[idx] if idx else np.zeros(1, dtype=bool)
+        w = np.where(valid, self.weights, 0.0) if idx else np.zeros(1)
+        away = np.ascontiguousarray(res.obstacles.away @ r.T).reshape(-1, 2)
+        robots = np.ascontiguousarray(-rel_all[nb.valid]).reshape(-1, 2)
+        self._advance(t, x, y)
+        self._held = (rel, w, len(self.neighbours), away, robots.shape[0])
+        self._robots = robots
+        # a single scan can mistake a shroud for an obstacle; a goal slot blocked on 3 scans in a row is not
+        self.blocked_scans = self.blocked_scans + 1 if self._goal_blocked(res, x, y, yaw) else 0
+        self.unreachable = self.blocked_scans >= 3
+        if self._lost_neighbours(t):
+            self.u[:] = 0.0
+            return self.u.copy()
+        ux, uy, _, _ = self._command(x, y)
+        c, s = math.cos(yaw), math.sin(yaw)
+        self.u[:] = (c * ux + s * uy, -s * ux + c * uy)  # world → body frame
+        return self.u.copy()
+
+    def _estimate(self, x: float, y: float) -> tuple[float, float]:
+        return centroid_estimate(
+            int(self.prm[P.CENTROID]),
+            x,
+            y,
+            float(self.offset_to_centre[0]),
+            float(self.offset_to_centre[1]),
+            float(self.q[0]),
+            float(self.q[1]),
+            0.0,
+            0.0,
+        )
+
+    def _command(self, x: float, y: float) -> tuple[float, float, float, float]:
+        assert self._held is not None
+        rel, w, cnt, away, n_rob = self._held
+        cx, cy = self._estimate(x, y)
+        rx, ry = path_point(self.path, self.cum, self.ref_s)
+        self.e[:] = (cx - rx, cy - ry)
+        m = max(away.shape[0], n_rob, 1)
+        if self._scratch.shape[0] < m:
+            self._scratch = np.zeros((m, 2))
+        robots = self._robots if n_rob else np.zeros((1, 2))
+        away_ = away if away.shape[0] else np.zeros((1, 2))
+        return reactive_command(
+            rel,
+            self.desired_rel if cnt else np.zeros((1, 2)),
+            w,
+            cnt,
+            away_,
+            away.shape[0],
+            robots,
+            n_rob,
+            self.zeta,
+            self.zeta_nbr,
+            self.gamma,
+            self.rho,
+            float(self.e[0]),
+            float(self.e[1]),
+            self._scratch,
+            self.prm,
+        )
+
+    def _advance(self, t: float, x: float, y: float) -> None:
+        """Integrate the controller states from the previous scan to t with the held inputs."""
+        if self.last_control_t is None or self._held is None:
+            self.last_control_t = t
+            return
+        steps = min(
+            round((t - self.last_control_t) / self.dt), round(2.0 * self.settings.scan_timeout / self.dt)
+        )
+        self.last_control_t = t
+        for _ in range(max(steps, 0)):
+            _, _, dzx, dzy = self._command(x, y)
+            advance_state(
+                self.zeta,
+                dzx,
+                dzy,
+                self.gamma,
+                self.rho,
+                self.e_prev,
+                float(self.e[0]),
+                float(self.e[1]),
+                self.first,
+                self.prm,
+            )
+            self.first = False
+            cx, cy = self._estimate(x, y)
+            self.ref_s = advance_reference(self.ref_s, cx, cy, self.path, self.cum, self.prm)
+            if self.centroid == "consensus":
+                self._consensus_step(x, y)
+        self._track_progress(t, x, y)
+
+    def _consensus_step(self, x: float, y: float) -> None:
+        # q_i' = −k Σ_j w_ij (x_i − x_j), x_i = p_i + q_i: the mean of the x_i stays the centroid
+        xi = np.array([x, y]) + self.q
+        g = np.zeros(2)
+        for k in range(len(self.neighbours)):
+            if np.all(np.isfinite(self.centroid_nbr[k])):
+                g += self.weights[k] * (xi - self.centroid_nbr[k])
+        self.q -= float(self.prm[P.K_CONSENSUS]) * g * self.dt
+
+    def centroid_estimate(self) -> tuple[float, float] | None:
+        """The centroid estimate x_i this robot broadcasts (consensus) or uses (local)."""
+        if self.pose is None:
+            return None
+        return self._estimate(self.pose[0], self.pose[1])
+
+    def _track_progress(self, t: float, x: float, y: float) -> None:
+        cx, cy = self._estimate(x, y)
+        rx, ry = path_point(self.path, self.cum, self.ref_s)
+        progress = (float(self.cum[-1]) - self.ref_s) + math.hypot(cx - rx, cy - ry)
+        if progress < self.best - float(self.scenario.success.stall_progress):
+            self.best = progress
+            self.best_t = t
+
+    def _goal_blocked(self, res: Any, x: float, y: float, yaw: float) -> bool:
+        """Whether the robot's own goal slot (final goal + p*_i − p*_cen) is inside a seen obstacle."""
+        gx, gy = self.path[-1] - self.offset_to_centre
+        rob = _rot(-yaw) @ np.array([gx - x, gy - y])
+        if math.hypot(*rob) > 0.9 * self.lidar.max_range:
+            return False
+        margin = float(self.scenario.robots.radius) + 0.05
+        for c_idx in res.obstacles.cluster:
+            pts = np.asarray(res.clusters[int(c_idx)].points).reshape(-1, 2)
+            if pts.size and float(np.min(np.hypot(*(pts - rob).T))) < margin:
+                return True
+        return False
+
+    def _lost_neighbours(self, t: float) -> list[int]:
+        k = len(self.neighbours)
+        return [self.neighbours[m] for m in range(k) if t - self.heard[m] > self.settings.neighbour_timeout]
+
+    # --- watchdog and status ---------------------------------------------------------------------
+
+    def check(self, t: float) -> tuple[bool, list[Warning_]]:
+        """Watchdog at time t: (safe to move, active warnings). The node publishes a zero command
+        whenever it is not safe."""
+        ws: list[Warning_] = []
+        safe = True
+        if self.pose is None or self.scan_t == -math.inf:
+            ws.append(Warning_("waiting", "waiting for the first scan and odometry"))
+            return False, ws
+        if t - self.scan_t > self.settings.scan_timeout:
+            safe = False
+            ws.append(
+                Warning_(
+                    "scan_stale",
+                    f"no scan for {t - self.scan_t:.2f} s: stopped; check the lidar driver and its USB/power",
+                )
+            )
+        if t - self.odom_t > self.settings.odom_timeout:
+            safe = False
+            ws.append(
+                Warning_(
+                    "odom_stale", f"no odometry for {t - self.odom_t:.2f} s: stopped; check the base driver"
+                )
+            )
+        lost = self._lost_neighbours(t)
+        if lost:
+            safe = False
+            ws.append(
+                Warning_(
+                    "neighbour_lost",
+                    "neighbour lost: robot "
+                    + ", ".join(map(str, lost))
+                    + f" not heard for > {self.settings.neighbour_timeout:.1f} s; stopped",
+                )
+            )
+        at_goal = (
+            self.ref_s >= float(self.cum[-1]) - 1e-9 and math.hypot(*self.e) <= self.scenario.goal.tolerance
+        )
+        if (
+            self.start_t is not None
+            and not at_goal
+            and t - self.best_t > float(self.scenario.success.stall_time)
+        ):
+            ws.append(Warning_("stalled", f"no progress toward the goal for {t - self.best_t:.0f} s"))
+        if self.unreachable:
+            ws.append(
+                Warning_("unreachable", "the goal slot of this robot is inside an obstacle seen by the lidar")
+            )
+        return safe, ws
+
+    def status(self, t: float) -> dict[str, Any]:
+        """The status object published as JSON on ``<ns>/status``."""
+        safe, ws = self.check(t)
+        est = self.centroid_estimate()
+        return {
+            "robot": self.robot,
+            "t": round(t, 3),
+            "state": "moving" if safe else "stopped",
+            "warnings": [{"code": w.code, "message": w.message} for w in ws],
+            "zeta": [round(float(v), 4) for v in self.zeta],
+            "centroid_estimate": None if est is None else [round(float(v), 4) for v in est],
+            "neighbours_tracked": {
+                str(j): NeighbourState(int(s)).name.lower()
+                for j, s in zip(self.others, self.neighbour_states, strict=True)
+            },
+        }
+
+
+def formation_gain(c_f: float, period: float, degree: float, kappa: float) -> float:
+    """The formation gain used at a control period T: min(c_f, κ / (2 T d_i)).
+
+    The formation term held for T seconds is the sampled consensus x_{k+1} = (I − T C L) x_k with
+    C = diag(c_i) (eq. 3.4 with per-robot gains). By Gershgorin every eigenvalue of C L lies in
+    [0, max_i 2 c_i d_i], so c_i ≤ κ / (2 T d_i) bounds T λ ≤ κ: κ < 2 is stable, κ ≤ 1 does not
+    overshoot. Each robot computes its bound from its own degree d_i = Σ_j w_ij (local information).
+    With c_f = 10, T = 1/5.5 s and d_i = 2 the thesis gain gives T λ up to 7.3 (divergent); the bound
+    is 1.375 /s. ``kappa`` 0 disables the limit.
+    """
+    if kappa <= 0 or degree <= 0 or period <= 0:
+        return c_f
+    return min(c_f, kappa / (2.0 * period * degree))
+
+
+def build_agent_params(scenario: Scenario, centroid: str) -> np.ndarray:
+    """The kernel parameter vector (``control.params``) with the agent's centroid source."""
+    prm = P.build_params(scenario)
+    prm[P.CENTROID] = P.CENTROID_SOURCES[centroid]
+    return prm

@@ -1,0 +1,240 @@
+"""``omniform ros launch``: the bridge plus one agent process per robot, over DDS, with an optional bag.
+
+Order: the launcher's own node (status monitor and, with ``--bag``, the recorder) comes up first,
+then one ``omniform ros agent`` process per robot; once every agent reports on its status topic the
+bridge (``omniform ros sim``) starts. When the bridge ends the run (success, collision, stall,
+timeout) or on Ctrl-C / SIGTERM, the launcher stops the bridge first (which writes the summary),
+then the agents (SIGINT: each sends a last zero command), escalating to SIGKILL after a grace time,
+closes the bag and prints the summary: the SPEC §4 keys plus ``ros`` (bridge measurements),
+``agents`` (each agent's scan-to-command latency and counts) and ``bag`` (messages per topic).
+
+Fault injection for tests and demonstrations: ``kill=[(robot, t)]`` SIGKILLs that robot's agent
+when the simulation clock passes t, as if its computer died.
+"""
+
+from __future__ import annotations
+
+import json
+import logging
+import os
+import signal
+import subprocess
+import sys
+import tempfile
+import threading
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from omniform.deploy.ros2.env import Spinner, apply_environment, dds_environment
+
+log = logging.getLogger("omniform.ros.launch")
+
+__all__ = ["LaunchOptions", "launch"]
+
+
+@dataclass
+class LaunchOptions:
+    """What ``omniform ros launch`` runs.
+
+    Attributes:
+        scenario: a built-in scenario name or a YAML path (given to every process).
+        overrides: ``KEY=VALUE`` scenario overrides (given to every process).
+        domain_id: ROS_DOMAIN_ID of the run (None: keep the environment's).
+        localhost: keep DDS discovery on this machine.
+        rate: the bridge's real-time factor; 0 = lockstep, as fast as the agents.
+        prefix: robot namespace prefix.
+        bag: bag directory to record every topic to (MCAP), or None.
+        kill: (robot, sim time) pairs: SIGKILL that agent when the sim clock passes the time.
+        ready_timeout: wall seconds to wait for every agent to come up.
+        grace: wall seconds a process gets to exit after SIGINT before SIGKILL.
+        agent_args: extra arguments for every agent (e.g. ``--ros-args -p neighbour_timeout:=2``).
+    """
+
+    scenario: str
+    overrides: list[str] = field(default_factory=list)
+    domain_id: int | None = None
+    localhost: bool = True
+    rate: float = 0.0
+    prefix: str = "robot"
+    bag: str | None = None
+    kill: list[tuple[int, float]] = field(default_factory=list)
+    ready_timeout: float = 60.0
+    grace: float = 5.0
+    agent_args: list[str] = field(default_factory=list)
+
+
+def _cli(*args: str) -> list[str]:
+    return [sys.executable, "-m", "omniform.cli.main", *args]
+
+
+def _stop(proc: subprocess.Popen, grace: float) -> int:
+    """SIGINT, then SIGKILL after ``grace`` s; returns the exit code."""
+    if proc.poll() is None:
+        proc.send_signal(signal.SIGINT)
+        try:
+            proc.wait(grace)
+        except subprocess.TimeoutExpired:
+            proc.kill()
+            proc.wait()
+    return int(proc.returncode)
+
+
+def launch(opts: LaunchOptions, n_robots: int) -> dict[str, Any]:
+    """Run the scenario with ``n_robots`` agent processes; returns the summary object."""
+    import rclpy
+    from rclpy.qos import QoSProfile, ReliabilityPolicy
+    from rclpy.signals import SignalHandlerOptions
+    from rosgraph_msgs.msg import Clock
+
+    from omniform.deploy.ros2.msgs import seconds
+
+    if opts.bag and Path(opts.bag).exists():
+        raise ValueError(f"bag {opts.bag} exists already; choose a new path")
+    for robot, _ in opts.kill:
+        if not 0 <= robot < n_robots:
+            raise ValueError(f"cannot kill robot {robot}: the scenario has robots 0..{n_robots - 1}")
+    env = dds_environment(opts.domain_id, opts.localhost)
+    apply_environment(opts.domain_id, opts.localhost)
+    sets = [a for s in opts.overrides for a in ("--set", s)]
+    tmp = Path(tempfile.mkdtemp(prefix="omniform_ros_"))
+    stop = threading.Event()
+
+    def _on_signal(signum: int, frame: object) -> None:
+        stop.set()
+
+    old = {s: signal.signal(s, _on_signal) for s in (signal.SIGINT, signal.SIGTERM)}
+    rclpy.init(signal_handler_options=SignalHandlerOptions.NO)
+    node = rclpy.create_node("omniform_launch")
+    recorder = None
+    ready: set[int] = set()
+    clock = [0.0]
+    qos = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
+    if opts.bag:
+        from omniform.deploy.ros2.recorder import BagRecorder
+
+        recorder = BagRecorder(opts.bag, node, _known_topics(opts.prefix, n_robots))
+
+    def on_clock(m: Clock) -> None:
+        clock[0] = seconds(m.clock)
+
+    node.create_subscription(Clock, "/clock", on_clock, qos)
+    spinner = Spinner(node)
+    agents: list[subprocess.Popen] = []
+    bridge: subprocess.Popen | None = None
+    codes: dict[str, int] = {}
+    killed: list[int] = []
+    try:
+        for i in range(n_robots):
+            cmd = _cli(
+                "ros",
+                "agent",
+                "--robot",
+                str(i),
+                "--scenario",
+                opts.scenario,
+                "--prefix",
+                opts.prefix,
+                "--sim-time",
+                "--stats",
+                str(tmp / f"agent{i}.json"),
+                *sets,
+                *opts.agent_args,
+            )
+            agents.append(subprocess.Popen(cmd, env=env, start_new_session=True))
+        end = time.monotonic() + opts.ready_timeout
+        while len(ready) < n_robots and time.monotonic() < end and not stop.is_set():
+            # an agent is up once its endpoints are in the graph (its timers run on /clock, which
+            # only starts with the bridge, so it cannot announce itself on its status topic yet)
+            ready.update(
+                i
+                for i in range(n_robots)
+                if node.count_publishers(f"/{opts.prefix}{i}/cmd_vel") > 0
+                and node.count_subscribers(f"/{opts.prefix}{i}/scan") > 0
+            )
+            dead = [i for i, p in enumerate(agents) if p.poll() is not None]
+            if dead:
+                raise RuntimeError(
+                    f"agent process of robot {dead[0]} exited with code {agents[dead[0]].returncode}"
+                )
+            stop.wait(0.1)
+        if len(ready) < n_robots and not stop.is_set():
+            missing = sorted(set(range(n_robots)) - ready)
+            raise RuntimeError(f"agents {missing} did not come up within {opts.ready_timeout:.0f} s")
+        if not stop.is_set():
+            bridge = subprocess.Popen(
+                _cli(
+                    "ros",
+                    "sim",
+                    opts.scenario,
+                    "--rate",
+                    str(opts.rate),
+                    "--prefix",
+                    opts.prefix,
+                    "--summary",
+                    str(tmp / "summary.json"),
+                    *sets,
+                ),
+                env=env,
+                start_new_session=True,
+                stdout=subprocess.DEVNULL,
+            )
+            pending_kills = sorted(opts.kill, key=lambda k: k[1])
+            while bridge.poll() is None and not stop.is_set():
+                while pending_kills and clock[0] >= pending_kills[0][1]:
+                    robot, _ = pending_kills.pop(0)
+                    agents[robot].kill()
+                    killed.append(robot)
+                    log.info("killed the agent of robot %d at t = %.2f s", robot, clock[0])
+                stop.wait(0.02)
+    finally:
+        if bridge is not None:
+            codes["bridge"] = _stop(bridge, opts.grace)
+        for i, p in enumerate(agents):
+            codes[f"agent{i}"] = _stop(p, opts.grace)
+        time.sleep(0.3)  # the recorder gets the last zero commands and statuses
+        bag = recorder.close() if recorder is not None else None
+        spinner.close()
+        node.destroy_node()
+        rclpy.try_shutdown()
+        for sig, handler in old.items():
+            signal.signal(sig, handler)
+    summary_file = tmp / "summary.json"
+    if not summary_file.exists():
+        raise RuntimeError("the bridge ended without a summary (see its log above)")
+    summary: dict[str, Any] = json.loads(summary_file.read_text())
+    agent_stats = []
+    for i in range(n_robots):
+        f = tmp / f"agent{i}.json"
+        agent_stats.append(json.loads(f.read_text()) if f.exists() else {"robot": i, "killed": i in killed})
+    summary["agents"] = agent_stats
+    summary["exit_codes"] = codes
+    summary["killed"] = killed
+    if bag is not None:
+        summary["bag"] = {"path": str(opts.bag), "messages": bag}
+    for f in tmp.iterdir():
+        f.unlink()
+    os.rmdir(tmp)
+    return summary
+
+
+def _known_topics(prefix: str, n: int) -> dict[str, str]:
+    """The run's topics and types, subscribed before anything publishes (discovery adds the rest)."""
+    t = {
+        "/clock": "rosgraph_msgs/msg/Clock",
+        "/markers": "visualization_msgs/msg/MarkerArray",
+        "/sim/status": "std_msgs/msg/String",
+    }
+    for i in range(n):
+        ns = f"/{prefix}{i}"
+        t.update(
+            {
+                f"{ns}/scan": "sensor_msgs/msg/LaserScan",
+                f"{ns}/odom": "nav_msgs/msg/Odometry",
+                f"{ns}/cmd_vel": "geometry_msgs/msg/Twist",
+                f"{ns}/zeta": "geometry_msgs/msg/Vector3Stamped",
+                f"{ns}/status": "std_msgs/msg/String",
+            }
+        )
+    return t
