@@ -127,9 +127,10 @@ class DWAConfig(BaseModel):
         "derived from the formation (module docstring).",
     )
     costmap_size: Num = Field(
-        default=7.0,
+        default=6.0,
         gt=0,
-        description="Side of the local costmap centred on the centroid estimate (m); default 7.",
+        description="Side of the local costmap centred on the centroid estimate (m); it must hold the "
+        "footprint plus a rollout's reach (0.86 + 1.4 m with the defaults); default 6.",
     )
     costmap_resolution: Num = Field(
         default=0.05, gt=0, description="Cell size of the local costmap (m); default 0.05."

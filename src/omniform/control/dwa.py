@@ -209,6 +209,9 @@ def evaluate(
     fp = prm[FOOTPRINT]
     reach = max(v_max * h * dt, 1e-9)
     has_path = prm[HAS_PATH] > 0.5
+    inv_res = 1.0 / fres
+    nr = field.shape[0]
+    nc = field.shape[1]
     clear0 = field_clearance(field, fx0, fy0, fres, cx, cy) - fp
     thr = min(0.0, clear0)
     _, g0 = path_query(cx, cy, path, cum, k0, k1)
@@ -221,22 +224,32 @@ def evaluate(
         speed = math.sqrt(bx * bx + by * by)
         x = cx
         y = cy
-        th = theta
+        # the midpoint heading θ + (k − ½) ω dt advances by ω dt per step: rotate instead of cos/sin
+        cm = math.cos(theta + 0.5 * w * dt)
+        sm = math.sin(theta + 0.5 * w * dt)
+        cr = math.cos(w * dt)
+        sr = math.sin(w * dt)
+        dxs = (cm * bx - sm * by) * dt
+        dys = (sm * bx + cm * by) * dt
         min_clear = np.inf
-        worst = 0.0
         hit = -1
         for k in range(1, h + 1):
-            tm = th + 0.5 * w * dt
-            cm = math.cos(tm)
-            sm = math.sin(tm)
-            x += (cm * bx - sm * by) * dt
-            y += (sm * bx + cm * by) * dt
-            th += w * dt
-            cl = field_clearance(field, fx0, fy0, fres, x, y) - fp
+            x += dxs
+            y += dys
+            col = math.floor((x - fx0) * inv_res)
+            row = math.floor((y - fy0) * inv_res)
+            cl = FREE_CLEARANCE
+            if 0 <= row < nr and 0 <= col < nc:
+                cl = field[row, col]
+            cl -= fp
             if cl < thr - 1e-9 and hit < 0:
                 hit = k
-            min_clear = min(min_clear, cl)
-            worst = max(worst, math.exp(-prm[DECAY] * max(cl, 0.0)))
+            if cl < min_clear:
+                min_clear = cl
+            dxs, dys = cr * dxs - sr * dys, sr * dxs + cr * dys
+        th = theta + w * dt * h
+        # max over the rollout of exp(−decay·clearance) is reached at the least clearance
+        worst = math.exp(-prm[DECAY] * max(min_clear, 0.0))
         ok = True
         if hit > 0:
             if clear0 < 0.0:

@@ -59,15 +59,24 @@ def squared_edt(occupied: np.ndarray, out: np.ndarray) -> None:
     d = np.empty(m)
     v = np.empty(m, dtype=np.int64)
     z = np.empty(m + 1)
+    # phase 1 (Meijster et al.): along each column the distance to the nearest occupied cell is a
+    # plain two-sweep scan for a binary image, no parabolas needed
     for c in range(w):
+        last = -1
         for r in range(h):
-            f[r] = 0.0 if occupied[r, c] else FAR
-        _edt_1d(f, h, d, v, z)
-        for r in range(h):
-            out[r, c] = d[r]
+            if occupied[r, c]:
+                last = r
+            out[r, c] = FAR if last < 0 else float(r - last)
+        last = -1
+        for r in range(h - 1, -1, -1):
+            if occupied[r, c]:
+                last = r
+            if last >= 0 and last - r < out[r, c]:
+                out[r, c] = float(last - r)
     for r in range(h):
         for c in range(w):
-            f[c] = out[r, c]
+            g = out[r, c]
+            f[c] = FAR if g >= FAR else g * g
         _edt_1d(f, w, d, v, z)
         for c in range(w):
             out[r, c] = d[c]

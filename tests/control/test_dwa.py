@@ -1,0 +1,171 @@
+"""DWA: the window, eq. 3.12 admissibility against brute force with exact geometry, the costmap."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from omniform.control import dwa as D  # noqa: N812
+from omniform.control.dwa_costmap import build_field, costmap_cells, costmap_origin
+
+RES = 0.05
+
+
+def params(footprint: float = 0.6, samples: tuple[int, int, int] = (9, 9, 5)) -> np.ndarray:
+    p = np.zeros(D.N_DWA_PARAMS)
+    p[D.V_MAX], p[D.A_MAX], p[D.W_MAX], p[D.ALPHA_MAX] = 0.7, 1.0, 0.8, 2.0
+    p[D.PERIOD], p[D.HORIZON], p[D.DT] = 0.1, 20, 0.1
+    p[D.FOOTPRINT], p[D.CLEAR_MAX], p[D.DECAY], p[D.FORWARD], p[D.PATH_SCALE] = footprint, 1.0, 4.0, 0.4, 0.5
+    p[D.N_VX], p[D.N_VY], p[D.N_W] = samples
+    p[D.HAS_PATH] = 1.0
+    weights = (1.0, 0.6, 0.4, 0.5, 0.2, 0.5, 0.0, 0.3, 0.6, 1.0)
+    for k, w in zip(range(D.W_SIGMA, D.W_GOAL + 1), weights, strict=True):
+        p[k] = w
+    return p
+
+
+def rollout(sample: np.ndarray, c: np.ndarray, theta: float, prm: np.ndarray) -> np.ndarray:
+    """(H, 2) rollout positions, written independently (plain Python, midpoint rule)."""
+    bx, by, w = sample
+    x, y, th = float(c[0]), float(c[1]), theta
+    out = []
+    for _ in range(int(prm[D.HORIZON])):
+        tm = th + 0.5 * w * prm[D.DT]
+        x += (math.cos(tm) * bx - math.sin(tm) * by) * prm[D.DT]
+        y += (math.sin(tm) * bx + math.cos(tm) * by) * prm[D.DT]
+        th += w * prm[D.DT]
+        out.append((x, y))
+    return np.array(out)
+
+
+def exact_admissible(
+    sample: np.ndarray, c: np.ndarray, theta: float, pts: np.ndarray, prm: np.ndarray
+) -> bool:
+    """Eq. 3.12 with exact distances to the obstacle points: v <= sqrt(2 dist a_max) (clear start)."""
+    fp = prm[D.FOOTPRINT]
+    speed = math.hypot(sample[0], sample[1])
+    traj = rollout(sample, c, theta, prm)
+    clear = np.hypot(traj[:, None, 0] - pts[None, :, 0], traj[:, None, 1] - pts[None, :, 1]).min(axis=1) - fp
+    hits = np.nonzero(clear < 0.0)[0]
+    if len(hits) == 0:
+        return True
+    dist = speed * hits[0] * prm[D.DT]  # distance covered before the first colliding step
+    return speed <= math.sqrt(2.0 * dist * prm[D.A_MAX]) + 1e-12
+
+
+def scene(rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray, np.ndarray, float]:
+    """Obstacle points on random circles, a centroid with positive clearance, a previous velocity."""
+    pts = []
+    for _ in range(rng.integers(1, 5)):
+        o = rng.uniform(-2.5, 2.5, 2)
+        r = rng.uniform(0.1, 0.8)
+        a = np.linspace(0, 2 * np.pi, 120, endpoint=False)
+        pts.append(o + r * np.c_[np.cos(a), np.sin(a)])
+    p = np.concatenate(pts)
+    while True:
+        c = rng.uniform(-1.0, 1.0, 2)
+        if np.hypot(*(p - c).T).min() > 0.65 + 2 * RES:
+            break
+    v0 = rng.uniform(-0.5, 0.5, 2)
+    if np.hypot(*v0) > 0.7:
+        v0 *= 0.6 / np.hypot(*v0)
+    return p, c, v0, float(rng.uniform(-np.pi, np.pi))
+
+
+def field_for(pts: np.ndarray, c: np.ndarray) -> tuple[np.ndarray, float, float]:
+    n = costmap_cells(7.0, RES)
+    x0, y0 = costmap_origin(c[0], c[1], n, RES)
+    occ = np.zeros((n, n), dtype=bool)
+    sq = np.zeros((n, n))
+    f = np.zeros((n, n))
+    build_field(pts, len(pts), x0, y0, RES, occ, sq, f)
+    return f, x0, y0
+
+
+@pytest.mark.parametrize("seed", range(25))
+def test_never_picks_an_inadmissible_sample(seed: int) -> None:
+    rng = np.random.default_rng(seed)
+    pts, c, v0, theta = scene(rng)
+    prm = params()
+    f, x0, y0 = field_for(pts, c)
+    goal = c + rng.uniform(-4, 4, 2)
+    path = np.array([c, goal])
+    cum = np.array([0.0, float(np.hypot(*(goal - c)))])
+    w0 = float(rng.uniform(-0.5, 0.5))
+    samples = D.make_samples(theta, v0[0], v0[1], w0, prm)
+    cost = np.empty(len(samples))
+    adm = np.empty(len(samples), dtype=bool)
+    D.evaluate(
+        samples, f, x0, y0, RES, c[0], c[1], theta, v0[0], v0[1], w0, path, cum, 0, 1, *goal, prm, cost, adm
+    )
+    exact = np.array([exact_admissible(s, c, theta, pts, prm) for s in samples])
+    # the costmap is conservative: nothing inadmissible in exact geometry is ever admitted
+    assert not np.any(adm & ~exact)
+    vx, vy, w, ok = D.choose(f, x0, y0, RES, c[0], c[1], theta, v0[0], v0[1], w0, path, cum, 0, 1, *goal, prm)
+    if not ok:
+        assert not adm.any()
+        return
+    ct, st = math.cos(theta), math.sin(theta)
+    body = np.array([ct * vx + st * vy, -st * vx + ct * vy])
+    k = int(
+        np.argmin(
+            np.abs(samples[:, 0] - body[0]) + np.abs(samples[:, 1] - body[1]) + np.abs(samples[:, 2] - w)
+        )
+    )
+    assert np.allclose(samples[k], [*body, w], atol=1e-9)
+    assert exact[k], "chosen sample violates eq. 3.12"
+    # it is the cheapest admissible sample, within the dynamic window and the speed limit
+    assert cost[k] == pytest.approx(cost[adm].min())
+    assert math.hypot(vx - v0[0], vy - v0[1]) <= prm[D.A_MAX] * prm[D.PERIOD] + 1e-9
+    assert math.hypot(vx, vy) <= prm[D.V_MAX] + 1e-9
+    assert abs(w - w0) <= prm[D.ALPHA_MAX] * prm[D.PERIOD] + 1e-9
+
+
+def test_head_on_wall_brakes_instead_of_hitting() -> None:
+    """Driving at full speed at a wall 0.5 m beyond the footprint: the stop must stay possible."""
+    prm = params(footprint=0.6)
+    wall = np.c_[np.full(200, 1.1), np.linspace(-3, 3, 200)]
+    c = np.zeros(2)
+    v = np.array([0.7, 0.0])
+    w = 0.0
+    path = np.array([[0.0, 0.0], [5.0, 0.0]])
+    cum = np.array([0.0, 5.0])
+    for _ in range(60):
+        f, x0, y0 = field_for(wall, c)
+        vx, vy, w, _ = D.choose(
+            f, x0, y0, RES, c[0], c[1], 0.0, v[0], v[1], w, path, cum, 0, 1, 5.0, 0.0, prm
+        )
+        v = np.array([vx, vy])
+        c = c + v * prm[D.PERIOD]
+        assert 1.1 - c[0] - prm[D.FOOTPRINT] >= 0.0
+    assert np.hypot(*v) < 0.75
+
+
+def test_costmap_field_never_exceeds_the_true_distance() -> None:
+    rng = np.random.default_rng(1)
+    pts = rng.uniform(-2, 2, (300, 2))
+    c = np.array([0.1, -0.2])
+    f, x0, y0 = field_for(pts, c)
+    q = rng.uniform(-3.4, 3.4, (2000, 2)) + c
+    true = np.hypot(q[:, None, 0] - pts[None, :, 0], q[:, None, 1] - pts[None, :, 1]).min(axis=1)
+    got = np.array([D.field_clearance(f, x0, y0, RES, x, y) for x, y in q])
+    inside = got < D.FREE_CLEARANCE
+    assert inside.mean() > 0.95
+    assert np.all(got[inside] <= true[inside] + 1e-12)
+    assert np.all(got[inside] >= true[inside] - 2 * math.sqrt(2) * RES - 1e-12)
+
+
+def test_window_samples() -> None:
+    prm = params(samples=(10, 10, 10))
+    s = D.make_samples(0.3, 0.2, -0.1, 0.0, prm)
+    body0 = np.array(
+        [math.cos(0.3) * 0.2 + math.sin(0.3) * -0.1, -math.sin(0.3) * 0.2 + math.cos(0.3) * -0.1]
+    )
+    assert np.all(np.hypot(*(s[:, :2] - body0).T) <= 0.1 + 1e-9)
+    # 0.22 m/s cannot stop within one period at 1 m/s^2; 0.05 m/s can, and gets the stop sample
+    assert not np.any(np.all(s[:, :2] == 0.0, axis=1))
+    slow = D.make_samples(0.0, 0.05, 0.0, 0.0, prm)
+    assert np.any(np.all(slow[:, :2] == 0.0, axis=1))
+    assert len(s) <= 10 * 10 * 10 + 2 * 10

@@ -1,0 +1,60 @@
+"""DWA on the thesis' experiment worlds, planning on and off, and an unreachable goal."""
+
+from __future__ import annotations
+
+import logging
+
+import pytest
+
+from omniform.config.scenario import load_scenario
+from omniform.simulation import stepper
+from omniform.simulation.engine import run_batch
+
+# until the stepper's registry lists it
+stepper.register("controller", "dwa", "omniform.control.dwa_controller:DWAController")
+
+# thesis Table 5.3: RMSE of the distance of robots 2..4 to robot 1
+TABLE_5_3 = {
+    "exp1-square": (0.0138, 0.0190, 0.0111),
+    "exp2-two-obstacles": (0.0138, 0.0195, 0.0109),
+    "exp3-corridor": (0.0480, 0.0653, 0.0520),
+    "exp4-narrow-corridor": (0.0412, 0.0331, 0.0270),
+}
+
+
+@pytest.mark.parametrize("name", sorted(TABLE_5_3))
+def test_thesis_experiments_succeed_with_dwa(name: str) -> None:
+    s = load_scenario(name, ["controller.type=dwa", "planning.enabled=true"])
+    r = run_batch(s, episodes=2)
+    for e in r.results:
+        assert e.success, (e.failure, e.failure_position)
+        assert e.min_obstacle_clearance is None or e.min_obstacle_clearance > 0.0
+        for got, thesis in zip(e.distance_rmse_to_robot0, TABLE_5_3[name], strict=True):
+            assert got <= thesis
+        assert e.extras["planned_path_length"] > 0
+
+
+def test_corridor_entrance_stalls_without_planning_and_says_where() -> None:
+    s = load_scenario("exp3-corridor", ["controller.type=dwa", "planning.enabled=false"])
+    e = run_batch(s, episodes=1).results[0]
+    assert e.failure == "stalled"
+    assert e.failure_position is not None and 2.0 < e.failure_position[0] < 4.0
+    assert e.end_time < float(s.sim.t_max)
+
+
+def test_unreachable_goal_ends_the_episode_with_a_warning(caplog: pytest.LogCaptureFixture) -> None:
+    box = [
+        {"segment": {"from": [4.0, -2.0], "to": [8.0, -2.0]}},
+        {"segment": {"from": [8.0, -2.0], "to": [8.0, 2.0]}},
+        {"segment": {"from": [8.0, 2.0], "to": [4.0, 2.0]}},
+        {"segment": {"from": [4.0, 2.0], "to": [4.0, -2.0]}},
+    ]
+    s = load_scenario(
+        "exp1-square",
+        ["controller.type=dwa", "planning.enabled=true", "goal.waypoints=[[6, 0]]", f"world.obstacles={box}"],
+    )
+    with caplog.at_level(logging.WARNING, logger="omniform.planning"):
+        e = run_batch(s, episodes=1).results[0]
+    assert e.failure == "unreachable"
+    assert e.end_time < 1.0
+    assert any("no collision-free path" in m for m in caplog.messages)
