@@ -2,7 +2,7 @@
 
 Subscribes ``scan`` (sensor_msgs/LaserScan), ``odom`` (nav_msgs/Odometry), ``goal``
 (geometry_msgs/PoseStamped, frame ``world``: replaces the scenario's goal) and every graph
-neighbour j's ``/<prefix><j>/zeta`` (geometry_msgs/Vector3Stamped; with the consensus centroid also
+neighbour j's ``/<prefix><j>/zeta`` (geometry_msgs/Vector3Stamped: x, y = ζ_j, z = its halt level; with the consensus centroid also
 ``/<prefix><j>/centroid``, geometry_msgs/PointStamped). Publishes ``cmd_vel`` (geometry_msgs/Twist,
 body frame), ``zeta``, ``centroid`` (consensus) and ``status`` (std_msgs/String, JSON: state,
 warnings, latency).
@@ -169,6 +169,37 @@ def run_agent(
                 node.get_logger().warning(w["message"])
         last_warn[:] = codes
 
+    # a scan waits (briefly) for the odometry of its own time: scans and odometry come on separate
+    # topics and the executor may serve a scan before the odometry messages queued ahead of it
+    pending: list[tuple[np.ndarray, float, float]] = []  # (ranges, stamp, arrival perf_counter)
+    odom_dt = [0.02]  # odometry period, from the stamps
+    max_wait = 0.1  # wall seconds a scan may wait for its odometry
+
+    def process() -> None:
+        ranges, t, t0 = pending.pop()
+        u = core.on_scan(ranges, t)
+        pub_cmd.publish(msgs.twist(float(u[0]), float(u[1])))
+        latency.append(time.perf_counter() - t0)
+        counts["scans"] += 1
+        counts["commands"] += 1
+        z = msgs.vector_stamped(float(core.zeta[0]), float(core.zeta[1]), t, "world")
+        level = core.halt_level(t)
+        z.vector.z = float(level)  # 0 moving, else hops to the robot that stopped first
+        if level == 1:
+            node.get_logger().warning(f"stopped at t = {t:.2f} s: {core.fault(t)}")
+        pub_zeta.publish(z)
+        if pub_centroid is not None:
+            est = core.centroid_estimate()
+            if est is not None:
+                pc = PointStamped()
+                pc.header.stamp = msgs.stamp(t)
+                pc.header.frame_id = "world"
+                pc.point = msgs.point(*est)
+                pub_centroid.publish(pc)
+
+    def odom_caught_up() -> bool:
+        return bool(pending) and core.odom_t >= pending[-1][1] - 1.01 * odom_dt[0]
+
     def on_scan(m: LaserScan) -> None:
         nonlocal lidar_set
         t0 = time.perf_counter()
@@ -176,42 +207,37 @@ def run_agent(
             if not lidar_set:
                 core.set_lidar(lidar_from_scan(m, shroud, mount))  # type: ignore[arg-type]
                 lidar_set = True
-            t = msgs.seconds(m.header.stamp)
             ranges = np.asarray(m.ranges, dtype=np.float64)
             if ranges.shape[0] != core.lidar.beams:
                 node.get_logger().error(
                     f"scan has {ranges.shape[0]} beams, expected {core.lidar.beams}; ignored"
                 )
                 return
-            u = core.on_scan(ranges, t)
-            pub_cmd.publish(msgs.twist(float(u[0]), float(u[1])))
-            latency.append(time.perf_counter() - t0)
-            counts["scans"] += 1
-            counts["commands"] += 1
-            pub_zeta.publish(msgs.vector_stamped(float(core.zeta[0]), float(core.zeta[1]), t, "world"))
-            if pub_centroid is not None:
-                est = core.centroid_estimate()
-                if est is not None:
-                    pc = PointStamped()
-                    pc.header.stamp = msgs.stamp(t)
-                    pc.header.frame_id = "world"
-                    pc.point = msgs.point(*est)
-                    pub_centroid.publish(pc)
+            if pending:
+                process()  # an older scan still waiting is answered first, never dropped
+            pending.append((ranges, msgs.seconds(m.header.stamp), t0))
+            if odom_caught_up():
+                process()
 
     def on_odom(m: Odometry) -> None:
         p = m.pose.pose
         o = p.orientation
         with lock:
             v = m.twist.twist
+            stamp = msgs.seconds(m.header.stamp)
+            if 0.0 < stamp - core.odom_t < 1.0:
+                odom_dt[0] = 0.9 * odom_dt[0] + 0.1 * (stamp - core.odom_t)
             core.on_odom(
                 p.position.x,
                 p.position.y,
                 msgs.quat_to_yaw(o.x, o.y, o.z, o.w),
-                msgs.seconds(m.header.stamp),
+                stamp,
                 v.linear.x,
                 v.linear.y,
                 v.angular.z,
             )
+            if odom_caught_up():
+                process()
 
     def on_goal(m: PoseStamped) -> None:
         if m.header.frame_id not in ("", "world"):
@@ -225,7 +251,8 @@ def run_agent(
         with lock:
             # the later of arrival and send time: under a busy sim clock the arrival time can lag
             # the scans it is compared with, and across robots the sender's clock can lag ours
-            core.on_neighbour_zeta(j, m.vector.x, m.vector.y, max(now(), msgs.seconds(m.header.stamp)))
+            t = max(now(), msgs.seconds(m.header.stamp))
+            core.on_neighbour_zeta(j, m.vector.x, m.vector.y, t, m.vector.z)
 
     def on_centroid(j: int, m: PointStamped) -> None:
         with lock:
@@ -234,6 +261,8 @@ def run_agent(
     def watchdog() -> None:
         t = now()
         with lock:
+            if pending and time.perf_counter() - pending[-1][2] > max_wait:
+                process()  # its odometry did not come: answer with what there is (may be a stop)
             safe, _ = core.check(t)
             if not safe:
                 pub_cmd.publish(msgs.twist(0.0, 0.0))

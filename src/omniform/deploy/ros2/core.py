@@ -19,7 +19,9 @@ single Euler step of 0.18 s would not (c_ζ·T·λ_max(L) ≫ 2).
 Safety (thesis §2.10): the command is zero, with a warning, when the last scan or odometry is older
 than its timeout, or when a graph neighbour's broadcast has not been heard for
 ``neighbour_timeout`` (``neighbour_lost``: the neighbour's process or link died; a formation that
-goes on without it is not the formation that was planned). ``stalled`` (no progress toward the goal
+goes on without it is not the formation that was planned). A stopped robot says so in its broadcast
+(its halt level), and every robot that hears a halted neighbour stops too (``neighbour_halted``),
+so the whole formation stands still rather than driving into its stopped members. ``stalled`` (no progress toward the goal
 for ``success.stall_time``) and ``unreachable`` (the robot's goal slot lies inside an obstacle its
 lidar sees) are warnings only.
 """
@@ -126,6 +128,7 @@ class AgentCore:
         nbr, w, cnt = neighbour_table(n, s.formation.edge_array(), s.formation.weight_array())
         self.neighbours = [int(j) for j in nbr[i, : cnt[i]]]
         self.weights = np.asarray(w[i, : cnt[i]], dtype=np.float64)
+        self.diameter = graph_diameter(nbr, cnt)
         desired = s.formation.position_array()
         self.desired_rel = np.ascontiguousarray(desired[self.neighbours] - desired[i]).reshape(-1, 2)
         self.offset_to_centre = desired.mean(axis=0) - desired[i]
@@ -144,6 +147,7 @@ class AgentCore:
         self.q = np.zeros(2)
         self.first = True
         self.zeta_nbr = np.zeros((k, 2))
+        self.halt_nbr = np.zeros(k)
         self.centroid_nbr = np.full((k, 2), np.nan)
         self.heard = np.full(k, -math.inf)  # last time each neighbour's ζ arrived (node clock, s)
         self.ever_heard = np.zeros(k, dtype=bool)
@@ -234,12 +238,42 @@ class AgentCore:
         vx, vy, wz = self.odom_vel
         return x + vx * dt, y + vy * dt, yaw + wz * dt
 
-    def on_neighbour_zeta(self, j: int, zx: float, zy: float, t: float) -> None:
-        """Neighbour j's broadcast ζ_j, heard at time t."""
+    def on_neighbour_zeta(self, j: int, zx: float, zy: float, t: float, halt: float = 0.0) -> None:
+        """Neighbour j's broadcast ζ_j, heard at time t, with its halt level (0 = moving)."""
         k = self.neighbours.index(j)
         self.zeta_nbr[k] = (zx, zy)
+        self.halt_nbr[k] = halt
         self.heard[k] = t
         self.ever_heard[k] = True
+
+    def fault(self, t: float) -> str | None:
+        """Why this robot stops on its own at time t (stale scan or odometry, lost neighbour), or None."""
+        if t - self.scan_t > self.settings.scan_timeout:
+            return f"scan {t - self.scan_t:.2f} s old"
+        if t - self.odom_t > self.settings.odom_timeout:
+            return f"odometry {t - self.odom_t:.2f} s old"
+        lost = self._lost_neighbours(t)
+        if lost:
+            return "neighbour " + ", ".join(map(str, lost)) + " not heard"
+        return None
+
+    def halt_level(self, t: float) -> int:
+        """0 while moving; 1 when this robot stopped for its own reason (stale sensor, lost neighbour);
+        h + 1 when the nearest halted neighbour reports level h.
+
+        The level is the hop distance to the fault, so a stop spreads through the whole (connected)
+        formation instead of leaving the far robots driving into the stopped ones, and clears again
+        when the fault does: a level is at most the graph's diameter D + 1 (the robot farthest from the
+        fault), so relayed levels that no longer lead to a fault count up past it within D + 1 scans
+        and lapse.
+        """
+        if self.pose is None or self.scan_t == -math.inf:
+            return 0
+        if self.fault(t):
+            return 1
+        levels = [h for h in self.halt_nbr if h > 0]
+        m = int(min(levels)) if levels else 0
+        return m + 1 if 0 < m <= self.diameter else 0
 
     def on_neighbour_centroid(self, j: int, cx: float, cy: float) -> None:
         """Neighbour j's centroid estimate x_j (consensus source)."""
@@ -290,7 +324,7 @@ class AgentCore:
         # a single scan can mistake a shroud for an obstacle; a goal slot blocked on 3 scans in a row is not
         self.blocked_scans = self.blocked_scans + 1 if self._goal_blocked(res, x, y, yaw) else 0
         self.unreachable = self.blocked_scans >= 3
-        if self._lost_neighbours(t):
+        if self.halt_level(t) > 0:
             self.u[:] = 0.0
             return self.u.copy()
         ux, uy, _, _ = self._command(x, y)
@@ -401,7 +435,11 @@ class AgentCore:
         if math.hypot(*rob) > 0.9 * self.lidar.max_range:
             return False
         margin = float(self.scenario.robots.radius) + 0.05
-        for c_idx in res.obstacles.cluster:
+        for shape, c_idx in zip(res.obstacles.shapes, res.obstacles.cluster, strict=True):
+            if shape.kind == "circle":
+                if math.hypot(*(rob - shape.center)) < shape.radius + margin:
+                    return True
+                continue
             pts = np.asarray(res.clusters[int(c_idx)].points).reshape(-1, 2)
             if pts.size and float(np.min(np.hypot(*(pts - rob).T))) < margin:
                 return True
@@ -447,6 +485,15 @@ class AgentCore:
                     + f" not heard for > {self.settings.neighbour_timeout:.1f} s; stopped",
                 )
             )
+        halted = [self.neighbours[k] for k, h in enumerate(self.halt_nbr) if h > 0]
+        if not ws and self.halt_level(t) > 1:
+            safe = False
+            ws.append(
+                Warning_(
+                    "neighbour_halted",
+                    "stopped because robot " + ", ".join(map(str, halted)) + " stopped for safety",
+                )
+            )
         at_goal = (
             self.ref_s >= float(self.cum[-1]) - 1e-9 and math.hypot(*self.e) <= self.scenario.goal.tolerance
         )
@@ -478,6 +525,25 @@ class AgentCore:
                 for j, s in zip(self.others, self.neighbour_states, strict=True)
             },
         }
+
+
+def graph_diameter(nbr: np.ndarray, cnt: np.ndarray) -> int:
+    """Longest shortest path (hops) of the graph given as a neighbour table (breadth-first search)."""
+    n = len(cnt)
+    best = 0
+    for src in range(n):
+        dist = {src: 0}
+        frontier = [src]
+        while frontier:
+            nxt = []
+            for a in frontier:
+                for b in nbr[a, : cnt[a]]:
+                    if int(b) not in dist:
+                        dist[int(b)] = dist[a] + 1
+                        nxt.append(int(b))
+            frontier = nxt
+        best = max(best, max(dist.values()))
+    return best
 
 
 def formation_gain(c_f: float, period: float, degree: float, kappa: float) -> float:

@@ -1,0 +1,127 @@
+"""One robot's ROS-free agent: sampled-data gain, watchdog, lost neighbours, unreachable goal, closed loop."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from omniform.config import load_scenario, scenario_from_dict
+from omniform.deploy.ros2.core import AgentCore, AgentSettings, formation_gain
+from omniform.deploy.ros2.simcore import SimCore, SimSettings
+
+
+def test_formation_gain_bound() -> None:
+    # thesis gain at 5.5 Hz with two unit-weight neighbours: κ / (2 T d) = 5.5 / 4
+    assert formation_gain(10.0, 1 / 5.5, 2.0, 1.0) == pytest.approx(1.375)
+    assert formation_gain(1.0, 1 / 5.5, 2.0, 1.0) == 1.0  # already small enough
+    assert formation_gain(10.0, 1 / 5.5, 2.0, 0.0) == 10.0  # limit off
+    # the bound makes the held formation term a contraction: spectral radius of I − T c L ≤ 1
+    lap = load_scenario("wall-gap").formation.laplacian()
+    c = formation_gain(10.0, 1 / 5.5, 2.0, 1.0)
+    eig = np.linalg.eigvalsh(np.eye(4) - (1 / 5.5) * c * lap)
+    assert np.all(np.abs(eig) <= 1.0 + 1e-12)
+    eig_thesis = np.linalg.eigvalsh(np.eye(4) - (1 / 5.5) * 10.0 * lap)
+    assert np.max(np.abs(eig_thesis)) > 1.0  # what the limit prevents
+
+
+def _loop(scenario: object, steps_limit: int = 100_000, kill: int | None = None, kill_t: float = 0.0):
+    core = SimCore(scenario, SimSettings())
+    agents = [AgentCore(scenario, AgentSettings(robot=i)) for i in range(core.n)]
+    nxt = 0.0
+    while not core.done and core.step_count < steps_limit:
+        t = core.t
+        for i, a in enumerate(agents):
+            a.on_odom(core.p[i, 0], core.p[i, 1], core.yaw[i], t, *core.v[i], 0.0)
+        if t >= nxt - 1e-9:
+            nxt += core.settings.lidar.period
+            r = core.scan()
+            for i, a in enumerate(agents):
+                if kill is not None and i == kill and t >= kill_t:
+                    continue
+                u = a.on_scan(r[i], t)
+                core.set_command(i, u[0], u[1], 0.0)
+            for i, a in enumerate(agents):
+                for j in a.neighbours:
+                    if not (kill is not None and j == kill and t >= kill_t):
+                        a.on_neighbour_zeta(j, *agents[j].zeta, t, agents[j].halt_level(t))
+        core.step()
+    return core, agents
+
+
+def test_lidar_agents_reach_the_goal_without_collision() -> None:
+    s = load_scenario("wall-gap")
+    core, agents = _loop(s)
+    res = core.result()
+    assert res["success"], res
+    assert res["min_robot_separation"] > 2 * s.robots.radius
+    assert res["min_obstacle_clearance"] > 0.3
+    assert res["final_formation_error"] <= s.success.formation_tolerance
+    assert all(not a.check(core.t)[1] for a in agents)
+
+
+def test_killed_agent_makes_its_neighbours_stop() -> None:
+    s = load_scenario("wall-gap", ["sim.t_max=8"])
+    core, agents = _loop(s, kill=0, kill_t=3.0)
+    # robots 1 and 2 are robot 0's graph neighbours (edges 0-1, 0-2, 1-3, 2-3)
+    for i in (1, 2):
+        safe, ws = agents[i].check(core.t)
+        assert not safe
+        lost = [w for w in ws if w.code == "neighbour_lost"]
+        assert lost and "robot 0" in lost[0].message
+        assert np.hypot(*core.v[i]) < 1e-9
+    # robot 3 hears its halted neighbours and stops as well, instead of driving into them
+    safe3, ws3 = agents[3].check(core.t)
+    assert not safe3 and [w.code for w in ws3] == ["neighbour_halted"]
+    assert np.hypot(*core.v[3]) < 1e-9
+    assert core.result()["failure"] != "collision"
+
+
+def test_stale_odometry_stops_the_robot() -> None:
+    s = load_scenario("wall-gap")
+    a = AgentCore(s, AgentSettings(robot=0, odom_timeout=0.25))
+    a.on_odom(0.5, -0.5, 0.0, 0.0)
+    scan = np.full(360, np.inf)
+    a.on_scan(scan, 0.1)
+    u = a.on_scan(scan, 1.0)  # odometry 1 s old
+    assert np.all(u == 0.0)
+    safe, ws = a.check(1.0)
+    assert not safe and "odom_stale" in [w.code for w in ws]
+
+
+def test_stale_scan_is_reported() -> None:
+    s = load_scenario("wall-gap")
+    a = AgentCore(s, AgentSettings(robot=0, scan_timeout=0.6))
+    a.on_odom(0.5, -0.5, 0.0, 0.0)
+    a.on_scan(np.full(360, np.inf), 0.0)
+    a.on_odom(0.5, -0.5, 0.0, 1.0)
+    safe, ws = a.check(1.0)
+    assert not safe and [w.code for w in ws][0] == "scan_stale"
+
+
+def test_goal_slot_inside_an_obstacle_is_unreachable() -> None:
+    s = scenario_from_dict(
+        {
+            "robots": {"start": [[-0.5, 0.0], [0.5, 0.0]]},
+            "formation": {"positions": [[-0.5, 0.0], [0.5, 0.0]]},
+            "goal": {"position": [3.0, 0.0]},
+            "world": {"obstacles": [{"circle": {"center": [3.5, 0.0], "radius": 0.6}}]},
+        }
+    )
+    core = SimCore(s, SimSettings())
+    agents = [AgentCore(s, AgentSettings(robot=i)) for i in range(2)]
+    for step in range(4):
+        r = core.scan()
+        for i, a in enumerate(agents):
+            a.on_odom(*core.p[i], 0.0, step * 0.2)
+            a.on_scan(r[i], step * 0.2)
+    codes = [[w.code for w in a.check(0.6)[1]] for a in agents]
+    assert "unreachable" in codes[1]  # robot 1's slot (3.5, 0) is the obstacle's centre
+    assert "unreachable" not in codes[0]  # robot 0's slot (2.5, 0) is 0.4 m outside it
+
+
+def test_coordinator_centroid_is_refused() -> None:
+    s = load_scenario("wall-gap")
+    with pytest.raises(ValueError, match="needs a master"):
+        AgentCore(s, AgentSettings(robot=0, centroid="coordinator"))
+    with pytest.raises(ValueError, match="robot 7 does not exist"):
+        AgentCore(s, AgentSettings(robot=7))

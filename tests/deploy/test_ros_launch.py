@@ -1,0 +1,112 @@
+"""The ROS 2 deployment end to end: 4 agent processes + the bridge over DDS on localhost.
+
+Each test runs ``omniform ros launch`` as a user would, in its own ROS_DOMAIN_ID so parallel runs do
+not cross-talk, and checks what the run summary and the recorded bag say against independent counts
+(scan rate × simulated time) and the ground truth scored by the bridge.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import subprocess
+import sys
+from pathlib import Path
+from typing import Any
+
+import pytest
+
+pytest.importorskip("rclpy", reason="the ros2 extra is installed by `make test`")
+
+from omniform.deploy.ros2.recorder import bag_counts  # noqa: E402
+
+
+def _domain(k: int) -> int:
+    return 20 + (os.getpid() * 3 + k) % 80
+
+
+def _launch(*args: str, timeout: float = 300) -> dict[str, Any]:
+    cmd = [sys.executable, "-m", "omniform.cli.main", "ros", "launch", *args, "--json"]
+    out = subprocess.run(cmd, capture_output=True, text=True, timeout=timeout)
+    assert out.returncode == 0, out.stderr[-3000:]
+    return json.loads(out.stdout.strip().splitlines()[-1])
+
+
+def test_four_agents_reach_the_goal_and_the_bag_holds_every_topic(tmp_path: Path) -> None:
+    bag = tmp_path / "run.bag"
+    d = _launch("wall-gap", "--domain-id", str(_domain(0)), "--bag", str(bag))
+    r = d["results"][0]
+    assert r["success"], d
+    assert r["collided_robots"] == []
+    assert r["min_robot_separation"] > 2 * 0.15
+    assert r["final_formation_error"] <= 0.1
+    codes = {e["code"] for e in d["ros"]["events"]}
+    assert not codes & {"scan_stale", "odom_stale", "neighbour_lost", "neighbour_halted"}, d["ros"]["events"]
+    assert all(code == 0 for code in d["exit_codes"].values()), d["exit_codes"]
+
+    # the latency figure: every scan answered, milliseconds from scan publication to cmd_vel arrival
+    lat = d["ros"]["scan_to_cmd_ms"]
+    sim_t = d["ros"]["sim_time_s"]
+    n_scans = math.floor(sim_t * 5.5 + 1e-9) + 1  # scans at t = 0, 1/5.5, ... up to the end
+    assert lat["samples"] >= 4 * (n_scans - 1)
+    assert 0 < lat["median"] < 1000
+    for a in d["agents"]:
+        assert a["latency_ms"]["samples"] == a["counts"]["scans"]
+
+    counts = bag_counts(bag)
+    pub = d["ros"]["messages_published"]
+    for i in range(4):
+        ns = f"/robot{i}"
+        assert counts[f"{ns}/scan"] == ("sensor_msgs/msg/LaserScan", pub[f"{ns}/scan"])
+        assert abs(pub[f"{ns}/scan"] - n_scans) <= 1
+        assert counts[f"{ns}/odom"] == ("nav_msgs/msg/Odometry", pub[f"{ns}/odom"])
+        assert abs(pub[f"{ns}/odom"] - (round(sim_t * 50) + 1)) <= 2  # 50 Hz and the final sample
+        kind, n_cmd = counts[f"{ns}/cmd_vel"]
+        assert kind == "geometry_msgs/msg/Twist"
+        agent = d["agents"][i]["counts"]
+        assert n_cmd == agent["commands"] + agent["zero_commands"]  # one per scan, plus watchdog/exit zeros
+        assert counts[f"{ns}/zeta"][1] == agent["scans"]
+        assert counts[f"{ns}/status"][1] >= 1
+    assert counts["/clock"][1] == pub["/clock"]
+    assert counts["/markers"] == ("visualization_msgs/msg/MarkerArray", pub["/markers"])
+    assert counts["/sim/status"][1] >= 1
+
+
+def test_killed_agent_makes_the_formation_stop_safely() -> None:
+    d = _launch("wall-gap", "--domain-id", str(_domain(1)), "--set", "sim.t_max=9", "--kill", "0@3.0")
+    assert d["killed"] == [0]
+    r = d["results"][0]
+    assert r["failure"] in ("timeout", "stalled") and r["collided_robots"] == []
+    events = d["ros"]["events"]
+    by_robot = {(e["robot"], e["code"]): e for e in events}
+    for i in (1, 2):  # robot 0's graph neighbours (edges 0-1, 0-2, 1-3, 2-3)
+        e = by_robot[(i, "neighbour_lost")]
+        assert "robot 0" in e["message"]
+        assert 3.0 < e["t"] < 3.0 + 1.0 + 1.0  # within the 1 s timeout (+ one status period)
+    assert (3, "neighbour_halted") in by_robot  # robot 3 stops because its neighbours did
+    assert all(v < 0.02 for v in d["ros"]["final_speed"][1:]), d["ros"]["final_speed"]
+    # the survivors ended cleanly (SIGINT → last zero command, exit 0), no crash
+    assert [d["exit_codes"][f"agent{i}"] for i in (1, 2, 3)] == [0, 0, 0]
+    assert d["exit_codes"]["bridge"] == 0
+
+
+def test_bridge_holds_real_time_with_four_robots() -> None:
+    d = _launch("wall-gap", "--domain-id", str(_domain(2)), "--rate", "1", "--set", "sim.t_max=6")
+    ros = d["ros"]
+    lag = ros["odom_lag_ms"]
+    assert ros["sim_time_s"] == pytest.approx(6.0, abs=0.05)
+    # scans at 5.5 Hz and odometry at 50 Hz for 4 robots, paced against the wall clock
+    assert lag["ticks"] == 300
+    assert ros["real_time_factor"] > 0.8
+    assert lag["median"] < 20.0  # a typical odometry tick is published within one 20 ms period
+
+
+def test_bad_launch_arguments_are_clear_errors() -> None:
+    base = [sys.executable, "-m", "omniform.cli.main", "ros", "launch"]
+    out = subprocess.run([*base, "wall-gap", "--kill", "two@3"], capture_output=True, text=True, timeout=60)
+    assert out.returncode == 2 and "--kill expects ROBOT@SECONDS" in out.stderr
+    out = subprocess.run([*base, "wall-gap", "--kill", "9@3"], capture_output=True, text=True, timeout=60)
+    assert out.returncode == 2 and "cannot kill robot 9" in out.stderr
+    out = subprocess.run([*base, "no-such-scenario"], capture_output=True, text=True, timeout=60)
+    assert out.returncode == 2 and "Traceback" not in out.stderr
