@@ -123,8 +123,11 @@ _KERNEL_PARTS = ("ideal", "reactive", "batch")
 
 def engine_for(scenario: Scenario) -> tuple[str, str, str]:
     """(sensing, controller, plant) part names a scenario runs with (see ``simulation.stepper``)."""
-    backend = str(getattr(scenario, "backend", "batch"))
-    return str(scenario.sensing.mode), str(scenario.controller.type), backend
+    backend = str(scenario.backend)
+    sensing = str(scenario.sensing.mode)
+    if backend == "mujoco" and sensing == "lidar":
+        sensing = "mujoco-lidar"  # the rays are cast in the physics world
+    return sensing, str(scenario.controller.type), backend
 
 
 def _run_kernel(

@@ -173,7 +173,10 @@ class Plant(Protocol):
 
 Factory = Callable[[Setup], Any]
 _REGISTRY: dict[str, dict[str, str | Factory]] = {
-    "sensing": {"ideal": "omniform.simulation.stepper:IdealSensing"},
+    "sensing": {
+        "ideal": "omniform.simulation.stepper:IdealSensing",
+        "mujoco-lidar": "omniform.simulation.mujoco.sensing:MujocoLidarSensing",
+    },
     "controller": {"reactive": "omniform.simulation.stepper:ReactiveController"},
     "plant": {
         "batch": "omniform.simulation.stepper:KinematicPlant",
