@@ -78,4 +78,9 @@ def write_outputs(
         written.append(plot_run(scene, traj, out / f"{stem}_paths.png"))
         written.append(plot_distance_errors(scene, traj, out / f"{stem}_distance_errors.png"))
         written.append(write_animation(scene, traj, out / f"{stem}_animation.{animation}", progress=progress))
+        if getattr(scenario, "backend", "batch") == "mujoco":
+            from omniform.simulation.mujoco.render import write_video
+
+            # the physics run rendered by MuJoCo from its camera (robots, obstacles, goal)
+            written.append(write_video(scenario, traj, out / f"{stem}_mujoco.mp4", progress=progress))
     return written
