@@ -20,6 +20,7 @@ from typing import Any
 
 import mujoco
 import numpy as np
+from numba import njit
 
 from omniform.simulation.mujoco.model import CLEARANCE_RANGE, MujocoScene, build_scene
 from omniform.world.world import World
@@ -49,6 +50,37 @@ class Collision:
         return {"time": round(self.time, 4), "robot": self.robot, "other": self.other,
                 "position": [round(self.position[0], 4), round(self.position[1], 4)],
                 "depth": round(self.depth, 5)}
+
+
+@njit(cache=True, error_model="numpy")
+def _scan_contacts(
+    geom: np.ndarray, dist: np.ndarray, robot_of_geom: np.ndarray, obstacle_of_geom: np.ndarray, reach: float
+) -> tuple[float, float, int]:
+    """(least chassis–obstacle distance, least chassis–chassis distance, index of the deepest
+    penetrating robot contact or −1) over the contacts (``geom`` (ncon, 2), ``dist`` (ncon,));
+    distances beyond ``reach`` count as inf (a chassis pair sums both gaps)."""
+    clear = np.inf
+    sep = np.inf
+    deepest = 0.0
+    hit = -1
+    for c in range(dist.shape[0]):
+        g1 = geom[c, 0]
+        g2 = geom[c, 1]
+        r1 = robot_of_geom[g1]
+        r2 = robot_of_geom[g2]
+        dc = dist[c]
+        if r1 >= 0 and r2 >= 0:
+            if dc < reach:
+                sep = min(sep, dc)
+        elif (r1 >= 0 and obstacle_of_geom[g2] >= 0) or (r2 >= 0 and obstacle_of_geom[g1] >= 0):
+            if dc < reach:
+                clear = min(clear, dc)
+        else:
+            continue
+        if dc < deepest:
+            deepest = dc
+            hit = c
+    return clear, sep, hit
 
 
 class MujocoPhysics:
@@ -161,32 +193,23 @@ class MujocoPhysics:
     def _contacts(self, b: int, d: mujoco.MjData, t: float) -> None:
         sc = self.scene
         con = d.contact
-        geom = con.geom[: d.ncon]
-        dist = con.dist[: d.ncon]
-        rob = sc.robot_of_geom[geom]  # (ncon, 2)
-        obs = sc.obstacle_of_geom[geom]
-        with_obstacle = ((rob[:, 0] >= 0) & (obs[:, 1] >= 0)) | ((rob[:, 1] >= 0) & (obs[:, 0] >= 0))
-        with_robot = (rob[:, 0] >= 0) & (rob[:, 1] >= 0)
-        near = dist < CLEARANCE_RANGE  # a chassis pair sums both gaps
-        with_obstacle &= near
-        with_robot &= near
-        if with_obstacle.any():
-            self.body_clearance[b] = min(self.body_clearance[b], float(dist[with_obstacle].min()))
-        if with_robot.any():
-            self.body_separation[b] = min(self.body_separation[b], float(dist[with_robot].min()))
-        hit = np.flatnonzero((dist < 0.0) & (with_obstacle | with_robot))
-        if hit.size == 0:
+        clear, sep, c = _scan_contacts(con.geom, con.dist, sc.robot_of_geom, sc.obstacle_of_geom,
+                                       CLEARANCE_RANGE)
+        self.body_clearance[b] = min(self.body_clearance[b], clear)
+        self.body_separation[b] = min(self.body_separation[b], sep)
+        if c < 0:
             return
         self.contact[b] = True
         self.contact_steps[b] += 1
         if self.collisions[b] is None:
-            c = int(hit[np.argmin(dist[hit])])
-            first = 0 if rob[c, 0] >= 0 else 1
+            g = con.geom[c]
+            rob, obs = sc.robot_of_geom[g], sc.obstacle_of_geom[g]
+            first = 0 if rob[0] >= 0 else 1
             other = 1 - first
-            what = f"robot {int(rob[c, other])}" if rob[c, other] >= 0 else f"obstacle {int(obs[c, other])}"
+            what = f"robot {int(rob[other])}" if rob[other] >= 0 else f"obstacle {int(obs[other])}"
             pos = con.pos[c]
-            self.collisions[b] = Collision(t, int(rob[c, first]), what, (float(pos[0]), float(pos[1])),
-                                           float(-dist[c]))
+            self.collisions[b] = Collision(t, int(rob[first]), what, (float(pos[0]), float(pos[1])),
+                                           float(-con.dist[c]))
 
     def _odometry(self, p_before: np.ndarray, yaw_before: np.ndarray, active: np.ndarray | None) -> None:
         """Dead reckoning from the true motion of this step, with drift (``mujoco.odometry``)."""

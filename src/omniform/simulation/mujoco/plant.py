@@ -73,6 +73,10 @@ class MujocoPlant:
         self.yaw = np.zeros_like(ph.yaw)
         self.contact: np.ndarray | None = ph.contact
         self.setpoint = np.zeros_like(ph.position)
+        from omniform.simulation.stepper import Odometry
+
+        self._odom_yaw = np.zeros_like(ph.yaw)
+        self._odom = Odometry(ph.odom_position, ph.velocity, self._odom_yaw)
 
     def step(self, step: int, u: np.ndarray, omega: np.ndarray, active: np.ndarray) -> None:
         act = np.ascontiguousarray(active, dtype=np.bool_)
@@ -80,14 +84,12 @@ class MujocoPlant:
         ph = self.physics
         ph.step(self.setpoint, omega, act)
         self.yaw[:] = (ph.yaw + math.pi) % (2.0 * math.pi) - math.pi
+        self._odom_yaw[:] = (ph.odom_yaw + math.pi) % (2.0 * math.pi) - math.pi
 
     def odometry(self) -> Any:
         """The robots' own :class:`~omniform.simulation.stepper.Odometry`: dead reckoning of the
         simulated motion with the drift of ``mujoco.odometry`` (the true pose without drift)."""
-        from omniform.simulation.stepper import Odometry
-
-        ph = self.physics
-        return Odometry(ph.odom_position, self.velocity, (ph.odom_yaw + math.pi) % (2.0 * math.pi) - math.pi)
+        return self._odom
 
     def episode_extras(self, b: int) -> dict[str, Any]:
         ph = self.physics
