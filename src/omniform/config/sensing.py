@@ -109,6 +109,13 @@ class PerceptionConfig(BaseModel):
         default=True,
         description="Between scans, shift the last scan's points by the robot's own odometry; default true.",
     )
+    neighbour_velocity_gain: Num = Field(
+        default=0.0,
+        ge=0,
+        le=1,
+        description="Between scans also extrapolate each neighbour with its velocity from the last two "
+        "scans, smoothed with this gain (0 = off, the default; 1 = the last difference).",
+    )
 
 
 class SensingConfig(BaseModel):

@@ -26,6 +26,7 @@ from collections.abc import Sequence
 import numpy as np
 from numba import njit, prange
 
+from omniform.perception._cache import invalidate_stale_perception_cache
 from omniform.perception.clustering import ClusterParams
 from omniform.perception.fast_fit import N_OP, assign, known_circle, obstacle_closest
 from omniform.perception.lidar import LidarConfig, beam_angles
@@ -33,6 +34,8 @@ from omniform.perception.neighbours import NeighbourState, TrackerParams
 from omniform.perception.obstacles import ObstacleParams
 
 __all__ = ["FastPerception"]
+
+invalidate_stale_perception_cache()
 
 LOST = int(NeighbourState.LOST)
 TRACKED = int(NeighbourState.TRACKED)

@@ -391,8 +391,8 @@ def obstacle_closest(pts: np.ndarray, ranges: np.ndarray, prm: np.ndarray) -> tu
         if plausible and c_rms < prm[OP_CIRCLE_RATIO] * line_rms and c_rms <= 1.5 * poly_rms + 1e-3:
             qx = cx * (1.0 - r / cn)
             qy = cy * (1.0 - r / cn)
-    # never farther than the closest return beyond the fit's tolerance
-    if math.hypot(qx, qy) > dn + slack:
+    # as far as the closest return within the fit's tolerance (never farther, never nearer)
+    if abs(math.hypot(qx, qy) - dn) > slack:
         return nx, ny
     return qx, qy
 

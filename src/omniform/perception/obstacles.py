@@ -12,7 +12,8 @@ Every cluster that is not a tracked robot is an obstacle. Its shape is fitted as
 * one or two returns give a **point**.
 
 The obstacle's closest point to the robot is the closest point of the fitted shape to the origin
-(never farther than the closest return by more than the fit's tolerance, else that return), and
+(never farther or nearer than the closest return by more than the fit's tolerance, else that
+return), and
 ``away = robot − closest = −closest`` is what :func:`omniform.control.reactive.avoidance_input`
 takes.
 """
@@ -236,10 +237,11 @@ def fit_obstacle(cluster: Cluster, params: ObstacleParams | None = None) -> tupl
             shape = FittedShape("circle", center=c, radius=r, rms=c_rms)
             n = float(np.hypot(*c))
             closest = c * (1.0 - r / n)
-    # the fitted closest point must not be farther than the closest return (beyond the fit's
-    # noise): a bad fit never makes the obstacle look farther away than it was measured
+    # the fitted closest point must be as far as the closest return (within the fit's noise): a bad
+    # fit never makes the obstacle look farther away than it was measured, nor nearer — a circle
+    # fitted to a few returns of a wall seen at a grazing angle can pass through the robot itself
     slack = float(np.max(tol))
-    if float(np.hypot(*closest)) > float(np.hypot(*nearest)) + slack:
+    if abs(float(np.hypot(*closest)) - float(np.hypot(*nearest))) > slack:
         closest = nearest
     return shape, np.asarray(closest)
 

@@ -13,11 +13,12 @@ result becomes each robot's :class:`~omniform.simulation.stepper.Observation`:
 
 Between scans the controller keeps the last scan. With ``perception.compensate_motion`` (default)
 every vector of it is moved by the robot's own odometry since the scan (p_i − q and p_j − p_i
-change with the robot's own motion; the others' motion is only seen at the next scan). Also
-extrapolating the neighbours with their tracked velocity was measured and dropped: the velocity
-estimate lags the actuator's accelerations, and amplified by c_f it drove thesis-numerical into a
-limit cycle around the goal (stalled, 0/4 without noise) where own-motion compensation alone
-succeeds. Each robot's trackers follow every other robot; the odometry of its own motion between
+change with the robot's own motion; the others' motion is only seen at the next scan). With
+``perception.neighbour_velocity_gain`` > 0 the neighbours are also extrapolated with their
+velocity from consecutive scans; it is off by default because the estimate lags the actuator's
+accelerations and, amplified by c_f, drove thesis-numerical into a limit cycle around the goal
+(stalled) where own-motion compensation alone succeeds — while it rescues the 0.8 m square
+formations (exp1/exp2) whose formation loop is too fast for 5.5 Hz (docs/perception.md). Each robot's trackers follow every other robot; the odometry of its own motion between
 scans is passed to them.
 
 Perception quality is scored against ground truth at every scan and added to the run summary
@@ -31,7 +32,7 @@ from typing import Any
 import numpy as np
 
 from omniform.config.sensing import SensingConfig
-from omniform.perception.fast import FastPerception
+from omniform.perception.fast import RECOVERED, TRACKED, FastPerception
 from omniform.perception.lidar import LidarConfig, scan
 from omniform.perception.neighbours import TrackerParams
 from omniform.perception.obstacles import ObstacleParams
@@ -40,6 +41,8 @@ __all__ = ["FALSE_NEIGHBOUR_ERROR", "LidarSensing", "lidar_config"]
 
 #: A valid neighbour estimate farther than this (m) from the true neighbour is a false detection.
 FALSE_NEIGHBOUR_ERROR = 0.25
+#: Obstacles are scored within this multiple of ``controller.safe_distance`` (where eq. 3.7 acts).
+SCORE_RANGE_FACTOR = 2.0
 _SEED_TAG = 0x6C69646172  # keeps the lidar noise stream apart from the start draws of the same seed
 
 
@@ -87,8 +90,11 @@ class LidarSensing:
         )
         self.obstacle_params = ObstacleParams(fit_range=float(pc.fit_range))
         self.max_obstacles = int(pc.max_obstacles)
+        # obstacle errors are scored where the avoidance law acts (twice its radius, eq. 3.7)
+        self.score_range = min(SCORE_RANGE_FACTOR * float(s.controller.safe_distance), self.cfg.max_range)
         self.start_prior = c.start if pc.start_prior == "start" else c.desired
         self.compensate = bool(pc.compensate_motion)
+        self.vel_gain = float(pc.neighbour_velocity_gain)
         base = s.sensing.lidar.noise_seed
         seeds = [int(x) for x in setup.seeds] if base is None else [int(base) + b for b in range(B)]
         self.seeds = np.array([(x ^ _SEED_TAG) & 0x7FFFFFFFFFFFFFFF for x in seeds], dtype=np.uint64)
@@ -110,6 +116,9 @@ class LidarSensing:
         # the last scan, world-aligned, and where / when it was taken
         T = max(N - 1, 1)
         self.scan_rel = np.zeros((B, N, T, 2))
+        self.scan_vel = np.zeros((B, N, T, 2))  # tracked neighbour velocity (world, m/s)
+        self.scan_fresh = np.zeros((B, N, T), dtype=np.bool_)  # matched in that scan
+        self.scan_t = np.zeros(B)
         self.scan_valid = np.zeros((B, N, T), dtype=np.bool_)
         self.scan_away = np.zeros((B, N, self.max_obstacles, 2))
         self.scan_count = np.zeros((B, N), dtype=np.int64)
@@ -153,12 +162,25 @@ class LidarSensing:
         rel, valid, away, count = self.perception.update(self.ranges, motion, act)
         c, s = np.cos(yaw), np.sin(yaw)
         T = rel.shape[2]
-        self.scan_rel[act, :, :T] = _rotate(rel, c, s)[act]
+        rel_w = _rotate(rel, c, s)
+        if self.vel_gain > 0.0:
+            # neighbour velocity in the world from two consecutive matches (own odometry + scan)
+            fresh = np.isin(self.perception.states[:, :, :T], (TRACKED, RECOVERED))
+            both = fresh & self.scan_fresh[:, :, :T] & act[:, None, None]
+            dt = np.maximum(truth.t - self.scan_t, 1e-9)[:, None, None, None]
+            before = self.scan_pos[:, :, None, :] + self.scan_rel[:, :, :T]
+            v_raw = ((pos[:, :, None, :] + rel_w) - before) / dt
+            g = self.vel_gain
+            upd = np.where(both[..., None], g * v_raw + (1.0 - g) * self.scan_vel[:, :, :T], 0.0)
+            self.scan_vel[act, :, :T] = upd[act]
+            self.scan_fresh[act, :, :T] = fresh[act]
+        self.scan_rel[act, :, :T] = rel_w[act]
         self.scan_valid[act, :, :T] = valid[act]
         self.scan_away[act] = _rotate(away, c, s)[act]
         self.scan_count[act] = count[act]
         self.scan_pos[act] = pos[act]
         self.scan_yaw[act] = yaw[act]
+        self.scan_t[act] = truth.t
         self._score(truth, act)
 
     def _cast(self, truth: Any, idx: np.ndarray) -> np.ndarray:
@@ -198,9 +220,7 @@ class LidarSensing:
             return
         # true closest points of the obstacles the controllers could act on, vs the nearest perceived one
         cp = np.asarray(truth.closest)  # (B, N, K, 3)
-        near = (cp[..., 2] <= min(float(self.sensing.perception.fit_range), self.cfg.max_range)) & (
-            cp[..., 2] >= self.cfg.min_range
-        )
+        near = (cp[..., 2] <= self.score_range) & (cp[..., 2] >= self.cfg.min_range)
         near &= act[:, None, None]
         if not near.any():
             return
@@ -230,7 +250,8 @@ class LidarSensing:
         rel = self.scan_rel
         if self.compensate:
             moved = (pos - self.scan_pos)[:, :, None, :]  # own displacement since the scan
-            rel = rel - moved
+            tau = (truth.t - self.scan_t)[:, None, None, None]
+            rel = rel + self.scan_vel * tau - moved
             away = self.scan_away + moved
         else:
             away = self.scan_away

@@ -1,0 +1,175 @@
+"""The compiled batched perception (perception/fast.py) against the Python reference (perceive)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from scipy.optimize import linear_sum_assignment
+
+from omniform.perception.clustering import cluster_scan, validate_scan_stats
+from omniform.perception.fast import FastPerception, obstacle_param_vector
+from omniform.perception.fast_fit import assign, obstacle_closest
+from omniform.perception.lidar import LidarConfig, episode_seeds, scan_world
+from omniform.perception.neighbours import NeighbourState, TrackerParams
+from omniform.perception.obstacles import ObstacleParams, fit_obstacle
+from omniform.perception.pipeline import BatchPerception
+from omniform.world.world import World
+
+CFG = LidarConfig()
+QUIET = CFG.noiseless()
+SQUARE = np.array([[0.0, 0.0], [0.8, 0.0], [0.8, 0.8], [0.0, 0.8]])
+CLUTTER = World.from_obstacles([
+    {"circle": {"center": [2.5, 1.0], "radius": 0.5}},
+    {"circle": {"center": [-2.0, 2.5], "radius": 0.3}},
+    {"circle": {"center": [1.0, -1.2], "radius": 0.25}},
+    {"polygon": [[-1.0, 3.0], [0.0, 3.0], [0.0, 4.0], [-1.0, 4.0]]},
+    {"polygon": [[-2.5, -1.0], [-1.6, -0.4], [-2.2, 0.3]]},
+    {"segment": {"from": [-6.0, -3.0], "to": [8.0, -3.0]}},
+    {"segment": {"from": [-4.0, -3.0], "to": [-4.0, 7.0]}},
+])
+
+
+def others(i: int, n: int = 4) -> list[int]:
+    return [j for j in range(n) if j != i]
+
+
+def compare_runs(cfg: LidarConfig, world: World, episodes: int, steps: int, seed: int,
+                 with_motion: bool, params: ObstacleParams | None = None) -> int:
+    """Run both implementations side by side on the same scans; return the number of checks."""
+    rng = np.random.default_rng(seed)
+    centre = rng.uniform(-0.8, 0.8, size=(episodes, 1, 2))
+    pos = centre + SQUARE[None] + rng.normal(0.0, 0.05, size=(episodes, 4, 2))
+    yaw = rng.uniform(-np.pi, np.pi, size=(episodes, 4))
+    vel = rng.normal(0.0, 0.08, size=(episodes, 4, 2))  # per scan: neighbours drift apart
+    spin = rng.normal(0.0, 0.1, size=(episodes, 4))
+    nb = [others(i) for i in range(4)]
+    kw = {"headings": yaw, "max_obstacles": 6, "obstacle_params": params, "start": pos}
+    fast = FastPerception(episodes, nb, SQUARE, cfg, **kw)  # type: ignore[arg-type]
+    ref = BatchPerception(episodes, nb, SQUARE, cfg, **kw)  # type: ignore[arg-type]
+    seeds = episode_seeds(rng, episodes)
+    checks = 0
+    for k in range(steps):
+        r = scan_world(world, pos, yaw, cfg=cfg, seeds=seeds, step=k)
+        motion = None
+        if with_motion and k > 0:
+            motion = np.zeros((episodes, 4, 3))
+            d = vel  # the world displacement since the last scan, in the previous robot frame
+            c, s = np.cos(yaw - spin), np.sin(yaw - spin)
+            motion[..., 0] = c * d[..., 0] + s * d[..., 1]
+            motion[..., 1] = -s * d[..., 0] + c * d[..., 1]
+            motion[..., 2] = spin
+        got = fast.update(r, motion)
+        want = ref.update(r, motion)
+        for g, w in zip(got, want, strict=True):
+            np.testing.assert_allclose(g.astype(float), w.astype(float), atol=1e-9, rtol=0)
+        states = np.array([[tr.states for tr in row] for row in ref.trackers])
+        np.testing.assert_array_equal(fast.states, states)
+        checks += 1
+        pos = pos + vel
+        yaw = yaw + spin
+    return checks
+
+
+def test_same_neighbours_and_obstacles_as_perceive_with_noise() -> None:
+    assert compare_runs(CFG, CLUTTER, episodes=24, steps=6, seed=0, with_motion=False) == 6
+
+
+def test_same_results_with_own_motion_and_fits_everywhere() -> None:
+    # fit_range inf: every cluster's outline is fitted in both implementations
+    compare_runs(CFG, CLUTTER, episodes=16, steps=6, seed=1, with_motion=True, params=ObstacleParams())
+
+
+def test_same_results_with_a_partial_fit_range_and_no_noise() -> None:
+    compare_runs(QUIET, CLUTTER, episodes=12, steps=4, seed=2, with_motion=True,
+                 params=ObstacleParams(fit_range=2.0))
+
+
+def test_obstacle_closest_point_matches_fit_obstacle_per_cluster() -> None:
+    rng = np.random.default_rng(5)
+    op = obstacle_param_vector(ObstacleParams())
+    kinds: set[str] = set()
+    n = 0
+    for _ in range(30):
+        p = rng.uniform(-1.5, 1.5, size=(1, 1, 2))
+        r = scan_world(CLUTTER, p, rng.uniform(-3, 3, size=(1, 1)), cfg=CFG, rng=rng)[0, 0]
+        r, _ = validate_scan_stats(r, CFG.beams, CFG.min_range, CFG.max_range)
+        for c in cluster_scan(r, CFG):
+            shape, want = fit_obstacle(c)
+            got = obstacle_closest(np.ascontiguousarray(c.points), np.ascontiguousarray(c.ranges), op)
+            np.testing.assert_allclose(got, want, atol=1e-9)
+            kinds.add(shape.kind)
+            n += 1
+    assert kinds == {"circle", "polyline", "point"} and n > 200
+
+
+def test_edge_scans_nan_negative_inf_only_and_wrap() -> None:
+    cfg = QUIET
+    world = World.from_obstacles([{"circle": {"center": [-2.0, 0.0], "radius": 0.5}}])  # across ±180°
+    r = scan_world(world, SQUARE[None], cfg=cfg)
+    bad = r.copy()
+    bad[0, 0, 10:20] = np.nan
+    bad[0, 1, 30:40] = -1.0
+    bad[0, 2] = np.inf  # inf-only: nothing seen
+    bad[0, 3, ::2] = 0.0
+    for scans in (r, bad):
+        fast = FastPerception(1, [others(i) for i in range(4)], SQUARE, cfg)
+        ref = BatchPerception(1, [others(i) for i in range(4)], SQUARE, cfg)
+        for g, w in zip(fast.update(scans), ref.update(scans), strict=True):
+            np.testing.assert_allclose(g.astype(float), w.astype(float), atol=1e-9)
+    assert not fast.update(bad)[1][0, 2].any()  # the blind robot sees no neighbour
+    # a robot inside a ring (one cluster all around) and a wrong-shaped input
+    ring = World.from_obstacles([{"circle": {"center": [0.0, 0.0], "radius": 3.0}}])
+    rr = scan_world(ring, np.zeros((1, 1, 2)), cfg=cfg)
+    f1 = FastPerception(1, [[]], np.zeros((1, 2)), cfg)
+    b1 = BatchPerception(1, [[]], np.zeros((1, 2)), cfg)
+    _, _, away_f, cnt_f = f1.update(rr)
+    _, _, away_b, cnt_b = b1.update(rr)
+    assert cnt_f[0, 0] == cnt_b[0, 0] == 1
+    np.testing.assert_allclose(away_f, away_b, atol=1e-9)
+    np.testing.assert_allclose(np.hypot(*away_f[0, 0, 0]), 3.0, atol=1e-6)
+    with pytest.raises(ValueError, match="ranges must be"):
+        f1.update(np.ones((1, 1, 359)))
+
+
+def test_lost_and_recovered_states_in_the_compiled_tracker() -> None:
+    world = World.from_obstacles([])
+    line = np.array([[0.0, 0.0], [0.8, 0.0], [1.6, 0.0]])
+    visible = np.array([[0.0, 0.0], [0.8, 0.0], [1.6, 0.4]])
+    fast = FastPerception(1, [[1, 2], [0, 2], [0, 1]], line, QUIET, tracker_params=TrackerParams())
+    seq = []
+    for pos in [visible, line, line, line, visible]:
+        rel, valid, _, _ = fast.update(scan_world(world, pos[None], cfg=QUIET))
+        seq.append(int(fast.states[0, 0, 1]))
+    assert seq == [NeighbourState.TRACKED, NeighbourState.COASTING, NeighbourState.COASTING,
+                   NeighbourState.LOST, NeighbourState.RECOVERED]
+    np.testing.assert_allclose(rel[0, 0, 1], [1.6, 0.4], atol=1e-9)
+    assert valid[0, 0].all()
+
+
+def test_noise_free_centres_within_2_cm_and_noisy_within_5_cm() -> None:
+    for cfg, limit in ((QUIET, 0.02), (CFG, 0.05)):
+        rng = np.random.default_rng(9)
+        fast = FastPerception(50, [others(i) for i in range(4)], SQUARE, cfg)
+        pos = np.broadcast_to(SQUARE, (50, 4, 2))
+        errs = []
+        for k in range(8):
+            rel, valid, _, _ = fast.update(scan_world(CLUTTER, pos + 0.0, cfg=cfg, rng=rng, step=k))
+            assert valid.all()
+            truth = np.stack([SQUARE[others(i)] - SQUARE[i] for i in range(4)])
+            errs.append(np.hypot(*(rel - truth[None]).transpose(3, 0, 1, 2)))
+        e = np.array(errs)
+        assert e.mean() < limit and e.max() < 2 * limit
+
+
+@pytest.mark.parametrize("shape", [(3, 5), (5, 3), (4, 4), (1, 6), (6, 1)])
+def test_assignment_is_optimal(shape: tuple[int, int]) -> None:
+    rng = np.random.default_rng(sum(shape))
+    for _ in range(50):
+        cost = rng.uniform(0.0, 1.0, size=shape)
+        cost[rng.random(shape) < 0.3] = 1e9  # infeasible pairs, as the tracker builds them
+        col = assign(cost)
+        r, c = linear_sum_assignment(cost)
+        assert (col >= 0).sum() == min(shape)
+        assert len(set(col[col >= 0].tolist())) == (col >= 0).sum()
+        got = cost[np.flatnonzero(col >= 0), col[col >= 0]].sum()
+        assert got == pytest.approx(cost[r, c].sum(), rel=1e-12)
