@@ -18,7 +18,8 @@ change with the robot's own motion; the others' motion is only seen at the next 
 velocity from consecutive scans; it is off by default because the estimate lags the actuator's
 accelerations and, amplified by c_f, drove thesis-numerical into a limit cycle around the goal
 (stalled) where own-motion compensation alone succeeds — while it rescues the 0.8 m square
-formations (exp1/exp2) whose formation loop is too fast for 5.5 Hz (docs/perception.md). Each robot's trackers follow every other robot; the odometry of its own motion between
+formations (exp1/exp2) whose formation loop is too fast for 5.5 Hz (docs/perception.md).
+Each robot's trackers follow every other robot; the odometry of its own motion between
 scans is passed to them.
 
 Perception quality is scored against ground truth at every scan and added to the run summary
