@@ -1,4 +1,5 @@
-"""Robot-scans per second of the simulated lidar: the numba kernel against a plain numpy baseline.
+"""Robot-scans per second of the simulated lidar (the numba kernel against a plain numpy baseline)
+and of perception of those scans (the compiled FastPerception against the Python BatchPerception).
 
 Setup: 360 beams, 4 robots in a 0.8 m square (shrouds occlude each other), 10 obstacles (6 circles,
 2 square polygons, 2 walls), B = 1000 episodes with jittered formation positions and headings,
@@ -15,7 +16,10 @@ from collections.abc import Callable
 
 import numpy as np
 
+from omniform.perception.fast import FastPerception
 from omniform.perception.lidar import LidarConfig, beam_angles, episode_seeds, scan
+from omniform.perception.obstacles import ObstacleParams
+from omniform.perception.pipeline import BatchPerception
 from omniform.world.geometry import KIND_CIRCLE
 from omniform.world.world import World
 
@@ -146,6 +150,22 @@ def main() -> None:
         print(f"{name}: {t * 1e3:8.2f} ms per batch  -> {robot_scans / t:12,.0f} robot-scans/s")
     print(f"speed-up numba / numpy: {t_numpy / t_numba:.1f}x   (noiseless results agree: {agree})")
     print(f"target >= 200,000 robot-scans/s: {'met' if robot_scans / t_numba >= 2e5 else 'NOT met'}")
+
+    # perception of the same scans: every robot tracks the 3 others, obstacles nearest first
+    square = np.array([[0.0, 0.0], [0.8, 0.0], [0.8, 0.8], [0.0, 0.8]])
+    others = [[j for j in range(4) if j != i] for i in range(4)]
+    for label, params in (("fit every cluster", ObstacleParams()),
+                          ("fit_range 2 m (scenario default)", ObstacleParams(fit_range=2.0))):
+        fast = FastPerception(args.episodes, others, square, cfg, headings=headings, obstacle_params=params)
+        fast.update(out)  # compile / load the cache
+        t_fast = timed(lambda fast=fast: fast.update(out), args.repeats)  # type: ignore[misc]
+        few = 25
+        ref = BatchPerception(few, others, square, cfg, headings=headings[:few], obstacle_params=params)
+        t_ref = timed(lambda ref=ref, few=few: ref.update(out[:few]), 1) * args.episodes / few  # type: ignore[misc]
+        print(f"perception, {label}:")
+        for name, t in (("  compiled FastPerception", t_fast), ("  Python BatchPerception ", t_ref)):
+            print(f"{name}: {t * 1e3:9.2f} ms per batch  -> {robot_scans / t:12,.0f} robot-scans/s")
+        print(f"  speed-up compiled / Python: {t_ref / t_fast:.0f}x")
 
 
 if __name__ == "__main__":
