@@ -146,14 +146,35 @@ class ReactiveAgent:
         w = np.where(valid, self._w, 0.0)
         scratch = np.zeros((max(len(away), len(robots), 1), 2))
         ux, uy, dzx, dzy = reactive_command(
-            _pad(rel), _pad(self._desired_rel), _pad1(w), k, _pad(away), len(away), _pad(robots), len(robots),
-            self.zeta, _pad(znb), self.gamma, self.rho, ex, ey, scratch, prm,
+            _pad(rel),
+            _pad(self._desired_rel),
+            _pad1(w),
+            k,
+            _pad(away),
+            len(away),
+            _pad(robots),
+            len(robots),
+            self.zeta,
+            _pad(znb),
+            self.gamma,
+            self.rho,
+            ex,
+            ey,
+            scratch,
+            prm,
         )
-        advance_state(self.zeta, dzx, dzy, self.gamma, self.rho, self._e_prev, ex, ey, self._first, prm)
-        self.ref_s = float(advance_reference(self.ref_s, ex_, ey_, self._path, self._cum, prm))
+        z, g, r = self.zeta, self.gamma, self.rho
+        zx, zy, gx, gy, rx_, ry_ = advance_state(
+            z[0], z[1], dzx, dzy, g[0], g[1], r[0], r[1], self._e_prev[0], self._e_prev[1], ex, ey,
+            self._first, prm,
+        )
+        self.zeta, self.gamma, self.rho = np.array([zx, zy]), np.array([gx, gy]), np.array([rx_, ry_])
+        self._e_prev = np.array([ex, ey])
+        self.ref_s = float(advance_reference(self.ref_s, ex, ey, float(self._cum[-1]), prm))
         if self._mode == CENTROID_SOURCES["consensus"] and k:
             est_nbr = (
-                np.tile(self.estimate, (k, 1)) if obs.estimate_nbr is None
+                np.tile(self.estimate, (k, 1))
+                if obs.estimate_nbr is None
                 else _vec(obs.estimate_nbr, (k, 2), "estimate_nbr")
             )
             grad = np.sum(self._w[:, None] * (self.estimate - est_nbr), axis=0)

@@ -211,7 +211,72 @@ def centroid_estimate(
     return px + qx, py + qy
 
 
+@njit(cache=True, error_model="numpy")
+def body_gaps(vectors: np.ndarray, count: int, inflate: float, limit: float, out: np.ndarray) -> int:
+    """Rows of ``vectors`` (p_i − q) whose gap ‖v‖ − ``inflate`` is within ``limit``, shortened by
+    ``inflate`` (floored at 1 µm), written to ``out``; returns how many.
+
+    Clearance is measured from the robot's body: for obstacle points ``inflate`` is the body
+    radius, for another robot's centre it is two radii. The avoidance law then sees the body
+    surface as if the robot were a point.
+    """
+    m = 0
+    for k in range(count):
+        vx = vectors[k, 0]
+        vy = vectors[k, 1]
+        nrm = math.sqrt(vx * vx + vy * vy)
+        gap = nrm - inflate
+        if nrm > 1e-12 and gap <= limit:
+            sc = max(gap, 1e-6) / nrm
+            out[m, 0] = vx * sc
+            out[m, 1] = vy * sc
+            m += 1
+    return m
+
+
 @njit(cache=True, inline="always", error_model="numpy")
+def combine_command(
+    ufx: float,
+    ufy: float,
+    uax: float,
+    uay: float,
+    urx: float,
+    ury: float,
+    zx: float,
+    zy: float,
+    ex: float,
+    ey: float,
+    gx_: float,
+    gy_: float,
+    rx_: float,
+    ry_: float,
+    prm: np.ndarray,
+) -> tuple[float, float]:
+    """u_i = u^f + u^g + u^o (eq. 3.2) from the terms, each switchable (``T_*``).
+
+    Args:
+        ufx, ufy: formation term (eq. 3.3); uax, uay: obstacle avoidance input u_α (eq. 3.7);
+        urx, ury: robot–robot avoidance; zx, zy: ζ_i (eq. 3.11: u^o = ζ_i, plus ``DIRECT``·u_α
+        in the default variant); ex, ey: centroid error; gx_, gy_: γ_i; rx_, ry_: ρ_i.
+    """
+    if prm[P.T_DIFFUSION] > 0.5:
+        uox = zx + prm[P.DIRECT] * uax
+        uoy = zy + prm[P.DIRECT] * uay
+    else:
+        uox = uax
+        uoy = uay
+    ugx, ugy = group_term(ex, ey, gx_, gy_, rx_, ry_, prm[P.C_P], prm[P.C_I], prm[P.C_D])
+    vx = prm[P.T_FORMATION] * ufx + prm[P.T_AVOID] * (uox + urx)
+    vy = prm[P.T_FORMATION] * ufy + prm[P.T_AVOID] * (uoy + ury)
+    gx = prm[P.T_GROUP] * ugx
+    gy = prm[P.T_GROUP] * ugy
+    gs = 1.0
+    if prm[P.GROUP_PRIORITY] > 0.5 and prm[P.ACT_ENABLED] > 0.5:
+        gs = group_scale(vx, vy, gx, gy, prm[P.MAX_SPEED])
+    return vx + gs * gx, vy + gs * gy
+
+
+@njit(cache=True, error_model="numpy")
 def reactive_command(
     rel: np.ndarray,
     desired_rel: np.ndarray,
@@ -230,11 +295,10 @@ def reactive_command(
     scratch: np.ndarray,
     prm: np.ndarray,
 ) -> tuple[float, float, float, float]:
-    """One robot's command u_i = u_i^f + u_i^g + u_i^o (eq. 3.2) and its ζ_i' (eq. 3.9).
+    """One robot's command u_i (eq. 3.2) and its ζ_i' (eq. 3.9) from its local observation.
 
-    Clearance is measured from the robot's body (disc of ``prm[RADIUS]``): the law sees each
-    obstacle point as if the robot were a point that much closer, and another robot's body as
-    2·radius closer than its centre.
+    The fused kernel makes the same calls in its own loop (numba's inlining of one large function
+    halved the kernel's speed); this is the composition every other backend calls.
 
     Args:
         rel: (K, 2) measured p_j − p_i of the neighbour slots.
@@ -253,90 +317,66 @@ def reactive_command(
         (u_x, u_y, ζ'_x, ζ'_y).
     """
     radius = prm[P.RADIUS]
-    r_safe = prm[P.R_SAFE]
-    r_robot = prm[P.ROBOT_SAFE]
     ufx, ufy = formation_term(rel, desired_rel, w, cnt, prm[P.C_F])
-    m = 0
-    for k in range(n_away):
-        ax_ = away[k, 0]
-        ay_ = away[k, 1]
-        nrm = math.sqrt(ax_ * ax_ + ay_ * ay_)
-        if nrm - radius <= r_safe and nrm > 1e-12:
-            sc = max(nrm - radius, 1e-6) / nrm
-            scratch[m, 0] = ax_ * sc
-            scratch[m, 1] = ay_ * sc
-            m += 1
+    m = body_gaps(away, n_away, radius, prm[P.R_SAFE], scratch)
     uax, uay = avoidance_input(
-        scratch, m, r_safe, prm[P.C_ALPHA], prm[P.ALPHA_CONTINUOUS] > 0.5, prm[P.TANGENTIAL], -ex, -ey
+        scratch, m, prm[P.R_SAFE], prm[P.C_ALPHA], prm[P.ALPHA_CONTINUOUS] > 0.5, prm[P.TANGENTIAL], -ex, -ey
     )
     urx = 0.0
     ury = 0.0
-    if r_robot > 0.0:
-        mr = 0
-        for k in range(n_robots):
-            ax_ = robots[k, 0]
-            ay_ = robots[k, 1]
-            nrm = math.sqrt(ax_ * ax_ + ay_ * ay_)
-            gap = nrm - 2.0 * radius
-            if nrm > 1e-12 and gap <= r_robot:
-                sc = max(gap, 1e-6) / nrm
-                scratch[mr, 0] = ax_ * sc
-                scratch[mr, 1] = ay_ * sc
-                mr += 1
-        urx, ury = avoidance_input(scratch, mr, r_robot, prm[P.C_ALPHA], True, 0.0, 0.0, 0.0)
+    if prm[P.ROBOT_SAFE] > 0.0:
+        mr = body_gaps(robots, n_robots, 2.0 * radius, prm[P.ROBOT_SAFE], scratch)
+        urx, ury = avoidance_input(scratch, mr, prm[P.ROBOT_SAFE], prm[P.C_ALPHA], True, 0.0, 0.0, 0.0)
     dzx = 0.0
     dzy = 0.0
     if prm[P.T_DIFFUSION] > 0.5:
         dzx, dzy = zeta_rate(zeta[0], zeta[1], znb, w, cnt, prm[P.C_ZETA], uax, uay, prm[P.ZETA_LEAK])
-        uox = zeta[0] + prm[P.DIRECT] * uax
-        uoy = zeta[1] + prm[P.DIRECT] * uay
-    else:
-        uox = uax
-        uoy = uay
-    ugx, ugy = group_term(ex, ey, gamma[0], gamma[1], rho[0], rho[1], prm[P.C_P], prm[P.C_I], prm[P.C_D])
-    vx = prm[P.T_FORMATION] * ufx + prm[P.T_AVOID] * (uox + urx)
-    vy = prm[P.T_FORMATION] * ufy + prm[P.T_AVOID] * (uoy + ury)
-    gx = prm[P.T_GROUP] * ugx
-    gy = prm[P.T_GROUP] * ugy
-    gs = 1.0
-    if prm[P.GROUP_PRIORITY] > 0.5 and prm[P.ACT_ENABLED] > 0.5:
-        gs = group_scale(vx, vy, gx, gy, prm[P.MAX_SPEED])
-    return vx + gs * gx, vy + gs * gy, dzx, dzy
+    ux, uy = combine_command(
+        ufx, ufy, uax, uay, urx, ury, zeta[0], zeta[1], ex, ey, gamma[0], gamma[1], rho[0], rho[1], prm
+    )
+    return ux, uy, dzx, dzy
 
 
 @njit(cache=True, inline="always", error_model="numpy")
 def advance_state(
-    zeta: np.ndarray,
+    zx: float,
+    zy: float,
     dzx: float,
     dzy: float,
-    gamma: np.ndarray,
-    rho: np.ndarray,
-    e_prev: np.ndarray,
+    gx: float,
+    gy: float,
+    rx: float,
+    ry: float,
+    px: float,
+    py: float,
     ex: float,
     ey: float,
     first: bool,
     prm: np.ndarray,
-) -> None:
-    """Step one robot's controller state by dt in place (explicit Euler).
+) -> tuple[float, float, float, float, float, float]:
+    """One robot's controller state after one step dt (explicit Euler).
 
     ζ += ζ' dt, bounded by ``ZETA_MAX`` (eq. 3.9); γ' = −e, bounded by ``ANTI_WINDUP`` (eq. 3.5);
-    ρ follows de/dt through a first-order filter of time constant ``D_TAU``.
+    ρ follows de/dt through a first-order filter of time constant ``D_TAU``. Scalars in and out:
+    numba inlines this into the batch loops, where array views would cost more than the maths.
 
     Args:
-        zeta, gamma, rho, e_prev: (2,) states, updated in place.
-        dzx, dzy: ζ' from :func:`reactive_command`.
-        ex, ey: the centroid error the command used.
+        zx, zy: ζ_i; dzx, dzy: ζ' from :func:`reactive_command`; gx, gy: γ_i; rx, ry: ρ_i.
+        px, py: the previous step's centroid error (ignored when ``first``).
+        ex, ey: the centroid error the command used (the next step's previous error).
         first: True on the first step (no previous error yet).
+
+    Returns:
+        (ζ_x, ζ_y, γ_x, γ_y, ρ_x, ρ_y) after the step.
     """
     dt = prm[P.DT]
     if prm[P.T_DIFFUSION] > 0.5:
-        zeta[0], zeta[1] = clamp_norm(zeta[0] + dzx * dt, zeta[1] + dzy * dt, prm[P.ZETA_MAX])
-    gamma[0], gamma[1] = clamp_norm(gamma[0] - ex * dt, gamma[1] - ey * dt, prm[P.ANTI_WINDUP])
+        zx, zy = clamp_norm(zx + dzx * dt, zy + dzy * dt, prm[P.ZETA_MAX])
+    gx, gy = clamp_norm(gx - ex * dt, gy - ey * dt, prm[P.ANTI_WINDUP])
     if first:
-        e_prev[0] = ex
-        e_prev[1] = ey
+        px = ex
+        py = ey
     gain = dt / max(prm[P.D_TAU], dt)
-    rho[0] += gain * ((ex - e_prev[0]) / dt - rho[0])
-    rho[1] += gain * ((ey - e_prev[1]) / dt - rho[1])
-    e_prev[0] = ex
-    e_prev[1] = ey
+    rx += gain * ((ex - px) / dt - rx)
+    ry += gain * ((ey - py) / dt - ry)
+    return zx, zy, gx, gy, rx, ry

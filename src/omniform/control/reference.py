@@ -39,12 +39,14 @@ def path_point(path: np.ndarray, cum: np.ndarray, s: float) -> tuple[float, floa
 
 
 @njit(cache=True, inline="always", error_model="numpy")
-def advance_reference(
-    s: float, est_x: float, est_y: float, path: np.ndarray, cum: np.ndarray, prm: np.ndarray
-) -> float:
-    """A robot's reference arc length after one step, given its centroid estimate (est_x, est_y)."""
-    total = cum[cum.shape[0] - 1]
-    rx, ry = path_point(path, cum, s)
-    if s < total and (est_x - rx) ** 2 + (est_y - ry) ** 2 < prm[P.LOOKAHEAD] ** 2:
+def advance_reference(s: float, ex: float, ey: float, total: float, prm: np.ndarray) -> float:
+    """A robot's reference arc length after one step.
+
+    Args:
+        s: current arc length (m).
+        ex, ey: the robot's centroid estimate minus the reference point at s.
+        total: the reference path's length (m).
+    """
+    if s < total and ex * ex + ey * ey < prm[P.LOOKAHEAD] ** 2:
         return min(total, s + prm[P.REF_SPEED] * prm[P.DT])
     return s

@@ -17,7 +17,15 @@ import numpy as np
 from numba import njit, prange
 
 from omniform.control import params as P  # noqa: N812
-from omniform.control.reactive import advance_state, centroid_estimate, reactive_command
+from omniform.control.reactive import (
+    advance_state,
+    avoidance_input,
+    body_gaps,
+    centroid_estimate,
+    combine_command,
+    formation_term,
+    zeta_rate,
+)
 from omniform.control.reference import advance_reference, path_point
 from omniform.models.actuator import actuate
 from omniform.simulation.scoring import observe_world, score_finish, score_init, score_step
@@ -76,6 +84,8 @@ def simulate_episode(
     mode = int(prm[P.CENTROID])
     k_cons = prm[P.K_CONSENSUS]
     act_on = prm[P.ACT_ENABLED] > 0.5
+    diffusion = prm[P.T_DIFFUSION] > 0.5
+    path_total = ref_cum[ref_cum.shape[0] - 1]
 
     p = p0.copy()
     p_old = p0.copy()
@@ -149,22 +159,36 @@ def simulate_episode(
             rx, ry = path_point(ref_path, ref_cum, ref_s[i])
             e[i, 0] = est[i, 0] - rx
             e[i, 1] = est[i, 1] - ry
+            ufx, ufy = formation_term(rel, desired_rel[i], nbr_w[i], cnt, prm[P.C_F])
             m = 0
             for k in range(n_obs):
                 if cp[i, k, 2] - radius <= r_safe:
                     away[m, 0] = p[i, 0] - cp[i, k, 0]
                     away[m, 1] = p[i, 1] - cp[i, k, 1]
                     m += 1
-            mr = 0
+            m = body_gaps(away, m, radius, r_safe, scratch)
+            uax, uay = avoidance_input(
+                scratch, m, r_safe, prm[P.C_ALPHA], prm[P.ALPHA_CONTINUOUS] > 0.5, prm[P.TANGENTIAL],
+                -e[i, 0], -e[i, 1],
+            )
+            urx = 0.0
+            ury = 0.0
             if r_robot > 0.0:
+                mr = 0
                 for j in range(n):
                     if j != i and pair[i, j] - 2.0 * radius <= r_robot:
                         robots[mr, 0] = p[i, 0] - p[j, 0]
                         robots[mr, 1] = p[i, 1] - p[j, 1]
                         mr += 1
-            u[i, 0], u[i, 1], dzeta[i, 0], dzeta[i, 1] = reactive_command(
-                rel, desired_rel[i], nbr_w[i], cnt, away, m, robots, mr, zeta[i], znb, gamma[i], rho[i],
-                e[i, 0], e[i, 1], scratch, prm,
+                mr = body_gaps(robots, mr, 2.0 * radius, r_robot, scratch)
+                urx, ury = avoidance_input(scratch, mr, r_robot, prm[P.C_ALPHA], True, 0.0, 0.0, 0.0)
+            if diffusion:
+                dzeta[i, 0], dzeta[i, 1] = zeta_rate(
+                    zeta[i, 0], zeta[i, 1], znb, nbr_w[i], cnt, prm[P.C_ZETA], uax, uay, prm[P.ZETA_LEAK]
+                )
+            u[i, 0], u[i, 1] = combine_command(
+                ufx, ufy, uax, uay, urx, ury, zeta[i, 0], zeta[i, 1], e[i, 0], e[i, 1], gamma[i, 0],
+                gamma[i, 1], rho[i, 0], rho[i, 1], prm,
             )
         # --- log the state this control acted on
         if logging and step % log_every == 0:
@@ -192,9 +216,13 @@ def simulate_episode(
             p[i, 0] += v[i, 0] * dt
             p[i, 1] += v[i, 1] * dt
             path_len[i] += math.sqrt(v[i, 0] ** 2 + v[i, 1] ** 2) * dt
-            advance_state(zeta[i], dzeta[i, 0], dzeta[i, 1], gamma[i], rho[i], e_prev[i], e[i, 0], e[i, 1],
-                          step == 0, prm)
-            ref_s[i] = advance_reference(ref_s[i], est[i, 0], est[i, 1], ref_path, ref_cum, prm)
+            zeta[i, 0], zeta[i, 1], gamma[i, 0], gamma[i, 1], rho[i, 0], rho[i, 1] = advance_state(
+                zeta[i, 0], zeta[i, 1], dzeta[i, 0], dzeta[i, 1], gamma[i, 0], gamma[i, 1], rho[i, 0],
+                rho[i, 1], e_prev[i, 0], e_prev[i, 1], e[i, 0], e[i, 1], step == 0, prm,
+            )
+            e_prev[i, 0] = e[i, 0]
+            e_prev[i, 1] = e[i, 1]
+            ref_s[i] = advance_reference(ref_s[i], e[i, 0], e[i, 1], path_total, prm)
         if mode == 2:
             # q' = −k Σ_j w_ij (x_i − x_j) with the neighbours' broadcast estimates x_j
             for i in range(n):

@@ -111,6 +111,7 @@ def reactive_batch(
     mode = int(prm[P.CENTROID])
     k_cons = prm[P.K_CONSENSUS]
     dt = prm[P.DT]
+    total = ref_cum[ref_cum.shape[0] - 1]
     for b in prange(odom.shape[0]):
         if not active[b]:
             continue
@@ -140,11 +141,16 @@ def reactive_batch(
                 robots_count[b, i], zeta[b, i], znb, gamma[b, i], rho[b, i], e[i, 0], e[i, 1], scratch, prm,
             )
         for i in range(n):
-            advance_state(
-                zeta[b, i], dz[i, 0], dz[i, 1], gamma[b, i], rho[b, i], e_prev[b, i], e[i, 0], e[i, 1], first,
-                prm,
+            zeta[b, i, 0], zeta[b, i, 1], gamma[b, i, 0], gamma[b, i, 1], rho[b, i, 0], rho[b, i, 1] = (
+                advance_state(
+                    zeta[b, i, 0], zeta[b, i, 1], dz[i, 0], dz[i, 1], gamma[b, i, 0], gamma[b, i, 1],
+                    rho[b, i, 0], rho[b, i, 1], e_prev[b, i, 0], e_prev[b, i, 1], e[i, 0], e[i, 1], first,
+                    prm,
+                )
             )
-            ref_s[b, i] = advance_reference(ref_s[b, i], est[i, 0], est[i, 1], ref_path, ref_cum, prm)
+            e_prev[b, i, 0] = e[i, 0]
+            e_prev[b, i, 1] = e[i, 1]
+            ref_s[b, i] = advance_reference(ref_s[b, i], e[i, 0], e[i, 1], total, prm)
         if mode == 2:
             # q' = −k Σ_j w_ij (x_i − x_j) with the neighbours' broadcast estimates x_j
             for i in range(n):
