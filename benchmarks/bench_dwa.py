@@ -24,6 +24,7 @@ from omniform.control import dwa as D  # noqa: N812
 from omniform.control.dwa_costmap import build_field, costmap_cells, costmap_origin
 
 RES = 0.05
+AGREE = np.array([0.5, 0.05])  # the neighbours' mean DWA velocity (agreement term)
 TARGETS = (500, 1000, 2000)
 
 
@@ -48,6 +49,7 @@ def params(samples: tuple[int, int, int]) -> np.ndarray:
     p[D.FOOTPRINT], p[D.CLEAR_MAX], p[D.DECAY], p[D.FORWARD], p[D.PATH_SCALE] = 0.86, 1.0, 4.0, 0.4, 0.5
     p[D.N_VX], p[D.N_VY], p[D.N_W] = samples
     p[D.HAS_PATH] = 1.0
+    p[D.W_AGREEMENT] = 1.0
     for k, w in zip(
         range(D.W_SIGMA, D.W_GOAL + 1), (1.0, 0.6, 0.4, 0.5, 0.2, 0.5, 0.0, 0.3, 0.6, 1.0), strict=True
     ):
@@ -144,6 +146,7 @@ def numpy_choose(
     cost = cost + prm[D.W_GOAL_FRONT] * np.hypot(target[0] - fx, target[1] - fy) / reach
     cost = cost + (prm[D.W_ALIGNMENT] * d_front + prm[D.W_PATH] * d_end) / prm[D.PATH_SCALE]
     cost = cost + prm[D.W_GOAL] * (g_end - g0) / reach
+    cost = cost + prm[D.W_AGREEMENT] * np.hypot(wx - AGREE[0], wy - AGREE[1]) / vmax
     cost = np.where(adm, cost, np.inf)
     return int(np.argmin(cost))
 
@@ -199,6 +202,8 @@ def main() -> None:
                 v0[0],
                 v0[1],
                 w0,
+                AGREE[0],
+                AGREE[1],
                 path,
                 cum,
                 0,

@@ -98,12 +98,34 @@ def test_never_picks_an_inadmissible_sample(seed: int) -> None:
     cost = np.empty(len(samples))
     adm = np.empty(len(samples), dtype=bool)
     D.evaluate(
-        samples, f, x0, y0, RES, c[0], c[1], theta, v0[0], v0[1], w0, path, cum, 0, 1, *goal, prm, cost, adm
+        samples,
+        f,
+        x0,
+        y0,
+        RES,
+        c[0],
+        c[1],
+        theta,
+        v0[0],
+        v0[1],
+        w0,
+        0.0,
+        0.0,
+        path,
+        cum,
+        0,
+        1,
+        *goal,
+        prm,
+        cost,
+        adm,
     )
     exact = np.array([exact_admissible(s, c, theta, pts, prm) for s in samples])
     # the costmap is conservative: nothing inadmissible in exact geometry is ever admitted
     assert not np.any(adm & ~exact)
-    vx, vy, w, ok = D.choose(f, x0, y0, RES, c[0], c[1], theta, v0[0], v0[1], w0, path, cum, 0, 1, *goal, prm)
+    vx, vy, w, ok = D.choose(
+        f, x0, y0, RES, c[0], c[1], theta, v0[0], v0[1], w0, 0.0, 0.0, path, cum, 0, 1, *goal, prm
+    )
     if not ok:
         assert not adm.any()
         return
@@ -135,7 +157,7 @@ def test_head_on_wall_brakes_instead_of_hitting() -> None:
     for _ in range(60):
         f, x0, y0 = field_for(wall, c)
         vx, vy, w, _ = D.choose(
-            f, x0, y0, RES, c[0], c[1], 0.0, v[0], v[1], w, path, cum, 0, 1, 5.0, 0.0, prm
+            f, x0, y0, RES, c[0], c[1], 0.0, v[0], v[1], w, 0.0, 0.0, path, cum, 0, 1, 5.0, 0.0, prm
         )
         v = np.array([vx, vy])
         c = c + v * prm[D.PERIOD]

@@ -80,8 +80,14 @@ class DWAWeightsConfig(BaseModel):
     goal: Num = Field(
         default=1.0,
         ge=0,
-        description="Decrease of the cost-to-go (NF1 field of the planner, else the straight-line "
-        "distance) from the start to the end of the rollout, / rollout reach; default 1.",
+        description="Change of the cost-to-go along the reference path (remaining path from the nearest "
+        "path point plus the distance to it) over the rollout, / rollout reach; default 1.",
+    )
+    agreement: Num = Field(
+        default=1.0,
+        ge=0,
+        description="Distance of the sample's velocity from the mean of the graph neighbours' broadcast "
+        "DWA velocities (their previous decisions), / max_speed; default 1 (0 = robots decide alone).",
     )
 
 
@@ -141,6 +147,13 @@ class DWAConfig(BaseModel):
         description="How a sensed obstacle point enters the costmap: lines (it is the closest point of a "
         "convex obstacle, which lies entirely beyond the line through it normal to the robot's view: "
         "that support line is marked) | points (the point alone, for dense scans); default lines.",
+    )
+    obstacle_memory: Num = Field(
+        default=1.0,
+        ge=0,
+        description="How long a robot keeps the obstacle points it sensed at earlier decisions in its "
+        "costmap (s), placed by its own odometry, so a teammate that hides an obstacle for a moment "
+        "does not erase it; default 1 (0 = the current observation only).",
     )
     clearance_max: Num = Field(
         default=1.0, gt=0, description="Clearance beyond which the clearance term is 0 (m); default 1."

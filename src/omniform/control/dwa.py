@@ -20,7 +20,9 @@ DWA command and the reference path (the planner's path, or the straight line to 
    centroid already too close admits only samples whose clearance never gets worse (moving away,
    sliding along, or the stop sample).
 4. **Objective**: G = c_σ(c_κ heading + c_β clearance + c_λ velocity) (eq. 3.13, as a cost) plus
-   the §3.2 terms oscillation, obstacle, goal-front, alignment, path, goal; the admissible sample
+   the §3.2 terms oscillation, obstacle, goal-front, alignment, path, goal, and an agreement term
+   (distance to the mean of the graph neighbours' broadcast DWA velocities, which keeps robots
+   that see the world slightly differently from choosing different ways around); the admissible sample
    with the least cost is chosen (ties: the first). Every term is normalised to about [0, 1];
    docs/controller.md lists the formulas.
 """
@@ -59,8 +61,9 @@ from numba import njit, prange
     W_ALIGNMENT,
     W_PATH,
     W_GOAL,
+    W_AGREEMENT,
     N_DWA_PARAMS,
-) = range(27)
+) = range(28)
 
 #: Clearance reported outside the local costmap (m): unknown space counts as free.
 FREE_CLEARANCE = 1e3
@@ -177,6 +180,8 @@ def evaluate(
     vx0: float,
     vy0: float,
     w0: float,
+    mx: float,
+    my: float,
     path: np.ndarray,
     cum: np.ndarray,
     k0: int,
@@ -194,6 +199,8 @@ def evaluate(
         field: (H, W) clearance field (m) of the local costmap, lower-left corner (fx0, fy0), cell fres.
         cx, cy: centroid estimate (m); theta: virtual heading (rad).
         vx0, vy0, w0: previous command (world frame) and ω.
+        mx, my: mean of the graph neighbours' broadcast DWA velocities (world frame), for the
+            agreement term.
         path, cum, k0, k1: reference polyline, its arc lengths and the segment window to consider.
         tx, ty: heading target (a point ahead on the path, or the goal).
         prm: DWA parameter vector.
@@ -307,6 +314,14 @@ def evaluate(
             d_front, _ = path_query(fx, fy, path, cum, k0, k1)
             c += prm[W_ALIGNMENT] * d_front / prm[PATH_SCALE] + prm[W_PATH] * d_end / prm[PATH_SCALE]
         c += prm[W_GOAL] * (g_end - g0) / reach
+        if prm[W_AGREEMENT] > 0.0:
+            ct = math.cos(theta)
+            st = math.sin(theta)
+            c += (
+                prm[W_AGREEMENT]
+                * math.sqrt((ct * bx - st * by - mx) ** 2 + (st * bx + ct * by - my) ** 2)
+                / v_max
+            )
         cost[s] = c
 
 
@@ -322,6 +337,8 @@ def choose(
     vx0: float,
     vy0: float,
     w0: float,
+    mx: float,
+    my: float,
     path: np.ndarray,
     cum: np.ndarray,
     k0: int,
@@ -340,7 +357,28 @@ def choose(
     cost = np.empty(n)
     adm = np.empty(n, dtype=np.bool_)
     evaluate(
-        samples, field, fx0, fy0, fres, cx, cy, theta, vx0, vy0, w0, path, cum, k0, k1, tx, ty, prm, cost, adm
+        samples,
+        field,
+        fx0,
+        fy0,
+        fres,
+        cx,
+        cy,
+        theta,
+        vx0,
+        vy0,
+        w0,
+        mx,
+        my,
+        path,
+        cum,
+        k0,
+        k1,
+        tx,
+        ty,
+        prm,
+        cost,
+        adm,
     )
     best = -1
     bc = np.inf
@@ -368,6 +406,7 @@ def choose_batch(
     theta: np.ndarray,
     v0: np.ndarray,
     w0: np.ndarray,
+    agree: np.ndarray,
     paths: np.ndarray,
     cums: np.ndarray,
     episode: np.ndarray,
@@ -384,6 +423,7 @@ def choose_batch(
     Args:
         fields: (R, H, W) clearance fields; origins: (R, 2) their lower-left corners.
         centroids: (R, 2) centroid estimates; theta: (R,); v0: (R, 2); w0: (R,).
+        agree: (R, 2) mean of each robot's neighbours' broadcast DWA velocities.
         paths: (E, P, 2) reference polylines (padded), cums: (E, P) their arc lengths (padding
             repeats the last value); episode: (R,) int, which path robot r follows.
         window: (R, 2) int segment window [k0, k1) of its path per robot.
@@ -405,6 +445,8 @@ def choose_batch(
             v0[r, 0],
             v0[r, 1],
             w0[r],
+            agree[r, 0],
+            agree[r, 1],
             paths[episode[r]],
             cums[episode[r]],
             window[r, 0],

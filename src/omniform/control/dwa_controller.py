@@ -15,6 +15,7 @@ goal points. ``controller.centroid`` applies to the reactive law only; DWA alway
 
 from __future__ import annotations
 
+import math
 from typing import Any
 
 import numpy as np
@@ -25,7 +26,7 @@ from omniform.control import dwa as D  # noqa: N812
 from omniform.control import params as P  # noqa: N812
 from omniform.control.dwa_costmap import build_observation_fields, costmap_cells
 from omniform.control.dwa_path import locate_batch, pad_paths, progress
-from omniform.control.reactive import formation_term
+from omniform.control.reactive import avoidance_input, formation_term, group_scale
 from omniform.planning.planner import PlannedPath
 from omniform.planning.scenario import (
     footprint_radius,
@@ -67,6 +68,7 @@ def dwa_params(scenario: Scenario, has_path: bool) -> np.ndarray:
     p[D.W_ALIGNMENT] = w.alignment
     p[D.W_PATH] = w.path
     p[D.W_GOAL] = w.goal
+    p[D.W_AGREEMENT] = w.agreement
     return p
 
 
@@ -127,6 +129,90 @@ def formation_batch(
             out[b, i, 0], out[b, i, 1] = formation_term(rel[b, i], desired_rel[i], w, nbr_cnt[i], c_f)
 
 
+@njit(cache=True, parallel=True, error_model="numpy")
+def neighbour_mean(
+    v: np.ndarray, rel_valid: np.ndarray, nbr: np.ndarray, nbr_cnt: np.ndarray, out: np.ndarray
+) -> None:
+    """Mean of the broadcast DWA velocities v (B, N, 2) of each robot's seen graph neighbours (its own
+    when it sees none). out: (B, N, 2)."""
+    for b in prange(v.shape[0]):
+        for i in range(v.shape[1]):
+            sx = 0.0
+            sy = 0.0
+            k_n = 0
+            for k in range(nbr_cnt[i]):
+                if rel_valid[b, i, k]:
+                    j = nbr[i, k]
+                    sx += v[b, j, 0]
+                    sy += v[b, j, 1]
+                    k_n += 1
+            if k_n == 0:
+                out[b, i, 0] = v[b, i, 0]
+                out[b, i, 1] = v[b, i, 1]
+            else:
+                out[b, i, 0] = sx / k_n
+                out[b, i, 1] = sy / k_n
+
+
+@njit(cache=True, parallel=True, error_model="numpy")
+def robot_push(
+    robots: np.ndarray,
+    robots_count: np.ndarray,
+    radius: float,
+    safe: float,
+    c_alpha: float,
+    active: np.ndarray,
+    out: np.ndarray,
+) -> None:
+    """Robot–robot avoidance from each robot's own view of its teammates (as in the reactive law's
+    ``fixes.robot_avoidance``): the continuous eq. 3.7 push off every body closer than ``safe``.
+
+    Args:
+        robots: (B, N, R, 2) p_i − p_j of the teammates robot i senses; robots_count: (B, N).
+        radius: body radius (m); safe: robot_safe_distance between bodies (m), 0 = off.
+        out: (B, N, 2) output.
+    """
+    for b in prange(robots.shape[0]):
+        if not active[b]:
+            continue
+        away = np.zeros((max(robots.shape[2], 1), 2))
+        for i in range(robots.shape[1]):
+            out[b, i, 0] = 0.0
+            out[b, i, 1] = 0.0
+            if safe <= 0.0:
+                continue
+            m = 0
+            for k in range(robots_count[b, i]):
+                vx = robots[b, i, k, 0]
+                vy = robots[b, i, k, 1]
+                nrm = math.sqrt(vx * vx + vy * vy)
+                gap = nrm - 2.0 * radius
+                if nrm > 1e-12 and gap <= safe:
+                    sc = max(gap, 1e-6) / nrm
+                    away[m, 0] = vx * sc
+                    away[m, 1] = vy * sc
+                    m += 1
+            out[b, i, 0], out[b, i, 1] = avoidance_input(away, m, safe, c_alpha, True, 0.0, 0.0, 0.0)
+
+
+@njit(cache=True, parallel=True, error_model="numpy")
+def combine(uf: np.ndarray, udwa: np.ndarray, max_speed: float, active: np.ndarray, out: np.ndarray) -> None:
+    """u_i = u_i^f + s·u_i^dwa (eq. 3.14) with the largest s in [0, 1] that keeps ‖u_i‖ ≤ max_speed.
+
+    Each robot plans from its own sensing, so the robots' u^dwa differ a little; if the sum were
+    clipped by the actuator as a whole, a DWA command at full speed would leave the formation term
+    no authority and the shape would shear. Scaling u^dwa first keeps the formation term intact
+    (``control.reactive.group_scale``). Shapes: uf, udwa, out (B, N, 2).
+    """
+    for b in prange(uf.shape[0]):
+        if not active[b]:
+            continue
+        for i in range(uf.shape[1]):
+            sc = group_scale(uf[b, i, 0], uf[b, i, 1], udwa[b, i, 0], udwa[b, i, 1], max_speed)
+            out[b, i, 0] = uf[b, i, 0] + sc * udwa[b, i, 0]
+            out[b, i, 1] = uf[b, i, 1] + sc * udwa[b, i, 1]
+
+
 class DWAController:
     """The DWA controller of every robot of every episode (stepper ``Controller`` protocol).
 
@@ -159,6 +245,7 @@ class DWAController:
         self.window = np.zeros((b * n, 2), dtype=np.int64)
         self.targets = np.zeros((b * n, 2))
         self.centroids = np.zeros((b, n, 2))
+        self.agree = np.zeros((b, n, 2))
         self.every = max(1, round(float(d.period) / float(c.params[P.DT])))
         self.res = float(d.costmap_resolution)
         m = costmap_cells(float(d.costmap_size), self.res)
@@ -167,6 +254,11 @@ class DWAController:
         self.occ = np.zeros((b * n, m, m), dtype=np.bool_)
         self.sq = np.zeros((b * n, m, m))
         self.lines = d.obstacle_model == "lines"
+        frames = 1 + int(float(d.obstacle_memory) / float(d.period) + 1e-9)
+        self.mem_q = np.zeros((b * n, frames, 1, 2))
+        self.mem_n = np.zeros((b * n, frames, 1, 2))
+        self.mem_cnt = np.zeros((b * n, frames), dtype=np.int64)
+        self.frame = 0
         self.episode = np.repeat(np.arange(b), n)
         self.reach = float(self.cfg.max_speed or s.actuator.max_speed) * d.horizon * d.dt
         starts = setup.starts.mean(axis=1)
@@ -198,6 +290,10 @@ class DWAController:
             paths = [straight_reference(s, starts[e]).points for e in range(b)]
         self.paths, self.cums, self.counts = pad_paths(paths)
         self.prm = dwa_params(s, self.planning)
+        self.max_speed = float(s.actuator.max_speed)
+        self.ur = np.zeros((b, n, 2))
+        self.radius = float(c.params[P.RADIUS])
+        self.robot_safe = float(c.params[P.ROBOT_SAFE])
 
     # -- planning in lidar mode: the map grows from what the robots sense
     def _replan(self, step: int, odom: Any, obs: Any, active: np.ndarray) -> None:
@@ -264,11 +360,11 @@ class DWAController:
             robots = np.repeat(active, self.n)
             cen = self.centroids.reshape(-1, 2)
             pos = odom.position.reshape(-1, 2)
-            away = obs.away.reshape(-1, obs.away.shape[2], 2)
+            self._remember(pos, obs, robots)
             build_observation_fields(
-                pos,
-                away,
-                obs.away_count.reshape(-1),
+                self.mem_q,
+                self.mem_n,
+                self.mem_cnt,
                 cen,
                 self.lines,
                 self.res,
@@ -292,6 +388,7 @@ class DWAController:
                 self.window,
                 self.targets,
             )
+            neighbour_mean(self.v_dwa.reshape(self.b, self.n, 2), obs.rel_valid, c.nbr, c.nbr_cnt, self.agree)
             D.choose_batch(
                 self.fields,
                 self.origins,
@@ -300,6 +397,7 @@ class DWAController:
                 self.theta,
                 self.v_dwa.copy(),
                 self.w_dwa.copy(),
+                self.agree.reshape(-1, 2),
                 self.paths,
                 self.cums,
                 self.episode,
@@ -314,8 +412,33 @@ class DWAController:
             self.theta[robots] += self.w_dwa[robots] * float(self.cfg.period)
             bad = (~self.ok).reshape(self.b, self.n).any(axis=1) & active
             self.no_admissible[bad] += 1
-        self.u[active] = self.uf[active] + self.v_dwa.reshape(self.b, self.n, 2)[active]
+        robot_push(
+            obs.robots,
+            obs.robots_count,
+            self.radius,
+            self.robot_safe,
+            float(c.params[P.C_ALPHA]),
+            active,
+            self.ur,
+        )
+        self.uf[active] += self.ur[active]
+        combine(self.uf, self.v_dwa.reshape(self.b, self.n, 2), self.max_speed, active, self.u)
         return self.u, self.omega
+
+    def _remember(self, pos: np.ndarray, obs: Any, robots: np.ndarray) -> None:
+        """Store this decision's observation (world points, normals) in each robot's memory ring."""
+        m = obs.away.shape[2]
+        if self.mem_q.shape[2] < m:
+            grow = m - self.mem_q.shape[2]
+            pad = ((0, 0), (0, 0), (0, grow), (0, 0))
+            self.mem_q = np.pad(self.mem_q, pad)
+            self.mem_n = np.pad(self.mem_n, pad)
+        f = self.frame % self.mem_q.shape[1]
+        self.frame += 1
+        away = obs.away.reshape(-1, m, 2)
+        self.mem_q[robots, f, :m] = pos[robots, None, :] - away[robots]
+        self.mem_n[robots, f, :m] = away[robots]
+        self.mem_cnt[robots, f] = obs.away_count.reshape(-1)[robots]
 
     def _advance_goal_progress(self, active: np.ndarray) -> None:
         """Each robot's progress along the scenario's goal polyline, from its own centroid estimate."""

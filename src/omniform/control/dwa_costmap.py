@@ -102,10 +102,9 @@ def build_fields(
 
 
 @njit(cache=True, error_model="numpy")
-def mark_observation(
-    px: float,
-    py: float,
-    away: np.ndarray,
+def mark_points(
+    q: np.ndarray,
+    normal: np.ndarray,
     count: int,
     lines: bool,
     x0: float,
@@ -113,11 +112,11 @@ def mark_observation(
     res: float,
     occ: np.ndarray,
 ) -> int:
-    """Mark a robot's obstacle observation in its costmap; returns the number of marked samples.
+    """Mark obstacle points in a costmap; returns the number of marked samples.
 
     Args:
-        px, py: the robot's own position (odometry).
-        away: (M, 2) vectors p_i − q to the sensed obstacle points q (first ``count`` rows).
+        q: (M, 2) obstacle points in world coordinates (first ``count`` rows).
+        normal: (M, 2) for each point the vector p_i − q from it to the robot that sensed it.
         lines: mark each point's support line instead of the point. For the closest point q of a
             convex obstacle (circle, convex polygon, wall segment) the whole obstacle satisfies
             (x − q)·(p_i − q) ≤ 0, so the line through q normal to p_i − q bounds it: the map
@@ -129,9 +128,9 @@ def mark_observation(
     n_line = int(span / (0.5 * res)) + 1
     marked = 0
     for m in range(count):
-        qx = px - away[m, 0]
-        qy = py - away[m, 1]
-        nrm = math.sqrt(away[m, 0] ** 2 + away[m, 1] ** 2)
+        qx = q[m, 0]
+        qy = q[m, 1]
+        nrm = math.sqrt(normal[m, 0] ** 2 + normal[m, 1] ** 2)
         if not lines or nrm < 1e-12:
             c = math.floor((qx - x0) / res)
             r = math.floor((qy - y0) / res)
@@ -139,13 +138,11 @@ def mark_observation(
                 occ[r, c] = True
                 marked += 1
             continue
-        tx = -away[m, 1] / nrm
-        ty = away[m, 0] / nrm
+        tx = -normal[m, 1] / nrm
+        ty = normal[m, 0] / nrm
         for k in range(-n_line, n_line + 1):
-            sx = qx + tx * k * 0.5 * res
-            sy = qy + ty * k * 0.5 * res
-            c = math.floor((sx - x0) / res)
-            r = math.floor((sy - y0) / res)
+            c = math.floor((qx + tx * k * 0.5 * res - x0) / res)
+            r = math.floor((qy + ty * k * 0.5 * res - y0) / res)
             if 0 <= r < h and 0 <= c < w:
                 occ[r, c] = True
                 marked += 1
@@ -154,8 +151,8 @@ def mark_observation(
 
 @njit(cache=True, parallel=True, error_model="numpy")
 def build_observation_fields(
-    position: np.ndarray,
-    away: np.ndarray,
+    q: np.ndarray,
+    normal: np.ndarray,
     counts: np.ndarray,
     centroids: np.ndarray,
     lines: bool,
@@ -166,16 +163,18 @@ def build_observation_fields(
     occ: np.ndarray,
     sq: np.ndarray,
 ) -> None:
-    """Every active robot's costmap from its own observation, centred on its centroid estimate.
+    """Every active robot's costmap from its own remembered observations, centred on its centroid
+    estimate.
 
     Args:
-        position: (R, 2) own positions; away: (R, M, 2) and counts: (R,) the observations.
+        q: (R, F, M, 2) obstacle points in world coordinates of the robot's last F observations;
+            normal: (R, F, M, 2) their vectors to the robot at the time; counts: (R, F) valid rows.
         centroids: (R, 2) centroid estimates; active: (R,) bool.
         origins: (R, 2), fields: (R, H, W) outputs; occ, sq: (R, H, W) scratch.
     """
     n = fields.shape[1]
     margin = math.sqrt(2.0) * res
-    for r in prange(position.shape[0]):
+    for r in prange(q.shape[0]):
         if not active[r]:
             continue
         x0, y0 = costmap_origin(centroids[r, 0], centroids[r, 1], n, res)
@@ -183,7 +182,9 @@ def build_observation_fields(
         origins[r, 1] = y0
         o = occ[r]
         o[:, :] = False
-        marked = mark_observation(position[r, 0], position[r, 1], away[r], counts[r], lines, x0, y0, res, o)
+        marked = 0
+        for fr in range(q.shape[1]):
+            marked += mark_points(q[r, fr], normal[r, fr], counts[r, fr], lines, x0, y0, res, o)
         f = fields[r]
         if marked == 0:
             f[:, :] = FREE_CLEARANCE
