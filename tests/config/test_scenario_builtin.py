@@ -10,7 +10,32 @@ import pytest
 from omniform.config import list_builtin, load_scenario, scenario_hash, scenario_to_yaml
 from omniform.config.loader import builtin_names, parse_yaml, scenario_from_dict
 
-EXPECTED = ["hexagon-field", "moving-crossing", "thesis-numerical", "wall-gap"]
+EXPECTED = [
+    "crossing",
+    "dense",
+    "doorway",
+    "exp1-square",
+    "exp2-two-obstacles",
+    "exp3-corridor",
+    "exp4-narrow-corridor",
+    "hexagon-field",
+    "maze",
+    "moving-crossing",
+    "thesis-numerical",
+    "u-trap",
+    "wall-gap",
+]
+NEXUS = [
+    "crossing",
+    "dense",
+    "doorway",
+    "exp1-square",
+    "exp2-two-obstacles",
+    "exp3-corridor",
+    "exp4-narrow-corridor",
+    "maze",
+    "u-trap",
+]
 
 
 def test_list_builtin_sorted_with_descriptions() -> None:
@@ -77,3 +102,58 @@ def test_wall_gap_is_centred_3m() -> None:
     ends = sorted(min(o.segment.from_[1], o.segment.to[1], key=abs) for o in s.world.obstacles if o.segment)
     assert ends == [-1.5, 1.5]
     assert all(o.segment.from_[0] == o.segment.to[0] == 6 for o in s.world.obstacles if o.segment)
+
+
+@pytest.mark.parametrize("name", NEXUS)
+def test_nexus_worlds_use_the_thesis_formation_and_limits(name: str) -> None:
+    """SPEC §6: 4 robots in the 0.8 m square, cycle graph, the thesis' velocity profile; a body disc
+    that covers the 0.425 x 0.375 m Nexus base."""
+    s = load_scenario(name)
+    assert s.n_robots == 4
+    p = s.formation.positions
+    assert [math.dist(p[i], p[(i + 1) % 4]) for i in range(4)] == pytest.approx([0.8] * 4)
+    assert math.dist(p[0], p[2]) == pytest.approx(0.8 * math.sqrt(2))
+    assert sorted(tuple(sorted(e)) for e in s.formation.edge_list()) == [(0, 1), (0, 3), (1, 2), (2, 3)]
+    assert s.robots.radius >= math.hypot(0.425 / 2, 0.375 / 2)
+    a = s.actuator
+    assert (a.max_speed, a.max_accel, a.deadzone, a.min_speed) == (0.7, 1.0, 0.03, 0.1)
+    # the bodies of neighbours do not trigger robot-robot avoidance while in formation
+    assert 0.8 - 2 * s.robots.radius > s.controller.robot_safe_distance
+
+
+def test_exp1_drives_the_boundary_of_a_2m_square() -> None:
+    s = load_scenario("exp1-square")
+    assert not s.world.obstacles
+    w = s.goal.waypoints
+    assert w is not None and w[0] == w[-1] == (0, 0)
+    legs = [math.dist(w[k], w[k + 1]) for k in range(len(w) - 1)]
+    assert legs == pytest.approx([2.0, 2.0, 2.0, 2.0])
+
+
+def test_exp4_corridor_is_2m_wide_and_cannot_be_bypassed() -> None:
+    s = load_scenario("exp4-narrow-corridor")
+    boxes = [o.polygon for o in s.world.obstacles if o.polygon is not None]
+    inner = sorted({min(abs(v[1]) for v in b) for b in boxes})
+    assert inner == [1.0]  # every box starts 1 m from the centre line: a 2 m corridor
+    # walls from the corridor mouth out to |y| = 6 close the way around it
+    walls = [o.segment for o in s.world.obstacles if o.segment is not None]
+    assert sorted(max(abs(w.from_[1]), abs(w.to[1])) for w in walls) == [6, 6]
+
+
+def test_doorway_is_a_2m_gap() -> None:
+    s = load_scenario("doorway")
+    ends = sorted(
+        min((o.segment.from_[1], o.segment.to[1]), key=lambda y: abs(y - 0.3))
+        for o in s.world.obstacles
+        if o.segment
+    )
+    assert ends[1] - ends[0] == pytest.approx(2.0)
+
+
+def test_crossing_obstacles_move_across_the_path() -> None:
+    s = load_scenario("crossing")
+    assert len(s.world.obstacles) == 3 and all(o.is_moving for o in s.world.obstacles)
+    for o in s.world.obstacles:
+        assert o.motion is not None and o.motion.waypoints is not None
+        ys = [y for _, y in o.motion.waypoints]
+        assert min(ys) < 0 < max(ys)

@@ -20,9 +20,18 @@ import math
 from collections.abc import Sequence
 from typing import Any, Literal
 
-from pydantic import BaseModel, ConfigDict, Field, field_validator, model_serializer, model_validator
+from pydantic import (
+    BaseModel,
+    ConfigDict,
+    Field,
+    PrivateAttr,
+    field_validator,
+    model_serializer,
+    model_validator,
+)
 
 from .common import MODEL_CONFIG, Bool, Num, Point, fmt_point, problem
+from .random_obstacles import RandomObstaclesConfig
 
 
 class CircleShape(BaseModel):
@@ -243,10 +252,42 @@ class ObstacleConfig(BaseModel):
 
 
 class WorldConfig(BaseModel):
-    """The world: a list of obstacles (scenario key ``world``)."""
+    """The world: a list of obstacles (scenario key ``world``), optionally plus a random field.
+
+    With ``random_obstacles`` the validated scenario's ``obstacles`` holds the explicit obstacles
+    followed by the generated circles (see ``random_obstacles.py``); dumping drops the generated
+    ones again, since the ``random_obstacles`` key reproduces them.
+    """
 
     model_config = MODEL_CONFIG
 
     obstacles: list[ObstacleConfig] = Field(
         default_factory=list, description="Obstacles (see ObstacleConfig). Default: none."
     )
+    random_obstacles: RandomObstaclesConfig | None = Field(
+        default=None,
+        description="A seeded random field of circles (see RandomObstaclesConfig). Default: none.",
+    )
+    _generated: int = PrivateAttr(default=0)
+
+    @property
+    def generated_count(self) -> int:
+        """How many of ``obstacles`` (the last ones) were generated from ``random_obstacles``."""
+        return self._generated
+
+    def with_generated(self, circles: Sequence[tuple[tuple[float, float], float]]) -> WorldConfig:
+        """A copy with ``circles`` ``((x, y), r)`` appended as generated obstacles."""
+        extra = [ObstacleConfig(circle=CircleShape(center=c, radius=r)) for c, r in circles]
+        world = self.model_copy(update={"obstacles": [*self.obstacles, *extra]})
+        world._generated = self._generated + len(extra)
+        return world
+
+    @model_serializer(mode="wrap")
+    def _drop_generated(self, handler: Any) -> Any:
+        data = handler(self)
+        if isinstance(data, dict):
+            if self._generated:
+                data["obstacles"] = data["obstacles"][: len(self.obstacles) - self._generated]
+            if data.get("random_obstacles") is None:
+                data.pop("random_obstacles", None)
+        return data

@@ -21,6 +21,7 @@ from .models import (
 )
 from .obstacles import WorldConfig
 from .planning import PlanningConfig
+from .random_obstacles import generate_circles
 
 Str = Annotated[str, Strict()]
 
@@ -74,6 +75,26 @@ class Scenario(BaseModel):
     def summary(self) -> str:
         """First line of the description (or the empty string)."""
         return self.description.strip().splitlines()[0].strip() if self.description.strip() else ""
+
+    @model_validator(mode="after")
+    def _expand_random_obstacles(self) -> Scenario:
+        spec = self.world.random_obstacles
+        if spec is None or self.world.generated_count:
+            return self
+        explicit = self.world.obstacles
+
+        def to_explicit(p: tuple[float, float]) -> float:
+            return min((o.signed_distance(p) for o in explicit), default=float("inf"))
+
+        try:
+            circles = generate_circles(
+                spec, self.robots.start, self.robots.radius, self.goal.points, to_explicit
+            )
+        except ValueError as err:
+            raise problems([("world.random_obstacles", str(err))]) from None
+        # the model is frozen; the expanded world replaces the one read from the file
+        object.__setattr__(self, "world", self.world.with_generated(circles))
+        return self
 
     @model_validator(mode="after")
     def _cross_checks(self) -> Scenario:
