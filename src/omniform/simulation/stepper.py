@@ -175,9 +175,13 @@ Factory = Callable[[Setup], Any]
 _REGISTRY: dict[str, dict[str, str | Factory]] = {
     "sensing": {
         "ideal": "omniform.simulation.stepper:IdealSensing",
+        "lidar": "omniform.perception.sensing:LidarSensing",
         "mujoco-lidar": "omniform.simulation.mujoco.sensing:MujocoLidarSensing",
     },
-    "controller": {"reactive": "omniform.simulation.stepper:ReactiveController"},
+    "controller": {
+        "reactive": "omniform.simulation.stepper:ReactiveController",
+        "dwa": "omniform.control.dwa_controller:DWAController",
+    },
     "plant": {
         "batch": "omniform.simulation.stepper:KinematicPlant",
         "mujoco": "omniform.simulation.mujoco.plant:MujocoPlant",
