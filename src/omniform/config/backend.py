@@ -80,10 +80,11 @@ class MujocoConfig(BaseModel):
         default=20.0, gt=0, description="Velocity servo gain of the yaw actuator (N·m·s/rad); default 20."
     )
     torque_limit: Num = Field(default=10.0, gt=0, description="Yaw torque limit (N·m); default 10.")
-    rolling_resistance: Num = Field(
-        default=2.0,
+    wheel_damping: Num = Field(
+        default=5.0,
         ge=0,
-        description="Dry friction of the wheels on the x/y motion (N, joint frictionloss); default 2.",
+        description="Viscous resistance of the wheels on the x/y motion (N·s/m, joint damping); with the "
+        "servo it costs servo_gain / (servo_gain + wheel_damping) of the set speed; default 5 (0.5 %).",
     )
     friction: Num = Field(
         default=0.5, ge=0, description="Sliding friction coefficient of body–obstacle contacts; default 0.5."

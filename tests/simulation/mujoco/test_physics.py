@@ -33,7 +33,7 @@ def test_commanded_half_metre_per_second_for_two_seconds_moves_one_metre(two_rob
 
 def test_the_force_limit_bounds_the_acceleration():
     # 20 kg and 40 N: at most 2 m/s², so 1 m/s takes 0.5 s; after 0.25 s the speed is ≤ 0.5 m/s
-    s = mujoco_scenario(mujoco={"force_limit": 40.0, "rolling_resistance": 0.0})
+    s = mujoco_scenario(mujoco={"force_limit": 40.0, "wheel_damping": 0.0})
     ph = _run(s, [1.0, 0.0], 0.25)
     assert ph.velocity[0, 0, 0] == pytest.approx(0.5, abs=0.02)
     ph = _run(s, [1.0, 0.0], 1.0)

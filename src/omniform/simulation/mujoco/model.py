@@ -12,12 +12,13 @@ What is built (SPEC §2, thesis §4.2):
   simulator moves along :meth:`omniform.world.world.World.offsets`;
 * each robot a rigid box of ``mujoco.body_size`` and ``mujoco.body_mass`` on three joints (slide x,
   slide y, hinge yaw, so the slides stay world-aligned and ``qpos`` is the world pose), driven by
-  force-limited velocity servos, with dry friction (``rolling_resistance``) on the slides, four
+  force-limited velocity servos, with viscous wheel resistance (``wheel_damping``) on the slides, four
   wheels for the picture and the lidar shroud (a cylinder of ``sensing`` shroud radius) on top.
 
 Geom groups: 0 drawing only, 1 what the lidar sees (obstacles, wall planes, shrouds), 2 contact only
-(chassis, wall boxes). Contact bits: robots collide with obstacles and with each other, obstacles
-never with each other.
+(chassis, wall boxes). Contacts: robots collide with each other through the contact bits, and with
+each obstacle through an explicit contact pair whose gap (:data:`CLEARANCE_RANGE`) makes MuJoCo report
+the chassis–obstacle distance before they touch; obstacles never collide with each other.
 """
 
 from __future__ import annotations
@@ -35,8 +36,9 @@ __all__ = [
     "CLEARANCE_RANGE", "LIDAR_GROUPS", "MujocoScene", "build_scene", "lidar_shroud_radius", "scene_xml",
 ]
 
-#: Chassis contact gap (m): MuJoCo (≥ 3.9) reports geoms nearer than margin + gap as contacts but
-#: makes forces only below the margin (0), so the collision detector measures the body clearances.
+#: Gap of the robot–obstacle contact pairs (m): MuJoCo (≥ 3.9) reports pairs nearer than margin + gap
+#: as contacts but makes forces only below the margin (0), so the collision detector measures the
+#: chassis–obstacle clearance whenever it is below this.
 CLEARANCE_RANGE = 1.0
 
 #: ``geomgroup`` mask for ray casts: only group 1 (obstacles, wall planes, shrouds).
@@ -103,7 +105,7 @@ def _f(*xs: float) -> str:
 def _obstacle_xml(k: int, obs: dict, height: float, thickness: float, moving: bool) -> tuple[str, str, tuple]:
     """(geoms, mesh asset, reference point) of obstacle k; coordinates relative to the reference."""
     rgba = _MOVING_RGBA if moving else _OBSTACLE_RGBA
-    contact = 'contype="2" conaffinity="0"'
+    contact = 'contype="0" conaffinity="0"'  # robot contacts come from explicit pairs
     if obs.get("circle") is not None:
         c = obs["circle"]
         ref = (float(c["center"][0]), float(c["center"][1]))
@@ -146,7 +148,7 @@ def _robot_xml(
     sh = float(cfg.shroud_height)
     z = GROUND_CLEARANCE + h / 2
     rgba = _ROBOT_RGBA[i % len(_ROBOT_RGBA)]
-    slide = f'frictionloss="{float(cfg.rolling_resistance):.6g}"'
+    slide = f'damping="{float(cfg.wheel_damping):.6g}"'
     # wheel centres: l_x + l_y = wheel_span with l_x/l_y in the ratio of the chassis sides
     lx = wheel_span * length / (length + width)
     ly = wheel_span - lx
@@ -161,8 +163,7 @@ def _robot_xml(
         f'<joint name="robot{i}_y" type="slide" axis="0 1 0" {slide}/>'
         f'<joint name="robot{i}_yaw" type="hinge" axis="0 0 1"/>'
         f'<geom name="robot{i}_chassis" type="box" size="{_f(length / 2, width / 2, h / 2)}" '
-        f'mass="{float(cfg.body_mass):.6g}" group="2" contype="1" conaffinity="3" '
-        f'margin="0" gap="{CLEARANCE_RANGE:.6g}" '
+        f'mass="{float(cfg.body_mass):.6g}" group="2" contype="1" conaffinity="1" '
         f'friction="{float(cfg.friction):.6g} 0.005 0.0001" rgba="{rgba} 1"/>'
         f'<geom name="robot{i}_front" type="box" size="0.04 0.04 0.005" '
         f'pos="{_f(length / 2 - 0.05, 0, h / 2)}" '
@@ -222,6 +223,10 @@ def scene_xml(scenario: Any, start: np.ndarray | None = None) -> str:
         kw, tq = float(cfg.yaw_servo_gain), float(cfg.torque_limit)
         acts.append(f'<velocity name="robot{i}_wz" joint="robot{i}_yaw" kv="{kw:.6g}" '
                     f'forcerange="{_f(-tq, tq)}" forcelimited="true"/>')
+    fr = float(cfg.friction)
+    pairs = [f'<pair geom1="robot{i}_chassis" geom2="obs{k}" margin="0" gap="{CLEARANCE_RANGE:.6g}" '
+             f'condim="3" friction="{_f(fr, fr, 0.005, 0.0001, 0.0001)}"/>'
+             for i in range(len(p0)) for k in range(len(scenario.world.obstacles))]
     lo, hi = scene_extent(scenario, p0)
     span = float(max(hi - lo) + 5.0)  # wider than any camera view of the scene
     return (
@@ -237,6 +242,7 @@ def scene_xml(scenario: Any, start: np.ndarray | None = None) -> str:
         f'<geom name="floor" type="plane" size="{_f(span, span, 0.1)}" pos="{_f(*(lo + hi) / 2, 0)}" '
         f'material="grid" group="0" contype="0" conaffinity="0"/>'
         f'{"".join(world)}{"".join(robots)}</worldbody>'
+        f'<contact>{"".join(pairs)}</contact>'
         f'<actuator>{"".join(acts)}</actuator>'
         f'<keyframe><key name="start" qpos="{" ".join(qpos0)}"/></keyframe>'
         f"</mujoco>"

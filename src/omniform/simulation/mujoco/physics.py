@@ -7,10 +7,11 @@ bodies placed at :meth:`omniform.world.world.World.offsets` of each physics step
 
 A collision is a physical event: a contact between a robot's chassis and an obstacle or another
 robot's chassis with penetration (MuJoCo contact distance < 0), found in ``mjData.contact`` after
-every physics step. The first one per episode (time, robot, what it hit, where) is kept. The chassis
-carry a contact gap of :data:`~omniform.simulation.mujoco.model.CLEARANCE_RANGE` (margin 0), so MuJoCo
-also reports, without forces, every obstacle or chassis nearer than that: the least such distance is
-the body clearance (separation) of the episode.
+every physics step. The first one per episode (time, robot, what it hit, where) is kept. The
+robot–obstacle contact pairs carry a gap of :data:`~omniform.simulation.mujoco.model.CLEARANCE_RANGE`
+(margin 0), so MuJoCo also reports, without forces, every obstacle nearer than that to a chassis:
+the least such distance is the body clearance of the episode (chassis to chassis is only reported
+on contact, as a collision).
 """
 
 from __future__ import annotations
@@ -22,7 +23,7 @@ import mujoco
 import numpy as np
 from numba import njit
 
-from omniform.simulation.mujoco.model import CLEARANCE_RANGE, MujocoScene, build_scene
+from omniform.simulation.mujoco.model import MujocoScene, build_scene
 from omniform.world.world import World
 
 __all__ = ["Collision", "MujocoPhysics"]
@@ -54,13 +55,11 @@ class Collision:
 
 @njit(cache=True, error_model="numpy")
 def _scan_contacts(
-    geom: np.ndarray, dist: np.ndarray, robot_of_geom: np.ndarray, obstacle_of_geom: np.ndarray, reach: float
-) -> tuple[float, float, int]:
-    """(least chassis–obstacle distance, least chassis–chassis distance, index of the deepest
-    penetrating robot contact or −1) over the contacts (``geom`` (ncon, 2), ``dist`` (ncon,));
-    distances beyond ``reach`` count as inf (a chassis pair sums both gaps)."""
+    geom: np.ndarray, dist: np.ndarray, robot_of_geom: np.ndarray, obstacle_of_geom: np.ndarray
+) -> tuple[float, int]:
+    """(least chassis–obstacle distance, index of the deepest penetrating robot contact or −1) over
+    the contacts (``geom`` (ncon, 2), ``dist`` (ncon,))."""
     clear = np.inf
-    sep = np.inf
     deepest = 0.0
     hit = -1
     for c in range(dist.shape[0]):
@@ -68,19 +67,17 @@ def _scan_contacts(
         g2 = geom[c, 1]
         r1 = robot_of_geom[g1]
         r2 = robot_of_geom[g2]
-        dc = dist[c]
-        if r1 >= 0 and r2 >= 0:
-            if dc < reach:
-                sep = min(sep, dc)
-        elif (r1 >= 0 and obstacle_of_geom[g2] >= 0) or (r2 >= 0 and obstacle_of_geom[g1] >= 0):
-            if dc < reach:
-                clear = min(clear, dc)
-        else:
+        if r1 < 0 and r2 < 0:
             continue
+        dc = dist[c]
+        if (r1 >= 0 and obstacle_of_geom[g2] >= 0) or (r2 >= 0 and obstacle_of_geom[g1] >= 0):
+            clear = min(clear, dc)
+        elif r1 < 0 or r2 < 0:
+            continue  # a robot against something that is neither an obstacle nor a robot
         if dc < deepest:
             deepest = dc
             hit = c
-    return clear, sep, hit
+    return clear, hit
 
 
 class MujocoPhysics:
@@ -131,10 +128,9 @@ class MujocoPhysics:
         self.contact = np.zeros(B, dtype=bool)
         self.contact_steps = np.zeros(B, dtype=np.int64)
         self.collisions: list[Collision | None] = [None] * B
-        # least chassis–obstacle and chassis–chassis distances seen (m), measured from the contacts
-        # MuJoCo reports within the chassis' margin (inactive until they touch); inf = never that close
+        # least chassis–obstacle distance seen (m), from the gap contacts (no force until they
+        # touch); inf = no obstacle ever within CLEARANCE_RANGE
         self.body_clearance = np.full(B, np.inf)
-        self.body_separation = np.full(B, np.inf)
         odo = scenario.mujoco.odometry
         self._odo = odo if odo.noisy else None
         self._rng = [np.random.default_rng([int(s), 0x0D0]) for s in np.asarray(seeds).reshape(-1)]
@@ -193,10 +189,8 @@ class MujocoPhysics:
     def _contacts(self, b: int, d: mujoco.MjData, t: float) -> None:
         sc = self.scene
         con = d.contact
-        clear, sep, c = _scan_contacts(con.geom, con.dist, sc.robot_of_geom, sc.obstacle_of_geom,
-                                       CLEARANCE_RANGE)
+        clear, c = _scan_contacts(con.geom, con.dist, sc.robot_of_geom, sc.obstacle_of_geom)
         self.body_clearance[b] = min(self.body_clearance[b], clear)
-        self.body_separation[b] = min(self.body_separation[b], sep)
         if c < 0:
             return
         self.contact[b] = True

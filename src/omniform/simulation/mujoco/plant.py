@@ -94,11 +94,10 @@ class MujocoPlant:
     def episode_extras(self, b: int) -> dict[str, Any]:
         ph = self.physics
         c = ph.collisions[b]
-        clear, sep = float(ph.body_clearance[b]), float(ph.body_separation[b])
+        clear = float(ph.body_clearance[b])
         return {
             "backend": "mujoco",
             "contact": None if c is None else c.as_dict(),
             "contact_time_s": round(float(ph.contact_steps[b]) * ph.h, 4),
             "body_clearance": round(clear, 4) if np.isfinite(clear) else None,
-            "body_separation": round(sep, 4) if np.isfinite(sep) else None,
         }
