@@ -22,7 +22,7 @@ from numba import njit
 from omniform.control import params as P  # noqa: N812
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, inline="always", error_model="numpy")
 def formation_term(
     rel: np.ndarray, desired_rel: np.ndarray, w: np.ndarray, count: int, c_f: float
 ) -> tuple[float, float]:
@@ -43,7 +43,7 @@ def formation_term(
     return c_f * ux, c_f * uy
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, inline="always", error_model="numpy")
 def avoidance_input(
     away: np.ndarray,
     count: int,
@@ -98,7 +98,7 @@ def avoidance_input(
     return c_alpha * ax, c_alpha * ay
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, inline="always", error_model="numpy")
 def zeta_rate(
     zx: float,
     zy: float,
@@ -211,7 +211,7 @@ def centroid_estimate(
     return px + qx, py + qy
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, inline="always", error_model="numpy")
 def body_gaps(vectors: np.ndarray, count: int, inflate: float, limit: float, out: np.ndarray) -> int:
     """Rows of ``vectors`` (p_i − q) whose gap ‖v‖ − ``inflate`` is within ``limit``, shortened by
     ``inflate`` (floored at 1 µm), written to ``out``; returns how many.
@@ -276,7 +276,7 @@ def combine_command(
     return vx + gs * gx, vy + gs * gy
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, inline="always", error_model="numpy")
 def reactive_command(
     rel: np.ndarray,
     desired_rel: np.ndarray,

@@ -15,6 +15,7 @@ from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
+import numba
 import numpy as np
 
 from omniform.config import Scenario
@@ -152,31 +153,33 @@ def _run_kernel(
     w = c.world
     for lo in range(0, b_total, chunk):
         hi = min(b_total, lo + chunk)
-        K.simulate_batch(
-            starts[lo:hi],
-            c.desired,
-            c.desired_rel,
-            c.nbr,
-            c.nbr_w,
-            c.nbr_cnt,
-            w.kinds,
-            w.circles,
-            w.segments,
-            w.seg_range,
-            c.offsets,
-            c.ref_path,
-            c.ref_cum,
-            c.params,
-            c.n_steps,
-            c.log_every,
-            slot[lo:hi],
-            metrics[lo:hi],
-            path_len[lo:hi],
-            dist_err[lo:hi],
-            log,
-            log_zeta,
-            log_ref,
-        )
+        # episodes end at different times: small chunks keep both threads busy to the end
+        with numba.parallel_chunksize(4):
+            K.simulate_batch(
+                starts[lo:hi],
+                c.desired,
+                c.desired_rel,
+                c.nbr,
+                c.nbr_w,
+                c.nbr_cnt,
+                w.kinds,
+                w.circles,
+                w.segments,
+                w.seg_range,
+                c.offsets,
+                c.ref_path,
+                c.ref_cum,
+                c.params,
+                c.n_steps,
+                c.log_every,
+                slot[lo:hi],
+                metrics[lo:hi],
+                path_len[lo:hi],
+                dist_err[lo:hi],
+                log,
+                log_zeta,
+                log_ref,
+            )
         if progress is not None:
             progress(hi - lo)
     return metrics, path_len, dist_err, log, log_zeta, log_ref

@@ -52,7 +52,7 @@ def closest_on_circle(px: float, py: float, cx: float, cy: float, r: float) -> t
     return cx + r * vx / n, cy + r * vy / n, n - r
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, inline="always", error_model="numpy")
 def closest_on_chain(
     px: float, py: float, segs: np.ndarray, start: int, stop: int, ox: float, oy: float
 ) -> tuple[float, float, float]:
@@ -75,7 +75,7 @@ def closest_on_chain(
     return bx, by, best
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, inline="always", error_model="numpy")
 def inside_convex(
     px: float, py: float, segs: np.ndarray, start: int, stop: int, ox: float, oy: float
 ) -> bool:
@@ -94,7 +94,7 @@ def inside_convex(
     return True
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, inline="always", error_model="numpy")
 def closest_on_obstacle(
     px: float,
     py: float,
@@ -122,7 +122,7 @@ def closest_on_obstacle(
     return qx, qy, d
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, inline="always", error_model="numpy")
 def segments_cross(
     ax: float, ay: float, bx: float, by: float, cx: float, cy: float, dx: float, dy: float
 ) -> bool:
