@@ -191,3 +191,18 @@ def test_window_samples() -> None:
     slow = D.make_samples(0.0, 0.05, 0.0, 0.0, prm)
     assert np.any(np.all(slow[:, :2] == 0.0, axis=1))
     assert len(s) <= 10 * 10 * 10 + 2 * 10
+
+
+def test_progress_follows_a_path_that_returns_to_its_start() -> None:
+    """Waypoints around a square back to the start: the progress moves along, never jumps ahead."""
+    from omniform.control.dwa_path import progress
+
+    path = np.array([[0.01, 0.0], [0.0, 0.0], [2.0, 0.0], [2.0, 2.0], [0.0, 2.0], [0.0, 0.0]])
+    cum = np.concatenate([[0.0], np.cumsum(np.hypot(*np.diff(path, axis=0).T))])
+    s = 0.0
+    for x in np.linspace(0.0, 1.0, 50):
+        s = progress(path, cum, len(path), x, 0.01, s, 2.0)
+        assert s == pytest.approx(cum[1] + x, abs=0.02)
+    for y in np.linspace(0.0, 2.0, 50):
+        s = progress(path, cum, len(path), 2.0, y, s, 2.0)
+        assert s == pytest.approx(cum[2] + y, abs=0.02)

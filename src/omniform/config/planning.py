@@ -102,8 +102,10 @@ class DWAConfig(BaseModel):
 
     samples: tuple[Int, Int, Int] = Field(
         default=(10, 10, 10),
-        description="Velocity samples per axis [n_vx, n_vy, n_omega] across the dynamic window; "
-        "default [10, 10, 10] = 1000 samples (plus the stop sample when it is reachable).",
+        description="Lattice of velocity samples [n_vx, n_vy, n_omega] over the dynamic window: n_vx x "
+        "n_vy points across the square around the current velocity, of which those inside the window "
+        "disc (about 61 of 100) and the speed limit are kept, each with n_omega turn rates, plus the "
+        "current velocity and (when reachable) the stop; default [10, 10, 10] = 610 + 20 samples.",
     )
     horizon: Int = Field(default=20, ge=1, description="Rollout steps; default 20.")
     dt: Num = Field(default=0.1, gt=0, description="Rollout step (s); default 0.1 (2 s horizon).")
@@ -154,6 +156,13 @@ class DWAConfig(BaseModel):
         description="How long a robot keeps the obstacle points it sensed at earlier decisions in its "
         "costmap (s), placed by its own odometry, so a teammate that hides an obstacle for a moment "
         "does not erase it; default 1 (0 = the current observation only).",
+    )
+    obstacle_prediction: Num = Field(
+        default=2.0,
+        ge=0,
+        description="Look-ahead for moving obstacles (s): a sensed point that came toward the robot since "
+        "the last decision (speed along its normal) is swept that far ahead in the costmap; static "
+        "obstacles do not move along their normal; default 2 (0 = treat every obstacle as static).",
     )
     clearance_max: Num = Field(
         default=1.0, gt=0, description="Clearance beyond which the clearance term is 0 (m); default 1."

@@ -258,6 +258,7 @@ class DWAController:
         self.mem_q = np.zeros((b * n, frames, 1, 2))
         self.mem_n = np.zeros((b * n, frames, 1, 2))
         self.mem_cnt = np.zeros((b * n, frames), dtype=np.int64)
+        self.mem_shift = np.zeros((b * n, frames, 1))
         self.frame = 0
         self.episode = np.repeat(np.arange(b), n)
         self.reach = float(self.cfg.max_speed or s.actuator.max_speed) * d.horizon * d.dt
@@ -364,6 +365,7 @@ class DWAController:
             build_observation_fields(
                 self.mem_q,
                 self.mem_n,
+                self.mem_shift,
                 self.mem_cnt,
                 cen,
                 self.lines,
@@ -426,19 +428,45 @@ class DWAController:
         return self.u, self.omega
 
     def _remember(self, pos: np.ndarray, obs: Any, robots: np.ndarray) -> None:
-        """Store this decision's observation (world points, normals) in each robot's memory ring."""
+        """Store this decision's observation in each robot's memory ring: world points, their normals
+        (toward the robot) and the predicted approach of each point (moving obstacles).
+
+        A point's approach speed is its displacement along its normal since the previous decision
+        (matched to the nearest previous point): the closest point of a static convex obstacle only
+        slides along the boundary, a moving obstacle's comes toward (or away from) the robot.
+        """
         m = obs.away.shape[2]
         if self.mem_q.shape[2] < m:
-            grow = m - self.mem_q.shape[2]
-            pad = ((0, 0), (0, 0), (0, grow), (0, 0))
+            pad = ((0, 0), (0, 0), (0, m - self.mem_q.shape[2]), (0, 0))
             self.mem_q = np.pad(self.mem_q, pad)
             self.mem_n = np.pad(self.mem_n, pad)
-        f = self.frame % self.mem_q.shape[1]
+            self.mem_shift = np.pad(self.mem_shift, pad[:3])
+        frames = self.mem_q.shape[1]
+        f = self.frame % frames
+        prev = (self.frame - 1) % frames
+        first = self.frame == 0
         self.frame += 1
         away = obs.away.reshape(-1, m, 2)
-        self.mem_q[robots, f, :m] = pos[robots, None, :] - away[robots]
+        cnt = obs.away_count.reshape(-1)
+        q = pos[:, None, :] - away
+        shift = np.zeros(q.shape[:2])
+        tau = float(self.cfg.obstacle_prediction)
+        if tau > 0 and not first:
+            qp = self.mem_q[:, prev, :m]
+            valid_p = np.arange(m)[None, :] < self.mem_cnt[:, prev, None]
+            d = np.linalg.norm(q[:, :, None, :] - qp[:, None, :, :], axis=-1)
+            d = np.where(valid_p[:, None, :], d, np.inf)
+            k = d.argmin(axis=2)
+            near = np.take_along_axis(d, k[:, :, None], axis=2)[..., 0] < 0.5
+            moved = q - np.take_along_axis(qp, k[:, :, None].repeat(2, axis=2), axis=1)
+            nrm = np.maximum(np.linalg.norm(away, axis=-1), 1e-12)
+            v_n = (moved * away).sum(axis=-1) / nrm / float(self.cfg.period)
+            # below 0.05 m/s it is sliding along a static boundary or noise
+            shift = np.where(near & (v_n > 0.05), np.minimum(v_n, self.max_speed) * tau, 0.0)
+        self.mem_q[robots, f, :m] = q[robots]
         self.mem_n[robots, f, :m] = away[robots]
-        self.mem_cnt[robots, f] = obs.away_count.reshape(-1)[robots]
+        self.mem_shift[robots, f, :m] = shift[robots]
+        self.mem_cnt[robots, f] = cnt[robots]
 
     def _advance_goal_progress(self, active: np.ndarray) -> None:
         """Each robot's progress along the scenario's goal polyline, from its own centroid estimate."""

@@ -105,6 +105,7 @@ def build_fields(
 def mark_points(
     q: np.ndarray,
     normal: np.ndarray,
+    shift: np.ndarray,
     count: int,
     lines: bool,
     x0: float,
@@ -117,6 +118,8 @@ def mark_points(
     Args:
         q: (M, 2) obstacle points in world coordinates (first ``count`` rows).
         normal: (M, 2) for each point the vector p_i − q from it to the robot that sensed it.
+        shift: (M,) how far (m) the point is predicted to come toward the robot (a moving obstacle):
+            the mark is swept over that distance along the normal.
         lines: mark each point's support line instead of the point. For the closest point q of a
             convex obstacle (circle, convex polygon, wall segment) the whole obstacle satisfies
             (x − q)·(p_i − q) ≤ 0, so the line through q normal to p_i − q bounds it: the map
@@ -138,14 +141,18 @@ def mark_points(
                 occ[r, c] = True
                 marked += 1
             continue
-        tx = -normal[m, 1] / nrm
-        ty = normal[m, 0] / nrm
-        for k in range(-n_line, n_line + 1):
-            c = math.floor((qx + tx * k * 0.5 * res - x0) / res)
-            r = math.floor((qy + ty * k * 0.5 * res - y0) / res)
-            if 0 <= r < h and 0 <= c < w:
-                occ[r, c] = True
-                marked += 1
+        ux = normal[m, 0] / nrm
+        uy = normal[m, 1] / nrm
+        n_sweep = int(max(shift[m], 0.0) / (0.5 * res))
+        for j in range(n_sweep + 1):
+            ox = qx + ux * j * 0.5 * res
+            oy = qy + uy * j * 0.5 * res
+            for k in range(-n_line, n_line + 1):
+                c = math.floor((ox - uy * k * 0.5 * res - x0) / res)
+                r = math.floor((oy + ux * k * 0.5 * res - y0) / res)
+                if 0 <= r < h and 0 <= c < w:
+                    occ[r, c] = True
+                    marked += 1
     return marked
 
 
@@ -153,6 +160,7 @@ def mark_points(
 def build_observation_fields(
     q: np.ndarray,
     normal: np.ndarray,
+    shift: np.ndarray,
     counts: np.ndarray,
     centroids: np.ndarray,
     lines: bool,
@@ -168,7 +176,8 @@ def build_observation_fields(
 
     Args:
         q: (R, F, M, 2) obstacle points in world coordinates of the robot's last F observations;
-            normal: (R, F, M, 2) their vectors to the robot at the time; counts: (R, F) valid rows.
+            normal: (R, F, M, 2) their vectors to the robot at the time; shift: (R, F, M) predicted
+            approach (m, see :func:`mark_points`); counts: (R, F) valid rows.
         centroids: (R, 2) centroid estimates; active: (R,) bool.
         origins: (R, 2), fields: (R, H, W) outputs; occ, sq: (R, H, W) scratch.
     """
@@ -184,7 +193,7 @@ def build_observation_fields(
         o[:, :] = False
         marked = 0
         for fr in range(q.shape[1]):
-            marked += mark_points(q[r, fr], normal[r, fr], counts[r, fr], lines, x0, y0, res, o)
+            marked += mark_points(q[r, fr], normal[r, fr], shift[r, fr], counts[r, fr], lines, x0, y0, res, o)
         f = fields[r]
         if marked == 0:
             f[:, :] = FREE_CLEARANCE

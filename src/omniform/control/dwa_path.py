@@ -44,12 +44,13 @@ def progress(
         dx = path[k + 1, 0] - ax
         dy = path[k + 1, 1] - ay
         den = dx * dx + dy * dy
-        t = 0.0
+        seg = cum[k + 1] - cum[k]
+        # the part of the segment at or beyond s_prev
+        t_lo = min(1.0, max(0.0, (s_prev - cum[k]) / seg)) if seg > 0.0 else 0.0
+        t = t_lo
         if den > 0.0:
-            t = min(1.0, max(0.0, ((x - ax) * dx + (y - ay) * dy) / den))
-        s = cum[k] + t * (cum[k + 1] - cum[k])
-        if s < s_prev:
-            continue
+            t = min(1.0, max(t_lo, ((x - ax) * dx + (y - ay) * dy) / den))
+        s = cum[k] + t * seg
         d = (x - ax - t * dx) ** 2 + (y - ay - t * dy) ** 2
         if d < best:
             best = d
