@@ -39,8 +39,9 @@ def _loop(scenario: object, steps_limit: int = 100_000, kill: int | None = None,
                 if kill is not None and i == kill and t >= kill_t:
                     continue
                 u = a.on_scan(r[i], t)
+                a.advance()
                 core.set_command(i, u[0], u[1], 0.0)
-            for i, a in enumerate(agents):
+            for a in agents:
                 for j in a.neighbours:
                     if not (kill is not None and j == kill and t >= kill_t):
                         a.on_neighbour_zeta(j, *agents[j].zeta, t, agents[j].halt_level(t))
@@ -95,7 +96,7 @@ def test_stale_scan_is_reported() -> None:
     a.on_scan(np.full(360, np.inf), 0.0)
     a.on_odom(0.5, -0.5, 0.0, 1.0)
     safe, ws = a.check(1.0)
-    assert not safe and [w.code for w in ws][0] == "scan_stale"
+    assert not safe and ws[0].code == "scan_stale"
 
 
 def test_goal_slot_inside_an_obstacle_is_unreachable() -> None:

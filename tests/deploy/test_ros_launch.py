@@ -17,9 +17,7 @@ from typing import Any
 
 import pytest
 
-pytest.importorskip("rclpy", reason="the ros2 extra is installed by `make test`")
-
-from omniform.deploy.ros2.recorder import bag_counts  # noqa: E402
+from omniform.deploy.ros2.recorder import bag_counts
 
 
 def _domain(k: int) -> int:
@@ -34,7 +32,7 @@ def _launch(*args: str, timeout: float = 300) -> dict[str, Any]:
 
 
 def test_four_agents_reach_the_goal_and_the_bag_holds_every_topic(tmp_path: Path) -> None:
-    bag = tmp_path / "run.bag"
+    bag = tmp_path / "run_bag"
     d = _launch("wall-gap", "--domain-id", str(_domain(0)), "--bag", str(bag))
     r = d["results"][0]
     assert r["success"], d
@@ -71,6 +69,14 @@ def test_four_agents_reach_the_goal_and_the_bag_holds_every_topic(tmp_path: Path
     assert counts["/clock"][1] == pub["/clock"]
     assert counts["/markers"] == ("visualization_msgs/msg/MarkerArray", pub["/markers"])
     assert counts["/sim/status"][1] >= 1
+    # the messages deserialize with the bag's own definitions (what ros2 bag / Foxglove read)
+    from rosbags.highlevel import AnyReader
+
+    with AnyReader([bag]) as reader:
+        conn = next(c for c in reader.connections if c.topic == "/robot0/scan")
+        _, _, raw = next(reader.messages(connections=[conn]))
+        msg = reader.deserialize(raw, conn.msgtype)
+    assert len(msg.ranges) == 360 and msg.header.frame_id == "robot0/laser"
 
 
 def test_killed_agent_makes_the_formation_stop_safely() -> None:

@@ -2,10 +2,10 @@
 
 Subscribes ``scan`` (sensor_msgs/LaserScan), ``odom`` (nav_msgs/Odometry), ``goal``
 (geometry_msgs/PoseStamped, frame ``world``: replaces the scenario's goal) and every graph
-neighbour j's ``/<prefix><j>/zeta`` (geometry_msgs/Vector3Stamped: x, y = ζ_j, z = its halt level; with the consensus centroid also
-``/<prefix><j>/centroid``, geometry_msgs/PointStamped). Publishes ``cmd_vel`` (geometry_msgs/Twist,
-body frame), ``zeta``, ``centroid`` (consensus) and ``status`` (std_msgs/String, JSON: state,
-warnings, latency).
+neighbour j's ``/<prefix><j>/zeta`` (geometry_msgs/Vector3Stamped: x, y = ζ_j, z = its halt
+level; with the consensus centroid also ``/<prefix><j>/centroid``, geometry_msgs/PointStamped).
+Publishes ``cmd_vel`` (geometry_msgs/Twist, body frame), ``zeta``, ``centroid`` (consensus) and
+``status`` (std_msgs/String, JSON: state, warnings, latency).
 
 The command is computed in the scan callback (:class:`omniform.deploy.ros2.core.AgentCore`) and
 published at once; a watchdog timer publishes a zero command while the scan or odometry is stale or
@@ -196,6 +196,7 @@ def run_agent(
                 pc.header.frame_id = "world"
                 pc.point = msgs.point(*est)
                 pub_centroid.publish(pc)
+        core.advance()  # the controller state over the scan period, after the command is out
 
     def odom_caught_up() -> bool:
         return bool(pending) and core.odom_t >= pending[-1][1] - 1.01 * odom_dt[0]

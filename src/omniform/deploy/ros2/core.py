@@ -4,26 +4,28 @@ The ROS 2 node (:mod:`omniform.deploy.ros2.agent_node`) feeds an :class:`AgentCo
 its topics and publishes what it returns; tests drive it directly. Per scan it runs the simulators'
 perception (:func:`omniform.perception.pipeline.perceive` with a
 :class:`~omniform.perception.neighbours.NeighbourTracker` that keeps every other robot's identity) and
-the shared reactive law (:func:`omniform.control.reactive.reactive_command`, eq. 3.2–3.11, and
-:func:`~omniform.control.reactive.advance_state`), from local information only: the robot's own
+the shared reactive law (:class:`omniform.control.agent.ReactiveAgent`, eq. 3.2–3.11, the same
+compiled code as the batch engines), from local information only: the robot's own
 odometry, its scan, and its graph neighbours' broadcast ζ_j (and, with the ``consensus`` centroid,
 their centroid estimates). There is no master: the centroid source is ``local`` (own position plus
 the desired offset to the formation's centre) or ``consensus``.
 
 Timing: the command is computed once per scan and held (zero-order hold), like a lidar-driven robot.
 The controller's internal states (ζ, γ, ρ, the reference progress, the consensus correction) are
-integrated between scans in sub-steps of the scenario's ``sim.dt`` with the previous scan's inputs
-held, so the diffusion ζ' = c_ζ Σ w_ij (ζ_j − ζ_i) + u_α stays stable at a 5.5 Hz scan rate where a
-single Euler step of 0.18 s would not (c_ζ·T·λ_max(L) ≫ 2).
+then integrated over the scan period in sub-steps of the scenario's ``sim.dt`` with this scan's
+inputs held (:meth:`AgentCore.advance`, after the command is out), so the diffusion
+ζ' = c_ζ Σ w_ij (ζ_j − ζ_i) + u_α stays stable at a 5.5 Hz scan rate where a single Euler step of
+0.18 s would not (c_ζ·T·λ_max(L) ≫ 2). The formation gain is bounded for the same reason
+(:func:`formation_gain`).
 
 Safety (thesis §2.10): the command is zero, with a warning, when the last scan or odometry is older
 than its timeout, or when a graph neighbour's broadcast has not been heard for
 ``neighbour_timeout`` (``neighbour_lost``: the neighbour's process or link died; a formation that
 goes on without it is not the formation that was planned). A stopped robot says so in its broadcast
 (its halt level), and every robot that hears a halted neighbour stops too (``neighbour_halted``),
-so the whole formation stands still rather than driving into its stopped members. ``stalled`` (no progress toward the goal
-for ``success.stall_time``) and ``unreachable`` (the robot's goal slot lies inside an obstacle its
-lidar sees) are warnings only.
+so the whole formation stands still rather than driving into its stopped members. ``stalled`` (no
+progress toward the goal for ``success.stall_time``) and ``unreachable`` (the robot's goal slot lies
+inside an obstacle its lidar sees) are warnings only.
 """
 
 from __future__ import annotations
@@ -35,9 +37,8 @@ from typing import Any
 import numpy as np
 
 from omniform.config import Scenario
-from omniform.control import params as P  # noqa: N812
-from omniform.control.reactive import advance_state, centroid_estimate, reactive_command
-from omniform.control.reference import advance_reference, cumulative_length, path_point
+from omniform.control.agent import AgentObservation, ReactiveAgent
+from omniform.control.reference import cumulative_length
 from omniform.formation.graph import neighbour_table
 from omniform.perception.lidar import LidarConfig
 from omniform.perception.neighbours import NeighbourState, NeighbourTracker
@@ -94,7 +95,7 @@ def _rot(yaw: float) -> np.ndarray:
 
 
 class AgentCore:
-    """Robot ``settings.robot``'s perception, controller state and watchdog.
+    """Robot ``settings.robot``'s perception, controller and watchdog.
 
     Args:
         scenario: the validated scenario (formation, graph, gains, goal, actuator, success).
@@ -123,57 +124,76 @@ class AgentCore:
         self.settings = settings
         self.robot = i
         self.centroid = centroid
-        self.prm = build_agent_params(s, centroid)
         self.dt = float(s.sim.dt)
         nbr, w, cnt = neighbour_table(n, s.formation.edge_array(), s.formation.weight_array())
-        self.neighbours = [int(j) for j in nbr[i, : cnt[i]]]
-        self.weights = np.asarray(w[i, : cnt[i]], dtype=np.float64)
         self.diameter = graph_diameter(nbr, cnt)
+        weight_of = {int(j): float(wt) for j, wt in zip(nbr[i, : cnt[i]], w[i, : cnt[i]], strict=True)}
         desired = s.formation.position_array()
-        self.desired_rel = np.ascontiguousarray(desired[self.neighbours] - desired[i]).reshape(-1, 2)
         self.offset_to_centre = desired.mean(axis=0) - desired[i]
-        self.c_f = float(self.prm[P.C_F])
-        self.set_lidar(settings.lidar)
         self.others = [j for j in range(n) if j != i]
         prior_src = np.asarray(s.robots.start, dtype=np.float64) if settings.prior == "start" else desired
         self._prior_world = prior_src[self.others] - prior_src[i]
         self.tracker: NeighbourTracker | None = None
-        self.set_goal(s.goal.points)
-        k = max(len(self.neighbours), 1)
-        self.zeta = np.zeros(2)
-        self.gamma = np.zeros(2)
-        self.rho = np.zeros(2)
-        self.e_prev = np.zeros(2)
-        self.q = np.zeros(2)
-        self.first = True
+        self.goal: list[tuple[float, float]] | None = None  # None: the scenario's goal
+        self.set_lidar(settings.lidar)  # builds the ReactiveAgent
+        self.neighbours = list(self.agent.neighbours)
+        self.weights = np.array([weight_of[j] for j in self.neighbours])
+        self._idx = [self.others.index(j) for j in self.neighbours]
+        k = len(self.neighbours)
         self.zeta_nbr = np.zeros((k, 2))
         self.halt_nbr = np.zeros(k)
         self.centroid_nbr = np.full((k, 2), np.nan)
-        self.heard = np.full(k, -math.inf)  # last time each neighbour's ζ arrived (node clock, s)
+        self.heard = np.full(k, -math.inf)  # last time each neighbour's ζ arrived (s)
         self.ever_heard = np.zeros(k, dtype=bool)
         self.pose: tuple[float, float, float] | None = None  # world x, y, yaw
         self.odom_vel = (0.0, 0.0, 0.0)  # world vx, vy and yaw rate
         self.odom_t = -math.inf
         self.scan_t = -math.inf
         self.last_scan_pose: tuple[float, float, float] | None = None
-        self.last_control_t: float | None = None
         self.u = np.zeros(2)
-        self.e = np.zeros(2)
         self.best = math.inf
         self.best_t = 0.0
         self.start_t: float | None = None
+        self.stepped = False
         self.unreachable = False
         self.blocked_scans = 0
         self.neighbour_states = np.full(len(self.others), int(NeighbourState.LOST))
-        self._held: tuple[np.ndarray, np.ndarray, int, np.ndarray, int] | None = None
-        self._scratch = np.zeros((64, 2))
+        self._obs: AgentObservation | None = None
+
+    def _build_agent(self) -> None:
+        """The shared controller for this robot, with the agent's centroid source, the formation gain
+        bounded for the scan period, and the current goal. Its state starts from zero."""
+        s = self.scenario
+        c = s.controller
+        degree = float(s.formation.laplacian()[self.robot, self.robot])
+        gains = c.gains.model_copy(
+            update={
+                "c_f": formation_gain(
+                    float(c.gains.c_f), self.lidar.period, degree, self.settings.sample_gain
+                )
+            }
+        )
+        update: dict[str, Any] = {
+            "controller": c.model_copy(update={"centroid": self.centroid, "gains": gains})
+        }
+        if self.goal is not None:
+            update["goal"] = s.goal.model_copy(update={"position": self.goal[0], "waypoints": None})
+        self.control_scenario = s.model_copy(update=update)
+        self.agent = ReactiveAgent(self.control_scenario, self.robot)
+        g = self.control_scenario.goal
+        self.path = np.asarray(g.points, dtype=np.float64).reshape(-1, 2)
+        self.cum = cumulative_length(self.path)
+
+    @property
+    def zeta(self) -> np.ndarray:
+        """(2,) ζ_i, the avoidance state this robot broadcasts."""
+        return self.agent.zeta
 
     def set_lidar(self, cfg: LidarConfig) -> None:
-        """The lidar's geometry and rate (the node takes them from the first LaserScan)."""
+        """The lidar's geometry and rate (the node takes them from the first LaserScan, before any
+        control step: the controller is rebuilt for the scan period)."""
         self.lidar = cfg
-        self.prm[P.C_F] = formation_gain(
-            self.c_f, cfg.period, float(self.weights.sum()), self.settings.sample_gain
-        )
+        self._build_agent()
 
     def warm_up(self) -> None:
         """Compile (or load from numba's cache) everything a scan runs, without touching the state,
@@ -181,38 +201,26 @@ class AgentCore:
         ranges = np.full(self.lidar.beams, np.inf)
         ranges[: max(self.lidar.beams // 8, 1)] = 2.0
         perceive(ranges, self.lidar, NeighbourTracker(self.others, self._prior_world))
-        k = max(len(self.neighbours), 1)
-        z = np.zeros(2)
-        reactive_command(
-            np.zeros((k, 2)),
-            np.zeros((k, 2)),
-            np.zeros(k),
-            0,
-            np.ones((1, 2)),
-            1,
-            np.ones((1, 2)),
-            1,
-            z,
-            np.zeros((k, 2)),
-            z.copy(),
-            z.copy(),
-            0.0,
-            0.0,
-            np.zeros((4, 2)),
-            self.prm,
+        k = len(self.agent.neighbours)
+        ReactiveAgent(self.control_scenario, self.robot).step(
+            AgentObservation(
+                position=np.zeros(2),
+                rel=np.zeros((k, 2)),
+                away=np.ones((1, 2)),
+                robots=np.ones((1, 2)),
+                estimate_nbr=np.zeros((k, 2)),
+            ),
+            self.dt,
         )
-        advance_state(z.copy(), 0.0, 0.0, z.copy(), z.copy(), z.copy(), 0.0, 0.0, True, self.prm)
-        advance_reference(0.0, 0.0, 0.0, self.path, self.cum, self.prm)
-        centroid_estimate(1, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
 
     # --- inputs --------------------------------------------------------------------------------
 
-    def set_goal(self, points: list[tuple[float, float]] | np.ndarray) -> None:
-        """A new centroid goal (one point or waypoints, world frame); the reference restarts."""
-        self.path = np.ascontiguousarray(np.asarray(points, dtype=np.float64).reshape(-1, 2))
-        self.cum = cumulative_length(self.path)
-        self.ref_s = 0.0
+    def set_goal(self, points: list[tuple[float, float]]) -> None:
+        """A new centroid goal point (world frame): the controller restarts from zero state."""
+        self.goal = [(float(points[-1][0]), float(points[-1][1]))]
+        self._build_agent()
         self.best = math.inf
+        self.best_t = self.scan_t if self.scan_t > -math.inf else 0.0
 
     def on_odom(
         self, x: float, y: float, yaw: float, t: float, vx: float = 0.0, vy: float = 0.0, wz: float = 0.0
@@ -228,9 +236,9 @@ class AgentCore:
     def pose_at(self, t: float) -> tuple[float, float, float]:
         """The odometry pose extrapolated to time t with the odometry's own twist.
 
-        Scans and odometry arrive on separate topics, so the latest odometry can be a few periods
-        older (or newer) than the scan; a local centroid estimate that lags by a different amount
-        on every robot would bend the formation by the group term's disagreement.
+        Scans and odometry arrive on separate topics, so the latest odometry can be older (or
+        newer) than the scan; a local centroid estimate that lags by a different amount on every
+        robot would bend the formation by the group term's disagreement.
         """
         assert self.pose is not None
         dt = min(max(t - self.odom_t, -self.settings.odom_timeout), self.settings.odom_timeout)
@@ -245,6 +253,10 @@ class AgentCore:
         self.halt_nbr[k] = halt
         self.heard[k] = t
         self.ever_heard[k] = True
+
+    def on_neighbour_centroid(self, j: int, cx: float, cy: float) -> None:
+        """Neighbour j's centroid estimate x_j (consensus source)."""
+        self.centroid_nbr[self.neighbours.index(j)] = (cx, cy)
 
     def fault(self, t: float) -> str | None:
         """Why this robot stops on its own at time t (stale scan or odometry, lost neighbour), or None."""
@@ -275,19 +287,16 @@ class AgentCore:
         m = int(min(levels)) if levels else 0
         return m + 1 if 0 < m <= self.diameter else 0
 
-    def on_neighbour_centroid(self, j: int, cx: float, cy: float) -> None:
-        """Neighbour j's centroid estimate x_j (consensus source)."""
-        self.centroid_nbr[self.neighbours.index(j)] = (cx, cy)
-
     # --- per scan --------------------------------------------------------------------------------
 
     def on_scan(self, ranges: np.ndarray, t: float) -> np.ndarray:
         """Perceive one scan taken at time t and return the body-frame command (vx, vy) in m/s.
 
-        Returns zeros (and sets warnings) while unsafe: no odometry yet, stale odometry, or a lost
-        graph neighbour.
+        Call :meth:`advance` after the command is sent. Returns zeros while unsafe (no odometry yet,
+        a stale sensor, a lost or halted neighbour): a stopped robot's controller does not run.
         """
         self.scan_t = t
+        self._obs = None
         if self.pose is None or t - self.odom_t > self.settings.odom_timeout:
             self.u[:] = 0.0
             return self.u.copy()
@@ -312,124 +321,56 @@ class AgentCore:
         self.neighbour_states = nb.states.copy()
         r = _rot(yaw)
         rel_all = nb.rel @ r.T  # robot frame → world axes
-        idx = [self.others.index(j) for j in self.neighbours]
-        rel = np.ascontiguousarray(rel_all[idx]).reshape(-1, 2) if idx else np.zeros((1, 2))
-        valid = nb.valid[idx] if idx else np.zeros(1, dtype=bool)
-        w = np.where(valid, self.weights, 0.0) if idx else np.zeros(1)
-        away = np.ascontiguousarray(res.obstacles.away @ r.T).reshape(-1, 2)
-        robots = np.ascontiguousarray(-rel_all[nb.valid]).reshape(-1, 2)
-        self._advance(t, x, y)
-        self._held = (rel, w, len(self.neighbours), away, robots.shape[0])
-        self._robots = robots
-        # a single scan can mistake a shroud for an obstacle; a goal slot blocked on 3 scans in a row is not
+        # a stale or absent neighbour estimate is sent to the controller as not seen
+        est_nbr = np.where(np.isfinite(self.centroid_nbr), self.centroid_nbr, self.agent.estimate)
+        self._obs = AgentObservation(
+            position=np.array([x, y]),
+            rel=rel_all[self._idx].reshape(-1, 2),
+            rel_valid=nb.valid[self._idx],
+            away=res.obstacles.away @ r.T,
+            robots=-rel_all[nb.valid],
+            zeta_nbr=self.zeta_nbr.copy(),
+            estimate_nbr=est_nbr,
+        )
         self.blocked_scans = self.blocked_scans + 1 if self._goal_blocked(res, x, y, yaw) else 0
+        # a single scan can mistake a shroud for an obstacle; a slot blocked on 3 scans in a row is not
         self.unreachable = self.blocked_scans >= 3
         if self.halt_level(t) > 0:
+            self._obs = None
             self.u[:] = 0.0
             return self.u.copy()
-        ux, uy, _, _ = self._command(x, y)
+        ux, uy = self.agent.step(self._obs, self.dt)
+        self.stepped = True
+        self._track_progress(t)
         c, s = math.cos(yaw), math.sin(yaw)
         self.u[:] = (c * ux + s * uy, -s * ux + c * uy)  # world → body frame
         return self.u.copy()
 
-    def _estimate(self, x: float, y: float) -> tuple[float, float]:
-        return centroid_estimate(
-            int(self.prm[P.CENTROID]),
-            x,
-            y,
-            float(self.offset_to_centre[0]),
-            float(self.offset_to_centre[1]),
-            float(self.q[0]),
-            float(self.q[1]),
-            0.0,
-            0.0,
-        )
-
-    def _command(self, x: float, y: float) -> tuple[float, float, float, float]:
-        assert self._held is not None
-        rel, w, cnt, away, n_rob = self._held
-        cx, cy = self._estimate(x, y)
-        rx, ry = path_point(self.path, self.cum, self.ref_s)
-        self.e[:] = (cx - rx, cy - ry)
-        m = max(away.shape[0], n_rob, 1)
-        if self._scratch.shape[0] < m:
-            self._scratch = np.zeros((m, 2))
-        robots = self._robots if n_rob else np.zeros((1, 2))
-        away_ = away if away.shape[0] else np.zeros((1, 2))
-        return reactive_command(
-            rel,
-            self.desired_rel if cnt else np.zeros((1, 2)),
-            w,
-            cnt,
-            away_,
-            away.shape[0],
-            robots,
-            n_rob,
-            self.zeta,
-            self.zeta_nbr,
-            self.gamma,
-            self.rho,
-            float(self.e[0]),
-            float(self.e[1]),
-            self._scratch,
-            self.prm,
-        )
-
-    def _advance(self, t: float, x: float, y: float) -> None:
-        """Integrate the controller states from the previous scan to t with the held inputs."""
-        if self.last_control_t is None or self._held is None:
-            self.last_control_t = t
+    def advance(self) -> None:
+        """Integrate the controller state over the rest of the scan period with this scan's inputs
+        held (the first ``sim.dt`` was taken by :meth:`on_scan`)."""
+        if self._obs is None:
             return
-        steps = min(
-            round((t - self.last_control_t) / self.dt), round(2.0 * self.settings.scan_timeout / self.dt)
-        )
-        self.last_control_t = t
-        for _ in range(max(steps, 0)):
-            _, _, dzx, dzy = self._command(x, y)
-            advance_state(
-                self.zeta,
-                dzx,
-                dzy,
-                self.gamma,
-                self.rho,
-                self.e_prev,
-                float(self.e[0]),
-                float(self.e[1]),
-                self.first,
-                self.prm,
-            )
-            self.first = False
-            cx, cy = self._estimate(x, y)
-            self.ref_s = advance_reference(self.ref_s, cx, cy, self.path, self.cum, self.prm)
-            if self.centroid == "consensus":
-                self._consensus_step(x, y)
-        self._track_progress(t, x, y)
-
-    def _consensus_step(self, x: float, y: float) -> None:
-        # q_i' = −k Σ_j w_ij (x_i − x_j), x_i = p_i + q_i: the mean of the x_i stays the centroid
-        xi = np.array([x, y]) + self.q
-        g = np.zeros(2)
-        for k in range(len(self.neighbours)):
-            if np.all(np.isfinite(self.centroid_nbr[k])):
-                g += self.weights[k] * (xi - self.centroid_nbr[k])
-        self.q -= float(self.prm[P.K_CONSENSUS]) * g * self.dt
+        for _ in range(max(round(self.lidar.period / self.dt) - 1, 0)):
+            self.agent.step(self._obs, self.dt)
+        self._obs = None
 
     def centroid_estimate(self) -> tuple[float, float] | None:
         """The centroid estimate x_i this robot broadcasts (consensus) or uses (local)."""
-        if self.pose is None:
+        if not self.stepped:
             return None
-        return self._estimate(self.pose[0], self.pose[1])
+        return float(self.agent.estimate[0]), float(self.agent.estimate[1])
 
-    def _track_progress(self, t: float, x: float, y: float) -> None:
-        cx, cy = self._estimate(x, y)
-        rx, ry = path_point(self.path, self.cum, self.ref_s)
-        progress = (float(self.cum[-1]) - self.ref_s) + math.hypot(cx - rx, cy - ry)
+    def _track_progress(self, t: float) -> None:
+        ref = self.agent.reference
+        progress = (float(self.cum[-1]) - self.agent.ref_s) + float(np.hypot(*(self.agent.estimate - ref)))
         if progress < self.best - float(self.scenario.success.stall_progress):
             self.best = progress
             self.best_t = t
 
     def _goal_blocked(self, res: Any, x: float, y: float, yaw: float) -> bool:
-        """Whether the robot's own goal slot (final goal + p*_i − p*_cen) is inside a seen obstacle."""
+        """Whether the robot's own goal slot (final goal + p*_i − p*_cen) is inside a seen obstacle:
+        inside a fitted circle, or within the body radius (+ 5 cm) of an obstacle return."""
         gx, gy = self.path[-1] - self.offset_to_centre
         rob = _rot(-yaw) @ np.array([gx - x, gy - y])
         if math.hypot(*rob) > 0.9 * self.lidar.max_range:
@@ -495,7 +436,8 @@ class AgentCore:
                 )
             )
         at_goal = (
-            self.ref_s >= float(self.cum[-1]) - 1e-9 and math.hypot(*self.e) <= self.scenario.goal.tolerance
+            self.agent.goal_reached_reference
+            and float(np.hypot(*(self.agent.estimate - self.path[-1]))) <= self.scenario.goal.tolerance
         )
         if (
             self.start_t is not None
@@ -559,10 +501,3 @@ def formation_gain(c_f: float, period: float, degree: float, kappa: float) -> fl
     if kappa <= 0 or degree <= 0 or period <= 0:
         return c_f
     return min(c_f, kappa / (2.0 * period * degree))
-
-
-def build_agent_params(scenario: Scenario, centroid: str) -> np.ndarray:
-    """The kernel parameter vector (``control.params``) with the agent's centroid source."""
-    prm = P.build_params(scenario)
-    prm[P.CENTROID] = P.CENTROID_SOURCES[centroid]
-    return prm

@@ -97,8 +97,8 @@ class BagRecorder:
 
 
 def bag_counts(path: str | Path) -> dict[str, tuple[str, int]]:
-    """Messages per topic in a bag: ``{topic: (message type, count)}`` (read with rosbags)."""
-    from rosbags.highlevel import AnyReader
+    """Messages per topic in a rosbag2 directory: ``{topic: (message type, count)}``."""
+    from rosbags.rosbag2 import Reader
 
-    with AnyReader([Path(path)]) as reader:
+    with Reader(Path(path)) as reader:
         return {c.topic: (c.msgtype, c.msgcount) for c in reader.connections}
