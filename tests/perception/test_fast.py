@@ -125,8 +125,10 @@ def test_edge_scans_nan_negative_inf_only_and_wrap() -> None:
     _, _, away_f, cnt_f = f1.update(rr)
     _, _, away_b, cnt_b = b1.update(rr)
     assert cnt_f[0, 0] == cnt_b[0, 0] == 1
-    np.testing.assert_allclose(away_f, away_b, atol=1e-9)
-    np.testing.assert_allclose(np.hypot(*away_f[0, 0, 0]), 3.0, atol=1e-6)
+    # every point of the ring is (to rounding) equally close: compare distances, not which point
+    np.testing.assert_allclose(np.hypot(*away_f[0, 0, 0]), np.hypot(*away_b[0, 0, 0]), atol=1e-9)
+    # the polyline's chords cut the ring by up to its split tolerance (3 % of 3 m)
+    assert 3.0 - 0.09 <= np.hypot(*away_f[0, 0, 0]) <= 3.0 + 1e-9
     with pytest.raises(ValueError, match="ranges must be"):
         f1.update(np.ones((1, 1, 359)))
 
