@@ -104,3 +104,29 @@ def test_map_from_points_is_conservative() -> None:
     centres = frame.centres()[cs.free]
     d = np.hypot(centres[:, None, 0] - pts[None, :, 0], centres[:, None, 1] - pts[None, :, 1]).min(axis=1)
     assert d.min() > 0.3
+
+
+def test_observed_map_replans_when_a_new_obstacle_blocks_the_path() -> None:
+    """Lidar mode: the map starts empty; reported points of a wall across the path force a detour."""
+    from omniform.planning.planner import GlobalPlanner
+
+    frame = GridFrame.covering(np.array([-2.0, -6.0]), np.array([12.0, 6.0]), 0.1)
+    planner = GlobalPlanner(frame, inflation=0.5)
+    start, goal = np.array([0.0, 0.0]), np.array([[10.0, 0.0]])
+    first = planner.plan(start, goal)
+    assert first is not None and first.length == pytest.approx(10.0, abs=0.3)
+    assert not planner.needs_replan()
+    # points off the path: the map changes, the plan stays valid
+    assert planner.observe(np.array([[5.0, 4.5], [5.1, 4.5]]))
+    assert not planner.needs_replan()
+    wall = np.c_[np.full(60, 5.0), np.linspace(-3.0, 3.0, 60)]
+    assert planner.observe(wall)
+    assert planner.needs_replan()
+    second = planner.plan(start, goal)
+    assert second is not None and second.length > 10.5
+    seen = np.concatenate([wall, [[5.0, 4.5], [5.1, 4.5]]])
+    d = np.hypot(*(dense(second.points)[:, None, :] - seen[None, :, :]).transpose(2, 0, 1)).min()
+    assert d >= 0.5
+    # closing the gaps makes the goal unreachable
+    planner.observe(np.c_[np.full(120, 5.0), np.linspace(-6.0, 6.0, 120)])
+    assert planner.plan(start, goal) is None

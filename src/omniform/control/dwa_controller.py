@@ -485,6 +485,10 @@ class DWAController:
                     s = total
                 self.ref_s[e, i] = s
 
+    def planned_path(self, b: int) -> np.ndarray:
+        """(P, 2) episode b's current reference path for the centroid (the last plan) in m."""
+        return self.paths[b, : self.counts[b]].copy()
+
     def episode_extras(self, b: int) -> dict[str, Any]:
         out: dict[str, Any] = {"dwa_decisions_without_admissible_sample": int(self.no_admissible[b])}
         if self.planning:
