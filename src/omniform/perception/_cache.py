@@ -13,23 +13,32 @@ _DIR = Path(__file__).resolve().parent
 SOURCES = ("fast.py", "fast_fit.py")
 
 
-def invalidate_stale_perception_cache() -> None:
-    """Delete cached builds of ``fast`` and ``fast_fit`` made from other sources (best effort)."""
+def invalidate_stale_cache(stems: tuple[str, ...], sources: tuple[str, ...], stamp: str) -> None:
+    """Delete cached builds of the modules ``stems`` made from other ``sources`` (best effort).
+
+    ``stamp`` names the file (``__pycache__/<stamp>.sources.sha256``) that remembers the sources'
+    hash.
+    """
     h = hashlib.sha256()
-    for name in SOURCES:
+    for name in sources:
         path = _DIR / name
         if path.exists():
             h.update(path.read_bytes())
     current = h.hexdigest()
     cache_dir = _DIR / "__pycache__"
-    stamp = cache_dir / "fast.sources.sha256"
+    stamp_file = cache_dir / f"{stamp}.sources.sha256"
     try:
-        if stamp.exists() and stamp.read_text().strip() == current:
+        if stamp_file.exists() and stamp_file.read_text().strip() == current:
             return
         cache_dir.mkdir(exist_ok=True)
-        for name in SOURCES:
-            for f in cache_dir.glob(f"{name[:-3]}.*.nb[ic]"):
+        for stem in stems:
+            for f in cache_dir.glob(f"{stem}.*.nb[ic]"):
                 f.unlink()
-        stamp.write_text(current)
+        stamp_file.write_text(current)
     except OSError:
         return
+
+
+def invalidate_stale_perception_cache() -> None:
+    """Delete cached builds of ``fast`` and ``fast_fit`` made from other sources (best effort)."""
+    invalidate_stale_cache(tuple(name[:-3] for name in SOURCES), SOURCES, "fast")

@@ -12,7 +12,14 @@ published at once; a watchdog timer publishes a zero command while the scan or o
 a neighbour is lost, and on shutdown the node sends a last zero command. ROS parameters (``--ros-args
 -p name:=value``) override the settings: ``centroid``, ``scan_timeout``, ``odom_timeout``,
 ``neighbour_timeout``, ``prior``, ``odom_origin`` ([x, y, yaw]), ``shroud_radius``,
-``lidar_mount`` ([x, y, yaw]), ``sample_gain``, ``watchdog_rate`` (Hz), ``status_rate`` (Hz).
+``lidar_mount`` ([x, y, yaw]), ``sample_gain``, ``perception`` (``fast`` or ``reference``),
+``watchdog_rate`` (Hz), ``status_rate`` (Hz).
+
+Before it subscribes to anything the node compiles (or loads from numba's cache) every compiled
+function a scan runs (:meth:`AgentCore.warm_up`), so the first scans are answered in the same time as
+the later ones. Per scan it measures the latency (callback entry to ``cmd_vel`` published, including a
+wait for the scan's odometry) and the callback thread's CPU time for the scan (``time.thread_time``:
+less sensitive to other processes on the machine than the wall-clock latency).
 """
 
 from __future__ import annotations
@@ -46,6 +53,7 @@ _PARAMS: dict[str, Any] = {
     "shroud_radius": 0.1,
     "lidar_mount": [0.0, 0.0, 0.0],
     "sample_gain": 1.0,
+    "perception": "fast",
     "watchdog_rate": 10.0,
     "status_rate": 2.0,
 }
@@ -127,9 +135,12 @@ def run_agent(
         prior=str(par("prior")),
         odom_origin=tuple(float(x) for x in par("odom_origin")),  # type: ignore[arg-type]
         sample_gain=float(par("sample_gain")),
+        perception=str(par("perception")),
     )
     core = AgentCore(scenario, settings)
+    w0 = time.perf_counter()
     core.warm_up()  # before the subscriptions exist, so the bridge waits for a ready agent
+    warm_up_s = time.perf_counter() - w0
     shroud = float(par("shroud_radius"))
     mount = tuple(float(x) for x in par("lidar_mount"))
     qos = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
@@ -141,7 +152,9 @@ def run_agent(
     )
     lock = threading.Lock()
     latency: deque[float] = deque(maxlen=2000)
-    counts = {"scans": 0, "commands": 0, "zero_commands": 0}
+    cpu: deque[float] = deque(maxlen=2000)
+    first_latency: list[float] = []
+    counts = {"scans": 0, "commands": 0, "zero_commands": 0, "waited_for_odom": 0}
     last_warn: list[str] = []
     lidar_set = False
 
@@ -151,15 +164,9 @@ def run_agent(
     def publish_status(t: float) -> None:
         d = core.status(t)
         lat = np.asarray(latency) * 1e3
-        d["latency_ms"] = (
-            {
-                "median": round(float(np.median(lat)), 3),
-                "p95": round(float(np.percentile(lat, 95)), 3),
-                "samples": int(lat.size),
-            }
-            if lat.size
-            else None
-        )
+        d["latency_ms"] = _summary(lat, 3)
+        d["cpu_ms"] = _summary(np.asarray(cpu) * 1e3, 3)
+        d["perception"] = settings.perception
         d["counts"] = dict(counts)
         d["centroid_source"] = core.centroid
         pub_status.publish(String(data=json.dumps(d)))
@@ -171,15 +178,20 @@ def run_agent(
 
     # a scan waits (briefly) for the odometry of its own time: scans and odometry come on separate
     # topics and the executor may serve a scan before the odometry messages queued ahead of it
-    pending: list[tuple[np.ndarray, float, float]] = []  # (ranges, stamp, arrival perf_counter)
+    # (ranges, stamp, arrival perf_counter, thread CPU s spent on it in its callback)
+    pending: list[tuple[np.ndarray, float, float, float]] = []
     odom_dt = [0.02]  # odometry period, from the stamps
     max_wait = 0.1  # wall seconds a scan may wait for its odometry
 
     def process() -> None:
-        ranges, t, t0 = pending.pop()
+        c0 = time.thread_time()
+        ranges, t, t0, c_spent = pending.pop()
         u = core.on_scan(ranges, t)
         pub_cmd.publish(msgs.twist(float(u[0]), float(u[1])))
         latency.append(time.perf_counter() - t0)
+        cpu.append(time.thread_time() - c0 + c_spent)
+        if not first_latency:
+            first_latency.append(latency[-1])
         counts["scans"] += 1
         counts["commands"] += 1
         z = msgs.vector_stamped(float(core.zeta[0]), float(core.zeta[1]), t, "world")
@@ -204,6 +216,7 @@ def run_agent(
     def on_scan(m: LaserScan) -> None:
         nonlocal lidar_set
         t0 = time.perf_counter()
+        c0 = time.thread_time()
         with lock:
             if not lidar_set:
                 core.set_lidar(lidar_from_scan(m, shroud, mount))  # type: ignore[arg-type]
@@ -216,9 +229,11 @@ def run_agent(
                 return
             if pending:
                 process()  # an older scan still waiting is answered first, never dropped
-            pending.append((ranges, msgs.seconds(m.header.stamp), t0))
+            pending.append((ranges, msgs.seconds(m.header.stamp), t0, time.thread_time() - c0))
             if odom_caught_up():
                 process()
+            else:
+                counts["waited_for_odom"] += 1
 
     def on_odom(m: Odometry) -> None:
         p = m.pose.pose
@@ -285,7 +300,8 @@ def run_agent(
     node.create_timer(1.0 / float(par("watchdog_rate")), watchdog)
     node.create_timer(1.0 / float(par("status_rate")), status_tick)
     node.get_logger().info(
-        f"robot {robot}: neighbours {core.neighbours}, centroid {core.centroid}, sim time {sim_time}"
+        f"robot {robot}: neighbours {core.neighbours}, centroid {core.centroid}, sim time {sim_time}, "
+        f"perception {settings.perception} (ready in {warm_up_s:.1f} s)"
     )
     try:
         while not stop.is_set() and rclpy.ok():
@@ -295,17 +311,13 @@ def run_agent(
             counts["zero_commands"] += 1
             publish_status(now())
         time.sleep(0.05)
-        lat = np.asarray(latency) * 1e3
         stats = {
             "robot": robot,
-            "latency_ms": {
-                "median": float(np.median(lat)),
-                "p95": float(np.percentile(lat, 95)),
-                "max": float(lat.max()),
-                "samples": int(lat.size),
-            }
-            if lat.size
-            else None,
+            "perception": settings.perception,
+            "warm_up_s": round(warm_up_s, 3),
+            "latency_ms": _summary(np.asarray(latency) * 1e3),
+            "cpu_ms": _summary(np.asarray(cpu) * 1e3),
+            "first_scan_ms": first_latency[0] * 1e3 if first_latency else None,
             "counts": counts,
             "warnings_at_exit": last_warn,
         }
@@ -318,3 +330,13 @@ def run_agent(
         rclpy.try_shutdown()
         for sig, handler in old.items():
             signal.signal(sig, handler)
+
+
+def _summary(ms: np.ndarray, digits: int | None = None) -> dict[str, Any] | None:
+    """Median, p95, max and count of per-scan figures in ms (None without samples)."""
+    if not ms.size:
+        return None
+    d = {"median": float(np.median(ms)), "p95": float(np.percentile(ms, 95)), "max": float(ms.max())}
+    if digits is not None:
+        d = {k: round(v, digits) for k, v in d.items()}
+    return {**d, "samples": int(ms.size)}

@@ -2,10 +2,13 @@
 
 The ROS 2 node (:mod:`omniform.deploy.ros2.agent_node`) feeds an :class:`AgentCore` with what arrives on
 its topics and publishes what it returns; tests drive it directly. Per scan it runs the simulators'
-perception (:func:`omniform.perception.pipeline.perceive` with a
-:class:`~omniform.perception.neighbours.NeighbourTracker` that keeps every other robot's identity) and
-the shared reactive law (:class:`omniform.control.agent.ReactiveAgent`, eq. 3.2–3.11, the same
-compiled code as the batch engines), from local information only: the robot's own
+compiled perception (:class:`omniform.perception.fast_scan.ScanPerception`, the single-scan entry of
+the batched kernel; ``perception="reference"`` runs the pure-numpy library
+:func:`omniform.perception.pipeline.perceive` with a
+:class:`~omniform.perception.neighbours.NeighbourTracker` instead, with the same results), tracking
+every other robot's identity, and the shared reactive law
+(:class:`omniform.control.agent.ReactiveAgent`, eq. 3.2–3.11, the same compiled code as the batch
+engines), from local information only: the robot's own
 odometry, its scan, and its graph neighbours' broadcast ζ_j (and, with the ``consensus`` centroid,
 their centroid estimates). There is no master: the centroid source is ``local`` (own position plus
 the desired offset to the formation's centre) or ``consensus``.
@@ -39,14 +42,17 @@ import numpy as np
 from omniform.config import Scenario
 from omniform.control.agent import AgentObservation, ReactiveAgent
 from omniform.control.reference import cumulative_length
+from omniform.deploy.ros2.sampled import formation_gain, graph_diameter
 from omniform.formation.graph import neighbour_table
+from omniform.perception.fast_scan import ScanPerception, compile_scan_perception
 from omniform.perception.lidar import LidarConfig
 from omniform.perception.neighbours import NeighbourState, NeighbourTracker
-from omniform.perception.pipeline import perceive
+from omniform.perception.pipeline import Perception, perceive
 
-__all__ = ["AgentCore", "AgentSettings", "Warning_"]
+__all__ = ["AgentCore", "AgentSettings", "Warning_", "formation_gain", "graph_diameter"]
 
 CENTROIDS = ("local", "consensus")
+PERCEPTIONS = ("fast", "reference")
 
 
 @dataclass(frozen=True)
@@ -67,6 +73,8 @@ class AgentSettings:
             odometry is already in the world frame (the bridge), a robot's start pose on hardware.
         sample_gain: κ of the sampled-data limit on the formation gain, c_f ≤ κ / (2 T d_i) with T
             the scan period and d_i = Σ_j w_ij (0 = no limit); default 1. See :func:`formation_gain`.
+        perception: ``fast`` (compiled, default: ≈ 0.1 ms per scan) or ``reference`` (the pure-numpy
+            library, milliseconds per scan); both give the same neighbours and obstacles.
     """
 
     robot: int
@@ -78,6 +86,7 @@ class AgentSettings:
     lidar: LidarConfig = field(default_factory=LidarConfig)
     odom_origin: tuple[float, float, float] = (0.0, 0.0, 0.0)
     sample_gain: float = 1.0
+    perception: str = "fast"
 
 
 @dataclass(frozen=True)
@@ -120,6 +129,10 @@ class AgentCore:
             )
         if settings.prior not in ("start", "formation"):
             raise ValueError(f"prior must be 'start' or 'formation', got {settings.prior!r}")
+        if settings.perception not in PERCEPTIONS:
+            raise ValueError(
+                f"perception must be one of {', '.join(PERCEPTIONS)}, got {settings.perception!r}"
+            )
         self.scenario = s
         self.settings = settings
         self.robot = i
@@ -133,7 +146,7 @@ class AgentCore:
         self.others = [j for j in range(n) if j != i]
         prior_src = np.asarray(s.robots.start, dtype=np.float64) if settings.prior == "start" else desired
         self._prior_world = prior_src[self.others] - prior_src[i]
-        self.tracker: NeighbourTracker | None = None
+        self.tracker: NeighbourTracker | ScanPerception | None = None
         self.goal: list[tuple[float, float]] | None = None  # None: the scenario's goal
         self.set_lidar(settings.lidar)  # builds the ReactiveAgent
         self.neighbours = list(self.agent.neighbours)
@@ -193,14 +206,18 @@ class AgentCore:
         """The lidar's geometry and rate (the node takes them from the first LaserScan, before any
         control step: the controller is rebuilt for the scan period)."""
         self.lidar = cfg
+        self.tracker = None  # the compiled tracker holds the beam geometry: rebuilt at the next scan
         self._build_agent()
 
     def warm_up(self) -> None:
         """Compile (or load from numba's cache) everything a scan runs, without touching the state,
         so the first real scan is answered in milliseconds instead of seconds."""
-        ranges = np.full(self.lidar.beams, np.inf)
-        ranges[: max(self.lidar.beams // 8, 1)] = 2.0
-        perceive(ranges, self.lidar, NeighbourTracker(self.others, self._prior_world))
+        if self.settings.perception == "fast":
+            compile_scan_perception(self.lidar)
+        else:
+            ranges = np.full(self.lidar.beams, np.inf)
+            ranges[: max(self.lidar.beams // 8, 1)] = 2.0
+            perceive(ranges, self.lidar, NeighbourTracker(self.others, self._prior_world))
         k = len(self.agent.neighbours)
         ReactiveAgent(self.control_scenario, self.robot).step(
             AgentObservation(
@@ -306,33 +323,28 @@ class AgentCore:
             self.best_t = t
             # a neighbour that never speaks is lost one timeout after this robot started
             self.heard[~self.ever_heard] = t
-        if self.tracker is None:
-            prior = self._prior_world @ _rot(yaw)  # row form of R(−yaw)·v: world → robot frame
-            self.tracker = NeighbourTracker(self.others, prior)
         motion = None
         if self.last_scan_pose is not None:
             px, py, pyaw = self.last_scan_pose
             d = _rot(-pyaw) @ np.array([x - px, y - py])
             motion = (float(d[0]), float(d[1]), float(yaw - pyaw))
         self.last_scan_pose = (x, y, yaw)
-        res = perceive(ranges, self.lidar, self.tracker, motion)
-        nb = res.neighbours
-        assert nb is not None
-        self.neighbour_states = nb.states.copy()
+        states, rel, valid, away, blocked = self._perceive(ranges, motion, x, y, yaw)
+        self.neighbour_states = states
         r = _rot(yaw)
-        rel_all = nb.rel @ r.T  # robot frame → world axes
+        rel_all = rel @ r.T  # robot frame → world axes
         # a stale or absent neighbour estimate is sent to the controller as not seen
         est_nbr = np.where(np.isfinite(self.centroid_nbr), self.centroid_nbr, self.agent.estimate)
         self._obs = AgentObservation(
             position=np.array([x, y]),
             rel=rel_all[self._idx].reshape(-1, 2),
-            rel_valid=nb.valid[self._idx],
-            away=res.obstacles.away @ r.T,
-            robots=-rel_all[nb.valid],
+            rel_valid=valid[self._idx],
+            away=away @ r.T,
+            robots=-rel_all[valid],
             zeta_nbr=self.zeta_nbr.copy(),
             estimate_nbr=est_nbr,
         )
-        self.blocked_scans = self.blocked_scans + 1 if self._goal_blocked(res, x, y, yaw) else 0
+        self.blocked_scans = self.blocked_scans + 1 if blocked else 0
         # a single scan can mistake a shroud for an obstacle; a slot blocked on 3 scans in a row is not
         self.unreachable = self.blocked_scans >= 3
         if self.halt_level(t) > 0:
@@ -368,14 +380,37 @@ class AgentCore:
             self.best = progress
             self.best_t = t
 
-    def _goal_blocked(self, res: Any, x: float, y: float, yaw: float) -> bool:
-        """Whether the robot's own goal slot (final goal + p*_i − p*_cen) is inside a seen obstacle:
-        inside a fitted circle, or within the body radius (+ 5 cm) of an obstacle return."""
+    def _perceive(
+        self, ranges: np.ndarray, motion: tuple[float, float, float] | None, x: float, y: float, yaw: float
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, bool]:
+        """One scan through the configured perception: (states (K,), rel (K, 2), valid (K,), away
+        (M, 2), goal slot blocked), robot frame, K = every other robot."""
+        # the robot's own goal slot (final goal + p*_i − p*_cen) in the robot frame, if in lidar range
         gx, gy = self.path[-1] - self.offset_to_centre
-        rob = _rot(-yaw) @ np.array([gx - x, gy - y])
-        if math.hypot(*rob) > 0.9 * self.lidar.max_range:
-            return False
-        margin = float(self.scenario.robots.radius) + 0.05
+        slot = _rot(-yaw) @ np.array([gx - x, gy - y])
+        in_range = math.hypot(*slot) <= 0.9 * self.lidar.max_range
+        margin = float(self.scenario.robots.radius) + 0.05  # the body radius + 5 cm
+        fast = self.settings.perception == "fast"
+        if self.tracker is None:
+            prior = self._prior_world @ _rot(yaw)  # row form of R(−yaw)·v: world → robot frame
+            self.tracker = (
+                ScanPerception(self.others, prior, self.lidar)
+                if fast
+                else NeighbourTracker(self.others, prior)
+            )
+        if isinstance(self.tracker, ScanPerception):
+            f = self.tracker.update(ranges, motion, slot if in_range else None, margin)
+            return f.states, f.rel, f.valid, f.away, bool(f.blocked)
+        res = perceive(ranges, self.lidar, self.tracker, motion)
+        nb = res.neighbours
+        assert nb is not None
+        blocked = in_range and self._slot_in_shapes(res, slot, margin)
+        return nb.states.copy(), nb.rel, nb.valid, res.obstacles.away, blocked
+
+    @staticmethod
+    def _slot_in_shapes(res: Perception, rob: np.ndarray, margin: float) -> bool:
+        """Whether ``rob`` (robot frame) is inside a seen obstacle: inside a fitted circle, or within
+        ``margin`` of the returns of any other outline."""
         for shape, c_idx in zip(res.obstacles.shapes, res.obstacles.cluster, strict=True):
             if shape.kind == "circle":
                 if math.hypot(*(rob - shape.center)) < shape.radius + margin:
@@ -467,37 +502,3 @@ class AgentCore:
                 for j, s in zip(self.others, self.neighbour_states, strict=True)
             },
         }
-
-
-def graph_diameter(nbr: np.ndarray, cnt: np.ndarray) -> int:
-    """Longest shortest path (hops) of the graph given as a neighbour table (breadth-first search)."""
-    n = len(cnt)
-    best = 0
-    for src in range(n):
-        dist = {src: 0}
-        frontier = [src]
-        while frontier:
-            nxt = []
-            for a in frontier:
-                for b in nbr[a, : cnt[a]]:
-                    if int(b) not in dist:
-                        dist[int(b)] = dist[a] + 1
-                        nxt.append(int(b))
-            frontier = nxt
-        best = max(best, max(dist.values()))
-    return best
-
-
-def formation_gain(c_f: float, period: float, degree: float, kappa: float) -> float:
-    """The formation gain used at a control period T: min(c_f, κ / (2 T d_i)).
-
-    The formation term held for T seconds is the sampled consensus x_{k+1} = (I − T C L) x_k with
-    C = diag(c_i) (eq. 3.4 with per-robot gains). By Gershgorin every eigenvalue of C L lies in
-    [0, max_i 2 c_i d_i], so c_i ≤ κ / (2 T d_i) bounds T λ ≤ κ: κ < 2 is stable, κ ≤ 1 does not
-    overshoot. Each robot computes its bound from its own degree d_i = Σ_j w_ij (local information).
-    With c_f = 10, T = 1/5.5 s and d_i = 2 the thesis gain gives T λ up to 7.3 (divergent); the bound
-    is 1.375 /s. ``kappa`` 0 disables the limit.
-    """
-    if kappa <= 0 or degree <= 0 or period <= 0:
-        return c_f
-    return min(c_f, kappa / (2.0 * period * degree))
