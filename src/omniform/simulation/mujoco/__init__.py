@@ -6,7 +6,10 @@
 * :mod:`.render` draws frames and the MP4 headlessly (EGL, else OSMesa).
 """
 
+import logging
 import os
 
 # offscreen rendering without a display: MuJoCo picks its GL backend when it is first imported
 os.environ.setdefault("MUJOCO_GL", "egl")
+# PyOpenGL (imported by mujoco) reports at INFO that its optional C accelerator is missing
+logging.getLogger("OpenGL").setLevel(logging.WARNING)
