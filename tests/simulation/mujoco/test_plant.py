@@ -52,7 +52,8 @@ def test_builtin_scenarios_succeed_in_mujoco_with_ideal_sensing(name):
 def test_exp2_succeeds_in_mujoco_with_lidar_sensing():
     # the formation gain for a 5.5 Hz lidar (docs/mujoco.md: c_f = 15, tuned on ideal sensing,
     # oscillates on scans 0.18 s apart)
-    s = load_scenario("exp2-two-obstacles", ["backend=mujoco", "sensing.mode=lidar", "controller.gains.c_f=3"])
+    s = load_scenario("exp2-two-obstacles",
+                      ["backend=mujoco", "sensing.mode=lidar", "controller.gains.c_f=3"])
     r = run_batch(s, log_episodes=()).results[0]
     assert r.success, r
     assert r.extras["lidar_scans"] > 0 and r.extras["contact"] is None
