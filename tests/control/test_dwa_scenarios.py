@@ -58,3 +58,16 @@ def test_unreachable_goal_ends_the_episode_with_a_warning(caplog: pytest.LogCapt
     assert e.failure == "unreachable"
     assert e.end_time < 1.0
     assert any("no collision-free path" in m for m in caplog.messages)
+
+
+@pytest.mark.parametrize("name", ["u-trap", "maze"])
+@pytest.mark.parametrize("controller", ["dwa", "reactive"])
+def test_concave_worlds_need_planning(name: str, controller: str) -> None:
+    """Planning on: the formation gets through; off: it stalls in front of the trap, reported with
+    when and where."""
+    for planning, expect in (("true", None), ("false", "stalled")):
+        s = load_scenario(name, [f"controller.type={controller}", f"planning.enabled={planning}"])
+        for e in run_batch(s, episodes=2).results:
+            assert e.failure == expect, (planning, e.failure, e.failure_position)
+            if expect == "stalled":
+                assert e.failure_position is not None and e.end_time < float(s.sim.t_max)
