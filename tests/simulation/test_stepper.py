@@ -86,3 +86,24 @@ def test_controller_abort_and_plant_contact_end_episodes():
     assert out.score[0, S.M_END_TIME] == pytest.approx(0.20)
     assert out.score[1, S.M_END_TIME] == pytest.approx(0.50)
     assert S.STATUS_NAMES[S.ST_UNREACHABLE] == "unreachable"
+
+
+@pytest.mark.parametrize("mode", ["ideal", "lidar"])
+def test_split_over_processes_gives_the_same_episodes(mode):
+    """Episodes are independent: stepping them in two processes changes nothing, logs included."""
+    from omniform.simulation.compile import compile_scenario
+    from omniform.simulation.starts import draw_starts
+
+    s = load_scenario("thesis-numerical", ["robots.start_noise_sd=1", "sim.t_max=6", f"sensing.mode={mode}"])
+    c = compile_scenario(s)
+    seeds = list(range(5, 11))
+    starts, _ = draw_starts(c.start, 1.0, 0.0, c.world, c.offsets[0], seeds, 10)
+    setup = stepper.Setup(s, c, starts, seeds)
+    done = []
+    one = stepper.run_stepped(setup, mode, "reactive", "batch", logged=[1, 4], workers=1)
+    two = stepper.run_stepped(setup, mode, "reactive", "batch", logged=[1, 4], workers=2, progress=done.append)
+    np.testing.assert_array_equal(one.score, two.score)
+    np.testing.assert_array_equal(one.path_len, two.path_len)
+    np.testing.assert_array_equal(one.log, two.log)
+    assert one.extras == two.extras
+    assert sum(done) == 6

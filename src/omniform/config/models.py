@@ -323,6 +323,13 @@ class FixesConfig(BaseModel):
         description="Scale the group term down first when the command exceeds actuator.max_speed, so "
         "formation and avoidance keep their authority; default null.",
     )
+    sampled_gain: Num | None = Field(
+        default=None,
+        ge=0,
+        description="kappa of the sampled-data limit on the formation gain with scan-based sensing, "
+        "c_f <= kappa / (2 T d_i) for scan period T and own weighted degree d_i (0 = no limit); "
+        "default null.",
+    )
 
 
 class ControllerConfig(BaseModel):

@@ -109,6 +109,11 @@ class PerceptionConfig(BaseModel):
         default=True,
         description="Between scans, shift the last scan's points by the robot's own odometry; default true.",
     )
+    broadcast_motion: Bool = Field(
+        default=True,
+        description="Between scans, move each held neighbour by the displacement it reports from its own "
+        "odometry (broadcast with zeta over the graph); default true.",
+    )
     neighbour_velocity_gain: Num = Field(
         default=0.0,
         ge=0,

@@ -15,7 +15,13 @@ import numpy as np
 
 from omniform.config import Scenario
 from omniform.control import params as P  # noqa: N812
-from omniform.control.params import CENTROID_SOURCES, build_params
+from omniform.control.params import (
+    CENTROID_SOURCES,
+    build_params,
+    formation_gain,
+    resolve_fixes,
+    sensing_period,
+)
 from omniform.control.reactive import advance_state, centroid_estimate, reactive_command
 from omniform.control.reference import advance_reference, cumulative_length, path_point
 
@@ -51,6 +57,8 @@ class ReactiveAgent:
     Args:
         scenario: a validated scenario (gains, fixes, formation, goal, actuator limits).
         robot: the robot's index i.
+        period: how often the robot measures its neighbours (s), for the sampled-data bound on its
+            formation gain (``params.formation_gain``); default the scenario's sensing period.
 
     Attributes:
         neighbours: graph neighbours j of i, the row order of every per-neighbour array.
@@ -59,7 +67,7 @@ class ReactiveAgent:
         reference: (2,) the point of the centroid reference the robot currently steers to.
     """
 
-    def __init__(self, scenario: Scenario, robot: int):
+    def __init__(self, scenario: Scenario, robot: int, period: float | None = None):
         n = len(scenario.formation.positions)
         if not 0 <= robot < n:
             raise ValueError(f"robot index {robot} is out of range for {n} robots (0..{n - 1})")
@@ -80,6 +88,9 @@ class ReactiveAgent:
         self._desired_rel = (desired[list(self.neighbours)] - desired[robot]).reshape(k, 2)
         self._dofs = desired.mean(axis=0) - desired[robot]
         self._prm = build_params(scenario)
+        kappa = resolve_fixes(scenario.controller).sampled_gain
+        p_s = sensing_period(scenario) if period is None else float(period)
+        self.c_f = formation_gain(float(scenario.controller.gains.c_f), p_s, float(self._w.sum()), kappa)
         self._mode = CENTROID_SOURCES[scenario.controller.centroid]
         g = scenario.goal
         path = g.waypoints if g.waypoints is not None else [g.position]
@@ -150,6 +161,7 @@ class ReactiveAgent:
             _pad(self._desired_rel),
             _pad1(w),
             k,
+            self.c_f,
             _pad(away),
             len(away),
             _pad(robots),
@@ -165,8 +177,20 @@ class ReactiveAgent:
         )
         z, g, r = self.zeta, self.gamma, self.rho
         zx, zy, gx, gy, rx_, ry_ = advance_state(
-            z[0], z[1], dzx, dzy, g[0], g[1], r[0], r[1], self._e_prev[0], self._e_prev[1], ex, ey,
-            self._first, prm,
+            z[0],
+            z[1],
+            dzx,
+            dzy,
+            g[0],
+            g[1],
+            r[0],
+            r[1],
+            self._e_prev[0],
+            self._e_prev[1],
+            ex,
+            ey,
+            self._first,
+            prm,
         )
         self.zeta, self.gamma, self.rho = np.array([zx, zy]), np.array([gx, gy]), np.array([rx_, ry_])
         self._e_prev = np.array([ex, ey])

@@ -69,6 +69,7 @@ class Fixes:
     direct: float
     robot_avoidance: bool
     group_priority: bool
+    sampled_gain: float
 
 
 THESIS_FIXES = Fixes(
@@ -80,6 +81,7 @@ THESIS_FIXES = Fixes(
     direct=0.0,
     robot_avoidance=False,
     group_priority=False,
+    sampled_gain=0.0,
 )
 DEFAULT_FIXES = Fixes(
     alpha_continuous=True,
@@ -90,6 +92,9 @@ DEFAULT_FIXES = Fixes(
     direct=1.0,
     robot_avoidance=True,
     group_priority=False,
+    # off: broadcast neighbour motion (sensing.perception.broadcast_motion) keeps the sampled loop
+    # stable at the full gain; the bound is for backends without it
+    sampled_gain=0.0,
 )
 
 
@@ -106,6 +111,7 @@ def resolve_fixes(controller: ControllerConfig) -> Fixes:
         direct=base.direct if f.direct is None else float(f.direct),
         robot_avoidance=base.robot_avoidance if f.robot_avoidance is None else bool(f.robot_avoidance),
         group_priority=base.group_priority if f.group_priority is None else bool(f.group_priority),
+        sampled_gain=base.sampled_gain if f.sampled_gain is None else float(f.sampled_gain),
     )
 
 
@@ -156,3 +162,40 @@ def build_params(scenario: Scenario) -> np.ndarray:
     p[REF_SPEED] = s.goal.speed
     p[LOOKAHEAD] = 1.0
     return p
+
+
+def formation_gain(c_f: float, period: float, degree: float, kappa: float) -> float:
+    """The formation gain a robot may use when it measures its neighbours every ``period`` s:
+    min(c_f, κ / (2 T d_i)).
+
+    Held for T seconds, the formation term is the sampled consensus x_{k+1} = (I − T C L) x_k with
+    C = diag(c_i) (eq. 3.4 with per-robot gains). By Gershgorin every eigenvalue of C L lies in
+    [0, max_i 2 c_i d_i], so c_i ≤ κ / (2 T d_i) bounds T λ ≤ κ: κ < 2 is stable, κ ≤ 1 does not
+    overshoot. Each robot computes its bound from its own weighted degree d_i = Σ_j w_ij (local
+    information). With c_f = 10, T = 1/5.5 s and d_i = 2 the thesis gain gives T λ up to 7.3
+    (divergent); the bound is 1.375 /s. ``kappa`` 0, or no sampling (T = 0), keeps c_f.
+    """
+    if kappa <= 0 or degree <= 0 or period <= 0:
+        return c_f
+    return min(c_f, kappa / (2.0 * period * degree))
+
+
+def sensing_period(scenario: Scenario) -> float:
+    """How often a robot measures its neighbours (s): the lidar's scan period, 0 for ideal sensing."""
+    if scenario.sensing.mode == "lidar":
+        return 1.0 / float(scenario.sensing.lidar.rate_hz)
+    return 0.0
+
+
+def robot_formation_gains(scenario: Scenario, weights_by_robot: list[list[float]]) -> np.ndarray:
+    """(N,) each robot's formation gain under its sensing period (see :func:`formation_gain`).
+
+    Args:
+        weights_by_robot: per robot the weights w_ij of its edges.
+    """
+    c = scenario.controller
+    kappa = resolve_fixes(c).sampled_gain
+    period = sensing_period(scenario)
+    return np.array(
+        [formation_gain(float(c.gains.c_f), period, float(sum(w)), kappa) for w in weights_by_robot]
+    )

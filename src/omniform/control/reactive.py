@@ -282,6 +282,7 @@ def reactive_command(
     desired_rel: np.ndarray,
     w: np.ndarray,
     cnt: int,
+    c_f: float,
     away: np.ndarray,
     n_away: int,
     robots: np.ndarray,
@@ -305,6 +306,8 @@ def reactive_command(
         desired_rel: (K, 2) desired p*_j − p*_i.
         w: (K,) edge weights; a neighbour that is not seen gets weight 0.
         cnt: number of neighbour slots in use.
+        c_f: the robot's formation gain (``prm[C_F]``, or its sampled-data bound, see
+            ``params.formation_gain``).
         away: (M, 2) p_i − q for the obstacle boundary points q the robot senses; first n_away valid.
         robots: (R, 2) p_i − p_j for the other robots it senses (centres); first n_robots valid.
         zeta: (2,) own ζ_i; znb: (K, 2) the neighbours' broadcast ζ_j.
@@ -317,7 +320,7 @@ def reactive_command(
         (u_x, u_y, ζ'_x, ζ'_y).
     """
     radius = prm[P.RADIUS]
-    ufx, ufy = formation_term(rel, desired_rel, w, cnt, prm[P.C_F])
+    ufx, ufy = formation_term(rel, desired_rel, w, cnt, c_f)
     m = body_gaps(away, n_away, radius, prm[P.R_SAFE], scratch)
     uax, uay = avoidance_input(
         scratch, m, prm[P.R_SAFE], prm[P.C_ALPHA], prm[P.ALPHA_CONTINUOUS] > 0.5, prm[P.TANGENTIAL], -ex, -ey

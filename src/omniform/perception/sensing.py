@@ -85,6 +85,7 @@ class LidarSensing:
         self.B, self.N = int(setup.episodes), int(setup.robots)
         B, N = self.B, self.N
         self.others = [[j for j in range(N) if j != i] for i in range(N)]
+        self.others_idx = np.array(self.others, dtype=np.int64).reshape(N, max(N - 1, 0))
         self.tracker_params = TrackerParams(
             shroud_radius=self.cfg.shroud_radius, gate=float(pc.gate), recover_gate=float(pc.recover_gate),
             acquire_gate=float(pc.acquire_gate), lost_after=int(pc.lost_after),
@@ -95,9 +96,13 @@ class LidarSensing:
         self.score_range = min(SCORE_RANGE_FACTOR * float(s.controller.safe_distance), self.cfg.max_range)
         self.start_prior = c.start if pc.start_prior == "start" else c.desired
         self.compensate = bool(pc.compensate_motion)
+        self.broadcast = bool(pc.broadcast_motion)
         self.vel_gain = float(pc.neighbour_velocity_gain)
         base = s.sensing.lidar.noise_seed
-        seeds = [int(x) for x in setup.seeds] if base is None else [int(base) + b for b in range(B)]
+        seeds = (
+            [int(x) for x in setup.seeds] if base is None
+            else [int(base) + setup.first_episode + b for b in range(B)]
+        )
         self.seeds = np.array([(x ^ _SEED_TAG) & 0x7FFFFFFFFFFFFFFF for x in seeds], dtype=np.uint64)
         # graph-neighbour slot k of robot i → its track row among "every other robot"
         nbr, cnt = c.nbr, c.nbr_cnt
@@ -253,6 +258,12 @@ class LidarSensing:
             moved = (pos - self.scan_pos)[:, :, None, :]  # own displacement since the scan
             tau = (truth.t - self.scan_t)[:, None, None, None]
             rel = rel + self.scan_vel * tau - moved
+            if self.broadcast and self.N > 1:
+                # each teammate's own odometry displacement since the scan, told over the network:
+                # without it the formation loop runs on positions up to one scan period old, which
+                # oscillates at the thesis' gains (c_f d_i T ≫ 1 at 5.5 Hz)
+                theirs = (pos - self.scan_pos)[:, self.others_idx]  # (B, N, N-1, 2)
+                rel = rel + theirs
             away = self.scan_away + moved
         else:
             away = self.scan_away

@@ -19,7 +19,12 @@ stepper reproduces the fused kernel (tests/simulation/test_stepper.py).
 from __future__ import annotations
 
 import importlib
+import itertools
+import multiprocessing
+import os
+import queue
 from collections.abc import Callable, Sequence
+from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass, field
 from typing import Any, Protocol
 
@@ -28,12 +33,13 @@ import numpy as np
 
 from omniform.config import Scenario
 from omniform.control import params as P  # noqa: N812
+from omniform.control.params import robot_formation_gains
 from omniform.simulation import scoring as S  # noqa: N812
 from omniform.simulation import stepper_kernels as SK  # noqa: N812
 from omniform.simulation.compile import Compiled
 
 LOG_FIELDS = 6  # px, py, vx, vy, ux, uy per robot, as in the fused kernel
-PARALLEL_MIN_EPISODES = 32
+PARALLEL_MIN_EPISODES = 64
 
 
 @dataclass
@@ -111,6 +117,7 @@ class Setup:
     compiled: Compiled
     starts: np.ndarray
     seeds: Sequence[int]
+    first_episode: int = 0  # index in the whole run of this setup's episode 0 (runs split over processes)
 
     @property
     def episodes(self) -> int:
@@ -255,6 +262,7 @@ class ReactiveController:
         # the fused kernel's summation order, so both engines agree to the last bit
         cen = [sum(c.desired[j, a] / n for j in range(n)) for a in range(2)]
         self.dofs = np.array([[cen[a] - c.desired[i, a] for a in range(2)] for i in range(n)])
+        self.c_f = robot_formation_gains(setup.scenario, [list(c.nbr_w[i, : c.nbr_cnt[i]]) for i in range(n)])
         self._first = True
 
     def command(
@@ -265,7 +273,7 @@ class ReactiveController:
             self._first, odom.position, centroid, obs.rel, obs.rel_valid, obs.away, obs.away_count,
             obs.robots, obs.robots_count, c.nbr, c.nbr_w, c.nbr_cnt, c.desired_rel, self.dofs, c.ref_path,
             c.ref_cum, c.params, active, self.zeta, self.gamma, self.rho, self.e_prev, self.q, self.ref_s,
-            self.u,
+            self.c_f, self.u,
         )
         self._first = False
         return self.u, self.omega
@@ -311,23 +319,98 @@ def run_stepped(
     plant: str,
     logged: Sequence[int] = (),
     progress: Callable[[int], None] | None = None,
+    workers: int | None = None,
 ) -> SteppedRun:
     """Step every episode of ``setup`` to its end with the named parts.
+
+    Episodes are independent, so a large batch is split into contiguous slices stepped in
+    separate processes (one numba thread each): a parallel region per step would cost more to
+    launch than a step takes, and far more on a loaded machine. Results do not depend on the split.
 
     Args:
         setup: scenario, compiled arrays, starts (B, N, 2) and seeds.
         sensing, controller, plant: registered part names.
         logged: episode indices whose trajectories are logged (every ``sim.log_every`` steps).
         progress: called with the number of episodes that finished since the last call.
+        workers: processes to use; default one per CPU for B ≥ ``PARALLEL_MIN_EPISODES``, else 1.
     """
-    threads = numba.get_num_threads()
-    # a parallel region costs far more to launch than a few episodes take to step, and much more
-    # again on a loaded machine: small batches run on one thread
-    numba.set_num_threads(threads if setup.episodes >= PARALLEL_MIN_EPISODES else 1)
-    try:
-        return _run(setup, sensing, controller, plant, logged, progress)
-    finally:
-        numba.set_num_threads(threads)
+    b_total = setup.episodes
+    if workers is None:
+        workers = (os.cpu_count() or 1) if b_total >= PARALLEL_MIN_EPISODES else 1
+    workers = max(1, min(int(workers), b_total))
+    if workers == 1:
+        threads = numba.get_num_threads()
+        numba.set_num_threads(1)
+        try:
+            return _run(setup, sensing, controller, plant, logged, progress)
+        finally:
+            numba.set_num_threads(threads)
+    bounds = np.linspace(0, b_total, workers + 1).round().astype(int)
+    slices = [(int(lo), int(hi)) for lo, hi in itertools.pairwise(bounds) if hi > lo]
+    ctx = multiprocessing.get_context("spawn")
+    with ctx.Manager() as manager, ProcessPoolExecutor(len(slices), mp_context=ctx) as pool:
+        events = manager.Queue()
+        futures = []
+        for lo, hi in slices:
+            sub = Setup(
+                setup.scenario, setup.compiled, setup.starts[lo:hi], list(setup.seeds[lo:hi]),
+                setup.first_episode + lo,
+            )
+            mine = [e - lo for e in logged if lo <= e < hi]
+            futures.append(pool.submit(_run_slice, sub, sensing, controller, plant, mine, events, _REGISTRY))
+        done = 0
+        while done < b_total:
+            try:
+                k = events.get(timeout=0.5)
+            except queue.Empty:
+                if all(f.done() for f in futures):
+                    break
+                continue
+            done += k
+            if progress is not None:
+                progress(k)
+        parts = [f.result() for f in futures]
+    return _merge(parts, slices, logged)
+
+
+def _run_slice(
+    setup: Setup,
+    sensing: str,
+    controller: str,
+    plant: str,
+    logged: Sequence[int],
+    events: Any,
+    registry: dict[str, dict[str, str | Factory]],
+) -> SteppedRun:
+    """One process's share of :func:`run_stepped` (single numba thread)."""
+    for kind, table in registry.items():
+        _REGISTRY[kind].update(table)
+    numba.set_num_threads(1)
+    return _run(setup, sensing, controller, plant, logged, events.put)
+
+
+def _merge(
+    parts: Sequence[SteppedRun], slices: Sequence[tuple[int, int]], logged: Sequence[int]
+) -> SteppedRun:
+    """The slices' outputs as one run (logs in the order of ``logged``)."""
+    first = parts[0]
+    log = np.zeros((max(len(logged), 1), *first.log.shape[1:]))
+    log_zeta = np.zeros((max(len(logged), 1), *first.log_zeta.shape[1:]))
+    log_ref = np.zeros((max(len(logged), 1), *first.log_ref.shape[1:]))
+    for k, e in enumerate(logged):
+        for part, (lo, hi) in zip(parts, slices, strict=True):
+            if lo <= e < hi:
+                j = [x - lo for x in logged if lo <= x < hi].index(e - lo)
+                log[k], log_zeta[k], log_ref[k] = part.log[j], part.log_zeta[j], part.log_ref[j]
+    return SteppedRun(
+        score=np.concatenate([p.score for p in parts]),
+        path_len=np.concatenate([p.path_len for p in parts]),
+        dist_err=np.concatenate([p.dist_err for p in parts]),
+        log=log,
+        log_zeta=log_zeta,
+        log_ref=log_ref,
+        extras=[x for p in parts for x in p.extras],
+    )
 
 
 def _run(

@@ -92,6 +92,7 @@ def reactive_batch(
     e_prev: np.ndarray,
     q: np.ndarray,
     ref_s: np.ndarray,
+    c_f: np.ndarray,
     u: np.ndarray,
 ) -> None:
     """The reactive law for every robot of every running episode, then its state step.
@@ -104,6 +105,7 @@ def reactive_batch(
         nbr, nbr_w, nbr_cnt, desired_rel: graph and desired shape; dofs: (N, 2) p*_cen − p*_i.
         ref_path, ref_cum: the centroid reference; prm: parameters; active: (B,) bool.
         zeta, gamma, rho, e_prev, q: (B, N, 2) controller states, ref_s: (B, N), updated in place.
+        c_f: (N,) each robot's formation gain.
         u: (B, N, 2) output commands.
     """
     n = odom.shape[1]
@@ -137,7 +139,7 @@ def reactive_batch(
             e[i, 0] = est[i, 0] - rx
             e[i, 1] = est[i, 1] - ry
             u[b, i, 0], u[b, i, 1], dz[i, 0], dz[i, 1] = reactive_command(
-                rel[b, i], desired_rel[i], w, cnt, away[b, i], away_count[b, i], robots[b, i],
+                rel[b, i], desired_rel[i], w, cnt, c_f[i], away[b, i], away_count[b, i], robots[b, i],
                 robots_count[b, i], zeta[b, i], znb, gamma[b, i], rho[b, i], e[i, 0], e[i, 1], scratch, prm,
             )
         for i in range(n):
