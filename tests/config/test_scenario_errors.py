@@ -35,7 +35,7 @@ def test_unknown_top_level_key(minimal: dict[str, Any]) -> None:
 
 def test_unknown_key_without_close_match_lists_keys(minimal: dict[str, Any]) -> None:
     minimal["sensing"] = {"zzz": 1}
-    assert error_of(minimal) == "sensing.zzz: unknown key; valid keys are 'mode'"
+    assert error_of(minimal) == "sensing.zzz: unknown key; valid keys are 'mode', 'lidar', 'perception'"
 
 
 def test_typo_inside_list_item(minimal: dict[str, Any]) -> None:
