@@ -235,6 +235,7 @@ def run_batch(
     logged = sorted({e for e in log_episodes if 0 <= e < b_total})
     w = c.world
     extras: list[dict[str, Any]] = [{} for _ in range(b_total)]
+    log_yaw: np.ndarray | None = None
     if use_kernel:
         metrics, path_len, dist_err, log, log_zeta, log_ref = _run_kernel(c, starts, logged, chunk, progress)
     else:
@@ -243,6 +244,7 @@ def run_batch(
         out = run_stepped(Setup(s, c, starts, seeds), *parts, logged=logged, progress=progress)
         metrics, path_len, dist_err = out.score, out.path_len, out.dist_err
         log, log_zeta, log_ref, extras = out.log, out.log_zeta, out.log_ref, out.extras
+        log_yaw = out.log_yaw
     wall = time.perf_counter() - t0
     results = [
         _episode_result(
@@ -267,6 +269,7 @@ def run_batch(
             centroid_reference=log_ref[k, :rows].copy(),
             obstacle_offsets=c.offsets[steps].copy(),
             formation_error=formation_error(log[k, :rows, :, 0:2], c.desired, s.formation.edge_array()),
+            yaw=np.zeros((rows, log.shape[2])) if log_yaw is None else log_yaw[k, :rows].copy(),
             episode=e,
             seed=seeds[e],
         )

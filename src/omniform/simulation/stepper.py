@@ -310,6 +310,7 @@ class SteppedRun:
     log_zeta: np.ndarray
     log_ref: np.ndarray
     extras: list[dict[str, Any]] = field(default_factory=list)
+    log_yaw: np.ndarray | None = None
 
 
 def run_stepped(
@@ -396,12 +397,15 @@ def _merge(
     first = parts[0]
     log = np.zeros((max(len(logged), 1), *first.log.shape[1:]))
     log_zeta = np.zeros((max(len(logged), 1), *first.log_zeta.shape[1:]))
+    log_yaw = np.zeros((max(len(logged), 1), *first.log_zeta.shape[1:3]))
     log_ref = np.zeros((max(len(logged), 1), *first.log_ref.shape[1:]))
     for k, e in enumerate(logged):
         for part, (lo, hi) in zip(parts, slices, strict=True):
             if lo <= e < hi:
                 j = [x - lo for x in logged if lo <= x < hi].index(e - lo)
                 log[k], log_zeta[k], log_ref[k] = part.log[j], part.log_zeta[j], part.log_ref[j]
+                if part.log_yaw is not None:
+                    log_yaw[k] = part.log_yaw[j]
     return SteppedRun(
         score=np.concatenate([p.score for p in parts]),
         path_len=np.concatenate([p.path_len for p in parts]),
@@ -410,6 +414,7 @@ def _merge(
         log_zeta=log_zeta,
         log_ref=log_ref,
         extras=[x for p in parts for x in p.extras],
+        log_yaw=log_yaw,
     )
 
 
@@ -441,6 +446,7 @@ def _run(
     slots = {e: k for k, e in enumerate(logged)}
     log = np.zeros((max(len(slots), 1), rows, n, LOG_FIELDS))
     log_zeta = np.zeros((max(len(slots), 1), rows, n, 2))
+    log_yaw = np.zeros((max(len(slots), 1), rows, n))
     log_ref = np.zeros((max(len(slots), 1), rows, 2))
     kinds = w.kinds if w.n_obstacles else np.zeros(0, dtype=np.int64)
     p_old = pl.position.copy()
@@ -479,6 +485,7 @@ def _run(
                 log[k, row, :, 0:2] = pl.position[e]
                 log_zeta[k, row] = ctrl.zeta[e]
                 log_ref[k, row] = _path_point(c.ref_path, c.ref_cum, ref_min[e])
+                log_yaw[k, row] = pl.yaw[e]
         # a plant with its own odometry (MuJoCo: dead reckoning with drift) reports it; else the truth
         odom = pl.odometry() if hasattr(pl, "odometry") else Odometry(pl.position, pl.velocity, pl.yaw)
         u, omega = ctrl.command(step, odom, obs, cen, active)
@@ -502,7 +509,7 @@ def _run(
     ]
     if progress is not None and running:
         progress(running)
-    return SteppedRun(sc, path_len, dist_err, log, log_zeta, log_ref, extras)
+    return SteppedRun(sc, path_len, dist_err, log, log_zeta, log_ref, extras, log_yaw)
 
 
 def _end(sc: np.ndarray, mask: np.ndarray, status: int, position: np.ndarray) -> None:

@@ -24,6 +24,7 @@ class Trajectory:
         centroid_reference: (T, 2) the point the centroid is steered to (goal or moving waypoint).
         obstacle_offsets: (T, K, 2) displacement of each obstacle from its scenario geometry in m.
         formation_error: (T,) e_f(t) of SPEC §5 in m.
+        yaw: (T, N) robot headings in rad (all zero where the engine does not turn the robots).
         episode: index of the episode in its batch.
         seed: the episode's seed; rerunning that seed alone reproduces it exactly.
         planned_path: (P, 2) the global planner's path for the centroid in m (the last plan of the
@@ -39,6 +40,7 @@ class Trajectory:
     centroid_reference: np.ndarray
     obstacle_offsets: np.ndarray
     formation_error: np.ndarray
+    yaw: np.ndarray | None = None
     episode: int = 0
     seed: int = 0
     planned_path: np.ndarray | None = None
