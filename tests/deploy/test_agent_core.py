@@ -2,6 +2,10 @@
 
 from __future__ import annotations
 
+import json
+import subprocess
+import sys
+
 import numpy as np
 import pytest
 
@@ -126,3 +130,94 @@ def test_coordinator_centroid_is_refused() -> None:
         AgentCore(s, AgentSettings(robot=0, centroid="coordinator"))
     with pytest.raises(ValueError, match="robot 7 does not exist"):
         AgentCore(s, AgentSettings(robot=7))
+
+
+def test_compiled_and_reference_perception_give_the_same_commands() -> None:
+    # the reference agents drive the robots; shadow agents with the compiled perception get exactly
+    # the same scans, odometry and neighbour broadcasts and must answer with the same commands
+    s = load_scenario("wall-gap", ["sim.t_max=12"])
+    core = SimCore(s, SimSettings())
+    ref = [AgentCore(s, AgentSettings(robot=i, perception="reference")) for i in range(core.n)]
+    fast = [AgentCore(s, AgentSettings(robot=i, perception="fast")) for i in range(core.n)]
+    nxt = 0.0
+    scans = 0
+    moving = 0
+    while not core.done:
+        t = core.t
+        for i in range(core.n):
+            for a in (ref[i], fast[i]):
+                a.on_odom(core.p[i, 0], core.p[i, 1], core.yaw[i], t, *core.v[i], 0.0)
+        if t >= nxt - 1e-9:
+            nxt += core.settings.lidar.period
+            r = core.scan()
+            for i in range(core.n):
+                u_ref = ref[i].on_scan(r[i], t)
+                u_fast = fast[i].on_scan(r[i], t)
+                np.testing.assert_allclose(u_fast, u_ref, atol=1e-9, rtol=0)
+                np.testing.assert_array_equal(fast[i].neighbour_states, ref[i].neighbour_states)
+                assert fast[i].unreachable == ref[i].unreachable
+                ref[i].advance()
+                fast[i].advance()
+                core.set_command(i, u_ref[0], u_ref[1], 0.0)
+                scans += 1
+                moving += bool(np.hypot(*u_ref) > 0.05)
+            for i in range(core.n):
+                for j in ref[i].neighbours:
+                    for a in (ref[i], fast[i]):
+                        a.on_neighbour_zeta(j, *ref[j].zeta, t, ref[j].halt_level(t))
+        core.step()
+    assert scans >= 4 * 60 and moving > scans // 2  # the formation drove through the gap meanwhile
+    assert core.result()["min_obstacle_clearance"] < 1.0  # and passed the walls
+
+
+def test_unknown_perception_is_refused() -> None:
+    s = load_scenario("wall-gap")
+    with pytest.raises(ValueError, match="perception must be one of fast, reference"):
+        AgentCore(s, AgentSettings(robot=0, perception="gpu"))
+
+
+_FIRST_SCAN = """
+import json, sys, time
+import numpy as np
+from omniform.config import load_scenario
+from omniform.deploy.ros2.core import AgentCore, AgentSettings
+from omniform.deploy.ros2.simcore import SimCore, SimSettings
+s = load_scenario("wall-gap")
+a = AgentCore(s, AgentSettings(robot=0))
+if sys.argv[1] == "warm":
+    a.warm_up()
+r = SimCore(s, SimSettings()).scan()[0]
+a.on_odom(*s.robots.start[0], 0.0, 0.0)
+c0 = time.process_time()
+a.on_scan(r, 0.0)
+first = time.process_time() - c0
+c0 = time.process_time()
+a.on_scan(r, 0.01)
+print(json.dumps([first, time.process_time() - c0]))
+"""
+
+
+def test_warm_up_makes_the_first_scan_as_fast_as_the_next() -> None:
+    # a fresh process, as the node starts: without the warm-up the first scan pays for loading the
+    # compiled code (and for compiling it, without a cache); the node warms up before subscribing
+    runs = {}
+    for mode in ("cold", "warm"):
+        out = subprocess.run([sys.executable, "-c", _FIRST_SCAN, mode], capture_output=True, text=True)
+        assert out.returncode == 0, out.stderr[-2000:]
+        runs[mode] = json.loads(out.stdout.strip().splitlines()[-1])
+    first, second = runs["warm"]
+    assert first < 0.1 and second < 0.1, runs  # CPU seconds: milliseconds, not a compilation
+    assert runs["cold"][0] > 5 * first, runs
+
+
+def test_dwa_is_a_clear_error_in_the_agent() -> None:
+    s = load_scenario("wall-gap", ["controller.type=dwa"])
+    with pytest.raises(ValueError, match="dwa is not available in the ROS agent yet"):
+        AgentCore(s, AgentSettings(robot=0))
+    base = [sys.executable, "-m", "omniform.cli.main", "ros"]
+    for args in (["agent", "--robot", "0", "--scenario", "wall-gap"], ["launch", "wall-gap"]):
+        out = subprocess.run(
+            [*base, *args, "--set", "controller.type=dwa"], capture_output=True, text=True, timeout=120
+        )
+        assert out.returncode == 2 and "dwa is not available in the ROS agent yet" in out.stderr
+        assert "Traceback" not in out.stderr

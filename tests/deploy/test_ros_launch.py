@@ -50,7 +50,13 @@ def test_four_agents_reach_the_goal_and_the_bag_holds_every_topic(tmp_path: Path
     assert lat["samples"] >= 4 * (n_scans - 1)
     assert 0 < lat["median"] < 1000
     for a in d["agents"]:
-        assert a["latency_ms"]["samples"] == a["counts"]["scans"]
+        assert a["latency_ms"]["samples"] == a["cpu_ms"]["samples"] == a["counts"]["scans"]
+        # the compiled perception, loaded before the first scan: no compilation inside the scan loop
+        # (the watchdog's 0.6 s scan timeout never came near), and a scan costs well under the 5 ms
+        # target in CPU time, which the machine's load does not inflate the way it does wall time
+        assert a["perception"] == "fast"
+        assert a["first_scan_ms"] < 300
+        assert a["cpu_ms"]["median"] < 5.0, a
 
     counts = bag_counts(bag)
     pub = d["ros"]["messages_published"]
@@ -82,6 +88,10 @@ def test_four_agents_reach_the_goal_and_the_bag_holds_every_topic(tmp_path: Path
 def test_killed_agent_makes_the_formation_stop_safely() -> None:
     d = _launch("wall-gap", "--domain-id", str(_domain(1)), "--set", "sim.t_max=9", "--kill", "0@3.0")
     assert d["killed"] == [0]
+    # the launcher kills when it sees the clock pass 3 s; in lockstep the simulation runs faster than
+    # real time, so a busy machine can delay that in sim time: the detection is timed from the kill
+    t_kill = d["killed_at"]["0"]
+    assert 3.0 <= t_kill < 9.0 - 2.0
     r = d["results"][0]
     assert r["failure"] in ("timeout", "stalled") and r["collided_robots"] == []
     events = d["ros"]["events"]
@@ -89,7 +99,7 @@ def test_killed_agent_makes_the_formation_stop_safely() -> None:
     for i in (1, 2):  # robot 0's graph neighbours (edges 0-1, 0-2, 1-3, 2-3)
         e = by_robot[(i, "neighbour_lost")]
         assert "robot 0" in e["message"]
-        assert 3.0 < e["t"] < 3.0 + 1.0 + 1.0  # within the 1 s timeout (+ one status period)
+        assert t_kill < e["t"] < t_kill + 1.0 + 1.0  # within the 1 s timeout (+ one status period)
     assert (3, "neighbour_halted") in by_robot  # robot 3 stops because its neighbours did
     assert all(v < 0.02 for v in d["ros"]["final_speed"][1:]), d["ros"]["final_speed"]
     # the survivors ended cleanly (SIGINT → last zero command, exit 0), no crash

@@ -17,9 +17,11 @@ a neighbour is lost, and on shutdown the node sends a last zero command. ROS par
 
 Before it subscribes to anything the node compiles (or loads from numba's cache) every compiled
 function a scan runs (:meth:`AgentCore.warm_up`), so the first scans are answered in the same time as
-the later ones. Per scan it measures the latency (callback entry to ``cmd_vel`` published, including a
-wait for the scan's odometry) and the callback thread's CPU time for the scan (``time.thread_time``:
-less sensitive to other processes on the machine than the wall-clock latency).
+the later ones. Per scan it measures the latency (callback entry to ``cmd_vel`` published,
+including a wait for the scan's odometry), the same less that wait (``compute_ms``), and the
+process's CPU time spent on the scan (``cpu_ms``, ``time.process_time``, which also counts the
+middleware's threads meanwhile): less sensitive than wall-clock times to other processes that share
+the machine.
 """
 
 from __future__ import annotations
@@ -144,6 +146,10 @@ def run_agent(
     shroud = float(par("shroud_radius"))
     mount = tuple(float(x) for x in par("lidar_mount"))
     qos = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
+    # odometry: only the newest pose counts. The executor takes one message per subscription per
+    # wait, so a backlog (a burst from a lockstep simulator, or a node that was busy) would make a
+    # scan wait for the backlog to be taken one by one before its own odometry is reached
+    qos_odom = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE)
     pub_cmd = node.create_publisher(Twist, "cmd_vel", qos)
     pub_zeta = node.create_publisher(Vector3Stamped, "zeta", qos)
     pub_status = node.create_publisher(String, "status", qos)
@@ -153,6 +159,7 @@ def run_agent(
     lock = threading.Lock()
     latency: deque[float] = deque(maxlen=2000)
     cpu: deque[float] = deque(maxlen=2000)
+    compute: deque[float] = deque(maxlen=2000)  # the latency less the wait for odometry
     first_latency: list[float] = []
     counts = {"scans": 0, "commands": 0, "zero_commands": 0, "waited_for_odom": 0}
     last_warn: list[str] = []
@@ -165,6 +172,7 @@ def run_agent(
         d = core.status(t)
         lat = np.asarray(latency) * 1e3
         d["latency_ms"] = _summary(lat, 3)
+        d["compute_ms"] = _summary(np.asarray(compute) * 1e3, 3)
         d["cpu_ms"] = _summary(np.asarray(cpu) * 1e3, 3)
         d["perception"] = settings.perception
         d["counts"] = dict(counts)
@@ -178,18 +186,22 @@ def run_agent(
 
     # a scan waits (briefly) for the odometry of its own time: scans and odometry come on separate
     # topics and the executor may serve a scan before the odometry messages queued ahead of it
-    # (ranges, stamp, arrival perf_counter, thread CPU s spent on it in its callback)
-    pending: list[tuple[np.ndarray, float, float, float]] = []
-    odom_dt = [0.02]  # odometry period, from the stamps
+    # (ranges, stamp, arrival perf_counter, CPU and wall s spent on it in its own callback)
+    pending: list[tuple[np.ndarray, float, float, float, float]] = []
+    # the odometry period: the smallest of the recent stamp gaps, since the depth-1 odometry queue
+    # skips samples whenever the node was busy (a gap of several periods)
+    odom_gaps: deque[float] = deque([0.02], maxlen=25)
     max_wait = 0.1  # wall seconds a scan may wait for its odometry
 
     def process() -> None:
-        c0 = time.thread_time()
-        ranges, t, t0, c_spent = pending.pop()
+        c0, w0 = time.process_time(), time.perf_counter()
+        ranges, t, t0, c_spent, w_spent = pending.pop()
         u = core.on_scan(ranges, t)
         pub_cmd.publish(msgs.twist(float(u[0]), float(u[1])))
-        latency.append(time.perf_counter() - t0)
-        cpu.append(time.thread_time() - c0 + c_spent)
+        w1 = time.perf_counter()
+        latency.append(w1 - t0)
+        compute.append(w1 - w0 + w_spent)
+        cpu.append(time.process_time() - c0 + c_spent)
         if not first_latency:
             first_latency.append(latency[-1])
         counts["scans"] += 1
@@ -211,12 +223,12 @@ def run_agent(
         core.advance()  # the controller state over the scan period, after the command is out
 
     def odom_caught_up() -> bool:
-        return bool(pending) and core.odom_t >= pending[-1][1] - 1.01 * odom_dt[0]
+        return bool(pending) and core.odom_t >= pending[-1][1] - 1.01 * min(odom_gaps)
 
     def on_scan(m: LaserScan) -> None:
         nonlocal lidar_set
         t0 = time.perf_counter()
-        c0 = time.thread_time()
+        c0 = time.process_time()
         with lock:
             if not lidar_set:
                 core.set_lidar(lidar_from_scan(m, shroud, mount))  # type: ignore[arg-type]
@@ -229,7 +241,9 @@ def run_agent(
                 return
             if pending:
                 process()  # an older scan still waiting is answered first, never dropped
-            pending.append((ranges, msgs.seconds(m.header.stamp), t0, time.thread_time() - c0))
+            pending.append(
+                (ranges, msgs.seconds(m.header.stamp), t0, time.process_time() - c0, time.perf_counter() - t0)
+            )
             if odom_caught_up():
                 process()
             else:
@@ -242,7 +256,7 @@ def run_agent(
             v = m.twist.twist
             stamp = msgs.seconds(m.header.stamp)
             if 0.0 < stamp - core.odom_t < 1.0:
-                odom_dt[0] = 0.9 * odom_dt[0] + 0.1 * (stamp - core.odom_t)
+                odom_gaps.append(stamp - core.odom_t)
             core.on_odom(
                 p.position.x,
                 p.position.y,
@@ -288,8 +302,10 @@ def run_agent(
         with lock:
             publish_status(now())
 
+    # odometry first: the executor serves ready subscriptions in creation order, so an odometry
+    # message queued with a scan is taken first and the scan need not wait for it
+    node.create_subscription(Odometry, "odom", on_odom, qos_odom)
     node.create_subscription(LaserScan, "scan", on_scan, qos)
-    node.create_subscription(Odometry, "odom", on_odom, qos)
     node.create_subscription(PoseStamped, "goal", on_goal, qos)
     for j in core.neighbours:
         node.create_subscription(Vector3Stamped, f"/{prefix}{j}/zeta", lambda m, j=j: on_zeta(j, m), qos)
@@ -316,6 +332,7 @@ def run_agent(
             "perception": settings.perception,
             "warm_up_s": round(warm_up_s, 3),
             "latency_ms": _summary(np.asarray(latency) * 1e3),
+            "compute_ms": _summary(np.asarray(compute) * 1e3),
             "cpu_ms": _summary(np.asarray(cpu) * 1e3),
             "first_scan_ms": first_latency[0] * 1e3 if first_latency else None,
             "counts": counts,

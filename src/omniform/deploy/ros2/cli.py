@@ -136,6 +136,12 @@ def _cmd_launch(args: argparse.Namespace) -> int:
     if args.rate < 0:
         raise ValueError(f"--rate must be >= 0 (0 = lockstep), got {args.rate}")
     s = _scenario(args.scenario, args.set)  # validate once here, before any process starts
+    from omniform.deploy.ros2.core import AgentCore, AgentSettings, check_scenario
+
+    check_scenario(s)
+    # compile the agents' numba code once, into the on-disk cache, instead of in every agent process
+    # at once (minutes on a fresh install with 4 agents on 2 cores); a second or so when cached
+    AgentCore(s, AgentSettings(robot=0)).warm_up()
     opts = LaunchOptions(
         scenario=args.scenario,
         overrides=list(args.set or []),

@@ -49,7 +49,7 @@ from omniform.perception.lidar import LidarConfig
 from omniform.perception.neighbours import NeighbourState, NeighbourTracker
 from omniform.perception.pipeline import Perception, perceive
 
-__all__ = ["AgentCore", "AgentSettings", "Warning_", "formation_gain", "graph_diameter"]
+__all__ = ["AgentCore", "AgentSettings", "Warning_", "check_scenario", "formation_gain", "graph_diameter"]
 
 CENTROIDS = ("local", "consensus")
 PERCEPTIONS = ("fast", "reference")
@@ -98,6 +98,16 @@ class Warning_:
     message: str
 
 
+def check_scenario(scenario: Scenario) -> None:
+    """Raise ValueError if the agent cannot run this scenario's controller."""
+    if scenario.controller.type != "reactive":
+        raise ValueError(
+            f"controller.type: {scenario.controller.type} is not available in the ROS agent yet (the DWA "
+            "controller runs batched over all robots and has no per-robot step); use "
+            "--set controller.type=reactive"
+        )
+
+
 def _rot(yaw: float) -> np.ndarray:
     c, s = math.cos(yaw), math.sin(yaw)
     return np.array([[c, -s], [s, c]])
@@ -116,6 +126,7 @@ class AgentCore:
 
     def __init__(self, scenario: Scenario, settings: AgentSettings):
         s = scenario
+        check_scenario(s)
         n = s.n_robots
         i = settings.robot
         if not 0 <= i < n:

@@ -125,6 +125,7 @@ def launch(opts: LaunchOptions, n_robots: int) -> dict[str, Any]:
     bridge: subprocess.Popen | None = None
     codes: dict[str, int] = {}
     killed: list[int] = []
+    killed_at: dict[str, float] = {}  # robot → the sim time the launcher saw when it killed
     try:
         for i in range(n_robots):
             cmd = _cli(
@@ -186,6 +187,7 @@ def launch(opts: LaunchOptions, n_robots: int) -> dict[str, Any]:
                     robot, _ = pending_kills.pop(0)
                     agents[robot].kill()
                     killed.append(robot)
+                    killed_at[str(robot)] = round(clock[0], 3)
                     log.info("killed the agent of robot %d at t = %.2f s", robot, clock[0])
                 stop.wait(0.02)
     finally:
@@ -211,6 +213,7 @@ def launch(opts: LaunchOptions, n_robots: int) -> dict[str, Any]:
     summary["agents"] = agent_stats
     summary["exit_codes"] = codes
     summary["killed"] = killed
+    summary["killed_at"] = killed_at
     if bag is not None:
         summary["bag"] = {"path": str(opts.bag), "messages": bag}
     for f in tmp.iterdir():
