@@ -146,7 +146,8 @@ def numpy_choose(
     cost = cost + prm[D.W_GOAL_FRONT] * np.hypot(target[0] - fx, target[1] - fy) / reach
     cost = cost + (prm[D.W_ALIGNMENT] * d_front + prm[D.W_PATH] * d_end) / prm[D.PATH_SCALE]
     cost = cost + prm[D.W_GOAL] * (g_end - g0) / reach
-    cost = cost + prm[D.W_AGREEMENT] * np.hypot(wx - AGREE[0], wy - AGREE[1]) / vmax
+    if np.hypot(*AGREE) > 0.05:
+        cost = cost + prm[D.W_AGREEMENT] * np.hypot(wx - AGREE[0], wy - AGREE[1]) / vmax
     cost = np.where(adm, cost, np.inf)
     return int(np.argmin(cost))
 

@@ -84,10 +84,11 @@ class DWAWeightsConfig(BaseModel):
         "path point plus the distance to it) over the rollout, / rollout reach; default 1.",
     )
     agreement: Num = Field(
-        default=1.0,
+        default=1.5,
         ge=0,
         description="Distance of the sample's velocity from the mean of the graph neighbours' broadcast "
-        "DWA velocities (their previous decisions), / max_speed; default 1 (0 = robots decide alone).",
+        "DWA velocities, / max_speed, once that mean exceeds 0.05 m/s (at rest it would hold everyone "
+        "still); default 1.5 (0 = robots decide alone).",
     )
 
 

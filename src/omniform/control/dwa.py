@@ -21,8 +21,9 @@ DWA command and the reference path (the planner's path, or the straight line to 
    sliding along, or the stop sample).
 4. **Objective**: G = c_σ(c_κ heading + c_β clearance + c_λ velocity) (eq. 3.13, as a cost) plus
    the §3.2 terms oscillation, obstacle, goal-front, alignment, path, goal, and an agreement term
-   (distance to the mean of the graph neighbours' broadcast DWA velocities, which keeps robots
-   that see the world slightly differently from choosing different ways around); the admissible sample
+   (distance to the mean of the graph neighbours' broadcast DWA velocities once that mean is
+   above 0.05 m/s, which keeps robots that see the world slightly differently from choosing
+   different ways around); the admissible sample
    with the least cost is chosen (ties: the first). Every term is normalised to about [0, 1];
    docs/controller.md lists the formulas.
 """
@@ -314,14 +315,13 @@ def evaluate(
             d_front, _ = path_query(fx, fy, path, cum, k0, k1)
             c += prm[W_ALIGNMENT] * d_front / prm[PATH_SCALE] + prm[W_PATH] * d_end / prm[PATH_SCALE]
         c += prm[W_GOAL] * (g_end - g0) / reach
-        if prm[W_AGREEMENT] > 0.0:
+        # only once the neighbours move: at rest a pull toward their velocity holds everyone still
+        if prm[W_AGREEMENT] > 0.0 and mx * mx + my * my > 0.0025:
             ct = math.cos(theta)
             st = math.sin(theta)
-            c += (
-                prm[W_AGREEMENT]
-                * math.sqrt((ct * bx - st * by - mx) ** 2 + (st * bx + ct * by - my) ** 2)
-                / v_max
-            )
+            dvx = ct * bx - st * by - mx
+            dvy = st * bx + ct * by - my
+            c += prm[W_AGREEMENT] * math.sqrt(dvx * dvx + dvy * dvy) / v_max
         cost[s] = c
 
 
