@@ -164,6 +164,11 @@ def _fmt(x: float | None, spec: str, unit: str = "") -> str:
     return "–" if x is None else f"{x:{spec}}{unit}"
 
 
+def _fmt_us(ms: float | None) -> str:
+    """A compute time given in ms, printed in µs with 3 significant digits (the kernel needs < 1 µs)."""
+    return "–" if ms is None else f"{1000.0 * ms:.3g} µs"
+
+
 def verdict(a: ApproachResult, b: ApproachResult) -> tuple[str | None, str]:
     """Which of two approaches is better on one scenario, and why.
 
@@ -270,7 +275,7 @@ def markdown_report(comparisons: Sequence[ScenarioComparison], episodes: int, se
             lines.append(
                 f"| {comp.name} | {ap}{mark} | {_success_cell(r)} | {_fmt(r.time_to_goal, '.1f', ' s')} "
                 f"| {_fmt(r.formation_rmse, '.4f', ' m')} | {_fmt(r.min_clearance, '.3f', ' m')} "
-                f"| {_fmt(r.ms_per_robot_step, '.3f', ' ms')} | {_failure_cell(r)} |"
+                f"| {_fmt_us(r.ms_per_robot_step)} | {_failure_cell(r)} |"
             )
     lines += ["", "Verdicts:", ""]
     for comp in comparisons:

@@ -4,7 +4,9 @@ description: |
   Four Nexus robots (body radius 0.29 m, 1.38 m wide as a formation), cycle graph 0-1-2-3-0. The
   corridor is two free-standing 3 m walls (0.1 m thick boxes) from x = 4 to 7 at y = +-0.90, so
   inside it the bodies have only 0.21 m on each side; outside there is room to pass. The centroid
-  reference moves from (0, 0) straight to (10, 0) at 0.3 m/s.
+  reference moves from (0, 0) to (10, 0) at 0.3 m/s along the global planner's path, which (as in
+  the thesis' run) goes around the corridor: inflated by the formation footprint it is closed.
+  With planning.enabled=false the reactive formation squeezes through and the DWA stops at the mouth.
 robots:
   start: [[0.4, -0.4], [0.4, 0.4], [-0.4, 0.4], [-0.4, -0.4]]
   start_noise_sd: 0.03
@@ -26,6 +28,7 @@ controller:
   safe_distance: 0.3
   robot_safe_distance: 0.2
   fixes: {zeta_leak: 5.0}
+planning: {enabled: true}
 actuator: {max_speed: 0.7, max_accel: 1.0, deadzone: 0.03, min_speed: 0.1}
 sim: {t_max: 120}
 success: {formation_tolerance: 0.05}
