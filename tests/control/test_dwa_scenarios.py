@@ -8,11 +8,7 @@ import numpy as np
 import pytest
 
 from omniform.config.scenario import load_scenario
-from omniform.simulation import stepper
 from omniform.simulation.engine import run_batch
-
-# until the stepper's registry lists it
-stepper.register("controller", "dwa", "omniform.control.dwa_controller:DWAController")
 
 # thesis Table 5.3: RMSE of the distance of robots 2..4 to robot 1
 TABLE_5_3 = {

@@ -94,12 +94,9 @@ def warn_unreachable(scenario: Scenario, start: np.ndarray, episode: int | None 
 
 def plan_reference(scenario: Scenario, world: World, start: np.ndarray) -> PlannedPath | None:
     """The planned centroid reference from ``start`` (2,) on the world's static obstacles, or None
-    (after a warning) when the goal cannot be reached."""
+    when the goal cannot be reached."""
     planner = make_planner(scenario, world, np.asarray(start).reshape(1, 2), observed=False)
-    path = planner.plan(np.asarray(start, dtype=float), goal_points(scenario))
-    if path is None:
-        warn_unreachable(scenario, np.asarray(start, dtype=float))
-    return path
+    return planner.plan(np.asarray(start, dtype=float), goal_points(scenario))
 
 
 class UnreachableGoalError(ValueError):
