@@ -57,6 +57,17 @@ def test_unreachable_goal_ends_the_episode_with_a_warning(caplog: pytest.LogCapt
     assert e.failure == "unreachable"
     assert e.end_time < 1.0
     assert any("no collision-free path" in m for m in caplog.messages)
+    # the reactive controller with planning: every episode unreachable, at its start, no traceback
+    caplog.clear()
+    s = load_scenario(
+        "exp1-square", ["planning.enabled=true", "goal.waypoints=[[6, 0]]", f"world.obstacles={box}"]
+    )
+    with caplog.at_level(logging.WARNING, logger="omniform.planning"):
+        batch = run_batch(s, episodes=3)
+    assert [r.failure for r in batch.results] == ["unreachable"] * 3
+    assert all(r.end_time == 0.0 and r.path_length == [0.0] * 4 for r in batch.results)
+    assert batch.results[0].failure_position == pytest.approx([0.0, 0.0], abs=0.2)
+    assert any("no collision-free path" in m for m in caplog.messages)
 
 
 @pytest.mark.parametrize("name", ["u-trap", "maze"])

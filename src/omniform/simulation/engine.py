@@ -9,6 +9,7 @@ controller and backend runs in the stepped engine (:mod:`omniform.simulation.ste
 
 from __future__ import annotations
 
+import logging
 import math
 import time
 from collections.abc import Callable, Sequence
@@ -119,6 +120,35 @@ def _episode_result(
     )
 
 
+def _unreachable_result(
+    b: int, seed: int, start: np.ndarray, c: Compiled, s: Scenario, redraws: int
+) -> EpisodeResult:
+    """An episode that never started because the planner found no path (scored at its start)."""
+    n = start.shape[0]
+    pairs = [float(np.hypot(*(start[i] - start[j]))) for i in range(n) for j in range(i + 1, n)]
+    sep = min(pairs, default=float("inf"))
+    ef = float(formation_error(start[None], c.desired, s.formation.edge_array())[0])
+    d0 = np.hypot(*(start[1:] - start[0]).T) - np.hypot(*(c.desired[1:] - c.desired[0]).T)
+    return EpisodeResult(
+        episode=b,
+        seed=seed,
+        success=False,
+        failure=S.STATUS_NAMES[S.ST_UNREACHABLE],
+        time_to_goal=None,
+        min_obstacle_clearance=None,
+        min_robot_separation=sep,
+        formation_rmse=ef,
+        max_formation_error=ef,
+        final_formation_error=ef,
+        distance_rmse_to_robot0=[float(abs(x)) for x in d0],
+        distance_sd_to_robot0=[0.0] * (n - 1),
+        path_length=[0.0] * n,
+        end_time=0.0,
+        failure_position=[float(x) for x in start.mean(axis=0)],
+        start_redraws=redraws,
+    )
+
+
 _KERNEL_PARTS = ("ideal", "reactive", "batch")
 
 
@@ -220,7 +250,19 @@ def run_batch(
     if engine == "kernel" and parts != _KERNEL_PARTS:
         raise ValueError(f"the fused kernel runs {_KERNEL_PARTS}, not {parts}")
     use_kernel = parts == _KERNEL_PARTS and engine != "stepper"
-    c = compile_scenario(s)
+    unreachable = None
+    try:
+        c = compile_scenario(s)
+    except ValueError as err:
+        from omniform.planning.scenario import UnreachableGoalError
+
+        if not isinstance(err, UnreachableGoalError):
+            raise
+        # no path for the formation: every episode ends at its start as "unreachable"
+        unreachable = str(err)
+        logging.getLogger("omniform.planning").warning("%s; every episode ends as unreachable", unreachable)
+        off = s.planning.model_copy(update={"enabled": False})
+        c = compile_scenario(s.model_copy(update={"planning": off}))
     t0 = time.perf_counter()
     seeds = [episode_seed(base, b) for b in range(b_total)]
     starts, redraws = draw_starts(
@@ -234,6 +276,9 @@ def run_batch(
     )
     logged = sorted({e for e in log_episodes if 0 <= e < b_total})
     w = c.world
+    if unreachable is not None:
+        results = [_unreachable_result(b, seeds[b], starts[b], c, s, int(redraws[b])) for b in range(b_total)]
+        return BatchResult(str(s.name), str(s.controller.type), results, time.perf_counter() - t0)
     extras: list[dict[str, Any]] = [{} for _ in range(b_total)]
     log_yaw: np.ndarray | None = None
     if use_kernel:
