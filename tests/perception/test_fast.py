@@ -175,3 +175,86 @@ def test_assignment_is_optimal(shape: tuple[int, int]) -> None:
         assert len(set(col[col >= 0].tolist())) == (col >= 0).sum()
         got = cost[np.flatnonzero(col >= 0), col[col >= 0]].sum()
         assert got == pytest.approx(cost[r, c].sum(), rel=1e-12)
+
+
+def _hidden_teammate_run(
+    perception: FastPerception | BatchPerception, broadcast: bool
+) -> tuple[list[int], list[float]]:
+    """Robot 1 walks behind a wall (x = 1, y 0.25–1.5) and out again, 0.55–0.63 m per scan, while a
+    robot-sized post stands 0.35 m from where it was last seen; robot 0 stays at the origin.
+    Returns robot 0's track states of robot 1 and its position error at every scan."""
+    world = World.from_obstacles([
+        {"segment": {"from": [1.0, 0.25], "to": [1.0, 1.5]}},
+        {"circle": {"center": [1.5, -0.35], "radius": 0.1}},  # the decoy: as small as a shroud
+    ])
+    path = np.array([[1.5, 0.0], [1.5, 0.55], [1.5, 1.1], [1.5, 1.65], [1.2, 2.2]])
+    states, errors = [], []
+    for k, p1 in enumerate(path):
+        pos = np.array([[[0.0, 0.0], p1]])
+        motion = np.zeros((1, 2, 3)) if k else None
+        nm = None
+        if broadcast and k:
+            d = p1 - path[k - 1]  # robot 1's odometry, world = robot 0's frame (yaw 0)
+            nm = np.array([[[[d[0], d[1]]], [[0.0, 0.0]]]])  # (B, N, K, 2)
+        rel, valid, _, _ = perception.update(scan_world(world, pos, cfg=QUIET, step=k), motion,
+                                             neighbour_motion=nm)
+        st = (perception.states[0, 0, 0] if isinstance(perception, FastPerception)
+              else perception.trackers[0][0].states[0])
+        states.append(int(st))
+        errors.append(float(np.hypot(*(rel[0, 0, 0] - p1))) if valid[0, 0, 0] else np.nan)
+    return states, errors
+
+
+@pytest.mark.parametrize("kind", [FastPerception, BatchPerception])
+def test_broadcast_motion_keeps_a_hidden_teammate_off_a_robot_sized_obstacle(kind: type) -> None:
+    line = np.array([[0.0, 0.0], [1.5, 0.0]])
+    nb = [[1], [0]]
+    # without the teammate's odometry its prediction stays put and the post is taken for it
+    states, errors = _hidden_teammate_run(kind(1, nb, line, QUIET), broadcast=False)
+    assert states[1] == NeighbourState.TRACKED and errors[1] > 0.5
+    # with it, the track coasts along the hidden path, is LOST at the dead-reckoned position
+    # (not valid) and recovered exactly where robot 1 comes out
+    states, errors = _hidden_teammate_run(kind(1, nb, line, QUIET), broadcast=True)
+    assert states == [NeighbourState.TRACKED, NeighbourState.COASTING, NeighbourState.COASTING,
+                      NeighbourState.LOST, NeighbourState.RECOVERED]
+    assert errors[0] < 0.02 and errors[4] < 0.02
+    # coasting predicts with the last scan's velocity estimate (zero at first), then dead reckoning
+    assert all(np.isnan(e) or e < 0.6 for e in errors)
+
+
+def test_same_results_with_broadcast_neighbour_motion() -> None:
+    rng = np.random.default_rng(4)
+    B = 12
+    centre = rng.uniform(-0.8, 0.8, size=(B, 1, 2))
+    pos = centre + SQUARE[None] + rng.normal(0.0, 0.05, size=(B, 4, 2))
+    yaw = rng.uniform(-np.pi, np.pi, size=(B, 4))
+    nb = [others(i) for i in range(4)]
+    kw = {"headings": yaw, "max_obstacles": 6, "start": pos}
+    fast = FastPerception(B, nb, SQUARE, CFG, **kw)  # type: ignore[arg-type]
+    ref = BatchPerception(B, nb, SQUARE, CFG, **kw)  # type: ignore[arg-type]
+    seeds = episode_seeds(rng, B)
+    idx = np.array(nb)
+    lost_seen = 0
+    for k in range(8):
+        motion = nm = None
+        if k:
+            vel = rng.normal(0.0, 0.15, size=(B, 4, 2))
+            pos = pos + vel
+            c, s = np.cos(yaw), np.sin(yaw)  # no rotation: previous frame = current frame
+            motion = np.zeros((B, 4, 3))
+            motion[..., 0] = c * vel[..., 0] + s * vel[..., 1]
+            motion[..., 1] = -s * vel[..., 0] + c * vel[..., 1]
+            dj = vel[:, idx]  # (B, 4, 3, 2)
+            nm = np.stack([c[..., None] * dj[..., 0] + s[..., None] * dj[..., 1],
+                           -s[..., None] * dj[..., 0] + c[..., None] * dj[..., 1]], axis=-1)
+        r = scan_world(CLUTTER, pos, yaw, cfg=CFG, seeds=seeds, step=k)
+        got = fast.update(r, motion, neighbour_motion=nm)
+        want = ref.update(r, motion, neighbour_motion=nm)
+        for g, w in zip(got, want, strict=True):
+            np.testing.assert_allclose(g.astype(float), w.astype(float), atol=1e-9, rtol=0)
+        states = np.array([[tr.states for tr in row] for row in ref.trackers])
+        np.testing.assert_array_equal(fast.states, states)
+        lost_seen += int(((fast.states == NeighbourState.LOST) & fast.seen).sum())
+    assert lost_seen > 0  # the dead-reckoned re-acquisition path was exercised
+    with pytest.raises(ValueError, match="neighbour_motion must be"):
+        fast.update(r, motion, neighbour_motion=np.zeros((B, 4, 2, 2)))

@@ -212,7 +212,7 @@ def _perceive_one(
     cp: np.ndarray, tp: np.ndarray, op: np.ndarray, n_tracks: int,
     prior: np.ndarray, est: np.ndarray, vel: np.ndarray, states: np.ndarray, misses: np.ndarray,
     seen: np.ndarray, yaw: np.ndarray, motion: np.ndarray, has_motion: bool,
-    cluster_of: np.ndarray, closest: np.ndarray,
+    nbr_motion: np.ndarray, has_nbr_motion: bool, cluster_of: np.ndarray, closest: np.ndarray,
 ) -> int:
     """One robot's scan: updates its track arrays in place, writes obstacle closest points
     (nearest first, at most closest.shape[0]) and returns the number of obstacle clusters."""
@@ -256,6 +256,9 @@ def _perceive_one(
         vel[t, 1] = -vx * s + vy * c
         ex = est[t, 0] - (motion[0] if has_motion else 0.0)
         ey = est[t, 1] - (motion[1] if has_motion else 0.0)
+        if has_nbr_motion:  # the neighbour's broadcast odometry (NeighbourTracker._move)
+            ex += nbr_motion[t, 0]
+            ey += nbr_motion[t, 1]
         moved[t, 0] = ex * c + ey * s
         moved[t, 1] = -ex * s + ey * c
     refs = np.empty((2, T, 2))  # [pred] for active tracks, [moved, prior_now] for lost ones
@@ -306,8 +309,12 @@ def _perceive_one(
     for t in range(T):
         refs[0, t, 0] = moved[t, 0]
         refs[0, t, 1] = moved[t, 1]
-        refs[1, t, 0] = prior[t, 0] * cy_ + prior[t, 1] * sy_
-        refs[1, t, 1] = -prior[t, 0] * sy_ + prior[t, 1] * cy_
+        if has_nbr_motion and seen[t]:  # dead-reckoned stale estimate only (NeighbourTracker.update)
+            refs[1, t, 0] = moved[t, 0]
+            refs[1, t, 1] = moved[t, 1]
+        else:
+            refs[1, t, 0] = prior[t, 0] * cy_ + prior[t, 1] * sy_
+            refs[1, t, 1] = -prior[t, 0] * sy_ + prior[t, 1] * cy_
     _match(lost, refs, 2, gate_lost, centres, taken, matched)
     g = tp[TP_VGAIN]
     is_robot = np.zeros(nc, dtype=np.bool_)
@@ -376,13 +383,15 @@ def perceive_batch(
     ranges: np.ndarray, cos_b: np.ndarray, sin_b: np.ndarray, mount_x: float, mount_y: float,
     cp: np.ndarray, tp: np.ndarray, op: np.ndarray, n_tracks: np.ndarray,
     prior: np.ndarray, est: np.ndarray, vel: np.ndarray, states: np.ndarray, misses: np.ndarray,
-    seen: np.ndarray, yaw: np.ndarray, motion: np.ndarray, has_motion: bool, active: np.ndarray,
+    seen: np.ndarray, yaw: np.ndarray, motion: np.ndarray, has_motion: bool,
+    nbr_motion: np.ndarray, has_nbr_motion: bool, active: np.ndarray,
     cluster_of: np.ndarray, closest: np.ndarray, n_obstacles: np.ndarray,
 ) -> None:
     """Every active episode's robots, in parallel over episodes × robots.
 
     Shapes: ranges (B, N, beams); n_tracks (N,); prior/est/vel (B, N, T, 2); states/misses/seen/
-    cluster_of (B, N, T); yaw (B, N, 1); motion (B, N, 3); active (B,); closest (B, N, M, 2);
+    cluster_of (B, N, T); yaw (B, N, 1); motion (B, N, 3); nbr_motion (B, N, T, 2) (the tracked
+    robots' broadcast displacements, previous robot frame); active (B,); closest (B, N, M, 2);
     n_obstacles (B, N) (all obstacle clusters, of which the first min(M, ·) are in ``closest``).
     """
     B = ranges.shape[0]
@@ -396,7 +405,8 @@ def perceive_batch(
         n_obstacles[b, i] = _perceive_one(
             ranges[b, i], cos_b, sin_b, mount_x, mount_y, cp, tp, op, T,
             prior[b, i, :T], est[b, i, :T], vel[b, i, :T], states[b, i, :T], misses[b, i, :T],
-            seen[b, i, :T], yaw[b, i], motion[b, i], has_motion, cluster_of[b, i, :T], closest[b, i],
+            seen[b, i, :T], yaw[b, i], motion[b, i], has_motion, nbr_motion[b, i, :T], has_nbr_motion,
+            cluster_of[b, i, :T], closest[b, i],
         )
 
 
@@ -482,7 +492,8 @@ class FastPerception:
         self.n_obstacles = np.zeros((B, N), dtype=np.int64)
 
     def update(
-        self, ranges: np.ndarray, own_motion: np.ndarray | None = None, active: np.ndarray | None = None
+        self, ranges: np.ndarray, own_motion: np.ndarray | None = None, active: np.ndarray | None = None,
+        neighbour_motion: np.ndarray | None = None,
     ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         """Perceive every robot's scan (robot frame), as ``BatchPerception.update``.
 
@@ -490,6 +501,8 @@ class FastPerception:
             ranges: (B, N, beams) scans.
             own_motion: optional (B, N, 3) dx, dy, dyaw since the previous scan (previous robot frame).
             active: optional (B,) bool; episodes marked False are left untouched (finished ones).
+            neighbour_motion: optional (B, N, K, 2) the tracked robots' own displacements since the
+                previous scan (their broadcast odometry), in each robot's previous frame.
 
         Returns:
             ``rel`` (B, N, K, 2), ``valid`` (B, N, K) bool, ``away`` (B, N, M, 2) = −closest point,
@@ -506,11 +519,20 @@ class FastPerception:
         if motion.shape != (B, N, 3):
             raise ValueError(f"own_motion must be ({B}, {N}, 3), got {motion.shape}")
         act = np.ones(B, dtype=np.bool_) if active is None else np.ascontiguousarray(active, dtype=np.bool_)
+        T = self.prior.shape[2]
+        has_nm = neighbour_motion is not None
+        nm = np.zeros((B, N, T, 2))
+        if neighbour_motion is not None:
+            given = np.asarray(neighbour_motion, dtype=np.float64)
+            K0 = self.max_neighbours
+            if given.shape != (B, N, K0, 2):
+                raise ValueError(f"neighbour_motion must be ({B}, {N}, {K0}, 2), got {given.shape}")
+            nm[:, :, :K0] = given
         mx, my = (float(v) for v in self.cfg.mount_offset)
         perceive_batch(
             r, self._cos, self._sin, mx, my, self._cp, self._tp, self._op, self.n_tracks,
             self.prior, self.est, self.vel, self.states, self.misses, self.seen, self.yaw, motion,
-            has_motion, act, self.cluster, self.closest, self.n_obstacles,
+            has_motion, nm, has_nm, act, self.cluster, self.closest, self.n_obstacles,
         )
         K = self.max_neighbours
         count = np.minimum(self.n_obstacles, self.max_obstacles)

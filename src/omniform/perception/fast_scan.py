@@ -189,6 +189,8 @@ def perceive_scan(
         yaw,
         motion,
         has_motion,
+        np.zeros((prior.shape[0], 2)),  # no broadcast neighbour motion on this path
+        False,
         cluster_of,
         closest,
     )

@@ -213,22 +213,27 @@ class NeighbourTracker:
         self.seen = np.zeros(k, dtype=bool)
         self.yaw = 0.0  # accumulated own rotation since the start (rotates the prior)
 
-    def _move(self, own_motion: Sequence[float] | np.ndarray | None) -> np.ndarray:
-        """Apply the robot's own motion (dx, dy, dyaw in the previous robot frame); returns the
-        previous estimates expressed in the new frame."""
+    def _move(
+        self, own_motion: Sequence[float] | np.ndarray | None, neighbour_motion: np.ndarray | None = None
+    ) -> np.ndarray:
+        """Apply the robot's own motion (dx, dy, dyaw in the previous robot frame) and, when given,
+        the neighbours' own (K, 2) displacements (previous robot frame); returns the previous
+        estimates expressed in the new frame."""
+        est = self.est if neighbour_motion is None else self.est + neighbour_motion
         if own_motion is None:
-            return self.est.copy()
+            return np.array(est, dtype=np.float64)
         dx, dy, dyaw = (float(v) for v in own_motion)
         inv = _rot(dyaw)  # rows @ R(dyaw) = R(−dyaw) applied to each row
         self.vel = self.vel @ inv
         self.yaw += dyaw
-        return np.asarray((self.est - np.array([dx, dy])) @ inv)
+        return np.asarray((est - np.array([dx, dy])) @ inv)
 
     def update(
         self,
         clusters: Sequence[Cluster],
         own_motion: Sequence[float] | np.ndarray | None = None,
         candidates: Sequence[int] | None = None,
+        neighbour_motion: np.ndarray | None = None,
     ) -> NeighbourEstimate:
         """Associate this scan's clusters with the neighbours.
 
@@ -238,16 +243,32 @@ class NeighbourTracker:
                 in the previous robot frame (odometry); without it neighbours are predicted with
                 their relative velocity only.
             candidates: indices of robot-candidate clusters; by default :func:`robot_candidates`.
+            neighbour_motion: (K, 2) each neighbour's displacement since the previous scan from its
+                own odometry (broadcast over the network), in the previous robot frame. Without it
+                a neighbour occluded for a while is kept where it was last seen (moved by the robot's
+                own motion only), which drifts away from it by the formation's speed times the
+                occlusion time; a LOST track then re-acquires whatever small cluster lies near that
+                stale point — in a field of obstacles often the partly hidden arc of an obstacle.
         """
         p = self.params
         k = self.size
-        moved = self._move(own_motion)
+        nm = None
+        if neighbour_motion is not None:
+            nm = np.asarray(neighbour_motion, dtype=np.float64).reshape(-1, 2)
+            if nm.shape[0] != k:
+                raise ValueError(f"neighbour_motion must be ({k}, 2), got {nm.shape}")
+        moved = self._move(own_motion, nm)
         step = self.vel.copy()
         norm = np.hypot(step[:, 0], step[:, 1])
         over = norm > p.max_step
         step[over] *= (p.max_step / norm[over])[:, None]
         pred = moved + step
         prior_now = self.prior @ _rot(self.yaw)
+        if nm is not None:
+            # dead-reckoned from the neighbour's own odometry, a seen track's stale estimate is
+            # where it is; the formation prior would re-acquire any small cluster near the desired
+            # offset even when the formation is bent around an obstacle
+            prior_now = np.where(self.seen[:, None], moved, prior_now)
 
         if candidates is None:
             cand = robot_candidates(clusters, p.shroud_radius, p.margin)

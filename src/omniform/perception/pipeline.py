@@ -47,6 +47,7 @@ def perceive(
     own_motion: Sequence[float] | np.ndarray | None = None,
     cluster_params: ClusterParams | None = None,
     obstacle_params: ObstacleParams | None = None,
+    neighbour_motion: np.ndarray | None = None,
 ) -> Perception:
     """Validate, cluster, track neighbours (if a tracker is given) and detect obstacles.
 
@@ -55,6 +56,9 @@ def perceive(
         cfg: the lidar geometry (beam angles, mount, range limits).
         tracker: the robot's :class:`NeighbourTracker` (updated in place).
         own_motion: (dx, dy, dyaw) since the previous scan in the previous robot frame, if known.
+        neighbour_motion: (K, 2) the tracked neighbours' own displacements since the previous scan
+            (their broadcast odometry) in the previous robot frame, if known
+            (:meth:`NeighbourTracker.update`).
 
     Raises:
         ScanError: the scan has the wrong length or shape.
@@ -64,7 +68,7 @@ def perceive(
     nb = None
     robot_clusters: Sequence[int] = ()
     if tracker is not None:
-        nb = tracker.update(clusters, own_motion)
+        nb = tracker.update(clusters, own_motion, neighbour_motion=neighbour_motion)
         robot_clusters = [int(c) for c in nb.cluster if c >= 0]
     obstacles = detect_obstacles(clusters, robot_clusters, obstacle_params)
     return Perception(ranges=r, stats=stats, clusters=tuple(clusters), neighbours=nb, obstacles=obstacles)
@@ -121,13 +125,16 @@ class BatchPerception:
         ]
 
     def update(
-        self, ranges: np.ndarray, own_motion: np.ndarray | None = None
+        self, ranges: np.ndarray, own_motion: np.ndarray | None = None,
+        neighbour_motion: np.ndarray | None = None,
     ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         """Perceive every robot's scan.
 
         Args:
             ranges: (B, N, beams) scans.
             own_motion: optional (B, N, 3) dx, dy, dyaw since the previous scan (previous robot frame).
+            neighbour_motion: optional (B, N, K, 2) the tracked robots' own displacements since the
+                previous scan (broadcast odometry), in each robot's previous frame.
 
         Returns:
             ``rel`` (B, N, K, 2), ``valid`` (B, N, K) bool, ``away`` (B, N, M, 2) and
@@ -145,8 +152,10 @@ class BatchPerception:
         for b in range(B):
             for i in range(N):
                 motion = None if own_motion is None else own_motion[b, i]
-                res = perceive(r[b, i], self.cfg, self.trackers[b][i], motion, self.cluster_params,
-                               self.obstacle_params)
+                tr = self.trackers[b][i]
+                nm = None if neighbour_motion is None else np.asarray(neighbour_motion)[b, i, : tr.size]
+                res = perceive(r[b, i], self.cfg, tr, motion, self.cluster_params,
+                               self.obstacle_params, nm)
                 nb = res.neighbours
                 if nb is not None and nb.ids.size:
                     rel[b, i, : nb.ids.size] = nb.rel

@@ -148,6 +148,7 @@ class LidarSensing:
         act = np.asarray(truth.active, dtype=bool)
         pos = np.asarray(truth.position, dtype=np.float64)
         yaw = np.asarray(truth.yaw, dtype=np.float64)
+        theirs: np.ndarray | None = None
         if self.perception is None:
             self.perception = FastPerception(
                 self.B, self.others, self.compiled.desired, self.cfg, headings=yaw,
@@ -161,11 +162,21 @@ class LidarSensing:
             c, s = np.cos(self.scan_yaw), np.sin(self.scan_yaw)
             dyaw = (yaw - self.scan_yaw + np.pi) % (2.0 * np.pi) - np.pi
             motion = np.stack([c * d[..., 0] + s * d[..., 1], -s * d[..., 0] + c * d[..., 1], dyaw], axis=-1)
+            if self.broadcast and self.N > 1:
+                # the teammates' broadcast odometry also moves the trackers' predictions and the
+                # stale estimates of occluded (LOST) teammates; without it an occluded teammate is
+                # looked for where it was, and re-acquired on whatever small cluster lies there —
+                # in hexagon-field the partly hidden arc of the obstacle inside the hexagon
+                dj = d[:, self.others_idx]  # (B, N, N-1, 2) world
+                cj, sj = c[..., None], s[..., None]
+                theirs = np.stack(
+                    [cj * dj[..., 0] + sj * dj[..., 1], -sj * dj[..., 0] + cj * dj[..., 1]], axis=-1
+                )
         idx = np.flatnonzero(act)
         if idx.size:
             self.ranges[idx] = self._cast(truth, idx)
         self.n_scans += 1
-        rel, valid, away, count = self.perception.update(self.ranges, motion, act)
+        rel, valid, away, count = self.perception.update(self.ranges, motion, act, neighbour_motion=theirs)
         c, s = np.cos(yaw), np.sin(yaw)
         T = rel.shape[2]
         rel_w = _rotate(rel, c, s)
