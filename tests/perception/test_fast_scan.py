@@ -33,8 +33,9 @@ def _rot_rows(v: np.ndarray, yaw: float) -> np.ndarray:
     return np.stack([c * v[..., 0] + s * v[..., 1], -s * v[..., 0] + c * v[..., 1]], axis=-1)
 
 
-def _side_by_side(cfg: LidarConfig, seed: int, steps: int) -> dict[str, int]:
+def _side_by_side(cfg: LidarConfig, seed: int, steps: int, broadcast: bool = False) -> dict[str, int]:
     """4 robots drift and turn through CLUTTER; every robot's scan goes through both implementations.
+    With ``broadcast`` the trackers also get the others' own displacements (broadcast odometry).
     Returns how often each neighbour state and each slot answer occurred."""
     rng = np.random.default_rng(seed)
     pos = SQUARE + rng.normal(0.0, 0.05, size=(4, 2))
@@ -50,13 +51,15 @@ def _side_by_side(cfg: LidarConfig, seed: int, steps: int) -> dict[str, int]:
     for k in range(steps):
         scans = scan_world(CLUTTER, pos[None], yaw[None], cfg=cfg, seeds=seeds, step=k)[0]
         for i in range(4):
-            motion = None
+            motion = nbr = None
             if k > 0:  # the world displacement since the last scan, in the previous robot frame
                 motion = (*_rot_rows(vel[i], yaw[i] - spin[i]), spin[i])
+                if broadcast:
+                    nbr = _rot_rows(vel[others[i]], yaw[i] - spin[i])
             # the goal slot anywhere around the robot: inside circles, near walls, in the open
             slot = rng.uniform(-4.0, 4.0, size=2)
-            want = perceive(scans[i], cfg, ref[i], motion)
-            got = fast[i].update(scans[i], motion, slot, 0.25)
+            want = perceive(scans[i], cfg, ref[i], motion, neighbour_motion=nbr)
+            got = fast[i].update(scans[i], motion, slot, 0.25, neighbour_motion=nbr)
             nb = want.neighbours
             assert nb is not None
             np.testing.assert_array_equal(got.states, nb.states)
@@ -81,6 +84,12 @@ def test_same_neighbours_obstacles_and_slot_answers_as_perceive() -> None:
     # the run went through tracked, coasting and lost neighbours, and both slot answers
     assert {"TRACKED", "COASTING", "LOST"} <= set(seen), seen
     assert seen["blocked=True"] >= 3 and seen["blocked=False"] >= 3, seen
+
+
+def test_same_results_with_the_neighbours_broadcast_motion() -> None:
+    seen = _side_by_side(LidarConfig(), seed=5, steps=10, broadcast=True)
+    # lost tracks were re-acquired from their dead-reckoned estimates, the branch the broadcast adds
+    assert {"TRACKED", "COASTING", "LOST", "RECOVERED"} <= set(seen), seen
 
 
 def test_same_results_noise_free_with_a_mounted_lidar() -> None:
@@ -143,6 +152,8 @@ def test_bad_scans_are_clear_errors_and_no_data_is_no_return() -> None:
         sp.update(np.ones((2, 180)))
     with pytest.raises(ScanError, match="not numbers"):
         sp.update(["a"] * 360)
+    with pytest.raises(ValueError, match=r"neighbour_motion must be \(1, 2\)"):
+        sp.update(np.ones(360), neighbour_motion=np.zeros((2, 2)))
     with pytest.raises(ValueError, match="1 neighbour ids but 2 predicted"):
         ScanPerception([1], np.zeros((2, 2)), cfg)
     for scan in ([], np.full(360, np.nan), -np.ones(360)):

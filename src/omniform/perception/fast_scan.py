@@ -164,12 +164,14 @@ def perceive_scan(
     yaw: np.ndarray,
     motion: np.ndarray,
     has_motion: bool,
+    nbr_motion: np.ndarray,
+    has_nbr_motion: bool,
     cluster_of: np.ndarray,
     closest: np.ndarray,
 ) -> int:
     """One robot's scan (``fast._perceive_one`` with T = prior.shape[0] tracks): track arrays are
     updated in place; returns the number of obstacle clusters (their closest points, nearest first,
-    in ``closest``)."""
+    in ``closest``). nbr_motion (T, 2): the tracked robots' broadcast displacements (if has_nbr_motion)."""
     return _perceive_one(
         raw,
         cos_b,
@@ -189,8 +191,8 @@ def perceive_scan(
         yaw,
         motion,
         has_motion,
-        np.zeros((prior.shape[0], 2)),  # no broadcast neighbour motion on this path
-        False,
+        nbr_motion,
+        has_nbr_motion,
         cluster_of,
         closest,
     )
@@ -268,6 +270,7 @@ class ScanPerception:
         # a scan has at most one cluster per beam: room for every obstacle, as perceive keeps them all
         self._closest = np.zeros((cfg.beams, 2))
         self._motion = np.zeros(3)
+        self._nbr_motion = np.zeros((k, 2))
         self.reset()
 
     @property
@@ -291,12 +294,15 @@ class ScanPerception:
         own_motion: Sequence[float] | np.ndarray | None = None,
         slot: Sequence[float] | np.ndarray | None = None,
         margin: float = 0.0,
+        neighbour_motion: np.ndarray | None = None,
     ) -> ScanResult:
         """Perceive one scan.
 
         Args:
             ranges: (cfg.beams,) ranges (an empty scan is "no data": every beam no return).
             own_motion: (dx, dy, dyaw) since the previous scan in the previous robot frame, if known.
+            neighbour_motion: (K, 2) the tracked robots' own displacements since the previous scan
+                (their broadcast odometry) in the previous robot frame, if known (as ``perceive``).
             slot: an (x, y) point in the robot frame to test against the fitted obstacles.
             margin: how near (m) the returns of a non-circle outline may come to ``slot``.
 
@@ -319,6 +325,12 @@ class ScanPerception:
         has_motion = own_motion is not None
         if has_motion:
             self._motion[:] = np.asarray(own_motion, dtype=np.float64).reshape(3)
+        has_nm = neighbour_motion is not None
+        if neighbour_motion is not None:
+            nm = np.asarray(neighbour_motion, dtype=np.float64).reshape(-1, 2)
+            if nm.shape[0] != self.size:
+                raise ValueError(f"neighbour_motion must be ({self.size}, 2), got {nm.shape}")
+            self._nbr_motion[:] = nm
         mx, my = self._mount
         n = perceive_scan(
             r,
@@ -338,6 +350,8 @@ class ScanPerception:
             self.yaw,
             self._motion,
             has_motion,
+            self._nbr_motion,
+            has_nm,
             self.cluster,
             self._closest,
         )
