@@ -111,8 +111,9 @@ class PerceptionConfig(BaseModel):
     )
     broadcast_motion: Bool = Field(
         default=True,
-        description="Between scans, move each held neighbour by the displacement it reports from its own "
-        "odometry (broadcast with zeta over the graph); default true.",
+        description="Teammates report their own odometry displacement (broadcast with zeta over the graph): "
+        "held neighbours move by it between scans and trackers predict hidden teammates with it; "
+        "default true.",
     )
     neighbour_velocity_gain: Num = Field(
         default=0.0,
