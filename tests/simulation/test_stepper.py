@@ -101,7 +101,9 @@ def test_split_over_processes_gives_the_same_episodes(mode):
     setup = stepper.Setup(s, c, starts, seeds)
     done = []
     one = stepper.run_stepped(setup, mode, "reactive", "batch", logged=[1, 4], workers=1)
-    two = stepper.run_stepped(setup, mode, "reactive", "batch", logged=[1, 4], workers=2, progress=done.append)
+    two = stepper.run_stepped(
+        setup, mode, "reactive", "batch", logged=[1, 4], workers=2, progress=done.append
+    )
     np.testing.assert_array_equal(one.score, two.score)
     np.testing.assert_array_equal(one.path_len, two.path_len)
     np.testing.assert_array_equal(one.log, two.log)
