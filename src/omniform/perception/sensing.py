@@ -37,6 +37,7 @@ from omniform.perception.fast import RECOVERED, TRACKED, FastPerception
 from omniform.perception.lidar import LidarConfig, scan
 from omniform.perception.neighbours import TrackerParams
 from omniform.perception.obstacles import ObstacleParams
+from omniform.perception.sensing_kernel import observe_between_scans
 
 __all__ = ["FALSE_NEIGHBOUR_ERROR", "LidarSensing", "lidar_config"]
 
@@ -130,6 +131,9 @@ class LidarSensing:
         self.scan_count = np.zeros((B, N), dtype=np.int64)
         self.scan_pos = np.zeros((B, N, 2))
         self.scan_yaw = np.zeros((B, N))
+        self.slot_valid = np.zeros((B, N, nbr.shape[1]), dtype=np.bool_)
+        self.robot_order = np.zeros((B, N, T), dtype=np.int64)
+        self.robot_count = np.zeros((B, N), dtype=np.int64)
         # perception quality accumulators per episode
         self.q_nb_sum = np.zeros(B)
         self.q_nb_max = np.zeros(B)
@@ -198,6 +202,12 @@ class LidarSensing:
         self.scan_pos[act] = pos[act]
         self.scan_yaw[act] = yaw[act]
         self.scan_t[act] = truth.t
+        # what only changes at a scan: graph-slot validity and the valid-first teammate order
+        tr = np.broadcast_to(self.slot_track, (self.B, *self.slot_track.shape))
+        self.slot_valid = np.take_along_axis(self.scan_valid, tr, axis=2) & self.slot_ok[None]
+        v = self.scan_valid[:, :, : max(self.N - 1, 1)]
+        self.robot_order = np.ascontiguousarray(np.argsort(~v, axis=2, kind="stable"))
+        self.robot_count = v.sum(axis=2).astype(np.int64)
         self._score(truth, act)
 
     def _cast(self, truth: Any, idx: np.ndarray) -> np.ndarray:
@@ -262,35 +272,17 @@ class LidarSensing:
             while self.next_scan <= truth.t + 1e-9:
                 self.next_scan += self.cfg.period
         o = self.obs
-        act = np.asarray(truth.active, dtype=bool)
-        pos = np.asarray(truth.position)
-        rel = self.scan_rel
-        if self.compensate:
-            moved = (pos - self.scan_pos)[:, :, None, :]  # own displacement since the scan
-            tau = (truth.t - self.scan_t)[:, None, None, None]
-            rel = rel + self.scan_vel * tau - moved
-            if self.broadcast and self.N > 1:
-                # each teammate's own odometry displacement since the scan, told over the network:
-                # without it the formation loop runs on positions up to one scan period old, which
-                # oscillates at the thesis' gains (c_f d_i T ≫ 1 at 5.5 Hz)
-                theirs = (pos - self.scan_pos)[:, self.others_idx]  # (B, N, N-1, 2)
-                rel = rel + theirs
-            away = self.scan_away + moved
-        else:
-            away = self.scan_away
-        K = o.rel.shape[2]
-        tr = np.broadcast_to(self.slot_track, (self.B, *self.slot_track.shape))
-        o.rel[act] = np.take_along_axis(rel, tr[..., None], axis=2)[act][:, :, :K]
-        o.rel_valid[act] = (np.take_along_axis(self.scan_valid, tr, axis=2) & self.slot_ok[None])[act]
-        o.away[act] = away[act]
-        o.away_count[act] = self.scan_count[act]
-        # every tracked teammate, for robot–robot avoidance: p_i − p_j = −rel
-        R = o.robots.shape[2]
-        if self.N > 1:
-            v = self.scan_valid[:, :, :R]
-            order = np.argsort(~v, axis=2, kind="stable")  # valid rows first
-            o.robots[act] = -np.take_along_axis(rel[:, :, :R], order[..., None], axis=2)[act]
-            o.robots_count[act] = v.sum(axis=2)[act]
+        # the last scan moved by the odometry since it: the robot's own displacement (p_i − q and
+        # p_j − p_i change with it) and, with broadcast_motion, each teammate's displacement told
+        # over the network — without it the formation loop runs on positions up to one scan period
+        # old, which oscillates at the thesis' gains (c_f d_i T ≫ 1 at 5.5 Hz); one compiled call
+        observe_between_scans(
+            float(truth.t), np.ascontiguousarray(truth.position, dtype=np.float64),
+            np.ascontiguousarray(truth.active, dtype=np.bool_), self.scan_rel, self.scan_vel,
+            self.scan_pos, self.scan_t, self.scan_away, self.scan_count, self.others_idx,
+            self.slot_track, self.slot_valid, self.robot_order, self.robot_count, self.compensate,
+            self.broadcast, o.rel, o.rel_valid, o.away, o.away_count, o.robots, o.robots_count,
+        )
         return o
 
     def episode_extras(self, b: int) -> dict[str, Any]:

@@ -136,6 +136,7 @@ class MujocoPhysics:
         self._rng = [np.random.default_rng([int(s), 0x0D0]) for s in np.asarray(seeds).reshape(-1)]
         self.odom_position = self.position.copy()
         self.odom_yaw = self.yaw.copy()
+        self._ctrl = np.zeros(self.scene.actuators.shape)
 
     def _place_obstacles(self, t: float) -> None:
         if self._moving.size == 0:
@@ -160,10 +161,11 @@ class MujocoPhysics:
         sc = self.scene
         m = self.model
         self.contact[:] = False
-        p_before = self.position.copy()
-        yaw_before = self.yaw.copy()
-        run = [b for b in range(self.episodes) if active is None or active[b]]
-        ctrl = np.zeros(sc.actuators.shape)  # (N, 3): vx, vy, ω set-points of one episode
+        # the pose before the step only matters to drifting odometry (no copies per step otherwise)
+        p_before = self.position.copy() if self._odo is not None else self.position
+        yaw_before = self.yaw.copy() if self._odo is not None else self.yaw
+        run = range(self.episodes) if active is None else np.flatnonzero(active).tolist()
+        ctrl = self._ctrl  # (N, 3): vx, vy, ω set-points of one episode
         for b in run:
             ctrl[:, :2] = v_ref[b]
             ctrl[:, 2] = 0.0 if w_ref is None else w_ref[b]

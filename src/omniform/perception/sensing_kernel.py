@@ -1,0 +1,100 @@
+"""The per-step part of :class:`~omniform.perception.sensing.LidarSensing` as one compiled loop.
+
+Between two scans a robot's observation is the last scan moved by odometry (own displacement, the
+teammates' broadcast displacement, optionally their extrapolated velocity). That is a handful of
+additions per neighbour, but as numpy expressions on (B, N, N−1, 2) arrays it cost ~0.5 ms per
+control step in Python overhead (gathers, masks, temporaries) — most of a MuJoCo + lidar step. This
+kernel does the same arithmetic, in the same order (so the same floating-point results), in one
+call. What only changes at a scan (which rows are valid, their order) is computed at the scan.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numba import njit
+
+__all__ = ["observe_between_scans"]
+
+
+@njit(cache=True)
+def observe_between_scans(
+    t: float,
+    pos: np.ndarray,
+    act: np.ndarray,
+    scan_rel: np.ndarray,
+    scan_vel: np.ndarray,
+    scan_pos: np.ndarray,
+    scan_t: np.ndarray,
+    scan_away: np.ndarray,
+    scan_count: np.ndarray,
+    others_idx: np.ndarray,
+    slot_track: np.ndarray,
+    slot_valid: np.ndarray,
+    order: np.ndarray,
+    robots_count: np.ndarray,
+    compensate: bool,
+    broadcast: bool,
+    o_rel: np.ndarray,
+    o_rel_valid: np.ndarray,
+    o_away: np.ndarray,
+    o_away_count: np.ndarray,
+    o_robots: np.ndarray,
+    o_robots_count: np.ndarray,
+) -> None:
+    """Fill the observation arrays ``o_*`` of the active episodes in place.
+
+    Args:
+        t: time now (s); pos: (B, N, 2) true positions (= odometry without drift); act: (B,) bool.
+        scan_rel, scan_vel: (B, N, T, 2) last scan's world-aligned p_j − p_i and tracked velocity,
+            T = N − 1 tracks per robot (every other robot, ``others_idx`` (N, T)).
+        scan_pos: (B, N, 2), scan_t: (B,) where / when that scan was taken.
+        scan_away: (B, N, M, 2) p_i − q of the scan; scan_count: (B, N) its valid rows.
+        slot_track: (N, K) track row of graph-neighbour slot k; slot_valid: (B, N, K) its validity.
+        order: (B, N, R) track rows, valid first (robot–robot avoidance list); robots_count (B, N).
+        compensate / broadcast: ``perception.compensate_motion`` / ``broadcast_motion``.
+        o_rel (B, N, K, 2), o_rel_valid (B, N, K), o_away (B, N, M, 2), o_away_count (B, N),
+        o_robots (B, N, R, 2), o_robots_count (B, N): the :class:`Observation` arrays written.
+    """
+    B, N = pos.shape[0], pos.shape[1]
+    T = scan_rel.shape[2]
+    K = min(slot_track.shape[1], o_rel.shape[2])
+    M = scan_away.shape[2]
+    R = min(order.shape[2], o_robots.shape[2])
+    rel = np.empty((T, 2))
+    for b in range(B):
+        if not act[b]:
+            continue
+        tau = t - scan_t[b]
+        for i in range(N):
+            mx = pos[b, i, 0] - scan_pos[b, i, 0]
+            my = pos[b, i, 1] - scan_pos[b, i, 1]
+            for r in range(T):
+                if compensate:  # + tracked velocity · τ (zero unless neighbour_velocity_gain > 0)
+                    x = scan_rel[b, i, r, 0] + scan_vel[b, i, r, 0] * tau - mx
+                    y = scan_rel[b, i, r, 1] + scan_vel[b, i, r, 1] * tau - my
+                    if broadcast and N > 1:
+                        j = others_idx[i, r]
+                        x = x + (pos[b, j, 0] - scan_pos[b, j, 0])
+                        y = y + (pos[b, j, 1] - scan_pos[b, j, 1])
+                    rel[r, 0], rel[r, 1] = x, y
+                else:
+                    rel[r, 0], rel[r, 1] = scan_rel[b, i, r, 0], scan_rel[b, i, r, 1]
+            for k in range(K):
+                tr = slot_track[i, k]
+                o_rel[b, i, k, 0] = rel[tr, 0]
+                o_rel[b, i, k, 1] = rel[tr, 1]
+                o_rel_valid[b, i, k] = slot_valid[b, i, k]
+            for m in range(M):
+                if compensate:
+                    o_away[b, i, m, 0] = scan_away[b, i, m, 0] + mx
+                    o_away[b, i, m, 1] = scan_away[b, i, m, 1] + my
+                else:
+                    o_away[b, i, m, 0] = scan_away[b, i, m, 0]
+                    o_away[b, i, m, 1] = scan_away[b, i, m, 1]
+            o_away_count[b, i] = scan_count[b, i]
+            if N > 1:
+                o_robots_count[b, i] = robots_count[b, i]
+                for r in range(R):
+                    q = order[b, i, r]
+                    o_robots[b, i, r, 0] = -rel[q, 0]
+                    o_robots[b, i, r, 1] = -rel[q, 1]
