@@ -109,3 +109,16 @@ def test_split_over_processes_gives_the_same_episodes(mode):
     np.testing.assert_array_equal(one.log, two.log)
     assert one.extras == two.extras
     assert sum(done) == 6
+
+
+@pytest.mark.parametrize("controller", ["reactive", "dwa"])
+def test_the_global_plan_reaches_the_trajectory(controller):
+    """exp3 plans around the corridor: the logged trajectory carries that path, ending at the goal."""
+    s = load_scenario("exp3-corridor", ["sim.t_max=2", f"controller.type={controller}"])
+    assert s.planning.enabled
+    traj = run_batch(s, log_episodes=(0,)).trajectories[0]
+    path = traj.planned_path
+    assert path is not None and len(path) >= 3  # a detour, not the straight line
+    assert path[-1] == pytest.approx(list(s.goal.final_goal), abs=0.05)
+    plain = run_batch(load_scenario("exp1-square", ["sim.t_max=1"]), log_episodes=(0,)).trajectories[0]
+    assert plain.planned_path is None

@@ -281,6 +281,7 @@ def run_batch(
         return BatchResult(str(s.name), str(s.controller.type), results, time.perf_counter() - t0)
     extras: list[dict[str, Any]] = [{} for _ in range(b_total)]
     log_yaw: np.ndarray | None = None
+    planned: dict[int, np.ndarray] = {}
     if use_kernel:
         metrics, path_len, dist_err, log, log_zeta, log_ref = _run_kernel(c, starts, logged, chunk, progress)
     else:
@@ -290,6 +291,7 @@ def run_batch(
         metrics, path_len, dist_err = out.score, out.path_len, out.dist_err
         log, log_zeta, log_ref, extras = out.log, out.log_zeta, out.log_ref, out.extras
         log_yaw = out.log_yaw
+        planned = out.planned
     wall = time.perf_counter() - t0
     results = [
         _episode_result(
@@ -315,6 +317,8 @@ def run_batch(
             obstacle_offsets=c.offsets[steps].copy(),
             formation_error=formation_error(log[k, :rows, :, 0:2], c.desired, s.formation.edge_array()),
             yaw=np.zeros((rows, log.shape[2])) if log_yaw is None else log_yaw[k, :rows].copy(),
+            # the global plan: the DWA's last one, or the reactive reference when it was planned
+            planned_path=planned.get(e, c.ref_path.copy() if s.planning.enabled else None),
             episode=e,
             seed=seeds[e],
         )

@@ -311,6 +311,7 @@ class SteppedRun:
     log_ref: np.ndarray
     extras: list[dict[str, Any]] = field(default_factory=list)
     log_yaw: np.ndarray | None = None
+    planned: dict[int, np.ndarray] = field(default_factory=dict)  # logged episode → its last global plan
 
 
 def run_stepped(
@@ -398,6 +399,7 @@ def _merge(
     log = np.zeros((max(len(logged), 1), *first.log.shape[1:]))
     log_zeta = np.zeros((max(len(logged), 1), *first.log_zeta.shape[1:]))
     log_yaw = np.zeros((max(len(logged), 1), *first.log_zeta.shape[1:3]))
+    plans: dict[int, np.ndarray] = {}
     log_ref = np.zeros((max(len(logged), 1), *first.log_ref.shape[1:]))
     for k, e in enumerate(logged):
         for part, (lo, hi) in zip(parts, slices, strict=True):
@@ -406,6 +408,8 @@ def _merge(
                 log[k], log_zeta[k], log_ref[k] = part.log[j], part.log_zeta[j], part.log_ref[j]
                 if part.log_yaw is not None:
                     log_yaw[k] = part.log_yaw[j]
+                if (e - lo) in part.planned:
+                    plans[e] = part.planned[e - lo]
     return SteppedRun(
         score=np.concatenate([p.score for p in parts]),
         path_len=np.concatenate([p.path_len for p in parts]),
@@ -415,6 +419,7 @@ def _merge(
         log_ref=log_ref,
         extras=[x for p in parts for x in p.extras],
         log_yaw=log_yaw,
+        planned=plans,
     )
 
 
@@ -509,7 +514,13 @@ def _run(
     ]
     if progress is not None and running:
         progress(running)
-    return SteppedRun(sc, path_len, dist_err, log, log_zeta, log_ref, extras, log_yaw)
+    planned = {}
+    if hasattr(ctrl, "planned_path"):
+        for e in slots:
+            path = ctrl.planned_path(e)
+            if path is not None and len(path):
+                planned[e] = np.asarray(path, dtype=np.float64)
+    return SteppedRun(sc, path_len, dist_err, log, log_zeta, log_ref, extras, log_yaw, planned)
 
 
 def _end(sc: np.ndarray, mask: np.ndarray, status: int, position: np.ndarray) -> None:
