@@ -258,3 +258,43 @@ def test_same_results_with_broadcast_neighbour_motion() -> None:
     assert lost_seen > 0  # the dead-reckoned re-acquisition path was exercised
     with pytest.raises(ValueError, match="neighbour_motion must be"):
         fast.update(r, motion, neighbour_motion=np.zeros((B, 4, 2, 2)))
+
+
+@pytest.mark.parametrize("kind", [FastPerception, BatchPerception])
+def test_broadcast_odometry_averages_the_range_noise(kind: type) -> None:
+    """With the teammate's odometry, a track blends its dead-reckoned estimate with each new
+    measurement (odometry_gain g): for independent per-scan errors of variance σ² the steady-state
+    error variance is g/(2−g)·σ² (1/3 at g = 0.5), measured here against g = 1 (the raw fits) on
+    the very same noisy scans; no bias is added."""
+    B, steps = 48, 40
+    nb = [[1], [0]]
+    line = np.array([[0.0, 0.0], [1.5, 0.0]])
+    seeds = episode_seeds(np.random.default_rng(11), B)
+    errs = {}
+    for gain in (0.5, 1.0):
+        tp = TrackerParams(odometry_gain=gain)
+        perception = kind(B, nb, line, CFG, tracker_params=tp)
+        e = []
+        for k in range(steps):
+            a = 0.05 * k  # robot 1 circles robot 0 at 1.5 m, 7.5 cm per scan; robot 0 stands still
+            p1 = 1.5 * np.array([np.cos(a), np.sin(a)])
+            pos = np.broadcast_to(np.array([[0.0, 0.0], p1]), (B, 2, 2)).copy()
+            motion = nm = None
+            if k:
+                motion = np.zeros((B, 2, 3))
+                d = p1 - 1.5 * np.array([np.cos(a - 0.05), np.sin(a - 0.05)])
+                motion[:, 1, :2] = d  # yaw 0: every robot frame is world-aligned
+                nm = np.zeros((B, 2, 1, 2))
+                nm[:, 0, 0] = d  # robot 0 is told robot 1's displacement; robot 0 stands still
+            r = scan_world(World.from_obstacles([]), pos, cfg=CFG, seeds=seeds, step=k)
+            rel, valid, _, _ = perception.update(r, motion, neighbour_motion=nm)
+            assert valid[:, 0, 0].all()
+            if k >= 10:  # past the filter's start-up
+                e.append(rel[:, 0, 0] - p1)
+        errs[gain] = np.array(e)  # (steps − 10, B, 2)
+    raw = float(np.mean(np.sum(errs[1.0] ** 2, axis=-1)))
+    smooth = float(np.mean(np.sum(errs[0.5] ** 2, axis=-1)))
+    assert 0.0 < raw < 0.01**2  # the raw fits: millimetres at 1.5 m with 1 % range noise
+    print(f"error variance ratio {smooth / raw:.3f} (theory 1/3), raw rms {raw ** 0.5 * 1e3:.2f} mm")
+    assert 0.22 < smooth / raw < 0.45  # theory 1/3
+    assert float(np.hypot(*errs[0.5].reshape(-1, 2).mean(axis=0))) < 1e-3

@@ -46,7 +46,8 @@ _INFEASIBLE = 1e9
 # parameter vector positions
 (CP_JUMP_MIN, CP_JUMP_FACTOR, CP_NOISE_REL, CP_MAX_GAP, CP_MIN_POINTS, CP_FULL, CP_INC, CP_MIN_R, CP_MAX_R,
  N_CP) = range(10)
-(TP_SHROUD, TP_MARGIN, TP_GATE, TP_RECOVER, TP_ACQUIRE, TP_LOST_AFTER, TP_VGAIN, TP_MAX_STEP, N_TP) = range(9)
+(TP_SHROUD, TP_MARGIN, TP_GATE, TP_RECOVER, TP_ACQUIRE, TP_LOST_AFTER, TP_VGAIN, TP_MAX_STEP, TP_ODO_GAIN,
+ N_TP) = range(10)
 
 
 def cluster_param_vector(cfg: LidarConfig, p: ClusterParams) -> np.ndarray:
@@ -63,6 +64,7 @@ def tracker_param_vector(p: TrackerParams) -> np.ndarray:
     v[TP_SHROUD], v[TP_MARGIN], v[TP_GATE], v[TP_RECOVER] = p.shroud_radius, p.margin, p.gate, p.recover_gate
     v[TP_ACQUIRE] = p.recover_gate if p.acquire_gate is None else p.acquire_gate
     v[TP_LOST_AFTER], v[TP_VGAIN], v[TP_MAX_STEP] = p.lost_after, p.velocity_gain, p.max_step
+    v[TP_ODO_GAIN] = p.odometry_gain
     return v
 
 
@@ -329,9 +331,13 @@ def _perceive_one(
             else:
                 vel[t, 0] = 0.0
                 vel[t, 1] = 0.0
+            if has_nbr_motion and states[t] != LOST:  # blend with the dead-reckoned estimate
+                est[t, 0] = moved[t, 0] + tp[TP_ODO_GAIN] * (mx - moved[t, 0])
+                est[t, 1] = moved[t, 1] + tp[TP_ODO_GAIN] * (my - moved[t, 1])
+            else:
+                est[t, 0] = mx
+                est[t, 1] = my
             states[t] = RECOVERED if (states[t] == LOST and seen[t]) else TRACKED
-            est[t, 0] = mx
-            est[t, 1] = my
             misses[t] = 0
             seen[t] = True
             cluster_of[t] = cand[matched[t]]

@@ -63,6 +63,12 @@ class TrackerParams:
         lost_after: consecutive unmatched scans before a neighbour is LOST.
         velocity_gain: smoothing of the per-scan displacement estimate (0 = constant position).
         max_step: cap on the predicted displacement per scan.
+        odometry_gain: with the neighbours' broadcast odometry (``neighbour_motion``), a track
+            matched again on consecutive scans is estimated as its dead-reckoned position moved
+            toward the new measurement by this share (a constant-gain filter; 1 = the raw
+            measurement). The dead-reckoned position is as good as the last estimate, so this
+            averages the range noise of several scans: the error variance becomes g/(2−g) of one
+            scan's (1/3 at 0.5). Without the odometry the raw measurement is taken.
     """
 
     shroud_radius: float = 0.1
@@ -73,6 +79,7 @@ class TrackerParams:
     lost_after: int = 3
     velocity_gain: float = 0.5
     max_step: float = 0.3
+    odometry_gain: float = 0.5
 
 
 @dataclass(frozen=True)
@@ -315,7 +322,12 @@ class NeighbourTracker:
                     self.vel[j] = 0.0
                 was_lost = self.states[j] == NeighbourState.LOST and self.seen[j]
                 new_states[j] = NeighbourState.RECOVERED if was_lost else NeighbourState.TRACKED
-                self.est[j] = meas
+                if nm is not None and self.states[j] != NeighbourState.LOST:
+                    # dead-reckoned by both odometries, the previous estimate is a prior as good as
+                    # a measurement: blending them averages the range noise over scans
+                    self.est[j] = moved[j] + p.odometry_gain * (meas - moved[j])
+                else:
+                    self.est[j] = meas
                 self.misses[j] = 0
                 self.seen[j] = True
                 cluster_of[j] = cand[matched[j]]
