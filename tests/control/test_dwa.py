@@ -206,3 +206,74 @@ def test_progress_follows_a_path_that_returns_to_its_start() -> None:
     for y in np.linspace(0.0, 2.0, 50):
         s = progress(path, cum, len(path), 2.0, y, s, 2.0)
         assert s == pytest.approx(cum[2] + y, abs=0.02)
+
+
+def _drive_to_goal_in_consensus(prm: np.ndarray, decisions: int) -> np.ndarray:
+    """Closed loop of one centroid whose neighbours always broadcast its own last velocity (the
+    formation in agreement), no obstacles, no planned path, passing 1.9 m beside the goal at
+    full speed. (decisions, 2) centroid positions."""
+    free = np.full((8, 8), D.FREE_CLEARANCE)
+    path = np.array([[-8.0, 0.0], [0.0, 0.0]])
+    cum = np.array([0.0, 8.0])
+    c = np.array([0.1, 1.9])
+    v = np.array([0.69, 0.0])
+    w = theta = 0.0
+    out = []
+    for _ in range(decisions):
+        vx, vy, w, ok = D.choose(
+            free,
+            -50.0,
+            -50.0,
+            20.0,
+            c[0],
+            c[1],
+            theta,
+            v[0],
+            v[1],
+            w,
+            v[0],
+            v[1],
+            path,
+            cum,
+            0,
+            1,
+            0.0,
+            0.0,
+            prm,
+        )
+        assert ok
+        v = np.array([vx, vy])
+        theta += w * prm[D.PERIOD]
+        c = c + v * prm[D.PERIOD]
+        out.append(c)
+    return np.array(out)
+
+
+@pytest.mark.parametrize("weight", [1.5, 3.0])
+def test_agreement_is_no_inertia_within_one_window_step(weight: float) -> None:
+    """Neighbours that agree with the robot add nothing to its cost inside the dynamic window, so
+    the goal still turns a formation that is in agreement (planner off: before the dead band the
+    pull toward the neighbours' last velocities held exp2's formation on its course past the goal,
+    4/4 stalled)."""
+    prm = params()
+    prm[D.HAS_PATH] = 0.0
+    prm[D.W_AGREEMENT] = weight
+    free = np.full((8, 8), D.FREE_CLEARANCE)
+    path = np.array([[-8.0, 0.0], [0.0, 0.0]])
+    cum = np.array([0.0, 8.0])
+    args = (free, -50.0, -50.0, 20.0, 0.1, 1.9, 0.0, 0.69, 0.0, 0.0, 0.69, 0.0, path, cum, 0, 1, 0.0, 0.0)
+    with_agreement = D.choose(*args, prm)
+    prm0 = prm.copy()
+    prm0[D.W_AGREEMENT] = 0.0
+    assert with_agreement == D.choose(*args, prm0)
+    # neighbours far from the robot's velocity (more than a window step) do pull it toward them
+    far = (*args[:10], 0.0, 0.69, *args[12:])
+    pulled = D.choose(*far, prm)
+    free_choice = D.choose(*far, prm0)
+    assert pulled[:2] != free_choice[:2]
+    assert math.hypot(pulled[0], pulled[1] - 0.69) < math.hypot(free_choice[0], free_choice[1] - 0.69)
+    # closed loop: the centroid reaches the goal (0, 0) and stays near it
+    traj = _drive_to_goal_in_consensus(prm, 300)
+    dist = np.hypot(*traj.T)
+    assert dist.min() < 0.1
+    assert dist[-50:].max() < 0.2

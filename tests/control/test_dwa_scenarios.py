@@ -33,6 +33,20 @@ def test_thesis_experiments_succeed_with_dwa(name: str) -> None:
     assert np.all(mean <= np.array(TABLE_5_3[name])), mean
 
 
+@pytest.mark.parametrize("name", ["exp1-square", "exp2-two-obstacles"])
+def test_dwa_in_lidar_mode_without_planner_reaches_the_goal(name: str) -> None:
+    """The scenario files as built in (planner off) with lidar sensing: each robot's costmap holds
+    only the closest point of every cluster it sees and its centroid estimate only its seen
+    neighbours. Before the agreement term had its dead band, both stalled in every episode (ideal
+    sensing too: the formation drove on past the goal)."""
+    s = load_scenario(name, ["controller.type=dwa", "sensing.mode=lidar"])
+    assert not s.planning.enabled
+    for e in run_batch(s, episodes=2).results:
+        assert e.success, (e.failure, e.failure_position)
+        assert e.min_obstacle_clearance is None or e.min_obstacle_clearance > 0.0
+        assert e.time_to_goal is not None and e.time_to_goal < 40.0
+
+
 def test_corridor_entrance_stalls_without_planning_and_says_where() -> None:
     s = load_scenario("exp3-corridor", ["controller.type=dwa", "planning.enabled=false"])
     e = run_batch(s, episodes=1).results[0]

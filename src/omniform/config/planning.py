@@ -84,11 +84,12 @@ class DWAWeightsConfig(BaseModel):
         "path point plus the distance to it) over the rollout, / rollout reach; default 1.",
     )
     agreement: Num = Field(
-        default=1.5,
+        default=3.0,
         ge=0,
         description="Distance of the sample's velocity from the mean of the graph neighbours' broadcast "
-        "DWA velocities, / max_speed, once that mean exceeds 0.05 m/s (at rest it would hold everyone "
-        "still); default 1.5 (0 = robots decide alone).",
+        "DWA velocities beyond one window step (max_accel x period), / max_speed, once that mean exceeds "
+        "0.05 m/s (at rest it would hold everyone still; within the window it would be an inertia that "
+        "outweighs the goal); default 3 (0 = robots decide alone).",
     )
 
 

@@ -21,11 +21,11 @@ DWA command and the reference path (the planner's path, or the straight line to 
    sliding along, or the stop sample).
 4. **Objective**: G = c_σ(c_κ heading + c_β clearance + c_λ velocity) (eq. 3.13, as a cost) plus
    the §3.2 terms oscillation, obstacle, goal-front, alignment, path, goal, and an agreement term
-   (distance to the mean of the graph neighbours' broadcast DWA velocities once that mean is
-   above 0.05 m/s, which keeps robots that see the world slightly differently from choosing
-   different ways around); the admissible sample
-   with the least cost is chosen (ties: the first). Every term is normalised to about [0, 1];
-   docs/controller.md lists the formulas.
+   (distance to the mean of the graph neighbours' broadcast DWA velocities beyond one window
+   step a_max·T, once that mean is above 0.05 m/s, which keeps robots that see the world slightly
+   differently from choosing different ways around without making the group's last velocity an
+   inertia); the admissible sample with the least cost is chosen (ties: the first). Every term
+   is normalised to about [0, 1]; docs/controller.md lists the formulas.
 """
 
 from __future__ import annotations
@@ -321,7 +321,10 @@ def evaluate(
             st = math.sin(theta)
             dvx = ct * bx - st * by - mx
             dvy = st * bx + ct * by - my
-            c += prm[W_AGREEMENT] * math.sqrt(dvx * dvx + dvy * dvy) / v_max
+            # beyond one window step a_max·T: a pull toward the neighbours' last velocities is also a
+            # pull toward the group's own last velocity, an inertia that outweighs heading and goal
+            # when the path terms are off (exp2 without the planner circled past its goal)
+            c += prm[W_AGREEMENT] * max(0.0, math.sqrt(dvx * dvx + dvy * dvy) - a_max * period) / v_max
         cost[s] = c
 
 
