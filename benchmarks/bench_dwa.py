@@ -147,7 +147,8 @@ def numpy_choose(
     cost = cost + (prm[D.W_ALIGNMENT] * d_front + prm[D.W_PATH] * d_end) / prm[D.PATH_SCALE]
     cost = cost + prm[D.W_GOAL] * (g_end - g0) / reach
     if np.hypot(*AGREE) > 0.05:
-        cost = cost + prm[D.W_AGREEMENT] * np.hypot(wx - AGREE[0], wy - AGREE[1]) / vmax
+        beyond = np.maximum(np.hypot(wx - AGREE[0], wy - AGREE[1]) - prm[D.A_MAX] * prm[D.PERIOD], 0.0)
+        cost = cost + prm[D.W_AGREEMENT] * beyond / vmax
     cost = np.where(adm, cost, np.inf)
     return int(np.argmin(cost))
 
