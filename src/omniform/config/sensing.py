@@ -115,6 +115,14 @@ class PerceptionConfig(BaseModel):
         "held neighbours move by it between scans and trackers predict hidden teammates with it; "
         "default true.",
     )
+    odometry_gain: Num = Field(
+        default=0.5,
+        gt=0,
+        le=1,
+        description="With broadcast_motion, a neighbour matched on consecutive scans is estimated as its "
+        "dead-reckoned position moved toward the new fit by this share (averages the range noise; "
+        "1 = the raw fit); default 0.5.",
+    )
     neighbour_velocity_gain: Num = Field(
         default=0.0,
         ge=0,

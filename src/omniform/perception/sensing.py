@@ -90,6 +90,7 @@ class LidarSensing:
         self.tracker_params = TrackerParams(
             shroud_radius=self.cfg.shroud_radius, gate=float(pc.gate), recover_gate=float(pc.recover_gate),
             acquire_gate=float(pc.acquire_gate), lost_after=int(pc.lost_after),
+            odometry_gain=float(pc.odometry_gain),
         )
         self.obstacle_params = ObstacleParams(fit_range=float(pc.fit_range))
         self.max_obstacles = int(pc.max_obstacles)
