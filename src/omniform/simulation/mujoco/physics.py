@@ -133,10 +133,16 @@ class MujocoPhysics:
         self.body_clearance = np.full(B, np.inf)
         odo = scenario.mujoco.odometry
         self._odo = odo if odo.noisy else None
+        self.drifts = self._odo is not None  # the odometry differs from the true pose
         self._rng = [np.random.default_rng([int(s), 0x0D0]) for s in np.asarray(seeds).reshape(-1)]
         self.odom_position = self.position.copy()
         self.odom_yaw = self.yaw.copy()
         self._ctrl = np.zeros(self.scene.actuators.shape)
+        m, k = self.model, np.arange(3 * N)
+        self._flat = bool(
+            m.nq == m.nv == m.nu == 3 * N and np.array_equal(self.scene.qpos.ravel(), k)
+            and np.array_equal(self.scene.qvel.ravel(), k) and np.array_equal(self.scene.actuators.ravel(), k)
+        )
 
     def _place_obstacles(self, t: float) -> None:
         if self._moving.size == 0:
@@ -166,23 +172,33 @@ class MujocoPhysics:
         yaw_before = self.yaw.copy() if self._odo is not None else self.yaw
         run = range(self.episodes) if active is None else np.flatnonzero(active).tolist()
         ctrl = self._ctrl  # (N, 3): vx, vy, ω set-points of one episode
+        # the robots' joints and servos are the model's only ones, in order (x, y, yaw per robot):
+        # then qpos / qvel / ctrl are plain (N, 3) views, no fancy indexing per step
+        flat = self._flat
         for b in run:
             ctrl[:, :2] = v_ref[b]
             ctrl[:, 2] = 0.0 if w_ref is None else w_ref[b]
-            self.datas[b].ctrl[sc.actuators] = ctrl
+            if flat:
+                self.datas[b].ctrl[:] = ctrl.reshape(-1)
+            else:
+                self.datas[b].ctrl[sc.actuators] = ctrl
+        moving = self._moving.size > 0
+        step = mujoco.mj_step
         for s in range(self.substeps):
             t_next = self.t + (s + 1) * self.h
-            self._place_obstacles(t_next)
+            if moving:
+                self._place_obstacles(t_next)
             for b in run:
                 d = self.datas[b]
-                mujoco.mj_step(m, d)
+                step(m, d)
                 if d.ncon:
                     self._contacts(b, d, t_next)
         self.t += self.substeps * self.h
+        n = self.position.shape[1]
         for b in run:
             d = self.datas[b]
-            q = d.qpos[sc.qpos]
-            v = d.qvel[sc.qvel]
+            q = d.qpos.reshape(n, 3) if flat else d.qpos[sc.qpos]
+            v = d.qvel.reshape(n, 3) if flat else d.qvel[sc.qvel]
             self.position[b] = q[:, :2]
             self.yaw[b] = q[:, 2]
             self.velocity[b] = v[:, :2]

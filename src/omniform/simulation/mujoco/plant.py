@@ -84,7 +84,10 @@ class MujocoPlant:
         ph = self.physics
         ph.step(self.setpoint, omega, act)
         self.yaw[:] = (ph.yaw + math.pi) % (2.0 * math.pi) - math.pi
-        self._odom_yaw[:] = (ph.odom_yaw + math.pi) % (2.0 * math.pi) - math.pi
+        if ph.drifts:
+            self._odom_yaw[:] = (ph.odom_yaw + math.pi) % (2.0 * math.pi) - math.pi
+        else:  # without drift the odometry is the true pose (ph.odom_yaw is ph.yaw)
+            self._odom_yaw[:] = self.yaw
 
     def odometry(self) -> Any:
         """The robots' own :class:`~omniform.simulation.stepper.Odometry`: dead reckoning of the
