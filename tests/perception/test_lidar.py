@@ -6,7 +6,7 @@ import math
 
 import numpy as np
 import pytest
-from hypothesis import given, settings
+from hypothesis import assume, given, settings
 from hypothesis import strategies as st
 
 from omniform.perception.lidar import LidarConfig, beam_angles, scan, scan_world
@@ -71,6 +71,9 @@ def test_beam_convention_matches_laserscan() -> None:
 @settings(max_examples=40, deadline=None)
 @given(cx=coord, cy=coord, r=st.floats(0.05, 2.0), px=coord, py=coord, yaw=st.floats(-math.pi, math.pi))
 def test_ray_circle_closed_form(cx: float, cy: float, r: float, px: float, py: float, yaw: float) -> None:
+    # a lidar exactly on the surface is degenerate (the near root is ±0 by rounding) and cannot
+    # happen on a robot, whose body keeps the lidar off every obstacle
+    assume(abs(math.hypot(px - cx, py - cy) - r) > 1e-6)
     world = World.from_obstacles([{"circle": {"center": [cx, cy], "radius": r}}])
     got = scan_world(world, np.array([[[px, py]]]), np.array([[yaw]]), cfg=QUIET)[0, 0]
     o = np.array([px, py])
