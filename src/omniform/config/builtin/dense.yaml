@@ -3,8 +3,10 @@ description: |
   A seeded random field of 14 circles (radius 0.2-0.4 m, surfaces >= 1.8 m apart) between start and goal.
   The 0.8 m square Nexus formation of exp1-exp4 (4 robots, body radius 0.29 m, cycle graph 0-1-2-3-0, same gains).
   The circles are drawn in x = 2 .. 14, y = -4 .. 4 with world.random_obstacles (seed 7), at least
-  1 m from the start bodies and the goal; start centroid (0, 0), goal (16, 0), reference moving
-  straight at 0.3 m/s.
+  1 m from the start bodies and the goal; start centroid (0, 0), goal (16, 0). The global planner is on:
+  the centroid reference moves at 0.3 m/s along the planned path (200/200 episodes succeed, ideal and lidar;
+  with planning.enabled=false the reactive formation splits around a circle almost on the line and
+  succeeds in about 88 %).
 robots:
   start: [[0.4, -0.4], [0.4, 0.4], [-0.4, 0.4], [-0.4, -0.4]]
   start_noise_sd: 0.03
@@ -30,5 +32,6 @@ controller:
   robot_safe_distance: 0.2
   fixes: {zeta_leak: 5.0}
 actuator: {max_speed: 0.7, max_accel: 1.0, deadzone: 0.03, min_speed: 0.1}
+planning: {enabled: true}
 sim: {t_max: 150}
 success: {formation_tolerance: 0.05}
