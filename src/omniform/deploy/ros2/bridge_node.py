@@ -140,14 +140,17 @@ def run_bridge(core: SimCore, opts: BridgeOptions, summary_path: str | None = No
     n = core.n
     ns = [f"/{opts.prefix}{i}" for i in range(n)]
     reliable = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
+    # sensor streams keep a deep history: a reliable subscriber that falls behind for a moment (a bag
+    # recorder on a loaded machine) then gets every message instead of losing the overwritten ones
+    stream = QoSProfile(depth=200, reliability=ReliabilityPolicy.RELIABLE)
     latched = QoSProfile(
         depth=1, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL
     )
-    pub_clock = node.create_publisher(Clock, "/clock", reliable)
-    pub_scan = [node.create_publisher(LaserScan, f"{s}/scan", reliable) for s in ns]
+    pub_clock = node.create_publisher(Clock, "/clock", stream)
+    pub_scan = [node.create_publisher(LaserScan, f"{s}/scan", stream) for s in ns]
     from nav_msgs.msg import Odometry
 
-    pub_odom = [node.create_publisher(Odometry, f"{s}/odom", reliable) for s in ns]
+    pub_odom = [node.create_publisher(Odometry, f"{s}/odom", stream) for s in ns]
     pub_markers = node.create_publisher(MarkerArray, "/markers", reliable)
     pub_status = node.create_publisher(String, "/sim/status", latched)
 
