@@ -383,3 +383,19 @@ def advance_state(
     rx += gain * ((ex - px) / dt - rx)
     ry += gain * ((ey - py) / dt - ry)
     return zx, zy, gx, gy, rx, ry
+
+
+@njit(cache=True, inline="always", error_model="numpy")
+def consensus_gradient(
+    i: int, est: np.ndarray, nbr: np.ndarray, nbr_w: np.ndarray, nbr_cnt: np.ndarray
+) -> tuple[float, float]:
+    """Σ_j w_ij (x_i − x_j) over robot i's graph neighbours, with x_j their broadcast centroid
+    estimates (``est`` (N, 2)); the consensus correction moves by q_i' = −k times this, which keeps
+    mean(x) = mean(p) at all times (``centroid: consensus``)."""
+    gx = 0.0
+    gy = 0.0
+    for k in range(nbr_cnt[i]):
+        j = nbr[i, k]
+        gx += nbr_w[i, k] * (est[i, 0] - est[j, 0])
+        gy += nbr_w[i, k] * (est[i, 1] - est[j, 1])
+    return gx, gy

@@ -23,6 +23,7 @@ from omniform.control.reactive import (
     body_gaps,
     centroid_estimate,
     combine_command,
+    consensus_gradient,
     formation_term,
     zeta_rate,
 )
@@ -226,14 +227,7 @@ def simulate_episode(
         if mode == 2:
             # q' = −k Σ_j w_ij (x_i − x_j) with the neighbours' broadcast estimates x_j
             for i in range(n):
-                gx = 0.0
-                gy = 0.0
-                for k in range(nbr_cnt[i]):
-                    j = nbr[i, k]
-                    gx += nbr_w[i, k] * (est[i, 0] - est[j, 0])
-                    gy += nbr_w[i, k] * (est[i, 1] - est[j, 1])
-                dq[i, 0] = gx
-                dq[i, 1] = gy
+                dq[i, 0], dq[i, 1] = consensus_gradient(i, est, nbr, nbr_w, nbr_cnt)
             for i in range(n):
                 q[i, 0] -= k_cons * dq[i, 0] * dt
                 q[i, 1] -= k_cons * dq[i, 1] * dt

@@ -14,7 +14,7 @@ import numpy as np
 from numba import njit, prange
 
 from omniform.control import params as P  # noqa: N812
-from omniform.control.reactive import advance_state, centroid_estimate, reactive_command
+from omniform.control.reactive import advance_state, centroid_estimate, consensus_gradient, reactive_command
 from omniform.control.reference import advance_reference, path_point
 from omniform.models.actuator import actuate
 
@@ -156,14 +156,7 @@ def reactive_batch(
         if mode == 2:
             # q' = −k Σ_j w_ij (x_i − x_j) with the neighbours' broadcast estimates x_j
             for i in range(n):
-                gx = 0.0
-                gy = 0.0
-                for k in range(nbr_cnt[i]):
-                    j = nbr[i, k]
-                    gx += nbr_w[i, k] * (est[i, 0] - est[j, 0])
-                    gy += nbr_w[i, k] * (est[i, 1] - est[j, 1])
-                dz[i, 0] = gx
-                dz[i, 1] = gy
+                dz[i, 0], dz[i, 1] = consensus_gradient(i, est, nbr, nbr_w, nbr_cnt)
             for i in range(n):
                 q[b, i, 0] -= k_cons * dz[i, 0] * dt
                 q[b, i, 1] -= k_cons * dz[i, 1] * dt
