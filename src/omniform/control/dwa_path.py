@@ -12,20 +12,13 @@ import math
 import numpy as np
 from numba import njit, prange
 
+from omniform.control.reference import path_point
+
 
 @njit(cache=True, error_model="numpy")
 def point_at(path: np.ndarray, cum: np.ndarray, count: int, s: float) -> tuple[float, float]:
     """Point at arc length s of the polyline ``path[:count]`` (clamped to its ends)."""
-    if s <= 0.0:
-        return path[0, 0], path[0, 1]
-    if s >= cum[count - 1]:
-        return path[count - 1, 0], path[count - 1, 1]
-    k = 0
-    while k < count - 2 and cum[k + 1] < s:
-        k += 1
-    seg = cum[k + 1] - cum[k]
-    f = (s - cum[k]) / seg if seg > 0.0 else 0.0
-    return path[k, 0] + f * (path[k + 1, 0] - path[k, 0]), path[k, 1] + f * (path[k + 1, 1] - path[k, 1])
+    return path_point(path[:count], cum[:count], s)
 
 
 @njit(cache=True, error_model="numpy")
