@@ -46,6 +46,8 @@ class BridgeOptions:
         lockstep_timeout: wall seconds to wait for the agents' commands after a scan (lockstep).
         wait_agents: wall seconds to wait at start until every robot's agent is connected
             (0 = start at once).
+        subscribers: how many subscribers each robot's ``scan`` and ``odom`` must have before the run
+            starts (the agent; 2 when a bag recorder listens too), so no message goes unheard.
         marker_period: sim seconds between MarkerArray messages.
         status_period: sim seconds between ``/sim/status`` messages.
     """
@@ -54,6 +56,7 @@ class BridgeOptions:
     rate: float = 1.0
     lockstep_timeout: float = 1.0
     wait_agents: float = 30.0
+    subscribers: int = 1
     marker_period: float = 0.5
     status_period: float = 1.0
 
@@ -119,6 +122,7 @@ def run_bridge(core: SimCore, opts: BridgeOptions, summary_path: str | None = No
     """
     import rclpy
     from geometry_msgs.msg import Twist
+    from rclpy.duration import Duration
     from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
     from rclpy.signals import SignalHandlerOptions
     from rosgraph_msgs.msg import Clock
@@ -220,7 +224,7 @@ def run_bridge(core: SimCore, opts: BridgeOptions, summary_path: str | None = No
         stats.count("/sim/status")
 
     try:
-        _wait_for_agents(node, ns, opts.wait_agents, stop)
+        _wait_for_agents(node, ns, opts.wait_agents, stop, opts.subscribers)
         odom_every = max(1, round(1.0 / (core.settings.odom_rate * core.dt)))
         scan_period = core.settings.lidar.period
         next_scan = 0.0
@@ -278,7 +282,10 @@ def run_bridge(core: SimCore, opts: BridgeOptions, summary_path: str | None = No
         publish_odom(core.t)
         summary = _summary(core, stats, opts)
         status(summary)
-        time.sleep(0.2)  # let the latched summary and last messages go out before the node dies
+        # every reliable message acknowledged by its subscribers before the node dies
+        for pub in (*pub_scan, *pub_odom, pub_clock, pub_markers):
+            pub.wait_for_all_acked(Duration(seconds=1.0))
+        time.sleep(0.2)  # the latched summary goes out too
         if summary_path:
             with open(summary_path, "w") as f:
                 json.dump(summary, f)
@@ -291,8 +298,11 @@ def run_bridge(core: SimCore, opts: BridgeOptions, summary_path: str | None = No
             signal.signal(sig, handler)
 
 
-def _wait_for_agents(node: Any, ns: list[str], timeout: float, stop: threading.Event) -> None:
-    """Wait until every robot's scan has a subscriber and its cmd_vel a publisher (or timeout)."""
+def _wait_for_agents(
+    node: Any, ns: list[str], timeout: float, stop: threading.Event, subscribers: int = 1
+) -> None:
+    """Wait until every robot's scan and odom have ``subscribers`` subscribers and its cmd_vel a
+    publisher (or timeout)."""
     if timeout <= 0:
         return
     end = time.monotonic() + timeout
@@ -300,7 +310,9 @@ def _wait_for_agents(node: Any, ns: list[str], timeout: float, stop: threading.E
         missing = [
             s
             for s in ns
-            if node.count_subscribers(f"{s}/scan") < 1 or node.count_publishers(f"{s}/cmd_vel") < 1
+            if node.count_subscribers(f"{s}/scan") < subscribers
+            or node.count_subscribers(f"{s}/odom") < subscribers
+            or node.count_publishers(f"{s}/cmd_vel") < 1
         ]
         if not missing:
             stop.wait(0.3)  # discovery of the remaining endpoints (odom, status) settles

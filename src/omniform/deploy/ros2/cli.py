@@ -98,7 +98,9 @@ def _cmd_sim(args: argparse.Namespace) -> int:
     core = SimCore(s, _sim_settings(args, s))
     summary = run_bridge(
         core,
-        BridgeOptions(prefix=args.prefix, rate=args.rate, wait_agents=args.wait),
+        BridgeOptions(
+            prefix=args.prefix, rate=args.rate, wait_agents=args.wait, subscribers=args.subscribers
+        ),
         summary_path=args.summary,
     )
     if args.json:
@@ -221,6 +223,10 @@ def add_subcommands(sub: Any) -> None:
     )
     p.add_argument("--seed", type=int, help="episode seed (default sim.seed)")
     p.add_argument("--wait", type=float, default=30.0, help="seconds to wait for the agents (default 30)")
+    p.add_argument(
+        "--subscribers", type=int, default=1,
+        help="subscribers each robot's scan and odom need before the run starts (default 1: the agent)",
+    )
     p.add_argument("--summary", metavar="PATH", help="write the run summary JSON here")
     p.add_argument("--json", action="store_true", help="print the run summary JSON on stdout")
     common(p)

@@ -175,6 +175,8 @@ def launch(opts: LaunchOptions, n_robots: int) -> dict[str, Any]:
                     opts.prefix,
                     "--summary",
                     str(tmp / "summary.json"),
+                    "--subscribers",
+                    "2" if recorder is not None else "1",
                     *sets,
                 ),
                 env=env,
