@@ -198,6 +198,8 @@ def launch(opts: LaunchOptions, n_robots: int) -> dict[str, Any]:
         for i, p in enumerate(agents):
             codes[f"agent{i}"] = _stop(p, opts.grace)
         time.sleep(0.3)  # the recorder gets the last zero commands and statuses
+        if recorder is not None:
+            recorder.settle()  # and writes whatever backlog its executor still holds
         bag = recorder.close() if recorder is not None else None
         spinner.close()
         node.destroy_node()

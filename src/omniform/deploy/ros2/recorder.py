@@ -10,6 +10,7 @@ type store of the wheels' ROS distribution (Kilted), so the bag opens in ``ros2 
 from __future__ import annotations
 
 import threading
+import time
 from pathlib import Path
 from typing import Any
 
@@ -41,6 +42,7 @@ class BagRecorder:
         self.subs: list[Any] = []
         self.counts: dict[str, int] = {}
         self.closed = False
+        self.last_write = time.monotonic()
         for name, kind in (topics or {}).items():
             self._subscribe(name, kind)
         self.timer = node.create_timer(0.5, self.discover)
@@ -48,7 +50,7 @@ class BagRecorder:
     def _subscribe(self, topic: str, ros_type: str) -> None:
         import importlib
 
-        from rclpy.qos import QoSProfile, ReliabilityPolicy
+        from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
 
         if topic in self.connections:
             return
@@ -60,7 +62,8 @@ class BagRecorder:
         with self.lock:
             self.connections[topic] = self.writer.add_connection(topic, ros_type, typestore=self.typestore)
             self.counts[topic] = 0
-        qos = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE)
+        # keep-all: a reader that keeps only the last N would drop the oldest while the executor lags
+        qos = QoSProfile(history=HistoryPolicy.KEEP_ALL, reliability=ReliabilityPolicy.RELIABLE)
         self.subs.append(
             self.node.create_subscription(
                 cls, topic, lambda data, t=topic: self._write(t, data), qos, raw=True
@@ -85,6 +88,18 @@ class BagRecorder:
                 return
             self.writer.write(self.connections[topic], stamp, data)
             self.counts[topic] += 1
+            self.last_write = time.monotonic()
+
+    def settle(self, quiet: float = 0.5, timeout: float = 10.0) -> None:
+        """Wait until no message has arrived for ``quiet`` s (at most ``timeout`` s): messages the
+        middleware has delivered but the executor has not handed over yet still get written."""
+        end = time.monotonic() + timeout
+        while time.monotonic() < end:
+            with self.lock:
+                idle = time.monotonic() - self.last_write
+            if idle >= quiet:
+                return
+            time.sleep(min(quiet - idle, 0.1) + 0.01)
 
     def close(self) -> dict[str, int]:
         """Finish the bag (writes metadata.yaml); returns messages per topic."""
