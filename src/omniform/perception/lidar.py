@@ -268,6 +268,36 @@ def _faces(segs: np.ndarray, s: int, sx: float, sy: float, orient: float) -> boo
     return side * orient < 0.0  # right of a counter-clockwise edge (orient > 0) is outside
 
 
+@njit(cache=True, inline="always", error_model="numpy")
+def beam_range(
+    t: float,
+    base: np.uint64,
+    beam: np.uint64,
+    min_range: float,
+    max_range: float,
+    noise_sd_rel: float,
+    dropout: float,
+    normal_table: np.ndarray,
+) -> float:
+    """The range one beam reports for the true range t (the noise model every caster uses).
+
+    One hash per beam, from the scan's ``base`` and the beam's index: 32 bits decide the dropout,
+    32 bits the Gaussian range noise of ``noise_sd_rel`` · t (inverse-CDF table); outside
+    [min_range, max_range] the beam reports inf.
+    """
+    if t > max_range:
+        return np.inf
+    h = _mix64(base + beam * _GOLDEN)
+    if _unit32(h >> _S32) < dropout:
+        return np.inf
+    if noise_sd_rel > 0.0:
+        x = _unit32(h & _LO32) * _NORMAL_CELLS
+        c = int(x)
+        z = normal_table[c] + (x - c) * (normal_table[c + 1] - normal_table[c])
+        t = t + noise_sd_rel * t * z
+    return np.inf if (t < min_range or t > max_range) else t
+
+
 @njit(cache=True, parallel=True, error_model="numpy")
 def _scan_kernel(
     kinds: np.ndarray,
@@ -361,23 +391,9 @@ def _scan_kernel(
         base = _mix64(seeds[b] ^ _mix64(step * _GOLDEN + _GOLDEN))
         row0 = np.uint64(i * beams + 1)
         for j in range(beams):
-            t = row[j]
-            if t > max_range:
-                row[j] = np.inf
-                continue
-            h = _mix64(base + (row0 + np.uint64(j)) * _GOLDEN)
-            if _unit32(h >> _S32) < dropout:
-                row[j] = np.inf
-                continue
-            if noise_sd_rel > 0.0:
-                x = _unit32(h & _LO32) * _NORMAL_CELLS
-                c = int(x)
-                z = normal_table[c] + (x - c) * (normal_table[c + 1] - normal_table[c])
-                t = t + noise_sd_rel * t * z
-            if t < min_range or t > max_range:
-                row[j] = np.inf
-            else:
-                row[j] = t
+            row[j] = beam_range(
+                row[j], base, row0 + np.uint64(j), min_range, max_range, noise_sd_rel, dropout, normal_table
+            )
 
 
 def episode_seeds(rng: np.random.Generator, episodes: int) -> np.ndarray:

@@ -22,14 +22,11 @@ from numba import njit
 
 from omniform.perception.lidar import (
     _GOLDEN,
-    _LO32,
-    _NORMAL_CELLS,
-    _S32,
     NORMAL_TABLE,
     LidarConfig,
     _mix64,
-    _unit32,
     beam_angles,
+    beam_range,
 )
 from omniform.simulation.mujoco.model import LIDAR_GROUPS, MujocoScene
 
@@ -47,7 +44,7 @@ def _range_model_kernel(
     step: np.uint64,
     normal_table: np.ndarray,
 ) -> None:
-    # the noise section of perception.lidar._scan_kernel, on (B, N, beams) true ranges in place
+    # perception.lidar's noise model (beam_range) on (B, N, beams) true ranges, in place
     B, N, beams = ranges.shape
     noisy = noise_sd_rel > 0.0 or dropout > 0.0
     for b in range(B):
@@ -61,20 +58,10 @@ def _range_model_kernel(
                 continue
             row0 = np.uint64(i * beams + 1)
             for j in range(beams):
-                t = row[j]
-                if t > max_range:
-                    row[j] = np.inf
-                    continue
-                h = _mix64(base + (row0 + np.uint64(j)) * _GOLDEN)
-                if _unit32(h >> _S32) < dropout:
-                    row[j] = np.inf
-                    continue
-                if noise_sd_rel > 0.0:
-                    x = _unit32(h & _LO32) * _NORMAL_CELLS
-                    c = int(x)
-                    z = normal_table[c] + (x - c) * (normal_table[c + 1] - normal_table[c])
-                    t = t + noise_sd_rel * t * z
-                row[j] = np.inf if (t < min_range or t > max_range) else t
+                row[j] = beam_range(
+                    row[j], base, row0 + np.uint64(j), min_range, max_range, noise_sd_rel, dropout,
+                    normal_table,
+                )
 
 
 def range_model(ranges: np.ndarray, cfg: LidarConfig, seeds: np.ndarray, step: int) -> np.ndarray:
