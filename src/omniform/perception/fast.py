@@ -208,16 +208,13 @@ def _match(
             taken[free[b]] = True
 
 
+
 @njit(cache=True, error_model="numpy")
-def _perceive_one(
-    raw: np.ndarray, cos_b: np.ndarray, sin_b: np.ndarray, mount_x: float, mount_y: float,
-    cp: np.ndarray, tp: np.ndarray, op: np.ndarray, n_tracks: int,
-    prior: np.ndarray, est: np.ndarray, vel: np.ndarray, states: np.ndarray, misses: np.ndarray,
-    seen: np.ndarray, yaw: np.ndarray, motion: np.ndarray, has_motion: bool,
-    nbr_motion: np.ndarray, has_nbr_motion: bool, cluster_of: np.ndarray, closest: np.ndarray,
-) -> int:
-    """One robot's scan: updates its track arrays in place, writes obstacle closest points
-    (nearest first, at most closest.shape[0]) and returns the number of obstacle clusters."""
+def scan_clusters(
+    raw: np.ndarray, cos_b: np.ndarray, sin_b: np.ndarray, mount_x: float, mount_y: float, cp: np.ndarray
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray, int]:
+    """Validated ranges (beams,), robot-frame points px, py (beams,) and the clusters (``order``,
+    ``start``, count ``nc``, see :func:`_clusters`) of one raw scan."""
     beams = raw.shape[0]
     r = np.empty(beams)
     px = np.empty(beams)
@@ -234,6 +231,19 @@ def _perceive_one(
     order = np.empty(beams, dtype=np.int64)
     start = np.empty(beams + 1, dtype=np.int64)
     nc = _clusters(r, px, py, cp, order, start)
+    return r, px, py, order, start, nc
+
+@njit(cache=True, error_model="numpy")
+def _perceive_one(
+    raw: np.ndarray, cos_b: np.ndarray, sin_b: np.ndarray, mount_x: float, mount_y: float,
+    cp: np.ndarray, tp: np.ndarray, op: np.ndarray, n_tracks: int,
+    prior: np.ndarray, est: np.ndarray, vel: np.ndarray, states: np.ndarray, misses: np.ndarray,
+    seen: np.ndarray, yaw: np.ndarray, motion: np.ndarray, has_motion: bool,
+    nbr_motion: np.ndarray, has_nbr_motion: bool, cluster_of: np.ndarray, closest: np.ndarray,
+) -> int:
+    """One robot's scan: updates its track arrays in place, writes obstacle closest points
+    (nearest first, at most closest.shape[0]) and returns the number of obstacle clusters."""
+    r, px, py, order, start, nc = scan_clusters(raw, cos_b, sin_b, mount_x, mount_y, cp)
     f = start[nc] if nc > 0 else 0
     pts = np.empty((f, 2))
     rr = np.empty(f)

@@ -29,12 +29,10 @@ from numba import njit
 from omniform.perception._cache import invalidate_stale_cache
 from omniform.perception.clustering import ClusterParams, ScanError
 from omniform.perception.fast import (
-    CP_MAX_R,
-    CP_MIN_R,
-    _clusters,
     _perceive_one,
     cluster_param_vector,
     obstacle_param_vector,
+    scan_clusters,
     tracker_param_vector,
 )
 from omniform.perception.fast_fit import (
@@ -112,21 +110,7 @@ def slot_blocked(
     its ``cluster_of``); the clusters in ``robot_clusters`` (tracked neighbours, −1 = none) are not
     obstacles.
     """
-    beams = raw.shape[0]
-    r = np.empty(beams)
-    px = np.empty(beams)
-    py = np.empty(beams)
-    for j in range(beams):
-        x = raw[j]
-        if math.isnan(x) or x <= 0.0 or x < cp[CP_MIN_R] or (x > cp[CP_MAX_R] and math.isfinite(x)):
-            x = np.inf
-        r[j] = x
-        if x < np.inf:
-            px[j] = x * cos_b[j] + mount_x
-            py[j] = x * sin_b[j] + mount_y
-    order = np.empty(beams, dtype=np.int64)
-    start = np.empty(beams + 1, dtype=np.int64)
-    nc = _clusters(r, px, py, cp, order, start)
+    r, px, py, order, start, nc = scan_clusters(raw, cos_b, sin_b, mount_x, mount_y, cp)
     for k in range(nc):
         robot = False
         for c in robot_clusters:
