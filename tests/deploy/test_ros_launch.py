@@ -31,9 +31,17 @@ def _launch(*args: str, timeout: float = 300) -> dict[str, Any]:
     return json.loads(out.stdout.strip().splitlines()[-1])
 
 
-def test_four_agents_reach_the_goal_and_the_bag_holds_every_topic(tmp_path: Path) -> None:
-    bag = tmp_path / "run_bag"
-    d = _launch("wall-gap", "--domain-id", str(_domain(0)), "--bag", str(bag))
+@pytest.fixture(scope="module")
+def wall_gap_run(tmp_path_factory: pytest.TempPathFactory) -> tuple[dict[str, Any], Path]:
+    """One recorded lockstep run of wall-gap (summary, bag), shared by the tests that read it."""
+    bag = tmp_path_factory.mktemp("wall_gap") / "run_bag"
+    return _launch("wall-gap", "--domain-id", str(_domain(0)), "--bag", str(bag)), bag
+
+
+def test_four_agents_reach_the_goal_and_the_bag_holds_every_topic(
+    wall_gap_run: tuple[dict[str, Any], Path],
+) -> None:
+    d, bag = wall_gap_run
     r = d["results"][0]
     assert r["success"], d
     assert r["collided_robots"] == []
@@ -75,6 +83,9 @@ def test_four_agents_reach_the_goal_and_the_bag_holds_every_topic(tmp_path: Path
     assert counts["/clock"][1] == pub["/clock"]
     assert counts["/markers"] == ("visualization_msgs/msg/MarkerArray", pub["/markers"])
     assert counts["/sim/status"][1] >= 1
+    assert counts["/tf"] == ("tf2_msgs/msg/TFMessage", pub["/tf"])
+    assert pub["/tf"] == pub["/robot0/odom"]  # one TFMessage (all robots) per odometry tick
+    assert counts["/tf_static"] == ("tf2_msgs/msg/TFMessage", 1)
     # the messages deserialize with the bag's own definitions (what ros2 bag / Foxglove read)
     from rosbags.highlevel import AnyReader
 
@@ -126,3 +137,45 @@ def test_bad_launch_arguments_are_clear_errors() -> None:
     assert out.returncode == 2 and "cannot kill robot 9" in out.stderr
     out = subprocess.run([*base, "no-such-scenario"], capture_output=True, text=True, timeout=60)
     assert out.returncode == 2 and "Traceback" not in out.stderr
+
+
+def test_bridge_tf_equals_the_odometry(wall_gap_run: tuple[dict[str, Any], Path]) -> None:
+    """/tf and /tf_static, read back from the bag with rosbags' Kilted definitions: the tree
+    world → robot<i>/odom → robot<i>/base_link → robot<i>/laser, and the moving transform is the
+    odometry pose of the same stamp."""
+    from rosbags.highlevel import AnyReader
+
+    _, bag = wall_gap_run
+    tf: dict[tuple[str, int], Any] = {}
+    odom: dict[tuple[str, int], Any] = {}
+    with AnyReader([bag]) as reader:
+        topics = [c for c in reader.connections if c.topic.startswith("/tf") or c.topic.endswith("/odom")]
+        static = []
+        for conn, _, raw in reader.messages(connections=topics):
+            m = reader.deserialize(raw, conn.msgtype)
+            if conn.topic == "/tf_static":
+                static.extend(m.transforms)
+            elif conn.topic == "/tf":
+                for tr in m.transforms:
+                    tf[(tr.child_frame_id, tr.header.stamp.sec * 10**9 + tr.header.stamp.nanosec)] = tr
+            else:
+                key = (m.child_frame_id, m.header.stamp.sec * 10**9 + m.header.stamp.nanosec)
+                odom[key] = m
+    robots = [f"robot{i}" for i in range(4)]
+    assert sorted((t.header.frame_id, t.child_frame_id) for t in static) == sorted(
+        [("world", f"{r}/odom") for r in robots] + [(f"{r}/base_link", f"{r}/laser") for r in robots]
+    )
+    for t in static:  # the odometry is ground truth in world; the lidar sits at the body centre
+        v, q = t.transform.translation, t.transform.rotation
+        assert (v.x, v.y, v.z, q.x, q.y, q.z, q.w) == (0, 0, 0, 0, 0, 0, 1)
+    assert len(odom) > 4 * 100 and set(tf) == set(odom)
+    for key, o in odom.items():
+        tr = tf[key]
+        assert o.header.frame_id == "world"
+        assert tr.header.frame_id == f"{key[0].split('/')[0]}/odom"
+        v, q = tr.transform.translation, tr.transform.rotation
+        p, oq = o.pose.pose.position, o.pose.pose.orientation
+        assert (v.x, v.y, v.z) == (p.x, p.y, p.z)
+        assert (q.x, q.y, q.z, q.w) == (oq.x, oq.y, oq.z, oq.w)
+    # the robots moved: the transforms are not a constant
+    assert len({round(t.transform.translation.x, 3) for t in tf.values()}) > 10

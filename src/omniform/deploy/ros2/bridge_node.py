@@ -3,9 +3,14 @@
 Publishes (robot i in namespace ``/<prefix>i``): ``/clock`` (rosgraph_msgs/Clock, sim time, at the
 odometry rate), ``<ns>/scan`` (sensor_msgs/LaserScan, frame ``<ns>/laser``, at the lidar rate),
 ``<ns>/odom`` (nav_msgs/Odometry, ground truth in frame ``world``, child ``<ns>/base_link``),
+``/tf`` (tf2_msgs/TFMessage: ``<ns>/odom`` → ``<ns>/base_link`` for every robot, the odometry pose,
+at the odometry rate), ``/tf_static`` (latched: ``world`` → ``<ns>/odom``, identity, and
+``<ns>/base_link`` → ``<ns>/laser``, identity: the simulated lidar sits at the body centre),
 ``/markers`` (visualization_msgs/MarkerArray) and ``/sim/status`` (std_msgs/String, JSON: running
-status, and the run summary at the end). Subscribes ``<ns>/cmd_vel`` (geometry_msgs/Twist, body
-frame) and ``<ns>/status`` (the agents' warnings, collected into the summary).
+status, and the run summary at the end). ``tf2_msgs`` has no PyPI wheel: ``make`` builds it into the
+environment (``tf2_msgs_build.py``); without it the bridge runs without ``/tf`` and says so.
+Subscribes ``<ns>/cmd_vel`` (geometry_msgs/Twist, body frame) and ``<ns>/status`` (the agents'
+warnings, collected into the summary).
 
 Pacing: ``rate > 0`` runs the simulation at ``rate`` × real time; ``rate == 0`` is *lockstep*:
 after each scan the bridge waits (in wall time, at most ``lockstep_timeout``) until every agent that
@@ -159,6 +164,9 @@ def run_bridge(core: SimCore, opts: BridgeOptions, summary_path: str | None = No
     pub_status = node.create_publisher(String, "/sim/status", latched)
 
     stats = BridgeStats(scan_latency=[[] for _ in range(n)], missed=[0] * n)
+    pub_tf, tf_frames = _tf_publishers(node, ns, stream, latched)
+    if pub_tf is not None:
+        stats.count("/tf_static")
     cond = threading.Condition()
     pending: set[int] = set()
     live: set[int] = set(range(n))
@@ -215,6 +223,9 @@ def run_bridge(core: SimCore, opts: BridgeOptions, summary_path: str | None = No
         stats.count("/clock")
         for s in ns:
             stats.count(f"{s}/odom")
+        if pub_tf is not None:
+            pub_tf.publish(msgs.tf_message(core.p, core.yaw, t, tf_frames))
+            stats.count("/tf")
 
     def status(final: dict[str, Any] | None = None) -> None:
         d: dict[str, Any] = {"t": round(core.t, 3), "status": core.score.status}
@@ -283,7 +294,7 @@ def run_bridge(core: SimCore, opts: BridgeOptions, summary_path: str | None = No
         summary = _summary(core, stats, opts)
         status(summary)
         # every reliable message acknowledged by its subscribers before the node dies
-        for pub in (*pub_scan, *pub_odom, pub_clock, pub_markers):
+        for pub in (*pub_scan, *pub_odom, pub_clock, pub_markers, *([pub_tf] if pub_tf else [])):
             pub.wait_for_all_acked(Duration(seconds=1.0))
         time.sleep(0.2)  # the latched summary goes out too
         if summary_path:
@@ -296,6 +307,27 @@ def run_bridge(core: SimCore, opts: BridgeOptions, summary_path: str | None = No
         rclpy.try_shutdown()
         for sig, handler in old.items():
             signal.signal(sig, handler)
+
+
+def _tf_publishers(node: Any, ns: list[str], qos: Any, latched: Any) -> tuple[Any, list[tuple[str, str]]]:
+    """The ``/tf`` publisher and its (parent, child) frame pairs; publishes ``/tf_static`` once.
+
+    Returns (None, []) when ``tf2_msgs`` is not installed (the bridge then publishes no TF)."""
+    try:
+        from tf2_msgs.msg import TFMessage
+    except ImportError:
+        log.warning(
+            "no /tf: tf2_msgs is not installed "
+            "(make tf2-msgs, or python -m omniform.deploy.ros2.tf2_msgs_build)"
+        )
+        return None, []
+    from omniform.deploy.ros2 import msgs
+
+    robots = [s[1:] for s in ns]
+    static = [("world", f"{r}/odom") for r in robots] + [(f"{r}/base_link", f"{r}/laser") for r in robots]
+    # latched like tf2's static broadcaster: a listener that starts later still gets it
+    node.create_publisher(TFMessage, "/tf_static", latched).publish(msgs.static_tf_message(static, 0.0))
+    return node.create_publisher(TFMessage, "/tf", qos), [(f"{r}/odom", f"{r}/base_link") for r in robots]
 
 
 def _wait_for_agents(

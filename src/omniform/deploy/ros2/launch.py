@@ -232,6 +232,8 @@ def _known_topics(prefix: str, n: int) -> dict[str, str]:
         "/clock": "rosgraph_msgs/msg/Clock",
         "/markers": "visualization_msgs/msg/MarkerArray",
         "/sim/status": "std_msgs/msg/String",
+        "/tf": "tf2_msgs/msg/TFMessage",  # skipped by the recorder when tf2_msgs is not installed
+        "/tf_static": "tf2_msgs/msg/TFMessage",
     }
     for i in range(n):
         ns = f"/{prefix}{i}"

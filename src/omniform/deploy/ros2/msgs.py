@@ -8,10 +8,11 @@ Times are ROS ``builtin_interfaces/Time``; with sim time they count simulated se
 from __future__ import annotations
 
 import math
+from typing import Any
 
 import numpy as np
 from builtin_interfaces.msg import Time
-from geometry_msgs.msg import Point, Twist, Vector3Stamped
+from geometry_msgs.msg import Point, TransformStamped, Twist, Vector3Stamped
 from nav_msgs.msg import Odometry
 from sensor_msgs.msg import LaserScan
 
@@ -22,6 +23,8 @@ __all__ = [
     "scan_message",
     "seconds",
     "stamp",
+    "static_tf_message",
+    "tf_message",
     "twist",
     "yaw_to_quat",
 ]
@@ -81,6 +84,35 @@ def odom_message(
     m.twist.twist.linear.y = float(vy)
     m.twist.twist.angular.z = float(wz)
     return m
+
+
+def _transform(parent: str, child: str, x: float, y: float, yaw: float, t: float) -> TransformStamped:
+    m = TransformStamped()
+    m.header.stamp = stamp(t)
+    m.header.frame_id = parent
+    m.child_frame_id = child
+    m.transform.translation.x = float(x)
+    m.transform.translation.y = float(y)
+    r = m.transform.rotation
+    r.x, r.y, r.z, r.w = yaw_to_quat(yaw)
+    return m
+
+
+def tf_message(p: np.ndarray, yaw: np.ndarray, t: float, frames: list[tuple[str, str]]) -> Any:
+    """A ``tf2_msgs/TFMessage`` with robot i's pose (``p[i]``, ``yaw[i]``) as ``frames[i]`` =
+    (parent, child) at time ``t`` (needs the ``tf2_msgs`` package, see ``tf2_msgs_build``)."""
+    from tf2_msgs.msg import TFMessage
+
+    return TFMessage(
+        transforms=[_transform(a, b, p[i, 0], p[i, 1], yaw[i], t) for i, (a, b) in enumerate(frames)]
+    )
+
+
+def static_tf_message(frames: list[tuple[str, str]], t: float) -> Any:
+    """A ``tf2_msgs/TFMessage`` of identity transforms (parent, child), for ``/tf_static``."""
+    from tf2_msgs.msg import TFMessage
+
+    return TFMessage(transforms=[_transform(a, b, 0.0, 0.0, 0.0, t) for a, b in frames])
 
 
 def twist(vx: float, vy: float, wz: float = 0.0) -> Twist:

@@ -16,6 +16,10 @@ from typing import Any
 
 __all__ = ["BagRecorder", "bag_counts"]
 
+# topics that are transient-local by convention (tf2's static broadcaster); a transient-local
+# subscription would not match a volatile publisher, so only these get one
+LATCHED = frozenset({"/tf_static"})
+
 
 class BagRecorder:
     """Records all topics of the current domain into the bag directory ``path`` (must not exist).
@@ -50,7 +54,7 @@ class BagRecorder:
     def _subscribe(self, topic: str, ros_type: str) -> None:
         import importlib
 
-        from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
+        from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
         if topic in self.connections:
             return
@@ -64,6 +68,8 @@ class BagRecorder:
             self.counts[topic] = 0
         # keep-all: a reader that keeps only the last N would drop the oldest while the executor lags
         qos = QoSProfile(history=HistoryPolicy.KEEP_ALL, reliability=ReliabilityPolicy.RELIABLE)
+        if topic in LATCHED:  # published once: a late subscription still gets it
+            qos.durability = DurabilityPolicy.TRANSIENT_LOCAL
         self.subs.append(
             self.node.create_subscription(
                 cls, topic, lambda data, t=topic: self._write(t, data), qos, raw=True
