@@ -39,6 +39,8 @@ class AgentObservation:
         zeta_nbr: (K, 2) the neighbours' last broadcast ζ_j (zeros if none arrived yet).
         estimate_nbr: (K, 2) the neighbours' broadcast centroid estimates (``consensus`` only).
         centroid: (2,) the central coordinator's centroid (``coordinator`` only, the thesis' master).
+        v_dwa_nbr: (K, 2) the neighbours' last broadcast DWA velocities (``DWAAgent`` only, its
+            agreement term; zeros if none arrived yet).
     """
 
     position: np.ndarray
@@ -49,6 +51,7 @@ class AgentObservation:
     zeta_nbr: np.ndarray | None = None
     estimate_nbr: np.ndarray | None = None
     centroid: np.ndarray | None = None
+    v_dwa_nbr: np.ndarray | None = None
 
 
 class ReactiveAgent:

@@ -72,38 +72,56 @@ def dwa_params(scenario: Scenario, has_path: bool) -> np.ndarray:
     return p
 
 
+def offset_sums(desired: np.ndarray) -> np.ndarray:
+    """(N, 2) Σ_j (p*_j − p*_i) for every robot i, summed over j in order (desired: (N, 2) p*)."""
+    d = np.asarray(desired, dtype=np.float64)
+    n = d.shape[0]
+    out = np.zeros((n, 2))
+    for i in range(n):
+        sx = 0.0
+        sy = 0.0
+        for j in range(n):
+            sx += float(d[j, 0]) - float(d[i, 0])
+            sy += float(d[j, 1]) - float(d[i, 1])
+        out[i, 0] = sx
+        out[i, 1] = sy
+    return out
+
+
 @njit(cache=True, parallel=True, error_model="numpy")
 def centroid_estimates(
     position: np.ndarray,
     rel: np.ndarray,
     rel_valid: np.ndarray,
-    nbr: np.ndarray,
     nbr_cnt: np.ndarray,
-    desired: np.ndarray,
+    desired_rel: np.ndarray,
+    offsets: np.ndarray,
+    n_robots: int,
     out: np.ndarray,
 ) -> None:
     """ĉ_i = p_i + (1/N) Σ_j est(p_j − p_i): measured for seen neighbours, desired otherwise.
 
+    Each row i uses only its own observation and its own rows of the tables, so a single robot is
+    the call with one row (``control.dwa_agent``).
+
     Args:
-        position: (B, N, 2) own odometry; rel (B, N, K, 2), rel_valid (B, N, K): the observation.
-        nbr, nbr_cnt: neighbour table; desired: (N, 2) p*_i.
-        out: (B, N, 2) centroid estimates.
+        position: (B, R, 2) own odometry; rel (B, R, K, 2), rel_valid (B, R, K): the observation.
+        nbr_cnt: (R,) neighbour counts; desired_rel: (R, K, 2) p*_j − p*_i per neighbour slot;
+            offsets: (R, 2) Σ_j (p*_j − p*_i) over all N robots (:func:`offset_sums`).
+        n_robots: N, the formation's size.
+        out: (B, R, 2) centroid estimates.
     """
     b_n, n = position.shape[0], position.shape[1]
     for b in prange(b_n):
         for i in range(n):
-            sx = 0.0
-            sy = 0.0
-            for j in range(n):
-                sx += desired[j, 0] - desired[i, 0]
-                sy += desired[j, 1] - desired[i, 1]
+            sx = offsets[i, 0]
+            sy = offsets[i, 1]
             for k in range(nbr_cnt[i]):
                 if rel_valid[b, i, k]:
-                    j = nbr[i, k]
-                    sx += rel[b, i, k, 0] - (desired[j, 0] - desired[i, 0])
-                    sy += rel[b, i, k, 1] - (desired[j, 1] - desired[i, 1])
-            out[b, i, 0] = position[b, i, 0] + sx / n
-            out[b, i, 1] = position[b, i, 1] + sy / n
+                    sx += rel[b, i, k, 0] - desired_rel[i, k, 0]
+                    sy += rel[b, i, k, 1] - desired_rel[i, k, 1]
+            out[b, i, 0] = position[b, i, 0] + sx / n_robots
+            out[b, i, 1] = position[b, i, 1] + sy / n_robots
 
 
 @njit(cache=True, parallel=True, error_model="numpy")
@@ -131,24 +149,29 @@ def formation_batch(
 
 @njit(cache=True, parallel=True, error_model="numpy")
 def neighbour_mean(
-    v: np.ndarray, rel_valid: np.ndarray, nbr: np.ndarray, nbr_cnt: np.ndarray, out: np.ndarray
+    v_nbr: np.ndarray, own: np.ndarray, rel_valid: np.ndarray, nbr_cnt: np.ndarray, out: np.ndarray
 ) -> None:
-    """Mean of the broadcast DWA velocities v (B, N, 2) of each robot's seen graph neighbours (its own
-    when it sees none). out: (B, N, 2)."""
-    for b in prange(v.shape[0]):
-        for i in range(v.shape[1]):
+    """Mean of the DWA velocities each robot received from its seen graph neighbours (its own when it
+    sees none).
+
+    Args:
+        v_nbr: (B, R, K, 2) the broadcast DWA velocity of neighbour slot k; own: (B, R, 2) the
+            robot's own last DWA velocity; rel_valid: (B, R, K); nbr_cnt: (R,).
+        out: (B, R, 2).
+    """
+    for b in prange(v_nbr.shape[0]):
+        for i in range(v_nbr.shape[1]):
             sx = 0.0
             sy = 0.0
             k_n = 0
             for k in range(nbr_cnt[i]):
                 if rel_valid[b, i, k]:
-                    j = nbr[i, k]
-                    sx += v[b, j, 0]
-                    sy += v[b, j, 1]
+                    sx += v_nbr[b, i, k, 0]
+                    sy += v_nbr[b, i, k, 1]
                     k_n += 1
             if k_n == 0:
-                out[b, i, 0] = v[b, i, 0]
-                out[b, i, 1] = v[b, i, 1]
+                out[b, i, 0] = own[b, i, 0]
+                out[b, i, 1] = own[b, i, 1]
             else:
                 out[b, i, 0] = sx / k_n
                 out[b, i, 1] = sy / k_n
@@ -213,6 +236,113 @@ def combine(uf: np.ndarray, udwa: np.ndarray, max_speed: float, active: np.ndarr
             out[b, i, 1] = uf[b, i, 1] + sc * udwa[b, i, 1]
 
 
+def goal_progress(
+    ref_path: np.ndarray, ref_cum: np.ndarray, x: float, y: float, s_prev: float, tol: float
+) -> float:
+    """A robot's new progress along the scenario's goal polyline (``ref_path`` (W, 2), ``ref_cum``
+    (W,)) from its centroid estimate (x, y): the nearest point at most 1 m ahead of ``s_prev``; on
+    the last leg and within the goal tolerance ``tol`` the polyline counts as done."""
+    total = float(ref_cum[-1])
+    end = ref_path[-1]
+    s = progress(ref_path, ref_cum, len(ref_cum), x, y, s_prev, 1.0)
+    if s >= total - 2.0 * tol and (x - end[0]) ** 2 + (y - end[1]) ** 2 <= tol * tol:
+        s = total
+    return float(s)
+
+
+def initial_reference(
+    scenario: Scenario, planner: Any, start: np.ndarray, episode: int | None = None
+) -> tuple[np.ndarray, bool]:
+    """(P, 2) the first centroid reference from ``start`` (2,) and whether the goal is reachable:
+    the planner's path if there is a planner, else the straight lines through the goal points (also
+    the stand-in, after the warning, when the planner finds no path)."""
+    if planner is None:
+        return straight_reference(scenario, start).points, True
+    path = planner.plan(start, goal_points(scenario))
+    if path is None:
+        warn_unreachable(scenario, start, episode)
+        return straight_reference(scenario, start).points, False
+    return path.points, True
+
+
+def remaining_goals(scenario: Scenario, ref_cum: np.ndarray, done: float) -> np.ndarray:
+    """Goal points not yet passed at progress ``done`` along the scenario's goal polyline (arc
+    lengths ``ref_cum``); the last one always."""
+    g = goal_points(scenario)
+    keep = ref_cum >= done - 1e-9 if len(g) == len(ref_cum) else np.ones(len(g), dtype=bool)
+    keep[-1] = True
+    return g[keep]
+
+
+class ObstacleMemory:
+    """Each robot's ring of its last ``frames`` decisions' obstacle observations (world points, their
+    normals toward the robot, the predicted approach of each), for
+    :func:`~omniform.control.dwa_costmap.build_observation_fields`.
+
+    Args:
+        rows: R, robots held (B·N in the batch, 1 in ``control.dwa_agent``).
+        cfg: ``controller.dwa`` (``obstacle_memory``, ``obstacle_prediction``, ``period``).
+        max_speed: cap of a point's predicted approach speed (m/s).
+
+    Attributes:
+        q: (R, F, M, 2) points; normal: (R, F, M, 2); shift: (R, F, M) (m); count: (R, F) valid rows.
+    """
+
+    def __init__(self, rows: int, cfg: Any, max_speed: float) -> None:
+        frames = 1 + int(float(cfg.obstacle_memory) / float(cfg.period) + 1e-9)
+        self.q = np.zeros((rows, frames, 1, 2))
+        self.normal = np.zeros((rows, frames, 1, 2))
+        self.count = np.zeros((rows, frames), dtype=np.int64)
+        self.shift = np.zeros((rows, frames, 1))
+        self.frame = 0
+        self.tau = float(cfg.obstacle_prediction)
+        self.period = float(cfg.period)
+        self.max_speed = float(max_speed)
+
+    def remember(self, pos: np.ndarray, away: np.ndarray, cnt: np.ndarray, robots: np.ndarray) -> None:
+        """Store this decision's observation: world points, their normals (toward the robot) and the
+        predicted approach of each point (moving obstacles).
+
+        A point's approach speed is its displacement along its normal since the previous decision
+        (matched to the nearest previous point): the closest point of a static convex obstacle only
+        slides along the boundary, a moving obstacle's comes toward (or away from) the robot.
+
+        Args:
+            pos: (R, 2) own odometry; away: (R, M, 2) p_i − q; cnt: (R,) valid rows of ``away``;
+            robots: (R,) bool, which rows to store.
+        """
+        m = away.shape[1]
+        if self.q.shape[2] < m:
+            pad = ((0, 0), (0, 0), (0, m - self.q.shape[2]), (0, 0))
+            self.q = np.pad(self.q, pad)
+            self.normal = np.pad(self.normal, pad)
+            self.shift = np.pad(self.shift, pad[:3])
+        frames = self.q.shape[1]
+        f = self.frame % frames
+        prev = (self.frame - 1) % frames
+        first = self.frame == 0
+        self.frame += 1
+        q = pos[:, None, :] - away
+        shift = np.zeros(q.shape[:2])
+        tau = self.tau
+        if tau > 0 and not first:
+            qp = self.q[:, prev, :m]
+            valid_p = np.arange(m)[None, :] < self.count[:, prev, None]
+            d = np.linalg.norm(q[:, :, None, :] - qp[:, None, :, :], axis=-1)
+            d = np.where(valid_p[:, None, :], d, np.inf)
+            k = d.argmin(axis=2)
+            near = np.take_along_axis(d, k[:, :, None], axis=2)[..., 0] < 0.5
+            moved = q - np.take_along_axis(qp, k[:, :, None].repeat(2, axis=2), axis=1)
+            nrm = np.maximum(np.linalg.norm(away, axis=-1), 1e-12)
+            v_n = (moved * away).sum(axis=-1) / nrm / self.period
+            # below 0.05 m/s it is sliding along a static boundary or noise
+            shift = np.where(near & (v_n > 0.05), np.minimum(v_n, self.max_speed) * tau, 0.0)
+        self.q[robots, f, :m] = q[robots]
+        self.normal[robots, f, :m] = away[robots]
+        self.shift[robots, f, :m] = shift[robots]
+        self.count[robots, f] = cnt[robots]
+
+
 class DWAController:
     """The DWA controller of every robot of every episode (stepper ``Controller`` protocol).
 
@@ -254,12 +384,8 @@ class DWAController:
         self.occ = np.zeros((b * n, m, m), dtype=np.bool_)
         self.sq = np.zeros((b * n, m, m))
         self.lines = d.obstacle_model == "lines"
-        frames = 1 + int(float(d.obstacle_memory) / float(d.period) + 1e-9)
-        self.mem_q = np.zeros((b * n, frames, 1, 2))
-        self.mem_n = np.zeros((b * n, frames, 1, 2))
-        self.mem_cnt = np.zeros((b * n, frames), dtype=np.int64)
-        self.mem_shift = np.zeros((b * n, frames, 1))
-        self.frame = 0
+        self.memory = ObstacleMemory(b * n, d, float(s.actuator.max_speed))
+        self.offsets = offset_sums(c.desired)
         self.episode = np.repeat(np.arange(b), n)
         self.reach = float(self.cfg.max_speed or s.actuator.max_speed) * d.horizon * d.dt
         starts = setup.starts.mean(axis=1)
@@ -280,15 +406,13 @@ class DWAController:
                     else shared
                 )
                 self.planners.append(pl)
-                path = pl.plan(starts[e], goal_points(s)) if pl is not None else None
-                if path is None:
-                    warn_unreachable(s, starts[e], e)
+                points, reachable = initial_reference(s, pl, starts[e], e)
+                if not reachable:
                     self.abort[e] = ST_UNREACHABLE
-                    path = straight_reference(s, starts[e])
                 self.replans[e] = 1
-                paths.append(path.points)
+                paths.append(points)
         else:
-            paths = [straight_reference(s, starts[e]).points for e in range(b)]
+            paths = [initial_reference(s, None, starts[e])[0] for e in range(b)]
         self.paths, self.cums, self.counts = pad_paths(paths)
         self.prm = dwa_params(s, self.planning)
         self.max_speed = float(s.actuator.max_speed)
@@ -324,12 +448,7 @@ class DWAController:
 
     def _remaining_goals(self, e: int) -> np.ndarray:
         """Goal points not yet passed by episode e's slowest robot (along the scenario's polyline)."""
-        g = goal_points(self.scenario)
-        cum = self.compiled.ref_cum
-        done = self.ref_s[e].min()
-        keep = cum >= done - 1e-9 if len(g) == len(cum) else np.ones(len(g), dtype=bool)
-        keep[-1] = True
-        return g[keep]
+        return remaining_goals(self.scenario, self.compiled.ref_cum, float(self.ref_s[e].min()))
 
     def _set_path(self, e: int, points: np.ndarray) -> None:
         p = np.asarray(points, dtype=np.float64)
@@ -350,7 +469,16 @@ class DWAController:
         self, step: int, odom: Any, obs: Any, centroid: np.ndarray, active: np.ndarray
     ) -> tuple[np.ndarray, np.ndarray]:
         c = self.compiled
-        centroid_estimates(odom.position, obs.rel, obs.rel_valid, c.nbr, c.nbr_cnt, c.desired, self.centroids)
+        centroid_estimates(
+            odom.position,
+            obs.rel,
+            obs.rel_valid,
+            c.nbr_cnt,
+            c.desired_rel,
+            self.offsets,
+            self.n,
+            self.centroids,
+        )
         formation_batch(
             obs.rel, obs.rel_valid, c.desired_rel, c.nbr_w, c.nbr_cnt, float(c.params[P.C_F]), active, self.uf
         )
@@ -361,12 +489,14 @@ class DWAController:
             robots = np.repeat(active, self.n)
             cen = self.centroids.reshape(-1, 2)
             pos = odom.position.reshape(-1, 2)
-            self._remember(pos, obs, robots)
+            m = obs.away.shape[2]
+            self.memory.remember(pos, obs.away.reshape(-1, m, 2), obs.away_count.reshape(-1), robots)
+            mem = self.memory
             build_observation_fields(
-                self.mem_q,
-                self.mem_n,
-                self.mem_shift,
-                self.mem_cnt,
+                mem.q,
+                mem.normal,
+                mem.shift,
+                mem.count,
                 cen,
                 self.lines,
                 self.res,
@@ -390,7 +520,9 @@ class DWAController:
                 self.window,
                 self.targets,
             )
-            neighbour_mean(self.v_dwa.reshape(self.b, self.n, 2), obs.rel_valid, c.nbr, c.nbr_cnt, self.agree)
+            # what each robot received: its graph neighbours' last broadcast DWA velocities
+            v = self.v_dwa.reshape(self.b, self.n, 2)
+            neighbour_mean(v[:, c.nbr], v, obs.rel_valid, c.nbr_cnt, self.agree)
             D.choose_batch(
                 self.fields,
                 self.origins,
@@ -427,63 +559,16 @@ class DWAController:
         combine(self.uf, self.v_dwa.reshape(self.b, self.n, 2), self.max_speed, active, self.u)
         return self.u, self.omega
 
-    def _remember(self, pos: np.ndarray, obs: Any, robots: np.ndarray) -> None:
-        """Store this decision's observation in each robot's memory ring: world points, their normals
-        (toward the robot) and the predicted approach of each point (moving obstacles).
-
-        A point's approach speed is its displacement along its normal since the previous decision
-        (matched to the nearest previous point): the closest point of a static convex obstacle only
-        slides along the boundary, a moving obstacle's comes toward (or away from) the robot.
-        """
-        m = obs.away.shape[2]
-        if self.mem_q.shape[2] < m:
-            pad = ((0, 0), (0, 0), (0, m - self.mem_q.shape[2]), (0, 0))
-            self.mem_q = np.pad(self.mem_q, pad)
-            self.mem_n = np.pad(self.mem_n, pad)
-            self.mem_shift = np.pad(self.mem_shift, pad[:3])
-        frames = self.mem_q.shape[1]
-        f = self.frame % frames
-        prev = (self.frame - 1) % frames
-        first = self.frame == 0
-        self.frame += 1
-        away = obs.away.reshape(-1, m, 2)
-        cnt = obs.away_count.reshape(-1)
-        q = pos[:, None, :] - away
-        shift = np.zeros(q.shape[:2])
-        tau = float(self.cfg.obstacle_prediction)
-        if tau > 0 and not first:
-            qp = self.mem_q[:, prev, :m]
-            valid_p = np.arange(m)[None, :] < self.mem_cnt[:, prev, None]
-            d = np.linalg.norm(q[:, :, None, :] - qp[:, None, :, :], axis=-1)
-            d = np.where(valid_p[:, None, :], d, np.inf)
-            k = d.argmin(axis=2)
-            near = np.take_along_axis(d, k[:, :, None], axis=2)[..., 0] < 0.5
-            moved = q - np.take_along_axis(qp, k[:, :, None].repeat(2, axis=2), axis=1)
-            nrm = np.maximum(np.linalg.norm(away, axis=-1), 1e-12)
-            v_n = (moved * away).sum(axis=-1) / nrm / float(self.cfg.period)
-            # below 0.05 m/s it is sliding along a static boundary or noise
-            shift = np.where(near & (v_n > 0.05), np.minimum(v_n, self.max_speed) * tau, 0.0)
-        self.mem_q[robots, f, :m] = q[robots]
-        self.mem_n[robots, f, :m] = away[robots]
-        self.mem_shift[robots, f, :m] = shift[robots]
-        self.mem_cnt[robots, f] = cnt[robots]
-
     def _advance_goal_progress(self, active: np.ndarray) -> None:
         """Each robot's progress along the scenario's goal polyline, from its own centroid estimate."""
         c = self.compiled
         if len(c.ref_cum) < 2:
             return
-        total = float(c.ref_cum[-1])
-        end = c.ref_path[-1]
         tol = float(self.scenario.goal.tolerance)
         for e in np.nonzero(active)[0]:
             for i in range(self.n):
                 x, y = self.centroids[e, i]
-                s = progress(c.ref_path, c.ref_cum, len(c.ref_cum), x, y, self.ref_s[e, i], 1.0)
-                # on the last leg and within the goal tolerance the polyline counts as done
-                if s >= total - 2.0 * tol and (x - end[0]) ** 2 + (y - end[1]) ** 2 <= tol * tol:
-                    s = total
-                self.ref_s[e, i] = s
+                self.ref_s[e, i] = goal_progress(c.ref_path, c.ref_cum, x, y, self.ref_s[e, i], tol)
 
     def planned_path(self, b: int) -> np.ndarray:
         """(P, 2) episode b's current reference path for the centroid (the last plan) in m."""
