@@ -12,6 +12,7 @@ import pytest
 from omniform.config import load_scenario, scenario_from_dict
 from omniform.deploy.ros2.core import AgentCore, AgentSettings, formation_gain
 from omniform.deploy.ros2.simcore import SimCore, SimSettings
+from omniform.simulation.engine import run_batch
 
 
 def test_formation_gain_bound() -> None:
@@ -28,27 +29,50 @@ def test_formation_gain_bound() -> None:
     assert np.max(np.abs(eig_thesis)) > 1.0  # what the limit prevents
 
 
-def _loop(scenario: object, steps_limit: int = 100_000, kill: int | None = None, kill_t: float = 0.0):
+def _loop(
+    scenario: object,
+    steps_limit: int = 100_000,
+    kill: int | None = None,
+    kill_t: float = 0.0,
+    settings: dict | None = None,
+):
+    """The agents on the bridge's simulation without DDS: odometry every step, motion broadcasts and
+    between-scan commands at 50 Hz (graph neighbours only), scans at the lidar rate."""
     core = SimCore(scenario, SimSettings())
-    agents = [AgentCore(scenario, AgentSettings(robot=i)) for i in range(core.n)]
+    agents = [AgentCore(scenario, AgentSettings(robot=i, **(settings or {}))) for i in range(core.n)]
     nxt = 0.0
+    tick = 0.0
+    alive = [True] * core.n
     while not core.done and core.step_count < steps_limit:
         t = core.t
+        if kill is not None and t >= kill_t:
+            alive[kill] = False
         for i, a in enumerate(agents):
             a.on_odom(core.p[i, 0], core.p[i, 1], core.yaw[i], t, *core.v[i], 0.0)
+        if t >= tick - 1e-9:
+            tick += 0.02
+            rows = [a.motion_rows(t) for a in agents]
+            for a in agents:
+                for j in a.neighbours:
+                    if alive[j]:
+                        a.on_motion(rows[j])
         if t >= nxt - 1e-9:
             nxt += core.settings.lidar.period
             r = core.scan()
             for i, a in enumerate(agents):
-                if kill is not None and i == kill and t >= kill_t:
-                    continue
-                u = a.on_scan(r[i], t)
-                a.advance()
-                core.set_command(i, u[0], u[1], 0.0)
-            for a in agents:
-                for j in a.neighbours:
-                    if not (kill is not None and j == kill and t >= kill_t):
-                        a.on_neighbour_zeta(j, *agents[j].zeta, t, agents[j].halt_level(t))
+                if alive[i]:
+                    u = a.on_scan(r[i], t)
+                    a.advance()
+                    core.set_command(i, u[0], u[1], 0.0)
+        else:
+            for i, a in enumerate(agents):
+                u = a.on_tick(t) if alive[i] and abs(t - (tick - 0.02)) < 1e-9 else None
+                if u is not None:
+                    core.set_command(i, u[0], u[1], 0.0)
+        for a in agents:
+            for j in a.neighbours:
+                if alive[j]:
+                    a.on_neighbour_zeta(j, *agents[j].zeta, t, agents[j].halt_level(t))
         core.step()
     return core, agents
 
@@ -182,6 +206,7 @@ import numpy as np
 from omniform.config import load_scenario
 from omniform.deploy.ros2.core import AgentCore, AgentSettings
 from omniform.deploy.ros2.simcore import SimCore, SimSettings
+from omniform.simulation.engine import run_batch
 s = load_scenario("wall-gap")
 a = AgentCore(s, AgentSettings(robot=0))
 if sys.argv[1] == "warm":
@@ -221,3 +246,58 @@ def test_dwa_is_a_clear_error_in_the_agent() -> None:
         )
         assert out.returncode == 2 and "dwa is not available in the ROS agent yet" in out.stderr
         assert "Traceback" not in out.stderr
+
+
+def test_motion_broadcast_gives_the_simulators_formation_error() -> None:
+    # exp2's 0.8 m square at 5.5 Hz: with a command per scan only, the formation gain must be cut to
+    # the sampled-data bound (1.375 /s) and the formation bends around the obstacles; with commands at
+    # 50 Hz from scans moved by the relayed odometry the agents match the stepped engine's lidar mode
+    s = load_scenario("exp2-two-obstacles", ["sensing.mode=lidar"])
+    sim = run_batch(s).results[0]
+    core, agents = _loop(s)
+    held, held_agents = _loop(s, settings={"control_rate": 0})
+    r, r_held = core.result(), held.result()
+    assert r["success"] and r_held["success"]
+    # bound for 50 Hz with 20 ms of link latency allowed, d_i = 2
+    assert agents[0].agent.c_f == pytest.approx(1 / (2 * (0.02 + 0.02) * 2))
+    assert held_agents[0].agent.c_f == pytest.approx(5.5 / 4)  # bound for 5.5 Hz
+    assert r["formation_rmse"] <= 1.25 * sim.formation_rmse + 1e-3
+    assert r["formation_rmse"] < r_held["formation_rmse"] / 3
+    assert abs(r["time_to_goal"] - sim.time_to_goal) < 1.0
+
+
+def test_motion_rows_are_relayed_over_graph_neighbours_only() -> None:
+    s = load_scenario("wall-gap")  # edges 0-1, 0-2, 1-3, 2-3: robot 3 is two hops from robot 0
+    a = [AgentCore(s, AgentSettings(robot=i)) for i in range(4)]
+    for i, ag in enumerate(a):
+        ag.on_odom(float(i), 10.0 * i, 0.0, 1.0, 0.1 * i, 0.0, 0.0)
+    assert a[0].motion_rows(1.0).shape == (1, 7)  # its own row only: nothing heard yet
+    for _ in range(2):  # two rounds of broadcasts between graph neighbours
+        rows = [ag.motion_rows(1.0) for ag in a]
+        for ag in a:
+            for j in ag.neighbours:
+                ag.on_motion(rows[j])
+    got = {int(r[0]): r for r in a[0].motion_rows(1.0)}
+    assert sorted(got) == [0, 1, 2, 3]
+    np.testing.assert_allclose(got[3][1:], [1.0, 3.0, 30.0, 0.0, 0.3, 0.0])
+    # positions at a later time are extrapolated with the relayed velocity, at most odom_timeout
+    others = a[0]._others_at(1.1)
+    np.testing.assert_allclose(others[2], [3.0 + 0.3 * 0.1, 30.0])
+    # a stale row does not replace a newer one; rows about oneself, NaN rows and unknown robots are ignored
+    a[0].on_motion(np.array([[3, 0.5, 9.0, 9.0, 0.0, 0.0, 0.0], [0, 2.0, 5.0, 5.0, 0, 0, 0],
+                             [1, np.nan, 0, 0, 0, 0, 0], [9, 2.0, 0, 0, 0, 0, 0]]))
+    np.testing.assert_allclose(a[0].heard_motion[3, :3], [1.0, 3.0, 30.0])
+    assert np.isnan(a[0].heard_motion[0]).all()
+    np.testing.assert_allclose(a[0].heard_motion[1, :3], [1.0, 1.0, 10.0])
+    with pytest.raises(ValueError, match=r"motion rows must be \(R, 7\)"):
+        a[0].on_motion(np.zeros((2, 3)))
+    # too old to use: after motion_timeout a relayed pose moves nothing
+    assert np.isnan(a[0]._others_at(1.0 + 0.6)).all()
+
+
+def test_bad_agent_settings_are_refused() -> None:
+    s = load_scenario("wall-gap")
+    with pytest.raises(ValueError, match="control_rate must be a non-negative finite number"):
+        AgentCore(s, AgentSettings(robot=0, control_rate=-1.0))
+    with pytest.raises(ValueError, match="motion_timeout must be a positive finite number"):
+        AgentCore(s, AgentSettings(robot=0, motion_timeout=float("nan")))

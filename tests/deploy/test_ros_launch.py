@@ -77,8 +77,12 @@ def test_four_agents_reach_the_goal_and_the_bag_holds_every_topic(
         kind, n_cmd = counts[f"{ns}/cmd_vel"]
         assert kind == "geometry_msgs/msg/Twist"
         agent = d["agents"][i]["counts"]
-        assert n_cmd == agent["commands"] + agent["zero_commands"]  # one per scan, plus watchdog/exit zeros
-        assert counts[f"{ns}/zeta"][1] == agent["scans"]
+        # one per scan and per between-scan tick, plus the watchdog's and the exit's zeros
+        assert n_cmd == agent["commands"] + agent["tick_commands"] + agent["zero_commands"]
+        # commands between scans at 50 Hz: about 8 per scan period while driving
+        assert agent["tick_commands"] > 5 * agent["scans"], agent
+        assert counts[f"{ns}/zeta"][1] == agent["zeta_sent"] == agent["scans"] + agent["tick_commands"]
+        assert counts[f"{ns}/motion"] == ("std_msgs/msg/Float64MultiArray", agent["motion_sent"])
         assert counts[f"{ns}/status"][1] >= 1
     assert counts["/clock"][1] == pub["/clock"]
     assert counts["/markers"] == ("visualization_msgs/msg/MarkerArray", pub["/markers"])

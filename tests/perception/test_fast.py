@@ -178,11 +178,12 @@ def test_assignment_is_optimal(shape: tuple[int, int]) -> None:
 
 
 def _hidden_teammate_run(
-    perception: FastPerception | BatchPerception, broadcast: bool
+    perception: FastPerception | BatchPerception, broadcast: bool, told: bool = True
 ) -> tuple[list[int], list[float]]:
     """Robot 1 walks behind a wall (x = 1, y 0.25–1.5) and out again, 0.55–0.63 m per scan, while a
     robot-sized post stands 0.35 m from where it was last seen; robot 0 stays at the origin.
-    Returns robot 0's track states of robot 1 and its position error at every scan."""
+    Returns robot 0's track states of robot 1 and its position error at every scan. ``told`` False:
+    the broadcast arrives with NaN rows (robot 1 told nothing)."""
     world = World.from_obstacles([
         {"segment": {"from": [1.0, 0.25], "to": [1.0, 1.5]}},
         {"circle": {"center": [1.5, -0.35], "radius": 0.1}},  # the decoy: as small as a shroud
@@ -196,6 +197,8 @@ def _hidden_teammate_run(
         if broadcast and k:
             d = p1 - path[k - 1]  # robot 1's odometry, world = robot 0's frame (yaw 0)
             nm = np.array([[[[d[0], d[1]]], [[0.0, 0.0]]]])  # (B, N, K, 2)
+            if not told:
+                nm[0, 0, 0] = np.nan
         rel, valid, _, _ = perception.update(scan_world(world, pos, cfg=QUIET, step=k), motion,
                                              neighbour_motion=nm)
         st = (perception.states[0, 0, 0] if isinstance(perception, FastPerception)
@@ -212,6 +215,10 @@ def test_broadcast_motion_keeps_a_hidden_teammate_off_a_robot_sized_obstacle(kin
     # without the teammate's odometry its prediction stays put and the post is taken for it
     states, errors = _hidden_teammate_run(kind(1, nb, line, QUIET), broadcast=False)
     assert states[1] == NeighbourState.TRACKED and errors[1] > 0.5
+    # a NaN row is "told nothing": the same as no broadcast at all, to the last bit
+    nan_states, nan_errors = _hidden_teammate_run(kind(1, nb, line, QUIET), broadcast=True, told=False)
+    assert nan_states == states
+    np.testing.assert_array_equal(nan_errors, errors)
     # with it, the track coasts along the hidden path, is LOST at the dead-reckoned position
     # (not valid) and recovered exactly where robot 1 comes out
     states, errors = _hidden_teammate_run(kind(1, nb, line, QUIET), broadcast=True)
@@ -247,6 +254,7 @@ def test_same_results_with_broadcast_neighbour_motion() -> None:
             dj = vel[:, idx]  # (B, 4, 3, 2)
             nm = np.stack([c[..., None] * dj[..., 0] + s[..., None] * dj[..., 1],
                            -s[..., None] * dj[..., 0] + c[..., None] * dj[..., 1]], axis=-1)
+            nm[rng.random((B, 4, 3)) < 0.3] = np.nan  # some teammates told nothing this scan
         r = scan_world(CLUTTER, pos, yaw, cfg=CFG, seeds=seeds, step=k)
         got = fast.update(r, motion, neighbour_motion=nm)
         want = ref.update(r, motion, neighbour_motion=nm)

@@ -261,6 +261,11 @@ def _perceive_one(
         c = math.cos(motion[2])
         s = math.sin(motion[2])
         yaw[0] += motion[2]
+    # told[t]: track t's robot broadcast its displacement (a NaN row: it told nothing, e.g. it is
+    # no graph neighbour)
+    told = np.zeros(T, dtype=np.bool_)
+    for t in range(T):
+        told[t] = has_nbr_motion and not (math.isnan(nbr_motion[t, 0]) or math.isnan(nbr_motion[t, 1]))
     for t in range(T):
         vx = vel[t, 0]
         vy = vel[t, 1]
@@ -268,7 +273,7 @@ def _perceive_one(
         vel[t, 1] = -vx * s + vy * c
         ex = est[t, 0] - (motion[0] if has_motion else 0.0)
         ey = est[t, 1] - (motion[1] if has_motion else 0.0)
-        if has_nbr_motion:  # the neighbour's broadcast odometry (NeighbourTracker._move)
+        if told[t]:  # the neighbour's broadcast odometry (NeighbourTracker._move)
             ex += nbr_motion[t, 0]
             ey += nbr_motion[t, 1]
         moved[t, 0] = ex * c + ey * s
@@ -321,7 +326,7 @@ def _perceive_one(
     for t in range(T):
         refs[0, t, 0] = moved[t, 0]
         refs[0, t, 1] = moved[t, 1]
-        if has_nbr_motion and seen[t]:  # dead-reckoned stale estimate only (NeighbourTracker.update)
+        if told[t] and seen[t]:  # dead-reckoned stale estimate only (NeighbourTracker.update)
             refs[1, t, 0] = moved[t, 0]
             refs[1, t, 1] = moved[t, 1]
         else:
@@ -341,7 +346,7 @@ def _perceive_one(
             else:
                 vel[t, 0] = 0.0
                 vel[t, 1] = 0.0
-            if has_nbr_motion and states[t] != LOST:  # blend with the dead-reckoned estimate
+            if told[t] and states[t] != LOST:  # blend with the dead-reckoned estimate
                 est[t, 0] = moved[t, 0] + tp[TP_ODO_GAIN] * (mx - moved[t, 0])
                 est[t, 1] = moved[t, 1] + tp[TP_ODO_GAIN] * (my - moved[t, 1])
             else:
@@ -518,7 +523,8 @@ class FastPerception:
             own_motion: optional (B, N, 3) dx, dy, dyaw since the previous scan (previous robot frame).
             active: optional (B,) bool; episodes marked False are left untouched (finished ones).
             neighbour_motion: optional (B, N, K, 2) the tracked robots' own displacements since the
-                previous scan (their broadcast odometry), in each robot's previous frame.
+                previous scan (their broadcast odometry), in each robot's previous frame; a NaN row
+                means that robot told nothing (as if ``neighbour_motion`` were None for it).
 
         Returns:
             ``rel`` (B, N, K, 2), ``valid`` (B, N, K) bool, ``away`` (B, N, M, 2) = −closest point,

@@ -286,7 +286,9 @@ class ScanPerception:
             ranges: (cfg.beams,) ranges (an empty scan is "no data": every beam no return).
             own_motion: (dx, dy, dyaw) since the previous scan in the previous robot frame, if known.
             neighbour_motion: (K, 2) the tracked robots' own displacements since the previous scan
-                (their broadcast odometry) in the previous robot frame, if known (as ``perceive``).
+                (their broadcast odometry) in the previous robot frame, if known (as ``perceive``);
+                a NaN row: that robot told nothing (it is no graph neighbour, or its broadcast is
+                missing).
             slot: an (x, y) point in the robot frame to test against the fitted obstacles.
             margin: how near (m) the returns of a non-circle outline may come to ``slot``.
 

@@ -226,7 +226,10 @@ class NeighbourTracker:
         """Apply the robot's own motion (dx, dy, dyaw in the previous robot frame) and, when given,
         the neighbours' own (K, 2) displacements (previous robot frame); returns the previous
         estimates expressed in the new frame."""
-        est = self.est if neighbour_motion is None else self.est + neighbour_motion
+        if neighbour_motion is None:
+            est = self.est
+        else:  # a row with a NaN: that robot told nothing
+            est = self.est + np.where(np.isnan(neighbour_motion).any(axis=1)[:, None], 0.0, neighbour_motion)
         if own_motion is None:
             return np.array(est, dtype=np.float64)
         dx, dy, dyaw = (float(v) for v in own_motion)
@@ -256,6 +259,7 @@ class NeighbourTracker:
                 own motion only), which drifts away from it by the formation's speed times the
                 occlusion time; a LOST track then re-acquires whatever small cluster lies near that
                 stale point — in a field of obstacles often the partly hidden arc of an obstacle.
+                A NaN row: that robot told nothing (no graph neighbour, or no broadcast heard).
         """
         p = self.params
         k = self.size
@@ -264,6 +268,7 @@ class NeighbourTracker:
             nm = np.asarray(neighbour_motion, dtype=np.float64).reshape(-1, 2)
             if nm.shape[0] != k:
                 raise ValueError(f"neighbour_motion must be ({k}, 2), got {nm.shape}")
+        told = np.zeros(k, dtype=bool) if nm is None else ~np.isnan(nm).any(axis=1)
         moved = self._move(own_motion, nm)
         step = self.vel.copy()
         norm = np.hypot(step[:, 0], step[:, 1])
@@ -271,11 +276,10 @@ class NeighbourTracker:
         step[over] *= (p.max_step / norm[over])[:, None]
         pred = moved + step
         prior_now = self.prior @ _rot(self.yaw)
-        if nm is not None:
-            # dead-reckoned from the neighbour's own odometry, a seen track's stale estimate is
-            # where it is; the formation prior would re-acquire any small cluster near the desired
-            # offset even when the formation is bent around an obstacle
-            prior_now = np.where(self.seen[:, None], moved, prior_now)
+        # dead-reckoned from the neighbour's own odometry, a seen track's stale estimate is where
+        # it is; the formation prior would re-acquire any small cluster near the desired offset
+        # even when the formation is bent around an obstacle
+        prior_now = np.where((told & self.seen)[:, None], moved, prior_now)
 
         if candidates is None:
             cand = robot_candidates(clusters, p.shroud_radius, p.margin)
@@ -322,7 +326,7 @@ class NeighbourTracker:
                     self.vel[j] = 0.0
                 was_lost = self.states[j] == NeighbourState.LOST and self.seen[j]
                 new_states[j] = NeighbourState.RECOVERED if was_lost else NeighbourState.TRACKED
-                if nm is not None and self.states[j] != NeighbourState.LOST:
+                if told[j] and self.states[j] != NeighbourState.LOST:
                     # dead-reckoned by both odometries, the previous estimate is a prior as good as
                     # a measurement: blending them averages the range noise over scans
                     self.est[j] = moved[j] + p.odometry_gain * (meas - moved[j])

@@ -3,16 +3,23 @@
 Subscribes ``scan`` (sensor_msgs/LaserScan), ``odom`` (nav_msgs/Odometry), ``goal``
 (geometry_msgs/PoseStamped, frame ``world``: replaces the scenario's goal) and every graph
 neighbour j's ``/<prefix><j>/zeta`` (geometry_msgs/Vector3Stamped: x, y = ζ_j, z = its halt
-level; with the consensus centroid also ``/<prefix><j>/centroid``, geometry_msgs/PointStamped).
-Publishes ``cmd_vel`` (geometry_msgs/Twist, body frame), ``zeta``, ``centroid`` (consensus) and
-``status`` (std_msgs/String, JSON: state, warnings, latency).
+level; with the consensus centroid also ``/<prefix><j>/centroid``, geometry_msgs/PointStamped) and
+``/<prefix><j>/motion`` (std_msgs/Float64MultiArray, rows ``robot, t, x, y, yaw, vx, vy``: j's
+odometry pose and world velocity, and the newest rows j heard of the other robots).
+Publishes ``cmd_vel`` (geometry_msgs/Twist, body frame), ``zeta``, ``motion``, ``centroid``
+(consensus) and ``status`` (std_msgs/String, JSON: state, warnings, latency).
 
 The command is computed in the scan callback (:class:`omniform.deploy.ros2.core.AgentCore`) and
-published at once; a watchdog timer publishes a zero command while the scan or odometry is stale or
-a neighbour is lost, and on shutdown the node sends a last zero command. ROS parameters (``--ros-args
+published at once, and between scans by a timer at ``control_rate`` from the last scan moved by the
+odometry (own and relayed); that timer also publishes ``zeta`` and ``motion``. A watchdog timer
+publishes a zero command while the scan or odometry is stale or a neighbour is lost, and on
+shutdown the node sends a last zero command. ROS parameters (``--ros-args
 -p name:=value``) override the settings: ``centroid``, ``scan_timeout``, ``odom_timeout``,
 ``neighbour_timeout``, ``prior``, ``odom_origin`` ([x, y, yaw]), ``shroud_radius``,
 ``lidar_mount`` ([x, y, yaw]), ``sample_gain``, ``perception`` (``fast`` or ``reference``),
+``control_rate`` (Hz, 0: a command per scan only), ``broadcast_motion`` (``""``: the scenario's
+``sensing.perception.broadcast_motion``, or ``true`` / ``false``), ``motion_timeout`` (s),
+``link_latency`` (s, the delay the formation gain bound allows for),
 ``watchdog_rate`` (Hz), ``status_rate`` (Hz).
 
 Before it subscribes to anything the node compiles (or loads from numba's cache) every compiled
@@ -38,7 +45,7 @@ from typing import Any
 import numpy as np
 
 from omniform.config import Scenario
-from omniform.deploy.ros2.core import AgentCore, AgentSettings
+from omniform.deploy.ros2.core import MOTION_FIELDS, AgentCore, AgentSettings
 from omniform.perception.lidar import LidarConfig
 
 log = logging.getLogger("omniform.ros.agent")
@@ -56,6 +63,10 @@ _PARAMS: dict[str, Any] = {
     "lidar_mount": [0.0, 0.0, 0.0],
     "sample_gain": 1.0,
     "perception": "fast",
+    "control_rate": 50.0,
+    "broadcast_motion": "",
+    "motion_timeout": 0.5,
+    "link_latency": 0.02,
     "watchdog_rate": 10.0,
     "status_rate": 2.0,
 }
@@ -101,7 +112,7 @@ def run_agent(
     from rclpy.qos import QoSProfile, ReliabilityPolicy
     from rclpy.signals import SignalHandlerOptions
     from sensor_msgs.msg import LaserScan
-    from std_msgs.msg import String
+    from std_msgs.msg import Float64MultiArray, MultiArrayDimension, String
 
     from omniform.deploy.ros2 import msgs
 
@@ -128,6 +139,9 @@ def run_agent(
     def par(k: str) -> Any:
         return node.get_parameter(k).value
 
+    bm = str(par("broadcast_motion")).strip().lower()
+    if bm not in ("", "true", "false"):
+        raise ValueError(f"parameter broadcast_motion must be '', 'true' or 'false', got {bm!r}")
     settings = AgentSettings(
         robot=robot,
         centroid=par("centroid") or None,
@@ -138,6 +152,10 @@ def run_agent(
         odom_origin=tuple(float(x) for x in par("odom_origin")),  # type: ignore[arg-type]
         sample_gain=float(par("sample_gain")),
         perception=str(par("perception")),
+        control_rate=float(par("control_rate")),
+        broadcast_motion=None if bm == "" else bm == "true",
+        motion_timeout=float(par("motion_timeout")),
+        link_latency=float(par("link_latency")),
     )
     core = AgentCore(scenario, settings)
     w0 = time.perf_counter()
@@ -153,6 +171,8 @@ def run_agent(
     pub_cmd = node.create_publisher(Twist, "cmd_vel", qos)
     pub_zeta = node.create_publisher(Vector3Stamped, "zeta", qos)
     pub_status = node.create_publisher(String, "status", qos)
+    # the motion broadcast: only the newest rows matter, a lagging subscriber loses nothing by skipping
+    pub_motion = node.create_publisher(Float64MultiArray, "motion", qos_odom)
     pub_centroid = (
         node.create_publisher(PointStamped, "centroid", qos) if core.centroid == "consensus" else None
     )
@@ -161,7 +181,15 @@ def run_agent(
     cpu: deque[float] = deque(maxlen=2000)
     compute: deque[float] = deque(maxlen=2000)  # the latency less the wait for odometry
     first_latency: list[float] = []
-    counts = {"scans": 0, "commands": 0, "zero_commands": 0, "waited_for_odom": 0}
+    counts = {
+        "scans": 0,
+        "commands": 0,
+        "tick_commands": 0,
+        "zero_commands": 0,
+        "zeta_sent": 0,
+        "motion_sent": 0,
+        "waited_for_odom": 0,
+    }
     last_warn: list[str] = []
     lidar_set = False
 
@@ -206,12 +234,9 @@ def run_agent(
             first_latency.append(latency[-1])
         counts["scans"] += 1
         counts["commands"] += 1
-        z = msgs.vector_stamped(float(core.zeta[0]), float(core.zeta[1]), t, "world")
-        level = core.halt_level(t)
-        z.vector.z = float(level)  # 0 moving, else hops to the robot that stopped first
+        level = publish_zeta(t)
         if level == 1:
             node.get_logger().warning(f"stopped at t = {t:.2f} s: {core.fault(t)}")
-        pub_zeta.publish(z)
         if pub_centroid is not None:
             est = core.centroid_estimate()
             if est is not None:
@@ -221,6 +246,42 @@ def run_agent(
                 pc.point = msgs.point(*est)
                 pub_centroid.publish(pc)
         core.advance()  # the controller state over the scan period, after the command is out
+
+    def publish_zeta(t: float) -> int:
+        z = msgs.vector_stamped(float(core.zeta[0]), float(core.zeta[1]), t, "world")
+        level = core.halt_level(t)
+        z.vector.z = float(level)  # 0 moving, else hops to the robot that stopped first
+        pub_zeta.publish(z)
+        counts["zeta_sent"] += 1
+        return level
+
+    motion_dims = [
+        MultiArrayDimension(label="robot", size=0, stride=0),
+        MultiArrayDimension(label="field", size=len(MOTION_FIELDS), stride=len(MOTION_FIELDS)),
+    ]
+
+    def publish_motion(t: float) -> None:
+        rows = core.motion_rows(t)
+        if not rows.shape[0]:
+            return
+        m = Float64MultiArray()
+        motion_dims[0].size = rows.shape[0]
+        motion_dims[0].stride = rows.size
+        m.layout.dim = motion_dims
+        m.data = rows.ravel().tolist()
+        pub_motion.publish(m)
+        counts["motion_sent"] += 1
+
+    def tick() -> None:
+        t = now()
+        with lock:
+            if not pending:  # a scan waiting for its odometry is answered by on_odom
+                u = core.on_tick(t)
+                if u is not None:
+                    pub_cmd.publish(msgs.twist(float(u[0]), float(u[1])))
+                    counts["tick_commands"] += 1
+                    publish_zeta(t)
+            publish_motion(t)
 
     def odom_caught_up() -> bool:
         return bool(pending) and core.odom_t >= pending[-1][1] - 1.01 * min(odom_gaps)
@@ -284,6 +345,17 @@ def run_agent(
             t = max(now(), msgs.seconds(m.header.stamp))
             core.on_neighbour_zeta(j, m.vector.x, m.vector.y, t, m.vector.z)
 
+    def on_motion(j: int, m: Float64MultiArray) -> None:
+        data = np.asarray(m.data, dtype=np.float64)
+        if data.size % len(MOTION_FIELDS):
+            node.get_logger().error(
+                f"motion message from robot {j} has {data.size} values, not rows of {len(MOTION_FIELDS)}; "
+                "ignored"
+            )
+            return
+        with lock:
+            core.on_motion(data.reshape(-1, len(MOTION_FIELDS)))
+
     def on_centroid(j: int, m: PointStamped) -> None:
         with lock:
             core.on_neighbour_centroid(j, m.point.x, m.point.y)
@@ -309,15 +381,21 @@ def run_agent(
     node.create_subscription(PoseStamped, "goal", on_goal, qos)
     for j in core.neighbours:
         node.create_subscription(Vector3Stamped, f"/{prefix}{j}/zeta", lambda m, j=j: on_zeta(j, m), qos)
+        node.create_subscription(
+            Float64MultiArray, f"/{prefix}{j}/motion", lambda m, j=j: on_motion(j, m), qos_odom
+        )
         if core.centroid == "consensus":
             node.create_subscription(
                 PointStamped, f"/{prefix}{j}/centroid", lambda m, j=j: on_centroid(j, m), qos
             )
+    # the tick: between-scan commands at control_rate, and the motion broadcast (50 Hz if ticks are off)
+    node.create_timer(1.0 / (settings.control_rate or 50.0), tick)
     node.create_timer(1.0 / float(par("watchdog_rate")), watchdog)
     node.create_timer(1.0 / float(par("status_rate")), status_tick)
     node.get_logger().info(
         f"robot {robot}: neighbours {core.neighbours}, centroid {core.centroid}, sim time {sim_time}, "
-        f"perception {settings.perception} (ready in {warm_up_s:.1f} s)"
+        f"perception {settings.perception}, control {settings.control_rate:g} Hz, motion broadcast "
+        f"{core.broadcast}, c_f {core.agent.c_f:.3g} (ready in {warm_up_s:.1f} s)"
     )
     try:
         while not stop.is_set() and rclpy.ok():

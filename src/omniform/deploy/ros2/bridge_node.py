@@ -14,10 +14,17 @@ warnings, collected into the summary).
 
 Pacing: ``rate > 0`` runs the simulation at ``rate`` × real time; ``rate == 0`` is *lockstep*:
 after each scan the bridge waits (in wall time, at most ``lockstep_timeout``) until every agent that
-answered the previous scan has answered this one, then simulates on as fast as it can. Lockstep is
-deterministic up to message timing and as fast as the agents; an agent that stops answering is
-dropped from the wait (its robot then brakes when its command times out) and rejoins with its next
-command.
+answered the previous scan has answered this one, and after each odometry tick (``/clock``) until
+every agent that answered the previous tick has sent its ``motion`` broadcast of that time (the
+omniform agent commands between scans on that tick, :mod:`omniform.deploy.ros2.agent_node`), at
+most ``tick_timeout``; then it simulates on as fast as it can. Lockstep is deterministic up to
+message timing and as fast as the agents; an agent that stops answering is dropped from the wait
+(its robot then brakes when its command times out) and rejoins with its next answer.
+
+A scan's answer is the agent's ``zeta`` stamped with the scan's time (the omniform agent publishes
+it with the scan's command), or, from an agent that publishes no ``zeta`` (another controller),
+its next ``cmd_vel``; ``scan_to_cmd_ms`` in the summary is the wall time from the scan's publication
+to that answer.
 """
 
 from __future__ import annotations
@@ -49,6 +56,7 @@ class BridgeOptions:
         prefix: robot namespaces are ``/<prefix><i>``; default ``robot``.
         rate: real-time factor (1 = real time); 0 = lockstep as fast as the agents.
         lockstep_timeout: wall seconds to wait for the agents' commands after a scan (lockstep).
+        tick_timeout: wall seconds to wait for the agents' ``motion`` after an odometry tick (lockstep).
         wait_agents: wall seconds to wait at start until every robot's agent is connected
             (0 = start at once).
         subscribers: how many subscribers each robot's ``scan`` and ``odom`` must have before the run
@@ -60,6 +68,7 @@ class BridgeOptions:
     prefix: str = "robot"
     rate: float = 1.0
     lockstep_timeout: float = 1.0
+    tick_timeout: float = 0.2
     wait_agents: float = 30.0
     subscribers: int = 1
     marker_period: float = 0.5
@@ -73,11 +82,12 @@ class BridgeStats:
     wall_start: float = 0.0
     wall_end: float = 0.0
     sim_end: float = 0.0
-    scan_latency: list[list[float]] = field(default_factory=list)  # per robot: scan publish → cmd_vel
+    scan_latency: list[list[float]] = field(default_factory=list)  # per robot: scan publish → answer
     lag: list[float] = field(default_factory=list)  # per odometry tick: wall behind schedule
     counts: dict[str, int] = field(default_factory=dict)
     events: list[dict[str, Any]] = field(default_factory=list)
     missed: list[int] = field(default_factory=list)  # per robot: scans not answered in lockstep
+    ticks_missed: list[int] = field(default_factory=list)  # per robot: ticks not answered in lockstep
 
     def count(self, topic: str, n: int = 1) -> None:
         self.counts[topic] = self.counts.get(topic, 0) + n
@@ -116,6 +126,7 @@ class BridgeStats:
             ),
             "messages_published": dict(sorted(self.counts.items())),
             "lockstep_missed": self.missed,
+            "lockstep_ticks_missed": self.ticks_missed,
             "events": self.events,
         }
 
@@ -126,13 +137,13 @@ def run_bridge(core: SimCore, opts: BridgeOptions, summary_path: str | None = No
     The summary has the SPEC §4 keys (one episode) plus ``ros``: the bridge's measurements.
     """
     import rclpy
-    from geometry_msgs.msg import Twist
+    from geometry_msgs.msg import Twist, Vector3Stamped
     from rclpy.duration import Duration
     from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
     from rclpy.signals import SignalHandlerOptions
     from rosgraph_msgs.msg import Clock
     from sensor_msgs.msg import LaserScan
-    from std_msgs.msg import String
+    from std_msgs.msg import Float64MultiArray, String
     from visualization_msgs.msg import MarkerArray
 
     from omniform.deploy.ros2 import msgs
@@ -163,7 +174,7 @@ def run_bridge(core: SimCore, opts: BridgeOptions, summary_path: str | None = No
     pub_markers = node.create_publisher(MarkerArray, "/markers", reliable)
     pub_status = node.create_publisher(String, "/sim/status", latched)
 
-    stats = BridgeStats(scan_latency=[[] for _ in range(n)], missed=[0] * n)
+    stats = BridgeStats(scan_latency=[[] for _ in range(n)], missed=[0] * n, ticks_missed=[0] * n)
     pub_tf, tf_frames = _tf_publishers(node, ns, stream, latched)
     if pub_tf is not None:
         stats.count("/tf_static")
@@ -171,18 +182,55 @@ def run_bridge(core: SimCore, opts: BridgeOptions, summary_path: str | None = No
     pending: set[int] = set()
     live: set[int] = set(range(n))
     sent_wall = [0.0] * n
+    scan_stamp = [-1]  # ns of the scan being answered
+    by_zeta: set[int] = set()  # agents whose scan answers are their zeta (see the module docstring)
+    tick_pending: set[int] = set()
+    tick_live: set[int] = set()  # agents that answer ticks with their motion broadcast
+    tick_stamp = [0.0]
     seen_codes: set[tuple[int, str]] = set()
+
+    def answered(i: int, now: float) -> None:
+        if i in pending:
+            stats.scan_latency[i].append(now - sent_wall[i])
+            pending.discard(i)
+        live.add(i)
+        cond.notify_all()
 
     def on_cmd(i: int, m: Twist) -> None:
         now = time.perf_counter()
         with cond:
             core.set_command(i, m.linear.x, m.linear.y, m.angular.z)
             stats.count(f"{ns[i]}/cmd_vel")
-            if i in pending:
-                stats.scan_latency[i].append(now - sent_wall[i])
-                pending.discard(i)
-            live.add(i)
-            cond.notify_all()
+            if i not in by_zeta:
+                answered(i, now)
+
+    def on_zeta(i: int, m: Vector3Stamped) -> None:
+        now = time.perf_counter()
+        with cond:
+            by_zeta.add(i)
+            if m.header.stamp.sec * 1_000_000_000 + m.header.stamp.nanosec == scan_stamp[0]:
+                answered(i, now)
+
+    def on_motion(i: int, m: Float64MultiArray) -> None:
+        with cond:
+            # row 0 is the agent's own, stamped with the time of its tick
+            if len(m.data) > 1 and m.data[1] >= tick_stamp[0] - 1e-6:
+                tick_pending.discard(i)
+                tick_live.add(i)
+                cond.notify_all()
+
+    def wait(waiting: set[int], timeout: float, alive: set[int], missed: list[int]) -> None:
+        """Lockstep: wait (``cond`` held) until ``waiting`` is empty or ``timeout`` wall seconds;
+        who did not answer is dropped from ``alive`` until it answers again."""
+        deadline = time.perf_counter() + timeout
+        while waiting and not stop.is_set():
+            left = deadline - time.perf_counter()
+            if left <= 0:
+                break
+            cond.wait(left)
+        for i in waiting:
+            missed[i] += 1
+            alive.discard(i)
 
     def on_status(i: int, m: String) -> None:
         try:
@@ -199,6 +247,8 @@ def run_bridge(core: SimCore, opts: BridgeOptions, summary_path: str | None = No
 
     for i, s in enumerate(ns):
         node.create_subscription(Twist, f"{s}/cmd_vel", lambda m, i=i: on_cmd(i, m), reliable)
+        node.create_subscription(Vector3Stamped, f"{s}/zeta", lambda m, i=i: on_zeta(i, m), reliable)
+        node.create_subscription(Float64MultiArray, f"{s}/motion", lambda m, i=i: on_motion(i, m), reliable)
         node.create_subscription(String, f"{s}/status", lambda m, i=i: on_status(i, m), reliable)
     spinner = Spinner(node)
 
@@ -246,9 +296,16 @@ def run_bridge(core: SimCore, opts: BridgeOptions, summary_path: str | None = No
         while not core.done and not stop.is_set():
             t = core.t
             if core.step_count % odom_every == 0:
+                with cond:
+                    tick_stamp[0] = t
+                    tick_pending.clear()
+                    tick_pending.update(tick_live)
                 publish_odom(t)
                 if opts.rate > 0:
                     stats.lag.append(time.perf_counter() - (stats.wall_start + t / opts.rate))
+                else:
+                    with cond:
+                        wait(tick_pending, opts.tick_timeout, tick_live, stats.ticks_missed)
             if t >= next_scan - 1e-9:
                 next_scan += scan_period
                 ranges = core.scan()
@@ -257,6 +314,8 @@ def run_bridge(core: SimCore, opts: BridgeOptions, summary_path: str | None = No
                     pending.clear()
                     pending.update(live)
                     now = time.perf_counter()
+                    st = msgs.stamp(t)
+                    scan_stamp[0] = st.sec * 1_000_000_000 + st.nanosec
                     for i in range(n):
                         sent_wall[i] = now
                         pub_scan[i].publish(
@@ -264,15 +323,7 @@ def run_bridge(core: SimCore, opts: BridgeOptions, summary_path: str | None = No
                         )
                         stats.count(f"{ns[i]}/scan")
                     if opts.rate == 0:
-                        deadline = now + opts.lockstep_timeout
-                        while pending and not stop.is_set():
-                            left = deadline - time.perf_counter()
-                            if left <= 0:
-                                break
-                            cond.wait(left)
-                        for i in pending:
-                            stats.missed[i] += 1
-                            live.discard(i)
+                        wait(pending, opts.lockstep_timeout, live, stats.missed)
             if t >= next_marker - 1e-9:
                 next_marker += opts.marker_period
                 pub_markers.publish(world_markers(core, last_scans, lifetime=2 * opts.marker_period))

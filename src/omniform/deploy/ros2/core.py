@@ -8,18 +8,26 @@ the batched kernel; ``perception="reference"`` runs the pure-numpy library
 :class:`~omniform.perception.neighbours.NeighbourTracker` instead, with the same results), tracking
 every other robot's identity, and the shared reactive law
 (:class:`omniform.control.agent.ReactiveAgent`, eq. 3.2–3.11, the same compiled code as the batch
-engines), from local information only: the robot's own
-odometry, its scan, and its graph neighbours' broadcast ζ_j (and, with the ``consensus`` centroid,
-their centroid estimates). There is no master: the centroid source is ``local`` (own position plus
+engines), from local information only: the robot's own odometry, its scan, and its graph
+neighbours' broadcasts: ζ_j, the relayed odometry (below) and, with the ``consensus`` centroid,
+their centroid estimates. There is no master: the centroid source is ``local`` (own position plus
 the desired offset to the formation's centre) or ``consensus``.
 
-Timing: the command is computed once per scan and held (zero-order hold), like a lidar-driven robot.
-The controller's internal states (ζ, γ, ρ, the reference progress, the consensus correction) are
-then integrated over the scan period in sub-steps of the scenario's ``sim.dt`` with this scan's
-inputs held (:meth:`AgentCore.advance`, after the command is out), so the diffusion
-ζ' = c_ζ Σ w_ij (ζ_j − ζ_i) + u_α stays stable at a 5.5 Hz scan rate where a single Euler step of
-0.18 s would not (c_ζ·T·λ_max(L) ≫ 2). The formation gain is bounded for the same reason
-(:func:`formation_gain`).
+Timing: a command is computed at every scan (:meth:`AgentCore.on_scan`) and, between scans, at
+``control_rate`` (:meth:`AgentCore.on_tick`, 50 Hz by default) from the last scan moved by the
+odometry since it, as ``sensing.mode: lidar`` does in the simulators: the obstacle points and the
+neighbours by the robot's own displacement, and each teammate by the displacement its own odometry
+reports. That report travels as a *motion broadcast* (:meth:`AgentCore.motion_rows`): every robot
+publishes its odometry pose and velocity together with the newest rows it heard from its graph
+neighbours, so a teammate's odometry reaches every robot hop by hop over the formation graph — no
+robot listens to anyone but its graph neighbours — and also lets the trackers predict a teammate
+hidden behind an obstacle. Between commands the controller's states (ζ, γ, ρ, the reference
+progress, the consensus correction) are integrated in sub-steps of the scenario's ``sim.dt`` with
+the last observation held, so the diffusion ζ' = c_ζ Σ w_ij (ζ_j − ζ_i) + u_α stays stable where a
+single Euler step of a scan period would not (c_ζ·T·λ_max(L) ≫ 2). The formation gain is bounded
+for the period at which the neighbours' positions reach it (:func:`formation_gain`): the control
+period with the motion broadcast, the scan period without it (``broadcast_motion`` off, or
+``control_rate`` 0: a command per scan, held).
 
 Safety (thesis §2.10): the command is zero, with a warning, when the last scan or odometry is older
 than its timeout, or when a graph neighbour's broadcast has not been heard for
@@ -49,9 +57,24 @@ from omniform.perception.lidar import LidarConfig
 from omniform.perception.neighbours import NeighbourState, NeighbourTracker
 from omniform.perception.pipeline import Perception, perceive
 
-__all__ = ["AgentCore", "AgentSettings", "Warning_", "check_scenario", "formation_gain", "graph_diameter"]
+__all__ = [
+    "MOTION_FIELDS",
+    "AgentCore",
+    "AgentSettings",
+    "Warning_",
+    "check_scenario",
+    "formation_gain",
+    "graph_diameter",
+]
 
 CENTROIDS = ("local", "consensus")
+#: the columns of a motion broadcast row (:meth:`AgentCore.motion_rows`)
+MOTION_FIELDS = ("robot", "t", "x", "y", "yaw", "vx", "vy")
+# settings that are times or rates, checked at construction
+PERIODS = (
+    "control_rate", "link_latency", "motion_timeout", "scan_timeout", "odom_timeout", "neighbour_timeout"
+)
+NON_NEGATIVE = ("control_rate", "link_latency")
 PERCEPTIONS = ("fast", "reference")
 
 
@@ -75,6 +98,17 @@ class AgentSettings:
             the scan period and d_i = Σ_j w_ij (0 = no limit); default 1. See :func:`formation_gain`.
         perception: ``fast`` (compiled, default: ≈ 0.1 ms per scan) or ``reference`` (the pure-numpy
             library, milliseconds per scan); both give the same neighbours and obstacles.
+        control_rate: Hz at which the command is recomputed between scans (:meth:`AgentCore.on_tick`)
+            from the last scan moved by odometry: the robot's own, and with ``broadcast_motion`` the
+            displacement its teammates broadcast (as ``sensing.mode: lidar`` in the simulators);
+            default 50. 0: a command per scan only, held until the next.
+        broadcast_motion: use the teammates' relayed odometry (:meth:`AgentCore.on_motion`); default
+            the scenario's ``sensing.perception.broadcast_motion``.
+        motion_timeout: s after which a teammate's relayed pose is too old to move its estimate;
+            default 0.5.
+        link_latency: s of delay the formation gain bound allows for on top of the control period
+            when commands run between scans (odometry and broadcasts over the network); default
+            0.02. See :attr:`AgentCore.loop_period`.
     """
 
     robot: int
@@ -87,6 +121,10 @@ class AgentSettings:
     odom_origin: tuple[float, float, float] = (0.0, 0.0, 0.0)
     sample_gain: float = 1.0
     perception: str = "fast"
+    control_rate: float = 50.0
+    broadcast_motion: bool | None = None
+    motion_timeout: float = 0.5
+    link_latency: float = 0.02
 
 
 @dataclass(frozen=True)
@@ -140,6 +178,11 @@ class AgentCore:
             )
         if settings.prior not in ("start", "formation"):
             raise ValueError(f"prior must be 'start' or 'formation', got {settings.prior!r}")
+        for name in PERIODS:
+            v = float(getattr(settings, name))
+            if not math.isfinite(v) or v < 0 or (v == 0 and name not in NON_NEGATIVE):
+                kind = "non-negative" if name in NON_NEGATIVE else "positive"
+                raise ValueError(f"{name} must be a {kind} finite number, got {v}")
         if settings.perception not in PERCEPTIONS:
             raise ValueError(
                 f"perception must be one of {', '.join(PERCEPTIONS)}, got {settings.perception!r}"
@@ -149,6 +192,12 @@ class AgentCore:
         self.robot = i
         self.centroid = centroid
         self.dt = float(s.sim.dt)
+        pc = s.sensing.perception
+        self.broadcast = bool(
+            pc.broadcast_motion if settings.broadcast_motion is None else settings.broadcast_motion
+        )
+        self.compensate = bool(pc.compensate_motion)
+        self.control_period = 1.0 / settings.control_rate if settings.control_rate > 0 else 0.0
         nbr, w, cnt = neighbour_table(n, s.formation.edge_array(), s.formation.weight_array())
         self.diameter = graph_diameter(nbr, cnt)
         weight_of = {int(j): float(wt) for j, wt in zip(nbr[i, : cnt[i]], w[i, : cnt[i]], strict=True)}
@@ -182,7 +231,18 @@ class AgentCore:
         self.unreachable = False
         self.blocked_scans = 0
         self.neighbour_states = np.full(len(self.others), int(NeighbourState.LOST))
-        self._obs: AgentObservation | None = None
+        # the newest relayed pose of every robot: t, x, y, yaw, vx, vy (world frame; NaN: never heard)
+        self.heard_motion = np.full((n, 6), np.nan)
+        # the last scan, world-aligned, and where the robot and (by their broadcast) the others were
+        self.scan_rel = np.zeros((len(self.others), 2))
+        self.scan_valid = np.zeros(len(self.others), dtype=bool)
+        self.scan_away = np.zeros((0, 2))
+        self.scan_xy = np.zeros(2)
+        self.scan_others = np.full((len(self.others), 2), np.nan)
+        self.has_scan = False
+        self._obs: AgentObservation | None = None  # the observation the controller holds
+        self.t_ctrl: float | None = None  # time the controller state is integrated to
+        self.t_event = -math.inf  # time of the last command
 
     def _build_agent(self) -> None:
         """The shared controller for this robot, with the agent's centroid source, the formation gain
@@ -193,7 +253,7 @@ class AgentCore:
         gains = c.gains.model_copy(
             update={
                 "c_f": formation_gain(
-                    float(c.gains.c_f), self.lidar.period, degree, self.settings.sample_gain
+                    float(c.gains.c_f), self.loop_period, degree, self.settings.sample_gain
                 )
             }
         )
@@ -212,6 +272,21 @@ class AgentCore:
     def zeta(self) -> np.ndarray:
         """(2,) ζ_i, the avoidance state this robot broadcasts."""
         return self.agent.zeta
+
+    @property
+    def loop_period(self) -> float:
+        """The period the formation gain is bounded for (s, :func:`formation_gain`): the scan period
+        when the neighbours' positions only change at scans; with commands between scans from the
+        teammates' broadcast odometry, the control period plus ``link_latency``.
+
+        A delay τ in the formation loop, ẋ = −c L x(t − τ), is stable while c λ_max(L) τ < π/2
+        (λ_max ≤ 2 d_i by Gershgorin); the bound c ≤ κ / (2 (T + τ_allowed) d_i) keeps that true
+        for real delays up to about (π/2) (T + τ_allowed) / κ — 63 ms at 50 Hz with 20 ms allowed,
+        κ = 1. At the full gain the real-time bridge on a loaded 2-core machine (odometry up to
+        70 ms late) made exp2's formation ring (RMSE 0.075 m against 0.012 m; docs/ros2.md)."""
+        if self.control_period > 0 and self.broadcast:
+            return self.control_period + float(self.settings.link_latency)
+        return self.lidar.period
 
     def set_lidar(self, cfg: LidarConfig) -> None:
         """The lidar's geometry and rate (the node takes them from the first LaserScan, before any
@@ -317,6 +392,56 @@ class AgentCore:
 
     # --- per scan --------------------------------------------------------------------------------
 
+    def on_motion(self, rows: np.ndarray) -> None:
+        """A graph neighbour's motion broadcast: rows (robot, t, x, y, yaw, vx, vy), its own odometry
+        pose and world velocity and the newest it heard of every other robot (see :meth:`motion_rows`).
+
+        Keeps the newest row per robot; rows about this robot, unknown robots or with non-finite
+        values are ignored. Raises ValueError for an array that is not (R, 7).
+        """
+        a = np.asarray(rows, dtype=np.float64)
+        if a.ndim != 2 or a.shape[1] != len(MOTION_FIELDS):
+            raise ValueError(f"motion rows must be (R, {len(MOTION_FIELDS)}), got shape {a.shape}")
+        n = self.heard_motion.shape[0]
+        for row in a:
+            if not np.all(np.isfinite(row)):
+                continue
+            j = int(row[0])
+            if j != row[0] or not 0 <= j < n or j == self.robot:
+                continue
+            if not self.heard_motion[j, 0] >= row[1]:  # NaN (never heard) or older
+                self.heard_motion[j] = row[1:]
+
+    def motion_rows(self, t: float) -> np.ndarray:
+        """(R, 7) rows (robot, t, x, y, yaw, vx, vy) this robot broadcasts at time t: its own
+        odometry pose extrapolated to t and world velocity, then the newest row it heard of every
+        other robot (relayed, so a robot's odometry reaches every robot of a connected graph, hop by
+        hop, through graph neighbours only). Empty before the first odometry."""
+        if self.pose is None:
+            return np.zeros((0, len(MOTION_FIELDS)))
+        x, y, yaw = self.pose_at(t)
+        own = [float(self.robot), t, x, y, yaw, self.odom_vel[0], self.odom_vel[1]]
+        known = np.flatnonzero(np.isfinite(self.heard_motion[:, 0]))
+        rows = np.empty((1 + known.size, len(MOTION_FIELDS)))
+        rows[0] = own
+        rows[1:, 0] = known
+        rows[1:, 1:] = self.heard_motion[known]
+        return rows
+
+    def _others_at(self, t: float) -> np.ndarray:
+        """(T, 2) world positions of every other robot at time t from their relayed odometry
+        (extrapolated with their velocity, at most ``odom_timeout``); NaN rows where nothing recent
+        enough was heard or ``broadcast_motion`` is off."""
+        h = self.heard_motion[self.others]
+        if not self.broadcast:
+            return np.full((len(self.others), 2), np.nan)
+        age = t - h[:, 0]
+        lim = self.settings.odom_timeout
+        dt = np.clip(age, -lim, lim)
+        out = h[:, 1:3] + h[:, 4:6] * dt[:, None]
+        out[~(age <= self.settings.motion_timeout)] = np.nan  # also NaN ages: never heard
+        return out
+
     def on_scan(self, ranges: np.ndarray, t: float) -> np.ndarray:
         """Perceive one scan taken at time t and return the body-frame command (vx, vy) in m/s.
 
@@ -324,10 +449,8 @@ class AgentCore:
         a stale sensor, a lost or halted neighbour): a stopped robot's controller does not run.
         """
         self.scan_t = t
-        self._obs = None
         if self.pose is None or t - self.odom_t > self.settings.odom_timeout:
-            self.u[:] = 0.0
-            return self.u.copy()
+            return self._stop()
         x, y, yaw = self.pose_at(t)
         if self.start_t is None:
             self.start_t = t
@@ -335,48 +458,121 @@ class AgentCore:
             # a neighbour that never speaks is lost one timeout after this robot started
             self.heard[~self.ever_heard] = t
         motion = None
+        others = self._others_at(t)
+        nbr_motion = None
         if self.last_scan_pose is not None:
             px, py, pyaw = self.last_scan_pose
             d = _rot(-pyaw) @ np.array([x - px, y - py])
             motion = (float(d[0]), float(d[1]), float(yaw - pyaw))
+            if self.broadcast:
+                # the teammates' displacements since the previous scan, in its robot frame (a NaN
+                # row: not heard at one of the two scans); rows @ R(pyaw) = R(−pyaw) · each row
+                nbr_motion = (others - self.scan_others) @ _rot(pyaw)
         self.last_scan_pose = (x, y, yaw)
-        states, rel, valid, away, blocked = self._perceive(ranges, motion, x, y, yaw)
+        states, rel, valid, away, blocked = self._perceive(ranges, motion, x, y, yaw, nbr_motion)
         self.neighbour_states = states
         r = _rot(yaw)
-        rel_all = rel @ r.T  # robot frame → world axes
-        # a stale or absent neighbour estimate is sent to the controller as not seen
-        est_nbr = np.where(np.isfinite(self.centroid_nbr), self.centroid_nbr, self.agent.estimate)
-        self._obs = AgentObservation(
-            position=np.array([x, y]),
-            rel=rel_all[self._idx].reshape(-1, 2),
-            rel_valid=valid[self._idx],
-            away=away @ r.T,
-            robots=-rel_all[valid],
-            zeta_nbr=self.zeta_nbr.copy(),
-            estimate_nbr=est_nbr,
-        )
+        self.scan_rel = rel @ r.T  # robot frame → world axes
+        self.scan_valid = np.asarray(valid, dtype=bool)
+        self.scan_away = away @ r.T
+        self.scan_xy = np.array([x, y])
+        self.scan_others = others
+        self.has_scan = True
         self.blocked_scans = self.blocked_scans + 1 if blocked else 0
         # a single scan can mistake a shroud for an obstacle; a slot blocked on 3 scans in a row is not
         self.unreachable = self.blocked_scans >= 3
         if self.halt_level(t) > 0:
-            self._obs = None
-            self.u[:] = 0.0
-            return self.u.copy()
-        ux, uy = self.agent.step(self._obs, self.dt)
+            return self._stop()
+        u = self._control(t, x, y, yaw, force=True)
+        assert u is not None
+        return u
+
+    def on_tick(self, t: float) -> np.ndarray | None:
+        """Between scans: the body-frame command (vx, vy) at time t from the last scan moved by the
+        odometry since it (own and, with ``broadcast_motion``, the teammates'), or None when there is
+        nothing new to send (ticks are off, no scan yet, the robot is stopped — the watchdog sends
+        the zeros — or the controller is already integrated past t)."""
+        if self.control_period <= 0 or not self.has_scan or self._obs is None or self.pose is None:
+            return None
+        if self.halt_level(t) > 0 or t - self.odom_t > self.settings.odom_timeout:
+            return None
+        x, y, yaw = self.pose_at(t)
+        return self._control(t, x, y, yaw, force=False)
+
+    def _observation(self, t: float, x: float, y: float) -> AgentObservation:
+        """The observation at time t: the last scan moved by the odometry since it (the
+        :func:`omniform.perception.sensing_kernel.observe_between_scans` rules)."""
+        rel = self.scan_rel
+        away = self.scan_away
+        if self.compensate:
+            m = np.array([x, y]) - self.scan_xy
+            rel = rel - m
+            away = away + m
+            if self.broadcast:
+                d = self._others_at(t) - self.scan_others
+                rel = rel + np.where(np.isnan(d), 0.0, d)
+        # a stale or absent neighbour estimate is sent to the controller as not seen
+        est_nbr = np.where(np.isfinite(self.centroid_nbr), self.centroid_nbr, self.agent.estimate)
+        return AgentObservation(
+            position=np.array([x, y]),
+            rel=rel[self._idx].reshape(-1, 2),
+            rel_valid=self.scan_valid[self._idx],
+            away=away,
+            robots=-rel[self.scan_valid],
+            zeta_nbr=self.zeta_nbr.copy(),
+            estimate_nbr=est_nbr,
+        )
+
+    def _control(self, t: float, x: float, y: float, yaw: float, force: bool) -> np.ndarray | None:
+        """Integrate the controller from where it is to t with the observation it held since the
+        last command (zero-order hold, ``sim.dt`` sub-steps), then take the step from t with the new
+        observation and return its command in the body frame. Without ``force`` nothing happens
+        (None) while the state is already integrated to t or beyond."""
+        h = self.dt
+        if self.t_ctrl is None or self._obs is None:
+            n = 1  # (re)start: a stopped robot's controller did not run meanwhile
+            t0 = t
+        else:
+            n = round((t - self.t_ctrl) / h) + 1
+            # catching up more than a scan timeout means the node stalled: the watchdog stopped it
+            n = min(n, round(self.settings.scan_timeout / h) + 1)
+            t0 = self.t_ctrl
+            if n < 1:
+                if not force:
+                    return None
+                n = 1
+        held = self._obs
+        if held is not None:
+            for _ in range(n - 1):
+                self.agent.step(held, h)
+        obs = self._observation(t, x, y)
+        ux, uy = self.agent.step(obs, h)
+        self._obs = obs
+        self.t_ctrl = t0 + n * h
+        self.t_event = t
         self.stepped = True
         self._track_progress(t)
         c, s = math.cos(yaw), math.sin(yaw)
         self.u[:] = (c * ux + s * uy, -s * ux + c * uy)  # world → body frame
         return self.u.copy()
 
-    def advance(self) -> None:
-        """Integrate the controller state over the rest of the scan period with this scan's inputs
-        held (the first ``sim.dt`` was taken by :meth:`on_scan`)."""
-        if self._obs is None:
-            return
-        for _ in range(max(round(self.lidar.period / self.dt) - 1, 0)):
-            self.agent.step(self._obs, self.dt)
+    def _stop(self) -> np.ndarray:
         self._obs = None
+        self.t_ctrl = None
+        self.u[:] = 0.0
+        return self.u.copy()
+
+    def advance(self) -> None:
+        """With ``control_rate`` 0 (a command per scan only), integrate the controller state over the
+        rest of the scan period now, with this scan's inputs held, after the command is out, so the
+        next scan's command does not wait for it. With ticks the catch-up is a step or two per tick
+        and happens in :meth:`on_tick`."""
+        if self._obs is None or self.t_ctrl is None or self.control_period > 0:
+            return
+        m = round((self.t_event + self.lidar.period - self.t_ctrl) / self.dt)
+        for _ in range(max(m, 0)):
+            self.agent.step(self._obs, self.dt)
+        self.t_ctrl += max(m, 0) * self.dt
 
     def centroid_estimate(self) -> tuple[float, float] | None:
         """The centroid estimate x_i this robot broadcasts (consensus) or uses (local)."""
@@ -392,7 +588,13 @@ class AgentCore:
             self.best_t = t
 
     def _perceive(
-        self, ranges: np.ndarray, motion: tuple[float, float, float] | None, x: float, y: float, yaw: float
+        self,
+        ranges: np.ndarray,
+        motion: tuple[float, float, float] | None,
+        x: float,
+        y: float,
+        yaw: float,
+        nbr_motion: np.ndarray | None = None,
     ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, bool]:
         """One scan through the configured perception: (states (K,), rel (K, 2), valid (K,), away
         (M, 2), goal slot blocked), robot frame, K = every other robot."""
@@ -410,9 +612,9 @@ class AgentCore:
                 else NeighbourTracker(self.others, prior)
             )
         if isinstance(self.tracker, ScanPerception):
-            f = self.tracker.update(ranges, motion, slot if in_range else None, margin)
+            f = self.tracker.update(ranges, motion, slot if in_range else None, margin, nbr_motion)
             return f.states, f.rel, f.valid, f.away, bool(f.blocked)
-        res = perceive(ranges, self.lidar, self.tracker, motion)
+        res = perceive(ranges, self.lidar, self.tracker, motion, neighbour_motion=nbr_motion)
         nb = res.neighbours
         assert nb is not None
         blocked = in_range and self._slot_in_shapes(res, slot, margin)

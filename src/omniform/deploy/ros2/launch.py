@@ -243,6 +243,7 @@ def _known_topics(prefix: str, n: int) -> dict[str, str]:
                 f"{ns}/odom": "nav_msgs/msg/Odometry",
                 f"{ns}/cmd_vel": "geometry_msgs/msg/Twist",
                 f"{ns}/zeta": "geometry_msgs/msg/Vector3Stamped",
+                f"{ns}/motion": "std_msgs/msg/Float64MultiArray",
                 f"{ns}/status": "std_msgs/msg/String",
             }
         )
