@@ -6,7 +6,8 @@ with a batch of one robot — ``centroid_estimates``, ``formation_batch``, ``bui
 (with the same :class:`~omniform.control.dwa_controller.ObstacleMemory`), ``locate_batch``,
 ``neighbour_mean``, ``choose_batch``, ``robot_push`` and ``combine`` — so N agents, each fed only its
 own observation and its neighbours' broadcast DWA velocities, drive as the stepped engine does
-(tests/control/test_dwa_agent.py: bit-identical trajectories on exp1 and exp2 in ideal sensing).
+(tests/control/test_dwa_agent.py: bit-identical trajectories on exp1, exp2 in ideal and lidar
+sensing, exp3 with the planner).
 
 Interface (for a backend):
 
@@ -31,15 +32,18 @@ Interface (for a backend):
 
 Reference path. Without ``planning.enabled``: straight lines from the start centroid through the goal
 points. With it and ``sensing.mode: ideal``: the planner's path on the scenario's map (its static
-obstacles), as ``DWAController`` plans it. With it and any other sensing the batch controller merges
-every robot's obstacle points into one map per episode; an agent has only its own, so it plans on
-the map of the points it sensed itself (binned into the same planning grid, kept for the whole run),
-re-planned every ``planning.replan_period`` when a new cell blocks the path, from its own centroid
-estimate and through the goal points its own progress has not passed. This is a weaker map than
-the batch controller's (an obstacle only a teammate sees is missing until this robot sees it): the
-local costmap still keeps the robot safe, but the path may lead into a dead end a teammate already
-saw, and the robots' paths can differ. The start centroid is ``start`` if given (the batch engine
-uses the episode's true start centroid), else the robot's own centroid estimate at its first step.
+obstacles), as ``DWAController`` plans it (the grid placed from the scenario's nominal
+``robots.start``; the batch engine places it from the episode's drawn starts). With it and any
+other sensing the batch controller merges every robot's obstacle points into one map per episode;
+an agent has only its own, so it plans on the map of the points it sensed itself (binned into the
+same planning grid, kept for the whole run), re-planned every ``planning.replan_period`` when a new
+cell blocks the path, from its own centroid estimate and through the goal points its own progress
+has not passed. This is a weaker map than the batch controller's (an obstacle only a teammate sees
+is missing until this robot sees it): the local costmap still keeps the robot safe, but the path
+may lead into a dead end a teammate already saw, and the robots' paths can differ (exp3-corridor
+with lidar: 2 of 3 seeds against the batch's 3 of 3, docs/controller.md). The start centroid is
+``start`` if given (the batch engine uses the episode's true start centroid), else the robot's own
+centroid estimate at its first step.
 """
 
 from __future__ import annotations
