@@ -52,7 +52,13 @@ def core_loop(scenario: str, sets: list[str]) -> dict[str, dict[str, list[float]
     s = load_scenario(scenario, sets)
     sim = SimCore(s, SimSettings())
     paths = ("reference", "fast")
-    agents = {p: [AgentCore(s, AgentSettings(robot=i, perception=p)) for i in range(sim.n)] for p in paths}
+    # a command per scan (control_rate 0): on_scan then does the scan's own work (perception and one
+    # control step) and advance() the rest of the period after it; with the node's 50 Hz ticks the
+    # scan callback does the same plus a step or two of catch-up
+    agents = {
+        p: [AgentCore(s, AgentSettings(robot=i, perception=p, control_rate=0.0)) for i in range(sim.n)]
+        for p in paths
+    }
     for p in paths:
         agents[p][0].warm_up()
     out: dict[str, dict[str, list[float]]] = {p: {"wall": [], "cpu": []} for p in paths}

@@ -73,6 +73,9 @@ def _loop(
             for j in a.neighbours:
                 if alive[j]:
                     a.on_neighbour_zeta(j, *agents[j].zeta, t, agents[j].halt_level(t))
+                    v = agents[j].v_dwa
+                    if v is not None:
+                        a.on_neighbour_dwa(j, *v)
         core.step()
     return core, agents
 
@@ -235,16 +238,31 @@ def test_warm_up_makes_the_first_scan_as_fast_as_the_next() -> None:
     assert runs["cold"][0] > 5 * first, runs
 
 
-def test_dwa_is_a_clear_error_in_the_agent() -> None:
-    s = load_scenario("wall-gap", ["controller.type=dwa"])
-    with pytest.raises(ValueError, match="dwa is not available in the ROS agent yet"):
-        AgentCore(s, AgentSettings(robot=0))
+def test_dwa_agents_reach_the_goal_on_their_own_observations() -> None:
+    # controller.type dwa robot by robot (control/dwa_agent.py): own scan, odometry, the relayed
+    # odometry and the graph neighbours' broadcast DWA velocities; the stepped engine's DWA in lidar
+    # mode is the second method (same scenario, same lidar model, all robots in one process)
+    s = load_scenario("exp2-two-obstacles", ["sensing.mode=lidar", "controller.type=dwa"])
+    sim = run_batch(s, engine="stepper").results[0]
+    core, agents = _loop(s)
+    r = core.result()
+    assert sim.success and r["success"], r
+    assert r["collided_robots"] == [] and r["min_obstacle_clearance"] > 0.1
+    assert r["formation_rmse"] < 0.02 and r["final_formation_error"] <= s.success.formation_tolerance
+    # DWA drives at its own speed, not the reference's: both reach the goal 8 m away in 25-35 s
+    assert 25.0 < r["time_to_goal"] < 35.0 and 25.0 < sim.time_to_goal < 35.0
+    st = agents[0].status(core.t)
+    assert st["controller"] == "dwa" and st["v_dwa"] is not None and st["warnings"] == []
+    assert all(a.agent.decisions > 100 for a in agents)  # a DWA decision every controller.dwa.period
+
+
+def test_unknown_controller_is_a_clear_error() -> None:
     base = [sys.executable, "-m", "omniform.cli.main", "ros"]
     for args in (["agent", "--robot", "0", "--scenario", "wall-gap"], ["launch", "wall-gap"]):
         out = subprocess.run(
-            [*base, *args, "--set", "controller.type=dwa"], capture_output=True, text=True, timeout=120
+            [*base, *args, "--set", "controller.type=mpc"], capture_output=True, text=True, timeout=120
         )
-        assert out.returncode == 2 and "dwa is not available in the ROS agent yet" in out.stderr
+        assert out.returncode == 2 and "controller.type" in out.stderr, out.stderr
         assert "Traceback" not in out.stderr
 
 

@@ -133,6 +133,22 @@ def test_bridge_holds_real_time_with_four_robots() -> None:
     assert lag["median"] < 20.0  # a typical odometry tick is published within one 20 ms period
 
 
+def test_dwa_agents_over_dds_reach_the_goal() -> None:
+    # controller.type dwa, one process per robot: the DWA velocities travel on dwa_velocity between
+    # graph neighbours, the teammates' odometry on motion
+    d = _launch("exp2-two-obstacles", "--domain-id", str(_domain(3)), "--set", "controller.type=dwa",
+                "--set", "sensing.mode=lidar")
+    r = d["results"][0]
+    assert r["success"], d
+    assert r["collided_robots"] == [] and r["min_obstacle_clearance"] > 0.1
+    assert r["formation_rmse"] < 0.03
+    codes = {e["code"] for e in d["ros"]["events"]}
+    bad = {"scan_stale", "odom_stale", "neighbour_lost", "neighbour_halted", "unreachable"}
+    assert not codes & bad, codes
+    assert all(a["counts"]["tick_commands"] > 0 for a in d["agents"])
+    assert d["ros"]["messages_published"].get("/robot0/scan", 0) > 100
+
+
 def test_bad_launch_arguments_are_clear_errors() -> None:
     base = [sys.executable, "-m", "omniform.cli.main", "ros", "launch"]
     out = subprocess.run([*base, "wall-gap", "--kill", "two@3"], capture_output=True, text=True, timeout=60)

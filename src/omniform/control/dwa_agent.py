@@ -185,6 +185,16 @@ class DWAAgent:
         return self._targets[0].copy()
 
     @property
+    def estimate(self) -> np.ndarray:
+        """(2,) the centroid estimate ĉ_i of the last step (the name ``ReactiveAgent`` uses)."""
+        return self.centroid
+
+    @property
+    def c_f(self) -> float:
+        """The formation gain this robot uses (1/s)."""
+        return self._c_f
+
+    @property
     def goal_reached_reference(self) -> bool:
         """True once the robot's progress has reached the end of the scenario's goal polyline."""
         return bool(self.ref_s >= self._goal_cum[-1] - 1e-9)

@@ -7,7 +7,9 @@ level; with the consensus centroid also ``/<prefix><j>/centroid``, geometry_msgs
 ``/<prefix><j>/motion`` (std_msgs/Float64MultiArray, rows ``robot, t, x, y, yaw, vx, vy``: j's
 odometry pose and world velocity, and the newest rows j heard of the other robots).
 Publishes ``cmd_vel`` (geometry_msgs/Twist, body frame), ``zeta``, ``motion``, ``centroid``
-(consensus) and ``status`` (std_msgs/String, JSON: state, warnings, latency).
+(consensus), ``dwa_velocity`` (``controller.type: dwa``: geometry_msgs/Vector3Stamped, its DWA
+velocity for the neighbours' agreement term, which it subscribes from its graph neighbours) and
+``status`` (std_msgs/String, JSON: state, warnings, latency).
 
 The command is computed in the scan callback (:class:`omniform.deploy.ros2.core.AgentCore`) and
 published at once, and between scans by a timer at ``control_rate`` from the last scan moved by the
@@ -176,6 +178,8 @@ def run_agent(
     pub_centroid = (
         node.create_publisher(PointStamped, "centroid", qos) if core.centroid == "consensus" else None
     )
+    # controller.type dwa: the DWA velocity for the neighbours' agreement term
+    pub_dwa = node.create_publisher(Vector3Stamped, "dwa_velocity", qos) if core.is_dwa else None
     lock = threading.Lock()
     latency: deque[float] = deque(maxlen=2000)
     cpu: deque[float] = deque(maxlen=2000)
@@ -253,6 +257,9 @@ def run_agent(
         z.vector.z = float(level)  # 0 moving, else hops to the robot that stopped first
         pub_zeta.publish(z)
         counts["zeta_sent"] += 1
+        v = core.v_dwa
+        if pub_dwa is not None and v is not None:
+            pub_dwa.publish(msgs.vector_stamped(float(v[0]), float(v[1]), t, "world"))
         return level
 
     motion_dims = [
@@ -356,6 +363,10 @@ def run_agent(
         with lock:
             core.on_motion(data.reshape(-1, len(MOTION_FIELDS)))
 
+    def on_dwa(j: int, m: Vector3Stamped) -> None:
+        with lock:
+            core.on_neighbour_dwa(j, m.vector.x, m.vector.y)
+
     def on_centroid(j: int, m: PointStamped) -> None:
         with lock:
             core.on_neighbour_centroid(j, m.point.x, m.point.y)
@@ -384,6 +395,10 @@ def run_agent(
         node.create_subscription(
             Float64MultiArray, f"/{prefix}{j}/motion", lambda m, j=j: on_motion(j, m), qos_odom
         )
+        if core.is_dwa:
+            node.create_subscription(
+                Vector3Stamped, f"/{prefix}{j}/dwa_velocity", lambda m, j=j: on_dwa(j, m), qos
+            )
         if core.centroid == "consensus":
             node.create_subscription(
                 PointStamped, f"/{prefix}{j}/centroid", lambda m, j=j: on_centroid(j, m), qos
@@ -393,7 +408,8 @@ def run_agent(
     node.create_timer(1.0 / float(par("watchdog_rate")), watchdog)
     node.create_timer(1.0 / float(par("status_rate")), status_tick)
     node.get_logger().info(
-        f"robot {robot}: neighbours {core.neighbours}, centroid {core.centroid}, sim time {sim_time}, "
+        f"robot {robot}: {scenario.controller.type}, neighbours {core.neighbours}, centroid {core.centroid}, "
+        f"sim time {sim_time}, "
         f"perception {settings.perception}, control {settings.control_rate:g} Hz, motion broadcast "
         f"{core.broadcast}, c_f {core.agent.c_f:.3g} (ready in {warm_up_s:.1f} s)"
     )

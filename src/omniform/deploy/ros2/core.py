@@ -49,6 +49,7 @@ import numpy as np
 
 from omniform.config import Scenario
 from omniform.control.agent import AgentObservation, ReactiveAgent
+from omniform.control.dwa_agent import DWAAgent
 from omniform.control.reference import cumulative_length
 from omniform.deploy.ros2.sampled import formation_gain, graph_diameter
 from omniform.formation.graph import neighbour_table
@@ -136,13 +137,15 @@ class Warning_:
     message: str
 
 
+CONTROLLERS = ("reactive", "dwa")
+
+
 def check_scenario(scenario: Scenario) -> None:
     """Raise ValueError if the agent cannot run this scenario's controller."""
-    if scenario.controller.type != "reactive":
+    if scenario.controller.type not in CONTROLLERS:
         raise ValueError(
-            f"controller.type: {scenario.controller.type} is not available in the ROS agent yet (the DWA "
-            "controller runs batched over all robots and has no per-robot step); use "
-            "--set controller.type=reactive"
+            f"controller.type: {scenario.controller.type} is not available in the ROS agent; "
+            f"use one of {', '.join(CONTROLLERS)}"
         )
 
 
@@ -192,6 +195,7 @@ class AgentCore:
         self.robot = i
         self.centroid = centroid
         self.dt = float(s.sim.dt)
+        self.is_dwa = s.controller.type == "dwa"
         pc = s.sensing.perception
         self.broadcast = bool(
             pc.broadcast_motion if settings.broadcast_motion is None else settings.broadcast_motion
@@ -216,6 +220,7 @@ class AgentCore:
         self.zeta_nbr = np.zeros((k, 2))
         self.halt_nbr = np.zeros(k)
         self.centroid_nbr = np.full((k, 2), np.nan)
+        self.v_dwa_nbr = np.zeros((k, 2))  # the neighbours' broadcast DWA velocities (DWA only)
         self.heard = np.full(k, -math.inf)  # last time each neighbour's ζ arrived (s)
         self.ever_heard = np.zeros(k, dtype=bool)
         self.pose: tuple[float, float, float] | None = None  # world x, y, yaw
@@ -263,7 +268,11 @@ class AgentCore:
         if self.goal is not None:
             update["goal"] = s.goal.model_copy(update={"position": self.goal[0], "waypoints": None})
         self.control_scenario = s.model_copy(update=update)
-        self.agent = ReactiveAgent(self.control_scenario, self.robot)
+        self.agent: ReactiveAgent | DWAAgent = (
+            DWAAgent(self.control_scenario, self.robot)
+            if self.is_dwa
+            else ReactiveAgent(self.control_scenario, self.robot)
+        )
         g = self.control_scenario.goal
         self.path = np.asarray(g.points, dtype=np.float64).reshape(-1, 2)
         self.cum = cumulative_length(self.path)
@@ -305,13 +314,19 @@ class AgentCore:
             ranges[: max(self.lidar.beams // 8, 1)] = 2.0
             perceive(ranges, self.lidar, NeighbourTracker(self.others, self._prior_world))
         k = len(self.agent.neighbours)
-        ReactiveAgent(self.control_scenario, self.robot).step(
+        throwaway = (
+            DWAAgent(self.control_scenario, self.robot)
+            if self.is_dwa
+            else ReactiveAgent(self.control_scenario, self.robot)
+        )
+        throwaway.step(
             AgentObservation(
                 position=np.zeros(2),
                 rel=np.zeros((k, 2)),
                 away=np.ones((1, 2)),
                 robots=np.ones((1, 2)),
                 estimate_nbr=np.zeros((k, 2)),
+                v_dwa_nbr=np.zeros((k, 2)),
             ),
             self.dt,
         )
@@ -357,6 +372,16 @@ class AgentCore:
         self.heard[k] = t
         self.ever_heard[k] = True
 
+    def on_neighbour_dwa(self, j: int, vx: float, vy: float) -> None:
+        """Neighbour j's broadcast DWA velocity v_j^dwa (world frame, m/s; DWA's agreement term)."""
+        if math.isfinite(vx) and math.isfinite(vy):
+            self.v_dwa_nbr[self.neighbours.index(j)] = (vx, vy)
+
+    @property
+    def v_dwa(self) -> np.ndarray | None:
+        """(2,) the DWA velocity this robot broadcasts (DWA only, else None)."""
+        return self.agent.v_dwa.copy() if isinstance(self.agent, DWAAgent) else None
+
     def on_neighbour_centroid(self, j: int, cx: float, cy: float) -> None:
         """Neighbour j's centroid estimate x_j (consensus source)."""
         self.centroid_nbr[self.neighbours.index(j)] = (cx, cy)
@@ -370,6 +395,8 @@ class AgentCore:
         lost = self._lost_neighbours(t)
         if lost:
             return "neighbour " + ", ".join(map(str, lost)) + " not heard"
+        if isinstance(self.agent, DWAAgent) and self.agent.unreachable:
+            return "the planner found no path to the goal"
         return None
 
     def halt_level(self, t: float) -> int:
@@ -521,6 +548,7 @@ class AgentCore:
             robots=-rel[self.scan_valid],
             zeta_nbr=self.zeta_nbr.copy(),
             estimate_nbr=est_nbr,
+            v_dwa_nbr=self.v_dwa_nbr.copy() if self.is_dwa else None,
         )
 
     def _control(self, t: float, x: float, y: float, yaw: float, force: bool) -> np.ndarray | None:
@@ -697,6 +725,15 @@ class AgentCore:
             ws.append(
                 Warning_("unreachable", "the goal slot of this robot is inside an obstacle seen by the lidar")
             )
+        if isinstance(self.agent, DWAAgent) and self.agent.unreachable:
+            safe = False
+            ws.append(
+                Warning_(
+                    "unreachable",
+                    "stopped: the planner finds no path to the goal on the map this robot has seen; "
+                    "give another goal",
+                )
+            )
         return safe, ws
 
     def status(self, t: float) -> dict[str, Any]:
@@ -708,7 +745,9 @@ class AgentCore:
             "t": round(t, 3),
             "state": "moving" if safe else "stopped",
             "warnings": [{"code": w.code, "message": w.message} for w in ws],
+            "controller": self.scenario.controller.type,
             "zeta": [round(float(v), 4) for v in self.zeta],
+            "v_dwa": None if self.v_dwa is None else [round(float(v), 4) for v in self.v_dwa],
             "centroid_estimate": None if est is None else [round(float(v), 4) for v in est],
             "neighbours_tracked": {
                 str(j): NeighbourState(int(s)).name.lower()

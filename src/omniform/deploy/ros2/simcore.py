@@ -22,6 +22,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from omniform.config import Scenario
+from omniform.control.dwa_controller import goal_progress
 from omniform.control.reference import cumulative_length, path_point
 from omniform.models.actuator import actuate
 from omniform.perception.lidar import LidarConfig, episode_seeds, scan
@@ -202,9 +203,16 @@ class SimCore:
 
     def _advance_reference(self) -> None:
         # the bridge keeps its own copy of the centroid reference (the agents keep theirs) so that
-        # waypoint goals are scored like the kernel: success only once the reference reached the end
+        # waypoint goals are scored like the engines: success only once the reference reached the end
         total = float(self.ref_cum[-1])
         c = self.p.mean(axis=0)
+        if self.scenario.controller.type == "dwa":
+            # DWA follows no timed reference: its progress is the centroid's along the goal polyline,
+            # as the stepped engine scores it (a reference moving at goal.speed would be left behind
+            # by a DWA driving at its maximum speed and freeze)
+            tol = float(self.scenario.goal.tolerance)
+            self.ref_s = goal_progress(self.ref_path, self.ref_cum, float(c[0]), float(c[1]), self.ref_s, tol)
+            return
         rx, ry = path_point(self.ref_path, self.ref_cum, self.ref_s)
         if self.ref_s < total and (c[0] - rx) ** 2 + (c[1] - ry) ** 2 < LOOKAHEAD**2:
             self.ref_s = min(total, self.ref_s + float(self.scenario.goal.speed) * self.dt)
