@@ -268,7 +268,7 @@ class NeighbourTracker:
             nm = np.asarray(neighbour_motion, dtype=np.float64).reshape(-1, 2)
             if nm.shape[0] != k:
                 raise ValueError(f"neighbour_motion must be ({k}, 2), got {nm.shape}")
-        told: np.ndarray = np.zeros(k, dtype=bool) if nm is None else ~np.isnan(nm).any(axis=1)
+        told = np.zeros(k, dtype=bool) if nm is None else np.asarray(~np.isnan(nm).any(axis=1), dtype=bool)
         moved = self._move(own_motion, nm)
         step = self.vel.copy()
         norm = np.hypot(step[:, 0], step[:, 1])
