@@ -138,7 +138,7 @@ def numpy_choose(
     osc = np.where(
         moving & (sp0 > 1e-9), 0.5 * (1 - (wx * v0[0] + wy * v0[1]) / (sp * max(sp0, 1e-300))), 0.0
     )
-    osc = osc + np.where(w[:, 0] * w0 < 0, 0.25, 0.0)
+    osc = osc + np.where(w[:, 0] * w0 < 0, 0.25, 0.0) + 0.5 * np.abs(w[:, 0]) / max(prm[D.W_MAX], 1e-9)
     worst = np.exp(-prm[D.DECAY] * np.maximum(cl, 0)).max(axis=1)
     d_end, g_end = query(xe, ye)
     d_front, _ = query(fx, fy)
@@ -210,6 +210,7 @@ def main() -> None:
                 cum,
                 0,
                 len(path) - 1,
+                0,  # a window short of a waypoint and the goal (the obstacle case)
                 target[0],
                 target[1],
                 prm,

@@ -115,6 +115,7 @@ def test_never_picks_an_inadmissible_sample(seed: int) -> None:
         cum,
         0,
         1,
+        0,
         *goal,
         prm,
         cost,
@@ -124,7 +125,7 @@ def test_never_picks_an_inadmissible_sample(seed: int) -> None:
     # the costmap is conservative: nothing inadmissible in exact geometry is ever admitted
     assert not np.any(adm & ~exact)
     vx, vy, w, ok = D.choose(
-        f, x0, y0, RES, c[0], c[1], theta, v0[0], v0[1], w0, 0.0, 0.0, path, cum, 0, 1, *goal, prm
+        f, x0, y0, RES, c[0], c[1], theta, v0[0], v0[1], w0, 0.0, 0.0, path, cum, 0, 1, 0, *goal, prm
     )
     if not ok:
         assert not adm.any()
@@ -157,7 +158,7 @@ def test_head_on_wall_brakes_instead_of_hitting() -> None:
     for _ in range(60):
         f, x0, y0 = field_for(wall, c)
         vx, vy, w, _ = D.choose(
-            f, x0, y0, RES, c[0], c[1], 0.0, v[0], v[1], w, 0.0, 0.0, path, cum, 0, 1, 5.0, 0.0, prm
+            f, x0, y0, RES, c[0], c[1], 0.0, v[0], v[1], w, 0.0, 0.0, path, cum, 0, 1, 0, 5.0, 0.0, prm
         )
         v = np.array([vx, vy])
         c = c + v * prm[D.PERIOD]
@@ -237,6 +238,7 @@ def _drive_to_goal_in_consensus(prm: np.ndarray, decisions: int) -> np.ndarray:
             cum,
             0,
             1,
+            0,
             0.0,
             0.0,
             prm,
@@ -261,7 +263,7 @@ def test_agreement_is_no_inertia_within_one_window_step(weight: float) -> None:
     free = np.full((8, 8), D.FREE_CLEARANCE)
     path = np.array([[-8.0, 0.0], [0.0, 0.0]])
     cum = np.array([0.0, 8.0])
-    args = (free, -50.0, -50.0, 20.0, 0.1, 1.9, 0.0, 0.69, 0.0, 0.0, 0.69, 0.0, path, cum, 0, 1, 0.0, 0.0)
+    args = (free, -50.0, -50.0, 20.0, 0.1, 1.9, 0.0, 0.69, 0.0, 0.0, 0.69, 0.0, path, cum, 0, 1, 0, 0.0, 0.0)
     with_agreement = D.choose(*args, prm)
     prm0 = prm.copy()
     prm0[D.W_AGREEMENT] = 0.0
@@ -277,3 +279,46 @@ def test_agreement_is_no_inertia_within_one_window_step(weight: float) -> None:
     dist = np.hypot(*traj.T)
     assert dist.min() < 0.1
     assert dist[-50:].max() < 0.2
+
+
+def test_locate_batch_does_not_pass_a_corner_before_reaching_it() -> None:
+    """The heading target and the goal term's window stop at the next waypoint (a stop) until the
+    centroid estimate is within the pass radius of it; then they move on to the next leg."""
+    from omniform.control.dwa_path import locate_batch, pad_paths, pad_stops, stop_lengths
+
+    square = np.array([[0.0, 0.0], [2.0, 0.0], [2.0, 2.0], [0.0, 2.0], [0.0, 0.0]])
+    paths, cums, counts = pad_paths([square])
+    stops, n_stops = pad_stops([stop_lengths(square, square[1:])])
+    assert list(stops[0, : n_stops[0]]) == [2.0, 4.0, 6.0]
+    s = np.array([1.0])
+    window = np.zeros((1, 3), dtype=np.int64)
+    targets = np.zeros((1, 2))
+
+    def locate(x: float, y: float) -> None:
+        locate_batch(
+            paths, cums, counts, np.zeros(1, dtype=np.int64), np.array([[x, y]]), np.ones(1, dtype=bool),
+            2.0, 1.5, 1.4, stops, n_stops, 0.1, s, window, targets,
+        )
+
+    # inside the square, nearer the second leg than the corner: the nearest-point progress would
+    # be 2.5 m (on the second leg), but the corner (2, 0) was not reached
+    locate(1.8, 0.5)
+    assert s[0] == 2.0
+    assert tuple(targets[0]) == (2.0, 0.0)
+    assert tuple(window[0]) == (0, 1, 1)  # only the first leg, ending at a stop
+    # at the corner: passed; the target is 1.5 m up the second leg, and the window (rollout reach
+    # 1.4 m + 0.5 m) ends on the second leg, short of the next stop (2, 2)
+    locate(1.95, 0.0)
+    assert 2.0 < s[0] < 2.0 + 1e-5
+    assert targets[0] == pytest.approx([2.0, 1.5])
+    assert tuple(window[0]) == (0, 2, 0)
+    # 1.5 m up the second leg the window reaches the stop (2, 2) and not the third leg
+    locate(2.0, 1.5)
+    assert s[0] == pytest.approx(3.5)
+    assert tuple(targets[0]) == (2.0, 2.0)
+    assert tuple(window[0]) == (1, 2, 1)
+    # on the last leg the window ends at the path's end
+    s[0] = 6.0 + 1e-6
+    locate(0.0, 1.0)
+    assert s[0] == pytest.approx(7.0)
+    assert tuple(window[0]) == (3, 4, 2)

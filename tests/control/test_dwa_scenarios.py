@@ -95,3 +95,25 @@ def test_concave_worlds_need_planning(name: str, controller: str) -> None:
             assert e.failure == expect, (planning, e.failure, e.failure_position)
             if expect == "stalled":
                 assert e.failure_position is not None and e.end_time < float(s.sim.t_max)
+
+
+def test_dwa_drives_every_corner_of_exp1() -> None:
+    """exp1-square without the planner: the centroid must drive round the 2 m square, not cut across
+    it. Before the waypoints were stops of the DWA reference (control/dwa_path.py), a heading target
+    1.5 m ahead and the goal term's cost-to-go pulled it across every corner: in seeds 2–5 it came no
+    closer than 0.4–1.2 m to two or three of the corners, 0.62–0.92 m off the square's sides, and
+    was back at the start after 14–17 s, yet every episode counted as a success.
+
+    Bound: 0.25 m from the polyline, the scorer's waypoint radius (max(2·tolerance, 0.25 m)); the
+    fixed DWA measures 0.12–0.23 m (seeds 0–19), the largest at the corners, where it turns from
+    the speed it braked to (measured in docs/experiments.md). It cannot be back sooner than the
+    path length over its speed limit."""
+    s = load_scenario("exp1-square", ["controller.type=dwa"])
+    assert not s.planning.enabled
+    v_max = float(s.actuator.max_speed)
+    for e in run_batch(s, episodes=4, seed=2, log_episodes=()).results:
+        assert e.success, (e.failure, e.failure_position)
+        assert e.waypoints_missed == 0
+        assert e.max_path_deviation is not None and e.max_path_deviation < 0.25
+        # start centroid (within a few cm of (0, 0)) → (0,0) → (2,0) → (2,2) → (0,2) → (0,0): ≥ 8 m
+        assert e.time_to_goal is not None and e.time_to_goal >= 8.0 / v_max

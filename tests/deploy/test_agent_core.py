@@ -249,8 +249,9 @@ def test_dwa_agents_reach_the_goal_on_their_own_observations() -> None:
     assert sim.success and r["success"], r
     assert r["collided_robots"] == [] and r["min_obstacle_clearance"] > 0.1
     assert r["formation_rmse"] < 0.02 and r["final_formation_error"] <= s.success.formation_tolerance
-    # DWA drives at its own speed, not the reference's: both reach the goal 8 m away in 25-35 s
-    assert 25.0 < r["time_to_goal"] < 35.0 and 25.0 < sim.time_to_goal < 35.0
+    # DWA drives at its own speed, not the reference's: both reach the goal 8 m away in 20-35 s
+    # (23.6 s and 24.0 s with the DWA changes for waypoint goals, docs/controller.md; 32 s before)
+    assert 20.0 < r["time_to_goal"] < 35.0 and 20.0 < sim.time_to_goal < 35.0
     st = agents[0].status(core.t)
     assert st["controller"] == "dwa" and st["v_dwa"] is not None and st["warnings"] == []
     assert all(a.agent.decisions > 100 for a in agents)  # a DWA decision every controller.dwa.period

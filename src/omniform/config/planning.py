@@ -33,7 +33,8 @@ class DWAWeightsConfig(BaseModel):
         default=0.6,
         ge=0,
         description="c_kappa: angle between the rollout's final direction of travel and the direction "
-        "to the target, / pi; default 0.6.",
+        "to the target, / pi (toward a waypoint or the goal within reach: the direction driven now and "
+        "the target seen from the centroid); default 0.6.",
     )
     clearance: Num = Field(
         default=0.4,
@@ -45,13 +46,14 @@ class DWAWeightsConfig(BaseModel):
         default=0.5,
         ge=0,
         description="c_lambda: |speed - target speed| / max_speed, target = min(max_speed, "
-        "sqrt(2 a d_goal)) so the formation brakes into the goal; default 0.5.",
+        "sqrt(2 a d_goal)) so the formation brakes into the goal (into a waypoint sqrt(a d / 2)); "
+        "default 0.5.",
     )
     oscillation: Num = Field(
         default=0.2,
         ge=0,
         description="Direction reversal against the previous command, (1 - cos angle) / 2, plus a "
-        "sign flip of omega; default 0.2.",
+        "sign flip of omega, plus 0.5 |omega| / max_omega; default 0.2.",
     )
     obstacle: Num = Field(
         default=0.5,
@@ -81,7 +83,8 @@ class DWAWeightsConfig(BaseModel):
         default=1.0,
         ge=0,
         description="Change of the cost-to-go along the reference path (remaining path from the nearest "
-        "path point plus the distance to it) over the rollout, / rollout reach; default 1.",
+        "path point plus the distance to it) over the rollout, / rollout reach; the path is cut at the "
+        "next waypoint not yet reached; default 1.",
     )
     agreement: Num = Field(
         default=3.0,
@@ -182,7 +185,7 @@ class DWAConfig(BaseModel):
         default=1.5,
         gt=0,
         description="Distance along the planned path from the centroid's nearest path point to the "
-        "heading target (m); default 1.5.",
+        "heading target (m), never beyond the next waypoint not yet reached; default 1.5.",
     )
     path_scale: Num = Field(
         default=0.5, gt=0, description="Path distance at which the path terms reach 1 (m); default 0.5."

@@ -187,6 +187,7 @@ def evaluate(
     cum: np.ndarray,
     k0: int,
     k1: int,
+    end: int,
     tx: float,
     ty: float,
     prm: np.ndarray,
@@ -203,6 +204,10 @@ def evaluate(
         mx, my: mean of the graph neighbours' broadcast DWA velocities (world frame), for the
             agreement term.
         path, cum, k0, k1: reference polyline, its arc lengths and the segment window to consider.
+        end: where the window ends (``control.dwa_path.locate_batch``): 1 at a stop (a waypoint) at
+            vertex k1, whose progress a rollout makes at its closest approach to it, not only at its
+            end; 2 at the path's end; 0 short of both. With 1 or 2 the heading term scores the
+            direction driven now toward the target seen from the centroid.
         tx, ty: heading target (a point ahead on the path, or the goal).
         prm: DWA parameter vector.
         cost: (S,) output, inf for inadmissible samples.
@@ -217,13 +222,27 @@ def evaluate(
     fp = prm[FOOTPRINT]
     reach = max(v_max * h * dt, 1e-9)
     has_path = prm[HAS_PATH] > 0.5
+    at_stop = end == 1
+    from_here = end != 0
     inv_res = 1.0 / fres
     nr = field.shape[0]
     nc = field.shape[1]
     clear0 = field_clearance(field, fx0, fy0, fres, cx, cy) - fp
     thr = min(0.0, clear0)
     _, g0 = path_query(cx, cy, path, cum, k0, k1)
-    v_target = min(v_max, math.sqrt(2.0 * a_max * max(g0, 0.0)))
+    # brake into the end of the window: the goal, or the next stop (waypoint) when the window ends
+    # there (control.dwa_path). A window that ends short of both is at least the rollout reach
+    # v_max·H·dt + 0.5 m long, more than the braking distance v_max²/(2 a_max) while v_max ≤
+    # 2 a_max H dt (4 m/s with the defaults), so there it asks for full speed as before.
+    g_end_window = g0 - (cum[cum.shape[0] - 1] - cum[k1])
+    # into a stop at a quarter of the deceleration, √(2 (a_max/4) g): the window changes the
+    # velocity by a_max·T a decision and the target is a soft cost, so braking planned at a_max
+    # (and at a_max/2) arrived too fast to turn (exp1: up to 0.43 m and 0.27 m off the square)
+    v_target = min(v_max, math.sqrt((0.5 if at_stop else 2.0) * a_max * max(g_end_window, 0.0)))
+    # a window ending at a stop: the stop point and the cost-to-go from it
+    stop_x = path[k1, 0]
+    stop_y = path[k1, 1]
+    g_stop = cum[cum.shape[0] - 1] - cum[k1]
     sp0 = math.sqrt(vx0 * vx0 + vy0 * vy0)
     for s in range(samples.shape[0]):
         bx = samples[s, 0]
@@ -239,11 +258,17 @@ def evaluate(
         sr = math.sin(w * dt)
         dxs = (cm * bx - sm * by) * dt
         dys = (sm * bx + cm * by) * dt
+        # the direction the centroid moves in until the next decision (the first rollout step)
+        hx = cm * bx - sm * by
+        hy = sm * bx + cm * by
         min_clear = np.inf
         hit = -1
+        near2 = np.inf
         for k in range(1, h + 1):
             x += dxs
             y += dys
+            if at_stop:
+                near2 = min(near2, (x - stop_x) * (x - stop_x) + (y - stop_y) * (y - stop_y))
             col = math.floor((x - fx0) * inv_res)
             row = math.floor((y - fy0) * inv_res)
             cl = FREE_CLEARANCE
@@ -287,12 +312,25 @@ def evaluate(
             uy = ey / speed
             fx = x + prm[FORWARD] * ux
             fy = y + prm[FORWARD] * uy
+            # the final direction of travel toward the target seen from the rollout's end (a curved
+            # rollout around an obstacle that ends facing the target scores well); when the window
+            # ends at a stop or the goal, the direction driven now toward the target seen from
+            # here: from the end, a rollout through a corner was scored as facing back to it (the
+            # centroid crept up to every corner at about distance / horizon), and near the goal the
+            # free ω let the turning rollouts' final direction aim the centroid sideways
+            dx_ = ux
+            dy_ = uy
             gx = tx - x
             gy = ty - y
+            if from_here:
+                dx_ = hx / speed
+                dy_ = hy / speed
+                gx = tx - cx
+                gy = ty - cy
             gn = math.sqrt(gx * gx + gy * gy)
             heading = 0.0
             if gn > 1e-9:
-                heading = math.acos(min(1.0, max(-1.0, (ux * gx + uy * gy) / gn))) / math.pi
+                heading = math.acos(min(1.0, max(-1.0, (dx_ * gx + dy_ * gy) / gn))) / math.pi
         clear_term = 1.0 - min(max(min_clear, 0.0), prm[CLEAR_MAX]) / prm[CLEAR_MAX]
         vel_term = abs(speed - v_target) / v_max
         c = prm[W_SIGMA] * (
@@ -308,12 +346,20 @@ def evaluate(
             osc = 0.5 * (1.0 - (wx * vx0 + wy * vy0) / (speed * sp0))
         if w * w0 < 0.0:
             osc += 0.25
+        # and turning at all: ω turns only the virtual heading, so with no cost it wandered to its
+        # limit and curved every rollout (the heading term then aimed the centroid sideways)
+        osc += 0.5 * abs(w) / max(prm[W_MAX], 1e-9)
         c += prm[W_OSCILLATION] * osc + prm[W_OBSTACLE] * worst
         c += prm[W_GOAL_FRONT] * math.sqrt((tx - fx) ** 2 + (ty - fy) ** 2) / reach
         d_end, g_end = path_query(x, y, path, cum, k0, k1)
         if has_path:
             d_front, _ = path_query(fx, fy, path, cum, k0, k1)
             c += prm[W_ALIGNMENT] * d_front / prm[PATH_SCALE] + prm[W_PATH] * d_end / prm[PATH_SCALE]
+        if at_stop:
+            # the progress of the rollout's closest approach to the stop: with only its end point
+            # counted, the best rollout ended at the stop after the whole horizon, so the centroid
+            # crept up to every corner (speed ≈ distance / horizon)
+            g_end = min(g_end, math.sqrt(near2) + g_stop)
         c += prm[W_GOAL] * (g_end - g0) / reach
         # only once the neighbours move: at rest a pull toward their velocity holds everyone still
         if prm[W_AGREEMENT] > 0.0 and mx * mx + my * my > 0.0025:
@@ -346,6 +392,7 @@ def choose(
     cum: np.ndarray,
     k0: int,
     k1: int,
+    end: int,
     tx: float,
     ty: float,
     prm: np.ndarray,
@@ -377,6 +424,7 @@ def choose(
         cum,
         k0,
         k1,
+        end,
         tx,
         ty,
         prm,
@@ -429,7 +477,8 @@ def choose_batch(
         agree: (R, 2) mean of each robot's neighbours' broadcast DWA velocities.
         paths: (E, P, 2) reference polylines (padded), cums: (E, P) their arc lengths (padding
             repeats the last value); episode: (R,) int, which path robot r follows.
-        window: (R, 2) int segment window [k0, k1) of its path per robot.
+        window: (R, 3) int segment window [k0, k1) of its path per robot, and where it ends (1 at a
+            stop, 2 at the path's end, 0 short of both; ``control.dwa_path.locate_batch``).
         targets: (R, 2) heading targets.
         active: (R,) bool, robots that decide now (the others keep their outputs).
         out_v: (R, 2), out_w: (R,), out_ok: (R,) outputs.
@@ -454,6 +503,7 @@ def choose_batch(
             cums[episode[r]],
             window[r, 0],
             window[r, 1],
+            window[r, 2],
             targets[r, 0],
             targets[r, 1],
             prm,

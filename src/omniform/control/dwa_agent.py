@@ -69,7 +69,7 @@ from omniform.control.dwa_controller import (
     robot_push,
 )
 from omniform.control.dwa_costmap import build_observation_fields, costmap_cells
-from omniform.control.dwa_path import locate_batch, pad_paths
+from omniform.control.dwa_path import locate_batch, pad_paths, pad_stops, stop_lengths
 from omniform.control.params import build_params
 from omniform.control.reference import cumulative_length
 from omniform.formation.graph import neighbour_table
@@ -166,8 +166,9 @@ class DWAAgent:
         self._paths = np.zeros((1, 1, 2))
         self._cums = np.zeros((1, 1))
         self._counts = np.ones(1, dtype=np.int64)
+        self._stops, self._n_stops = pad_stops([np.zeros(0)])
         self._s_path = np.zeros(1)
-        self._window = np.zeros((1, 2), dtype=np.int64)
+        self._window = np.zeros((1, 3), dtype=np.int64)
         self._targets = np.zeros((1, 2))
         self._t = 0.0
         self._since = 0.0
@@ -281,10 +282,13 @@ class DWAAgent:
         points, reachable = initial_reference(s, self._planner, start, None)
         self.unreachable = not reachable
         self.replans = 1 if self.planning else 0
-        self._set_path(points)
+        self._set_path(points, self._goal_path)
 
-    def _set_path(self, points: np.ndarray) -> None:
-        self._paths, self._cums, self._counts = pad_paths([np.asarray(points, dtype=np.float64)])
+    def _set_path(self, points: np.ndarray, goals: np.ndarray) -> None:
+        """The new reference ``points`` (P, 2), planned through ``goals`` (W, 2) (its stops)."""
+        p = np.asarray(points, dtype=np.float64)
+        self._paths, self._cums, self._counts = pad_paths([p])
+        self._stops, self._n_stops = pad_stops([stop_lengths(p, goals)])
         self._s_path[:] = 0.0
 
     def _replan(self, pos: np.ndarray, away: np.ndarray) -> None:
@@ -298,13 +302,14 @@ class DWAAgent:
         if not pl.needs_replan():
             return
         start = self.centroid.copy()
-        path = pl.plan(start, remaining_goals(self.scenario, self._goal_cum, self.ref_s))
+        goals = remaining_goals(self.scenario, self._goal_cum, self.ref_s)
+        path = pl.plan(start, goals)
         self.replans += 1
         if path is None:
             warn_unreachable(self.scenario, start)
             self.unreachable = True
             return
-        self._set_path(path.points)
+        self._set_path(path.points, goals)
 
     def _decide(
         self, pos: np.ndarray, away: np.ndarray, cen: np.ndarray, v_nbr: np.ndarray, valid: np.ndarray
@@ -343,6 +348,9 @@ class DWAAgent:
             2.0,
             float(self.cfg.lookahead),
             self._reach,
+            self._stops,
+            self._n_stops,
+            float(self.scenario.goal.tolerance),
             self._s_path,
             self._window,
             self._targets,

@@ -25,7 +25,8 @@ from omniform.config import Scenario
 from omniform.control import dwa as D  # noqa: N812
 from omniform.control import params as P  # noqa: N812
 from omniform.control.dwa_costmap import build_observation_fields, costmap_cells
-from omniform.control.dwa_path import locate_batch, pad_paths, progress
+from omniform.control.dwa_path import locate_batch, pad_paths, pad_stops, pass_stops, progress, stop_lengths
+from omniform.control.params import waypoint_radius
 from omniform.control.reactive import avoidance_input, formation_term, group_scale
 from omniform.planning.planner import PlannedPath
 from omniform.planning.scenario import (
@@ -240,11 +241,20 @@ def goal_progress(
     ref_path: np.ndarray, ref_cum: np.ndarray, x: float, y: float, s_prev: float, tol: float
 ) -> float:
     """A robot's new progress along the scenario's goal polyline (``ref_path`` (W, 2), ``ref_cum``
-    (W,)) from its centroid estimate (x, y): the nearest point at most 1 m ahead of ``s_prev``; on
-    the last leg and within the goal tolerance ``tol`` the polyline counts as done."""
+    (W,)) from its centroid estimate (x, y): the nearest point at most 1 m ahead of ``s_prev``, but
+    not past a waypoint the estimate has not come within the scorer's waypoint radius of
+    (``control.params.waypoint_radius(tol)``, ``dwa_path.pass_stops``: a nearest point on the next
+    leg is no proof that the corner was driven); on the last leg and within the goal tolerance
+    ``tol`` the polyline counts as done.
+
+    The DWA's own reference passes a waypoint only within ``tol`` (``DWAController.stop_radius``),
+    so this progress, which the scorer and the ROS bridge read, is not held back by an estimate
+    error of a few centimetres at a corner the centroid did drive."""
     total = float(ref_cum[-1])
     end = ref_path[-1]
-    s = progress(ref_path, ref_cum, len(ref_cum), x, y, s_prev, 1.0)
+    n = len(ref_cum)
+    s = progress(ref_path, ref_cum, n, x, y, s_prev, 1.0)
+    s, _ = pass_stops(ref_path, ref_cum, n, ref_cum[:-1], n - 1, x, y, s_prev, s, waypoint_radius(tol))
     if s >= total - 2.0 * tol and (x - end[0]) ** 2 + (y - end[1]) ** 2 <= tol * tol:
         s = total
     return float(s)
@@ -372,7 +382,7 @@ class DWAController:
         self.ok = np.ones(b * n, dtype=np.bool_)
         self.no_admissible = np.zeros(b, dtype=np.int64)
         self.s_path = np.zeros(b * n)
-        self.window = np.zeros((b * n, 2), dtype=np.int64)
+        self.window = np.zeros((b * n, 3), dtype=np.int64)
         self.targets = np.zeros((b * n, 2))
         self.centroids = np.zeros((b, n, 2))
         self.agree = np.zeros((b, n, 2))
@@ -414,6 +424,9 @@ class DWAController:
         else:
             paths = [initial_reference(s, None, starts[e])[0] for e in range(b)]
         self.paths, self.cums, self.counts = pad_paths(paths)
+        # the goal's intermediate waypoints along each path, which the centroid must reach in turn
+        self.stop_radius = float(s.goal.tolerance)
+        self.stops, self.n_stops = pad_stops([stop_lengths(p, goal_points(s)) for p in paths])
         self.prm = dwa_params(s, self.planning)
         self.max_speed = float(s.actuator.max_speed)
         self.ur = np.zeros((b, n, 2))
@@ -435,13 +448,14 @@ class DWAController:
             if not pl.needs_replan():
                 continue
             start = self.centroids[e].mean(axis=0)
-            path: PlannedPath | None = pl.plan(start, self._remaining_goals(int(e)))
+            goals = self._remaining_goals(int(e))
+            path: PlannedPath | None = pl.plan(start, goals)
             self.replans[e] += 1
             if path is None:
                 warn_unreachable(self.scenario, start, int(e))
                 self.abort[e] = ST_UNREACHABLE
                 continue
-            self._set_path(int(e), path.points)
+            self._set_path(int(e), path.points, goals)
             changed = True
         if changed:
             self.s_path[:] = np.where(np.isin(self.episode, np.nonzero(active)[0]), 0.0, self.s_path)
@@ -450,7 +464,8 @@ class DWAController:
         """Goal points not yet passed by episode e's slowest robot (along the scenario's polyline)."""
         return remaining_goals(self.scenario, self.compiled.ref_cum, float(self.ref_s[e].min()))
 
-    def _set_path(self, e: int, points: np.ndarray) -> None:
+    def _set_path(self, e: int, points: np.ndarray, goals: np.ndarray) -> None:
+        """Episode e's new reference ``points`` (P, 2), planned through ``goals`` (W, 2)."""
         p = np.asarray(points, dtype=np.float64)
         width = self.paths.shape[1]
         if len(p) > width:
@@ -463,6 +478,13 @@ class DWAController:
         self.cums[e, : len(p)] = cum
         self.cums[e, len(p) :] = cum[-1]
         self.counts[e] = len(p)
+        st = stop_lengths(p, goals)
+        if len(st) > self.stops.shape[1]:
+            grow = len(st) - self.stops.shape[1]
+            self.stops = np.concatenate([self.stops, np.full((self.b, grow), np.inf)], axis=1)
+        self.stops[e] = np.inf
+        self.stops[e, : len(st)] = st
+        self.n_stops[e] = len(st)
         self.s_path[self.episode == e] = 0.0
 
     def command(
@@ -516,6 +538,9 @@ class DWAController:
                 2.0,
                 float(self.cfg.lookahead),
                 self.reach,
+                self.stops,
+                self.n_stops,
+                self.stop_radius,
                 self.s_path,
                 self.window,
                 self.targets,

@@ -51,8 +51,9 @@ from omniform.config import ControllerConfig, Scenario
     STALL_PROGRESS,
     REF_SPEED,
     LOOKAHEAD,
+    WAYPOINT_RADIUS,
     N_PARAMS,
-) = range(38)
+) = range(39)
 
 CENTROID_SOURCES = {"coordinator": 0, "local": 1, "consensus": 2}
 
@@ -161,7 +162,19 @@ def build_params(scenario: Scenario) -> np.ndarray:
     p[STALL_PROGRESS] = s.success.stall_progress
     p[REF_SPEED] = s.goal.speed
     p[LOOKAHEAD] = 1.0
+    p[WAYPOINT_RADIUS] = waypoint_radius(float(s.goal.tolerance))
     return p
+
+
+def waypoint_radius(tolerance: float) -> float:
+    """How close (m) the centroid must come to an intermediate waypoint for it to count as passed
+    in the run summary (``waypoints_missed``, failure ``waypoint``): max(2·goal.tolerance, 0.25 m).
+
+    Twice the goal tolerance, because a formation may round a corner instead of stopping on it;
+    at least 0.25 m so that a tight goal tolerance does not demand more than the DWA's decision
+    period and braking allow at a corner.
+    """
+    return max(2.0 * float(tolerance), 0.25)
 
 
 def formation_gain(c_f: float, period: float, degree: float, kappa: float) -> float:

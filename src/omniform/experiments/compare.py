@@ -100,6 +100,23 @@ class ApproachResult:
         return float(min(vals)) if vals else None
 
     @property
+    def max_path_deviation(self) -> float | None:
+        """Largest distance of the centroid from the goal polyline over all episodes (m); None for a
+        point goal."""
+        if self.batch is None:
+            return None
+        vals = [r.max_path_deviation for r in self.batch.results if r.max_path_deviation is not None]
+        return float(max(vals)) if vals else None
+
+    @property
+    def waypoints_missed(self) -> int | None:
+        """Intermediate waypoints missed, summed over the episodes; None for a point goal."""
+        if self.batch is None:
+            return None
+        vals = [r.waypoints_missed for r in self.batch.results if r.waypoints_missed is not None]
+        return int(sum(vals)) if vals else None
+
+    @property
     def ms_per_robot_step(self) -> float | None:
         """Wall time per simulated robot-step in ms (batch wall time / Σ_b steps_b / N).
 
@@ -263,11 +280,13 @@ def markdown_report(comparisons: Sequence[ScenarioComparison], episodes: int, se
         f"Episodes per approach and scenario: {episodes}, seeds {seed}..{seed + episodes - 1} (the same for "
         "both approaches). Success with Wilson 95 % interval; time to goal is the median over successful "
         "episodes; formation RMSE the median over episodes; min clearance the smallest over all episodes; "
-        "compute is wall time per simulated robot-step (batched).",
+        "path deviation the largest distance of the centroid from the goal polyline over all episodes, "
+        "waypoints missed the intermediate waypoints never reached, summed over episodes (– for a point "
+        "goal); compute is wall time per simulated robot-step (batched).",
         "",
         "| scenario | approach | success | time to goal | formation RMSE | min clearance "
-        "| compute / robot-step | failures |",
-        "| --- | --- | --- | --- | --- | --- | --- | --- |",
+        "| path deviation | waypoints missed | compute / robot-step | failures |",
+        "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |",
     ]
     for comp in comparisons:
         for ap, r in comp.results.items():
@@ -275,6 +294,7 @@ def markdown_report(comparisons: Sequence[ScenarioComparison], episodes: int, se
             lines.append(
                 f"| {comp.name} | {ap}{mark} | {_success_cell(r)} | {_fmt(r.time_to_goal, '.1f', ' s')} "
                 f"| {_fmt(r.formation_rmse, '.4f', ' m')} | {_fmt(r.min_clearance, '.3f', ' m')} "
+                f"| {_fmt(r.max_path_deviation, '.3f', ' m')} | {_fmt(r.waypoints_missed, 'd')} "
                 f"| {_fmt_us(r.ms_per_robot_step)} | {_failure_cell(r)} |"
             )
     lines += ["", "Verdicts:", ""]
@@ -334,6 +354,8 @@ def summary_json(comparisons: Sequence[ScenarioComparison], episodes: int, seed:
                 "time_to_goal_median": r.time_to_goal,
                 "formation_rmse_median": r.formation_rmse,
                 "min_clearance": r.min_clearance,
+                "max_path_deviation": r.max_path_deviation,
+                "waypoints_missed": r.waypoints_missed,
                 "ms_per_robot_step": r.ms_per_robot_step,
                 "failures": dict(r.failures),
                 "distance_rmse_sd_to_robot0": r.distance_table(),

@@ -24,6 +24,8 @@ RESULT_KEYS = (
     "final_formation_error",
     "distance_rmse_to_robot0",
     "path_length",
+    "max_path_deviation",
+    "waypoints_missed",
 )
 
 

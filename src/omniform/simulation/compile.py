@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -11,6 +11,7 @@ from omniform.config import Scenario
 from omniform.control.params import build_params
 from omniform.control.reference import cumulative_length
 from omniform.formation.graph import neighbour_table
+from omniform.simulation.scoring import goal_waypoints
 from omniform.world.world import World
 
 
@@ -31,6 +32,8 @@ class Compiled:
     params: np.ndarray
     n_steps: int
     log_every: int
+    #: (W, 2) the goal's waypoints the scorer checks, (0, 2) for a point goal
+    goal_path: np.ndarray = field(default_factory=lambda: np.zeros((0, 2)))
 
 
 def reference_path(scenario: Scenario, start_centroid: np.ndarray, world: World | None = None) -> np.ndarray:
@@ -79,4 +82,5 @@ def compile_scenario(scenario: Scenario) -> Compiled:
         params=build_params(s),
         n_steps=n_steps,
         log_every=int(s.sim.log_every),
+        goal_path=goal_waypoints(s.goal.waypoints),
     )

@@ -61,6 +61,11 @@ class EpisodeResult:
     failure_position: list[float] | None
     start_redraws: int
     extras: dict[str, Any] = field(default_factory=dict)
+    #: goals with waypoints: the largest distance (m) of the centroid from the goal polyline (start
+    #: centroid → waypoints) over the run, and the intermediate waypoints it never came within
+    #: ``control.params.waypoint_radius`` of; None for a point goal
+    max_path_deviation: float | None = None
+    waypoints_missed: int | None = None
 
     @property
     def failure_time(self) -> float | None:
@@ -92,6 +97,8 @@ def _episode_result(
     redraws: int,
     has_obstacles: bool,
     extras: dict[str, Any] | None = None,
+    n_waypoints: int = 0,
+    waypoint_radius: float = 0.0,
 ) -> EpisodeResult:
     status = int(m[S.M_STATUS])
     samples = max(m[S.M_SAMPLES], 1.0)
@@ -117,6 +124,8 @@ def _episode_result(
         failure_position=None if success else [float(m[S.M_EVENT_X]), float(m[S.M_EVENT_Y])],
         start_redraws=redraws,
         extras=dict(extras or {}),
+        max_path_deviation=float(math.sqrt(m[S.M_PATH_DEV_SQ])) if n_waypoints else None,
+        waypoints_missed=S.waypoints_missed(m, n_waypoints, waypoint_radius) if n_waypoints else None,
     )
 
 
@@ -129,6 +138,12 @@ def _unreachable_result(
     sep = min(pairs, default=float("inf"))
     ef = float(formation_error(start[None], c.desired, s.formation.edge_array())[0])
     d0 = np.hypot(*(start[1:] - start[0]).T) - np.hypot(*(c.desired[1:] - c.desired[0]).T)
+    wp = c.goal_path
+    missed = None
+    if len(wp):
+        # it never left its start: every intermediate waypoint farther than the radius is missed
+        far = np.hypot(*(wp[:-1] - start.mean(axis=0)).T) > float(c.params[P.WAYPOINT_RADIUS])
+        missed = int(np.sum(far))
     return EpisodeResult(
         episode=b,
         seed=seed,
@@ -146,6 +161,8 @@ def _unreachable_result(
         end_time=0.0,
         failure_position=[float(x) for x in start.mean(axis=0)],
         start_redraws=redraws,
+        max_path_deviation=0.0 if len(wp) else None,
+        waypoints_missed=missed,
     )
 
 
@@ -177,7 +194,7 @@ def _run_kernel(
     slot = -np.ones(b_total, dtype=np.int64)
     for k, e in enumerate(logged):
         slot[e] = k
-    metrics = np.zeros((b_total, S.N_SCORE))
+    metrics = np.zeros((b_total, S.score_size(len(c.goal_path))))
     path_len = np.zeros((b_total, n))
     dist_err = np.zeros((b_total, n, 2))
     w = c.world
@@ -199,6 +216,7 @@ def _run_kernel(
                 c.offsets,
                 c.ref_path,
                 c.ref_cum,
+                c.goal_path,
                 c.params,
                 c.n_steps,
                 c.log_every,
@@ -295,7 +313,8 @@ def run_batch(
     wall = time.perf_counter() - t0
     results = [
         _episode_result(
-            b, seeds[b], metrics[b], path_len[b], dist_err[b], int(redraws[b]), w.n_obstacles > 0, extras[b]
+            b, seeds[b], metrics[b], path_len[b], dist_err[b], int(redraws[b]), w.n_obstacles > 0, extras[b],
+            len(c.goal_path), float(c.params[P.WAYPOINT_RADIUS]),
         )
         for b in range(b_total)
     ]

@@ -49,6 +49,7 @@ def simulate_episode(
     offsets: np.ndarray,
     ref_path: np.ndarray,
     ref_cum: np.ndarray,
+    goal_path: np.ndarray,
     prm: np.ndarray,
     n_steps: int,
     log_every: int,
@@ -70,8 +71,9 @@ def simulate_episode(
         kinds, circles, segs, seg_range: the world (see ``world.world.World``).
         offsets: (n_steps + 1, K, 2) obstacle displacement at each step.
         ref_path, ref_cum: (W, 2) centroid reference path and its cumulative arc lengths.
+        goal_path: (W', 2) the goal's waypoints for the scorer, (0, 2) for a point goal.
         prm: parameter vector (``control.params``).
-        sc: (N_SCORE,) output (``simulation.scoring``); path_len: (N,) output; dist_err: (N, 2)
+        sc: (score_size(W'),) output (``simulation.scoring``); path_len: (N,) output; dist_err: (N, 2)
             output sums of the |‖p_j − p_0‖ − ‖p*_j − p*_0‖| error and its square (row 0 unused).
         log: (T, N, 6), log_zeta: (T, N, 2), log_ref: (T, 2) outputs when ``logging``.
     """
@@ -133,7 +135,7 @@ def simulate_episode(
             ref_min = min(ref_min, ref_s[i])
         if not score_step(
             step, p, p_old, cp, pair, kinds, segs, seg_range, offsets[step], nbr, nbr_cnt, desired_rel,
-            dstar0, n_edges, ref_min, ref_path, ref_cum, prm, sc, dist_err,
+            dstar0, n_edges, ref_min, ref_path, ref_cum, goal_path, prm, sc, dist_err,
         ):
             break
         if step == n_steps:
@@ -249,6 +251,7 @@ def simulate_batch(
     offsets: np.ndarray,
     ref_path: np.ndarray,
     ref_cum: np.ndarray,
+    goal_path: np.ndarray,
     prm: np.ndarray,
     n_steps: int,
     log_every: int,
@@ -260,7 +263,8 @@ def simulate_batch(
     log_zeta: np.ndarray,
     log_ref: np.ndarray,
 ) -> None:
-    """All episodes of a batch; p0 is (B, N, 2), outputs (B, ...) with sc (B, N_SCORE), logs (L, T, ...).
+    """All episodes of a batch; p0 is (B, N, 2), outputs (B, ...) with sc (B, score_size(W')), logs
+    (L, T, ...).
 
     ``log_slot[b]`` is the log row of episode b, or −1 for an unlogged episode.
     """
@@ -281,6 +285,7 @@ def simulate_batch(
             offsets,
             ref_path,
             ref_cum,
+            goal_path,
             prm,
             n_steps,
             log_every,

@@ -3,9 +3,16 @@
 Every engine scores with these functions (the fused kernel inlines them, the stepped engine calls
 the batched form), so outcomes are comparable whatever the sensing, controller or plant.
 
-An episode's running metrics live in one float vector ``sc`` of length ``N_SCORE``: the first
-``N_METRICS`` entries are the reported metrics, the rest is bookkeeping (settle and stall clocks).
-Outcome codes in ``sc[M_STATUS]``: see ``STATUS_NAMES``.
+An episode's running metrics live in one float vector ``sc`` of length ``score_size(W)``: the
+first ``N_METRICS`` entries are the reported metrics, then bookkeeping (settle and stall clocks,
+the start centroid) up to ``N_SCORE``, then for a goal with W waypoints the least squared distance
+of the centroid to each waypoint so far. Outcome codes in ``sc[M_STATUS]``: see ``STATUS_NAMES``.
+
+Waypoints (goal ``waypoints``; the arrays are empty for a point goal): ``M_PATH_DEV_SQ`` is the
+largest squared distance of the centroid from the goal polyline (start centroid → waypoints in
+order) over the run, and an episode that settles at the final goal with an intermediate waypoint
+the centroid never came within ``P.WAYPOINT_RADIUS`` of ends as ``waypoint`` instead of success:
+the experiment asked for the whole path, not only its end.
 """
 
 from __future__ import annotations
@@ -19,8 +26,17 @@ from omniform.control import params as P  # noqa: N812
 from omniform.control.reference import path_point
 from omniform.world.geometry import KIND_SEGMENT, closest_on_obstacle, segments_cross
 
-ST_RUNNING, ST_SUCCESS, ST_COLLISION, ST_TIMEOUT, ST_STALLED, ST_FORMATION, ST_UNREACHABLE = range(7)
-STATUS_NAMES = (None, None, "collision", "timeout", "stalled", "formation", "unreachable")
+(
+    ST_RUNNING,
+    ST_SUCCESS,
+    ST_COLLISION,
+    ST_TIMEOUT,
+    ST_STALLED,
+    ST_FORMATION,
+    ST_UNREACHABLE,
+    ST_WAYPOINT,
+) = range(8)
+STATUS_NAMES = (None, None, "collision", "timeout", "stalled", "formation", "unreachable", "waypoint")
 
 (
     M_STATUS,
@@ -34,9 +50,82 @@ STATUS_NAMES = (None, None, "collision", "timeout", "stalled", "formation", "unr
     M_END_TIME,
     M_EVENT_X,
     M_EVENT_Y,
+    M_PATH_DEV_SQ,
     N_METRICS,
-) = range(12)
-S_SINCE, S_BEST, S_BEST_T, N_SCORE = range(N_METRICS, N_METRICS + 4)
+) = range(13)
+S_SINCE, S_BEST, S_BEST_T, S_START_X, S_START_Y, N_SCORE = range(N_METRICS, N_METRICS + 6)
+
+
+def score_size(n_waypoints: int) -> int:
+    """Length of an episode's score vector for a goal with ``n_waypoints`` waypoints (0: a point goal)."""
+    return N_SCORE + int(n_waypoints)
+
+
+def goal_waypoints(waypoints: object) -> np.ndarray:
+    """(W, 2) the goal's waypoints as the scorer reads them; (0, 2) for a point goal (None)."""
+    if waypoints is None:
+        return np.zeros((0, 2))
+    return np.ascontiguousarray(np.asarray(waypoints, dtype=np.float64).reshape(-1, 2))
+
+
+def waypoints_missed(sc: np.ndarray, n_waypoints: int, radius: float) -> int:
+    """Intermediate waypoints (all but the last) the centroid never came within ``radius`` of."""
+    if n_waypoints < 2:
+        return 0
+    d2 = np.asarray(sc[N_SCORE : N_SCORE + n_waypoints - 1])
+    return int(np.sum(d2 > radius * radius))
+
+
+@njit(cache=True, error_model="numpy")
+def segment_dist2(px: float, py: float, ax: float, ay: float, bx: float, by: float) -> float:
+    """Squared distance (m²) of the point (px, py) from the segment (ax, ay)–(bx, by)."""
+    dx = bx - ax
+    dy = by - ay
+    den = dx * dx + dy * dy
+    t = 0.0
+    if den > 0.0:
+        t = min(1.0, max(0.0, ((px - ax) * dx + (py - ay) * dy) / den))
+    ex = px - ax - t * dx
+    ey = py - ay - t * dy
+    return ex * ex + ey * ey
+
+
+@njit(cache=True, error_model="numpy")
+def track_waypoints(first: bool, cx: float, cy: float, goal_path: np.ndarray, sc: np.ndarray) -> None:
+    """One step of the waypoint metrics for the centroid (cx, cy): the largest squared deviation from
+    the goal polyline (the start centroid, recorded at the ``first`` step, then ``goal_path`` (W, 2))
+    and the least squared distance to each waypoint, kept in ``sc``.
+
+    Not IR-inlined into the step (``score_step`` is): a point goal never calls it, and the fused
+    kernel's inlined body stays as it was (the kernel speed lesson of ``simulation.kernel``).
+    """
+    if first:
+        sc[S_START_X] = cx
+        sc[S_START_Y] = cy
+    ax = sc[S_START_X]
+    ay = sc[S_START_Y]
+    dev = np.inf
+    for k in range(goal_path.shape[0]):
+        bx = goal_path[k, 0]
+        by = goal_path[k, 1]
+        dev = min(dev, segment_dist2(cx, cy, ax, ay, bx, by))
+        d2 = (cx - bx) * (cx - bx) + (cy - by) * (cy - by)
+        if d2 < sc[N_SCORE + k]:
+            sc[N_SCORE + k] = d2
+        ax = bx
+        ay = by
+    if dev > sc[M_PATH_DEV_SQ]:
+        sc[M_PATH_DEV_SQ] = dev
+
+
+@njit(cache=True, error_model="numpy")
+def missed_any(sc: np.ndarray, n_waypoints: int, radius: float) -> bool:
+    """Whether the centroid never came within ``radius`` of an intermediate waypoint (all but the last)."""
+    r2 = radius * radius
+    for k in range(n_waypoints - 1):  # noqa: SIM110 (a plain loop for numba)
+        if sc[N_SCORE + k] > r2:
+            return True
+    return False
 
 
 @njit(cache=True, inline="always", error_model="numpy")
@@ -51,6 +140,8 @@ def score_init(sc: np.ndarray) -> None:
     sc[M_EVENT_Y] = np.nan
     sc[S_SINCE] = -1.0
     sc[S_BEST] = np.inf
+    for k in range(N_SCORE, sc.shape[0]):
+        sc[k] = np.inf
 
 
 @njit(cache=True, inline="always", error_model="numpy")
@@ -109,6 +200,7 @@ def score_step(
     ref_min: float,
     ref_path: np.ndarray,
     ref_cum: np.ndarray,
+    goal_path: np.ndarray,
     prm: np.ndarray,
     sc: np.ndarray,
     dist_err: np.ndarray,
@@ -118,11 +210,15 @@ def score_step(
     Collisions (body disc of ``RADIUS`` against obstacle boundaries, wall crossings between
     steps, robot–robot overlap), clearance and separation minima, the formation error e_f
     (SPEC §5), the Table 5.3 distance errors to robot 0 (``dist_err`` (N, 2): sum and sum of
-    squares, row 0 unused), success (centroid within tolerance of the final goal for the settle
-    time with e_f ≤ tolerance, reference at its end) and stall (no progress for ``STALL_TIME``).
+    squares, row 0 unused), the deviation from the goal polyline and the closest approach to each
+    waypoint, success (centroid within tolerance of the final goal for the settle time with
+    e_f ≤ tolerance, reference at its end, every intermediate waypoint passed; else ``waypoint``)
+    and stall (no progress for ``STALL_TIME``).
 
     Args:
         ref_min: the least advanced robot reference arc length (a path is done when all are).
+        goal_path: (W, 2) the goal's waypoints, (0, 2) for a point goal (:func:`goal_waypoints`);
+            ``sc`` then has ``score_size(W)`` entries.
         dstar0: (N,) desired distance of each robot to robot 0.
         n_edges: number of graph edges.
     """
@@ -181,6 +277,9 @@ def score_step(
         err = abs(pair[0, j] - dstar0[j])
         dist_err[j, 0] += err
         dist_err[j, 1] += err * err
+    n_wp = goal_path.shape[0]
+    if n_wp > 0:
+        track_waypoints(step == 0, cx, cy, goal_path, sc)
     if collided:
         sc[M_STATUS] = ST_COLLISION
         sc[M_EVENT_X] = cx
@@ -195,6 +294,12 @@ def score_step(
         if sc[S_SINCE] < 0.0:
             sc[S_SINCE] = t
         if t - sc[S_SINCE] >= prm[P.SETTLE] - 1e-12 and ef <= prm[P.FORM_TOL]:
+            if n_wp > 1 and missed_any(sc, n_wp, prm[P.WAYPOINT_RADIUS]):
+                # at the goal, but a waypoint on the way was never reached: the path was not driven
+                sc[M_STATUS] = ST_WAYPOINT
+                sc[M_EVENT_X] = cx
+                sc[M_EVENT_Y] = cy
+                return False
             sc[M_STATUS] = ST_SUCCESS
             sc[M_TIME_TO_GOAL] = sc[S_SINCE]
             return False
@@ -258,6 +363,7 @@ def score_batch(
     ref_min: np.ndarray,
     ref_path: np.ndarray,
     ref_cum: np.ndarray,
+    goal_path: np.ndarray,
     prm: np.ndarray,
     sc: np.ndarray,
     dist_err: np.ndarray,
@@ -266,7 +372,8 @@ def score_batch(
 ) -> None:
     """:func:`observe_world` and :func:`score_step` for every running episode of a batch.
 
-    Shapes: p, p_old (B, N, 2); off (K, 2) for this step; ref_min (B,); sc (B, N_SCORE);
+    Shapes: p, p_old (B, N, 2); off (K, 2) for this step; ref_min (B,); goal_path (W, 2);
+    sc (B, score_size(W));
     dist_err (B, N, 2); cp (B, N, K, 3) and pair (B, N, N) outputs (the ideal observation).
     """
     for b in prange(p.shape[0]):
@@ -275,5 +382,5 @@ def score_batch(
         observe_world(p[b], kinds, circles, segs, seg_range, off, cp[b], pair[b])
         score_step(
             step, p[b], p_old[b], cp[b], pair[b], kinds, segs, seg_range, off, nbr, nbr_cnt, desired_rel,
-            dstar0, n_edges, ref_min[b], ref_path, ref_cum, prm, sc[b], dist_err[b],
+            dstar0, n_edges, ref_min[b], ref_path, ref_cum, goal_path, prm, sc[b], dist_err[b],
         )

@@ -439,7 +439,7 @@ def _run(
     w = c.world
     n_obs = max(w.n_obstacles, 1)
     dstar0, n_edges = S.formation_constants(c.desired, c.nbr, c.nbr_cnt)
-    sc = np.zeros((b_total, S.N_SCORE))
+    sc = np.zeros((b_total, S.score_size(len(c.goal_path))))
     for b in range(b_total):
         S.score_init(sc[b])
     dist_err = np.zeros((b_total, n, 2))
@@ -468,7 +468,8 @@ def _run(
         ref_min = ctrl.ref_s.min(axis=1)
         S.score_batch(
             step, pl.position, p_old, kinds, w.circles, w.segments, w.seg_range, off, c.nbr, c.nbr_cnt,
-            c.desired_rel, dstar0, n_edges, ref_min, c.ref_path, c.ref_cum, score_prm, sc, dist_err, cp, pair,
+            c.desired_rel, dstar0, n_edges, ref_min, c.ref_path, c.ref_cum, c.goal_path, score_prm, sc,
+            dist_err, cp, pair,
         )
         if pl.contact is not None:
             hit = pl.contact & (sc[:, S.M_STATUS] == S.ST_RUNNING)
