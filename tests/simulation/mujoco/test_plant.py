@@ -89,3 +89,13 @@ def test_cli_names_a_bad_mujoco_setting(capsys):
     code = main(["run", "exp1-square", "--set", "backend=mujoco", "--set", "mujoco.timestep=0.003"])
     assert code == 2
     assert "must be a whole multiple of mujoco.timestep" in capsys.readouterr().err
+
+
+def test_a_cut_corner_is_scored_as_waypoint_in_mujoco_too():
+    # the scorer is the stepped engine's, whatever the plant: exp1 with its reference at 0.7 m/s
+    # makes the reactive formation cut all three corners on the rigid bodies as on the 2D plant
+    s = load_scenario("exp1-square", ["backend=mujoco", "goal.speed=0.7"])
+    r = run_batch(s, log_episodes=()).results[0]
+    assert r.failure == "waypoint" and not r.success
+    assert r.waypoints_missed == 3
+    assert r.max_path_deviation is not None and r.max_path_deviation > 0.25
