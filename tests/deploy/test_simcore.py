@@ -81,3 +81,30 @@ def test_obstacle_hit_and_scan_sees_it() -> None:
         core.step()
     assert core.result()["failure"] == "collision"
     assert core.p[0, 0] == pytest.approx(2.0 - 0.5 - 0.2, abs=0.01)
+
+
+def test_a_cut_corner_is_a_waypoint_failure_with_its_deviation() -> None:
+    # both robots drive the diagonal from (0, 0) to (1, 1) (the centroid too) while the goal path is
+    # (0, 0) → (1, 0) → (1, 1): a point (x, x) is min(x, 1 − x) from that polyline, 0.5 m at most,
+    # and it never comes nearer than √2/2 m to the corner (1, 0), outside the 0.25 m waypoint radius
+    s = _scenario(
+        robots={"start": [[-0.5, 0.0], [0.5, 0.0]], "radius": 0.2},
+        formation={"positions": [[-0.5, 0.0], [0.5, 0.0]]},
+        goal={"waypoints": [[1.0, 0.0], [1.0, 1.0]], "tolerance": 0.1},
+        sim={"dt": 0.01, "t_max": 20.0},
+    )
+    core = SimCore(s)
+    while not core.done:
+        c = core.p.mean(axis=0)
+        v = 0.2 * (np.array([1.0, 1.0]) - c) / max(np.hypot(*(np.array([1.0, 1.0]) - c)), 0.2)
+        for i in range(2):
+            core.set_command(i, v[0], v[1], 0.0)
+        core.step()
+    r = core.result()
+    assert r["failure"] == "waypoint" and not r["success"]
+    assert r["waypoints_missed"] == 1
+    assert r["max_path_deviation"] == pytest.approx(0.5, abs=0.01)
+    np.testing.assert_allclose(r["failure_position"], [1.0, 1.0], atol=0.1)
+    # a point goal has neither
+    r0 = SimCore(_scenario()).result()
+    assert r0["max_path_deviation"] is None and r0["waypoints_missed"] is None

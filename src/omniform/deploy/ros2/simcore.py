@@ -23,9 +23,11 @@ import numpy as np
 
 from omniform.config import Scenario
 from omniform.control.dwa_controller import goal_progress
+from omniform.control.params import waypoint_radius
 from omniform.control.reference import cumulative_length, path_point
 from omniform.models.actuator import actuate
 from omniform.perception.lidar import LidarConfig, episode_seeds, scan
+from omniform.simulation.scoring import goal_waypoints
 from omniform.simulation.starts import draw_starts, episode_seed
 from omniform.world.geometry import KIND_SEGMENT, closest_points, segments_cross
 from omniform.world.world import World
@@ -61,7 +63,7 @@ class SimSettings:
 class SimScore:
     """Ground-truth metrics of the run so far (SPEC §5, kernel semantics)."""
 
-    status: str = "running"  # running | success | collision | timeout | stalled | formation
+    status: str = "running"  # running | success | collision | timeout | stalled | formation | waypoint
     time_to_goal: float | None = None
     min_clearance: float = math.inf
     min_separation: float = math.inf
@@ -72,6 +74,7 @@ class SimScore:
     end_time: float = 0.0
     failure_position: list[float] | None = None
     collided_robots: list[int] = field(default_factory=list)
+    path_dev_sq: float = 0.0  # largest squared distance of the centroid from the goal polyline
 
 
 class SimCore:
@@ -128,6 +131,12 @@ class SimCore:
         self._best_t = 0.0
         self._dstar0 = np.hypot(*(self.desired - self.desired[0]).T)
         self._dist_err = np.zeros((self.n, 2))
+        # waypoint goals (the engines' rules, simulation/scoring.py): the polyline from the start
+        # centroid through the waypoints, and the closest approach to each waypoint so far
+        self.waypoints = goal_waypoints(s.goal.waypoints)
+        self._wp_line = np.vstack([self.p.mean(axis=0), self.waypoints])
+        self._wp_d2 = np.full(len(self.waypoints), np.inf)
+        self._wp_radius = waypoint_radius(float(s.goal.tolerance))
         self._score_step()
 
     @property
@@ -269,6 +278,14 @@ class SimCore:
         self._dist_err[:, 1] += err * err
         sc.end_time = t
         c = self.p.mean(axis=0)
+        if len(self.waypoints):
+            wa, wb = self._wp_line[:-1], self._wp_line[1:]
+            wd = wb - wa
+            den = np.maximum(np.sum(wd * wd, axis=1), 1e-300)
+            u = np.clip(np.sum((c - wa) * wd, axis=1) / den, 0.0, 1.0)
+            dev = float(np.min(np.sum((wa + u[:, None] * wd - c) ** 2, axis=1)))
+            sc.path_dev_sq = max(sc.path_dev_sq, dev)
+            self._wp_d2 = np.minimum(self._wp_d2, np.sum((self.waypoints - c) ** 2, axis=1))
         if hit:
             self._finish("collision", c)
             sc.collided_robots = sorted(hit)
@@ -281,6 +298,10 @@ class SimCore:
             if self._since < 0:
                 self._since = t
             if t - self._since >= s.success.settle_time - 1e-12 and ef <= s.success.formation_tolerance:
+                if self.waypoints_missed():
+                    # at the goal, but a waypoint on the way was never reached: the path was not driven
+                    self._finish("waypoint", c)
+                    return
                 sc.status = "success"
                 sc.time_to_goal = self._since
                 return
@@ -306,6 +327,11 @@ class SimCore:
         """End the run early (e.g. Ctrl-C) with the given failure cause."""
         if not self.done:
             self._finish(reason, self.p.mean(axis=0))
+
+    def waypoints_missed(self) -> int:
+        """Intermediate waypoints (all but the last) the centroid never came within the waypoint
+        radius of (:func:`omniform.control.params.waypoint_radius`)."""
+        return int(np.sum(self._wp_d2[:-1] > self._wp_radius**2)) if len(self._wp_d2) > 1 else 0
 
     def result(self) -> dict[str, object]:
         """The SPEC §4 per-episode result object (episode 0)."""
@@ -333,6 +359,8 @@ class SimCore:
             "distance_rmse_to_robot0": [r4(x) for x in rmse],
             "distance_sd_to_robot0": [r4(x) for x in sd],
             "path_length": [r4(x) for x in self.path_length],
+            "max_path_deviation": r4(math.sqrt(sc.path_dev_sq)) if len(self.waypoints) else None,
+            "waypoints_missed": self.waypoints_missed() if len(self.waypoints) else None,
             "failure_time": None if success else round(sc.end_time, 3),
             "failure_position": None if success else sc.failure_position,
             "collided_robots": sc.collided_robots,
