@@ -34,7 +34,7 @@ from typing import TYPE_CHECKING, Any
 if TYPE_CHECKING:
     from omniform.experiments.sweep import Cell, Sweep
 
-SCHEMA_VERSION = 1
+SCHEMA_VERSION = 2
 
 #: ``(column, SQL type, kind)`` of the per-episode values (the ``EpisodeResult`` fields, then ``code``,
 #: the fingerprint of the simulation code that computed the row); kind "json" = a list as JSON text.
@@ -55,7 +55,12 @@ METRIC_COLUMNS: tuple[tuple[str, str, str], ...] = (
     ("failure_position", "TEXT", "json"),
     ("start_redraws", "INTEGER", "int"),
     ("code", "TEXT", "text"),
+    # schema 2: the waypoint metrics (NULL for point goals, and in rows stored by schema 1)
+    ("max_path_deviation", "REAL", "real"),
+    ("waypoints_missed", "INTEGER", "int"),
 )
+#: columns added after schema 1, added to an older store's table when it is opened
+ADDED_COLUMNS: tuple[str, ...] = ("max_path_deviation", "waypoints_missed")
 
 _METRICS_SQL = ",\n    ".join(f"{name} {tp}" for name, tp, _ in METRIC_COLUMNS)
 
@@ -142,6 +147,27 @@ class ResultStore:
             self.conn.executescript(SCHEMA)
             self.conn.execute(
                 "INSERT OR IGNORE INTO meta(key, value) VALUES ('schema_version', ?)", (str(SCHEMA_VERSION),)
+            )
+            self._migrate()
+
+    def _migrate(self) -> None:
+        """Bring a store written by an older omniform to this schema (new columns are NULL in the
+        old rows); refuse one written by a newer omniform."""
+        row = self.conn.execute("SELECT value FROM meta WHERE key='schema_version'").fetchone()
+        version = int(row[0])
+        if version > SCHEMA_VERSION:
+            raise ValueError(
+                f"results store {self.path} has schema {version}, newer than this omniform's "
+                f"{SCHEMA_VERSION}: upgrade omniform to read it"
+            )
+        have = {r[1] for r in self.conn.execute("PRAGMA table_info(episodes)")}
+        types = {name: tp for name, tp, _ in METRIC_COLUMNS}
+        for name in ADDED_COLUMNS:
+            if name not in have:
+                self.conn.execute(f"ALTER TABLE episodes ADD COLUMN {name} {types[name]}")
+        if version < SCHEMA_VERSION:
+            self.conn.execute(
+                "UPDATE meta SET value=? WHERE key='schema_version'", (str(SCHEMA_VERSION),)
             )
 
     # -- lifecycle
