@@ -91,29 +91,29 @@ class ApproachResult:
         """Median over episodes of the formation error RMSE (m)."""
         return self._median([r.formation_rmse for r in self.batch.results] if self.batch else [])
 
+    def _present(self, name: str) -> list[Any]:
+        """The episodes' values of result field ``name`` that are not None (none without a batch)."""
+        if self.batch is None:
+            return []
+        return [v for v in (getattr(r, name) for r in self.batch.results) if v is not None]
+
     @property
     def min_clearance(self) -> float | None:
         """Smallest body-to-obstacle clearance over all episodes (m); None without obstacles."""
-        if self.batch is None:
-            return None
-        vals = [r.min_obstacle_clearance for r in self.batch.results if r.min_obstacle_clearance is not None]
+        vals = self._present("min_obstacle_clearance")
         return float(min(vals)) if vals else None
 
     @property
     def max_path_deviation(self) -> float | None:
         """Largest distance of the centroid from the goal polyline over all episodes (m); None for a
         point goal."""
-        if self.batch is None:
-            return None
-        vals = [r.max_path_deviation for r in self.batch.results if r.max_path_deviation is not None]
+        vals = self._present("max_path_deviation")
         return float(max(vals)) if vals else None
 
     @property
     def waypoints_missed(self) -> int | None:
         """Intermediate waypoints missed, summed over the episodes; None for a point goal."""
-        if self.batch is None:
-            return None
-        vals = [r.waypoints_missed for r in self.batch.results if r.waypoints_missed is not None]
+        vals = self._present("waypoints_missed")
         return int(sum(vals)) if vals else None
 
     @property
