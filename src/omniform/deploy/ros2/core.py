@@ -244,7 +244,6 @@ class AgentCore:
         self.scan_away = np.zeros((0, 2))
         self.scan_xy = np.zeros(2)
         self.scan_others = np.full((len(self.others), 2), np.nan)
-        self.has_scan = False
         self._obs: AgentObservation | None = None  # the observation the controller holds
         self.t_ctrl: float | None = None  # time the controller state is integrated to
         self.t_event = -math.inf  # time of the last command
@@ -504,7 +503,6 @@ class AgentCore:
         self.scan_away = away @ r.T
         self.scan_xy = np.array([x, y])
         self.scan_others = others
-        self.has_scan = True
         self.blocked_scans = self.blocked_scans + 1 if blocked else 0
         # a single scan can mistake a shroud for an obstacle; a slot blocked on 3 scans in a row is not
         self.unreachable = self.blocked_scans >= 3
@@ -519,7 +517,8 @@ class AgentCore:
         odometry since it (own and, with ``broadcast_motion``, the teammates'), or None when there is
         nothing new to send (ticks are off, no scan yet, the robot is stopped — the watchdog sends
         the zeros — or the controller is already integrated past t)."""
-        if self.control_period <= 0 or not self.has_scan or self._obs is None or self.pose is None:
+        # a held observation exists only after a scan's command (and is dropped when the robot stops)
+        if self.control_period <= 0 or self._obs is None or self.pose is None:
             return None
         if self.halt_level(t) > 0 or t - self.odom_t > self.settings.odom_timeout:
             return None

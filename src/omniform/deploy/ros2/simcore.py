@@ -27,6 +27,7 @@ from omniform.control.params import waypoint_radius
 from omniform.control.reference import cumulative_length, path_point
 from omniform.models.actuator import actuate
 from omniform.perception.lidar import LidarConfig, episode_seeds, scan
+from omniform.simulation import scoring as S  # noqa: N812
 from omniform.simulation.scoring import goal_waypoints
 from omniform.simulation.starts import draw_starts, episode_seed
 from omniform.world.geometry import KIND_SEGMENT, closest_points, segments_cross
@@ -74,7 +75,6 @@ class SimScore:
     end_time: float = 0.0
     failure_position: list[float] | None = None
     collided_robots: list[int] = field(default_factory=list)
-    path_dev_sq: float = 0.0  # largest squared distance of the centroid from the goal polyline
 
 
 class SimCore:
@@ -131,11 +131,13 @@ class SimCore:
         self._best_t = 0.0
         self._dstar0 = np.hypot(*(self.desired - self.desired[0]).T)
         self._dist_err = np.zeros((self.n, 2))
-        # waypoint goals (the engines' rules, simulation/scoring.py): the polyline from the start
-        # centroid through the waypoints, and the closest approach to each waypoint so far
+        # waypoint goals, with the engines' own scorer (simulation/scoring.py) on a score vector of
+        # which only the waypoint entries are used: the deviation from the polyline (start centroid
+        # → waypoints) and the closest approach to each waypoint so far
         self.waypoints = goal_waypoints(s.goal.waypoints)
-        self._wp_line = np.vstack([self.p.mean(axis=0), self.waypoints])
-        self._wp_d2 = np.full(len(self.waypoints), np.inf)
+        self._wp_sc = np.zeros(S.score_size(len(self.waypoints)))
+        self._wp_sc[S.N_SCORE :] = np.inf
+        self._wp_sc[S.S_START_X], self._wp_sc[S.S_START_Y] = self.p.mean(axis=0)
         self._wp_radius = waypoint_radius(float(s.goal.tolerance))
         self._score_step()
 
@@ -279,13 +281,7 @@ class SimCore:
         sc.end_time = t
         c = self.p.mean(axis=0)
         if len(self.waypoints):
-            wa, wb = self._wp_line[:-1], self._wp_line[1:]
-            wd = wb - wa
-            den = np.maximum(np.sum(wd * wd, axis=1), 1e-300)
-            u = np.clip(np.sum((c - wa) * wd, axis=1) / den, 0.0, 1.0)
-            dev = float(np.min(np.sum((wa + u[:, None] * wd - c) ** 2, axis=1)))
-            sc.path_dev_sq = max(sc.path_dev_sq, dev)
-            self._wp_d2 = np.minimum(self._wp_d2, np.sum((self.waypoints - c) ** 2, axis=1))
+            S.track_waypoints(False, float(c[0]), float(c[1]), self.waypoints, self._wp_sc)
         if hit:
             self._finish("collision", c)
             sc.collided_robots = sorted(hit)
@@ -331,7 +327,7 @@ class SimCore:
     def waypoints_missed(self) -> int:
         """Intermediate waypoints (all but the last) the centroid never came within the waypoint
         radius of (:func:`omniform.control.params.waypoint_radius`)."""
-        return int(np.sum(self._wp_d2[:-1] > self._wp_radius**2)) if len(self._wp_d2) > 1 else 0
+        return S.waypoints_missed(self._wp_sc, len(self.waypoints), self._wp_radius)
 
     def result(self) -> dict[str, object]:
         """The SPEC §4 per-episode result object (episode 0)."""
@@ -341,6 +337,7 @@ class SimCore:
         rmse = np.sqrt(self._dist_err[1:, 1] / samples)
         sd = np.sqrt(np.maximum(self._dist_err[1:, 1] / samples - mean_err**2, 0.0))
         success = sc.status == "success"
+        wp = len(self.waypoints) > 0
 
         def r4(x: float) -> float:
             return round(float(x), 4)
@@ -359,8 +356,8 @@ class SimCore:
             "distance_rmse_to_robot0": [r4(x) for x in rmse],
             "distance_sd_to_robot0": [r4(x) for x in sd],
             "path_length": [r4(x) for x in self.path_length],
-            "max_path_deviation": r4(math.sqrt(sc.path_dev_sq)) if len(self.waypoints) else None,
-            "waypoints_missed": self.waypoints_missed() if len(self.waypoints) else None,
+            "max_path_deviation": r4(math.sqrt(self._wp_sc[S.M_PATH_DEV_SQ])) if wp else None,
+            "waypoints_missed": self.waypoints_missed() if wp else None,
             "failure_time": None if success else round(sc.end_time, 3),
             "failure_position": None if success else sc.failure_position,
             "collided_robots": sc.collided_robots,
