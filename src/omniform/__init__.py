@@ -7,4 +7,9 @@ geometry), ``formation`` (graph and Laplacian), ``models`` (actuator profile, me
 ``cli`` (the ``omniform`` command).
 """
 
+from omniform.core.jit import invalidate_stale_cache as _invalidate_stale_cache
+
 __version__ = "0.1.0"
+
+# before any compiled function is loaded from numba's on-disk cache
+_invalidate_stale_cache()

@@ -4,7 +4,8 @@ import numpy as np
 import pytest
 
 from omniform.config import load_scenario
-from omniform.control.agent import AgentObservation, ReactiveAgent
+from omniform.control.reactive.agent import ReactiveAgent
+from omniform.core.types import RobotObservation as AgentObservation
 from omniform.models.actuator import actuate
 from omniform.simulation.engine import run_batch
 from omniform.world.geometry import closest_points

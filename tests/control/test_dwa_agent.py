@@ -7,14 +7,14 @@ import numpy as np
 import pytest
 
 from omniform.config import load_scenario
-from omniform.control.agent import AgentObservation
 from omniform.control.dwa_agent import DWAAgent
+from omniform.core.types import GroundTruth, Setup
+from omniform.core.types import RobotObservation as AgentObservation
 from omniform.models.actuator import actuate
 from omniform.simulation.compile import compile_scenario
 from omniform.simulation.engine import run_batch
 from omniform.simulation.scoring import observe_world
 from omniform.simulation.starts import episode_seed
-from omniform.simulation.stepper import GroundTruth, Setup
 
 
 def _drive(
@@ -45,7 +45,7 @@ def _drive(
     kinds = w.kinds if w.n_obstacles else np.zeros(0, dtype=np.int64)
     lidar = None
     if sensing == "lidar":
-        from omniform.perception.sensing import LidarSensing
+        from omniform.simulation.sensors.lidar_sensing import LidarSensing
 
         lidar = LidarSensing(Setup(s, c, start[None], [episode_seed(int(s.sim.seed), 0)]))
     out = [p.copy()]

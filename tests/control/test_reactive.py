@@ -5,7 +5,7 @@ import math
 import numpy as np
 import pytest
 
-from omniform.control.reactive import avoidance_input, clamp_norm, formation_term, group_term, zeta_rate
+from omniform.control.reactive.terms import avoidance_input, clamp_norm, formation_term, group_term, zeta_rate
 
 
 def test_formation_term_hand_value():
@@ -86,7 +86,7 @@ def test_clamp_norm():
 
 
 def test_group_scale_keeps_formation_authority():
-    from omniform.control.reactive import group_scale
+    from omniform.control.reactive.terms import group_scale
 
     # v = (0.5, 0), g = (0, 10), max 0.7: ‖(0.5, 10 s)‖ = 0.7 → s = sqrt(0.49 − 0.25)/10
     assert group_scale(0.5, 0.0, 0.0, 10.0, 0.7) == pytest.approx(math.sqrt(0.24) / 10)

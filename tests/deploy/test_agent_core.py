@@ -10,7 +10,8 @@ import numpy as np
 import pytest
 
 from omniform.config import load_scenario, scenario_from_dict
-from omniform.deploy.ros2.core import AgentCore, AgentSettings, formation_gain
+from omniform.control.gains import formation_gain
+from omniform.deploy.ros2.core import AgentCore, AgentSettings
 from omniform.deploy.ros2.simcore import SimCore, SimSettings
 from omniform.simulation.engine import run_batch
 

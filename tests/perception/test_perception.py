@@ -8,7 +8,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from omniform.control.reactive import avoidance_input
+from omniform.control.reactive.terms import avoidance_input
 from omniform.perception.clustering import ScanError, cluster_scan, validate_scan, validate_scan_stats
 from omniform.perception.lidar import LidarConfig, scan_world
 from omniform.perception.neighbours import NeighbourState, NeighbourTracker, fit_known_circle

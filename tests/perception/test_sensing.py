@@ -9,15 +9,11 @@ import numpy as np
 import pytest
 
 from omniform.config import ScenarioError, load_scenario
+from omniform.core.types import GroundTruth, Setup
 from omniform.experiments.summary import summary_dict
-from omniform.perception.sensing import LidarSensing, lidar_config
-from omniform.simulation import stepper
 from omniform.simulation.compile import compile_scenario
 from omniform.simulation.engine import run_batch
-from omniform.simulation.stepper import GroundTruth, Setup
-
-# the stepped engine looks the part up by name; registering again is harmless
-stepper.register("sensing", "lidar", "omniform.perception.sensing:LidarSensing")
+from omniform.simulation.sensors.lidar_sensing import LidarSensing, lidar_config
 
 QUALITY_KEYS = {
     "lidar_scans", "neighbour_error_mean", "neighbour_error_max", "neighbour_samples",

@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from omniform.perception.sensing_kernel import observe_between_scans
+from omniform.simulation.sensors.between_scans import observe_between_scans
 
 
 def _numpy_reference(t, pos, act, scan_rel, scan_vel, scan_pos, scan_t, scan_away, scan_count, others_idx,

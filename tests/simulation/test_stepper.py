@@ -4,9 +4,13 @@ import numpy as np
 import pytest
 
 from omniform.config import load_scenario
+from omniform.control.reactive.batch import ReactiveController
+from omniform.core import registry
+from omniform.core.types import Setup
 from omniform.simulation import scoring as S  # noqa: N812
-from omniform.simulation import stepper
 from omniform.simulation.engine import run_batch
+from omniform.simulation.plants import KinematicPlant
+from omniform.simulation.runner import run_stepped
 
 
 @pytest.mark.parametrize(
@@ -45,12 +49,12 @@ def test_kernel_engine_refuses_what_it_cannot_run():
 
 def test_unknown_part_is_a_clear_error():
     with pytest.raises(ValueError, match=r"no plant named .nope.; available: .*batch"):
-        stepper.make_part("plant", "nope", None)  # type: ignore[arg-type]
+        registry.make_part("plant", "nope", None)  # type: ignore[arg-type]
     with pytest.raises(ValueError, match="unknown part kind"):
-        stepper.register("actuator", "x", "a:b")
+        registry.register("actuator", "x", "a:b")
 
 
-class _GiveUp(stepper.ReactiveController):
+class _GiveUp(ReactiveController):
     """Reactive, but declares episode 1 unreachable at step 50."""
 
     def command(self, step, odom, obs, centroid, active):
@@ -59,7 +63,7 @@ class _GiveUp(stepper.ReactiveController):
         return super().command(step, odom, obs, centroid, active)
 
 
-class _Bump(stepper.KinematicPlant):
+class _Bump(KinematicPlant):
     """Kinematic, but reports a physical contact in episode 0 at step 20."""
 
     def __init__(self, setup):
@@ -72,15 +76,15 @@ class _Bump(stepper.KinematicPlant):
 
 
 def test_controller_abort_and_plant_contact_end_episodes():
-    stepper.register("controller", "test-give-up", _GiveUp)
-    stepper.register("plant", "test-bump", _Bump)
+    registry.register("controller", "test-give-up", _GiveUp)
+    registry.register("plant", "test-bump", _Bump)
     s = load_scenario("thesis-numerical", ["robots.start_noise_sd=1", "sim.t_max=5"])
     from omniform.simulation.compile import compile_scenario
     from omniform.simulation.starts import draw_starts
 
     c = compile_scenario(s)
     starts, _ = draw_starts(c.start, 1.0, 0.0, c.world, c.offsets[0], [0, 1, 2], 10)
-    out = stepper.run_stepped(stepper.Setup(s, c, starts, [0, 1, 2]), "ideal", "test-give-up", "test-bump")
+    out = run_stepped(Setup(s, c, starts, [0, 1, 2]), "ideal", "test-give-up", "test-bump")
     status = out.score[:, S.M_STATUS].astype(int).tolist()
     assert status == [S.ST_COLLISION, S.ST_UNREACHABLE, S.ST_TIMEOUT]
     assert out.score[0, S.M_END_TIME] == pytest.approx(0.20)
@@ -98,10 +102,10 @@ def test_split_over_processes_gives_the_same_episodes(mode):
     c = compile_scenario(s)
     seeds = list(range(5, 11))
     starts, _ = draw_starts(c.start, 1.0, 0.0, c.world, c.offsets[0], seeds, 10)
-    setup = stepper.Setup(s, c, starts, seeds)
+    setup = Setup(s, c, starts, seeds)
     done = []
-    one = stepper.run_stepped(setup, mode, "reactive", "batch", logged=[1, 4], workers=1)
-    two = stepper.run_stepped(
+    one = run_stepped(setup, mode, "reactive", "batch", logged=[1, 4], workers=1)
+    two = run_stepped(
         setup, mode, "reactive", "batch", logged=[1, 4], workers=2, progress=done.append
     )
     np.testing.assert_array_equal(one.score, two.score)

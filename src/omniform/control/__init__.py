@@ -1,6 +1,7 @@
-"""omniform.control: the control laws, each robot from its local information (SPEC §1–2)."""
+"""omniform.control: the control laws, each robot from its local information (SPEC §1–2).
 
-from omniform.simulation.cache import invalidate_stale_kernel_cache
-
-# before any compiled law is loaded from numba's cache
-invalidate_stale_kernel_cache()
+One package per law, each written once as a per-robot step: :mod:`.reactive` (eqs. 3.2–3.11) and
+:mod:`.dwa` (eqs. 3.12–3.14); :mod:`.params` resolves a scenario into the compiled parameter
+vector, :mod:`.gains` decides the gains the robots actually use, :mod:`.reference` moves the
+centroid reference along the goal path.
+"""

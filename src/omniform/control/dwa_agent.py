@@ -54,7 +54,6 @@ import numpy as np
 from omniform.config import Scenario
 from omniform.control import dwa as D  # noqa: N812
 from omniform.control import params as P  # noqa: N812
-from omniform.control.agent import AgentObservation, _rows, _vec
 from omniform.control.dwa_controller import (
     ObstacleMemory,
     centroid_estimates,
@@ -70,8 +69,12 @@ from omniform.control.dwa_controller import (
 )
 from omniform.control.dwa_costmap import build_observation_fields, costmap_cells
 from omniform.control.dwa_path import locate_batch, pad_paths, pad_stops, stop_lengths
+from omniform.control.gains import LoopTiming, formation_gains
 from omniform.control.params import build_params
+from omniform.control.reactive.agent import rows as _rows
+from omniform.control.reactive.agent import vec as _vec
 from omniform.control.reference import cumulative_length
+from omniform.core.types import RobotObservation as AgentObservation
 from omniform.formation.graph import neighbour_table
 from omniform.planning.planner import GlobalPlanner
 from omniform.planning.scenario import goal_points, make_planner, warn_unreachable
@@ -86,6 +89,8 @@ class DWAAgent:
         robot: the robot's index i.
         start: (2,) where the centroid reference starts (m); default the robot's own centroid
             estimate at its first step.
+        timing: the loop the robot closes, for its effective formation gain (``control.gains``);
+            default the simulators'.
 
     Attributes:
         neighbours: graph neighbours j of i, the row order of ``rel``, ``rel_valid``, ``v_dwa_nbr``.
@@ -97,7 +102,13 @@ class DWAAgent:
             no_admissible: those without an admissible sample; replans: plans made.
     """
 
-    def __init__(self, scenario: Scenario, robot: int, start: np.ndarray | None = None) -> None:
+    def __init__(
+        self,
+        scenario: Scenario,
+        robot: int,
+        start: np.ndarray | None = None,
+        timing: LoopTiming | None = None,
+    ) -> None:
         s = scenario
         n = s.n_robots
         if not 0 <= robot < n:
@@ -124,7 +135,7 @@ class DWAAgent:
         self.cfg = d
         self._params = build_params(s)
         self._dt = float(self._params[P.DT])
-        self._c_f = float(self._params[P.C_F])
+        self._c_f = float(formation_gains(s, timing)[robot])
         self._c_alpha = float(self._params[P.C_ALPHA])
         self._radius = float(self._params[P.RADIUS])
         self._robot_safe = float(self._params[P.ROBOT_SAFE])

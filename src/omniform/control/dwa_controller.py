@@ -27,7 +27,8 @@ from omniform.control import params as P  # noqa: N812
 from omniform.control.dwa_costmap import build_observation_fields, costmap_cells
 from omniform.control.dwa_path import locate_batch, pad_paths, pad_stops, pass_stops, progress, stop_lengths
 from omniform.control.params import waypoint_radius
-from omniform.control.reactive import avoidance_input, formation_term, group_scale
+from omniform.control.reactive.terms import avoidance_input, formation_term, group_scale
+from omniform.core.types import ST_UNREACHABLE
 from omniform.planning.planner import PlannedPath
 from omniform.planning.scenario import (
     footprint_radius,
@@ -36,7 +37,6 @@ from omniform.planning.scenario import (
     straight_reference,
     warn_unreachable,
 )
-from omniform.simulation.scoring import ST_UNREACHABLE
 
 
 def dwa_params(scenario: Scenario, has_path: bool) -> np.ndarray:

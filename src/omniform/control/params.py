@@ -2,7 +2,8 @@
 
 The numba kernels read parameters by the index constants below; :func:`resolve_fixes` is the one
 place that says what the ``thesis`` and ``default`` variants differ in (docs/controller.md gives
-the measured effect of each fix).
+the measured effect of each fix). The gains a robot actually uses are decided in
+:mod:`omniform.control.gains`; ``C_F`` here is the formation gain as the scenario gives it.
 """
 
 from __future__ import annotations
@@ -93,9 +94,10 @@ DEFAULT_FIXES = Fixes(
     direct=1.0,
     robot_avoidance=True,
     group_priority=False,
-    # off: broadcast neighbour motion (sensing.perception.broadcast_motion) keeps the sampled loop
-    # stable at the full gain; the bound is for backends without it
-    sampled_gain=0.0,
+    # the sampled-data bound of control.gains: inactive where the neighbours' positions reach the
+    # formation term every sim.dt (c_f <= 1/(2 dt d_i) = 25/s for the thesis square), active for a
+    # scan-rate loop and for the ROS agent's control period plus link latency
+    sampled_gain=1.0,
 )
 
 
@@ -175,40 +177,3 @@ def waypoint_radius(tolerance: float) -> float:
     period and braking allow at a corner.
     """
     return max(2.0 * float(tolerance), 0.25)
-
-
-def formation_gain(c_f: float, period: float, degree: float, kappa: float) -> float:
-    """The formation gain a robot may use when it measures its neighbours every ``period`` s:
-    min(c_f, κ / (2 T d_i)).
-
-    Held for T seconds, the formation term is the sampled consensus x_{k+1} = (I − T C L) x_k with
-    C = diag(c_i) (eq. 3.4 with per-robot gains). By Gershgorin every eigenvalue of C L lies in
-    [0, max_i 2 c_i d_i], so c_i ≤ κ / (2 T d_i) bounds T λ ≤ κ: κ < 2 is stable, κ ≤ 1 does not
-    overshoot. Each robot computes its bound from its own weighted degree d_i = Σ_j w_ij (local
-    information). With c_f = 10, T = 1/5.5 s and d_i = 2 the thesis gain gives T λ up to 7.3
-    (divergent); the bound is 1.375 /s. ``kappa`` 0, or no sampling (T = 0), keeps c_f.
-    """
-    if kappa <= 0 or degree <= 0 or period <= 0:
-        return c_f
-    return min(c_f, kappa / (2.0 * period * degree))
-
-
-def sensing_period(scenario: Scenario) -> float:
-    """How often a robot measures its neighbours (s): the lidar's scan period, 0 for ideal sensing."""
-    if scenario.sensing.mode == "lidar":
-        return 1.0 / float(scenario.sensing.lidar.rate_hz)
-    return 0.0
-
-
-def robot_formation_gains(scenario: Scenario, weights_by_robot: list[list[float]]) -> np.ndarray:
-    """(N,) each robot's formation gain under its sensing period (see :func:`formation_gain`).
-
-    Args:
-        weights_by_robot: per robot the weights w_ij of its edges.
-    """
-    c = scenario.controller
-    kappa = resolve_fixes(c).sampled_gain
-    period = sensing_period(scenario)
-    return np.array(
-        [formation_gain(float(c.gains.c_f), period, float(sum(w)), kappa) for w in weights_by_robot]
-    )

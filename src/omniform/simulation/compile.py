@@ -1,39 +1,19 @@
-"""A scenario turned into the arrays every engine reads (world, graph, motion, parameters)."""
+"""A scenario turned into the arrays every engine reads (:class:`omniform.core.types.Compiled`)."""
 
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
 
 import numpy as np
 
 from omniform.config import Scenario
+from omniform.control.gains import formation_gains
 from omniform.control.params import build_params
 from omniform.control.reference import cumulative_length
+from omniform.core.types import Compiled
 from omniform.formation.graph import neighbour_table
 from omniform.simulation.scoring import goal_waypoints
 from omniform.world.world import World
-
-
-@dataclass(frozen=True)
-class Compiled:
-    """A scenario turned into the kernel's arrays."""
-
-    world: World
-    start: np.ndarray
-    desired: np.ndarray
-    desired_rel: np.ndarray
-    nbr: np.ndarray
-    nbr_w: np.ndarray
-    nbr_cnt: np.ndarray
-    offsets: np.ndarray
-    ref_path: np.ndarray
-    ref_cum: np.ndarray
-    params: np.ndarray
-    n_steps: int
-    log_every: int
-    #: (W, 2) the goal's waypoints the scorer checks, (0, 2) for a point goal
-    goal_path: np.ndarray = field(default_factory=lambda: np.zeros((0, 2)))
 
 
 def reference_path(scenario: Scenario, start_centroid: np.ndarray, world: World | None = None) -> np.ndarray:
@@ -80,6 +60,7 @@ def compile_scenario(scenario: Scenario) -> Compiled:
         ref_path=np.ascontiguousarray(ref),
         ref_cum=cum,
         params=build_params(s),
+        c_f=formation_gains(s),
         n_steps=n_steps,
         log_every=int(s.sim.log_every),
         goal_path=goal_waypoints(s.goal.waypoints),

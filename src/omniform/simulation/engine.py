@@ -21,6 +21,7 @@ import numpy as np
 
 from omniform.config import Scenario
 from omniform.control import params as P  # noqa: N812
+from omniform.core.registry import names
 from omniform.models.mecanum import wheel_speeds
 from omniform.simulation import kernel as K  # noqa: N812
 from omniform.simulation import scoring as S  # noqa: N812
@@ -170,11 +171,15 @@ _KERNEL_PARTS = ("ideal", "reactive", "batch")
 
 
 def engine_for(scenario: Scenario) -> tuple[str, str, str]:
-    """(sensing, controller, plant) part names a scenario runs with (see ``simulation.stepper``)."""
+    """(sensing, controller, plant) part names a scenario runs with (``core.registry``).
+
+    A backend may register its own form of a sensing mode as ``<backend>-<mode>`` (``mujoco-lidar``
+    casts the lidar's rays in the physics world); it is used where it exists.
+    """
     backend = str(scenario.backend)
     sensing = str(scenario.sensing.mode)
-    if backend == "mujoco" and sensing == "lidar":
-        sensing = "mujoco-lidar"  # the rays are cast in the physics world
+    if f"{backend}-{sensing}" in names("sensing"):
+        sensing = f"{backend}-{sensing}"
     return sensing, str(scenario.controller.type), backend
 
 
@@ -218,6 +223,7 @@ def _run_kernel(
                 c.ref_cum,
                 c.goal_path,
                 c.params,
+                c.c_f,
                 c.n_steps,
                 c.log_every,
                 slot[lo:hi],
@@ -303,7 +309,8 @@ def run_batch(
     if use_kernel:
         metrics, path_len, dist_err, log, log_zeta, log_ref = _run_kernel(c, starts, logged, chunk, progress)
     else:
-        from omniform.simulation.stepper import Setup, run_stepped
+        from omniform.core.types import Setup
+        from omniform.simulation.runner import run_stepped
 
         out = run_stepped(Setup(s, c, starts, seeds), *parts, logged=logged, progress=progress)
         metrics, path_len, dist_err = out.score, out.path_len, out.dist_err

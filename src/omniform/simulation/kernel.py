@@ -4,9 +4,9 @@ Episodes are independent, so the kernel runs them in parallel (``prange``) and e
 until it finishes (done masks are per episode: a finished episode costs nothing more). Within an
 episode every step does, in order: observe (closest obstacle points, neighbour relative positions)
 → score (:mod:`omniform.simulation.scoring`) → control each robot from its local observation with
-:func:`omniform.control.reactive.reactive_command` → actuator model → integrate (explicit Euler).
-The stepped engine (:mod:`omniform.simulation.stepper`) runs the same functions with other sensing,
-controllers and plants.
+the reactive law's one per-robot step (:func:`omniform.control.reactive.step.robot_step`, inlined)
+→ actuator model → integrate (explicit Euler). The stepped engine (:mod:`omniform.simulation.stepper`)
+calls the same step through the law's batch part with other sensing and plants.
 """
 
 from __future__ import annotations
@@ -17,17 +17,9 @@ import numpy as np
 from numba import njit, prange
 
 from omniform.control import params as P  # noqa: N812
-from omniform.control.reactive import (
-    advance_state,
-    avoidance_input,
-    body_gaps,
-    centroid_estimate,
-    combine_command,
-    consensus_gradient,
-    formation_term,
-    zeta_rate,
-)
-from omniform.control.reference import advance_reference, path_point
+from omniform.control.reactive import step as R  # noqa: N812
+from omniform.control.reference import path_point
+from omniform.core.jit import njit_borrowed
 from omniform.models.actuator import actuate
 from omniform.simulation.scoring import observe_world, score_finish, score_init, score_step
 
@@ -51,6 +43,7 @@ def simulate_episode(
     ref_cum: np.ndarray,
     goal_path: np.ndarray,
     prm: np.ndarray,
+    c_f: np.ndarray,
     n_steps: int,
     log_every: int,
     sc: np.ndarray,
@@ -72,7 +65,8 @@ def simulate_episode(
         offsets: (n_steps + 1, K, 2) obstacle displacement at each step.
         ref_path, ref_cum: (W, 2) centroid reference path and its cumulative arc lengths.
         goal_path: (W', 2) the goal's waypoints for the scorer, (0, 2) for a point goal.
-        prm: parameter vector (``control.params``).
+        prm: parameter vector (``control.params``); c_f: (N,) each robot's effective formation gain
+            (``control.gains``).
         sc: (score_size(W'),) output (``simulation.scoring``); path_len: (N,) output; dist_err: (N, 2)
             output sums of the |‖p_j − p_0‖ − ‖p*_j − p*_0‖| error and its square (row 0 unused).
         log: (T, N, 6), log_zeta: (T, N, 2), log_ref: (T, 2) outputs when ``logging``.
@@ -80,34 +74,25 @@ def simulate_episode(
     n = p0.shape[0]
     kmax = nbr.shape[1]
     n_obs = kinds.shape[0]
-    dt = prm[P.DT]
-    radius = prm[P.RADIUS]
-    r_safe = prm[P.R_SAFE]
-    r_robot = prm[P.ROBOT_SAFE]
-    mode = int(prm[P.CENTROID])
-    k_cons = prm[P.K_CONSENSUS]
-    act_on = prm[P.ACT_ENABLED] > 0.5
-    diffusion = prm[P.T_DIFFUSION] > 0.5
-    path_total = ref_cum[ref_cum.shape[0] - 1]
 
     p = p0.copy()
     p_old = p0.copy()
     v = np.zeros((n, 2))
     u = np.zeros((n, 2))
-    zeta = np.zeros((n, 2))
-    dzeta = np.zeros((n, 2))
-    gamma = np.zeros((n, 2))
-    rho = np.zeros((n, 2))
-    e = np.zeros((n, 2))
-    e_prev = np.zeros((n, 2))
-    q = np.zeros((n, 2))
-    dq = np.zeros((n, 2))
+    state = np.zeros((n, R.STATE_SIZE))
+    new_state = np.zeros((n, R.STATE_SIZE))
+    for i in range(n):
+        state[i, R.FIRST] = 1.0
     est = np.zeros((n, 2))
-    ref_s = np.zeros(n)
-    rel = np.zeros((kmax, 2))
+    rel = np.zeros((n, kmax, 2))
     znb = np.zeros((kmax, 2))
-    away = np.zeros((max(n_obs, 1), 2))
-    robots = np.zeros((max(n, 1), 2))
+    enb = np.zeros((kmax, 2))
+    valid = np.ones((n, kmax), dtype=np.bool_)
+    wbuf = np.zeros(kmax)
+    away = np.zeros((n, max(n_obs, 1), 2))
+    n_away = np.zeros(n, dtype=np.int64)
+    robots = np.zeros((n, max(n, 1), 2))
+    n_robots = np.zeros(n, dtype=np.int64)
     scratch = np.zeros((max(n_obs, n, 1), 2))
     cp = np.zeros((n, max(n_obs, 1), 3))
     pair = np.zeros((n, n))
@@ -127,12 +112,69 @@ def simulate_episode(
             if nbr[i, k] > i:
                 n_edges += 1
 
+    work = (
+        p, p_old, v, u, state, new_state, est, rel, znb, enb, valid, wbuf, away, n_away, robots, n_robots,
+        scratch, cp, pair, dstar0, dofs,
+    )
+    _episode_loop(
+        work, n_edges, desired_rel, nbr, nbr_w, nbr_cnt, kinds, circles, segs, seg_range, offsets, ref_path,
+        ref_cum, goal_path, prm, c_f, n_steps, log_every, sc, path_len, dist_err, log, log_zeta, log_ref,
+        logging,
+    )
+
+
+@njit_borrowed()
+def _episode_loop(
+    work: tuple[np.ndarray, ...],
+    n_edges: int,
+    desired_rel: np.ndarray,
+    nbr: np.ndarray,
+    nbr_w: np.ndarray,
+    nbr_cnt: np.ndarray,
+    kinds: np.ndarray,
+    circles: np.ndarray,
+    segs: np.ndarray,
+    seg_range: np.ndarray,
+    offsets: np.ndarray,
+    ref_path: np.ndarray,
+    ref_cum: np.ndarray,
+    goal_path: np.ndarray,
+    prm: np.ndarray,
+    c_f: np.ndarray,
+    n_steps: int,
+    log_every: int,
+    sc: np.ndarray,
+    path_len: np.ndarray,
+    dist_err: np.ndarray,
+    log: np.ndarray,
+    log_zeta: np.ndarray,
+    log_ref: np.ndarray,
+    logging: bool,
+) -> None:
+    """The steps of one episode on the work arrays of :func:`simulate_episode`.
+
+    Compiled without numba's reference counting (it allocates nothing): in a loop this hot the
+    atomic reference-count updates of every array handed to a function or sliced cost as much as
+    the arithmetic (BENCHMARKS.md, "the per-robot step and reference counting").
+    """
+    (
+        p, p_old, v, u, state, new_state, est, rel, znb, enb, valid, wbuf, away, n_away, robots, n_robots,
+        scratch, cp, pair, dstar0, dofs,
+    ) = work
+    n = p.shape[0]
+    n_obs = kinds.shape[0]
+    dt = prm[P.DT]
+    radius = prm[P.RADIUS]
+    r_safe = prm[P.R_SAFE]
+    r_robot = prm[P.ROBOT_SAFE]
+    mode = int(prm[P.CENTROID])
+    act_on = prm[P.ACT_ENABLED] > 0.5
     score_init(sc)
     for step in range(n_steps + 1):
         observe_world(p, kinds, circles, segs, seg_range, offsets[step], cp, pair)
-        ref_min = ref_s[0]
+        ref_min = state[0, R.REF_S]
         for i in range(1, n):
-            ref_min = min(ref_min, ref_s[i])
+            ref_min = min(ref_min, state[i, R.REF_S])
         if not score_step(
             step, p, p_old, cp, pair, kinds, segs, seg_range, offsets[step], nbr, nbr_cnt, desired_rel,
             dstar0, n_edges, ref_min, ref_path, ref_cum, goal_path, prm, sc, dist_err,
@@ -146,52 +188,43 @@ def simulate_episode(
             for i in range(n):
                 cx += p[i, 0] / n
                 cy += p[i, 1] / n
+        if mode == 2:
+            for i in range(n):
+                est[i, 0], est[i, 1] = R.estimate(i, state, p[i, 0], p[i, 1], dofs[i], cx, cy, mode)
+        # --- observe: every robot's local observation (only the obstacles and robots within reach
+        # of the avoidance law; the step's own filter gives the same rows, this one is cheaper)
         for i in range(n):
-            est[i, 0], est[i, 1] = centroid_estimate(
-                mode, p[i, 0], p[i, 1], dofs[i, 0], dofs[i, 1], q[i, 0], q[i, 1], cx, cy
-            )
-        # --- control, robot by robot, from local information
-        for i in range(n):
-            cnt = nbr_cnt[i]
-            for k in range(cnt):
+            for k in range(nbr_cnt[i]):
                 j = nbr[i, k]
-                rel[k, 0] = p[j, 0] - p[i, 0]
-                rel[k, 1] = p[j, 1] - p[i, 1]
-                znb[k, 0] = zeta[j, 0]
-                znb[k, 1] = zeta[j, 1]
-            rx, ry = path_point(ref_path, ref_cum, ref_s[i])
-            e[i, 0] = est[i, 0] - rx
-            e[i, 1] = est[i, 1] - ry
-            ufx, ufy = formation_term(rel, desired_rel[i], nbr_w[i], cnt, prm[P.C_F])
+                rel[i, k, 0] = p[j, 0] - p[i, 0]
+                rel[i, k, 1] = p[j, 1] - p[i, 1]
             m = 0
             for k in range(n_obs):
                 if cp[i, k, 2] - radius <= r_safe:
-                    away[m, 0] = p[i, 0] - cp[i, k, 0]
-                    away[m, 1] = p[i, 1] - cp[i, k, 1]
+                    away[i, m, 0] = p[i, 0] - cp[i, k, 0]
+                    away[i, m, 1] = p[i, 1] - cp[i, k, 1]
                     m += 1
-            m = body_gaps(away, m, radius, r_safe, scratch)
-            uax, uay = avoidance_input(
-                scratch, m, r_safe, prm[P.C_ALPHA], prm[P.ALPHA_CONTINUOUS] > 0.5, prm[P.TANGENTIAL],
-                -e[i, 0], -e[i, 1],
-            )
-            urx = 0.0
-            ury = 0.0
+            n_away[i] = m
+            mr = 0
             if r_robot > 0.0:
-                mr = 0
                 for j in range(n):
                     if j != i and pair[i, j] - 2.0 * radius <= r_robot:
-                        robots[mr, 0] = p[i, 0] - p[j, 0]
-                        robots[mr, 1] = p[i, 1] - p[j, 1]
+                        robots[i, mr, 0] = p[i, 0] - p[j, 0]
+                        robots[i, mr, 1] = p[i, 1] - p[j, 1]
                         mr += 1
-                mr = body_gaps(robots, mr, 2.0 * radius, r_robot, scratch)
-                urx, ury = avoidance_input(scratch, mr, r_robot, prm[P.C_ALPHA], True, 0.0, 0.0, 0.0)
-            if diffusion:
-                dzeta[i, 0], dzeta[i, 1] = zeta_rate(
-                    zeta[i, 0], zeta[i, 1], znb, nbr_w[i], cnt, prm[P.C_ZETA], uax, uay, prm[P.ZETA_LEAK]
-                )
-            u[i, 0], u[i, 1] = combine_command(
-                ufx, ufy, uax, uay, urx, ury, zeta[i, 0], zeta[i, 1], e[i, 0], e[i, 1], gamma[i, 0],
-                gamma[i, 1], rho[i, 0], rho[i, 1], prm,
+            n_robots[i] = mr
+        # --- control, robot by robot, from local information (the law's one per-robot step)
+        for i in range(n):
+            for k in range(nbr_cnt[i]):
+                j = nbr[i, k]
+                znb[k, 0] = state[j, R.ZETA_X]
+                znb[k, 1] = state[j, R.ZETA_Y]
+                if mode == 2:
+                    enb[k, 0] = est[j, 0]
+                    enb[k, 1] = est[j, 1]
+            u[i, 0], u[i, 1] = R.robot_step(
+                i, p, rel, valid, away, n_away, robots, n_robots, znb, enb, cx, cy, nbr_w, nbr_cnt,
+                desired_rel, dofs, ref_path, ref_cum, c_f, state, new_state, wbuf, scratch, prm,
             )
         # --- log the state this control acted on
         if logging and step % log_every == 0:
@@ -201,8 +234,8 @@ def simulate_episode(
                 log[row, i, 1] = p[i, 1]
                 log[row, i, 4] = u[i, 0]
                 log[row, i, 5] = u[i, 1]
-                log_zeta[row, i, 0] = zeta[i, 0]
-                log_zeta[row, i, 1] = zeta[i, 1]
+                log_zeta[row, i, 0] = state[i, R.ZETA_X]
+                log_zeta[row, i, 1] = state[i, R.ZETA_Y]
             log_ref[row, 0], log_ref[row, 1] = path_point(ref_path, ref_cum, ref_min)
         # --- actuator and integration
         for i in range(n):
@@ -219,20 +252,7 @@ def simulate_episode(
             p[i, 0] += v[i, 0] * dt
             p[i, 1] += v[i, 1] * dt
             path_len[i] += math.sqrt(v[i, 0] ** 2 + v[i, 1] ** 2) * dt
-            zeta[i, 0], zeta[i, 1], gamma[i, 0], gamma[i, 1], rho[i, 0], rho[i, 1] = advance_state(
-                zeta[i, 0], zeta[i, 1], dzeta[i, 0], dzeta[i, 1], gamma[i, 0], gamma[i, 1], rho[i, 0],
-                rho[i, 1], e_prev[i, 0], e_prev[i, 1], e[i, 0], e[i, 1], step == 0, prm,
-            )
-            e_prev[i, 0] = e[i, 0]
-            e_prev[i, 1] = e[i, 1]
-            ref_s[i] = advance_reference(ref_s[i], e[i, 0], e[i, 1], path_total, prm)
-        if mode == 2:
-            # q' = −k Σ_j w_ij (x_i − x_j) with the neighbours' broadcast estimates x_j
-            for i in range(n):
-                dq[i, 0], dq[i, 1] = consensus_gradient(i, est, nbr, nbr_w, nbr_cnt)
-            for i in range(n):
-                q[i, 0] -= k_cons * dq[i, 0] * dt
-                q[i, 1] -= k_cons * dq[i, 1] * dt
+        state, new_state = new_state, state
     score_finish(sc, p, prm)
 
 
@@ -253,6 +273,7 @@ def simulate_batch(
     ref_cum: np.ndarray,
     goal_path: np.ndarray,
     prm: np.ndarray,
+    c_f: np.ndarray,
     n_steps: int,
     log_every: int,
     log_slot: np.ndarray,
@@ -287,6 +308,7 @@ def simulate_batch(
             ref_cum,
             goal_path,
             prm,
+            c_f,
             n_steps,
             log_every,
             sc[b],

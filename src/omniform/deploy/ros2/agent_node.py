@@ -63,7 +63,7 @@ _PARAMS: dict[str, Any] = {
     "odom_origin": [0.0, 0.0, 0.0],
     "shroud_radius": 0.1,
     "lidar_mount": [0.0, 0.0, 0.0],
-    "sample_gain": 1.0,
+    "sample_gain": -1.0,  # < 0: the scenario's controller.fixes.sampled_gain
     "perception": "fast",
     "control_rate": 50.0,
     "broadcast_motion": "",
@@ -152,7 +152,7 @@ def run_agent(
         neighbour_timeout=float(par("neighbour_timeout")),
         prior=str(par("prior")),
         odom_origin=tuple(float(x) for x in par("odom_origin")),  # type: ignore[arg-type]
-        sample_gain=float(par("sample_gain")),
+        sample_gain=None if float(par("sample_gain")) < 0 else float(par("sample_gain")),
         perception=str(par("perception")),
         control_rate=float(par("control_rate")),
         broadcast_motion=None if bm == "" else bm == "true",

@@ -7,7 +7,7 @@ the batched kernel; ``perception="reference"`` runs the pure-numpy library
 :func:`omniform.perception.pipeline.perceive` with a
 :class:`~omniform.perception.neighbours.NeighbourTracker` instead, with the same results), tracking
 every other robot's identity, and the shared reactive law
-(:class:`omniform.control.agent.ReactiveAgent`, eq. 3.2–3.11, the same compiled code as the batch
+(:class:`omniform.control.reactive.agent.ReactiveAgent`, eq. 3.2–3.11, the same compiled code as the batch
 engines), from local information only: the robot's own odometry, its scan, and its graph
 neighbours' broadcasts: ζ_j, the relayed odometry (below) and, with the ``consensus`` centroid,
 their centroid estimates. There is no master: the centroid source is ``local`` (own position plus
@@ -48,10 +48,12 @@ from typing import Any
 import numpy as np
 
 from omniform.config import Scenario
-from omniform.control.agent import AgentObservation, ReactiveAgent
-from omniform.control.dwa_agent import DWAAgent
+from omniform.control.gains import LoopTiming
 from omniform.control.reference import cumulative_length
-from omniform.deploy.ros2.sampled import formation_gain, graph_diameter
+from omniform.core.parts import RobotLaw
+from omniform.core.registry import make_robot_law
+from omniform.core.types import RobotObservation as AgentObservation
+from omniform.deploy.ros2.sampled import graph_diameter
 from omniform.formation.graph import neighbour_table
 from omniform.perception.fast_scan import ScanPerception, compile_scan_perception
 from omniform.perception.lidar import LidarConfig
@@ -64,7 +66,6 @@ __all__ = [
     "AgentSettings",
     "Warning_",
     "check_scenario",
-    "formation_gain",
     "graph_diameter",
 ]
 
@@ -96,7 +97,8 @@ class AgentSettings:
         odom_origin: (x, y, yaw) of the odometry frame in the scenario's world frame; zero when the
             odometry is already in the world frame (the bridge), a robot's start pose on hardware.
         sample_gain: κ of the sampled-data limit on the formation gain, c_f ≤ κ / (2 T d_i) with T
-            the scan period and d_i = Σ_j w_ij (0 = no limit); default 1. See :func:`formation_gain`.
+            :attr:`AgentCore.loop_period` and d_i = Σ_j w_ij (0 = no limit); default None: the
+            scenario's ``controller.fixes.sampled_gain`` (``control.gains.formation_gain``).
         perception: ``fast`` (compiled, default: ≈ 0.1 ms per scan) or ``reference`` (the pure-numpy
             library, milliseconds per scan); both give the same neighbours and obstacles.
         control_rate: Hz at which the command is recomputed between scans (:meth:`AgentCore.on_tick`)
@@ -120,7 +122,7 @@ class AgentSettings:
     prior: str = "start"
     lidar: LidarConfig = field(default_factory=LidarConfig)
     odom_origin: tuple[float, float, float] = (0.0, 0.0, 0.0)
-    sample_gain: float = 1.0
+    sample_gain: float | None = None
     perception: str = "fast"
     control_rate: float = 50.0
     broadcast_motion: bool | None = None
@@ -249,29 +251,19 @@ class AgentCore:
         self.t_event = -math.inf  # time of the last command
 
     def _build_agent(self) -> None:
-        """The shared controller for this robot, with the agent's centroid source, the formation gain
-        bounded for the scan period, and the current goal. Its state starts from zero."""
+        """The registered per-robot law for this robot (``core.registry.make_robot_law``), with the
+        agent's centroid source, the current goal and the formation gain ``control.gains`` decides
+        for this agent's loop (:attr:`loop_period`). Its state starts from zero."""
         s = self.scenario
         c = s.controller
-        degree = float(s.formation.laplacian()[self.robot, self.robot])
-        gains = c.gains.model_copy(
-            update={
-                "c_f": formation_gain(
-                    float(c.gains.c_f), self.loop_period, degree, self.settings.sample_gain
-                )
-            }
-        )
-        update: dict[str, Any] = {
-            "controller": c.model_copy(update={"centroid": self.centroid, "gains": gains})
-        }
+        ctrl: dict[str, Any] = {"centroid": self.centroid}
+        if self.settings.sample_gain is not None:
+            ctrl["fixes"] = c.fixes.model_copy(update={"sampled_gain": float(self.settings.sample_gain)})
+        update: dict[str, Any] = {"controller": c.model_copy(update=ctrl)}
         if self.goal is not None:
             update["goal"] = s.goal.model_copy(update={"position": self.goal[0], "waypoints": None})
         self.control_scenario = s.model_copy(update=update)
-        self.agent: ReactiveAgent | DWAAgent = (
-            DWAAgent(self.control_scenario, self.robot)
-            if self.is_dwa
-            else ReactiveAgent(self.control_scenario, self.robot)
-        )
+        self.agent: RobotLaw = make_robot_law(self.control_scenario, self.robot, timing=self.timing)
         g = self.control_scenario.goal
         self.path = np.asarray(g.points, dtype=np.float64).reshape(-1, 2)
         self.cum = cumulative_length(self.path)
@@ -296,6 +288,11 @@ class AgentCore:
             return self.control_period + float(self.settings.link_latency)
         return self.lidar.period
 
+    @property
+    def timing(self) -> LoopTiming:
+        """The loop this agent closes, for ``control.gains`` (its :attr:`loop_period`)."""
+        return LoopTiming(self.loop_period)
+
     def set_lidar(self, cfg: LidarConfig) -> None:
         """The lidar's geometry and rate (the node takes them from the first LaserScan, before any
         control step: the controller is rebuilt for the scan period)."""
@@ -313,11 +310,7 @@ class AgentCore:
             ranges[: max(self.lidar.beams // 8, 1)] = 2.0
             perceive(ranges, self.lidar, NeighbourTracker(self.others, self._prior_world))
         k = len(self.agent.neighbours)
-        throwaway = (
-            DWAAgent(self.control_scenario, self.robot)
-            if self.is_dwa
-            else ReactiveAgent(self.control_scenario, self.robot)
-        )
+        throwaway = make_robot_law(self.control_scenario, self.robot, timing=self.timing)
         throwaway.step(
             AgentObservation(
                 position=np.zeros(2),
@@ -379,7 +372,7 @@ class AgentCore:
     @property
     def v_dwa(self) -> np.ndarray | None:
         """(2,) the DWA velocity this robot broadcasts (DWA only, else None)."""
-        return self.agent.v_dwa.copy() if isinstance(self.agent, DWAAgent) else None
+        return None if self.agent.v_dwa is None else self.agent.v_dwa.copy()
 
     def on_neighbour_centroid(self, j: int, cx: float, cy: float) -> None:
         """Neighbour j's centroid estimate x_j (consensus source)."""
@@ -394,7 +387,7 @@ class AgentCore:
         lost = self._lost_neighbours(t)
         if lost:
             return "neighbour " + ", ".join(map(str, lost)) + " not heard"
-        if isinstance(self.agent, DWAAgent) and self.agent.unreachable:
+        if self.agent.unreachable:
             return "the planner found no path to the goal"
         return None
 
@@ -527,7 +520,7 @@ class AgentCore:
 
     def _observation(self, t: float, x: float, y: float) -> AgentObservation:
         """The observation at time t: the last scan moved by the odometry since it (the
-        :func:`omniform.perception.sensing_kernel.observe_between_scans` rules)."""
+        :func:`omniform.simulation.sensors.between_scans.observe_between_scans` rules)."""
         rel = self.scan_rel
         away = self.scan_away
         if self.compensate:
@@ -724,7 +717,7 @@ class AgentCore:
             ws.append(
                 Warning_("unreachable", "the goal slot of this robot is inside an obstacle seen by the lidar")
             )
-        if isinstance(self.agent, DWAAgent) and self.agent.unreachable:
+        if self.agent.unreachable:
             safe = False
             ws.append(
                 Warning_(

@@ -1,14 +1,10 @@
-"""Sampled-data helpers of the ROS 2 agent: the formation gain bound for a scan-rate control loop
-and the graph diameter that caps the halt levels (:mod:`omniform.deploy.ros2.core`)."""
+"""The graph diameter that caps the ROS 2 agent's halt levels (:mod:`omniform.deploy.ros2.core`)."""
 
 from __future__ import annotations
 
 import numpy as np
 
-# one definition of the bound for every backend (the stepped engine and ReactiveAgent use it too)
-from omniform.control.params import formation_gain
-
-__all__ = ["formation_gain", "graph_diameter"]
+__all__ = ["graph_diameter"]
 
 
 def graph_diameter(nbr: np.ndarray, cnt: np.ndarray) -> int:

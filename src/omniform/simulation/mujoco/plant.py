@@ -1,4 +1,4 @@
-"""The MuJoCo :class:`~omniform.simulation.stepper.Plant` for the stepped engine.
+"""The MuJoCo plant (``core.parts.Plant``, ``backend: mujoco``) for the episode stepper.
 
 The controller's command u (B, N, 2) first goes through the Nexus velocity profile (thesis §4.2.2,
 :func:`omniform.models.actuator.actuate`: deadzone, minimum speed, S-curve, saturation and the
@@ -20,6 +20,7 @@ import numpy as np
 from numba import njit, prange
 
 from omniform.control import params as P  # noqa: N812
+from omniform.core.types import Odometry
 from omniform.models.actuator import actuate
 from omniform.simulation.mujoco.physics import MujocoPhysics
 
@@ -29,7 +30,8 @@ _SHARED: dict[int, tuple[weakref.ref, MujocoPhysics]] = {}
 
 
 def physics_for(setup: Any) -> MujocoPhysics:
-    """The one :class:`MujocoPhysics` of a stepped run (``setup``: a ``stepper.Setup``), made on first use."""
+    """The one :class:`MujocoPhysics` of a stepped run (``setup``: a ``core.types.Setup``), made on
+    first use."""
     key = id(setup)
     hit = _SHARED.get(key)
     if hit is not None and hit[0]() is setup:
@@ -73,8 +75,6 @@ class MujocoPlant:
         self.yaw = np.zeros_like(ph.yaw)
         self.contact: np.ndarray | None = ph.contact
         self.setpoint = np.zeros_like(ph.position)
-        from omniform.simulation.stepper import Odometry
-
         self._odom_yaw = np.zeros_like(ph.yaw)
         self._odom = Odometry(ph.odom_position, ph.velocity, self._odom_yaw)
 
@@ -90,7 +90,7 @@ class MujocoPlant:
             self._odom_yaw[:] = self.yaw
 
     def odometry(self) -> Any:
-        """The robots' own :class:`~omniform.simulation.stepper.Odometry`: dead reckoning of the
+        """The robots' own :class:`~omniform.core.types.Odometry`: dead reckoning of the
         simulated motion with the drift of ``mujoco.odometry`` (the true pose without drift)."""
         return self._odom
 

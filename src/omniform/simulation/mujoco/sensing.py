@@ -1,9 +1,10 @@
 """Lidar sensing in MuJoCo (``sensing.mode: lidar`` with ``backend: mujoco``).
 
-Exactly the 2D engine's :class:`~omniform.perception.sensing.LidarSensing` — scan rate, perception
-library, tracking, motion compensation between scans, perception-quality scoring — except where
-the ranges come from: MuJoCo ray casts (:class:`~omniform.simulation.mujoco.lidar.RayLidar`) in the
-physics world the plant moves, with the same range model and noise draws.
+Exactly the 2D engine's :class:`~omniform.simulation.sensors.lidar_sensing.LidarSensing` — scan
+rate, perception library, tracking, motion compensation between scans, perception-quality scoring
+— except where the ranges come from: MuJoCo ray casts
+(:class:`~omniform.simulation.mujoco.lidar.RayLidar`) in the physics world the plant moves, with the
+same range model and noise draws.
 """
 
 from __future__ import annotations
@@ -12,9 +13,9 @@ from typing import Any
 
 import numpy as np
 
-from omniform.perception.sensing import LidarSensing
 from omniform.simulation.mujoco.lidar import RayLidar, range_model
 from omniform.simulation.mujoco.plant import physics_for
+from omniform.simulation.sensors.lidar_sensing import LidarSensing
 
 __all__ = ["MujocoLidarSensing"]
 

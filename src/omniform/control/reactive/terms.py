@@ -1,15 +1,13 @@
-"""The thesis' reactive control law, one robot at a time, from local information only (SPEC §2).
+"""The terms of the thesis' reactive control law, one robot at a time, from local information (SPEC §2).
 
 u_i = u_i^f + u_i^g + u_i^o (eq. 3.2). Every function here takes what robot i can sense or is
 told by its graph neighbours: relative neighbour positions p_j − p_i, the vectors p_i − p*_{i,k}
 from obstacle boundary points to the robot, the neighbours' broadcast ζ_j, and its own estimate of
 the centroid error. Nothing here sees another robot's absolute state.
 
-The functions are ``@njit`` so the fused batch simulator calls them per robot without overhead;
-they are equally callable from Python with numpy arrays (the ROS 2 node does that).
-Arrays use K for the number of neighbour slots (only the first ``count`` are used) and M for
-obstacle points. :func:`reactive_command` composes the terms into one robot's command and
-:func:`advance_state` steps that robot's controller state; every backend calls these two.
+The functions are ``@njit`` and inlined into the one per-robot step of the law,
+:func:`omniform.control.reactive.step.robot_step`, which every backend calls. Arrays use K for the
+number of neighbour slots (only the first ``count`` are used) and M for obstacle points.
 """
 
 from __future__ import annotations
@@ -274,128 +272,3 @@ def combine_command(
     if prm[P.GROUP_PRIORITY] > 0.5 and prm[P.ACT_ENABLED] > 0.5:
         gs = group_scale(vx, vy, gx, gy, prm[P.MAX_SPEED])
     return vx + gs * gx, vy + gs * gy
-
-
-@njit(cache=True, inline="always", error_model="numpy")
-def reactive_command(
-    rel: np.ndarray,
-    desired_rel: np.ndarray,
-    w: np.ndarray,
-    cnt: int,
-    c_f: float,
-    away: np.ndarray,
-    n_away: int,
-    robots: np.ndarray,
-    n_robots: int,
-    zeta: np.ndarray,
-    znb: np.ndarray,
-    gamma: np.ndarray,
-    rho: np.ndarray,
-    ex: float,
-    ey: float,
-    scratch: np.ndarray,
-    prm: np.ndarray,
-) -> tuple[float, float, float, float]:
-    """One robot's command u_i (eq. 3.2) and its ζ_i' (eq. 3.9) from its local observation.
-
-    The fused kernel makes the same calls in its own loop (numba's inlining of one large function
-    halved the kernel's speed); this is the composition every other backend calls.
-
-    Args:
-        rel: (K, 2) measured p_j − p_i of the neighbour slots.
-        desired_rel: (K, 2) desired p*_j − p*_i.
-        w: (K,) edge weights; a neighbour that is not seen gets weight 0.
-        cnt: number of neighbour slots in use.
-        c_f: the robot's formation gain (``prm[C_F]``, or its sampled-data bound, see
-            ``params.formation_gain``).
-        away: (M, 2) p_i − q for the obstacle boundary points q the robot senses; first n_away valid.
-        robots: (R, 2) p_i − p_j for the other robots it senses (centres); first n_robots valid.
-        zeta: (2,) own ζ_i; znb: (K, 2) the neighbours' broadcast ζ_j.
-        gamma: (2,) integral state γ_i; rho: (2,) filtered derivative ρ_i (eq. 3.5).
-        ex, ey: the robot's estimate of the centroid error e = p_cen − p_ref.
-        scratch: (max(M, R, 1), 2) work space.
-        prm: parameter vector (``control.params``).
-
-    Returns:
-        (u_x, u_y, ζ'_x, ζ'_y).
-    """
-    radius = prm[P.RADIUS]
-    ufx, ufy = formation_term(rel, desired_rel, w, cnt, c_f)
-    m = body_gaps(away, n_away, radius, prm[P.R_SAFE], scratch)
-    uax, uay = avoidance_input(
-        scratch, m, prm[P.R_SAFE], prm[P.C_ALPHA], prm[P.ALPHA_CONTINUOUS] > 0.5, prm[P.TANGENTIAL], -ex, -ey
-    )
-    urx = 0.0
-    ury = 0.0
-    if prm[P.ROBOT_SAFE] > 0.0:
-        mr = body_gaps(robots, n_robots, 2.0 * radius, prm[P.ROBOT_SAFE], scratch)
-        urx, ury = avoidance_input(scratch, mr, prm[P.ROBOT_SAFE], prm[P.C_ALPHA], True, 0.0, 0.0, 0.0)
-    dzx = 0.0
-    dzy = 0.0
-    if prm[P.T_DIFFUSION] > 0.5:
-        dzx, dzy = zeta_rate(zeta[0], zeta[1], znb, w, cnt, prm[P.C_ZETA], uax, uay, prm[P.ZETA_LEAK])
-    ux, uy = combine_command(
-        ufx, ufy, uax, uay, urx, ury, zeta[0], zeta[1], ex, ey, gamma[0], gamma[1], rho[0], rho[1], prm
-    )
-    return ux, uy, dzx, dzy
-
-
-@njit(cache=True, inline="always", error_model="numpy")
-def advance_state(
-    zx: float,
-    zy: float,
-    dzx: float,
-    dzy: float,
-    gx: float,
-    gy: float,
-    rx: float,
-    ry: float,
-    px: float,
-    py: float,
-    ex: float,
-    ey: float,
-    first: bool,
-    prm: np.ndarray,
-) -> tuple[float, float, float, float, float, float]:
-    """One robot's controller state after one step dt (explicit Euler).
-
-    ζ += ζ' dt, bounded by ``ZETA_MAX`` (eq. 3.9); γ' = −e, bounded by ``ANTI_WINDUP`` (eq. 3.5);
-    ρ follows de/dt through a first-order filter of time constant ``D_TAU``. Scalars in and out:
-    numba inlines this into the batch loops, where array views would cost more than the maths.
-
-    Args:
-        zx, zy: ζ_i; dzx, dzy: ζ' from :func:`reactive_command`; gx, gy: γ_i; rx, ry: ρ_i.
-        px, py: the previous step's centroid error (ignored when ``first``).
-        ex, ey: the centroid error the command used (the next step's previous error).
-        first: True on the first step (no previous error yet).
-
-    Returns:
-        (ζ_x, ζ_y, γ_x, γ_y, ρ_x, ρ_y) after the step.
-    """
-    dt = prm[P.DT]
-    if prm[P.T_DIFFUSION] > 0.5:
-        zx, zy = clamp_norm(zx + dzx * dt, zy + dzy * dt, prm[P.ZETA_MAX])
-    gx, gy = clamp_norm(gx - ex * dt, gy - ey * dt, prm[P.ANTI_WINDUP])
-    if first:
-        px = ex
-        py = ey
-    gain = dt / max(prm[P.D_TAU], dt)
-    rx += gain * ((ex - px) / dt - rx)
-    ry += gain * ((ey - py) / dt - ry)
-    return zx, zy, gx, gy, rx, ry
-
-
-@njit(cache=True, inline="always", error_model="numpy")
-def consensus_gradient(
-    i: int, est: np.ndarray, nbr: np.ndarray, nbr_w: np.ndarray, nbr_cnt: np.ndarray
-) -> tuple[float, float]:
-    """Σ_j w_ij (x_i − x_j) over robot i's graph neighbours, with x_j their broadcast centroid
-    estimates (``est`` (N, 2)); the consensus correction moves by q_i' = −k times this, which keeps
-    mean(x) = mean(p) at all times (``centroid: consensus``)."""
-    gx = 0.0
-    gy = 0.0
-    for k in range(nbr_cnt[i]):
-        j = nbr[i, k]
-        gx += nbr_w[i, k] * (est[i, 0] - est[j, 0])
-        gy += nbr_w[i, k] * (est[i, 1] - est[j, 1])
-    return gx, gy

@@ -3,7 +3,7 @@
 Every robot carries the simulated lidar of :mod:`omniform.perception.lidar`: at the scan rate the
 whole batch is scanned at once (the other robots' shrouds are in the world, so robots occlude each
 other), every scan goes through the compiled perception of :mod:`omniform.perception.fast`, and the
-result becomes each robot's :class:`~omniform.simulation.stepper.Observation`:
+result becomes each robot's :class:`~omniform.core.types.Observation`:
 
 * ``rel``: the graph neighbours' tracked centres, rotated from the robot frame by its heading;
   ``rel_valid`` False while a neighbour is LOST;
@@ -33,11 +33,12 @@ from typing import Any
 import numpy as np
 
 from omniform.config.sensing import SensingConfig
+from omniform.core.types import Observation
 from omniform.perception.fast import RECOVERED, TRACKED, FastPerception
 from omniform.perception.lidar import LidarConfig, scan
 from omniform.perception.neighbours import TrackerParams
 from omniform.perception.obstacles import ObstacleParams
-from omniform.perception.sensing_kernel import observe_between_scans
+from omniform.simulation.sensors.between_scans import observe_between_scans
 
 __all__ = ["FALSE_NEIGHBOUR_ERROR", "LidarSensing", "lidar_config"]
 
@@ -73,7 +74,7 @@ class LidarSensing:
     """The ``lidar`` sensing part of the stepped engine (see the module docstring).
 
     Args:
-        setup: a :class:`omniform.simulation.stepper.Setup` (scenario, compiled arrays, starts, seeds).
+        setup: a :class:`omniform.core.types.Setup` (scenario, compiled arrays, starts, seeds).
     """
 
     def __init__(self, setup: Any):
@@ -114,8 +115,6 @@ class LidarSensing:
                 j = int(nbr[i, k])
                 self.slot_track[i, k] = j if j < i else j - 1
         self.slot_ok = np.arange(nbr.shape[1])[None, :] < cnt[:, None]  # (N, K)
-        from omniform.simulation.stepper import Observation
-
         self.obs = Observation.empty(B, N, nbr.shape[1], self.max_obstacles, N - 1)
         self.perception: FastPerception | None = None
         self.n_scans = 0

@@ -1,4 +1,4 @@
-"""The per-step part of :class:`~omniform.perception.sensing.LidarSensing` as one compiled loop.
+"""The per-step part of :class:`~omniform.simulation.sensors.lidar_sensing.LidarSensing` as one compiled loop.
 
 Between two scans a robot's observation is the last scan moved by odometry (own displacement, the
 teammates' broadcast displacement, optionally their extrapolated velocity). That is a handful of

@@ -1,0 +1,93 @@
+"""The one place that decides the gains a robot actually uses, for every backend.
+
+The scenario's ``controller.gains`` are what the user asked for; the formation gain a robot can use
+depends on how often its neighbours' positions reach its formation term and how late:
+
+* the simulators (fused kernel, stepped engine, MuJoCo): every ``sim.dt`` (ideal sensing, and lidar
+  sensing with the teammates' broadcast odometry between scans), or every scan period (lidar without
+  ``sensing.perception.broadcast_motion``), with no delay;
+* the ROS 2 agent: every control period (``control_rate``) with ``link_latency`` of delay on top,
+  or every scan period without the motion broadcast.
+
+Every backend describes that with a :class:`LoopTiming` and asks :func:`formation_gains`, which
+applies one rule (:func:`formation_gain`); :func:`gains_used` is what the run summary reports.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from omniform.config import Scenario
+from omniform.control.params import resolve_fixes
+
+
+@dataclass(frozen=True)
+class LoopTiming:
+    """How a backend closes the formation loop.
+
+    Attributes:
+        period: s between updates of the neighbour positions the formation term uses (0: continuous).
+        latency: s of delay on top of the period (network, scheduling); 0 in the simulators.
+    """
+
+    period: float
+    latency: float = 0.0
+
+    @property
+    def delay(self) -> float:
+        """period + latency (s): what the bound is computed for."""
+        return float(self.period) + float(self.latency)
+
+
+def formation_gain(c_f: float, period: float, degree: float, kappa: float) -> float:
+    """The formation gain a robot may use when its neighbours' positions reach it every ``period``
+    s: min(c_f, κ / (2 T d_i)).
+
+    Held for T seconds, the formation term is the sampled consensus x_{k+1} = (I − T C L) x_k with
+    C = diag(c_i) (eq. 3.4 with per-robot gains). By Gershgorin every eigenvalue of C L lies in
+    [0, max_i 2 c_i d_i], so c_i ≤ κ / (2 T d_i) bounds T λ ≤ κ: κ < 2 is stable, κ ≤ 1 does not
+    overshoot. A delay τ, ẋ = −c L x(t − τ), is stable while c λ_max τ < π/2, so the same bound with
+    T = period + latency also covers delays up to about (π/2)·T/κ. Each robot computes its bound from
+    its own weighted degree d_i = Σ_j w_ij (local information). With c_f = 10, T = 1/5.5 s and d_i = 2
+    the thesis gain gives T λ up to 7.3 (divergent); the bound is 1.375 /s. ``kappa`` 0, or no
+    sampling (T = 0), keeps c_f.
+    """
+    if kappa <= 0 or degree <= 0 or period <= 0:
+        return c_f
+    return min(c_f, kappa / (2.0 * period * degree))
+
+
+def simulator_timing(scenario: Scenario) -> LoopTiming:
+    """The simulators' loop: the scan period in lidar mode without the motion broadcast, else sim.dt."""
+    s = scenario
+    if s.sensing.mode == "lidar" and not s.sensing.perception.broadcast_motion:
+        return LoopTiming(1.0 / float(s.sensing.lidar.rate_hz))
+    return LoopTiming(float(s.sim.dt))
+
+
+def robot_degrees(scenario: Scenario) -> np.ndarray:
+    """(N,) each robot's weighted degree d_i = Σ_j w_ij (the diagonal of the Laplacian)."""
+    return np.diag(scenario.formation.laplacian()).astype(np.float64)
+
+
+def formation_gains(scenario: Scenario, timing: LoopTiming | None = None) -> np.ndarray:
+    """(N,) the formation gain each robot uses: :func:`formation_gain` of ``controller.gains.c_f``
+    with κ = ``controller.fixes.sampled_gain`` (``params.resolve_fixes``) for ``timing`` (default
+    :func:`simulator_timing`)."""
+    t = simulator_timing(scenario) if timing is None else timing
+    kappa = resolve_fixes(scenario.controller).sampled_gain
+    c_f = float(scenario.controller.gains.c_f)
+    return np.array([formation_gain(c_f, t.delay, float(d), kappa) for d in robot_degrees(scenario)])
+
+
+def gains_used(scenario: Scenario, timing: LoopTiming | None = None) -> dict[str, Any]:
+    """The gains the robots use, for the run summary: every ``controller.gains`` value as given,
+    ``c_f`` as the list of the robots' effective formation gains, and the loop it was bounded for."""
+    t = simulator_timing(scenario) if timing is None else timing
+    g = scenario.controller.gains.model_dump()
+    g["c_f"] = [round(float(x), 6) for x in formation_gains(scenario, t)]
+    g["loop_period_s"] = round(t.delay, 6)
+    return g

@@ -1,0 +1,128 @@
+"""The reactive law as the batch part of the stepped engine: every robot of every episode through
+:func:`omniform.control.reactive.step.robot_step`, episodes in parallel."""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+from numba import njit, prange
+
+from omniform.control import params as P  # noqa: N812
+from omniform.control.reactive import step as R  # noqa: N812
+from omniform.core.types import Observation, Odometry, Setup
+
+
+def desired_offsets(desired: np.ndarray) -> np.ndarray:
+    """(N, 2) p*_cen − p*_i for every robot i (desired: (N, 2) p*), summed in the fused kernel's order
+    so that every engine computes the same centroid estimates to the last bit."""
+    n = desired.shape[0]
+    cen = [sum(desired[j, a] / n for j in range(n)) for a in range(2)]
+    return np.array([[cen[a] - desired[i, a] for a in range(2)] for i in range(n)]).reshape(n, 2)
+
+
+@njit(cache=True, parallel=True, error_model="numpy")
+def step_batch(
+    odom: np.ndarray,
+    centroid: np.ndarray,
+    rel: np.ndarray,
+    rel_valid: np.ndarray,
+    away: np.ndarray,
+    away_count: np.ndarray,
+    robots: np.ndarray,
+    robots_count: np.ndarray,
+    nbr: np.ndarray,
+    nbr_w: np.ndarray,
+    nbr_cnt: np.ndarray,
+    desired_rel: np.ndarray,
+    dofs: np.ndarray,
+    ref_path: np.ndarray,
+    ref_cum: np.ndarray,
+    c_f: np.ndarray,
+    prm: np.ndarray,
+    active: np.ndarray,
+    state: np.ndarray,
+    new_state: np.ndarray,
+    u: np.ndarray,
+) -> None:
+    """:func:`~omniform.control.reactive.step.robot_step` for every robot of every running episode.
+
+    Args:
+        odom: (B, N, 2) each robot's own position; centroid: (B, 2) the coordinator's centroid.
+        rel ... robots_count: the observation (``core.types.Observation``).
+        nbr, nbr_w, nbr_cnt, desired_rel: the graph; dofs: (N, 2) p*_cen − p*_i.
+        ref_path, ref_cum: the centroid reference; c_f: (N,) effective formation gains.
+        prm: parameters; active: (B,) bool.
+        state: (B, N, STATE_SIZE) updated in place (``new_state`` is work space of the same shape).
+        u: (B, N, 2) output commands.
+    """
+    n = odom.shape[1]
+    kmax = max(nbr.shape[1], 1)
+    mode = int(prm[P.CENTROID])
+    for b in prange(odom.shape[0]):
+        if not active[b]:
+            continue
+        znb = np.zeros((kmax, 2))
+        enb = np.zeros((kmax, 2))
+        wbuf = np.zeros(kmax)
+        scratch = np.zeros((max(away.shape[2], robots.shape[2], 1), 2))
+        est = np.zeros((n, 2))
+        st = state[b]
+        nst = new_state[b]
+        if mode == 2:
+            for i in range(n):
+                est[i, 0], est[i, 1] = R.estimate(
+                    i, st, odom[b, i, 0], odom[b, i, 1], dofs[i], centroid[b, 0], centroid[b, 1], mode
+                )
+        for i in range(n):
+            cnt = nbr_cnt[i]
+            for k in range(cnt):
+                j = nbr[i, k]
+                znb[k, 0] = st[j, R.ZETA_X]
+                znb[k, 1] = st[j, R.ZETA_Y]
+                enb[k, 0] = est[j, 0]
+                enb[k, 1] = est[j, 1]
+            u[b, i, 0], u[b, i, 1] = R.robot_step(
+                i, odom[b], rel[b], rel_valid[b], away[b], away_count[b], robots[b], robots_count[b], znb,
+                enb, centroid[b, 0], centroid[b, 1], nbr_w, nbr_cnt, desired_rel, dofs, ref_path, ref_cum,
+                c_f, st, nst, wbuf, scratch, prm,
+            )
+        for i in range(n):
+            for a in range(R.STATE_SIZE):
+                st[i, a] = nst[i, a]
+
+
+class ReactiveController:
+    """The reactive law (eqs. 3.2–3.11) for every robot of a batch (``core.parts.Controller``).
+
+    Attributes:
+        state: (B, N, STATE_SIZE) every robot's state row (``control.reactive.step``).
+        zeta: (B, N, 2) ζ (a view of ``state``); ref_s: (B, N) reference progress (a view).
+    """
+
+    def __init__(self, setup: Setup):
+        c = setup.compiled
+        b, n = setup.episodes, setup.robots
+        self.compiled = c
+        self.state = R.initial_state((b, n))
+        self._work = np.zeros_like(self.state)
+        self.zeta = self.state[..., R.ZETA_X : R.ZETA_Y + 1]
+        self.ref_s = self.state[..., R.REF_S]
+        self.abort = np.zeros(b, dtype=np.int64)
+        self.u = np.zeros((b, n, 2))
+        self.omega = np.zeros((b, n))
+        self.dofs = desired_offsets(c.desired)
+
+    def command(
+        self, step: int, odom: Odometry, obs: Observation, centroid: np.ndarray, active: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray]:
+        c = self.compiled
+        step_batch(
+            odom.position, centroid, obs.rel, obs.rel_valid, obs.away, obs.away_count, obs.robots,
+            obs.robots_count, c.nbr, c.nbr_w, c.nbr_cnt, c.desired_rel, self.dofs, c.ref_path, c.ref_cum,
+            c.c_f, c.params, active, self.state, self._work, self.u,
+        )
+        return self.u, self.omega
+
+    def episode_extras(self, b: int) -> dict[str, Any]:
+        return {}

@@ -1,0 +1,219 @@
+"""The reactive law's one per-robot step (eqs. 3.2–3.11): every backend calls :func:`robot_step`.
+
+One robot's controller state is a row of ``STATE_SIZE`` floats (layout below): ζ_i (the broadcast
+avoidance state, eq. 3.9), γ_i and ρ_i (the PID's integral and filtered derivative, eq. 3.5), the
+previous centroid error, the consensus correction q_i, the reference arc length s_i and a
+first-step flag. :func:`robot_step` reads robot i's row of a state table and writes its next row
+into another table, so a batch of robots that broadcast their state to each other (ζ_j, the
+centroid estimates) can be stepped in any order and still see each other's state of the same
+step — the fused kernel, the stepped engine and the per-robot agent all do exactly that.
+
+Everything the step sees is local to robot i (SPEC §1): its odometry, its neighbours' relative
+positions and broadcasts, the obstacle points and teammates it senses, and — only with the
+thesis' central coordinator (``centroid: coordinator``) — the coordinator's centroid.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numba import njit
+
+from omniform.control import params as P  # noqa: N812
+from omniform.control.reactive.terms import (
+    avoidance_input,
+    body_gaps,
+    centroid_estimate,
+    clamp_norm,
+    combine_command,
+    zeta_rate,
+)
+from omniform.control.reference import advance_reference, path_point
+from omniform.core.jit import njit_borrowed
+
+# one robot's state row
+(ZETA_X, ZETA_Y, GAMMA_X, GAMMA_Y, RHO_X, RHO_Y, EPREV_X, EPREV_Y, Q_X, Q_Y, REF_S, FIRST) = range(12)
+STATE_SIZE = 12
+
+
+def initial_state(rows: int | tuple[int, ...]) -> np.ndarray:
+    """A zeroed state table (..., STATE_SIZE) with the first-step flag set."""
+    shape = (rows,) if isinstance(rows, int) else tuple(rows)
+    s = np.zeros((*shape, STATE_SIZE))
+    s[..., FIRST] = 1.0
+    return s
+
+
+@njit(cache=True, inline="always", error_model="numpy")
+def estimate(
+    i: int, state: np.ndarray, px: float, py: float, dofs: np.ndarray, cx: float, cy: float, mode: int
+) -> tuple[float, float]:
+    """Robot i's centroid estimate (what it broadcasts in ``consensus`` mode), from its state row.
+
+    Args:
+        i: the robot's row of ``state`` (R, STATE_SIZE).
+        px, py: own position (odometry).
+        dofs: (2,) desired offset p*_cen − p*_i.
+        cx, cy: the coordinator's centroid (mode 0 only).
+        mode: ``params.CENTROID_SOURCES`` (0 coordinator, 1 local, 2 consensus).
+    """
+    return centroid_estimate(mode, px, py, dofs[0], dofs[1], state[i, Q_X], state[i, Q_Y], cx, cy)
+
+
+@njit(cache=True, inline="always", error_model="numpy")
+def advance_state(
+    zx: float,
+    zy: float,
+    dzx: float,
+    dzy: float,
+    gx: float,
+    gy: float,
+    rx: float,
+    ry: float,
+    px: float,
+    py: float,
+    ex: float,
+    ey: float,
+    first: bool,
+    prm: np.ndarray,
+) -> tuple[float, float, float, float, float, float]:
+    """ζ, γ, ρ after one step dt (explicit Euler), scalars in and out.
+
+    ζ += ζ' dt, bounded by ``ZETA_MAX`` (eq. 3.9); γ' = −e, bounded by ``ANTI_WINDUP`` (eq. 3.5);
+    ρ follows de/dt through a first-order filter of time constant ``D_TAU``; (px, py) is the previous
+    step's centroid error (ignored on the ``first`` step), (ex, ey) this step's.
+    """
+    dt = prm[P.DT]
+    if prm[P.T_DIFFUSION] > 0.5:
+        zx, zy = clamp_norm(zx + dzx * dt, zy + dzy * dt, prm[P.ZETA_MAX])
+    gx, gy = clamp_norm(gx - ex * dt, gy - ey * dt, prm[P.ANTI_WINDUP])
+    if first:
+        px = ex
+        py = ey
+    gain = dt / max(prm[P.D_TAU], dt)
+    rx += gain * ((ex - px) / dt - rx)
+    ry += gain * ((ey - py) / dt - ry)
+    return zx, zy, gx, gy, rx, ry
+
+
+@njit_borrowed(inline="always")
+def robot_step(
+    i: int,
+    odom: np.ndarray,
+    rel: np.ndarray,
+    valid: np.ndarray,
+    away: np.ndarray,
+    n_away: np.ndarray,
+    robots: np.ndarray,
+    n_robots: np.ndarray,
+    znb: np.ndarray,
+    est_nbr: np.ndarray,
+    cx: float,
+    cy: float,
+    nbr_w: np.ndarray,
+    nbr_cnt: np.ndarray,
+    desired_rel: np.ndarray,
+    dofs: np.ndarray,
+    ref_path: np.ndarray,
+    ref_cum: np.ndarray,
+    c_f: np.ndarray,
+    state: np.ndarray,
+    new_state: np.ndarray,
+    wbuf: np.ndarray,
+    scratch: np.ndarray,
+    prm: np.ndarray,
+) -> tuple[float, float]:
+    """Robot i's command u_i (eq. 3.2) from its local observation, and its next state row.
+
+    Every array is a table over the robots of one episode; the step reads robot i's rows only
+    (its own observation and parameters) and writes robot i's row of ``new_state``.
+
+    Args:
+        i: the robot.
+        odom: (R, 2) own positions (odometry, m).
+        rel: (R, K, 2) measured p_j − p_i of the neighbour slots; valid: (R, K) bool, seen or not
+            (an unseen neighbour gets formation weight 0).
+        away: (R, M, 2) p_i − q for the obstacle boundary points q the robot senses; n_away: (R,)
+            valid rows.
+        robots: (R, R', 2) p_i − p_j for the other robots it senses (centres); n_robots: (R,).
+        znb: (K, 2) robot i's neighbours' broadcast ζ_j; est_nbr: (K, 2) their broadcast centroid
+            estimates (read in ``consensus`` mode only).
+        cx, cy: the coordinator's centroid (``coordinator`` mode only).
+        nbr_w: (R, K) edge weights w_ij; nbr_cnt: (R,) neighbour slots in use.
+        desired_rel: (R, K, 2) desired p*_j − p*_i; dofs: (R, 2) desired offsets p*_cen − p*_i.
+        ref_path, ref_cum: (W, 2) the centroid reference and its arc lengths.
+        c_f: (R,) effective formation gains (``control.gains``).
+        state, new_state: (R, STATE_SIZE) state tables (read row i, write row i).
+        wbuf: (K,) work space; scratch: (max(M, R', 1), 2) work space.
+        prm: parameter vector (``control.params``).
+
+    Returns:
+        (u_x, u_y) in m/s, world axes.
+    """
+    mode = int(prm[P.CENTROID])
+    px = odom[i, 0]
+    py = odom[i, 1]
+    cnt = nbr_cnt[i]
+    est_x, est_y = centroid_estimate(
+        mode, px, py, dofs[i, 0], dofs[i, 1], state[i, Q_X], state[i, Q_Y], cx, cy
+    )
+    rx, ry = path_point(ref_path, ref_cum, state[i, REF_S])
+    ex = est_x - rx
+    ey = est_y - ry
+    ufx = 0.0
+    ufy = 0.0
+    for k in range(cnt):
+        wk = nbr_w[i, k] if valid[i, k] else 0.0
+        wbuf[k] = wk
+        ufx += wk * (rel[i, k, 0] - desired_rel[i, k, 0])
+        ufy += wk * (rel[i, k, 1] - desired_rel[i, k, 1])
+    ufx *= c_f[i]
+    ufy *= c_f[i]
+    radius = prm[P.RADIUS]
+    m = body_gaps(away[i], n_away[i], radius, prm[P.R_SAFE], scratch)
+    uax, uay = avoidance_input(
+        scratch, m, prm[P.R_SAFE], prm[P.C_ALPHA], prm[P.ALPHA_CONTINUOUS] > 0.5, prm[P.TANGENTIAL], -ex, -ey
+    )
+    urx = 0.0
+    ury = 0.0
+    if prm[P.ROBOT_SAFE] > 0.0:
+        mr = body_gaps(robots[i], n_robots[i], 2.0 * radius, prm[P.ROBOT_SAFE], scratch)
+        urx, ury = avoidance_input(scratch, mr, prm[P.ROBOT_SAFE], prm[P.C_ALPHA], True, 0.0, 0.0, 0.0)
+    zx = state[i, ZETA_X]
+    zy = state[i, ZETA_Y]
+    dzx = 0.0
+    dzy = 0.0
+    if prm[P.T_DIFFUSION] > 0.5:
+        dzx, dzy = zeta_rate(zx, zy, znb, wbuf, cnt, prm[P.C_ZETA], uax, uay, prm[P.ZETA_LEAK])
+    ux, uy = combine_command(
+        ufx, ufy, uax, uay, urx, ury, zx, zy, ex, ey, state[i, GAMMA_X], state[i, GAMMA_Y],
+        state[i, RHO_X], state[i, RHO_Y], prm,
+    )
+    zx, zy, gx, gy, rhx, rhy = advance_state(
+        zx, zy, dzx, dzy, state[i, GAMMA_X], state[i, GAMMA_Y], state[i, RHO_X], state[i, RHO_Y],
+        state[i, EPREV_X], state[i, EPREV_Y], ex, ey, state[i, FIRST] > 0.5, prm,
+    )
+    new_state[i, ZETA_X] = zx
+    new_state[i, ZETA_Y] = zy
+    new_state[i, GAMMA_X] = gx
+    new_state[i, GAMMA_Y] = gy
+    new_state[i, RHO_X] = rhx
+    new_state[i, RHO_Y] = rhy
+    new_state[i, EPREV_X] = ex
+    new_state[i, EPREV_Y] = ey
+    new_state[i, REF_S] = advance_reference(state[i, REF_S], ex, ey, ref_cum[ref_cum.shape[0] - 1], prm)
+    new_state[i, FIRST] = 0.0
+    qx = state[i, Q_X]
+    qy = state[i, Q_Y]
+    if mode == 2:
+        # q' = −k Σ_j w_ij (x_i − x_j) with the neighbours' broadcast estimates x_j; keeps
+        # mean(x) = mean(p) (``centroid: consensus``)
+        gxs = 0.0
+        gys = 0.0
+        for k in range(cnt):
+            gxs += nbr_w[i, k] * (est_x - est_nbr[k, 0])
+            gys += nbr_w[i, k] * (est_y - est_nbr[k, 1])
+        qx -= prm[P.K_CONSENSUS] * gxs * prm[P.DT]
+        qy -= prm[P.K_CONSENSUS] * gys * prm[P.DT]
+    new_state[i, Q_X] = qx
+    new_state[i, Q_Y] = qy
+    return ux, uy

@@ -1,0 +1,71 @@
+"""numba's on-disk cache kept in step with the package's compiled sources.
+
+numba keys a cached function on its own source file only: a kernel that inlines a law from another
+file would keep running from a stale build after that law changed. :func:`invalidate_stale_cache`
+hashes every source file of the package that numba compiles and deletes every cached build when the
+hash changed since the builds were made. It runs once, when :mod:`omniform` is imported.
+:func:`njit_borrowed` is the decorator of the hot per-robot loops.
+"""
+
+from __future__ import annotations
+
+import hashlib
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any, TypeVar
+
+from numba import njit
+
+F = TypeVar("F", bound=Callable[..., Any])
+
+_PKG = Path(__file__).resolve().parent.parent
+_STAMP = "numba.sources.sha256"
+
+
+def compiled_sources() -> list[Path]:
+    """The package's source files that define numba-compiled functions, in a fixed order."""
+    out = []
+    for path in sorted(_PKG.rglob("*.py")):
+        try:
+            if "@njit" in path.read_text(encoding="utf-8"):
+                out.append(path)
+        except OSError:
+            continue
+    return out
+
+
+def fingerprint() -> str:
+    """sha256 over the compiled sources (their paths and contents)."""
+    h = hashlib.sha256()
+    for path in compiled_sources():
+        h.update(str(path.relative_to(_PKG)).encode())
+        h.update(path.read_bytes())
+    return h.hexdigest()
+
+
+def invalidate_stale_cache() -> None:
+    """Delete every cached numba build of the package made from other sources (best effort: a
+    read-only install keeps its cache)."""
+    stamp = _PKG / "core" / "__pycache__" / _STAMP
+    current = fingerprint()
+    try:
+        if stamp.exists() and stamp.read_text().strip() == current:
+            return
+        for f in _PKG.rglob("__pycache__/*.nb[ic]"):
+            f.unlink()
+        stamp.parent.mkdir(parents=True, exist_ok=True)
+        stamp.write_text(current)
+    except OSError:
+        return
+
+
+def njit_borrowed(inline: str = "never") -> Callable[[F], F]:
+    """``numba.njit`` for a hot function that allocates nothing and only borrows its arrays.
+
+    Compiled without numba's reference counting: in the per-robot-step loops every array handed to
+    a function, or sliced, otherwise costs two atomic reference-count updates, which in the fused
+    kernel weighed as much as the arithmetic (the kernel ran at 0.55× with the law as one function;
+    BENCHMARKS.md). Such a function must not create arrays (no ``np.zeros``, no ``copy()``); the
+    caller owns every array it passes. ``inline="always"`` also inlines it into compiled callers.
+    """
+    return njit(cache=True, error_model="numpy", inline=inline, _nrt=False)  # type: ignore[call-overload]

@@ -1,0 +1,44 @@
+"""Every built-in scenario in every engine drives exactly as it did before the one-law-one-loop
+redesign (issue #8): trajectories and outcomes equal to those stored at commit 561e51e
+(``tests/reference/capture.py``), bit for bit. A case whose law was changed on purpose since is
+listed in ``CHANGED`` with the reason, and compared to its own tolerance.
+
+The fused-kernel cases run their whole stored horizon (25 s) and compare the outcomes too; the
+stepped-engine cases (lidar, DWA, MuJoCo) run the first ``PREFIX`` seconds and compare that part of
+the stored trajectories (a shorter horizon changes nothing before it), to keep the suite short."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+from tests.reference.capture import run_case
+from tests.reference.cases import CASES, Case, with_horizon
+
+DATA = Path(__file__).resolve().parent / "reference" / "data"
+CHANGED: dict[str, tuple[float, str]] = {}
+PREFIX = 6.0  # s of the stepped-engine cases that are compared
+
+
+@pytest.mark.parametrize("case", CASES, ids=[c.name for c in CASES])
+def test_trajectories_equal_the_stored_reference(case: Case) -> None:
+    ref = np.load(DATA / f"{case.name}.npz")
+    whole = case.engine == "kernel"
+    got = run_case(case if whole else with_horizon(case, PREFIX))
+    tol, _why = CHANGED.get(case.name, (0.0, ""))
+    for key in ref.files:
+        if key == "results":
+            if tol == 0.0 and whole:
+                assert json.loads(str(got[key])) == json.loads(str(ref[key]))
+            continue
+        a, b = got[key], ref[key]
+        if not whole:
+            assert len(a) <= len(b), key
+            b = b[: len(a)]
+        assert a.shape == b.shape, key
+        if tol == 0.0:
+            np.testing.assert_array_equal(a, b, err_msg=key)
+        else:
+            np.testing.assert_allclose(a, b, rtol=0, atol=tol, err_msg=key)
