@@ -36,7 +36,7 @@ demo: $(TF2_MSGS)
 	MPLBACKEND=Agg $(BIN)/omniform run thesis-numerical --out results/thesis-numerical
 
 lint: $(STAMP)
-	$(BIN)/ruff check src tests benchmarks
+	$(BIN)/ruff check src tests benchmarks examples
 	$(BIN)/mypy src
 
 test: $(TF2_MSGS) gl lint

@@ -98,7 +98,8 @@ def test_goal_needs_exactly_one_kind(minimal: dict[str, Any]) -> None:
 
 def test_literal_choice(minimal: dict[str, Any]) -> None:
     minimal["controller"] = {"type": "mpc"}
-    assert error_of(minimal) == "controller.type: must be one of 'reactive' or 'dwa', got 'mpc'"
+    msg = error_of(minimal)
+    assert msg.startswith("controller.type: unknown controller 'mpc'; registered: dwa, reactive")
 
 
 def test_too_few_robots() -> None:

@@ -13,6 +13,7 @@ from typing import Annotated, Literal
 from pydantic import BaseModel, BeforeValidator, Field, model_validator
 
 from .common import MODEL_CONFIG, Int, Num, fmt_num, problem, short_repr
+from .registered import BackendName
 
 BACKENDS = ("batch", "mujoco")
 #: Height of the chassis bottom above the floor (m): the wheel radius of the Nexus.
@@ -130,4 +131,4 @@ class MujocoConfig(BaseModel):
         return self
 
 
-Backend = Literal["batch", "mujoco"]
+Backend = BackendName

@@ -24,6 +24,7 @@ from .errors import (
     problems_from_validation_error,
     unknown_key_message,
 )
+from .plugins import load_plugins
 from .scenario_model import Scenario, positions_mismatch
 
 BUILTIN_PACKAGE = "omniform.config"
@@ -205,7 +206,9 @@ def apply_override(data: MutableMapping[str, Any], raw: str) -> None:
 # Building, loading, dumping
 
 
-def _build(data: Any, name_hint: str, overrides: Sequence[str], source: str) -> Scenario:
+def _build(
+    data: Any, name_hint: str, overrides: Sequence[str], source: str, base: Path | None = None
+) -> Scenario:
     if data is None:
         raise ScenarioError([("scenario", "the scenario is empty")], source=source)
     if not isinstance(data, Mapping):
@@ -221,6 +224,11 @@ def _build(data: Any, name_hint: str, overrides: Sequence[str], source: str) -> 
             found.extend(err.problems)
     if found:
         raise ScenarioError(found, source=source)
+    # plugins register the parts the rest of the scenario may name: imported before validation
+    if "plugins" in raw:
+        raw["plugins"], found = load_plugins(raw["plugins"], base)
+        if found:
+            raise ScenarioError(found, source=source)
     if name_hint and "name" not in raw:
         raw["name"] = name_hint
     try:
@@ -281,7 +289,8 @@ def load_scenario(source: str | Path, overrides: Sequence[str] = ()) -> Scenario
             raise ScenarioError([("scenario", f"cannot read {label}: {err}")], source=label) from None
         hint = path.stem
     data = parse_yaml(text, label)
-    return _build(data, hint, overrides, source=label)
+    base = None if isinstance(source, str) and source in names else Path(source).resolve().parent
+    return _build(data, hint, overrides, source=label, base=base)
 
 
 def scenario_hash(s: Scenario) -> str:

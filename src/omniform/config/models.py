@@ -31,6 +31,7 @@ from .common import (
     short_repr,
 )
 from .planning import DWAConfig
+from .registered import ControllerName
 from .sensing import SensingConfig as SensingConfig  # the sensing section lives in sensing.py
 
 
@@ -337,8 +338,9 @@ class ControllerConfig(BaseModel):
 
     model_config = MODEL_CONFIG
 
-    type: Literal["reactive", "dwa"] = Field(
-        default="reactive", description="reactive | dwa; default reactive."
+    type: ControllerName = Field(
+        default="reactive",
+        description="A registered controller: reactive | dwa | one a plugin registers; default reactive.",
     )
     variant: Literal["default", "thesis"] = Field(
         default="default", description="default (best measured) | thesis (equations as written)."

@@ -25,12 +25,15 @@ from pydantic import (
     ConfigDict,
     Field,
     PrivateAttr,
+    ValidationError,
     field_validator,
     model_serializer,
     model_validator,
 )
 
-from .common import MODEL_CONFIG, Bool, Num, Point, fmt_point, problem
+from omniform.core import registry
+
+from .common import MODEL_CONFIG, Bool, Num, Point, fmt_point, problem, problems
 from .random_obstacles import RandomObstaclesConfig
 
 
@@ -269,6 +272,42 @@ class WorldConfig(BaseModel):
         description="A seeded random field of circles (see RandomObstaclesConfig). Default: none.",
     )
     _generated: int = PrivateAttr(default=0)
+
+    @model_validator(mode="before")
+    @classmethod
+    def _lower_registered_shapes(cls, data: Any) -> Any:
+        """Replace every obstacle given by a registered shape key (``core.registry.register_shape``)
+        by the primitive obstacles it lowers to, each with the item's ``motion``."""
+        if not isinstance(data, dict) or not isinstance(data.get("obstacles"), list):
+            return data
+        shapes = registry.names("shape")
+        if not shapes:
+            return data
+        out: list[Any] = []
+        found: list[tuple[str, str]] = []
+        for k, item in enumerate(data["obstacles"]):
+            key = next((s for s in shapes if isinstance(item, dict) and s in item), None)
+            if key is None:
+                out.append(item)
+                continue
+            extra = sorted(set(item) - {key, "motion"})
+            if extra:
+                msg = f"a {key} obstacle takes only {key!r} and 'motion', not {extra}"
+                found.append((f"obstacles[{k}]", msg))
+                continue
+            model: Any = registry.resolve(registry.entry("shape", key).batch)  # type: ignore[arg-type]
+            try:
+                prims = model.model_validate(item[key]).lower()
+            except ValidationError as err:
+                for e in err.errors():
+                    loc = ".".join(str(x) for x in e["loc"])
+                    found.append((f"obstacles[{k}].{key}" + (f".{loc}" if loc else ""), e["msg"]))
+                continue
+            for prim in prims:
+                out.append({**prim, **({"motion": item["motion"]} if "motion" in item else {})})
+        if found:
+            raise problems(found)
+        return {**data, "obstacles": out}
 
     @property
     def generated_count(self) -> int:

@@ -60,7 +60,15 @@ class Scenario(BaseModel):
         default_factory=PlanningConfig, description="Global planning (see PlanningConfig); default off."
     )
     backend: Backend = Field(
-        default="batch", description="Simulation backend: batch (2D engine) | mujoco (physics); default batch"
+        default="batch",
+        description="Simulation backend, a registered plant: batch (2D engine) | mujoco (physics) | a "
+        "plugin's; default batch.",
+    )
+    plugins: list[Str] = Field(
+        default_factory=list,
+        description="Python files (relative to the scenario file) or modules imported before the "
+        "scenario is validated; they register parts (controllers, sensing, plants, obstacle shapes) "
+        "the scenario names. Default none.",
     )
     mujoco: MujocoConfig = Field(
         default_factory=MujocoConfig, description="MuJoCo physics settings (see MujocoConfig)."

@@ -14,6 +14,7 @@ from typing import Literal
 from pydantic import BaseModel, Field, model_validator
 
 from .common import MODEL_CONFIG, Bool, Int, Num, Point, fmt_num, problem
+from .registered import SensingName
 
 __all__ = ["LidarSensingConfig", "PerceptionConfig", "SensingConfig"]
 
@@ -137,7 +138,9 @@ class SensingConfig(BaseModel):
 
     model_config = MODEL_CONFIG
 
-    mode: Literal["ideal", "lidar"] = Field(default="ideal", description="ideal | lidar; default ideal.")
+    mode: SensingName = Field(
+        default="ideal", description="A registered sensing mode: ideal | lidar | a plugin's; default ideal."
+    )
     lidar: LidarSensingConfig = Field(
         default_factory=LidarSensingConfig, description="The simulated lidar (mode lidar)."
     )

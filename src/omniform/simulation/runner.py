@@ -14,6 +14,7 @@ from typing import Any
 import numba
 import numpy as np
 
+from omniform.config.plugins import PLUGIN_PREFIX, load_plugins
 from omniform.core import registry
 from omniform.core.types import Setup
 from omniform.simulation.stepper import EpisodeStepper, SteppedRun
@@ -66,9 +67,8 @@ def run_stepped(
                 setup.first_episode + lo,
             )
             mine = [e - lo for e in logged if lo <= e < hi]
-            futures.append(
-                pool.submit(_run_slice, sub, sensing, controller, plant, mine, events, registry.snapshot())
-            )
+            job = (sub, sensing, controller, plant, mine, events, _portable())
+            futures.append(pool.submit(_run_slice, *job))
         done = 0
         while done < b_total:
             try:
@@ -94,9 +94,23 @@ def _run_slice(
     table: dict[str, dict[str, registry.Part]],
 ) -> SteppedRun:
     """One process's share of :func:`run_stepped` (single numba thread)."""
+    load_plugins(setup.scenario.plugins, None)  # they register their parts here too
     registry.restore(table)
     numba.set_num_threads(1)
     return EpisodeStepper(setup, sensing, controller, plant, logged).run(events.put)
+
+
+def _portable() -> dict[str, dict[str, registry.Part]]:
+    """The registry without the entries a scenario's plugin files made (a worker process cannot
+    unpickle what a file imported under a generated module name defines; it imports the plugins
+    itself)."""
+
+    def portable(part: registry.Part) -> bool:
+        return not any(
+            getattr(t, "__module__", "").startswith(PLUGIN_PREFIX) for t in (part.batch, part.robot)
+        )
+
+    return {k: {n: p for n, p in v.items() if portable(p)} for k, v in registry.snapshot().items()}
 
 
 def _merge(
