@@ -45,8 +45,9 @@ def _round(x: Any, nd: int = 4) -> Any:
 
 
 def summary_dict(batch: BatchResult) -> dict[str, Any]:
-    """The SPEC §4 object: the contract keys, plus ``success_interval`` (Wilson 95 %) and, per
-    episode, where and when a failure happened."""
+    """The SPEC §4 object: the contract keys, plus ``success_interval`` (Wilson 95 %), ``gains``
+    (the gains the robots used, ``control.gains.gains_used``: ``c_f`` per robot after the
+    sampled-data bound) and, per episode, where and when a failure happened."""
     n = len(batch.results)
     k = sum(r.success for r in batch.results)
     lo, hi = wilson_interval(k, n)
@@ -65,6 +66,7 @@ def summary_dict(batch: BatchResult) -> dict[str, Any]:
         "success_rate": round(k / n, 6) if n else 0.0,
         "success_interval": [round(lo, 4), round(hi, 4)],
         "wall_time_s": round(batch.wall_time_s, 3),
+        "gains": batch.gains,
         "results": results,
     }
 

@@ -21,6 +21,8 @@ import numpy as np
 
 from omniform.config import Scenario
 from omniform.control import params as P  # noqa: N812
+from omniform.control.gains import gains_used
+from omniform.control.reactive.batch import desired_offsets
 from omniform.core.registry import names
 from omniform.models.mecanum import wheel_speeds
 from omniform.simulation import kernel as K  # noqa: N812
@@ -83,6 +85,8 @@ class BatchResult:
     results: list[EpisodeResult]
     wall_time_s: float
     trajectories: dict[int, Trajectory] = field(default_factory=dict)
+    #: the gains the robots used (``control.gains.gains_used``): c_f per robot after the bound
+    gains: dict[str, Any] = field(default_factory=dict)
 
     @property
     def success_rate(self) -> float:
@@ -203,13 +207,17 @@ def _run_kernel(
     path_len = np.zeros((b_total, n))
     dist_err = np.zeros((b_total, n, 2))
     w = c.world
+    dofs = desired_offsets(c.desired)
+    dstar0, n_edges = S.formation_constants(c.desired, c.nbr, c.nbr_cnt)
     for lo in range(0, b_total, chunk):
         hi = min(b_total, lo + chunk)
         # episodes end at different times: small chunks keep both threads busy to the end
         with numba.parallel_chunksize(4):
             K.simulate_batch(
                 starts[lo:hi],
-                c.desired,
+                dofs,
+                dstar0,
+                n_edges,
                 c.desired_rel,
                 c.nbr,
                 c.nbr_w,
@@ -354,6 +362,7 @@ def run_batch(
         results=results,
         wall_time_s=wall,
         trajectories=trajectories,
+        gains=gains_used(s),
     )
 
 

@@ -27,105 +27,40 @@ LOG_FIELDS = 6  # px, py, vx, vy, ux, uy per robot; zeta logged separately
 
 
 @njit(cache=True, error_model="numpy")
-def simulate_episode(
-    p0: np.ndarray,
-    desired: np.ndarray,
-    desired_rel: np.ndarray,
-    nbr: np.ndarray,
-    nbr_w: np.ndarray,
-    nbr_cnt: np.ndarray,
-    kinds: np.ndarray,
-    circles: np.ndarray,
-    segs: np.ndarray,
-    seg_range: np.ndarray,
-    offsets: np.ndarray,
-    ref_path: np.ndarray,
-    ref_cum: np.ndarray,
-    goal_path: np.ndarray,
-    prm: np.ndarray,
-    c_f: np.ndarray,
-    n_steps: int,
-    log_every: int,
-    sc: np.ndarray,
-    path_len: np.ndarray,
-    dist_err: np.ndarray,
-    log: np.ndarray,
-    log_zeta: np.ndarray,
-    log_ref: np.ndarray,
-    logging: bool,
-) -> None:
-    """Run one episode to its end, writing its score and (optionally) a log.
-
-    Args:
-        p0: (N, 2) start positions.
-        desired: (N, 2) desired positions p*_i.
-        desired_rel: (N, Kmax, 2) p*_j − p*_i for each neighbour slot.
-        nbr, nbr_w, nbr_cnt: neighbour table (see ``formation.graph.neighbour_table``).
-        kinds, circles, segs, seg_range: the world (see ``world.world.World``).
-        offsets: (n_steps + 1, K, 2) obstacle displacement at each step.
-        ref_path, ref_cum: (W, 2) centroid reference path and its cumulative arc lengths.
-        goal_path: (W', 2) the goal's waypoints for the scorer, (0, 2) for a point goal.
-        prm: parameter vector (``control.params``); c_f: (N,) each robot's effective formation gain
-            (``control.gains``).
-        sc: (score_size(W'),) output (``simulation.scoring``); path_len: (N,) output; dist_err: (N, 2)
-            output sums of the |‖p_j − p_0‖ − ‖p*_j − p*_0‖| error and its square (row 0 unused).
-        log: (T, N, 6), log_zeta: (T, N, 2), log_ref: (T, 2) outputs when ``logging``.
-    """
+def _workspace(p0: np.ndarray, kmax: int, n_obs: int) -> tuple[np.ndarray, ...]:
+    """The work arrays of one episode (what :func:`_episode_loop` unpacks), from its start p0 (N, 2)."""
     n = p0.shape[0]
-    kmax = nbr.shape[1]
-    n_obs = kinds.shape[0]
-
-    p = p0.copy()
-    p_old = p0.copy()
-    v = np.zeros((n, 2))
-    u = np.zeros((n, 2))
     state = np.zeros((n, R.STATE_SIZE))
-    new_state = np.zeros((n, R.STATE_SIZE))
     for i in range(n):
         state[i, R.FIRST] = 1.0
-    est = np.zeros((n, 2))
-    rel = np.zeros((n, kmax, 2))
-    znb = np.zeros((kmax, 2))
-    enb = np.zeros((kmax, 2))
-    valid = np.ones((n, kmax), dtype=np.bool_)
-    wbuf = np.zeros(kmax)
-    away = np.zeros((n, max(n_obs, 1), 2))
-    n_away = np.zeros(n, dtype=np.int64)
-    robots = np.zeros((n, max(n, 1), 2))
-    n_robots = np.zeros(n, dtype=np.int64)
-    scratch = np.zeros((max(n_obs, n, 1), 2))
-    cp = np.zeros((n, max(n_obs, 1), 3))
-    pair = np.zeros((n, n))
-    dstar0 = np.zeros(n)
-    for j in range(1, n):
-        dstar0[j] = math.sqrt((desired[j, 0] - desired[0, 0]) ** 2 + (desired[j, 1] - desired[0, 1]) ** 2)
-    dofs = np.zeros((n, 2))
-    for i in range(n):
-        for j in range(n):
-            dofs[i, 0] += desired[j, 0] / n
-            dofs[i, 1] += desired[j, 1] / n
-        dofs[i, 0] -= desired[i, 0]
-        dofs[i, 1] -= desired[i, 1]
-    n_edges = 0
-    for i in range(n):
-        for k in range(nbr_cnt[i]):
-            if nbr[i, k] > i:
-                n_edges += 1
-
-    work = (
-        p, p_old, v, u, state, new_state, est, rel, znb, enb, valid, wbuf, away, n_away, robots, n_robots,
-        scratch, cp, pair, dstar0, dofs,
-    )
-    _episode_loop(
-        work, n_edges, desired_rel, nbr, nbr_w, nbr_cnt, kinds, circles, segs, seg_range, offsets, ref_path,
-        ref_cum, goal_path, prm, c_f, n_steps, log_every, sc, path_len, dist_err, log, log_zeta, log_ref,
-        logging,
+    return (
+        p0.copy(),  # p
+        p0.copy(),  # p_old
+        np.zeros((n, 2)),  # v
+        np.zeros((n, 2)),  # u
+        state,
+        np.zeros((n, R.STATE_SIZE)),  # new_state
+        np.zeros((n, 2)),  # est: broadcast centroid estimates
+        np.zeros((n, kmax, 2)),  # rel
+        np.zeros((kmax, 2)),  # znb: one robot's neighbours' ζ
+        np.zeros((kmax, 2)),  # enb: their estimates
+        np.ones((n, kmax), dtype=np.bool_),  # valid: ideal sensing sees every neighbour
+        np.zeros(kmax),  # wbuf
+        np.zeros((n, max(n_obs, 1), 2)),  # away
+        np.zeros(n, dtype=np.int64),  # n_away
+        np.zeros((n, max(n, 1), 2)),  # robots
+        np.zeros(n, dtype=np.int64),  # n_robots
+        np.zeros((max(n_obs, n, 1), 2)),  # scratch
+        np.zeros((n, max(n_obs, 1), 3)),  # cp: closest obstacle points
+        np.zeros((n, n)),  # pair: robot distances
     )
 
 
 @njit_borrowed()
 def _episode_loop(
     work: tuple[np.ndarray, ...],
+    dofs: np.ndarray,
+    dstar0: np.ndarray,
     n_edges: int,
     desired_rel: np.ndarray,
     nbr: np.ndarray,
@@ -151,7 +86,8 @@ def _episode_loop(
     log_ref: np.ndarray,
     logging: bool,
 ) -> None:
-    """The steps of one episode on the work arrays of :func:`simulate_episode`.
+    """Run one episode to its end on the work arrays of :func:`_workspace`, writing its score and
+    (optionally) a log. Arguments as :func:`simulate_batch` for one episode.
 
     Compiled without numba's reference counting (it allocates nothing): in a loop this hot the
     atomic reference-count updates of every array handed to a function or sliced cost as much as
@@ -159,16 +95,9 @@ def _episode_loop(
     """
     (
         p, p_old, v, u, state, new_state, est, rel, znb, enb, valid, wbuf, away, n_away, robots, n_robots,
-        scratch, cp, pair, dstar0, dofs,
+        scratch, cp, pair,
     ) = work
     n = p.shape[0]
-    n_obs = kinds.shape[0]
-    dt = prm[P.DT]
-    radius = prm[P.RADIUS]
-    r_safe = prm[P.R_SAFE]
-    r_robot = prm[P.ROBOT_SAFE]
-    mode = int(prm[P.CENTROID])
-    act_on = prm[P.ACT_ENABLED] > 0.5
     score_init(sc)
     for step in range(n_steps + 1):
         observe_world(p, kinds, circles, segs, seg_range, offsets[step], cp, pair)
@@ -182,84 +111,137 @@ def _episode_loop(
             break
         if step == n_steps:
             break
-        cx = 0.0
-        cy = 0.0
-        if mode == 0:
-            for i in range(n):
-                cx += p[i, 0] / n
-                cy += p[i, 1] / n
-        if mode == 2:
-            for i in range(n):
-                est[i, 0], est[i, 1] = R.estimate(i, state, p[i, 0], p[i, 1], dofs[i], cx, cy, mode)
-        # --- observe: every robot's local observation (only the obstacles and robots within reach
-        # of the avoidance law; the step's own filter gives the same rows, this one is cheaper)
-        for i in range(n):
-            for k in range(nbr_cnt[i]):
-                j = nbr[i, k]
-                rel[i, k, 0] = p[j, 0] - p[i, 0]
-                rel[i, k, 1] = p[j, 1] - p[i, 1]
-            m = 0
-            for k in range(n_obs):
-                if cp[i, k, 2] - radius <= r_safe:
-                    away[i, m, 0] = p[i, 0] - cp[i, k, 0]
-                    away[i, m, 1] = p[i, 1] - cp[i, k, 1]
-                    m += 1
-            n_away[i] = m
-            mr = 0
-            if r_robot > 0.0:
-                for j in range(n):
-                    if j != i and pair[i, j] - 2.0 * radius <= r_robot:
-                        robots[i, mr, 0] = p[i, 0] - p[j, 0]
-                        robots[i, mr, 1] = p[i, 1] - p[j, 1]
-                        mr += 1
-            n_robots[i] = mr
+        cx, cy = _broadcasts(p, state, dofs, prm, est)
+        _observe(p, kinds.shape[0], cp, pair, nbr, nbr_cnt, prm, rel, away, n_away, robots, n_robots)
         # --- control, robot by robot, from local information (the law's one per-robot step)
         for i in range(n):
             for k in range(nbr_cnt[i]):
                 j = nbr[i, k]
                 znb[k, 0] = state[j, R.ZETA_X]
                 znb[k, 1] = state[j, R.ZETA_Y]
-                if mode == 2:
-                    enb[k, 0] = est[j, 0]
-                    enb[k, 1] = est[j, 1]
+                enb[k, 0] = est[j, 0]
+                enb[k, 1] = est[j, 1]
             u[i, 0], u[i, 1] = R.robot_step(
                 i, p, rel, valid, away, n_away, robots, n_robots, znb, enb, cx, cy, nbr_w, nbr_cnt,
                 desired_rel, dofs, ref_path, ref_cum, c_f, state, new_state, wbuf, scratch, prm,
             )
-        # --- log the state this control acted on
-        if logging and step % log_every == 0:
-            row = step // log_every
+        row = step // log_every if logging and step % log_every == 0 else -1
+        if row >= 0:
+            # the state this control acted on
             for i in range(n):
-                log[row, i, 0] = p[i, 0]
-                log[row, i, 1] = p[i, 1]
-                log[row, i, 4] = u[i, 0]
-                log[row, i, 5] = u[i, 1]
+                log[row, i, 0:2] = p[i]
+                log[row, i, 4:6] = u[i]
                 log_zeta[row, i, 0] = state[i, R.ZETA_X]
                 log_zeta[row, i, 1] = state[i, R.ZETA_Y]
             log_ref[row, 0], log_ref[row, 1] = path_point(ref_path, ref_cum, ref_min)
-        # --- actuator and integration
-        for i in range(n):
-            v[i, 0], v[i, 1] = actuate(
-                u[i, 0], u[i, 1], v[i, 0], v[i, 1], dt, act_on, prm[P.DEADZONE], prm[P.MIN_SPEED],
-                prm[P.MAX_SPEED], prm[P.MAX_ACCEL], prm[P.S_WIDTH],
-            )
-            if logging and step % log_every == 0:
-                log[step // log_every, i, 2] = v[i, 0]
-                log[step // log_every, i, 3] = v[i, 1]
-        for i in range(n):
-            p_old[i, 0] = p[i, 0]
-            p_old[i, 1] = p[i, 1]
-            p[i, 0] += v[i, 0] * dt
-            p[i, 1] += v[i, 1] * dt
-            path_len[i] += math.sqrt(v[i, 0] ** 2 + v[i, 1] ** 2) * dt
+        _integrate(u, v, p, p_old, path_len, prm, log, row)
         state, new_state = new_state, state
     score_finish(sc, p, prm)
+
+
+@njit(cache=True, inline="always", error_model="numpy")
+def _broadcasts(
+    p: np.ndarray, state: np.ndarray, dofs: np.ndarray, prm: np.ndarray, est: np.ndarray
+) -> tuple[float, float]:
+    """The coordinator's centroid (``centroid: coordinator``, the thesis' eq. 3.5; zeros for the
+    other sources) and, in ``consensus`` mode, every robot's broadcast centroid estimate into
+    ``est`` (N, 2)."""
+    n = p.shape[0]
+    mode = int(prm[P.CENTROID])
+    cx = 0.0
+    cy = 0.0
+    if mode == 0:
+        for i in range(n):
+            cx += p[i, 0] / n
+            cy += p[i, 1] / n
+    if mode == 2:
+        for i in range(n):
+            est[i, 0], est[i, 1] = R.estimate(i, state, p[i, 0], p[i, 1], dofs[i], cx, cy, mode)
+    return cx, cy
+
+
+@njit(cache=True, inline="always", error_model="numpy")
+def _observe(
+    p: np.ndarray,
+    n_obs: int,
+    cp: np.ndarray,
+    pair: np.ndarray,
+    nbr: np.ndarray,
+    nbr_cnt: np.ndarray,
+    prm: np.ndarray,
+    rel: np.ndarray,
+    away: np.ndarray,
+    n_away: np.ndarray,
+    robots: np.ndarray,
+    n_robots: np.ndarray,
+) -> None:
+    """Every robot's ideal local observation of the ``n_obs`` obstacles into the tables rel
+    (N, K, 2), away (N, M, 2), robots (N, N, 2) and their counts: only the obstacles and robots
+    within reach of the avoidance law (the step's own filter gives the same rows; this one is
+    cheaper)."""
+    n = p.shape[0]
+    radius = prm[P.RADIUS]
+    r_safe = prm[P.R_SAFE]
+    r_robot = prm[P.ROBOT_SAFE]
+    for i in range(n):
+        for k in range(nbr_cnt[i]):
+            j = nbr[i, k]
+            rel[i, k, 0] = p[j, 0] - p[i, 0]
+            rel[i, k, 1] = p[j, 1] - p[i, 1]
+        m = 0
+        for k in range(n_obs):
+            if cp[i, k, 2] - radius <= r_safe:
+                away[i, m, 0] = p[i, 0] - cp[i, k, 0]
+                away[i, m, 1] = p[i, 1] - cp[i, k, 1]
+                m += 1
+        n_away[i] = m
+        mr = 0
+        if r_robot > 0.0:
+            for j in range(n):
+                if j != i and pair[i, j] - 2.0 * radius <= r_robot:
+                    robots[i, mr, 0] = p[i, 0] - p[j, 0]
+                    robots[i, mr, 1] = p[i, 1] - p[j, 1]
+                    mr += 1
+        n_robots[i] = mr
+
+
+@njit(cache=True, inline="always", error_model="numpy")
+def _integrate(
+    u: np.ndarray,
+    v: np.ndarray,
+    p: np.ndarray,
+    p_old: np.ndarray,
+    path_len: np.ndarray,
+    prm: np.ndarray,
+    log: np.ndarray,
+    row: int,
+) -> None:
+    """The actuator model on the commands u (N, 2) and one explicit Euler step of the positions p;
+    the applied velocities v are logged in ``row`` (−1: not logged)."""
+    dt = prm[P.DT]
+    act_on = prm[P.ACT_ENABLED] > 0.5
+    for i in range(p.shape[0]):
+        v[i, 0], v[i, 1] = actuate(
+            u[i, 0], u[i, 1], v[i, 0], v[i, 1], dt, act_on, prm[P.DEADZONE], prm[P.MIN_SPEED],
+            prm[P.MAX_SPEED], prm[P.MAX_ACCEL], prm[P.S_WIDTH],
+        )
+        if row >= 0:
+            log[row, i, 2] = v[i, 0]
+            log[row, i, 3] = v[i, 1]
+    for i in range(p.shape[0]):
+        p_old[i, 0] = p[i, 0]
+        p_old[i, 1] = p[i, 1]
+        p[i, 0] += v[i, 0] * dt
+        p[i, 1] += v[i, 1] * dt
+        path_len[i] += math.sqrt(v[i, 0] ** 2 + v[i, 1] ** 2) * dt
 
 
 @njit(cache=True, parallel=True, error_model="numpy")
 def simulate_batch(
     p0: np.ndarray,
-    desired: np.ndarray,
+    dofs: np.ndarray,
+    dstar0: np.ndarray,
+    n_edges: int,
     desired_rel: np.ndarray,
     nbr: np.ndarray,
     nbr_w: np.ndarray,
@@ -284,38 +266,35 @@ def simulate_batch(
     log_zeta: np.ndarray,
     log_ref: np.ndarray,
 ) -> None:
-    """All episodes of a batch; p0 is (B, N, 2), outputs (B, ...) with sc (B, score_size(W')), logs
-    (L, T, ...).
+    """Every episode of a batch, in parallel, each stepped until it ends.
 
-    ``log_slot[b]`` is the log row of episode b, or −1 for an unlogged episode.
+    Args:
+        p0: (B, N, 2) start positions.
+        dofs: (N, 2) desired offsets p*_cen − p*_i (``control.reactive.batch.desired_offsets``).
+        dstar0: (N,) desired distances to robot 0; n_edges: graph edges
+            (``simulation.scoring.formation_constants``).
+        desired_rel: (N, Kmax, 2) p*_j − p*_i for each neighbour slot.
+        nbr, nbr_w, nbr_cnt: neighbour table (see ``formation.graph.neighbour_table``).
+        kinds, circles, segs, seg_range: the world (see ``world.world.World``).
+        offsets: (n_steps + 1, K, 2) obstacle displacement at each step.
+        ref_path, ref_cum: (W, 2) centroid reference path and its cumulative arc lengths.
+        goal_path: (W', 2) the goal's waypoints for the scorer, (0, 2) for a point goal.
+        prm: parameter vector (``control.params``); c_f: (N,) each robot's effective formation gain
+            (``control.gains``).
+        n_steps, log_every: horizon and logging period in steps.
+        log_slot: (B,) the log row of each episode, −1 for an unlogged one.
+        sc: (B, score_size(W')) output (``simulation.scoring``); path_len: (B, N) output; dist_err:
+            (B, N, 2) output sums of the |‖p_j − p_0‖ − ‖p*_j − p*_0‖| error and its square.
+        log: (L, T, N, 6), log_zeta: (L, T, N, 2), log_ref: (L, T, 2) outputs of the logged episodes.
     """
+    kmax = nbr.shape[1]
+    n_obs = kinds.shape[0]
     for b in prange(p0.shape[0]):
         slot = log_slot[b]
         s = max(slot, 0)
-        simulate_episode(
-            p0[b],
-            desired,
-            desired_rel,
-            nbr,
-            nbr_w,
-            nbr_cnt,
-            kinds,
-            circles,
-            segs,
-            seg_range,
-            offsets,
-            ref_path,
-            ref_cum,
-            goal_path,
-            prm,
-            c_f,
-            n_steps,
-            log_every,
-            sc[b],
-            path_len[b],
-            dist_err[b],
-            log[s],
-            log_zeta[s],
-            log_ref[s],
-            slot >= 0,
+        work = _workspace(p0[b], kmax, n_obs)
+        _episode_loop(
+            work, dofs, dstar0, n_edges, desired_rel, nbr, nbr_w, nbr_cnt, kinds, circles, segs, seg_range,
+            offsets, ref_path, ref_cum, goal_path, prm, c_f, n_steps, log_every, sc[b], path_len[b],
+            dist_err[b], log[s], log_zeta[s], log_ref[s], slot >= 0,
         )

@@ -223,19 +223,49 @@ def score_step(
         n_edges: number of graph edges.
     """
     n = p.shape[0]
-    n_obs = kinds.shape[0]
     t = step * prm[P.DT]
-    radius = prm[P.RADIUS]
     cx = 0.0
     cy = 0.0
     for i in range(n):
         cx += p[i, 0] / n
         cy += p[i, 1] / n
+    collided = _contacts(step, p, p_old, cp, pair, kinds, segs, seg_range, off, prm, sc)
+    ef = _shape_errors(p, pair, nbr, nbr_cnt, desired_rel, dstar0, n_edges, sc, dist_err)
+    sc[M_END_TIME] = t
+    n_wp = goal_path.shape[0]
+    if n_wp > 0:
+        track_waypoints(step == 0, cx, cy, goal_path, sc)
+    if collided:
+        sc[M_STATUS] = ST_COLLISION
+        sc[M_EVENT_X] = cx
+        sc[M_EVENT_Y] = cy
+        return False
+    return _goal_and_stall(t, cx, cy, ef, ref_min, ref_path, ref_cum, n_wp, prm, sc)
+
+
+@njit(cache=True, inline="always", error_model="numpy")
+def _contacts(
+    step: int,
+    p: np.ndarray,
+    p_old: np.ndarray,
+    cp: np.ndarray,
+    pair: np.ndarray,
+    kinds: np.ndarray,
+    segs: np.ndarray,
+    seg_range: np.ndarray,
+    off: np.ndarray,
+    prm: np.ndarray,
+    sc: np.ndarray,
+) -> bool:
+    """Clearance and separation minima into ``sc``; True on a collision: a body disc of ``RADIUS``
+    overlapping an obstacle boundary, a wall crossed between steps, or two bodies overlapping."""
+    n = p.shape[0]
+    radius = prm[P.RADIUS]
     min_clear = sc[M_MIN_CLEARANCE]
     min_sep = sc[M_MIN_SEPARATION]
     collided = False
     for i in range(n):
-        for k in range(n_obs):
+        for k in range(kinds.shape[0]):
             clear = cp[i, k, 2] - radius
             if clear < min_clear:
                 min_clear = clear
@@ -259,6 +289,24 @@ def score_step(
                 collided = True
     sc[M_MIN_CLEARANCE] = min_clear
     sc[M_MIN_SEPARATION] = min_sep
+    return collided
+
+
+@njit(cache=True, inline="always", error_model="numpy")
+def _shape_errors(
+    p: np.ndarray,
+    pair: np.ndarray,
+    nbr: np.ndarray,
+    nbr_cnt: np.ndarray,
+    desired_rel: np.ndarray,
+    dstar0: np.ndarray,
+    n_edges: int,
+    sc: np.ndarray,
+    dist_err: np.ndarray,
+) -> float:
+    """The formation error e_f (SPEC §5) of this step into the running metrics, and the Table 5.3
+    distance errors to robot 0 into ``dist_err``; returns e_f."""
+    n = p.shape[0]
     acc = 0.0
     for i in range(n):
         for k in range(nbr_cnt[i]):
@@ -272,19 +320,29 @@ def score_step(
     sc[M_EF_MAX] = max(sc[M_EF_MAX], ef)
     sc[M_EF_FINAL] = ef
     sc[M_SAMPLES] += 1
-    sc[M_END_TIME] = t
     for j in range(1, n):
         err = abs(pair[0, j] - dstar0[j])
         dist_err[j, 0] += err
         dist_err[j, 1] += err * err
-    n_wp = goal_path.shape[0]
-    if n_wp > 0:
-        track_waypoints(step == 0, cx, cy, goal_path, sc)
-    if collided:
-        sc[M_STATUS] = ST_COLLISION
-        sc[M_EVENT_X] = cx
-        sc[M_EVENT_Y] = cy
-        return False
+    return ef
+
+
+@njit(cache=True, inline="always", error_model="numpy")
+def _goal_and_stall(
+    t: float,
+    cx: float,
+    cy: float,
+    ef: float,
+    ref_min: float,
+    ref_path: np.ndarray,
+    ref_cum: np.ndarray,
+    n_wp: int,
+    prm: np.ndarray,
+    sc: np.ndarray,
+) -> bool:
+    """Success (the centroid (cx, cy) within tolerance of the final goal for the settle time with
+    e_f ≤ tolerance, the reference at its end, every intermediate waypoint passed; else
+    ``waypoint``) and stall (no progress for ``STALL_TIME``); True while the episode goes on."""
     total = ref_cum[ref_cum.shape[0] - 1]
     gx = ref_path[ref_path.shape[0] - 1, 0]
     gy = ref_path[ref_path.shape[0] - 1, 1]

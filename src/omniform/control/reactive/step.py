@@ -150,15 +150,45 @@ def robot_step(
         (u_x, u_y) in m/s, world axes.
     """
     mode = int(prm[P.CENTROID])
-    px = odom[i, 0]
-    py = odom[i, 1]
-    cnt = nbr_cnt[i]
     est_x, est_y = centroid_estimate(
-        mode, px, py, dofs[i, 0], dofs[i, 1], state[i, Q_X], state[i, Q_Y], cx, cy
+        mode, odom[i, 0], odom[i, 1], dofs[i, 0], dofs[i, 1], state[i, Q_X], state[i, Q_Y], cx, cy
     )
     rx, ry = path_point(ref_path, ref_cum, state[i, REF_S])
     ex = est_x - rx
     ey = est_y - ry
+    ux, uy, dzx, dzy = _command(
+        i, rel, valid, away, n_away, robots, n_robots, znb, nbr_w, nbr_cnt, desired_rel, c_f, state, ex, ey,
+        wbuf, scratch, prm,
+    )
+    _next_state(i, state, new_state, dzx, dzy, ex, ey, est_x, est_y, est_nbr, nbr_w, nbr_cnt, ref_cum, prm)
+    return ux, uy
+
+
+@njit(cache=True, inline="always", error_model="numpy")
+def _command(
+    i: int,
+    rel: np.ndarray,
+    valid: np.ndarray,
+    away: np.ndarray,
+    n_away: np.ndarray,
+    robots: np.ndarray,
+    n_robots: np.ndarray,
+    znb: np.ndarray,
+    nbr_w: np.ndarray,
+    nbr_cnt: np.ndarray,
+    desired_rel: np.ndarray,
+    c_f: np.ndarray,
+    state: np.ndarray,
+    ex: float,
+    ey: float,
+    wbuf: np.ndarray,
+    scratch: np.ndarray,
+    prm: np.ndarray,
+) -> tuple[float, float, float, float]:
+    """Robot i's command u_i = u^f + u^g + u^o (eq. 3.2) and its ζ_i' (eq. 3.9), for the centroid
+    error (ex, ey); arguments as :func:`robot_step`. Leaves the formation weights (0 for an unseen
+    neighbour) in ``wbuf``."""
+    cnt = nbr_cnt[i]
     ufx = 0.0
     ufy = 0.0
     for k in range(cnt):
@@ -188,9 +218,32 @@ def robot_step(
         ufx, ufy, uax, uay, urx, ury, zx, zy, ex, ey, state[i, GAMMA_X], state[i, GAMMA_Y],
         state[i, RHO_X], state[i, RHO_Y], prm,
     )
+    return ux, uy, dzx, dzy
+
+
+@njit(cache=True, inline="always", error_model="numpy")
+def _next_state(
+    i: int,
+    state: np.ndarray,
+    new_state: np.ndarray,
+    dzx: float,
+    dzy: float,
+    ex: float,
+    ey: float,
+    est_x: float,
+    est_y: float,
+    est_nbr: np.ndarray,
+    nbr_w: np.ndarray,
+    nbr_cnt: np.ndarray,
+    ref_cum: np.ndarray,
+    prm: np.ndarray,
+) -> None:
+    """Robot i's state row after the step: ζ, γ, ρ (:func:`advance_state`), the error the command
+    used, the reference progress, and the consensus correction q_i' = −k Σ_j w_ij (x_i − x_j) with
+    the neighbours' broadcast estimates x_j (keeps mean(x) = mean(p); ``centroid: consensus``)."""
     zx, zy, gx, gy, rhx, rhy = advance_state(
-        zx, zy, dzx, dzy, state[i, GAMMA_X], state[i, GAMMA_Y], state[i, RHO_X], state[i, RHO_Y],
-        state[i, EPREV_X], state[i, EPREV_Y], ex, ey, state[i, FIRST] > 0.5, prm,
+        state[i, ZETA_X], state[i, ZETA_Y], dzx, dzy, state[i, GAMMA_X], state[i, GAMMA_Y], state[i, RHO_X],
+        state[i, RHO_Y], state[i, EPREV_X], state[i, EPREV_Y], ex, ey, state[i, FIRST] > 0.5, prm,
     )
     new_state[i, ZETA_X] = zx
     new_state[i, ZETA_Y] = zy
@@ -204,16 +257,13 @@ def robot_step(
     new_state[i, FIRST] = 0.0
     qx = state[i, Q_X]
     qy = state[i, Q_Y]
-    if mode == 2:
-        # q' = −k Σ_j w_ij (x_i − x_j) with the neighbours' broadcast estimates x_j; keeps
-        # mean(x) = mean(p) (``centroid: consensus``)
+    if int(prm[P.CENTROID]) == 2:
         gxs = 0.0
         gys = 0.0
-        for k in range(cnt):
+        for k in range(nbr_cnt[i]):
             gxs += nbr_w[i, k] * (est_x - est_nbr[k, 0])
             gys += nbr_w[i, k] * (est_y - est_nbr[k, 1])
         qx -= prm[P.K_CONSENSUS] * gxs * prm[P.DT]
         qy -= prm[P.K_CONSENSUS] * gys * prm[P.DT]
     new_state[i, Q_X] = qx
     new_state[i, Q_Y] = qy
-    return ux, uy
