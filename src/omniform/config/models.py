@@ -32,6 +32,7 @@ from .common import (
 )
 from .planning import DWAConfig
 from .registered import ControllerName
+from .safety import SafetyConfig
 from .sensing import SensingConfig as SensingConfig  # the sensing section lives in sensing.py
 
 
@@ -368,6 +369,7 @@ class ControllerConfig(BaseModel):
     dwa: DWAConfig = Field(
         default_factory=DWAConfig, description="DWA parameters, used with type dwa (see DWAConfig)."
     )
+    safety: SafetyConfig = Field(default_factory=SafetyConfig, description="Safety filter (see SafetyConfig).")
 
 
 class ActuatorConfig(BaseModel):

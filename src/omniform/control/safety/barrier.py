@@ -1,0 +1,173 @@
+"""Braking-distance barriers for one robot, from the obstacle points and teammates it senses.
+
+Gap and closing speed. For a sensed obstacle boundary point q (row ``p_i − q`` of ``away``) let
+n = (p_i − q)/‖p_i − q‖ (unit, from the obstacle toward the robot), the gap
+d = ‖p_i − q‖ − r − margin − δ (r the body radius, δ the actuator profile's allowance,
+``params.profile_allowance``) and, for a command u with the obstacle moving at the estimated
+velocity w (``control.safety.tracking``, E2), the closing speed c = −n·u + ĉ with
+ĉ = max(n·w, 0): only an approach counts, so an estimation error never loosens the barrier
+against a static obstacle. For a teammate j (row ``p_i − p_j`` of ``robots``) d = ‖p_i − p_j‖ − 2r − margin − δ and
+ĉ_j = n·w_j (its own part of the closing speed, either sign).
+
+Braking distance (the DWA's admissibility, ``control/dwa.py``): a command is held for T (the
+control period plus latency) before the next one can brake, and the barrier counts on braking at
+a = β·a_max·cos(π/K) — the acceleration the inscribed K-gon allows in every direction, of which
+the share β (``braking_share``) goes to any one barrier, so that several barriers whose normals
+lie within a cone of half-angle arccos β (a corner) can be braked for at once. From closing speed
+c ≥ 0 the robot needs
+
+    b(c) = c·T + c²/(2a)                                                        (B1)
+
+and the barrier function is h = d − b(max(c, 0)) (m): h ≥ 0 means the robot can still stop
+outside the margin. The allowed closing speed at gap d ≥ 0 is the inverse of (B1),
+
+    s(d) = 2d / (T + √(T² + 2d/a))                                              (B2)
+
+(the root of s·T + s²/(2a) = d, written without cancellation); inside the margin (d < 0) the
+robot must move out, s(d) = max(d/T, −a·T/2): continuous and C¹ at d = 0 (slope 1/T), and asking
+for no more outward speed than a robot at rest reaches within one period.
+
+Constraints (half-planes A·u ≤ β in the command u, A = −n):
+
+* obstacle point:  −n·u ≤ s(d) − ĉ                                               (B3)
+* teammate:        −n·u ≤ min(σ·s(d), s(d) − ĉ_j)                                (B4)
+
+(B4) is the reciprocal share σ (``controller.safety.share``): with σ ≤ ½ two robots that both run
+the filter keep −n·(u_i − u_j) ≤ s(d) together whatever they do otherwise; the second term makes
+a robot take the rest when a teammate is seen to take more than its share (one that does not run
+the filter, or brakes), as far as its estimate of ĉ_j goes.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit
+
+from omniform.control.safety import params as S  # noqa: N812
+from omniform.control.safety.tracking import WX, WY, slot
+
+# columns of one barrier row of the constraint table (C, ROW_SIZE)
+AX, AY, BETA, GAP, CLOSING, INV_SHARE, USED = range(7)
+ROW_SIZE = 7
+
+
+@njit(cache=True, inline="always", error_model="numpy")
+def braking_distance(c: float, t: float, a: float) -> float:
+    """b(c) = c·T + c²/(2a) (B1) for closing speed c ≥ 0 (m/s), held T s, braking at a m/s²; 0 for
+    c ≤ 0 (m)."""
+    if c <= 0.0:
+        return 0.0
+    return c * t + c * c / (2.0 * a)
+
+
+@njit(cache=True, inline="always", error_model="numpy")
+def allowed_speed(d: float, t: float, a: float) -> float:
+    """s(d) (B2): the largest closing speed (m/s) from which the robot stops within gap d (m), for a
+    command held t s and braking at a m/s²; for d < 0, max(d/t, −a·t/2) (move out)."""
+    if d >= 0.0:
+        return 2.0 * d / (t + math.sqrt(t * t + 2.0 * d / a))
+    return max(d / t, -0.5 * a * t)
+
+
+@njit(cache=True, inline="always", error_model="numpy")
+def effective_limits(prm: np.ndarray) -> tuple[float, float, float]:
+    """(a_b, T, V_eff): the deceleration the barrier counts on (m/s²: ``braking_share`` of what the
+    inscribed acceleration K-gon can command in every direction, a·cos(π/K)), the hold time T
+    (period + latency, s) and the speed the inscribed speed K-gon allows in every direction
+    (V·cos(π/K), m/s)."""
+    shrink = math.cos(math.pi / prm[S.SIDES])
+    return prm[S.A_MAX] * shrink * prm[S.BRAKING], prm[S.DELAY], prm[S.V_MAX] * shrink
+
+
+@njit(cache=True, inline="always", error_model="numpy")
+def _put_row(
+    rows: np.ndarray, c: int, nx: float, ny: float, beta: float, d: float, chat: float, inv_share: float,
+    v_max: float,
+) -> None:
+    rows[c, AX] = -nx
+    rows[c, AY] = -ny
+    rows[c, BETA] = beta
+    rows[c, GAP] = d
+    rows[c, CLOSING] = chat
+    rows[c, INV_SHARE] = inv_share
+    # a bound at or above the speed limit cannot cut the speed polygon (|n·u| ≤ ‖u‖ ≤ V): leave it out
+    # of the QP, keep it for the least barrier value
+    rows[c, USED] = 1.0 if beta < v_max else 0.0
+
+
+@njit(cache=True, inline="always", error_model="numpy")
+def barrier_rows(
+    i: int,
+    away: np.ndarray,
+    n_away: np.ndarray,
+    robots: np.ndarray,
+    n_robots: np.ndarray,
+    tracked: np.ndarray,
+    rows: np.ndarray,
+    prm: np.ndarray,
+) -> int:
+    """Robot i's barrier half-planes (B3) for its obstacle points, then (B4) for its teammates.
+
+    Args:
+        i: the robot.
+        away: (R, M, 2) p_i − q (m); n_away: (R,) valid rows.
+        robots: (R, R', 2) p_i − p_j (m); n_robots: (R,) valid rows.
+        tracked: (R, state_size(M, R')) the state table :func:`control.safety.tracking.track` has
+            written row i of this step into: the velocities of the points (m/s, world axes).
+        rows: (≥ M + R', ROW_SIZE) output: −n, the bound β, the gap d, ĉ, 1/σ (1 for obstacles) and
+            whether the row can cut the speed polygon.
+        prm: safety parameter vector (``control.safety.params``).
+
+    Returns:
+        The number of rows written. A point at the robot's centre (no direction) gives no row.
+    """
+    a, t, _ = effective_limits(prm)
+    v_max = prm[S.V_MAX]
+    r = prm[S.RADIUS]
+    margin = prm[S.MARGIN] + prm[S.ALLOWANCE]
+    share = prm[S.SHARE]
+    m = away.shape[1]
+    c = 0
+    for k in range(min(n_away[i], m)):
+        dist = math.sqrt(away[i, k, 0] ** 2 + away[i, k, 1] ** 2)
+        if dist <= 1e-12:
+            continue
+        nx = away[i, k, 0] / dist
+        ny = away[i, k, 1] / dist
+        d = dist - r - margin
+        o = slot(m, k, False)
+        chat = max(nx * tracked[i, o + WX] + ny * tracked[i, o + WY], 0.0)
+        _put_row(rows, c, nx, ny, allowed_speed(d, t, a) - chat, d, chat, 1.0, v_max)
+        c += 1
+    for k in range(min(n_robots[i], robots.shape[1])):
+        dist = math.sqrt(robots[i, k, 0] ** 2 + robots[i, k, 1] ** 2)
+        if dist <= 1e-12:
+            continue
+        nx = robots[i, k, 0] / dist
+        ny = robots[i, k, 1] / dist
+        d = dist - 2.0 * r - margin
+        o = slot(m, k, True)
+        chat = nx * tracked[i, o + WX] + ny * tracked[i, o + WY]
+        s = allowed_speed(d, t, a)
+        _put_row(rows, c, nx, ny, min(share * s, s - chat), d, chat, 1.0 / share, v_max)
+        c += 1
+    return c
+
+
+@njit(cache=True, inline="always", error_model="numpy")
+def least_barrier(rows: np.ndarray, n: int, ux: float, uy: float, prm: np.ndarray) -> float:
+    """min over the rows of h = d − b(c_eff) (m) for command u (m/s), +inf without rows.
+
+    c_eff is the closing speed a row limits: −n·u + ĉ for an obstacle (B3), max((−n·u)/σ, −n·u + ĉ_j)
+    for a teammate (B4); h ≥ 0 exactly where the command keeps the row with d ≥ 0.
+    """
+    a, t, _ = effective_limits(prm)
+    h = math.inf
+    for k in range(n):
+        own = rows[k, AX] * ux + rows[k, AY] * uy
+        # an obstacle row has 1/σ = 1 and ĉ ≥ 0: the second term
+        ceff = max(own * rows[k, INV_SHARE], own + rows[k, CLOSING])
+        h = min(h, rows[k, GAP] - braking_distance(ceff, t, a))
+    return h

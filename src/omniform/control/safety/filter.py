@@ -1,0 +1,198 @@
+"""The safety filter on one robot's command: :func:`safe_command`, called from a law's per-robot step.
+
+For robot i with nominal command u_nom and previous safe command u_prev (its state row) it solves
+
+    min ‖u − u_nom‖²  subject to
+        the barrier half-planes (B3), (B4) of every obstacle point and teammate it senses,
+        u in the K-gon inscribed in ‖u‖ ≤ V                (speed limit, ``actuator.max_speed``)
+        u in the K-gon inscribed in ‖u − u_prev‖ ≤ a·T      (acceleration limit over one period)
+
+exactly (``control.safety.qp``). Inscribed polygons make the problem a true QP and keep every
+answer inside the circles, so the robot can follow the commands. Without a solution it brakes at
+the acceleration limit: u_prev shortened by a·T toward zero (status ``BRAKING``).
+
+The acceleration limit is centred on the previous command, not on the measured velocity: the
+Nexus profile (thesis §4.2.2, ``models.actuator``) maps every command below its deadzone to 0, so
+from rest the commands must ramp up through the deadzone at a_max before the robot moves. The
+profile also lifts a command between the deadzone and ``min_speed`` to about ``min_speed``; a
+command in that band whose lifted form, as the actuator would apply it from the measured velocity
+v within one period, breaks a barrier is replaced by 0 (the actuator then brakes at its limit), and
+so is a braking command that lands in that band; the barrier thus holds for the velocity the robot
+actually drives. A drop to 0 from below ``min_speed`` is the one step larger than a·T.
+
+Call site (the same table conventions as ``control.reactive.step.robot_step``: every array a
+table over the robots of one episode, row i read, row i of ``new_state`` written)::
+
+    ux, uy = robot_step(i, ...)                       # the law's nominal command
+    ux, uy, status, h = safe_command(i, ux, uy, odom, vel, away, n_away, robots, n_robots,
+                                     robots_vel, robots_vel_known, sstate, new_sstate,
+                                     rows, poly, sprm)
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit
+
+from omniform.control.safety import params as S  # noqa: N812
+from omniform.control.safety.barrier import AX, AY, BETA, ROW_SIZE, USED, barrier_rows, least_barrier
+from omniform.control.safety.profile import realise
+from omniform.control.safety.qp import EPS, regular_polygon, satisfies, solve
+from omniform.control.safety.tracking import FIRST, UX, UY, track
+from omniform.core.jit import njit_borrowed
+
+#: safe_command's status: u_nom kept | changed by the speed or acceleration limit only | changed by
+#: a barrier | no command meets every constraint: braking at the acceleration limit
+UNCHANGED, LIMITED, FILTERED, BRAKING = range(4)
+STATUS_NAMES = ("unchanged", "limited", "filtered", "braking")
+
+#: a barrier row counts as active at the answer within this (m/s)
+ACTIVE_TOL = 1e-9
+
+
+def work_arrays(m: int, r: int, prm: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The work space of :func:`safe_command` for ``away`` tables of width M and ``robots`` of R'.
+
+    Returns:
+        rows: (M + R' + 2K, ROW_SIZE) the constraint table: after a call its first rows are the
+            barrier half-planes, then the speed K-gon, then the acceleration K-gon.
+        poly: (2, M + R' + 2K + 1, 2) polygon buffers.
+    """
+    k = int(prm[S.SIDES])
+    c = int(m) + int(r) + 2 * k
+    return np.zeros((c, ROW_SIZE)), np.zeros((2, c + 1, 2))
+
+
+@njit(cache=True, inline="always", error_model="numpy")
+def limit_rows(rows: np.ndarray, c: int, vx: float, vy: float, prm: np.ndarray) -> int:
+    """Append the speed K-gon's and the acceleration K-gon's half-planes after row c; returns the
+    row count. The acceleration rows are the QP's start polygon (not clipped again); the speed rows
+    are skipped by the solver when the whole acceleration circle lies inside the speed K-gon."""
+    k = int(prm[S.SIDES])
+    inner = math.cos(math.pi / k)
+    r_acc = prm[S.A_MAX] * prm[S.PERIOD]
+    v_in = prm[S.V_MAX] * inner
+    speed_used = 1.0 if math.sqrt(vx * vx + vy * vy) + r_acc > v_in else 0.0
+    for j in range(k):
+        nx = prm[S.NORMALS + 2 * j]
+        ny = prm[S.NORMALS + 2 * j + 1]
+        rows[c + j, AX] = nx
+        rows[c + j, AY] = ny
+        rows[c + j, BETA] = v_in
+        rows[c + j, USED] = speed_used
+        rows[c + k + j, AX] = nx
+        rows[c + k + j, AY] = ny
+        rows[c + k + j, BETA] = r_acc * inner + nx * vx + ny * vy
+        rows[c + k + j, USED] = 0.0
+    return c + 2 * k
+
+
+@njit(cache=True, inline="always", error_model="numpy")
+def shortened(vx: float, vy: float, prm: np.ndarray) -> tuple[float, float]:
+    """(vx, vy) shortened by a·T toward zero (m/s): one period of braking at the limit."""
+    s = math.sqrt(vx * vx + vy * vy)
+    left = s - prm[S.A_MAX] * prm[S.PERIOD]
+    if left <= 0.0:
+        return 0.0, 0.0
+    return vx * left / s, vy * left / s
+
+
+@njit(cache=True, inline="always", error_model="numpy")
+def brake(vx: float, vy: float, prm: np.ndarray) -> tuple[float, float]:
+    """The braking velocity: the previous velocity (vx, vy) shortened by a·T toward zero (m/s)."""
+    return shortened(vx, vy, prm)
+
+
+@njit(cache=True, inline="always", error_model="numpy")
+def _barrier_active(rows: np.ndarray, nb: int, x: float, y: float) -> bool:
+    for k in range(nb):
+        if rows[k, USED] > 0.5 and rows[k, AX] * x + rows[k, AY] * y >= rows[k, BETA] - ACTIVE_TOL:
+            return True
+    return False
+
+
+@njit_borrowed()
+def safe_command(
+    i: int,
+    ux: float,
+    uy: float,
+    odom: np.ndarray,
+    vel: np.ndarray,
+    away: np.ndarray,
+    n_away: np.ndarray,
+    robots: np.ndarray,
+    n_robots: np.ndarray,
+    robots_vel: np.ndarray,
+    robots_vel_known: np.ndarray,
+    state: np.ndarray,
+    new_state: np.ndarray,
+    rows: np.ndarray,
+    poly: np.ndarray,
+    prm: np.ndarray,
+) -> tuple[float, float, int, float]:
+    """Robot i's safe command for its nominal command (ux, uy), and its next safety state row.
+
+    Args:
+        i: the robot.
+        ux, uy: the law's nominal command u_nom (m/s, world axes).
+        odom: (R, 2) own positions (odometry, m); vel: (R, 2) own velocities (odometry, m/s): the
+            start of the acceleration limit on the first step, and what the profile's lift is
+            predicted from (where none is measured, the previous safe command).
+        away: (R, M, 2) p_i − q for the obstacle boundary points q the robot senses (any shape:
+            the closest points of circles, segments, polygons); n_away: (R,) valid rows.
+        robots: (R, R', 2) p_i − p_j for the teammates it senses (centres); n_robots: (R,).
+        robots_vel: (R, R', 2) their broadcast velocities (m/s), aligned with ``robots``;
+            robots_vel_known: (R, R') bool, False where none arrived (then estimated).
+        state, new_state: (R, ``tracking.state_size(M, R')``) safety state tables (read row i,
+            write row i; ``tracking.initial_state``).
+        rows, poly: work space (``work_arrays``).
+        prm: safety parameter vector (``control.safety.params.build_safety_params``).
+
+    Returns:
+        (u_x, u_y, status, h_min): the safe command (m/s), ``UNCHANGED`` | ``LIMITED`` |
+        ``FILTERED`` | ``BRAKING``, and the least barrier value h = d − b(c) over everything
+        sensed for that command (m; +inf when nothing is sensed, < 0 inside the margin or closing
+        faster than the robot can brake for). A disabled filter returns u_nom unchanged.
+    """
+    if prm[S.ENABLED] < 0.5:
+        for k in range(state.shape[1]):
+            new_state[i, k] = state[i, k]
+        return ux, uy, UNCHANGED, math.inf
+    # on the first step the previous command is taken to be the measured velocity
+    px = vel[i, 0] if state[i, FIRST] > 0.5 else state[i, UX]
+    py = vel[i, 1] if state[i, FIRST] > 0.5 else state[i, UY]
+    track(i, odom, away, n_away, robots, n_robots, robots_vel, robots_vel_known, state, new_state, prm)
+    nb = barrier_rows(i, away, n_away, robots, n_robots, new_state, rows, prm)
+    x, y, status = _filtered(ux, uy, px, py, rows, nb, poly, prm)
+    vx = vel[i, 0]
+    vy = vel[i, 1]
+    if not (math.isfinite(vx) and math.isfinite(vy)):
+        vx = px
+        vy = py
+    cx, cy, dx, dy, replaced = realise(x, y, vx, vy, status == UNCHANGED, status == BRAKING, rows, nb, prm)
+    if replaced and status != BRAKING:
+        status = FILTERED
+    # the acceleration limit of the next step is centred on the velocity this command drives
+    new_state[i, UX] = dx
+    new_state[i, UY] = dy
+    return cx, cy, status, least_barrier(rows, nb, dx, dy, prm)
+
+
+@njit(cache=True, inline="always", error_model="numpy")
+def _filtered(
+    ux: float, uy: float, px: float, py: float, rows: np.ndarray, nb: int, poly: np.ndarray, prm: np.ndarray
+) -> tuple[float, float, int]:
+    """The QP for nominal u and previous command p, given the nb barrier rows: (x, y, status)."""
+    if not (math.isfinite(ux) and math.isfinite(uy) and math.isfinite(px) and math.isfinite(py)):
+        return 0.0, 0.0, BRAKING
+    n = limit_rows(rows, nb, px, py, prm)
+    if satisfies(rows, n, ux, uy, EPS):
+        return ux, uy, UNCHANGED
+    m = regular_polygon(poly[0], px, py, prm[S.A_MAX] * prm[S.PERIOD], prm)
+    x, y, ok = solve(ux, uy, rows, n, poly, m)
+    if not ok:
+        x, y = brake(px, py, prm)
+        return x, y, BRAKING
+    return x, y, FILTERED if _barrier_active(rows, nb, x, y) else LIMITED

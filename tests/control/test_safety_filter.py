@@ -1,0 +1,275 @@
+"""The safety filter's one-step answers: hand-computed cases, and random scenes against quadprog."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from hypothesis import assume, event, given, settings
+from hypothesis import strategies as st
+
+from omniform.control.safety import params as S  # noqa: N812
+from omniform.control.safety.barrier import allowed_speed, braking_distance
+from omniform.control.safety.filter import BRAKING, FILTERED, LIMITED, UNCHANGED, brake
+from omniform.models.actuator import actuate
+from omniform.control.safety.tracking import UX, WX, WY, slot
+from tests.control.safety_reference import (
+    Tables,
+    allowance,
+    barrier_halfplanes,
+    limit_halfplanes,
+    reference_qp,
+    safety_params,
+    verdict,
+)
+from tests.control.safety_reference import allowed_speed as allowed_speed_ref
+
+RADIUS = 0.2
+PRM = safety_params(profile=False, radius=RADIUS)
+A_EFF = PRM[S.BRAKING] * PRM[S.A_MAX] * math.cos(math.pi / PRM[S.SIDES])
+T = PRM[S.DELAY]
+MARGIN = PRM[S.MARGIN]
+
+
+def test_allowed_speed_solves_the_braking_equation():
+    for d in (0.0, 1e-6, 0.01, 0.0484, 0.5, 3.0):
+        s = allowed_speed(d, T, A_EFF)
+        assert s * T + s * s / (2 * A_EFF) == pytest.approx(d, rel=1e-12, abs=1e-15)
+        assert braking_distance(s, T, A_EFF) == pytest.approx(d, rel=1e-12, abs=1e-15)
+    # C¹ at the margin: slope 1/T on both sides; inside it the robot must move out, at most a·T/2
+    eps = 1e-12
+    assert allowed_speed(eps, T, A_EFF) / eps == pytest.approx(1 / T, rel=1e-6)
+    assert allowed_speed(-eps, T, A_EFF) / -eps == pytest.approx(1 / T)
+    assert allowed_speed(-1.0, T, A_EFF) == pytest.approx(-0.5 * A_EFF * T)
+    # the test's own reference agrees (it is what the quadprog comparisons build on)
+    for d in (-0.02, 0.0, 0.3, 2.0):
+        assert allowed_speed(d, T, A_EFF) == pytest.approx(allowed_speed_ref(d, PRM), rel=1e-12)
+
+
+def _one_robot(away: list[list[float]], vel: tuple[float, float], prm: np.ndarray = PRM) -> Tables:
+    tab = Tables(prm, 1, len(away), 0)
+    tab.away[0, : len(away)] = np.reshape(away, (-1, 2))
+    tab.n_away[0] = len(away)
+    tab.vel[0] = vel
+    return tab
+
+
+def test_one_obstacle_straight_ahead_allows_the_braking_speed():
+    # gap d = 0.0938 m beyond the margin: s = a(−T + √(T² + 2d/a)) ≈ 0.30 m/s
+    d = 0.0938
+    s = A_EFF * (-T + math.sqrt(T * T + 2 * d / A_EFF))
+    assert s == pytest.approx(0.300, abs=1e-3)
+    dist = d + RADIUS + MARGIN
+    tab = _one_robot([[-dist, 0.0]], (s + 0.005, 0.0))  # the wall point is straight ahead (+x)
+    ux, uy, status, h = tab.command(0, 0.7, 0.0)
+    assert status == FILTERED
+    assert ux == pytest.approx(s, abs=1e-12)
+    assert uy == pytest.approx(0.0, abs=1e-12)
+    assert h == pytest.approx(0.0, abs=1e-12)  # the barrier is exactly active
+    # sideways the nominal command is free: the barrier only limits the approach
+    ux, uy, status, _ = tab.command(0, s, 0.004)
+    assert (ux, uy, status) == (pytest.approx(s), pytest.approx(0.004), UNCHANGED)
+
+
+def test_corner_between_two_walls_is_a_vertex_of_both_barriers():
+    # walls x = 0 and y = 0, robot at (0.35, 0.3): closest points (0, 0.3) and (0.35, 0)
+    px, py = 0.35, 0.3
+    sx = allowed_speed(px - RADIUS - MARGIN, T, A_EFF)
+    sy = allowed_speed(py - RADIUS - MARGIN, T, A_EFF)
+    tab = _one_robot([[px, 0.0], [0.0, py]], (-sx, -sy))
+    ux, uy, status, h = tab.command(0, -1.0, -1.0)  # straight into the corner
+    assert status == FILTERED
+    assert (ux, uy) == (pytest.approx(-sx, abs=1e-12), pytest.approx(-sy, abs=1e-12))
+    assert h == pytest.approx(0.0, abs=1e-12)
+
+
+def test_two_robots_head_on_each_take_half():
+    dist = 1.0
+    tab = Tables(PRM, 2, 0, 1)
+    tab.odom[:] = [[-dist / 2, 0.0], [dist / 2, 0.0]]
+    tab.robots[0, 0] = [-dist, 0.0]
+    tab.robots[1, 0] = [dist, 0.0]
+    tab.n_robots[:] = 1
+    s = allowed_speed(dist - 2 * RADIUS - MARGIN, T, A_EFF)
+    tab.vel[:] = [[s / 2, 0.0], [-s / 2, 0.0]]
+    u0 = tab.command(0, 0.7, 0.0)
+    u1 = tab.command(1, -0.7, 0.0)
+    assert u0[:3] == (pytest.approx(s / 2, abs=1e-12), pytest.approx(0.0, abs=1e-12), FILTERED)
+    assert u1[:3] == (pytest.approx(-s / 2, abs=1e-12), pytest.approx(0.0, abs=1e-12), FILTERED)
+    # together they close at s: the barrier of the pair is exactly active
+    assert u0[3] == pytest.approx(0.0, abs=1e-12)
+    # a teammate seen to close at more than its half: the robot takes the rest (B4's second term)
+    tab.robots_vel[0, 0] = [-0.8 * s, 0.0]
+    tab.robots_vel_known[0, 0] = True
+    tab.vel[0] = [0.2 * s, 0.0]
+    u0 = tab.command(0, 0.7, 0.0)
+    assert u0[0] == pytest.approx(0.2 * s, abs=1e-12)
+
+
+def test_infeasible_when_boxed_in_brakes_at_the_acceleration_limit():
+    # obstacles 1 cm inside the margin on both sides: each asks to move out at a·T/2
+    gap = RADIUS + MARGIN - 0.01
+    tab = _one_robot([[gap, 0.0], [-gap, 0.0]], (0.3, 0.0))
+    ux, uy, status, h = tab.command(0, 0.5, 0.0)
+    assert status == BRAKING
+    a_t = PRM[S.A_MAX] * PRM[S.PERIOD]
+    assert (ux, uy) == (pytest.approx(0.3 - a_t), 0.0)
+    assert h < 0
+    # with the Nexus profile the braking velocity 0.04 m/s is commanded as the S-curve's inverse
+    prm = safety_params(radius=RADIUS)
+    tab = _one_robot([[gap, 0.0], [-gap, 0.0]], (0.05, 0.0), prm)
+    ux, uy, status, _ = tab.command(0, 0.5, 0.0)
+    assert status == BRAKING
+    assert 0.03 < ux < 0.04
+    assert _nexus(ux, uy, 0.05, 0.0, prm) == (pytest.approx(0.04, abs=1e-12), 0.0)
+
+
+def test_speed_and_acceleration_limits_alone():
+    tab = _one_robot([], (0.0, 0.0))
+    ux, uy, status, h = tab.command(0, 13.0, 0.0)  # a law's 13 m/s far from the goal
+    a_t = PRM[S.A_MAX] * PRM[S.PERIOD]
+    assert status == LIMITED
+    assert math.hypot(ux, uy) <= a_t + 1e-15
+    assert h == math.inf
+    tab.vel[0] = [0.7, 0.0]
+    ux, uy, status, _ = tab.command(0, 13.0, 0.0)
+    assert status == LIMITED
+    assert ux == pytest.approx(0.7 * math.cos(math.pi / PRM[S.SIDES]))
+
+
+def _nexus(ux: float, uy: float, vx: float, vy: float, prm: np.ndarray) -> tuple[float, float]:
+    """The velocity the Nexus actuator model drives one period after command u from v."""
+    return actuate(
+        ux, uy, vx, vy, prm[S.PERIOD], True, prm[S.DEADZONE], prm[S.MIN_SPEED], prm[S.V_MAX], prm[S.A_MAX],
+        prm[S.S_WIDTH],
+    )
+
+
+def test_commands_drive_the_filtered_velocity_through_the_profile():
+    prm = safety_params(radius=RADIUS)  # the Nexus profile: 0.03 deadzone, 0.1 min speed
+    assert allowance(prm) == pytest.approx(0.04 * 0.01 + 0.04**2 / 2)  # 1.2 mm
+    # s(d) ≈ 0.040 m/s: a command of 0.040 would be lifted to 0.048 m/s; the filter commands the
+    # S-curve's inverse, which drives 0.040
+    d = 0.002
+    s = allowed_speed(d, T, A_EFF)
+    tab = _one_robot([[-(d + RADIUS + MARGIN + allowance(prm)), 0.0]], (0.045, 0.0), prm)
+    ux, uy, status, h = tab.command(0, 0.7, 0.0)
+    assert status == FILTERED
+    assert 0.03 < ux < s
+    assert _nexus(ux, uy, 0.045, 0.0, prm) == (pytest.approx(s, abs=1e-12), 0.0)
+    assert h == pytest.approx(0.0, abs=1e-12)
+    # a velocity below the deadzone is no command's: from 0.035 m/s toward s(d) = 0.027 the filter
+    # takes a full a·T step (commanding a reversal the profile passes as given)
+    d = braking_distance(0.027, T, A_EFF)
+    tab = _one_robot([[-(d + RADIUS + MARGIN + allowance(prm)), 0.0]], (0.035, 0.0), prm)
+    ux, uy, status, _ = tab.command(0, 0.7, 0.0)
+    assert status == FILTERED
+    assert ux <= -prm[S.MIN_SPEED]
+    assert _nexus(ux, uy, 0.035, 0.0, prm) == (pytest.approx(0.025), 0.0)
+    assert tab.new_state[0, UX] == pytest.approx(0.025)  # the next acceleration limit starts there
+
+
+def test_from_rest_the_robot_accelerates_through_the_deadzone():
+    prm = safety_params(radius=RADIUS)
+    tab = _one_robot([], (0.0, 0.0), prm)
+    v = np.zeros(2)
+    for _ in range(20):
+        tab.vel[0] = v
+        ux, uy, status, _ = tab.command(0, 13.0, 0.0)
+        tab.swap()
+        assert status == LIMITED
+        v = np.array(_nexus(ux, uy, v[0], v[1], prm))
+    # at the acceleration limit from the first step on: three full a·T steps to the deadzone
+    # (0.01 m/s each), then the polygon's inradius a·T·cos(π/K) per step
+    assert v[0] == pytest.approx(0.03 + 17 * 0.01 * math.cos(math.pi / prm[S.SIDES]), abs=1e-9)
+    assert v[1] == 0.0
+
+
+def test_disabled_filter_and_bad_nominal_command():
+    off = PRM.copy()
+    off[S.ENABLED] = 0.0
+    tab = _one_robot([[-0.3, 0.0]], (0.0, 0.0), off)
+    tab.state[0] = np.arange(tab.state.shape[1])
+    assert tab.command(0, 13.0, 2.0) == (13.0, 2.0, UNCHANGED, math.inf)
+    assert tab.new_state[0].tolist() == tab.state[0].tolist()
+    tab = _one_robot([[-0.3, 0.0]], (0.2, 0.0))
+    assert tab.command(0, math.nan, 0.0)[:3] == (0.0, 0.0, BRAKING)
+
+
+def test_moving_point_velocity_enters_the_barrier():
+    tab = _one_robot([[-1.0, 0.0]], (0.0, 0.0))
+    tab.command(0, 0.0, 0.0)
+    tab.swap()
+    step = 0.003  # the point came 3 mm closer in one period: 0.3 m/s toward the robot
+    tab.away[0, 0] = [-1.0 + step, 0.0]
+    tab.command(0, 0.0, 0.0)
+    g = min(1.0, PRM[S.VEL_GAIN] * PRM[S.PERIOD])
+    o = slot(1, 0, False)
+    w = step / PRM[S.PERIOD]
+    # the first measurement along n = (−1, 0) counts with weight g: w = (−g·0.3, 0)
+    assert tab.new_state[0, o + WX] == pytest.approx(-g * w)
+    assert tab.new_state[0, o + WY] == 0.0
+    d = 1.0 - step - RADIUS - MARGIN
+    assert tab.rows[0, 2] == pytest.approx(allowed_speed(d, T, A_EFF) - g * w)
+
+
+#: a 0.1 s period (the ROS agent's): an acceleration polygon of 0.1 m/s that barriers cut in all ways
+PRM_SLOW = safety_params(profile=False, radius=RADIUS, period=0.1)
+point = st.tuples(st.floats(0.22, 0.8), st.floats(0.0, 2 * math.pi)).map(
+    lambda p: (p[0] * math.cos(p[1]), p[0] * math.sin(p[1]))
+)
+
+
+@settings(max_examples=150, deadline=None)
+@given(
+    unom=st.tuples(st.floats(-3, 3), st.floats(-3, 3)),
+    vel=st.tuples(st.floats(-0.5, 0.5), st.floats(-0.5, 0.5)),
+    obstacles=st.lists(point, max_size=6),
+    mates=st.lists(point, max_size=4),
+    mate_vel=st.lists(st.tuples(st.floats(-0.5, 0.5), st.floats(-0.5, 0.5)), min_size=4, max_size=4),
+)
+def test_filter_agrees_with_quadprog(
+    unom: tuple[float, float],
+    vel: tuple[float, float],
+    obstacles: list[tuple[float, float]],
+    mates: list[tuple[float, float]],
+    mate_vel: list[tuple[float, float]],
+) -> None:
+    tab = Tables(PRM_SLOW, 1, 6, 4)
+    tab.vel[0] = vel
+    tab.away[0, : len(obstacles)] = np.reshape(obstacles, (-1, 2))
+    tab.n_away[0] = len(obstacles)
+    tab.robots[0, : len(mates)] = np.reshape(mates, (-1, 2))
+    tab.n_robots[0] = len(mates)
+    tab.robots_vel[0] = mate_vel
+    tab.robots_vel_known[0] = True
+    g1, h1 = barrier_halfplanes(
+        PRM_SLOW, np.array(obstacles).reshape(-1, 2), np.array(mates).reshape(-1, 2),
+        np.zeros((len(obstacles), 2)), np.array(mate_vel)[: len(mates)],
+    )
+    g2, h2 = limit_halfplanes(PRM_SLOW, *vel)
+    g, h = np.vstack([g1, g2]), np.concatenate([h1, h2])
+    feasible = verdict(g, h)
+    assume(feasible is not None)
+    ux, uy, status, h_min = tab.command(0, *unom)
+    event(("unchanged", "limited", "filtered", "braking")[status])
+    if not feasible:
+        # braking at the acceleration limit, or a full step out of the most broken barrier where
+        # that breaks the barriers less
+        assert status == BRAKING
+        a_t = PRM_SLOW[S.A_MAX] * PRM_SLOW[S.PERIOD]
+        assert math.hypot(ux - vel[0], uy - vel[1]) <= a_t + 1e-12
+        b = np.array(brake(vel[0], vel[1], PRM_SLOW))
+        assert (g1 @ [ux, uy] - h1).max(initial=-np.inf) <= (g1 @ b - h1).max(initial=-np.inf) + 1e-12
+        return
+    ref = reference_qp(np.array(unom), g, h)
+    assert ref is not None
+    assert (ux, uy) == (pytest.approx(ref[0], abs=1e-6), pytest.approx(ref[1], abs=1e-6))
+    assert status != BRAKING
+    # h_min ≥ 0 unless a constraint asks to leave the margin (d < 0)
+    gaps = [np.linalg.norm(p) - RADIUS - MARGIN for p in obstacles] + [
+        np.linalg.norm(p) - 2 * RADIUS - MARGIN for p in mates
+    ]
+    if min(gaps, default=1.0) >= 0:
+        assert h_min >= -1e-9

@@ -1,0 +1,96 @@
+"""The compiled 2-D QP of the safety filter against quadprog on random problems."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from hypothesis import assume, event, given, settings
+from hypothesis import strategies as st
+
+from omniform.control.safety import params as S  # noqa: N812
+from omniform.control.safety.barrier import ROW_SIZE
+from omniform.control.safety.qp import clip, nearest_on_boundary, regular_polygon, solve
+from tests.control.safety_reference import reference_qp, verdict, safety_params
+
+PRM = safety_params(polygon_sides=16)
+K = int(PRM[S.SIDES])
+
+coord = st.floats(-2.0, 2.0, allow_nan=False)
+halfplane = st.tuples(st.floats(0.0, 2 * math.pi), st.floats(-1.0, 1.0))
+
+
+def _kgon_halfplanes(cx: float, cy: float, radius: float) -> tuple[np.ndarray, np.ndarray]:
+    phi = 2 * np.pi * np.arange(K) / K
+    g = np.column_stack([np.cos(phi), np.sin(phi)])
+    return g, radius * math.cos(math.pi / K) + g @ np.array([cx, cy])
+
+
+@settings(max_examples=200, deadline=None)
+@given(
+    ux=coord,
+    uy=coord,
+    cx=st.floats(-0.5, 0.5),
+    cy=st.floats(-0.5, 0.5),
+    radius=st.floats(0.05, 1.0),
+    planes=st.lists(halfplane, max_size=10),
+)
+def test_solver_agrees_with_quadprog(
+    ux: float, uy: float, cx: float, cy: float, radius: float, planes: list[tuple[float, float]]
+) -> None:
+    rows = np.zeros((max(len(planes), 1), ROW_SIZE))
+    for k, (theta, beta) in enumerate(planes):
+        rows[k, :3] = (math.cos(theta), math.sin(theta), beta)
+        rows[k, 6] = 1.0
+    g0, h0 = _kgon_halfplanes(cx, cy, radius)
+    g = np.vstack([g0, rows[: len(planes), :2]])
+    h = np.concatenate([h0, rows[: len(planes), 2]])
+    feasible = verdict(g, h)
+    assume(feasible is not None)
+    poly = np.zeros((2, K + len(planes) + 1, 2))
+    m = regular_polygon(poly[0], cx, cy, radius, PRM)
+    x, y, ok = solve(ux, uy, rows, len(planes), poly, m)
+    ref = reference_qp(np.array([ux, uy]), g, h)
+    event("infeasible" if not feasible else "u_nom kept" if (x, y) == (ux, uy) else "projected")
+    assert ok == feasible
+    assert (ref is not None) == feasible
+    if ok:
+        assert ref is not None
+        assert x == pytest.approx(ref[0], abs=1e-6)
+        assert y == pytest.approx(ref[1], abs=1e-6)
+
+
+def test_clip_square_by_a_diagonal():
+    src = np.array([[0.0, 0.0], [1.0, 0.0], [1.0, 1.0], [0.0, 1.0]])
+    dst = np.zeros((5, 2))
+    # x + y ≤ 1 keeps the lower-left triangle; the corner (1, 1) goes, (1, 0) and (0, 1) stay on the line
+    m = clip(src, 4, 1.0, 1.0, 1.0, dst)
+    assert m == 3
+    assert dst[:3].tolist() == [[0.0, 0.0], [1.0, 0.0], [0.0, 1.0]]
+    # x ≤ 0.5 cuts two edges
+    m = clip(src, 4, 1.0, 0.0, 0.5, dst)
+    assert m == 4
+    assert dst[:4].tolist() == [[0.0, 0.0], [0.5, 0.0], [0.5, 1.0], [0.0, 1.0]]
+    assert clip(src, 4, 1.0, 0.0, -0.1, dst) == 0
+
+
+def test_nearest_point_is_an_edge_projection_or_a_vertex():
+    square = np.array([[0.0, 0.0], [1.0, 0.0], [1.0, 1.0], [0.0, 1.0]])
+    assert nearest_on_boundary(0.5, -2.0, square, 4) == (0.5, 0.0)  # one active constraint
+    assert nearest_on_boundary(3.0, 2.0, square, 4) == (1.0, 1.0)  # two: the vertex
+    # a polygon clipped down to one point
+    assert nearest_on_boundary(3.0, 2.0, square, 1) == (0.0, 0.0)
+
+
+def test_regular_polygon_vertices_lie_on_its_edges():
+    poly = np.zeros((K, 2))
+    m = regular_polygon(poly, 0.3, -0.2, 0.5, PRM)
+    g, h = _kgon_halfplanes(0.3, -0.2, 0.5)
+    assert m == K
+    slack = g @ poly.T - h[:, None]  # (edge, vertex)
+    assert slack.max() < 1e-12
+    # each vertex is on exactly two edges: j and j + 1
+    on = np.abs(slack) < 1e-12
+    assert on.sum(axis=0).tolist() == [2] * K
+    assert np.allclose(np.hypot(poly[:, 0] - 0.3, poly[:, 1] + 0.2), 0.5)
