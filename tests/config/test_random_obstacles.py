@@ -86,7 +86,9 @@ def test_one_radius_number_is_a_fixed_radius() -> None:
 @pytest.mark.parametrize(
     ("changes", "message"),
     [
-        ({"count": 500}, "world.random_obstacles: only "),
+        ({"count": 60}, "world.random_obstacles: only "),
+        # 500 circles 0.8 m apart cannot fit in the area whatever the draws: refused before drawing
+        ({"count": 500}, "need at least 565.5 m^2 but the area offers 103 m^2"),
         ({"radius": [0.5, 0.2]}, "min <= max"),
         ({"radius": -1}, "must be > 0"),
         ({"area": [[5, 0], [1, 4]]}, "x_max > x_min"),

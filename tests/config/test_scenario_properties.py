@@ -10,7 +10,7 @@ from pathlib import Path
 from typing import Any
 
 import pytest
-from hypothesis import HealthCheck, given, settings
+from hypothesis import HealthCheck, assume, given, settings
 from hypothesis import strategies as st
 from pydantic import BaseModel
 
@@ -37,6 +37,10 @@ def num(lo: float, hi: float) -> st.SearchStrategy[float | int]:
 
 def point(lo: float = -20, hi: float = 20) -> st.SearchStrategy[list[float | int]]:
     return st.lists(num(lo, hi), min_size=2, max_size=2)
+
+
+def goal_point() -> st.SearchStrategy[list[float | int]]:
+    return st.tuples(num(-20, 20), num(-4, 20)).map(list)
 
 
 @st.composite
@@ -91,9 +95,10 @@ def scenario_dict(draw: st.DrawFn) -> dict[str, Any]:
     data: dict[str, Any] = {
         "robots": {"start": starts, "radius": radius},
         "formation": {"positions": positions},
-        "goal": {"position": draw(point())}
+        # goal points above y = -4: the robots' places there stay clear of the obstacles' band
+        "goal": {"position": draw(goal_point())}
         if draw(st.booleans())
-        else {"waypoints": draw(st.lists(point(), min_size=1, max_size=4)), "speed": draw(num(0.01, 3))},
+        else {"waypoints": draw(st.lists(goal_point(), min_size=1, max_size=4)), "speed": draw(num(0.01, 3))},
     }
     if draw(st.booleans()):
         data["robots"]["start_noise_sd"] = draw(num(0, 2))
@@ -170,7 +175,12 @@ def workdir() -> Iterator[Path]:
 @SETTINGS
 @given(data=scenario_dict())
 def test_random_valid_scenarios_round_trip(data: dict[str, Any], workdir: Path) -> None:
-    s = scenario_from_dict(data)
+    try:
+        s = scenario_from_dict(data)
+    except ScenarioError as err:
+        # the thesis variant's gain may be too high for the drawn step: not a valid scenario
+        assume(not all("formation loop is unstable" in m for _, m in err.problems))
+        raise
     assert s.n_robots == len(data["robots"]["start"])
     path = workdir / "roundtrip.yaml"
     path.write_text(scenario_to_yaml(s), encoding="utf-8")

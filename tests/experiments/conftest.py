@@ -38,7 +38,7 @@ def small_store(tmp_path_factory: pytest.TempPathFactory) -> Path:
     sweep_file = d / "small.yaml"
     sweep_file.write_text(SMALL_SWEEP, encoding="utf-8")
     db = d / "inline.db"
-    with ResultStore(db) as store:
+    with ResultStore(db, "a") as store:
         state = run_sweep(load_sweep(sweep_file), store, workers=1)
     assert state.inserted == 96
     return db

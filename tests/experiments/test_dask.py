@@ -14,7 +14,7 @@ def test_dask_cluster_rows_equal_local(small_sweep: Path, small_store: Path, tmp
     sweep = load_sweep(small_sweep)
     db = tmp_path / "dask.db"
     cluster = LocalCluster(n_workers=1, processes=False, threads_per_worker=1, dashboard_address=None)
-    with cluster, ResultStore(db) as store:
+    with cluster, ResultStore(db, "a") as store:
         state = run_sweep(sweep, store, scheduler=cluster.scheduler_address)
     assert state.inserted == sweep.total_episodes
     with ResultStore(db) as a, ResultStore(small_store) as b:
@@ -24,7 +24,7 @@ def test_dask_cluster_rows_equal_local(small_sweep: Path, small_store: Path, tmp
 def test_process_pool_rows_equal_inline(small_sweep: Path, small_store: Path, tmp_path: Path) -> None:
     sweep = load_sweep(small_sweep)
     db = tmp_path / "pool.db"
-    with ResultStore(db) as store:
+    with ResultStore(db, "a") as store:
         run_sweep(sweep, store, workers=2)
         again = run_sweep(sweep, store, workers=2)  # nothing left to do
     assert again.computed == 0 and again.stored == sweep.total_episodes

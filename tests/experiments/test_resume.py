@@ -99,7 +99,7 @@ def test_kill_9_and_resume(tmp_path: Path) -> None:
     assert len(pairs) == total and set(pairs) == expected  # no duplicates, nothing missing
 
     fresh = tmp_path / "fresh.db"
-    with ResultStore(fresh) as store:
+    with ResultStore(fresh, "a") as store:
         run_sweep(sweep, store, workers=1)
     with ResultStore(db) as a, ResultStore(fresh) as b:
         resumed_rows, fresh_rows = a.all_rows(), b.all_rows()

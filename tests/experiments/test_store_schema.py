@@ -23,7 +23,7 @@ def test_a_sweep_stores_the_waypoint_metrics(tmp_path: Path) -> None:
     f = tmp_path / "s.yaml"
     f.write_text(SWEEP)
     db = tmp_path / "r.db"
-    with ResultStore(db) as store:
+    with ResultStore(db, "a") as store:
         run_sweep(load_sweep(f), store, workers=1)
         rows = store.all_rows()
     assert len(rows) == 2
@@ -49,7 +49,7 @@ def test_a_schema_1_store_gains_the_new_columns(tmp_path: Path) -> None:
     )
     con.commit()
     con.close()
-    with ResultStore(db) as store:
+    with ResultStore(db, "a") as store:
         rows = store.all_rows()
         version = store.conn.execute("SELECT value FROM meta WHERE key='schema_version'").fetchone()[0]
     assert int(version) == SCHEMA_VERSION == 2

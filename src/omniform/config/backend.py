@@ -13,6 +13,7 @@ from typing import Annotated, Literal
 from pydantic import BaseModel, BeforeValidator, Field, model_validator
 
 from .common import MODEL_CONFIG, Int, Num, fmt_num, problem, short_repr
+from .limits import MAX_VIDEO_SIDE
 from .registered import BackendName
 
 BACKENDS = ("batch", "mujoco")
@@ -62,7 +63,8 @@ class MujocoConfig(BaseModel):
     timestep: Num = Field(
         default=0.005,
         gt=0,
-        description="Physics time step (s); sim.dt must be a whole multiple of it; default 0.005.",
+        description="Physics time step (s); sim.dt must be a whole multiple of it, at most 1000 of them; "
+        "default 0.005.",
     )
     body_size: Size3 = Field(
         default=(0.425, 0.375, 0.1), description="Nexus chassis length, width, height (m); default the Nexus."
@@ -110,7 +112,8 @@ class MujocoConfig(BaseModel):
         "default top.",
     )
     video_size: tuple[Int, Int] = Field(
-        default=(640, 480), description="Video width and height in pixels (multiples of 16); default 640x480."
+        default=(640, 480),
+        description="Video width and height in pixels (multiples of 16, at most 4096); default 640x480.",
     )
     video_fps: Num = Field(default=20.0, gt=0, description="Video frames per second of sim time; default 20.")
 
@@ -119,6 +122,11 @@ class MujocoConfig(BaseModel):
         w, h = self.video_size
         if w < 16 or h < 16 or w % 16 or h % 16:
             raise problem("video_size", f"needs multiples of 16 >= 16, got {w}x{h}")
+        if max(w, h) > MAX_VIDEO_SIDE:
+            raise problem(
+                "video_size",
+                f"at most {MAX_VIDEO_SIDE} pixels per side (the offscreen frame buffer), got {w}x{h}",
+            )
         if self.body_size[2] <= 0 or min(self.body_size) <= 0:
             raise problem("body_size", f"extents must be > 0, got {self.body_size}")
         chassis_top = GROUND_CLEARANCE + self.body_size[2]

@@ -50,8 +50,8 @@ def problem(path: str, message: str) -> PydanticCustomError:
 
 
 def fmt_num(x: float) -> str:
-    """Format a number compactly for messages (``2``, ``0.15``, ``1.2346``)."""
-    if float(x).is_integer():
+    """Format a number compactly for messages (``2``, ``0.15``, ``1.2346``, ``1e+300``)."""
+    if float(x).is_integer() and abs(x) < 1e15:
         return str(int(x))
     return f"{x:.6g}"
 
@@ -81,11 +81,67 @@ Point = Annotated[tuple[Num, Num], BeforeValidator(_point_before)]
 
 
 def short_repr(value: Any, limit: int = 60) -> str:
-    """``repr`` of a user value, shortened for error messages."""
-    text = repr(value)
-    if len(text) > limit:
+    """``repr`` of a user value, shortened to ``limit`` characters for error messages.
+
+    Built piece by piece and stopped once ``limit`` characters are written, so its cost is bounded
+    by ``limit`` however large the value is (a YAML alias bomb expands to a structure whose full
+    ``repr`` would never finish). The text is the start of ``repr(value)``, with ``...`` at the end
+    when it was cut.
+    """
+    out: list[str] = []
+    budget = limit + 1  # one character more than fits tells that the text was cut
+    stack: list[Any] = [_Item(value)]
+    while stack and budget > 0:
+        item = stack.pop()
+        piece = item.text if isinstance(item, _Text) else _open(item.value, stack)
+        piece = piece[:budget]
+        out.append(piece)
+        budget -= len(piece)
+    text = "".join(out)
+    if len(text) > limit or stack:
         text = text[: limit - 3] + "..."
     return text
+
+
+class _Item:
+    """A value still to be written by :func:`short_repr`."""
+
+    __slots__ = ("value",)
+
+    def __init__(self, value: Any) -> None:
+        self.value = value
+
+
+class _Text:
+    """Literal text (brackets, separators) still to be written by :func:`short_repr`."""
+
+    __slots__ = ("text",)
+
+    def __init__(self, text: str) -> None:
+        self.text = text
+
+
+def _open(value: Any, stack: list[Any]) -> str:
+    """The opening text of ``value``; the rest of a container goes on ``stack`` (last item first)."""
+    if type(value) in (list, tuple, dict):
+        if isinstance(value, dict):
+            parts: list[Any] = []
+            for k, v in value.items():
+                parts += [_Item(k), _Text(": "), _Item(v), _Text(", ")]
+            close = "}"
+        else:
+            parts = []
+            for v in value:
+                parts += [_Item(v), _Text(", ")]
+            close = "]" if isinstance(value, list) else ("," if len(value) == 1 else "") + ")"
+        if parts:
+            parts.pop()  # no separator after the last item
+        stack.append(_Text(close))
+        stack.extend(reversed(parts))
+        return "{" if isinstance(value, dict) else "[" if isinstance(value, list) else "("
+    if isinstance(value, str) and len(value) > 4 * 1024:
+        return repr(value[: 4 * 1024])  # the first characters of a huge text are what is shown
+    return repr(value)
 
 
 def dist(a: Sequence[float], b: Sequence[float]) -> float:

@@ -6,7 +6,7 @@ import copy
 import hashlib
 import json
 import re
-from collections.abc import Mapping, MutableMapping, Sequence
+from collections.abc import Iterator, Mapping, MutableMapping, Sequence
 from importlib import resources
 from pathlib import Path
 from typing import Any
@@ -24,6 +24,7 @@ from .errors import (
     problems_from_validation_error,
     unknown_key_message,
 )
+from .limits import MAX_ALIAS_NODES, MAX_YAML_DEPTH
 from .plugins import load_plugins
 from .scenario_model import Scenario, positions_mismatch
 
@@ -35,11 +36,115 @@ BUILTIN_DIR = "builtin"
 # YAML
 
 
-class _StrictLoader(yaml.SafeLoader):
-    """Safe YAML loader that rejects duplicate keys in a mapping."""
+class _StrictLoader(yaml.CSafeLoader):
+    """Safe YAML loader on libyaml's parser (≈ 20 × faster than PyYAML's pure-Python one).
+
+    On top of PyYAML's safe loader it rejects duplicate keys in a mapping, documents nested deeper
+    than :data:`~omniform.config.limits.MAX_YAML_DEPTH` levels, recursive aliases, and aliases that
+    expand the document by more than :data:`~omniform.config.limits.MAX_ALIAS_NODES` nodes (an
+    alias bomb), all before a Python object is built.
+    """
+
+    def __init__(self, text: str) -> None:
+        super().__init__(text)
+        # without an anchor there is no alias: the document is a tree, checked by a cheaper walk
+        self.tree = "&" not in text
+
+    def get_single_data(self) -> Any:
+        node = self.get_single_node()
+        if node is None:
+            return None
+        if self.tree:
+            _check_tree(node)
+        else:
+            _check_graph(node)
+        return self.construct_document(node)
 
 
-def _construct_mapping(loader: yaml.SafeLoader, node: yaml.MappingNode, deep: bool = False) -> Any:
+def _containers(node: yaml.Node) -> list[yaml.Node]:
+    """The collection nodes directly under ``node`` (scalars are leaves: one node, one level)."""
+    if isinstance(node, yaml.MappingNode):
+        return [n for pair in node.value for n in pair if not isinstance(n, yaml.ScalarNode)]
+    if isinstance(node, yaml.SequenceNode):
+        return [n for n in node.value if not isinstance(n, yaml.ScalarNode)]
+    return []
+
+
+def _too_deep(node: yaml.Node) -> yaml.composer.ComposerError:
+    return yaml.composer.ComposerError(
+        None, None, f"nested deeper than {MAX_YAML_DEPTH} levels", node.start_mark
+    )
+
+
+def _check_tree(root: yaml.Node) -> None:
+    """Refuse a document without aliases that is nested deeper than ``MAX_YAML_DEPTH``."""
+    stack = [(root, 1)]
+    while stack:
+        node, level = stack.pop()
+        if level > MAX_YAML_DEPTH:
+            raise _too_deep(node)
+        stack.extend((k, level + 1) for k in _containers(node))
+
+
+#: Cap of the expanded node counts: keeps them small integers however deep an alias bomb goes.
+_HUGE = 10**18
+
+
+def _leaves(node: yaml.Node) -> int:
+    if isinstance(node, yaml.MappingNode):
+        return sum(isinstance(n, yaml.ScalarNode) for pair in node.value for n in pair)
+    if isinstance(node, yaml.SequenceNode):
+        return sum(isinstance(n, yaml.ScalarNode) for n in node.value)
+    return 0
+
+
+def _check_graph(root: yaml.Node) -> None:
+    """Refuse a node graph (a document with aliases) that is too deep, recursive, or whose aliases
+    expand it by more than ``MAX_ALIAS_NODES`` nodes.
+
+    One iterative post-order pass over the distinct nodes (an alias shares its node), so it costs
+    the size of the text, never the size of the expanded document. Raises a ``ComposerError``.
+    """
+    size: dict[int, int] = {}  # expanded node count under each collection node (capped)
+    depth: dict[int, int] = {}
+    distinct = 0
+    entered: set[int] = set()  # the nodes on the path from the root to the current node
+    stack: list[tuple[yaml.Node, bool]] = [(root, False)]
+    while stack:
+        node, finished = stack.pop()
+        key = id(node)
+        kids = _containers(node)
+        if finished:
+            entered.discard(key)
+            leaves = _leaves(node)
+            distinct += 1 + leaves
+            size[key] = min(_HUGE, 1 + leaves + sum(size[id(k)] for k in kids))
+            depth[key] = 1 + max((depth[id(k)] for k in kids), default=1 if leaves else 0)
+            if depth[key] > MAX_YAML_DEPTH:
+                raise _too_deep(node)
+            continue
+        if key in size:
+            continue
+        if key in entered:
+            raise yaml.composer.ComposerError(
+                None, None, "recursive alias (a node that contains itself)", node.start_mark
+            )
+        entered.add(key)
+        stack.append((node, True))
+        stack.extend((k, False) for k in kids if id(k) not in size)
+    if size.get(id(root), 1) - distinct > MAX_ALIAS_NODES:
+        raise yaml.composer.ComposerError(
+            None,
+            None,
+            f"aliases expand the document by more than {MAX_ALIAS_NODES:,} nodes (an alias bomb?); "
+            "write the repeated parts out or use fewer aliases",
+            root.start_mark,
+        )
+
+
+def _construct_mapping(loader: _StrictLoader, node: yaml.MappingNode) -> Iterator[dict[Any, Any]]:
+    """A mapping whose keys are unique; a generator like PyYAML's own, so that nested mappings are
+    built one after the other instead of by recursion."""
     seen: set[Any] = set()
     for key_node, _ in node.value:
         if key_node.tag == "tag:yaml.org,2002:merge":
@@ -52,9 +157,14 @@ def _construct_mapping(loader: yaml.SafeLoader, node: yaml.MappingNode, deep: bo
             continue
         if duplicate:
             raise yaml.constructor.ConstructorError(
-                "while constructing a mapping", node.start_mark, f"duplicate key {key!r}", key_node.start_mark
+                "while constructing a mapping",
+                node.start_mark,
+                f"duplicate key {short_repr(key)}",
+                key_node.start_mark,
             )
-    return loader.construct_mapping(node, deep=deep)
+    data: dict[Any, Any] = {}
+    yield data
+    data.update(loader.construct_mapping(node))
 
 
 _StrictLoader.add_constructor(yaml.resolver.BaseResolver.DEFAULT_MAPPING_TAG, _construct_mapping)
@@ -134,7 +244,7 @@ def parse_override(raw: str) -> tuple[list[str | int], Any]:
     key, _, text = raw.partition("=")
     parts = _parse_key(key.strip(), raw)
     try:
-        value = yaml.safe_load(text)
+        value = yaml.load(text, Loader=_StrictLoader)
     except yaml.YAMLError as err:
         problem = getattr(err, "problem", None) or str(err)
         raise ScenarioError([(format_path(parts), f"malformed value {text!r} in --set: {problem}")]) from None

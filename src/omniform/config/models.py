@@ -30,6 +30,7 @@ from .common import (
     problems,
     short_repr,
 )
+from .limits import MAX_EPISODES, MAX_ROBOTS, MAX_SEED, MAX_START_REDRAWS, MAX_STEPS
 from .planning import DWAConfig
 from .registered import ControllerName
 from .sensing import SensingConfig as SensingConfig  # the sensing section lives in sensing.py
@@ -41,7 +42,9 @@ class RobotsConfig(BaseModel):
     model_config = MODEL_CONFIG
 
     start: list[Point] = Field(
-        min_length=2, description="Start positions [[x, y], ...] (m), one per robot, N >= 2. Required."
+        min_length=2,
+        max_length=MAX_ROBOTS,
+        description="Start positions [[x, y], ...] (m), one per robot, 2 <= N <= 1000. Required.",
     )
     start_noise_sd: Num = Field(
         default=0.0,
@@ -53,7 +56,10 @@ class RobotsConfig(BaseModel):
         default=0.0, ge=0, description="Body radius for collision checks (m); default 0 = point robots."
     )
     max_start_redraws: Int = Field(
-        default=1000, ge=1, description="Maximum redraws of a noisy start per episode; default 1000."
+        default=1000,
+        ge=1,
+        le=MAX_START_REDRAWS,
+        description="Maximum redraws of a noisy start per episode, 1..100000; default 1000.",
     )
 
     @property
@@ -124,6 +130,7 @@ class FormationConfig(BaseModel):
 
     positions: list[Point] = Field(
         min_length=2,
+        max_length=MAX_ROBOTS,
         description="Desired positions p*_i [[x, y], ...] (m), one per robot, any common origin. Required.",
     )
     edges: list[Edge] | None = Field(
@@ -412,21 +419,38 @@ class RobotModelConfig(BaseModel):
     wheel_radius: Num = Field(default=0.05, gt=0, description="Wheel radius (m); default 0.05.")
 
 
+#: Default simulation step (s).
+DEFAULT_DT = 0.01
+
+
 class SimConfig(BaseModel):
     """Simulation settings (scenario key ``sim``)."""
 
     model_config = MODEL_CONFIG
 
-    dt: Num = Field(default=0.01, gt=0, description="Time step (s); default 0.01.")
+    dt: Num = Field(
+        default=DEFAULT_DT, gt=0, description="Time step (s); t_max / dt is at most 10^7 steps; default 0.01."
+    )
     t_max: Num = Field(default=300.0, gt=0, description="Horizon (s), >= dt; default 300.")
-    seed: Int = Field(default=0, ge=0, description="Base random seed; default 0.")
-    episodes: Int = Field(default=1, ge=1, description="Number of Monte-Carlo episodes; default 1.")
+    seed: Int = Field(default=0, ge=0, le=MAX_SEED, description="Base random seed, 0..2^62; default 0.")
+    episodes: Int = Field(
+        default=1, ge=1, le=MAX_EPISODES, description="Number of Monte-Carlo episodes, 1..10^7; default 1."
+    )
     log_every: Int = Field(default=10, ge=1, description="Steps between logged samples; default 10.")
 
     @model_validator(mode="after")
     def _horizon(self) -> SimConfig:
         if self.t_max < self.dt:
             raise problem("t_max", f"must be >= dt ({fmt_num(self.t_max)} < {fmt_num(self.dt)})")
+        steps = self.t_max / self.dt
+        if steps > MAX_STEPS:
+            # blame the horizon when even the default step could not cover it, else the step
+            key = "t_max" if self.t_max > MAX_STEPS * DEFAULT_DT else "dt"
+            raise problem(
+                key,
+                f"t_max / dt = {fmt_num(self.t_max)} / {fmt_num(self.dt)} = {steps:.3g} steps per episode; "
+                f"at most {MAX_STEPS:.0e} (a shorter t_max or a larger dt)",
+            )
         return self
 
     @property

@@ -13,6 +13,7 @@ from __future__ import annotations
 from pydantic import BaseModel, Field, model_validator
 
 from .common import MODEL_CONFIG, Bool, Int, Num, Point, fmt_num, problem
+from .limits import MAX_COSTMAP_SIDE, MAX_DWA_MEMORY_FRAMES, MAX_DWA_SAMPLES, MAX_DWA_WORK, MAX_PLAN_CELLS
 
 #: What the derived footprint adds around the outermost robot body (m).
 FOOTPRINT_MARGIN = 0.0
@@ -110,9 +111,15 @@ class DWAConfig(BaseModel):
         description="Lattice of velocity samples [n_vx, n_vy, n_omega] over the dynamic window: n_vx x "
         "n_vy points across the square around the current velocity, of which those inside the window "
         "disc (about 61 of 100) and the speed limit are kept, each with n_omega turn rates, plus the "
-        "current velocity and (when reachable) the stop; default [10, 10, 10] = 610 + 20 samples.",
+        "current velocity and (when reachable) the stop; default [10, 10, 10] = 610 + 20 samples. "
+        "At most 100000 lattice samples.",
     )
-    horizon: Int = Field(default=20, ge=1, description="Rollout steps; default 20.")
+    horizon: Int = Field(
+        default=20,
+        ge=1,
+        description="Rollout steps; samples x horizon is at most 10^6 rollout steps per decision; "
+        "default 20.",
+    )
     dt: Num = Field(default=0.1, gt=0, description="Rollout step (s); default 0.1 (2 s horizon).")
     period: Num = Field(
         default=0.1,
@@ -146,7 +153,9 @@ class DWAConfig(BaseModel):
         "footprint plus a rollout's reach (0.86 + 1.4 m with the defaults); default 6.",
     )
     costmap_resolution: Num = Field(
-        default=0.05, gt=0, description="Cell size of the local costmap (m); default 0.05."
+        default=0.05,
+        gt=0,
+        description="Cell size of the local costmap (m), at least costmap_size / 1000; default 0.05.",
     )
     obstacle_model: str = Field(
         default="lines",
@@ -160,7 +169,7 @@ class DWAConfig(BaseModel):
         ge=0,
         description="How long a robot keeps the obstacle points it sensed at earlier decisions in its "
         "costmap (s), placed by its own odometry, so a teammate that hides an obstacle for a moment "
-        "does not erase it; default 1 (0 = the current observation only).",
+        "does not erase it; at most 1000 periods; default 1 (0 = the current observation only).",
     )
     obstacle_prediction: Num = Field(
         default=2.0,
@@ -201,6 +210,34 @@ class DWAConfig(BaseModel):
                 raise problem(f"samples[{k}]", f"must be >= 1 (got {n})")
         if self.samples[0] * self.samples[1] < 2:
             raise problem("samples", "needs at least 2 translational samples (n_vx * n_vy >= 2)")
+        if self.n_samples > MAX_DWA_SAMPLES:
+            raise problem(
+                "samples",
+                f"n_vx * n_vy * n_omega = {self.n_samples:.3g}; at most {MAX_DWA_SAMPLES} per decision",
+            )
+        if self.n_samples * self.horizon > MAX_DWA_WORK:
+            raise problem(
+                "horizon",
+                f"{self.horizon} steps x {self.n_samples} samples = {self.n_samples * self.horizon:.3g} "
+                "rollout "
+                f"steps per decision; at most {MAX_DWA_WORK:.0e} (fewer samples or a shorter horizon, "
+                "with a longer dt for the same look-ahead)",
+            )
+        side = self.costmap_size / self.costmap_resolution
+        if side > MAX_COSTMAP_SIDE:
+            raise problem(
+                "costmap_resolution",
+                f"costmap_size / costmap_resolution = {side:.3g} cells per side; at most {MAX_COSTMAP_SIDE} "
+                f"(every robot holds three such maps); use a resolution >= "
+                f"{fmt_num(self.costmap_size / MAX_COSTMAP_SIDE)} m",
+            )
+        frames = self.obstacle_memory / self.period
+        if frames > MAX_DWA_MEMORY_FRAMES:
+            raise problem(
+                "obstacle_memory",
+                f"{fmt_num(self.obstacle_memory)} s is {frames:.3g} decision periods; at most "
+                f"{MAX_DWA_MEMORY_FRAMES}",
+            )
         if self.costmap_size < 10 * self.costmap_resolution:
             raise problem(
                 "costmap_size",
@@ -275,6 +312,9 @@ class PlanningConfig(BaseModel):
             if x1 <= x0 or y1 <= y0:
                 raise problem("bounds", "needs x_max > x_min and y_max > y_min")
             cells = (x1 - x0) * (y1 - y0) / self.resolution**2
-            if cells > 2.5e7:
-                raise problem("resolution", f"gives {cells:.3g} cells; at most 2.5e7 (use a coarser grid)")
+            if cells > MAX_PLAN_CELLS:
+                raise problem(
+                    "resolution",
+                    f"gives {cells:.3g} cells; at most {MAX_PLAN_CELLS:.3g} (use a coarser grid)",
+                )
         return self

@@ -7,6 +7,7 @@ from typing import Annotated
 from pydantic import BaseModel, Field, Strict, model_validator
 
 from .backend import Backend, MujocoConfig
+from .checks import scenario_errors
 from .common import MODEL_CONFIG, Problem, dist, fmt_num, fmt_point, problems
 from .models import (
     ActuatorConfig,
@@ -19,7 +20,7 @@ from .models import (
     SimConfig,
     SuccessConfig,
 )
-from .obstacles import WorldConfig
+from .obstacles import ObstacleConfig, WorldConfig
 from .planning import PlanningConfig
 from .random_obstacles import generate_circles
 
@@ -34,12 +35,23 @@ def positions_mismatch(n_positions: int, n_robots: int) -> Problem:
     )
 
 
+def _bounding_disc(o: ObstacleConfig) -> tuple[tuple[float, float], float]:
+    """(centre, radius) in m of a disc that contains the obstacle at t = 0."""
+    if o.circle is not None:
+        return o.circle.center, float(o.circle.radius)
+    corners = o.polygon if o.polygon is not None else [o.segment.from_, o.segment.to] if o.segment else []
+    c = o.reference_point
+    return c, max(dist(c, p) for p in corners) * (1 + 1e-12)
+
+
 class Scenario(BaseModel):
     """A complete scenario. Only ``robots``, ``formation`` and ``goal`` are required.
 
     Cross-field rules: ``formation.positions`` has one entry per robot; no two desired positions
     closer than ``2 * robots.radius``; no two starts closer than ``2 * robots.radius``; with
-    ``robots.start_noise_sd == 0`` no start body may touch an obstacle (at t = 0).
+    ``robots.start_noise_sd == 0`` no start body may touch an obstacle (at t = 0); then the
+    physics checks of :func:`~omniform.config.checks.scenario_errors` (rates, the formation loop's
+    stability, the goal, the planning grid).
     """
 
     model_config = MODEL_CONFIG
@@ -89,15 +101,9 @@ class Scenario(BaseModel):
         spec = self.world.random_obstacles
         if spec is None or self.world.generated_count:
             return self
-        explicit = self.world.obstacles
-
-        def to_explicit(p: tuple[float, float]) -> float:
-            return min((o.signed_distance(p) for o in explicit), default=float("inf"))
-
+        fixed = [(*_bounding_disc(o), o.signed_distance) for o in self.world.obstacles]
         try:
-            circles = generate_circles(
-                spec, self.robots.start, self.robots.radius, self.goal.points, to_explicit
-            )
+            circles = generate_circles(spec, self.robots.start, self.robots.radius, self.goal.points, fixed)
         except ValueError as err:
             raise problems([("world.random_obstacles", str(err))]) from None
         # the model is frozen; the expanded world replaces the one read from the file
@@ -148,6 +154,9 @@ class Scenario(BaseModel):
                                 f"robot {i} at {fmt_point(p)} {what} world.obstacles[{k}] ({obs.kind})",
                             )
                         )
+        if not found:
+            # the physics checks assume the lengths and the geometry above are consistent
+            found = scenario_errors(self)
         if found:
             raise problems(found)
         return self

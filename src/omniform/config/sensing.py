@@ -14,6 +14,7 @@ from typing import Literal
 from pydantic import BaseModel, Field, model_validator
 
 from .common import MODEL_CONFIG, Bool, Int, Num, Point, fmt_num, problem
+from .limits import MAX_SEED
 from .registered import SensingName
 
 __all__ = ["LidarSensingConfig", "PerceptionConfig", "SensingConfig"]
@@ -38,10 +39,15 @@ class LidarSensingConfig(BaseModel):
     rate_hz: Num = Field(
         default=5.5,
         gt=0,
-        description="Scans per second (Hz); default 5.5. Between scans the controllers keep the last scan.",
+        description="Scans per second (Hz), at most 1/sim.dt; default 5.5. Between scans the controllers "
+        "keep the last scan.",
     )
     noise_sd_rel: Num = Field(
-        default=0.01, ge=0, description="Gaussian range noise SD as a share of the range; default 0.01 (1 %)."
+        default=0.01,
+        ge=0,
+        le=1,
+        description="Gaussian range noise SD as a share of the range, at most 1 (beyond, a return says "
+        "nothing about the range); default 0.01 (1 %).",
     )
     dropout: Num = Field(
         default=0.01, ge=0, le=1, description="Probability that a return reads as none (inf); default 0.01."
@@ -56,6 +62,7 @@ class LidarSensingConfig(BaseModel):
     noise_seed: Int | None = Field(
         default=None,
         ge=0,
+        le=MAX_SEED,
         description="Base seed of the range noise; default null = the episode seed (sim.seed + episode), "
         "so an episode's noise does not depend on the batch. Set it to redraw the noise with the same "
         "starts.",
@@ -98,7 +105,11 @@ class PerceptionConfig(BaseModel):
         "offsets) | formation (the desired offsets); default start.",
     )
     max_obstacles: Int = Field(
-        default=16, ge=1, description="Obstacle points kept per robot and scan, nearest first; default 16."
+        default=16,
+        ge=1,
+        le=100_000,
+        description="Obstacle points kept per robot and scan, nearest first, at most one per beam "
+        "(100000); default 16.",
     )
     fit_range: Num = Field(
         default=2.0,

@@ -19,13 +19,15 @@ import hashlib
 import itertools
 import json
 import logging
+import math
 import multiprocessing
 import os
 import signal
 import sys
 import threading
 import time
-from collections.abc import Callable, Generator, Mapping, Sequence
+from collections import Counter
+from collections.abc import Callable, Generator, Iterable, Iterator, Mapping, Sequence
 from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
 from dataclasses import dataclass
 from importlib import resources
@@ -37,6 +39,7 @@ from pydantic import BaseModel, Field, ValidationError
 from omniform.config import Scenario, ScenarioError, builtin_names, load_scenario, parse_yaml, scenario_hash
 from omniform.config.common import MODEL_CONFIG, Int, Problem, short_repr
 from omniform.config.errors import problems_from_validation_error
+from omniform.config.limits import MAX_EPISODES, MAX_SEED, MAX_SWEEP_CELLS
 
 if TYPE_CHECKING:
     from omniform.experiments.store import ResultStore
@@ -75,7 +78,7 @@ class SeedPolicy(BaseModel):
 
     model_config = MODEL_CONFIG
 
-    base: Int = Field(default=0, ge=0, description="First seed; default 0.")
+    base: Int = Field(default=0, ge=0, le=MAX_SEED, description="First seed, 0..2^62; default 0.")
     per_cell: Literal["same", "offset"] = Field(default="same", description="same | offset; default same.")
 
 
@@ -98,9 +101,11 @@ class SweepFile(BaseModel):
     grid: dict[str, GridValues] = Field(
         default_factory=dict, description="Dotted scenario key -> list of values; the cells are the product."
     )
-    episodes: Int = Field(ge=1, description="Episodes per cell.")
+    episodes: Int = Field(ge=1, le=MAX_EPISODES, description="Episodes per cell, 1..10^7.")
     seed: SeedPolicy = Field(default_factory=SeedPolicy, description="Seed policy (see SeedPolicy).")
-    chunk: Int = Field(default=DEFAULT_CHUNK, ge=1, description="Episodes per chunk; default 100.")
+    chunk: Int = Field(
+        default=DEFAULT_CHUNK, ge=1, le=MAX_EPISODES, description="Episodes per chunk, 1..10^7; default 100."
+    )
 
 
 # --------------------------------------------------------------------------------------------
@@ -156,13 +161,22 @@ class Sweep:
     def total_episodes(self) -> int:
         return sum(c.episodes for c in self.cells)
 
-    def chunks(self) -> list[Chunk]:
-        """All chunks, cell by cell in seed order."""
-        out = []
+    @property
+    def n_chunks(self) -> int:
+        """Number of chunks (without making them)."""
+        return sum(-(-c.episodes // self.spec.chunk) for c in self.cells)
+
+    def chunks(self) -> Iterator[Chunk]:
+        """All chunks, cell by cell in seed order, made one at a time."""
         for c in self.cells:
-            for lo in range(0, c.episodes, self.spec.chunk):
-                out.append(Chunk(c.index, c.seed_base + lo, min(self.spec.chunk, c.episodes - lo)))
-        return out
+            yield from cell_chunks(c, self.spec.chunk)
+
+
+def cell_chunks(cell: Cell, size: int, skip: frozenset[int] = frozenset()) -> Iterator[Chunk]:
+    """The chunks of ``size`` episodes of one cell in seed order, but those whose index is in ``skip``."""
+    for k, lo in enumerate(range(0, cell.episodes, size)):
+        if k not in skip:
+            yield Chunk(cell.index, cell.seed_base + lo, min(size, cell.episodes - lo))
 
 
 def short_key(key: str) -> str:
@@ -288,6 +302,19 @@ def _resolve(spec: SweepFile, text: str, label: str, name_hint: str, directory: 
     base = _base_ref(spec.base, directory)
     set_overrides = [override(k, v) for k, v in spec.set_.items()]
     keys = list(spec.grid)
+    n_cells = math.prod(len(v) for v in spec.grid.values())
+    if n_cells > MAX_SWEEP_CELLS:
+        sizes = " x ".join(str(len(v)) for v in spec.grid.values())
+        raise SweepError(
+            [
+                (
+                    "grid",
+                    f"{sizes} = {n_cells:.3g} cells; at most {MAX_SWEEP_CELLS} (each cell's scenario is "
+                    "validated before anything runs): split the sweep or use fewer values",
+                )
+            ],
+            source=label,
+        )
     cells: list[Cell] = []
     grouped: dict[Problem, list[int]] = {}
     params_of: list[dict[str, Any]] = []
@@ -442,23 +469,41 @@ class SweepInterruptedError(Exception):
         super().__init__(f"interrupted: {progress.stored}/{progress.total} episodes stored")
 
 
-def missing_chunks(sweep: Sweep, store: ResultStore) -> tuple[list[Chunk], int]:
-    """Chunks with at least one (hash, seed) missing from the store, and the episodes already stored."""
-    todo: list[Chunk] = []
-    have_total = 0
-    have: dict[int, set[int]] = {}
+@dataclass(frozen=True)
+class Missing:
+    """What a store lacks of a sweep: the chunks to run (made lazily), their episodes, and the
+    episodes already stored."""
+
+    chunks: Iterable[Chunk]
+    episodes: int
+    stored: int
+
+
+def missing_chunks(sweep: Sweep, store: ResultStore) -> Missing:
+    """Chunks with at least one (hash, seed) missing from the store, counted from the stored seeds
+    (work proportional to the store, not to the sweep's size)."""
+    size = sweep.spec.chunk
+    complete: dict[int, frozenset[int]] = {}
+    todo = 0
+    stored = 0
     for c in sweep.cells:
-        have[c.index] = store.existing_seeds(c.scenario_hash, c.seed_base, c.seed_base + c.episodes)
-        have_total += len(have[c.index])
-    for ch in sweep.chunks():
-        seeds = set(range(ch.seed, ch.seed + ch.n))
-        if not seeds <= have[ch.cell]:
-            todo.append(ch)
-    return todo, have_total
+        have = store.existing_seeds(c.scenario_hash, c.seed_base, c.seed_base + c.episodes)
+        stored += len(have)
+        per_chunk = Counter((seed - c.seed_base) // size for seed in have)
+        full = frozenset(k for k, m in per_chunk.items() if m == min(size, c.episodes - k * size))
+        complete[c.index] = full
+        todo += c.episodes - sum(min(size, c.episodes - k * size) for k in full)
+
+    def chunks() -> Iterator[Chunk]:
+        for c in sweep.cells:
+            if len(complete[c.index]) < -(-c.episodes // size):
+                yield from cell_chunks(c, size, complete[c.index])
+
+    return Missing(chunks(), todo, stored)
 
 
 def _iter_local(
-    tasks: Sequence[tuple[Chunk, dict[str, Any]]], workers: int
+    tasks: Iterable[tuple[Chunk, dict[str, Any]]], workers: int
 ) -> Generator[tuple[Chunk, list[dict[str, Any]]], None, None]:
     if workers <= 1:
         for ch, data in tasks:
@@ -470,15 +515,22 @@ def _iter_local(
         workers, mp_context=ctx, initializer=_init_worker, initargs=(threads, os.getpid())
     )
     pending: dict[Future[list[dict[str, Any]]], Chunk] = {}
-    queue = list(tasks)
-    queue.reverse()
-    # Keep a bounded number of chunks in flight so a Ctrl-C has little to cancel.
+    queue = iter(tasks)
+    # Keep a bounded number of chunks in flight so a Ctrl-C has little to cancel (and the chunks
+    # are made as they are needed).
     limit = 2 * workers
+    more = True
     try:
-        while queue or pending:
-            while queue and len(pending) < limit:
-                ch, data = queue.pop()
+        while more or pending:
+            while more and len(pending) < limit:
+                task = next(queue, None)
+                if task is None:
+                    more = False
+                    break
+                ch, data = task
                 pending[ex.submit(run_chunk, data, ch.seed, ch.n)] = ch
+            if not pending:
+                break
             done, _ = wait(list(pending), return_when=FIRST_COMPLETED)
             for f in done:
                 ch = pending.pop(f)
@@ -489,18 +541,36 @@ def _iter_local(
         ex.shutdown(wait=True, cancel_futures=True)
 
 
+#: Chunks in flight on a Dask cluster per worker thread (more are submitted as these finish).
+DASK_IN_FLIGHT = 4
+
+
 def _iter_dask(
-    tasks: Sequence[tuple[Chunk, dict[str, Any]]], client: Any
+    tasks: Iterable[tuple[Chunk, dict[str, Any]]], client: Any
 ) -> Generator[tuple[Chunk, list[dict[str, Any]]], None, None]:
     from distributed import as_completed
 
-    futures = {}
-    for ch, data in tasks:
+    queue = iter(tasks)
+    futures: dict[Any, Chunk] = {}
+
+    def submit() -> Any:
+        task = next(queue, None)
+        if task is None:
+            return None
+        ch, data = task
         f = client.submit(run_chunk, data, ch.seed, ch.n, pure=False)
         futures[f] = ch
+        return f
+
+    threads = max(1, sum(dict(client.nthreads()).values()))
+    first = [f for f in (submit() for _ in range(DASK_IN_FLIGHT * threads)) if f is not None]
+    done = as_completed(first)
     try:
-        for f in as_completed(list(futures)):
-            yield futures[f], f.result()
+        for f in done:
+            yield futures.pop(f), f.result()
+            nxt = submit()
+            if nxt is not None:
+                done.add(nxt)
     finally:
         with contextlib.suppress(Exception):
             client.cancel([f for f in futures if not f.done()])
@@ -530,7 +600,8 @@ def run_sweep(
         SweepInterruptedError: on Ctrl-C, after cancelling pending chunks (finished ones are stored).
     """
     store.register_sweep(sweep)
-    todo, have = missing_chunks(sweep, store)
+    missing = missing_chunks(sweep, store)
+    have = missing.stored
     state = SweepProgress(total=sweep.total_episodes, stored_before=have)
     if have:
         versions = store.code_versions(sweep.cells)
@@ -543,12 +614,12 @@ def run_sweep(
                 sweep.name,
             )
     if on_start is not None:
-        on_start(sum(ch.n for ch in todo), have)
-    if not todo:
+        on_start(missing.episodes, have)
+    if not missing.episodes:
         return state
     data = {c.index: c.scenario.model_dump(mode="json") for c in sweep.cells}
     cells = {c.index: c for c in sweep.cells}
-    tasks = [(ch, data[ch.cell]) for ch in todo]
+    tasks = ((ch, data[ch.cell]) for ch in missing.chunks)
     own_client = None
     if client is None and scheduler is not None:
         from distributed import Client

@@ -43,11 +43,10 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
     if args.workers is not None and args.workers < 1:
         raise ValueError("--workers must be at least 1")
     sweep = load_sweep(args.sweep)
-    chunks = sweep.chunks()
     if args.dry_run:
         print(
             f"sweep {sweep.name}: {len(sweep.cells)} cells x {sweep.spec.episodes} episodes, "
-            f"{len(chunks)} chunks"
+            f"{sweep.n_chunks} chunks"
         )
         for c in sweep.cells:
             print(
@@ -57,7 +56,7 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
         return 0
     from tqdm import tqdm
 
-    from omniform.experiments.store import ResultStore
+    from omniform.experiments.store import ResultStore, StoreError
 
     show = _show_progress(args)
     workers = args.workers if args.workers is not None else default_workers()
@@ -89,7 +88,11 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
         )
 
     t0 = time.perf_counter()
-    with ResultStore(args.store) as store:
+    try:
+        store = ResultStore(args.store, "a")
+    except StoreError as err:
+        raise ValueError(f"--store {args.store}: {err.reason}") from None
+    with store:
         try:
             state = run_sweep(
                 sweep,
@@ -113,6 +116,8 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
                 file=sys.stderr,
             )
             return 130
+        except StoreError as err:  # the store failed while the sweep wrote into it
+            raise ValueError(f"--store {args.store}: {err.reason}") from None
         finally:
             if bars:
                 bars[0].close()
@@ -130,8 +135,6 @@ def _cmd_report(args: argparse.Namespace) -> int:
     from omniform.experiments.report import write_report
 
     store_path = Path(args.store)
-    if not store_path.is_file():
-        raise OSError(f"no such results store: {args.store}")
     out = Path(args.out) if args.out else store_path.with_name(store_path.stem + "_report")
     text, paths = write_report(store_path, out, sweeps=args.sweep or None, plots=not args.no_plots)
     print(text)

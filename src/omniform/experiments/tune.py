@@ -15,12 +15,13 @@ scenario's own gains (clipped into the search ranges), so the best is never wors
 
 from __future__ import annotations
 
+import contextlib
 import hashlib
 import json
 import math
 import statistics
 import sys
-from collections.abc import Sequence
+from collections.abc import Iterator, Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -188,9 +189,37 @@ def tune(
         study_name = f"tune-{base.name}-{hashlib.sha256(ident.encode()).hexdigest()[:10]}"
     optuna.logging.set_verbosity(optuna.logging.WARNING)
     sampler = optuna.samplers.TPESampler(seed=seed)
-    study = optuna.create_study(
-        study_name=study_name, storage=storage, direction="maximize", sampler=sampler, load_if_exists=True
-    )
+    with storage_errors(storage):
+        study = optuna.create_study(
+            study_name=study_name,
+            storage=None if storage is None else optuna.storages.get_storage(storage),
+            direction="maximize",
+            sampler=sampler,
+            load_if_exists=True,
+        )
+    with storage_errors(storage):
+        return _run_study(
+            study, storage, source, trials, episodes, seed, space, overrides, base, validate, progress
+        )
+
+
+def _run_study(
+    study: Any,
+    storage: str | None,
+    source: str,
+    trials: int,
+    episodes: int,
+    seed: int,
+    space: Sequence[ParamSpec],
+    overrides: Sequence[str],
+    base: Scenario,
+    validate: int,
+    progress: bool,
+) -> TuneResult:
+    """The trials of an opened study, then its best and baseline evaluations (see :func:`tune`)."""
+    import optuna
+
+    study_name = str(study.study_name)
     finished = [t for t in study.trials if t.state == optuna.trial.TrialState.COMPLETE]
     if not study.trials:
         start: dict[str, float] = {}
@@ -256,6 +285,50 @@ def tune(
         baseline=baseline,
         validation=validation,
     )
+
+
+@contextlib.contextmanager
+def storage_errors(storage: str | None) -> Iterator[None]:
+    """Turn what a bad ``--storage`` URL makes Optuna/SQLAlchemy raise into a ``ValueError`` that
+    names the option, says what is wrong and gives an example of a good URL."""
+    if storage is None:
+        yield
+        return
+    import sqlalchemy.exc
+
+    try:
+        yield
+    except sqlalchemy.exc.SQLAlchemyError as err:
+        raise ValueError(f"--storage {storage!r}: {_storage_reason(err)}; e.g. sqlite:///tune.db") from None
+    except ImportError as err:  # Optuna: the URL's database driver is not installed
+        raise ValueError(
+            f"--storage {storage!r}: the database driver for this URL is not installed ({err}); install it "
+            "(e.g. psycopg2 for postgresql://, pymysql for mysql+pymysql://) or use sqlite:///tune.db"
+        ) from None
+
+
+def _storage_reason(err: Exception) -> str:
+    import sqlalchemy.exc
+
+    orig = getattr(err, "orig", None)
+    text = str(orig if orig is not None else err).splitlines()[0]
+    if isinstance(err, sqlalchemy.exc.NoSuchModuleError):
+        return f"unknown database dialect ({text})"
+    if isinstance(err, sqlalchemy.exc.ArgumentError):
+        return f"not a database URL ({text})"
+    low = text.lower()
+    if "not a database" in low:
+        return "the file is not an SQLite database (give a new file or an Optuna study database)"
+    if "unable to open" in low:
+        return (
+            "the database file cannot be opened (its folder is missing or not writable, or the path "
+            "runs through a file)"
+        )
+    if "readonly" in low:
+        return "the database is read-only (make it writable)"
+    if "malformed" in low:
+        return f"the database is corrupt ({text})"
+    return f"the storage failed ({type(err).__name__}: {text})"
 
 
 def _line(label: str, ev: Evaluation) -> str:

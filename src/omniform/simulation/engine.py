@@ -25,6 +25,7 @@ from omniform.core.registry import names
 from omniform.models.mecanum import wheel_speeds
 from omniform.simulation import kernel as K  # noqa: N812
 from omniform.simulation import scoring as S  # noqa: N812
+from omniform.simulation.budget import check_run
 from omniform.simulation.compile import Compiled, compile_scenario, reference_path
 from omniform.simulation.starts import draw_starts, episode_seed
 from omniform.simulation.trajectory import Trajectory
@@ -192,7 +193,8 @@ def _run_kernel(
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """All episodes through the fused kernel, in chunks; returns score, path_len, dist_err, logs."""
     b_total, n = starts.shape[0], starts.shape[1]
-    n_rows = c.n_steps // c.log_every + 1
+    # nothing logged: the kernel writes no row, so one row stands in for the whole horizon
+    n_rows = c.n_steps // c.log_every + 1 if logged else 1
     log = np.zeros((max(len(logged), 1), n_rows, n, K.LOG_FIELDS))
     log_zeta = np.zeros((max(len(logged), 1), n_rows, n, 2))
     log_ref = np.zeros((max(len(logged), 1), n_rows, 2))
@@ -262,6 +264,10 @@ def run_batch(
 
     Returns:
         A :class:`BatchResult` with one :class:`EpisodeResult` per episode.
+
+    Raises:
+        MemoryBudgetError: the run's arrays would not fit in the memory available
+            (``simulation.budget``), found before any is allocated.
     """
     s = scenario
     b_total = int(episodes if episodes is not None else s.sim.episodes)
@@ -274,6 +280,8 @@ def run_batch(
     if engine == "kernel" and parts != _KERNEL_PARTS:
         raise ValueError(f"the fused kernel runs {_KERNEL_PARTS}, not {parts}")
     use_kernel = parts == _KERNEL_PARTS and engine != "stepper"
+    logged = sorted({e for e in log_episodes if 0 <= e < b_total})
+    check_run(s, b_total, logged)
     unreachable = None
     try:
         c = compile_scenario(s)
@@ -298,7 +306,6 @@ def run_batch(
         seeds,
         int(s.robots.max_start_redraws),
     )
-    logged = sorted({e for e in log_episodes if 0 <= e < b_total})
     w = c.world
     if unreachable is not None:
         results = [_unreachable_result(b, seeds[b], starts[b], c, s, int(redraws[b])) for b in range(b_total)]
