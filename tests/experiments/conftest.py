@@ -32,7 +32,8 @@ def small_sweep(tmp_path: Path) -> Path:
 def small_store(tmp_path_factory: pytest.TempPathFactory) -> Path:
     """The small sweep run inline (one process) into a fresh store; shared, treat as read-only."""
     from omniform.experiments.store import ResultStore
-    from omniform.experiments.sweep import load_sweep, run_sweep
+    from omniform.experiments.sweep import load_sweep
+    from omniform.experiments.sweep_run import run_sweep
 
     d = tmp_path_factory.mktemp("small")
     sweep_file = d / "small.yaml"

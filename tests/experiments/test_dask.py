@@ -5,7 +5,8 @@ from __future__ import annotations
 from pathlib import Path
 
 from omniform.experiments.store import ResultStore
-from omniform.experiments.sweep import load_sweep, run_sweep
+from omniform.experiments.sweep import load_sweep
+from omniform.experiments.sweep_run import run_sweep
 
 
 def test_dask_cluster_rows_equal_local(small_sweep: Path, small_store: Path, tmp_path: Path) -> None:

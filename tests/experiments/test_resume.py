@@ -14,7 +14,8 @@ from pathlib import Path
 import pytest
 
 from omniform.experiments.store import ResultStore
-from omniform.experiments.sweep import load_sweep, run_sweep
+from omniform.experiments.sweep import load_sweep
+from omniform.experiments.sweep_run import run_sweep
 
 # Slow enough (small dt) that the store can be caught part-filled: 2 cells x 20 episodes, chunks of 2.
 KILL_SWEEP = """\

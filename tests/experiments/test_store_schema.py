@@ -8,7 +8,8 @@ from pathlib import Path
 import pytest
 
 from omniform.experiments.store import METRIC_COLUMNS, SCHEMA_VERSION, ResultStore
-from omniform.experiments.sweep import load_sweep, run_sweep
+from omniform.experiments.sweep import load_sweep
+from omniform.experiments.sweep_run import run_sweep
 
 SWEEP = """\
 name: squares

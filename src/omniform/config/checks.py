@@ -21,6 +21,10 @@ if TYPE_CHECKING:
     from .obstacles import ObstacleConfig
     from .scenario_model import Scenario
 
+#: Smallest principal moment of inertia of the MuJoCo chassis (kg m^2): MuJoCo's compiler refuses
+#: moving bodies below mjMINVAL = 1e-15; 1e-12 keeps three orders of magnitude of margin.
+MIN_INERTIA = 1e-12
+
 #: Controllers whose command holds the formation term u^f updated every step (eq. 3.3, 3.14).
 FORMATION_LAWS = ("reactive", "dwa")
 
@@ -91,6 +95,17 @@ def _mujoco_errors(s: Scenario) -> list[Problem]:
                 "mujoco.timestep",
                 f"sim.dt = {fmt_num(s.sim.dt)} s must be a whole multiple of mujoco.timestep = "
                 f"{fmt_num(h)} s",
+            )
+        ]
+    ln, w, z = (float(x) for x in s.mujoco.body_size)
+    inertia = float(s.mujoco.body_mass) * min(ln * ln + w * w, w * w + z * z, ln * ln + z * z) / 12.0
+    if inertia < MIN_INERTIA:
+        return [
+            (
+                "mujoco.body_mass",
+                f"{fmt_num(s.mujoco.body_mass)} kg in a {fmt_num(ln)} x {fmt_num(w)} x {fmt_num(z)} m "
+                f"chassis gives a moment of inertia of {inertia:.3g} kg m^2; MuJoCo needs bodies above "
+                f"{MIN_INERTIA:g} (a heavier or larger body)",
             )
         ]
     steps = float(s.sim.t_max) / h
@@ -316,8 +331,8 @@ def _planning_errors(s: Scenario) -> list[Problem]:
     # widen it by a few SDs at run time
     lo, hi = _world_box(s)
     pad = float(p.padding) + 4.0 * float(s.robots.start_noise_sd)
-    w, h = (hi - lo) + 2 * pad
-    cells = (w / p.resolution + 1) * (h / p.resolution + 1)
+    w, h = (float(x) + 2 * pad for x in hi - lo)
+    cells = (w / p.resolution + 1) * (h / p.resolution + 1)  # Python floats: inf, not an overflow
     if cells > MAX_PLAN_CELLS:
         found.append(
             (

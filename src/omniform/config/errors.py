@@ -178,7 +178,11 @@ def _message(err: Any) -> str:
     if kind in _BOUNDS:
         sym, key = _BOUNDS[kind]
         bound = ctx.get(key)
-        shown = fmt_num(bound) if isinstance(bound, (int, float)) else bound
+        # an integer bound is shown exactly (2^62, not 4.61169e+18)
+        if isinstance(bound, int):
+            shown = str(bound)
+        else:
+            shown = fmt_num(bound) if isinstance(bound, float) else bound
         return f"must be {sym} {shown}, got {short_repr(value)}"
     if kind == "too_short":
         return f"needs at least {ctx.get('min_length')} items, got {ctx.get('actual_length')}"

@@ -23,40 +23,81 @@ def _show_progress(args: argparse.Namespace) -> bool:
     return bool(args.progress or (not args.quiet and sys.stderr.isatty()))
 
 
-def _cmd_sweep(args: argparse.Namespace) -> int:
-    from omniform.experiments.sweep import (
-        SweepInterruptedError,
-        default_workers,
-        list_builtin_sweeps,
-        load_sweep,
-        run_sweep,
+def _warn(scenarios: list[Any]) -> None:
+    """Log the scenario warnings (``config.checks``) of a sweep's cells once each, with how many
+    cells they concern."""
+    from collections import Counter
+
+    from omniform.config.checks import scenario_warnings
+
+    counts: Counter[tuple[str, str]] = Counter(w for s in scenarios for w in scenario_warnings(s))
+    for (path, msg), k in counts.items():
+        where = f" (in {k} of {len(scenarios)} cells)" if len(scenarios) > 1 else ""
+        log.warning("warning: %s: %s%s", path, msg, where)
+
+
+def _print_list() -> int:
+    from omniform.experiments.sweep import list_builtin_sweeps
+
+    items = list_builtin_sweeps()
+    width = max((len(n) for n, _ in items), default=0)
+    for name, desc in items:
+        print(f"{name:<{width}}  {desc}")
+    return 0
+
+
+def _print_dry_run(sweep: Any) -> int:
+    cells, episodes = len(sweep.cells), sweep.spec.episodes
+    print(f"sweep {sweep.name}: {cells} cells x {episodes} episodes, {sweep.n_chunks} chunks")
+    for c in sweep.cells:
+        print(
+            f"  cell {c.index:>3}  {c.label}  seeds {c.seed_base}..{c.seed_base + c.episodes - 1}  "
+            f"hash {c.scenario_hash[:12]}"
+        )
+    return 0
+
+
+def _open_store(path: str) -> Any:
+    """The results store ``--store`` names, open for writing (its problems name the option)."""
+    from omniform.experiments.store import ResultStore, StoreError
+
+    try:
+        return ResultStore(path, "a")
+    except StoreError as err:
+        raise ValueError(f"--store {path}: {err.reason}") from None
+
+
+def _print_resume(args: argparse.Namespace, progress: Any) -> None:
+    """After Ctrl-C: what is stored, and the command that resumes the sweep."""
+    again = ["omniform", "sweep", args.sweep, "--store", args.store]
+    if args.workers is not None:
+        again += ["--workers", str(args.workers)]
+    if args.scheduler:
+        again += ["--scheduler", args.scheduler]
+    print(
+        f"interrupted: {progress.stored}/{progress.total} episodes stored in {args.store}; "
+        f"resume with: {shlex.join(again)}",
+        file=sys.stderr,
     )
 
+
+def _cmd_sweep(args: argparse.Namespace) -> int:
+    from omniform.experiments.sweep import load_sweep
+    from omniform.experiments.sweep_run import SweepInterruptedError, default_workers, run_sweep
+
     if args.list:
-        items = list_builtin_sweeps()
-        width = max((len(n) for n, _ in items), default=0)
-        for name, desc in items:
-            print(f"{name:<{width}}  {desc}")
-        return 0
+        return _print_list()
     if not args.sweep:
         raise ValueError("a sweep (built-in name or YAML file) is required; see `omniform sweep --list`")
     if args.workers is not None and args.workers < 1:
         raise ValueError("--workers must be at least 1")
     sweep = load_sweep(args.sweep)
+    _warn([c.scenario for c in sweep.cells])
     if args.dry_run:
-        print(
-            f"sweep {sweep.name}: {len(sweep.cells)} cells x {sweep.spec.episodes} episodes, "
-            f"{sweep.n_chunks} chunks"
-        )
-        for c in sweep.cells:
-            print(
-                f"  cell {c.index:>3}  {c.label}  seeds {c.seed_base}..{c.seed_base + c.episodes - 1}  "
-                f"hash {c.scenario_hash[:12]}"
-            )
-        return 0
+        return _print_dry_run(sweep)
     from tqdm import tqdm
 
-    from omniform.experiments.store import ResultStore, StoreError
+    from omniform.experiments.store import StoreError
 
     show = _show_progress(args)
     workers = args.workers if args.workers is not None else default_workers()
@@ -88,11 +129,7 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
         )
 
     t0 = time.perf_counter()
-    try:
-        store = ResultStore(args.store, "a")
-    except StoreError as err:
-        raise ValueError(f"--store {args.store}: {err.reason}") from None
-    with store:
+    with _open_store(args.store) as store:
         try:
             state = run_sweep(
                 sweep,
@@ -105,16 +142,7 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
         except SweepInterruptedError as stop:
             if bars:
                 bars[0].close()
-            again = ["omniform", "sweep", args.sweep, "--store", args.store]
-            if args.workers is not None:
-                again += ["--workers", str(args.workers)]
-            if args.scheduler:
-                again += ["--scheduler", args.scheduler]
-            print(
-                f"interrupted: {stop.progress.stored}/{stop.progress.total} episodes stored in {args.store}; "
-                f"resume with: {shlex.join(again)}",
-                file=sys.stderr,
-            )
+            _print_resume(args, stop.progress)
             return 130
         except StoreError as err:  # the store failed while the sweep wrote into it
             raise ValueError(f"--store {args.store}: {err.reason}") from None
@@ -144,9 +172,11 @@ def _cmd_report(args: argparse.Namespace) -> int:
 
 
 def _cmd_tune(args: argparse.Namespace) -> int:
+    from omniform.config import load_scenario
     from omniform.experiments.tune import format_result, parse_param, tune
 
     params = [parse_param(p) for p in args.param] if args.param else None
+    _warn([load_scenario(args.scenario, args.set or ())])
     result = tune(
         args.scenario,
         trials=args.trials,

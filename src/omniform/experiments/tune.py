@@ -222,13 +222,7 @@ def _run_study(
     study_name = str(study.study_name)
     finished = [t for t in study.trials if t.state == optuna.trial.TrialState.COMPLETE]
     if not study.trials:
-        start: dict[str, float] = {}
-        for p in space:
-            v = _current_value(base, p.key)
-            if isinstance(v, (int, float)) and not isinstance(v, bool):
-                start[p.name] = min(max(float(v), p.low), p.high)
-        if len(start) == len(space):
-            study.enqueue_trial(start, user_attrs={"baseline": True})
+        _enqueue_baseline(study, base, space)
 
     def objective(trial: optuna.Trial) -> float:
         values = {p.name: trial.suggest_float(p.name, p.low, p.high, log=p.log) for p in space}
@@ -285,6 +279,17 @@ def _run_study(
         baseline=baseline,
         validation=validation,
     )
+
+
+def _enqueue_baseline(study: Any, base: Scenario, space: Sequence[ParamSpec]) -> None:
+    """A new study first evaluates the scenario's own values, clipped into the search ranges."""
+    start: dict[str, float] = {}
+    for p in space:
+        v = _current_value(base, p.key)
+        if isinstance(v, (int, float)) and not isinstance(v, bool):
+            start[p.name] = min(max(float(v), p.low), p.high)
+    if len(start) == len(space):
+        study.enqueue_trial(start, user_attrs={"baseline": True})
 
 
 @contextlib.contextmanager

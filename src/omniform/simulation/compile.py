@@ -45,7 +45,11 @@ def compile_scenario(scenario: Scenario) -> Compiled:
     world = World.from_obstacles([o.model_dump(by_alias=True) for o in s.world.obstacles])
     dt = float(s.sim.dt)
     n_steps = math.ceil(float(s.sim.t_max) / dt - 1e-9)
-    offsets = world.offsets(np.arange(n_steps + 1) * dt)
+    if any(m is not None for m in world.motions):
+        offsets = world.offsets(np.arange(n_steps + 1) * dt)
+    else:
+        # a static world needs no clock of every step: its offsets stay zero (pages never touched)
+        offsets = np.zeros((n_steps + 1, world.n_obstacles, 2))
     ref = reference_path(s, start.mean(axis=0), world)
     cum = cumulative_length(ref)
     return Compiled(
