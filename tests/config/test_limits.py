@@ -99,7 +99,6 @@ def test_the_lidar_rate_is_at_most_one_scan_per_step() -> None:
         ("controller.dwa.obstacle_memory", 100.1, {}, "at most 1000"),
         ("mujoco.video_size", [4112, 480], {}, "at most 4096 pixels"),
         ("mujoco.timestep", 1e-6, {"backend": "mujoco"}, "1e+04 physics steps per sim.dt"),
-        ("mujoco.timestep", 0.003, {"backend": "mujoco"}, "whole multiple"),
         ("mujoco.body_mass", 1e-20, {"backend": "mujoco"}, "MuJoCo needs bodies above"),
         ("planning.resolution", 1e-4, {"planning.enabled": True}, "cells over the"),
         ("sensing.lidar.noise_sd_rel", 1.01, {}, "<= 1"),

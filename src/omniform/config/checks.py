@@ -33,6 +33,7 @@ def scenario_errors(s: Scenario) -> list[Problem]:
     """Problems that make the scenario impossible to run or to succeed, as ``(path, message)``."""
     found: list[Problem] = []
     found += _rate_errors(s)
+    found += _dwa_errors(s)
     found += _mujoco_errors(s)
     found += _stability_errors(s)
     found += _planning_errors(s)
@@ -76,6 +77,21 @@ def _rate_errors(s: Scenario) -> list[Problem]:
     return []
 
 
+def _dwa_errors(s: Scenario) -> list[Problem]:
+    if s.controller.type != "dwa":
+        return []
+    period = float(s.controller.dwa.period)
+    if period > float(s.sim.t_max):
+        return [
+            (
+                "controller.dwa.period",
+                f"{fmt_num(period)} s between decisions is longer than the run (sim.t_max = "
+                f"{fmt_num(s.sim.t_max)} s): DWA would decide once, at the start",
+            )
+        ]
+    return []
+
+
 def _mujoco_errors(s: Scenario) -> list[Problem]:
     if s.backend != "mujoco":
         return []
@@ -87,14 +103,6 @@ def _mujoco_errors(s: Scenario) -> list[Problem]:
                 "mujoco.timestep",
                 f"{fmt_num(h)} s gives {ratio:.3g} physics steps per sim.dt = {fmt_num(s.sim.dt)} s; at most "
                 f"{MAX_SUBSTEPS} (a larger timestep, or a smaller sim.dt)",
-            )
-        ]
-    if abs(ratio - round(ratio)) > 1e-6 or round(ratio) < 1:
-        return [
-            (
-                "mujoco.timestep",
-                f"sim.dt = {fmt_num(s.sim.dt)} s must be a whole multiple of mujoco.timestep = "
-                f"{fmt_num(h)} s",
             )
         ]
     ln, w, z = (float(x) for x in s.mujoco.body_size)

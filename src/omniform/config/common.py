@@ -50,7 +50,11 @@ def problem(path: str, message: str) -> PydanticCustomError:
 
 
 def fmt_num(x: float) -> str:
-    """Format a number compactly for messages (``2``, ``0.15``, ``1.2346``, ``1e+300``)."""
+    """Format a number compactly for messages (``2``, ``0.15``, ``1.2346``, ``1e+300``, and an
+    integer too large for a float as ``1e+400``)."""
+    if isinstance(x, int) and abs(x) >= 10**15:
+        digits = str(abs(x))
+        return f"{'-' if x < 0 else ''}{digits[0]}e+{len(digits) - 1}"
     if float(x).is_integer() and abs(x) < 1e15:
         return str(int(x))
     return f"{x:.6g}"

@@ -37,7 +37,8 @@ BUILTIN_DIR = "builtin"
 
 
 class _StrictLoader(yaml.CSafeLoader):
-    """Safe YAML loader on libyaml's parser (≈ 20 × faster than PyYAML's pure-Python one).
+    """Safe YAML loader on libyaml's parser (4 × faster than PyYAML's pure-Python one on a 1.8 MB
+    scenario of obstacles; the Python constructor is the rest).
 
     On top of PyYAML's safe loader it rejects duplicate keys in a mapping, documents nested deeper
     than :data:`~omniform.config.limits.MAX_YAML_DEPTH` levels, recursive aliases, and aliases that
@@ -119,7 +120,7 @@ def _check_graph(root: yaml.Node) -> None:
             leaves = _leaves(node)
             distinct += 1 + leaves
             size[key] = min(_HUGE, 1 + leaves + sum(size[id(k)] for k in kids))
-            depth[key] = 1 + max((depth[id(k)] for k in kids), default=1 if leaves else 0)
+            depth[key] = 1 + max((depth[id(k)] for k in kids), default=0)  # levels of collections
             if depth[key] > MAX_YAML_DEPTH:
                 raise _too_deep(node)
             continue

@@ -72,10 +72,19 @@ def _is_number(v: Any) -> bool:
     return isinstance(v, (int, float)) and not isinstance(v, bool)
 
 
+def _positive_finite(v: float) -> bool:
+    """Whether a number is a finite float > 0 (an integer too large for a float is not)."""
+    try:
+        f = float(v)
+    except OverflowError:
+        return False
+    return math.isfinite(f) and f > 0
+
+
 def _weights_before(value: Any) -> Any:
     """Validate ``formation.weights``: one positive number, or a list of positive numbers."""
     if _is_number(value):
-        if not math.isfinite(value) or value <= 0:
+        if not _positive_finite(value):
             raise problem("", f"must be a finite number > 0 (got {short_repr(value)})")
         return float(value)
     if isinstance(value, (list, tuple)):
@@ -83,7 +92,7 @@ def _weights_before(value: Any) -> Any:
         for k, w in enumerate(value):
             if not _is_number(w):
                 bad.append((f"[{k}]", f"expected a number, got {short_repr(w)}"))
-            elif not math.isfinite(w) or w <= 0:
+            elif not _positive_finite(w):
                 bad.append((f"[{k}]", f"must be a finite number > 0 (got {short_repr(w)})"))
         if bad:
             raise problems(bad)
@@ -436,7 +445,9 @@ class SimConfig(BaseModel):
     episodes: Int = Field(
         default=1, ge=1, le=MAX_EPISODES, description="Number of Monte-Carlo episodes, 1..10^7; default 1."
     )
-    log_every: Int = Field(default=10, ge=1, description="Steps between logged samples; default 10.")
+    log_every: Int = Field(
+        default=10, ge=1, le=MAX_STEPS, description="Steps between logged samples, 1..10^7; default 10."
+    )
 
     @model_validator(mode="after")
     def _horizon(self) -> SimConfig:

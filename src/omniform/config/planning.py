@@ -213,15 +213,15 @@ class DWAConfig(BaseModel):
         if self.n_samples > MAX_DWA_SAMPLES:
             raise problem(
                 "samples",
-                f"n_vx * n_vy * n_omega = {self.n_samples:.3g}; at most {MAX_DWA_SAMPLES} per decision",
+                f"n_vx * n_vy * n_omega = {fmt_num(self.n_samples)}; at most {MAX_DWA_SAMPLES} per decision",
             )
         if self.n_samples * self.horizon > MAX_DWA_WORK:
             raise problem(
                 "horizon",
-                f"{self.horizon} steps x {self.n_samples} samples = {self.n_samples * self.horizon:.3g} "
-                "rollout "
-                f"steps per decision; at most {MAX_DWA_WORK:.0e} (fewer samples or a shorter horizon, "
-                "with a longer dt for the same look-ahead)",
+                f"{fmt_num(self.horizon)} steps x {fmt_num(self.n_samples)} samples = "
+                f"{fmt_num(self.n_samples * self.horizon)} rollout steps per decision; at most "
+                f"{MAX_DWA_WORK:.0e} (fewer samples or a shorter horizon, with a longer dt for the same "
+                "look-ahead)",
             )
         side = self.costmap_size / self.costmap_resolution
         if side > MAX_COSTMAP_SIDE:

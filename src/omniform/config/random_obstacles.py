@@ -29,7 +29,7 @@ import numpy as np
 from pydantic import BaseModel, BeforeValidator, Field, model_validator
 
 from .common import MODEL_CONFIG, Int, Num, Point, fmt_num, problem, short_repr
-from .limits import MAX_RANDOM_ATTEMPTS, MAX_RANDOM_COUNT
+from .limits import MAX_RANDOM_ATTEMPTS, MAX_RANDOM_COUNT, MAX_SEED
 
 
 def _radius_before(value: Any) -> Any:
@@ -56,7 +56,7 @@ class RandomObstaclesConfig(BaseModel):
         description="[[x_min, y_min], [x_max, y_max]] the centres are drawn in (m). Required."
     )
     seed: Int = Field(
-        default=0, ge=0, description="Seed of the field (the same in every episode); default 0."
+        default=0, ge=0, le=MAX_SEED, description="Seed of the field (the same in every episode); default 0."
     )
     min_gap: Num = Field(
         default=0.0, ge=0, description="Least free space between two circles' surfaces (m); default 0."

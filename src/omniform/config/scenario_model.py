@@ -39,8 +39,13 @@ def _bounding_disc(o: ObstacleConfig) -> tuple[tuple[float, float], float]:
     """(centre, radius) in m of a disc that contains the obstacle at t = 0."""
     if o.circle is not None:
         return o.circle.center, float(o.circle.radius)
-    corners = o.polygon if o.polygon is not None else [o.segment.from_, o.segment.to] if o.segment else []
+    if o.polygon is not None:
+        corners = list(o.polygon)
+    else:
+        assert o.segment is not None
+        corners = [o.segment.from_, o.segment.to]
     c = o.reference_point
+    # the relative margin covers the rounding of the distances the field is tested with
     return c, max(dist(c, p) for p in corners) * (1 + 1e-12)
 
 

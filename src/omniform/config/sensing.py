@@ -14,7 +14,7 @@ from typing import Literal
 from pydantic import BaseModel, Field, model_validator
 
 from .common import MODEL_CONFIG, Bool, Int, Num, Point, fmt_num, problem
-from .limits import MAX_SEED
+from .limits import MAX_SEED, MAX_STEPS
 from .registered import SensingName
 
 __all__ = ["LidarSensingConfig", "PerceptionConfig", "SensingConfig"]
@@ -97,7 +97,10 @@ class PerceptionConfig(BaseModel):
         description="The same for a neighbour not seen yet, around its start prediction (m); default 1.",
     )
     lost_after: Int = Field(
-        default=3, ge=1, description="Scans without a match before a neighbour counts as lost; default 3."
+        default=3,
+        ge=1,
+        le=MAX_STEPS,
+        description="Scans without a match before a neighbour counts as lost; default 3.",
     )
     start_prior: Literal["start", "formation"] = Field(
         default="start",
