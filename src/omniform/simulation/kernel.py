@@ -129,10 +129,10 @@ def _episode_loop(
         if row >= 0:
             # the state this control acted on
             for i in range(n):
-                log[row, i, 0:2] = p[i]
-                log[row, i, 4:6] = u[i]
-                log_zeta[row, i, 0] = state[i, R.ZETA_X]
-                log_zeta[row, i, 1] = state[i, R.ZETA_Y]
+                for a in range(2):
+                    log[row, i, a] = p[i, a]
+                    log[row, i, 4 + a] = u[i, a]
+                    log_zeta[row, i, a] = state[i, R.ZETA_X + a]
             log_ref[row, 0], log_ref[row, 1] = path_point(ref_path, ref_cum, ref_min)
         _integrate(u, v, p, p_old, path_len, prm, log, row)
         state, new_state = new_state, state
