@@ -5,14 +5,16 @@ from __future__ import annotations
 import json
 import subprocess
 import sys
+from collections.abc import Callable
 
 import numpy as np
 import pytest
 
 from omniform.config import load_scenario, scenario_from_dict
 from omniform.control.gains import formation_gain
-from omniform.deploy.ros2.core import AgentCore, AgentSettings
-from omniform.deploy.ros2.simcore import SimCore, SimSettings
+from omniform.deploy.ros2.agent_settings import AgentSettings
+from omniform.deploy.ros2.bridge_sim import BridgeSim
+from omniform.deploy.ros2.core import AgentCore
 from omniform.simulation.engine import run_batch
 
 
@@ -36,20 +38,25 @@ def _loop(
     kill: int | None = None,
     kill_t: float = 0.0,
     settings: dict | None = None,
-):
+    on_scan: Callable[[BridgeSim, list[AgentCore]], None] | None = None,
+) -> tuple[BridgeSim, list[AgentCore]]:
     """The agents on the bridge's simulation without DDS: odometry every step, motion broadcasts and
-    between-scan commands at 50 Hz (graph neighbours only), scans at the lidar rate."""
-    core = SimCore(scenario, SimSettings())
-    agents = [AgentCore(scenario, AgentSettings(robot=i, **(settings or {}))) for i in range(core.n)]
-    nxt = 0.0
+    between-scan commands at 50 Hz (graph neighbours only), scans at the lidar rate; ``on_scan`` is
+    called after the agents answered each scan."""
+    sim = BridgeSim(scenario)
+    agents = [AgentCore(scenario, AgentSettings(robot=i, **(settings or {}))) for i in range(sim.n)]
     tick = 0.0
-    alive = [True] * core.n
-    while not core.done and core.step_count < steps_limit:
-        t = core.t
+    alive = [True] * sim.n
+    while not sim.done and sim.step_index < steps_limit:
+        t = sim.t
         if kill is not None and t >= kill_t:
             alive[kill] = False
+        scanned = sim.observe()
+        p, v, yaw, wz = sim.odometry()
         for i, a in enumerate(agents):
-            a.on_odom(core.p[i, 0], core.p[i, 1], core.yaw[i], t, *core.v[i], 0.0)
+            c, s = np.cos(yaw[i]), np.sin(yaw[i])  # the twist in the body frame, as a base driver gives it
+            vx, vy = c * v[i, 0] + s * v[i, 1], -s * v[i, 0] + c * v[i, 1]
+            a.on_odom(p[i, 0], p[i, 1], yaw[i], t, vx, vy, wz[i])
         if t >= tick - 1e-9:
             tick += 0.02
             rows = [a.motion_rows(t) for a in agents]
@@ -57,56 +64,57 @@ def _loop(
                 for j in a.neighbours:
                     if alive[j]:
                         a.on_motion(rows[j])
-        if t >= nxt - 1e-9:
-            nxt += core.settings.lidar.period
-            r = core.scan()
+        if scanned:
             for i, a in enumerate(agents):
                 if alive[i]:
-                    u = a.on_scan(r[i], t)
+                    u = a.on_scan(sim.scans.ranges[i], t)
                     a.advance()
-                    core.set_command(i, u[0], u[1], 0.0)
+                    sim.set_command(i, u[0], u[1], 0.0)
+            if on_scan is not None:
+                on_scan(sim, agents)
         else:
             for i, a in enumerate(agents):
                 u = a.on_tick(t) if alive[i] and abs(t - (tick - 0.02)) < 1e-9 else None
                 if u is not None:
-                    core.set_command(i, u[0], u[1], 0.0)
+                    sim.set_command(i, u[0], u[1], 0.0)
         for a in agents:
             for j in a.neighbours:
                 if alive[j]:
                     a.on_neighbour_zeta(j, *agents[j].zeta, t, agents[j].halt_level(t))
-                    v = agents[j].v_dwa
-                    if v is not None:
-                        a.on_neighbour_dwa(j, *v)
-        core.step()
-    return core, agents
+                    v_dwa = agents[j].v_dwa
+                    if v_dwa is not None:
+                        a.on_neighbour_dwa(j, *v_dwa)
+        sim.act()
+    return sim, agents
 
 
 def test_lidar_agents_reach_the_goal_without_collision() -> None:
     s = load_scenario("wall-gap")
-    core, agents = _loop(s)
-    res = core.result()
-    assert res["success"], res
-    assert res["min_robot_separation"] > 2 * s.robots.radius
-    assert res["min_obstacle_clearance"] > 0.3
-    assert res["final_formation_error"] <= s.success.formation_tolerance
-    assert all(not a.check(core.t)[1] for a in agents)
+    sim, agents = _loop(s)
+    res = sim.result()
+    assert res.success, res
+    assert res.extras["collided_robots"] == []
+    assert res.min_robot_separation > 2 * s.robots.radius
+    assert res.min_obstacle_clearance is not None and res.min_obstacle_clearance > 0.3
+    assert res.final_formation_error <= s.success.formation_tolerance
+    assert all(not a.check(sim.t)[1] for a in agents)
 
 
 def test_killed_agent_makes_its_neighbours_stop() -> None:
     s = load_scenario("wall-gap", ["sim.t_max=8"])
-    core, agents = _loop(s, kill=0, kill_t=3.0)
+    sim, agents = _loop(s, kill=0, kill_t=3.0)
     # robots 1 and 2 are robot 0's graph neighbours (edges 0-1, 0-2, 1-3, 2-3)
     for i in (1, 2):
-        safe, ws = agents[i].check(core.t)
+        safe, ws = agents[i].check(sim.t)
         assert not safe
         lost = [w for w in ws if w.code == "neighbour_lost"]
         assert lost and "robot 0" in lost[0].message
-        assert np.hypot(*core.v[i]) < 1e-9
+        assert np.hypot(*sim.velocity[i]) < 1e-9
     # robot 3 hears its halted neighbours and stops as well, instead of driving into them
-    safe3, ws3 = agents[3].check(core.t)
+    safe3, ws3 = agents[3].check(sim.t)
     assert not safe3 and [w.code for w in ws3] == ["neighbour_halted"]
-    assert np.hypot(*core.v[3]) < 1e-9
-    assert core.result()["failure"] != "collision"
+    assert np.hypot(*sim.velocity[3]) < 1e-9
+    assert sim.result().failure != "collision"
 
 
 def test_stale_odometry_stops_the_robot() -> None:
@@ -138,15 +146,19 @@ def test_goal_slot_inside_an_obstacle_is_unreachable() -> None:
             "formation": {"positions": [[-0.5, 0.0], [0.5, 0.0]]},
             "goal": {"position": [3.0, 0.0]},
             "world": {"obstacles": [{"circle": {"center": [3.5, 0.0], "radius": 0.6}}]},
+            "sensing": {"lidar": {"rate_hz": 5.0}},
         }
     )
-    core = SimCore(s, SimSettings())
+    sim = BridgeSim(s)
     agents = [AgentCore(s, AgentSettings(robot=i)) for i in range(2)]
-    for step in range(4):
-        r = core.scan()
-        for i, a in enumerate(agents):
-            a.on_odom(*core.p[i], 0.0, step * 0.2)
-            a.on_scan(r[i], step * 0.2)
+    scans = 0
+    while scans < 4:  # four scans, at t = 0, 0.2, 0.4, 0.6, of robots standing still
+        if sim.observe():
+            scans += 1
+            for i, a in enumerate(agents):
+                a.on_odom(*sim.position[i], 0.0, sim.t)
+                a.on_scan(sim.scans.ranges[i], sim.t)
+        sim.act()
     codes = [[w.code for w in a.check(0.6)[1]] for a in agents]
     assert "unreachable" in codes[1]  # robot 1's slot (3.5, 0) is the obstacle's centre
     assert "unreachable" not in codes[0]  # robot 0's slot (2.5, 0) is 0.4 m outside it
@@ -160,62 +172,47 @@ def test_coordinator_centroid_is_refused() -> None:
         AgentCore(s, AgentSettings(robot=7))
 
 
-def test_compiled_and_reference_perception_give_the_same_commands() -> None:
-    # the reference agents drive the robots; shadow agents with the compiled perception get exactly
-    # the same scans, odometry and neighbour broadcasts and must answer with the same commands
+def test_agents_track_their_teammates_within_centimetres() -> None:
+    # every agent's compiled perception against the ground truth at each of its scans, while the
+    # formation drives through the wall gap: each teammate tracked (not LOST) and its estimated
+    # p_j − p_i within centimetres of the true one
     s = load_scenario("wall-gap", ["sim.t_max=12"])
-    core = SimCore(s, SimSettings())
-    ref = [AgentCore(s, AgentSettings(robot=i, perception="reference")) for i in range(core.n)]
-    fast = [AgentCore(s, AgentSettings(robot=i, perception="fast")) for i in range(core.n)]
-    nxt = 0.0
-    scans = 0
-    moving = 0
-    while not core.done:
-        t = core.t
-        for i in range(core.n):
-            for a in (ref[i], fast[i]):
-                a.on_odom(core.p[i, 0], core.p[i, 1], core.yaw[i], t, *core.v[i], 0.0)
-        if t >= nxt - 1e-9:
-            nxt += core.settings.lidar.period
-            r = core.scan()
-            for i in range(core.n):
-                u_ref = ref[i].on_scan(r[i], t)
-                u_fast = fast[i].on_scan(r[i], t)
-                np.testing.assert_allclose(u_fast, u_ref, atol=1e-9, rtol=0)
-                np.testing.assert_array_equal(fast[i].neighbour_states, ref[i].neighbour_states)
-                assert fast[i].unreachable == ref[i].unreachable
-                ref[i].advance()
-                fast[i].advance()
-                core.set_command(i, u_ref[0], u_ref[1], 0.0)
-                scans += 1
-                moving += bool(np.hypot(*u_ref) > 0.05)
-            for i in range(core.n):
-                for j in ref[i].neighbours:
-                    for a in (ref[i], fast[i]):
-                        a.on_neighbour_zeta(j, *ref[j].zeta, t, ref[j].halt_level(t))
-        core.step()
-    assert scans >= 4 * 60 and moving > scans // 2  # the formation drove through the gap meanwhile
-    assert core.result()["min_obstacle_clearance"] < 1.0  # and passed the walls
+    errors: list[float] = []
+    lost = [0]
+    moving = [0]
 
+    def check(sim: BridgeSim, agents: list[AgentCore]) -> None:
+        p = sim.position
+        for i, a in enumerate(agents):
+            true = p[a.others] - p[i]
+            lost[0] += int((~a.scan.valid).sum())
+            errors.extend(np.hypot(*(a.scan.rel - true)[a.scan.valid].T))
+            moving[0] += bool(np.hypot(*a.loop.u) > 0.05)
 
-def test_unknown_perception_is_refused() -> None:
-    s = load_scenario("wall-gap")
-    with pytest.raises(ValueError, match="perception must be one of fast, reference"):
-        AgentCore(s, AgentSettings(robot=0, perception="gpu"))
+    sim, _ = _loop(s, on_scan=check)
+    scans = len(errors) + lost[0]
+    assert scans >= 4 * 3 * 60 and moving[0] > 4 * 60 // 2  # the formation drove through the gap
+    assert lost[0] <= 0.02 * scans, lost
+    assert np.median(errors) < 0.02 and np.max(errors) < 0.1, (np.median(errors), np.max(errors))
+    res = sim.result()
+    assert res.min_obstacle_clearance is not None and res.min_obstacle_clearance < 1.0  # and passed the walls
 
 
 _FIRST_SCAN = """
 import json, sys, time
 import numpy as np
 from omniform.config import load_scenario
-from omniform.deploy.ros2.core import AgentCore, AgentSettings
-from omniform.deploy.ros2.simcore import SimCore, SimSettings
+from omniform.deploy.ros2.agent_settings import AgentSettings
+from omniform.deploy.ros2.bridge_sim import BridgeSim
+from omniform.deploy.ros2.core import AgentCore
 from omniform.simulation.engine import run_batch
 s = load_scenario("wall-gap")
 a = AgentCore(s, AgentSettings(robot=0))
 if sys.argv[1] == "warm":
     a.warm_up()
-r = SimCore(s, SimSettings()).scan()[0]
+sim = BridgeSim(s)
+sim.observe()
+r = sim.scans.ranges[0]
 a.on_odom(*s.robots.start[0], 0.0, 0.0)
 c0 = time.process_time()
 a.on_scan(r, 0.0)
@@ -244,16 +241,18 @@ def test_dwa_agents_reach_the_goal_on_their_own_observations() -> None:
     # odometry and the graph neighbours' broadcast DWA velocities; the stepped engine's DWA in lidar
     # mode is the second method (same scenario, same lidar model, all robots in one process)
     s = load_scenario("exp2-two-obstacles", ["sensing.mode=lidar", "controller.type=dwa"])
-    sim = run_batch(s, engine="stepper").results[0]
-    core, agents = _loop(s)
-    r = core.result()
-    assert sim.success and r["success"], r
-    assert r["collided_robots"] == [] and r["min_obstacle_clearance"] > 0.1
-    assert r["formation_rmse"] < 0.02 and r["final_formation_error"] <= s.success.formation_tolerance
+    engine = run_batch(s, engine="stepper").results[0]
+    sim, agents = _loop(s)
+    r = sim.result()
+    assert engine.success and r.success, r
+    assert r.extras["collided_robots"] == [] and r.min_obstacle_clearance is not None
+    assert r.min_obstacle_clearance > 0.1
+    assert r.formation_rmse < 0.02 and r.final_formation_error <= s.success.formation_tolerance
     # DWA drives at its own speed, not the reference's: both reach the goal 8 m away in 20-35 s
     # (23.6 s and 24.0 s with the DWA changes for waypoint goals, docs/controller.md; 32 s before)
-    assert 20.0 < r["time_to_goal"] < 35.0 and 20.0 < sim.time_to_goal < 35.0
-    st = agents[0].status(core.t)
+    assert r.time_to_goal is not None and engine.time_to_goal is not None
+    assert 20.0 < r.time_to_goal < 35.0 and 20.0 < engine.time_to_goal < 35.0
+    st = agents[0].status(sim.t)
     assert st["controller"] == "dwa" and st["v_dwa"] is not None and st["warnings"] == []
     assert all(a.agent.decisions > 100 for a in agents)  # a DWA decision every controller.dwa.period
 
@@ -273,17 +272,18 @@ def test_motion_broadcast_gives_the_simulators_formation_error() -> None:
     # the sampled-data bound (1.375 /s) and the formation bends around the obstacles; with commands at
     # 50 Hz from scans moved by the relayed odometry the agents match the stepped engine's lidar mode
     s = load_scenario("exp2-two-obstacles", ["sensing.mode=lidar"])
-    sim = run_batch(s).results[0]
-    core, agents = _loop(s)
+    engine = run_batch(s).results[0]
+    sim, agents = _loop(s)
     held, held_agents = _loop(s, settings={"control_rate": 0})
-    r, r_held = core.result(), held.result()
-    assert r["success"] and r_held["success"]
+    r, r_held = sim.result(), held.result()
+    assert r.success and r_held.success
     # bound for 50 Hz with 20 ms of link latency allowed, d_i = 2
     assert agents[0].agent.c_f == pytest.approx(1 / (2 * (0.02 + 0.02) * 2))
     assert held_agents[0].agent.c_f == pytest.approx(5.5 / 4)  # bound for 5.5 Hz
-    assert r["formation_rmse"] <= 1.25 * sim.formation_rmse + 1e-3
-    assert r["formation_rmse"] < r_held["formation_rmse"] / 3
-    assert abs(r["time_to_goal"] - sim.time_to_goal) < 1.0
+    assert r.formation_rmse <= 1.25 * engine.formation_rmse + 1e-3
+    assert r.formation_rmse < r_held.formation_rmse / 3
+    assert r.time_to_goal is not None and engine.time_to_goal is not None
+    assert abs(r.time_to_goal - engine.time_to_goal) < 1.0
 
 
 def test_motion_rows_are_relayed_over_graph_neighbours_only() -> None:
@@ -301,18 +301,18 @@ def test_motion_rows_are_relayed_over_graph_neighbours_only() -> None:
     assert sorted(got) == [0, 1, 2, 3]
     np.testing.assert_allclose(got[3][1:], [1.0, 3.0, 30.0, 0.0, 0.3, 0.0])
     # positions at a later time are extrapolated with the relayed velocity, at most odom_timeout
-    others = a[0]._others_at(1.1)
+    others = a[0].relay.others_at(1.1)
     np.testing.assert_allclose(others[2], [3.0 + 0.3 * 0.1, 30.0])
     # a stale row does not replace a newer one; rows about oneself, NaN rows and unknown robots are ignored
     a[0].on_motion(np.array([[3, 0.5, 9.0, 9.0, 0.0, 0.0, 0.0], [0, 2.0, 5.0, 5.0, 0, 0, 0],
                              [1, np.nan, 0, 0, 0, 0, 0], [9, 2.0, 0, 0, 0, 0, 0]]))
-    np.testing.assert_allclose(a[0].heard_motion[3, :3], [1.0, 3.0, 30.0])
-    assert np.isnan(a[0].heard_motion[0]).all()
-    np.testing.assert_allclose(a[0].heard_motion[1, :3], [1.0, 1.0, 10.0])
+    np.testing.assert_allclose(a[0].relay.heard[3, :3], [1.0, 3.0, 30.0])
+    assert np.isnan(a[0].relay.heard[0]).all()
+    np.testing.assert_allclose(a[0].relay.heard[1, :3], [1.0, 1.0, 10.0])
     with pytest.raises(ValueError, match=r"motion rows must be \(R, 7\)"):
         a[0].on_motion(np.zeros((2, 3)))
     # too old to use: after motion_timeout a relayed pose moves nothing
-    assert np.isnan(a[0]._others_at(1.0 + 0.6)).all()
+    assert np.isnan(a[0].relay.others_at(1.0 + 0.6)).all()
 
 
 def test_bad_agent_settings_are_refused() -> None:

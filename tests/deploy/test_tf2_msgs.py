@@ -42,9 +42,17 @@ def test_tf_message_is_kilted_tfmessage_on_the_wire() -> None:
         q = tr.transform.rotation
         assert msgs.quat_to_yaw(q.x, q.y, q.z, q.w) == pytest.approx(yaw[i], abs=1e-12)
         assert math.hypot(q.z, q.w) == pytest.approx(1.0)
-    static = msgs.static_tf_message([("world", "robot0/odom")], 0.0)
+    # an identity, and a lidar mounted 5 cm ahead, turned by 0.3 rad
+    static = msgs.static_tf_message(
+        [("world", "robot0/odom", (0.0, 0.0, 0.0)), ("robot0/base_link", "robot0/laser", (0.05, 0.0, 0.3))],
+        0.0,
+    )
     back = KILTED.deserialize_cdr(serialize_message(static), TYPE)
     assert back.transforms[0].transform.rotation.w == 1.0
+    mount = back.transforms[1].transform
+    assert (mount.translation.x, mount.translation.y) == (0.05, 0.0)
+    r = mount.rotation
+    assert msgs.quat_to_yaw(r.x, r.y, r.z, r.w) == pytest.approx(0.3, abs=1e-12)
 
 
 def test_publisher_advertises_the_kilted_type_hash() -> None:

@@ -2,15 +2,16 @@
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 import pytest
 
-from omniform.deploy.ros2.core import AgentCore
 from omniform.perception.clustering import ScanError
 from omniform.perception.fast_scan import ScanPerception
 from omniform.perception.lidar import LidarConfig, episode_seeds, scan_world
 from omniform.perception.neighbours import NeighbourState, NeighbourTracker
-from omniform.perception.pipeline import perceive
+from omniform.perception.pipeline import Perception, perceive
 from omniform.world.world import World
 
 SQUARE = np.array([[0.0, 0.0], [0.8, 0.0], [0.8, 0.8], [0.0, 0.8]])
@@ -25,6 +26,20 @@ CLUTTER = World.from_obstacles(
         {"segment": {"from": [-4.0, -3.0], "to": [-4.0, 7.0]}},
     ]
 )
+
+
+def _slot_in_shapes(res: Perception, rob: np.ndarray, margin: float) -> bool:
+    """The reference of ``fast_scan.slot_blocked``: whether ``rob`` (robot frame) is inside a seen
+    obstacle: inside a fitted circle, or within ``margin`` of the returns of any other outline."""
+    for shape, c_idx in zip(res.obstacles.shapes, res.obstacles.cluster, strict=True):
+        if shape.kind == "circle":
+            if math.hypot(*(rob - shape.center)) < shape.radius + margin:
+                return True
+            continue
+        pts = np.asarray(res.clusters[int(c_idx)].points).reshape(-1, 2)
+        if pts.size and float(np.min(np.hypot(*(pts - rob).T))) < margin:
+            return True
+    return False
 
 
 def _rot_rows(v: np.ndarray, yaw: float) -> np.ndarray:
@@ -69,7 +84,7 @@ def _side_by_side(cfg: LidarConfig, seed: int, steps: int, broadcast: bool = Fal
             assert got.closest.shape == want.obstacles.closest.shape
             np.testing.assert_allclose(got.closest, want.obstacles.closest, atol=1e-9, rtol=0)
             np.testing.assert_allclose(got.away, want.obstacles.away, atol=1e-9, rtol=0)
-            blocked = AgentCore._slot_in_shapes(want, slot, 0.25)
+            blocked = _slot_in_shapes(want, slot, 0.25)
             assert got.blocked == blocked, (k, i, slot)
             for s in nb.states:
                 seen[NeighbourState(int(s)).name] = seen.get(NeighbourState(int(s)).name, 0) + 1
@@ -110,7 +125,7 @@ def test_slot_inside_a_fitted_circle_but_far_from_its_returns() -> None:
     # point at ≈ (1.82, 0.57)), so only the fitted circle blocks it
     for slot, inside in (((2.0, 0.0), True), ((2.0, 0.65), True), ((2.0, 0.75), False), ((-2.0, 0.0), False)):
         assert sp.update(r, slot=slot, margin=0.1).blocked is inside, slot
-        assert AgentCore._slot_in_shapes(want, np.array(slot), 0.1) is inside
+        assert _slot_in_shapes(want, np.array(slot), 0.1) is inside
     res = sp.update(r)
     assert res.blocked is None
     assert res.closest.shape == (1, 2)

@@ -4,7 +4,8 @@ See docs/perception.md for frames, beam angles, units and the algorithm.
 """
 
 from omniform.perception.clustering import ScanError, cluster_scan, validate_scan, validate_scan_stats
-from omniform.perception.lidar import LidarConfig, episode_seeds, scan, scan_world
+from omniform.perception.fast_scan import ScanPerception, ScanResult, compile_scan_perception
+from omniform.perception.lidar import LidarConfig, beam_angles, episode_seeds, scan, scan_world
 from omniform.perception.neighbours import NeighbourEstimate, NeighbourState, NeighbourTracker
 from omniform.perception.obstacles import ObstacleSet, detect_obstacles
 from omniform.perception.pipeline import BatchPerception, Perception, perceive
@@ -18,7 +19,11 @@ __all__ = [
     "ObstacleSet",
     "Perception",
     "ScanError",
+    "ScanPerception",
+    "ScanResult",
+    "beam_angles",
     "cluster_scan",
+    "compile_scan_perception",
     "detect_obstacles",
     "episode_seeds",
     "perceive",

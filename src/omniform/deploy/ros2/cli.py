@@ -42,11 +42,20 @@ def _scenario(ref: str, sets: list[str] | None) -> Any:
 
 
 def _ros_args(params: list[str] | None) -> list[str]:
-    """``--param NAME:=VALUE`` options as rclpy arguments (``--ros-args -p NAME:=VALUE ...``)."""
+    """``--param NAME:=VALUE`` options as rclpy arguments (``--ros-args -p NAME:=VALUE ...``).
+
+    Raises:
+        ValueError: an option that is not NAME:=VALUE, or a name that is no parameter of the agent.
+    """
+    from omniform.deploy.ros2.agent_params import NAMES, unknown
+
     out: list[str] = []
     for p in params or []:
-        if ":=" not in p:
+        name, sep, _ = p.partition(":=")
+        if not sep:
             raise ValueError(f"--param expects NAME:=VALUE (e.g. neighbour_timeout:=2.0), got {p!r}")
+        if unknown([name]):
+            raise ValueError(f"--param {name}: no such parameter of the agent; available: {', '.join(NAMES)}")
         out += ["-p", p]
     return ["--ros-args", *out] if out else []
 
@@ -69,20 +78,12 @@ def _cmd_agent(args: argparse.Namespace) -> int:
     return 0
 
 
-def _sim_settings(args: argparse.Namespace, s: Any) -> Any:
-    from omniform.deploy.ros2.simcore import SimSettings
-    from omniform.perception.lidar import LidarConfig
-
+def _sim_overrides(args: argparse.Namespace) -> list[str]:
+    """The scenario keys ``omniform ros sim``'s own options stand for (``--lidar-rate``, ``--seed``)."""
     if args.lidar_rate is not None and not 1.0 <= args.lidar_rate <= 10.0:
         raise ValueError(f"--lidar-rate must be within 1..10 Hz (RPLidar A1), got {args.lidar_rate}")
-    if args.odom_rate <= 0:
-        raise ValueError(f"--odom-rate must be > 0, got {args.odom_rate}")
-    if args.odom_rate * float(s.sim.dt) > 1.0 + 1e-9:
-        raise ValueError(
-            f"--odom-rate {args.odom_rate} Hz is faster than the physics step sim.dt = {s.sim.dt} s"
-        )
-    lidar = LidarConfig() if args.lidar_rate is None else LidarConfig(rate_hz=args.lidar_rate)
-    return SimSettings(lidar=lidar, odom_rate=args.odom_rate, seed=args.seed)
+    out = [] if args.lidar_rate is None else [f"sensing.lidar.rate_hz={args.lidar_rate}"]
+    return out + ([] if args.seed is None else [f"sim.seed={args.seed}"])
 
 
 def _cmd_sim(args: argparse.Namespace) -> int:
@@ -90,19 +91,22 @@ def _cmd_sim(args: argparse.Namespace) -> int:
 
     require_ros()
     from omniform.deploy.ros2.bridge_node import BridgeOptions, run_bridge
-    from omniform.deploy.ros2.simcore import SimCore
+    from omniform.deploy.ros2.bridge_sim import BridgeSim
 
     if args.rate < 0:
         raise ValueError(f"--rate must be >= 0 (0 = lockstep), got {args.rate}")
-    s = _scenario(args.scenario, args.set)
-    core = SimCore(s, _sim_settings(args, s))
-    summary = run_bridge(
-        core,
-        BridgeOptions(
-            prefix=args.prefix, rate=args.rate, wait_agents=args.wait, subscribers=args.subscribers
-        ),
-        summary_path=args.summary,
+    s = _scenario(args.scenario, [*(args.set or []), *_sim_overrides(args)])
+    if args.odom_rate <= 0:
+        raise ValueError(f"--odom-rate must be > 0, got {args.odom_rate}")
+    if args.odom_rate * float(s.sim.dt) > 1.0 + 1e-9:
+        raise ValueError(
+            f"--odom-rate {args.odom_rate} Hz is faster than the physics step sim.dt = {s.sim.dt} s"
+        )
+    opts = BridgeOptions(
+        prefix=args.prefix, rate=args.rate, odom_rate=args.odom_rate, wait_agents=args.wait,
+        subscribers=args.subscribers,
     )
+    summary = run_bridge(BridgeSim(s), opts, summary_path=args.summary)
     if args.json:
         json.dump(summary, sys.stdout)
         sys.stdout.write("\n")
@@ -138,9 +142,11 @@ def _cmd_launch(args: argparse.Namespace) -> int:
     if args.rate < 0:
         raise ValueError(f"--rate must be >= 0 (0 = lockstep), got {args.rate}")
     s = _scenario(args.scenario, args.set)  # validate once here, before any process starts
-    from omniform.deploy.ros2.core import AgentCore, AgentSettings, check_scenario
+    from omniform.deploy.ros2.agent_settings import AgentSettings, check_scenario
+    from omniform.deploy.ros2.core import AgentCore
 
     check_scenario(s)
+    _ros_args(args.param)  # the parameter names, before any process starts
     # compile the agents' numba code once, into the on-disk cache, instead of in every agent process
     # at once (minutes on a fresh install with 4 agents on 2 cores); a second or so when cached
     AgentCore(s, AgentSettings(robot=0)).warm_up()
@@ -217,11 +223,13 @@ def add_subcommands(sub: Any) -> None:
         default=1.0,
         help="real-time factor; 0 = lockstep with the agents (as fast as they answer); default 1",
     )
-    p.add_argument("--lidar-rate", type=float, help="scan rate in Hz (1..10; default 5.5)")
+    p.add_argument(
+        "--lidar-rate", type=float, help="scan rate in Hz (1..10), sets sensing.lidar.rate_hz (default 5.5)"
+    )
     p.add_argument(
         "--odom-rate", type=float, default=50.0, help="odometry and /clock rate in Hz (default 50)"
     )
-    p.add_argument("--seed", type=int, help="episode seed (default sim.seed)")
+    p.add_argument("--seed", type=int, help="seed of the start draw and lidar noise, sets sim.seed")
     p.add_argument("--wait", type=float, default=30.0, help="seconds to wait for the agents (default 30)")
     p.add_argument(
         "--subscribers", type=int, default=1,

@@ -27,6 +27,8 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+import rclpy
+
 from omniform.deploy.ros2.env import Spinner, apply_environment, dds_environment
 
 log = logging.getLogger("omniform.ros.launch")
@@ -81,23 +83,138 @@ def _stop(proc: subprocess.Popen, grace: float) -> int:
     return int(proc.returncode)
 
 
+class _Run:
+    """One launch: the launcher's node (clock monitor, recorder), the agent and bridge processes."""
+
+    def __init__(self, opts: LaunchOptions, n_robots: int, tmp: Path, stop: threading.Event):
+        from rclpy.qos import QoSProfile, ReliabilityPolicy
+        from rosgraph_msgs.msg import Clock
+
+        from omniform.deploy.ros2.msgs import seconds
+
+        self.opts = opts
+        self.n = n_robots
+        self.tmp = tmp
+        self.stop = stop
+        self.env = dds_environment(opts.domain_id, opts.localhost)
+        self.sets = [a for s in opts.overrides for a in ("--set", s)]
+        self.node = rclpy.create_node("omniform_launch")
+        self.recorder = None
+        if opts.bag:
+            from omniform.deploy.ros2.recorder import BagRecorder
+
+            self.recorder = BagRecorder(opts.bag, self.node, _known_topics(opts.prefix, n_robots))
+        self.clock = 0.0
+
+        def on_clock(m: Clock) -> None:
+            self.clock = seconds(m.clock)
+
+        self.node.create_subscription(
+            Clock, "/clock", on_clock, QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
+        )
+        self.spinner = Spinner(self.node)
+        self.agents: list[subprocess.Popen] = []
+        self.bridge: subprocess.Popen | None = None
+        self.codes: dict[str, int] = {}
+        self.killed: list[int] = []
+        self.killed_at: dict[str, float] = {}  # robot → the sim time the launcher saw when it killed
+
+    def start_agents(self) -> None:
+        """One ``omniform ros agent`` process per robot; returns once all are in the ROS graph."""
+        o = self.opts
+        for i in range(self.n):
+            cmd = _cli(
+                "ros", "agent", "--robot", str(i), "--scenario", o.scenario, "--prefix", o.prefix,
+                "--sim-time", "--stats", str(self.tmp / f"agent{i}.json"), *self.sets, *o.agent_args,
+            )  # fmt: skip
+            self.agents.append(subprocess.Popen(cmd, env=self.env, start_new_session=True))
+        ready: set[int] = set()
+        end = time.monotonic() + o.ready_timeout
+        while len(ready) < self.n and time.monotonic() < end and not self.stop.is_set():
+            # an agent is up once its endpoints are in the graph (its timers run on /clock, which
+            # only starts with the bridge, so it cannot announce itself on its status topic yet)
+            ready.update(
+                i
+                for i in range(self.n)
+                if self.node.count_publishers(f"/{o.prefix}{i}/cmd_vel") > 0
+                and self.node.count_subscribers(f"/{o.prefix}{i}/scan") > 0
+            )
+            dead = [i for i, p in enumerate(self.agents) if p.poll() is not None]
+            if dead:
+                raise RuntimeError(
+                    f"agent process of robot {dead[0]} exited with code {self.agents[dead[0]].returncode}"
+                )
+            self.stop.wait(0.1)
+        if len(ready) < self.n and not self.stop.is_set():
+            missing = sorted(set(range(self.n)) - ready)
+            raise RuntimeError(f"agents {missing} did not come up within {o.ready_timeout:.0f} s")
+
+    def run_bridge(self) -> None:
+        """The bridge process, until it ends the run; kills agents at their ``kill`` times meanwhile."""
+        o = self.opts
+        cmd = _cli(
+            "ros", "sim", o.scenario, "--rate", str(o.rate), "--prefix", o.prefix,
+            "--summary", str(self.tmp / "summary.json"),
+            "--subscribers", "2" if self.recorder is not None else "1", *self.sets,
+        )  # fmt: skip
+        self.bridge = subprocess.Popen(cmd, env=self.env, start_new_session=True, stdout=subprocess.DEVNULL)
+        pending = sorted(o.kill, key=lambda k: k[1])
+        while self.bridge.poll() is None and not self.stop.is_set():
+            while pending and self.clock >= pending[0][1]:
+                robot, _ = pending.pop(0)
+                self.agents[robot].kill()
+                self.killed.append(robot)
+                self.killed_at[str(robot)] = round(self.clock, 3)
+                log.info("killed the agent of robot %d at t = %.2f s", robot, self.clock)
+            self.stop.wait(0.02)
+
+    def close(self) -> dict[str, int] | None:
+        """Stop the bridge first (it writes the summary), then the agents; close the bag (its
+        messages per topic, or None without one)."""
+        if self.bridge is not None:
+            self.codes["bridge"] = _stop(self.bridge, self.opts.grace)
+        for i, p in enumerate(self.agents):
+            self.codes[f"agent{i}"] = _stop(p, self.opts.grace)
+        time.sleep(0.3)  # the recorder gets the last zero commands and statuses
+        bag = None
+        if self.recorder is not None:
+            self.recorder.settle()  # and writes whatever backlog its executor still holds
+            bag = self.recorder.close()
+        self.spinner.close()
+        self.node.destroy_node()
+        return bag
+
+    def summary(self, bag: dict[str, int] | None) -> dict[str, Any]:
+        """The bridge's summary with every agent's statistics, exit codes, kills and the bag."""
+        f = self.tmp / "summary.json"
+        if not f.exists():
+            raise RuntimeError("the bridge ended without a summary (see its log above)")
+        summary: dict[str, Any] = json.loads(f.read_text())
+        agent_stats = []
+        for i in range(self.n):
+            a = self.tmp / f"agent{i}.json"
+            agent_stats.append(
+                json.loads(a.read_text()) if a.exists() else {"robot": i, "killed": i in self.killed}
+            )
+        summary["agents"] = agent_stats
+        summary["exit_codes"] = self.codes
+        summary["killed"] = self.killed
+        summary["killed_at"] = self.killed_at
+        if bag is not None:
+            summary["bag"] = {"path": str(self.opts.bag), "messages": bag}
+        return summary
+
+
 def launch(opts: LaunchOptions, n_robots: int) -> dict[str, Any]:
     """Run the scenario with ``n_robots`` agent processes; returns the summary object."""
-    import rclpy
-    from rclpy.qos import QoSProfile, ReliabilityPolicy
     from rclpy.signals import SignalHandlerOptions
-    from rosgraph_msgs.msg import Clock
-
-    from omniform.deploy.ros2.msgs import seconds
 
     if opts.bag and Path(opts.bag).exists():
         raise ValueError(f"bag {opts.bag} exists already; choose a new path")
     for robot, _ in opts.kill:
         if not 0 <= robot < n_robots:
             raise ValueError(f"cannot kill robot {robot}: the scenario has robots 0..{n_robots - 1}")
-    env = dds_environment(opts.domain_id, opts.localhost)
     apply_environment(opts.domain_id, opts.localhost)
-    sets = [a for s in opts.overrides for a in ("--set", s)]
     tmp = Path(tempfile.mkdtemp(prefix="omniform_ros_"))
     stop = threading.Event()
 
@@ -106,124 +223,25 @@ def launch(opts: LaunchOptions, n_robots: int) -> dict[str, Any]:
 
     old = {s: signal.signal(s, _on_signal) for s in (signal.SIGINT, signal.SIGTERM)}
     rclpy.init(signal_handler_options=SignalHandlerOptions.NO)
-    node = rclpy.create_node("omniform_launch")
-    recorder = None
-    ready: set[int] = set()
-    clock = [0.0]
-    qos = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
-    if opts.bag:
-        from omniform.deploy.ros2.recorder import BagRecorder
-
-        recorder = BagRecorder(opts.bag, node, _known_topics(opts.prefix, n_robots))
-
-    def on_clock(m: Clock) -> None:
-        clock[0] = seconds(m.clock)
-
-    node.create_subscription(Clock, "/clock", on_clock, qos)
-    spinner = Spinner(node)
-    agents: list[subprocess.Popen] = []
-    bridge: subprocess.Popen | None = None
-    codes: dict[str, int] = {}
-    killed: list[int] = []
-    killed_at: dict[str, float] = {}  # robot → the sim time the launcher saw when it killed
+    run: _Run | None = None
+    bag = None
     try:
-        for i in range(n_robots):
-            cmd = _cli(
-                "ros",
-                "agent",
-                "--robot",
-                str(i),
-                "--scenario",
-                opts.scenario,
-                "--prefix",
-                opts.prefix,
-                "--sim-time",
-                "--stats",
-                str(tmp / f"agent{i}.json"),
-                *sets,
-                *opts.agent_args,
-            )
-            agents.append(subprocess.Popen(cmd, env=env, start_new_session=True))
-        end = time.monotonic() + opts.ready_timeout
-        while len(ready) < n_robots and time.monotonic() < end and not stop.is_set():
-            # an agent is up once its endpoints are in the graph (its timers run on /clock, which
-            # only starts with the bridge, so it cannot announce itself on its status topic yet)
-            ready.update(
-                i
-                for i in range(n_robots)
-                if node.count_publishers(f"/{opts.prefix}{i}/cmd_vel") > 0
-                and node.count_subscribers(f"/{opts.prefix}{i}/scan") > 0
-            )
-            dead = [i for i, p in enumerate(agents) if p.poll() is not None]
-            if dead:
-                raise RuntimeError(
-                    f"agent process of robot {dead[0]} exited with code {agents[dead[0]].returncode}"
-                )
-            stop.wait(0.1)
-        if len(ready) < n_robots and not stop.is_set():
-            missing = sorted(set(range(n_robots)) - ready)
-            raise RuntimeError(f"agents {missing} did not come up within {opts.ready_timeout:.0f} s")
+        run = _Run(opts, n_robots, tmp, stop)
+        run.start_agents()
         if not stop.is_set():
-            bridge = subprocess.Popen(
-                _cli(
-                    "ros",
-                    "sim",
-                    opts.scenario,
-                    "--rate",
-                    str(opts.rate),
-                    "--prefix",
-                    opts.prefix,
-                    "--summary",
-                    str(tmp / "summary.json"),
-                    "--subscribers",
-                    "2" if recorder is not None else "1",
-                    *sets,
-                ),
-                env=env,
-                start_new_session=True,
-                stdout=subprocess.DEVNULL,
-            )
-            pending_kills = sorted(opts.kill, key=lambda k: k[1])
-            while bridge.poll() is None and not stop.is_set():
-                while pending_kills and clock[0] >= pending_kills[0][1]:
-                    robot, _ = pending_kills.pop(0)
-                    agents[robot].kill()
-                    killed.append(robot)
-                    killed_at[str(robot)] = round(clock[0], 3)
-                    log.info("killed the agent of robot %d at t = %.2f s", robot, clock[0])
-                stop.wait(0.02)
+            run.run_bridge()
     finally:
-        if bridge is not None:
-            codes["bridge"] = _stop(bridge, opts.grace)
-        for i, p in enumerate(agents):
-            codes[f"agent{i}"] = _stop(p, opts.grace)
-        time.sleep(0.3)  # the recorder gets the last zero commands and statuses
-        if recorder is not None:
-            recorder.settle()  # and writes whatever backlog its executor still holds
-        bag = recorder.close() if recorder is not None else None
-        spinner.close()
-        node.destroy_node()
+        if run is not None:
+            bag = run.close()
         rclpy.try_shutdown()
         for sig, handler in old.items():
             signal.signal(sig, handler)
-    summary_file = tmp / "summary.json"
-    if not summary_file.exists():
-        raise RuntimeError("the bridge ended without a summary (see its log above)")
-    summary: dict[str, Any] = json.loads(summary_file.read_text())
-    agent_stats = []
-    for i in range(n_robots):
-        f = tmp / f"agent{i}.json"
-        agent_stats.append(json.loads(f.read_text()) if f.exists() else {"robot": i, "killed": i in killed})
-    summary["agents"] = agent_stats
-    summary["exit_codes"] = codes
-    summary["killed"] = killed
-    summary["killed_at"] = killed_at
-    if bag is not None:
-        summary["bag"] = {"path": str(opts.bag), "messages": bag}
-    for f in tmp.iterdir():
-        f.unlink()
-    os.rmdir(tmp)
-    return summary
+    try:
+        return run.summary(bag)
+    finally:
+        for f in tmp.iterdir():
+            f.unlink()
+        os.rmdir(tmp)
 
 
 def _known_topics(prefix: str, n: int) -> dict[str, str]:

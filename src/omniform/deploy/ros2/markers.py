@@ -17,9 +17,9 @@ from builtin_interfaces.msg import Duration
 from std_msgs.msg import ColorRGBA
 from visualization_msgs.msg import Marker, MarkerArray
 
+from omniform.deploy.ros2.bridge_sim import BridgeSim
 from omniform.deploy.ros2.msgs import point, stamp
-from omniform.deploy.ros2.simcore import SimCore
-from omniform.perception.lidar import beam_angles
+from omniform.perception import beam_angles
 from omniform.world.geometry import KIND_CIRCLE, KIND_POLYGON
 
 __all__ = ["world_markers"]
@@ -74,12 +74,12 @@ def _offset_chain(segs: np.ndarray, grow: float, closed: bool) -> list:
     return [point(x, y, 0.01) for x, y in keep]
 
 
-def world_markers(core: SimCore, scans: np.ndarray | None = None, lifetime: float = 1.0) -> MarkerArray:
+def world_markers(sim: BridgeSim, scans: np.ndarray | None = None, lifetime: float = 1.0) -> MarkerArray:
     """The bridge's MarkerArray now (``scans``: (N, beams) latest ranges, optional)."""
-    t = core.t
-    w = core.world
-    off = core.obstacle_offsets()
-    safe = float(core.scenario.controller.safe_distance)
+    t = sim.t
+    w = sim.world
+    off = sim.obstacle_offsets()
+    safe = float(sim.scenario.controller.safe_distance)
     out = MarkerArray()
     ms = out.markers
     for k in range(w.n_obstacles):
@@ -110,42 +110,43 @@ def world_markers(core: SimCore, scans: np.ndarray | None = None, lifetime: floa
             s.scale.x = s.scale.y = 0.03
             s.points = _offset_chain(segs, safe, w.kinds[k] == KIND_POLYGON)
             ms.append(s)
-    body = core.radius if core.radius > 0 else core.settings.lidar.shroud_radius
-    for i in range(core.n):
+    body = sim.radius if sim.radius > 0 else sim.lidar.shroud_radius
+    p = sim.position
+    for i in range(sim.n):
         m = _marker("robots", i, Marker.CYLINDER, t, _color(0.1, 0.4, 0.9, 0.9), lifetime)
-        m.pose.position = point(core.p[i, 0], core.p[i, 1], 0.1)
+        m.pose.position = point(p[i, 0], p[i, 1], 0.1)
         m.scale.x = m.scale.y = 2.0 * body
         m.scale.z = 0.2
         ms.append(m)
     e = _marker("edges", 0, Marker.LINE_LIST, t, _color(0.1, 0.8, 0.2), lifetime)
     e.scale.x = 0.02
-    for i, j in core.edges:
-        e.points += [point(core.p[i, 0], core.p[i, 1], 0.2), point(core.p[j, 0], core.p[j, 1], 0.2)]
+    for i, j in sim.edges:
+        e.points += [point(p[i, 0], p[i, 1], 0.2), point(p[j, 0], p[j, 1], 0.2)]
     ms.append(e)
-    gx, gy = core.ref_path[-1]
+    gx, gy = sim.goal_path[-1]
     g = _marker("goal", 0, Marker.CYLINDER, t, _color(0.9, 0.1, 0.1, 0.4), lifetime)
     g.pose.position = point(gx, gy, 0.01)
-    g.scale.x = g.scale.y = 2.0 * float(core.scenario.goal.tolerance)
+    g.scale.x = g.scale.y = 2.0 * float(sim.scenario.goal.tolerance)
     g.scale.z = 0.02
     ms.append(g)
-    if len(core.ref_path) > 1:
-        p = _marker("goal", 1, Marker.LINE_STRIP, t, _color(0.9, 0.1, 0.1, 0.8), lifetime)
-        p.scale.x = 0.02
-        p.points = [point(x, y, 0.01) for x, y in core.ref_path]
-        ms.append(p)
+    if len(sim.goal_path) > 1:
+        path = _marker("goal", 1, Marker.LINE_STRIP, t, _color(0.9, 0.1, 0.1, 0.8), lifetime)
+        path.scale.x = 0.02
+        path.points = [point(x, y, 0.01) for x, y in sim.goal_path]
+        ms.append(path)
     if scans is not None:
-        cfg = core.settings.lidar
+        cfg = sim.lidar
         ang = beam_angles(cfg, body_frame=True)
-        for i in range(core.n):
+        for i in range(sim.n):
             r = scans[i]
             ok = np.isfinite(r)
-            yaw = core.yaw[i]
+            yaw = sim.yaw[i]
             c, s_ = math.cos(yaw), math.sin(yaw)
             mx, my = cfg.mount_offset
             lx = mx + r[ok] * np.cos(ang[ok])
             ly = my + r[ok] * np.sin(ang[ok])
-            wx = core.p[i, 0] + c * lx - s_ * ly
-            wy = core.p[i, 1] + s_ * lx + c * ly
+            wx = p[i, 0] + c * lx - s_ * ly
+            wy = p[i, 1] + s_ * lx + c * ly
             m = _marker("scans", i, Marker.POINTS, t, _color(1.0, 0.0, 1.0, 0.7), lifetime)
             m.scale.x = m.scale.y = 0.03
             m.points = [point(x, y, 0.15) for x, y in zip(wx, wy, strict=True)]

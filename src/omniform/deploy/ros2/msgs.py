@@ -16,16 +16,21 @@ from geometry_msgs.msg import Point, TransformStamped, Twist, Vector3Stamped
 from nav_msgs.msg import Odometry
 from sensor_msgs.msg import LaserScan
 
-from omniform.perception.lidar import LidarConfig
+from omniform.perception import LidarConfig
 
 __all__ = [
+    "nanoseconds",
+    "odom_message",
+    "point",
     "quat_to_yaw",
     "scan_message",
     "seconds",
     "stamp",
     "static_tf_message",
     "tf_message",
+    "to_body",
     "twist",
+    "vector_stamped",
     "yaw_to_quat",
 ]
 
@@ -39,6 +44,17 @@ def stamp(t: float) -> Time:
 def seconds(s: Time) -> float:
     """Seconds of a ROS time stamp."""
     return float(s.sec) + 1e-9 * float(s.nanosec)
+
+
+def nanoseconds(s: Time) -> int:
+    """Nanoseconds of a ROS time stamp (exact: for comparing stamps)."""
+    return int(s.sec) * 1_000_000_000 + int(s.nanosec)
+
+
+def to_body(v: np.ndarray, yaw: float) -> tuple[float, float]:
+    """A world-frame velocity v (2,) in the body frame of a robot heading ``yaw`` (rad): R(−yaw)·v."""
+    c, s = math.cos(yaw), math.sin(yaw)
+    return c * float(v[0]) + s * float(v[1]), -s * float(v[0]) + c * float(v[1])
 
 
 def yaw_to_quat(yaw: float) -> tuple[float, float, float, float]:
@@ -108,11 +124,12 @@ def tf_message(p: np.ndarray, yaw: np.ndarray, t: float, frames: list[tuple[str,
     )
 
 
-def static_tf_message(frames: list[tuple[str, str]], t: float) -> Any:
-    """A ``tf2_msgs/TFMessage`` of identity transforms (parent, child), for ``/tf_static``."""
+def static_tf_message(frames: list[tuple[str, str, tuple[float, float, float]]], t: float) -> Any:
+    """A ``tf2_msgs/TFMessage`` of fixed transforms (parent, child, (x, y, yaw) of the child in the
+    parent in m and rad), for ``/tf_static``."""
     from tf2_msgs.msg import TFMessage
 
-    return TFMessage(transforms=[_transform(a, b, 0.0, 0.0, 0.0, t) for a, b in frames])
+    return TFMessage(transforms=[_transform(a, b, *pose, t) for a, b, pose in frames])
 
 
 def twist(vx: float, vy: float, wz: float = 0.0) -> Twist:

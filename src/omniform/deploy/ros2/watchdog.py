@@ -1,0 +1,142 @@
+"""The agent's watchdog (thesis §2.10): when the robot must stop, what it warns about, its status.
+
+The command is zero, with a warning, when the last scan or odometry is older than its timeout, or
+when a graph neighbour's broadcast has not been heard for ``neighbour_timeout`` (``neighbour_lost``:
+the neighbour's process or link died; a formation that goes on without it is not the formation that
+was planned). A stopped robot says so in its broadcast (its halt level), and every robot that hears
+a halted neighbour stops too (``neighbour_halted``), so the whole formation stands still rather than
+driving into its stopped members. ``stalled`` (no progress toward the goal for
+``success.stall_time``) and ``unreachable`` (the robot's goal slot lies inside an obstacle its lidar
+sees) are warnings only; a law that knows it cannot reach the goal (the DWA's planner) stops it.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+
+from omniform.deploy.ros2.agent_settings import Warning_
+from omniform.perception import NeighbourState
+
+if TYPE_CHECKING:
+    from omniform.deploy.ros2.core import AgentCore
+
+__all__ = ["check", "fault", "halt_level", "status"]
+
+
+def fault(core: AgentCore, t: float) -> str | None:
+    """Why the robot stops on its own at time t (stale scan or odometry, lost neighbour, no path), or None."""
+    st = core.settings
+    if t - core.scan_t > st.scan_timeout:
+        return f"scan {t - core.scan_t:.2f} s old"
+    if t - core.odom.t > st.odom_timeout:
+        return f"odometry {t - core.odom.t:.2f} s old"
+    lost = core.links.lost(t, st.neighbour_timeout)
+    if lost:
+        return "neighbour " + ", ".join(map(str, lost)) + " not heard"
+    if core.agent.unreachable:
+        return "the planner found no path to the goal"
+    return None
+
+
+def halt_level(core: AgentCore, t: float) -> int:
+    """0 while moving; 1 when the robot stopped for its own reason (:func:`fault`); h + 1 when the
+    nearest halted neighbour reports level h.
+
+    The level is the hop distance to the fault, so a stop spreads through the whole (connected)
+    formation instead of leaving the far robots driving into the stopped ones, and clears again when
+    the fault does: a level is at most the graph's diameter D + 1 (the robot farthest from the
+    fault), so relayed levels that no longer lead to a fault count up past it within D + 1 scans
+    and lapse.
+    """
+    if core.odom.pose is None or core.scan_t == -math.inf:
+        return 0
+    if fault(core, t):
+        return 1
+    m = core.links.nearest_halt()
+    return m + 1 if 0 < m <= core.diameter else 0
+
+
+def _stops(core: AgentCore, t: float) -> list[Warning_]:
+    """The warnings of a stale sensor or a lost neighbour (each stops the robot)."""
+    st = core.settings
+    ws = []
+    if t - core.scan_t > st.scan_timeout:
+        ws.append(
+            Warning_(
+                "scan_stale",
+                f"no scan for {t - core.scan_t:.2f} s: stopped; check the lidar driver and its USB/power",
+            )
+        )
+    if t - core.odom.t > st.odom_timeout:
+        ws.append(
+            Warning_("odom_stale", f"no odometry for {t - core.odom.t:.2f} s: stopped; check the base driver")
+        )
+    lost = core.links.lost(t, st.neighbour_timeout)
+    if lost:
+        who = ", ".join(map(str, lost))
+        ws.append(
+            Warning_(
+                "neighbour_lost",
+                f"neighbour lost: robot {who} not heard for > {st.neighbour_timeout:.1f} s; stopped",
+            )
+        )
+    return ws
+
+
+def check(core: AgentCore, t: float) -> tuple[bool, list[Warning_]]:
+    """Watchdog at time t: (safe to move, active warnings). The node publishes a zero command
+    whenever it is not safe."""
+    if core.odom.pose is None or core.scan_t == -math.inf:
+        return False, [Warning_("waiting", "waiting for the first scan and odometry")]
+    ws = _stops(core, t)
+    safe = not ws
+    if not ws and halt_level(core, t) > 1:
+        safe = False
+        halted = ", ".join(map(str, core.links.halted()))
+        ws.append(Warning_("neighbour_halted", f"stopped because robot {halted} stopped for safety"))
+    law = core.agent
+    at_goal = (
+        law.goal_reached_reference
+        and float(np.hypot(*(law.estimate - core.path[-1]))) <= core.scenario.goal.tolerance
+    )
+    since = core.loop.best_t
+    if core.start_t is not None and not at_goal and t - since > float(core.scenario.success.stall_time):
+        ws.append(Warning_("stalled", f"no progress toward the goal for {t - since:.0f} s"))
+    if core.scan.unreachable:
+        ws.append(
+            Warning_("unreachable", "the goal slot of this robot is inside an obstacle seen by the lidar")
+        )
+    if law.unreachable:
+        safe = False
+        ws.append(
+            Warning_(
+                "unreachable",
+                "stopped: the planner finds no path to the goal on the map this robot has seen; "
+                "give another goal",
+            )
+        )
+    return safe, ws
+
+
+def status(core: AgentCore, t: float) -> dict[str, Any]:
+    """The status object published as JSON on ``<ns>/status``."""
+    safe, ws = check(core, t)
+    est = core.centroid_estimate()
+    v = core.v_dwa
+    return {
+        "robot": core.robot,
+        "t": round(t, 3),
+        "state": "moving" if safe else "stopped",
+        "warnings": [{"code": w.code, "message": w.message} for w in ws],
+        "controller": core.scenario.controller.type,
+        "zeta": [round(float(x), 4) for x in core.zeta],
+        "v_dwa": None if v is None else [round(float(x), 4) for x in v],
+        "centroid_estimate": None if est is None else [round(float(x), 4) for x in est],
+        "neighbours_tracked": {
+            str(j): NeighbourState(int(s)).name.lower()
+            for j, s in zip(core.others, core.scan.states, strict=True)
+        },
+    }
