@@ -98,6 +98,8 @@ def test_lidar_agents_reach_the_goal_without_collision() -> None:
     assert res.min_obstacle_clearance is not None and res.min_obstacle_clearance > 0.3
     assert res.final_formation_error <= s.success.formation_tolerance
     assert all(not a.check(sim.t)[1] for a in agents)
+    st = agents[0].status(sim.t)  # the gain it uses, which the bridge collects into the summary
+    assert st["c_f"] == pytest.approx(6.25) and st["loop_period_s"] == pytest.approx(0.04)
 
 
 def test_killed_agent_makes_its_neighbours_stop() -> None:

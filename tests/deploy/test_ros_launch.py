@@ -50,6 +50,8 @@ def test_four_agents_reach_the_goal_and_the_bag_holds_every_topic(
     codes = {e["code"] for e in d["ros"]["events"]}
     assert not codes & {"scan_stale", "odom_stale", "neighbour_lost", "neighbour_halted"}, d["ros"]["events"]
     assert all(code == 0 for code in d["exit_codes"].values()), d["exit_codes"]
+    # the gains the agents reported: c_f bounded for the 50 Hz loop + 20 ms latency, d_i = 2
+    assert d["gains"]["c_f"] == [6.25] * 4 and d["gains"]["loop_period_s"] == [0.04] * 4, d["gains"]
 
     # the latency figure: every scan answered, milliseconds from scan publication to cmd_vel arrival
     lat = d["ros"]["scan_to_cmd_ms"]

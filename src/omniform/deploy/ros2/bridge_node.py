@@ -168,6 +168,8 @@ class BridgeNode:
             d = json.loads(m.data)
         except ValueError:
             return
+        if isinstance(d.get("c_f"), float | int) and isinstance(d.get("loop_period_s"), float | int):
+            self.stats.gains[i] = (float(d["c_f"]), float(d["loop_period_s"]))
         for w in d.get("warnings", []):
             key = (i, str(w.get("code")))
             if key not in self.seen_codes:

@@ -11,7 +11,7 @@ from omniform.deploy.ros2.bridge_sim import BridgeSim
 from omniform.experiments.summary import summary_dict
 from omniform.simulation.engine import BatchResult
 
-__all__ = ["BridgeStats", "run_summary"]
+__all__ = ["BridgeStats", "agent_gains", "run_summary"]
 
 
 @dataclass
@@ -27,6 +27,7 @@ class BridgeStats:
     events: list[dict[str, Any]] = field(default_factory=list)
     missed: list[int] = field(default_factory=list)  # per robot: scans not answered in lockstep
     ticks_missed: list[int] = field(default_factory=list)  # per robot: ticks not answered in lockstep
+    gains: dict[int, tuple[float, float]] = field(default_factory=dict)  # robot: its c_f, loop period
 
     @classmethod
     def for_robots(cls, n: int) -> BridgeStats:
@@ -75,6 +76,17 @@ class BridgeStats:
         }
 
 
+def agent_gains(sim: BridgeSim, stats: BridgeStats) -> dict[str, Any]:
+    """The summary's ``gains`` (as ``control.gains.gains_used`` gives them for the engines): every
+    ``controller.gains`` value as given, and per robot the formation gain ``c_f`` and the loop period
+    it was bounded for as its agent reported them in its status (None: it never did)."""
+    g: dict[str, Any] = sim.scenario.controller.gains.model_dump()
+    told = [stats.gains.get(i) for i in range(sim.n)]
+    g["c_f"] = [None if x is None else x[0] for x in told]
+    g["loop_period_s"] = [None if x is None else x[1] for x in told]
+    return g
+
+
 def run_summary(
     sim: BridgeSim, stats: BridgeStats, rate: float, odom_rate: float, interrupted: bool = False
 ) -> dict[str, Any]:
@@ -83,7 +95,13 @@ def run_summary(
     the bridge's measurements (:meth:`BridgeStats.summary`), the robots' final speeds and positions."""
     s = sim.scenario
     res = sim.result(interrupted)
-    batch = BatchResult(str(s.name), str(s.controller.type), [res], stats.wall_end - stats.wall_start)
+    batch = BatchResult(
+        str(s.name),
+        str(s.controller.type),
+        [res],
+        stats.wall_end - stats.wall_start,
+        gains=agent_gains(sim, stats),
+    )
     out = summary_dict(batch)
     out["backend"] = "ros2"
     out["ros"] = {

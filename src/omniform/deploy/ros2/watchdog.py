@@ -132,6 +132,9 @@ def status(core: AgentCore, t: float) -> dict[str, Any]:
         "state": "moving" if safe else "stopped",
         "warnings": [{"code": w.code, "message": w.message} for w in ws],
         "controller": core.scenario.controller.type,
+        # the formation gain this robot uses (control.gains), and the loop period it is bounded for
+        "c_f": round(float(core.agent.c_f), 6),
+        "loop_period_s": round(core.loop_period, 6),
         "zeta": [round(float(x), 4) for x in core.zeta],
         "v_dwa": None if v is None else [round(float(x), 4) for x in v],
         "centroid_estimate": None if est is None else [round(float(x), 4) for x in est],
