@@ -20,8 +20,10 @@ from collections.abc import Callable
 import numba
 import numpy as np
 
-from omniform.control import dwa as D  # noqa: N812
-from omniform.control.dwa_costmap import build_field, costmap_cells, costmap_origin
+from omniform.control.dwa import params as D  # noqa: N812
+from omniform.control.dwa.costmap import FREE_CLEARANCE, costmap_cells, costmap_origin, observation_field
+from omniform.control.dwa.rollout import choose
+from omniform.control.dwa.window import make_samples
 
 RES = 0.05
 AGREE = np.array([0.5, 0.05])  # the neighbours' mean DWA velocity (agreement term)
@@ -36,7 +38,7 @@ def lattice_for(target: int) -> tuple[int, int, int]:
     for k in range(4, 40):
         for m in range(8, 13):
             lat = (k, k, m)
-            got = len(D.make_samples(0.2, 0.4, 0.1, 0.1, params(lat)))
+            got = len(make_samples(0.2, 0.4, 0.1, 0.1, params(lat)))
             if abs(got - target) < err:
                 best, err = lat, abs(got - target)
     return best
@@ -71,7 +73,8 @@ def numpy_choose(
     target: np.ndarray,
     prm: np.ndarray,
 ) -> int:
-    """Index of the best sample, every sample at once in numpy (the same terms as ``dwa.evaluate``)."""
+    """Index of the best sample, every sample at once in numpy (the same terms as
+    ``control.dwa.rollout.evaluate``)."""
     h, dt = int(prm[D.HORIZON]), prm[D.DT]
     bx, by, w = samples[:, 0:1], samples[:, 1:2], samples[:, 2:3]
     k = np.arange(1, h + 1)[None, :]
@@ -84,7 +87,7 @@ def numpy_choose(
         row = np.floor((py - y0) / RES).astype(int)
         ok = (row >= 0) & (col >= 0) & (row < f.shape[0]) & (col < f.shape[1])
         return np.where(
-            ok, f[np.clip(row, 0, f.shape[0] - 1), np.clip(col, 0, f.shape[1] - 1)], D.FREE_CLEARANCE
+            ok, f[np.clip(row, 0, f.shape[0] - 1), np.clip(col, 0, f.shape[1] - 1)], FREE_CLEARANCE
         )
 
     fp = prm[D.FOOTPRINT]
@@ -179,6 +182,13 @@ def main() -> None:
     target = np.array([1.5, -0.45])
     n = costmap_cells(6.0, RES)
     occ, sq, f = np.zeros((n, n), dtype=bool), np.zeros((n, n)), np.zeros((n, n))
+    # the points as one remembered frame of bare points (zero normals: each marked alone)
+    frame = np.ascontiguousarray(pts[None])
+    normals, shifts, counts = np.zeros_like(frame), np.zeros(frame.shape[:2]), np.array([len(pts)])
+
+    def costmap() -> None:
+        observation_field(frame, normals, shifts, counts, c[0], c[1], False, RES, f, occ, sq)
+
     print(
         f"machine: {platform.machine()}  cpus={os.cpu_count()} numba_threads=1 "
         f"python={platform.python_version()} numpy={np.__version__}  load={os.getloadavg()[0]:.1f}"
@@ -192,8 +202,8 @@ def main() -> None:
         def numba_decision(
             prm: np.ndarray = prm, x0: float = x0, y0: float = y0
         ) -> tuple[float, float, float, bool]:
-            build_field(pts, len(pts), x0, y0, RES, occ, sq, f)
-            return D.choose(
+            costmap()
+            return choose(
                 f,
                 x0,
                 y0,
@@ -217,7 +227,7 @@ def main() -> None:
             )
 
         vx, vy, w, _ = numba_decision()  # compile
-        samples = D.make_samples(theta, v0[0], v0[1], w0, prm)
+        samples = make_samples(theta, v0[0], v0[1], w0, prm)
         best = numpy_choose(samples, f, x0, y0, c, theta, v0, w0, path, cum, target, prm)
         ct, st = math.cos(theta), math.sin(theta)
         bxy = samples[best]
@@ -227,8 +237,8 @@ def main() -> None:
         t_nb = best_time(numba_decision, args.repeat)
 
         def numpy_decision(prm: np.ndarray = prm, x0: float = x0, y0: float = y0) -> int:
-            build_field(pts, len(pts), x0, y0, RES, occ, sq, f)
-            s = D.make_samples(theta, v0[0], v0[1], w0, prm)
+            costmap()
+            s = make_samples(theta, v0[0], v0[1], w0, prm)
             return numpy_choose(s, f, x0, y0, c, theta, v0, w0, path, cum, target, prm)
 
         t_np = best_time(numpy_decision, max(10, args.repeat // 10))

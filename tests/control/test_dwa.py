@@ -7,8 +7,16 @@ import math
 import numpy as np
 import pytest
 
-from omniform.control import dwa as D  # noqa: N812
-from omniform.control.dwa_costmap import build_field, costmap_cells, costmap_origin
+from omniform.control.dwa import params as D  # noqa: N812
+from omniform.control.dwa.costmap import (
+    FREE_CLEARANCE,
+    costmap_cells,
+    costmap_origin,
+    field_clearance,
+    observation_field,
+)
+from omniform.control.dwa.rollout import choose, evaluate
+from omniform.control.dwa.window import make_samples
 
 RES = 0.05
 
@@ -80,7 +88,12 @@ def field_for(pts: np.ndarray, c: np.ndarray) -> tuple[np.ndarray, float, float]
     occ = np.zeros((n, n), dtype=bool)
     sq = np.zeros((n, n))
     f = np.zeros((n, n))
-    build_field(pts, len(pts), x0, y0, RES, occ, sq, f)
+    # one remembered frame of bare points (zero normals: each point marked alone)
+    q = np.ascontiguousarray(pts[None], dtype=np.float64)
+    got = observation_field(
+        q, np.zeros_like(q), np.zeros(q.shape[:2]), np.array([len(pts)]), c[0], c[1], False, RES, f, occ, sq
+    )
+    assert got == (x0, y0)
     return f, x0, y0
 
 
@@ -94,10 +107,10 @@ def test_never_picks_an_inadmissible_sample(seed: int) -> None:
     path = np.array([c, goal])
     cum = np.array([0.0, float(np.hypot(*(goal - c)))])
     w0 = float(rng.uniform(-0.5, 0.5))
-    samples = D.make_samples(theta, v0[0], v0[1], w0, prm)
+    samples = make_samples(theta, v0[0], v0[1], w0, prm)
     cost = np.empty(len(samples))
     adm = np.empty(len(samples), dtype=bool)
-    D.evaluate(
+    evaluate(
         samples,
         f,
         x0,
@@ -124,7 +137,7 @@ def test_never_picks_an_inadmissible_sample(seed: int) -> None:
     exact = np.array([exact_admissible(s, c, theta, pts, prm) for s in samples])
     # the costmap is conservative: nothing inadmissible in exact geometry is ever admitted
     assert not np.any(adm & ~exact)
-    vx, vy, w, ok = D.choose(
+    vx, vy, w, ok = choose(
         f, x0, y0, RES, c[0], c[1], theta, v0[0], v0[1], w0, 0.0, 0.0, path, cum, 0, 1, 0, *goal, prm
     )
     if not ok:
@@ -157,7 +170,7 @@ def test_head_on_wall_brakes_instead_of_hitting() -> None:
     cum = np.array([0.0, 5.0])
     for _ in range(60):
         f, x0, y0 = field_for(wall, c)
-        vx, vy, w, _ = D.choose(
+        vx, vy, w, _ = choose(
             f, x0, y0, RES, c[0], c[1], 0.0, v[0], v[1], w, 0.0, 0.0, path, cum, 0, 1, 0, 5.0, 0.0, prm
         )
         v = np.array([vx, vy])
@@ -173,8 +186,8 @@ def test_costmap_field_never_exceeds_the_true_distance() -> None:
     f, x0, y0 = field_for(pts, c)
     q = rng.uniform(-3.4, 3.4, (2000, 2)) + c
     true = np.hypot(q[:, None, 0] - pts[None, :, 0], q[:, None, 1] - pts[None, :, 1]).min(axis=1)
-    got = np.array([D.field_clearance(f, x0, y0, RES, x, y) for x, y in q])
-    inside = got < D.FREE_CLEARANCE
+    got = np.array([field_clearance(f, x0, y0, RES, x, y) for x, y in q])
+    inside = got < FREE_CLEARANCE
     assert inside.mean() > 0.95
     assert np.all(got[inside] <= true[inside] + 1e-12)
     assert np.all(got[inside] >= true[inside] - 2 * math.sqrt(2) * RES - 1e-12)
@@ -182,21 +195,21 @@ def test_costmap_field_never_exceeds_the_true_distance() -> None:
 
 def test_window_samples() -> None:
     prm = params(samples=(10, 10, 10))
-    s = D.make_samples(0.3, 0.2, -0.1, 0.0, prm)
+    s = make_samples(0.3, 0.2, -0.1, 0.0, prm)
     body0 = np.array(
         [math.cos(0.3) * 0.2 + math.sin(0.3) * -0.1, -math.sin(0.3) * 0.2 + math.cos(0.3) * -0.1]
     )
     assert np.all(np.hypot(*(s[:, :2] - body0).T) <= 0.1 + 1e-9)
     # 0.22 m/s cannot stop within one period at 1 m/s^2; 0.05 m/s can, and gets the stop sample
     assert not np.any(np.all(s[:, :2] == 0.0, axis=1))
-    slow = D.make_samples(0.0, 0.05, 0.0, 0.0, prm)
+    slow = make_samples(0.0, 0.05, 0.0, 0.0, prm)
     assert np.any(np.all(slow[:, :2] == 0.0, axis=1))
     assert len(s) <= 10 * 10 * 10 + 2 * 10
 
 
 def test_progress_follows_a_path_that_returns_to_its_start() -> None:
     """Waypoints around a square back to the start: the progress moves along, never jumps ahead."""
-    from omniform.control.dwa_path import progress
+    from omniform.control.dwa.path import progress
 
     path = np.array([[0.01, 0.0], [0.0, 0.0], [2.0, 0.0], [2.0, 2.0], [0.0, 2.0], [0.0, 0.0]])
     cum = np.concatenate([[0.0], np.cumsum(np.hypot(*np.diff(path, axis=0).T))])
@@ -213,7 +226,7 @@ def _drive_to_goal_in_consensus(prm: np.ndarray, decisions: int) -> np.ndarray:
     """Closed loop of one centroid whose neighbours always broadcast its own last velocity (the
     formation in agreement), no obstacles, no planned path, passing 1.9 m beside the goal at
     full speed. (decisions, 2) centroid positions."""
-    free = np.full((8, 8), D.FREE_CLEARANCE)
+    free = np.full((8, 8), FREE_CLEARANCE)
     path = np.array([[-8.0, 0.0], [0.0, 0.0]])
     cum = np.array([0.0, 8.0])
     c = np.array([0.1, 1.9])
@@ -221,7 +234,7 @@ def _drive_to_goal_in_consensus(prm: np.ndarray, decisions: int) -> np.ndarray:
     w = theta = 0.0
     out = []
     for _ in range(decisions):
-        vx, vy, w, ok = D.choose(
+        vx, vy, w, ok = choose(
             free,
             -50.0,
             -50.0,
@@ -260,18 +273,18 @@ def test_agreement_is_no_inertia_within_one_window_step(weight: float) -> None:
     prm = params()
     prm[D.HAS_PATH] = 0.0
     prm[D.W_AGREEMENT] = weight
-    free = np.full((8, 8), D.FREE_CLEARANCE)
+    free = np.full((8, 8), FREE_CLEARANCE)
     path = np.array([[-8.0, 0.0], [0.0, 0.0]])
     cum = np.array([0.0, 8.0])
     args = (free, -50.0, -50.0, 20.0, 0.1, 1.9, 0.0, 0.69, 0.0, 0.0, 0.69, 0.0, path, cum, 0, 1, 0, 0.0, 0.0)
-    with_agreement = D.choose(*args, prm)
+    with_agreement = choose(*args, prm)
     prm0 = prm.copy()
     prm0[D.W_AGREEMENT] = 0.0
-    assert with_agreement == D.choose(*args, prm0)
+    assert with_agreement == choose(*args, prm0)
     # neighbours far from the robot's velocity (more than a window step) do pull it toward them
     far = (*args[:10], 0.0, 0.69, *args[12:])
-    pulled = D.choose(*far, prm)
-    free_choice = D.choose(*far, prm0)
+    pulled = choose(*far, prm)
+    free_choice = choose(*far, prm0)
     assert pulled[:2] != free_choice[:2]
     assert math.hypot(pulled[0], pulled[1] - 0.69) < math.hypot(free_choice[0], free_choice[1] - 0.69)
     # closed loop: the centroid reaches the goal (0, 0) and stays near it
@@ -281,44 +294,44 @@ def test_agreement_is_no_inertia_within_one_window_step(weight: float) -> None:
     assert dist[-50:].max() < 0.2
 
 
-def test_locate_batch_does_not_pass_a_corner_before_reaching_it() -> None:
+def test_locate_does_not_pass_a_corner_before_reaching_it() -> None:
     """The heading target and the goal term's window stop at the next waypoint (a stop) until the
     centroid estimate is within the pass radius of it; then they move on to the next leg."""
-    from omniform.control.dwa_path import locate_batch, pad_paths, pad_stops, stop_lengths
+    from omniform.control.dwa.path import locate, pad_paths, pad_stops, stop_lengths
 
     square = np.array([[0.0, 0.0], [2.0, 0.0], [2.0, 2.0], [0.0, 2.0], [0.0, 0.0]])
     paths, cums, counts = pad_paths([square])
     stops, n_stops = pad_stops([stop_lengths(square, square[1:])])
     assert list(stops[0, : n_stops[0]]) == [2.0, 4.0, 6.0]
-    s = np.array([1.0])
-    window = np.zeros((1, 3), dtype=np.int64)
-    targets = np.zeros((1, 2))
+    s = [1.0]
 
-    def locate(x: float, y: float) -> None:
-        locate_batch(
-            paths, cums, counts, np.zeros(1, dtype=np.int64), np.array([[x, y]]), np.ones(1, dtype=bool),
-            2.0, 1.5, 1.4, stops, n_stops, 0.1, s, window, targets,
+    def at(x: float, y: float) -> tuple[tuple[int, int, int], tuple[float, float]]:
+        """Locate (x, y) from the last progress (lookahead 1.5 m, rollout reach 1.4 m, stop radius
+        0.1 m): the window (k0, k1, end) and the heading target."""
+        s[0], k0, k1, end, tx, ty = locate(
+            paths[0], cums[0], counts[0], stops[0], n_stops[0], x, y, s[0], 1.5, 1.4, 0.1
         )
+        return (k0, k1, end), (tx, ty)
 
     # inside the square, nearer the second leg than the corner: the nearest-point progress would
     # be 2.5 m (on the second leg), but the corner (2, 0) was not reached
-    locate(1.8, 0.5)
+    window, target = at(1.8, 0.5)
     assert s[0] == 2.0
-    assert tuple(targets[0]) == (2.0, 0.0)
-    assert tuple(window[0]) == (0, 1, 1)  # only the first leg, ending at a stop
+    assert target == (2.0, 0.0)
+    assert window == (0, 1, 1)  # only the first leg, ending at a stop
     # at the corner: passed; the target is 1.5 m up the second leg, and the window (rollout reach
     # 1.4 m + 0.5 m) ends on the second leg, short of the next stop (2, 2)
-    locate(1.95, 0.0)
+    window, target = at(1.95, 0.0)
     assert 2.0 < s[0] < 2.0 + 1e-5
-    assert targets[0] == pytest.approx([2.0, 1.5])
-    assert tuple(window[0]) == (0, 2, 0)
+    assert target == pytest.approx((2.0, 1.5))
+    assert window == (0, 2, 0)
     # 1.5 m up the second leg the window reaches the stop (2, 2) and not the third leg
-    locate(2.0, 1.5)
+    window, target = at(2.0, 1.5)
     assert s[0] == pytest.approx(3.5)
-    assert tuple(targets[0]) == (2.0, 2.0)
-    assert tuple(window[0]) == (1, 2, 1)
+    assert target == (2.0, 2.0)
+    assert window == (1, 2, 1)
     # on the last leg the window ends at the path's end
     s[0] = 6.0 + 1e-6
-    locate(0.0, 1.0)
+    window, _ = at(0.0, 1.0)
     assert s[0] == pytest.approx(7.0)
-    assert tuple(window[0]) == (3, 4, 2)
+    assert window == (3, 4, 2)

@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 from omniform.config import load_scenario
-from omniform.control.dwa_agent import DWAAgent
+from omniform.control.dwa.agent import DWAAgent
 from omniform.core.types import GroundTruth, Setup
 from omniform.core.types import RobotObservation as AgentObservation
 from omniform.models.actuator import actuate

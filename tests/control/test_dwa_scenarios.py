@@ -99,7 +99,7 @@ def test_concave_worlds_need_planning(name: str, controller: str) -> None:
 
 def test_dwa_drives_every_corner_of_exp1() -> None:
     """exp1-square without the planner: the centroid must drive round the 2 m square, not cut across
-    it. Before the waypoints were stops of the DWA reference (control/dwa_path.py), a heading target
+    it. Before the waypoints were stops of the DWA reference (control/dwa/path.py), a heading target
     1.5 m ahead and the goal term's cost-to-go pulled it across every corner: in seeds 2–5 it came no
     closer than 0.4–1.2 m to two or three of the corners, 0.62–0.92 m off the square's sides, and
     was back at the start after 14–17 s, yet every episode counted as a success.

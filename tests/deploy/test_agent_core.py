@@ -239,7 +239,7 @@ def test_warm_up_makes_the_first_scan_as_fast_as_the_next() -> None:
 
 
 def test_dwa_agents_reach_the_goal_on_their_own_observations() -> None:
-    # controller.type dwa robot by robot (control/dwa_agent.py): own scan, odometry, the relayed
+    # controller.type dwa robot by robot (control/dwa/agent.py): own scan, odometry, the relayed
     # odometry and the graph neighbours' broadcast DWA velocities; the stepped engine's DWA in lidar
     # mode is the second method (same scenario, same lidar model, all robots in one process)
     s = load_scenario("exp2-two-obstacles", ["sensing.mode=lidar", "controller.type=dwa"])

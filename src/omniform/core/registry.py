@@ -51,8 +51,8 @@ _BUILTIN: dict[str, dict[str, Part]] = {
             "formation + PID group + diffusive avoidance (eqs. 3.2-3.11)",
         ),
         "dwa": Part(
-            "omniform.control.dwa_controller:DWAController",
-            "omniform.control.dwa_agent:DWAAgent",
+            "omniform.control.dwa.batch:DWAController",
+            "omniform.control.dwa.agent:DWAAgent",
             "formation + dynamic window for the centroid (eqs. 3.12-3.14)",
         ),
     },

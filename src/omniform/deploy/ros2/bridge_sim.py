@@ -33,7 +33,7 @@ import numpy as np
 
 from omniform.config import Scenario
 from omniform.control import params as P  # noqa: N812
-from omniform.control.dwa_controller import goal_progress
+from omniform.control.dwa.path import goal_progress
 from omniform.control.reference import advance_reference, path_point
 from omniform.core.registry import make_part, names
 from omniform.core.types import (
@@ -132,7 +132,9 @@ class HeldCommands:
         s = float(self.ref_s[0, 0])
         if self.follow_goal:
             if len(c.ref_cum) > 1:
-                self.ref_s[0] = goal_progress(c.ref_path, c.ref_cum, cx, cy, s, self.tolerance)
+                self.ref_s[0] = goal_progress(
+                    c.ref_path, c.ref_cum, cx, cy, s, self.tolerance, float(c.params[P.WAYPOINT_RADIUS])
+                )
             return
         rx, ry = path_point(c.ref_path, c.ref_cum, s)
         self.ref_s[0] = advance_reference(s, cx - rx, cy - ry, float(c.ref_cum[-1]), c.params)

@@ -10,21 +10,25 @@ come within the pass radius of it, and neither the heading target nor the window
 reaches beyond the next stop. Without that, the nearest-point progress and a target 1.5 m ahead
 moved on past a corner as soon as the centroid cut toward the next leg, and the goal term's
 cost-to-go rewarded the cut (exp1-square: the centroid came no closer than 0.4–1.2 m to two or
-three of its three corners in seeds 2–5). A stop counts as passed once the progress is beyond its arc length;
-reaching it moves the progress :data:`PASSED` past it.
+three of its three corners in seeds 2–5). A stop counts as passed once the progress is beyond its
+arc length; reaching it moves the progress :data:`PASSED` past it.
+
+:func:`locate` (the DWA reference) and :func:`goal_progress` (the scenario's goal polyline, what
+the scorer reads) are compiled and called by the per-robot step; the padding helpers build the
+tables the step reads.
 """
 
 from __future__ import annotations
 
-import math
-
 import numpy as np
-from numba import njit, prange
+from numba import njit
 
 from omniform.control.reference import path_point
 
 #: How far beyond a stop's arc length the progress is put when the stop is reached (m): "passed".
 PASSED = 1e-6
+#: How far the progress along the DWA reference may jump per decision (m).
+AHEAD = 2.0
 
 
 @njit(cache=True, error_model="numpy")
@@ -65,16 +69,8 @@ def progress(
 
 @njit(cache=True, error_model="numpy")
 def pass_stops(
-    path: np.ndarray,
-    cum: np.ndarray,
-    count: int,
-    stops: np.ndarray,
-    n_stops: int,
-    x: float,
-    y: float,
-    s_prev: float,
-    s_new: float,
-    radius: float,
+    path: np.ndarray, cum: np.ndarray, count: int, stops: np.ndarray, n_stops: int, x: float, y: float,
+    s_prev: float, s_new: float, radius: float,
 ) -> tuple[float, float]:
     """The progress after the stops, and the arc length of the next stop not yet passed.
 
@@ -117,57 +113,64 @@ def segment_window(cum: np.ndarray, count: int, lo: float, hi: float) -> tuple[i
     return k0, k1
 
 
-@njit(cache=True, parallel=True, error_model="numpy")
-def locate_batch(
-    paths: np.ndarray,
-    cums: np.ndarray,
-    counts: np.ndarray,
-    episode: np.ndarray,
-    centroids: np.ndarray,
-    active: np.ndarray,
-    ahead: float,
-    lookahead: float,
-    reach: float,
-    stops: np.ndarray,
-    n_stops: np.ndarray,
-    radius: float,
-    s: np.ndarray,
-    window: np.ndarray,
-    targets: np.ndarray,
-) -> None:
-    """For every active robot r: advance its progress s[r], its segment window and heading target.
+@njit(cache=True, error_model="numpy")
+def locate(
+    path: np.ndarray, cum: np.ndarray, count: int, stops: np.ndarray, n_stops: int, x: float, y: float,
+    s: float, lookahead: float, reach: float, radius: float,
+) -> tuple[float, int, int, int, float, float]:
+    """One robot's place on its DWA reference at a decision.
 
     Args:
-        paths (E, P, 2), cums (E, P), counts (E,): reference paths; episode: (R,) path of robot r.
-        centroids: (R, 2) centroid estimates.
-        ahead: how far the progress may jump per call (m); lookahead: target distance (m);
-        reach: how far a rollout can get (m), which the window must cover.
-        stops (E, Q), n_stops (E,): arc lengths of each path's stops (:func:`pad_stops`);
-        radius: the distance at which a stop is reached (m).
-        s (R,), targets (R, 2): updated in place; window (R, 3): the segments [k0, k1) and where
-            the window ends: 1 at the next stop, 2 at the path's end, 0 short of both (in place).
+        path (P, 2), cum (P,), count: the reference path (padded) and its arc lengths.
+        stops (Q,), n_stops: arc lengths of its stops (:func:`pad_stops`).
+        x, y: the centroid estimate (m); s: the progress at the previous decision (m).
+        lookahead: heading-target distance (m); reach: how far a rollout can get (m), which the
+            window must cover; radius: the distance at which a stop is reached (m).
+
+    Returns:
+        (s, k0, k1, end, t_x, t_y): the new progress (at most :data:`AHEAD` further), the segments
+        [k0, k1) of the goal term's window and where it ends (1 at the next stop, 2 at the path's
+        end, 0 short of both), and the heading target.
     """
-    for r in prange(centroids.shape[0]):
-        if not active[r]:
-            continue
-        e = episode[r]
-        n = counts[e]
-        x = centroids[r, 0]
-        y = centroids[r, 1]
-        s_new = progress(paths[e], cums[e], n, x, y, s[r], ahead)
-        s[r], stop = pass_stops(paths[e], cums[e], n, stops[e], n_stops[e], x, y, s[r], s_new, radius)
-        # only what a rollout can reach, and not beyond the next stop: a wider window lets the goal
-        # term cut corners of the path (a segment that starts at the stop is left out)
-        hi = s[r] + reach + 0.5
-        end = 0
-        if stop < hi:
-            end = 1 if stop < cums[e, n - 1] else 2
-            hi = stop - 1e-9
-        k0, k1 = segment_window(cums[e], n, s[r] - 0.5, hi)
-        window[r, 0] = k0
-        window[r, 1] = k1
-        window[r, 2] = end
-        targets[r, 0], targets[r, 1] = point_at(paths[e], cums[e], n, min(s[r] + lookahead, stop))
+    s_new = progress(path, cum, count, x, y, s, AHEAD)
+    s, stop = pass_stops(path, cum, count, stops, n_stops, x, y, s, s_new, radius)
+    # only what a rollout can reach, and not beyond the next stop: a wider window lets the goal
+    # term cut corners of the path (a segment that starts at the stop is left out)
+    hi = s + reach + 0.5
+    end = 0
+    if stop < hi:
+        end = 1 if stop < cum[count - 1] else 2
+        hi = stop - 1e-9
+    k0, k1 = segment_window(cum, count, s - 0.5, hi)
+    tx, ty = point_at(path, cum, count, min(s + lookahead, stop))
+    return s, k0, k1, end, tx, ty
+
+
+@njit(cache=True, error_model="numpy")
+def goal_progress(
+    goal_path: np.ndarray, goal_cum: np.ndarray, x: float, y: float, s_prev: float, tol: float, radius: float
+) -> float:
+    """A robot's new progress (m) along the scenario's goal polyline ``goal_path`` (W, 2), arc lengths
+    ``goal_cum`` (W,), from its centroid estimate (x, y): the nearest point at most 1 m ahead of
+    ``s_prev``, but not past a waypoint the estimate has not come within ``radius`` of (the scorer's
+    waypoint radius, ``control.params.waypoint_radius``: a nearest point on the next leg is no proof
+    that the corner was driven); on the last leg and within the goal tolerance ``tol`` the polyline
+    counts as done.
+
+    The DWA's own reference passes a waypoint only within ``tol`` (:func:`locate`), so this
+    progress, which the scorer, the re-planning and the ROS bridge read, is not held back by an
+    estimate error of a few centimetres at a corner the centroid did drive."""
+    n = goal_cum.shape[0]
+    total = goal_cum[n - 1]
+    s = progress(goal_path, goal_cum, n, x, y, s_prev, 1.0)
+    s, _ = pass_stops(goal_path, goal_cum, n, goal_cum[: n - 1], n - 1, x, y, s_prev, s, radius)
+    dx = x - goal_path[n - 1, 0]
+    dy = y - goal_path[n - 1, 1]
+    # squared by multiplication; the numpy version squared with pow, which rounds differently
+    # from x·x in about 1 of 1000 cases: only a distance within an ulp of ``tol`` could tell
+    if s >= total - 2.0 * tol and dx * dx + dy * dy <= tol * tol:
+        s = total
+    return s
 
 
 def pad_paths(paths: list[np.ndarray]) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -180,11 +183,18 @@ def pad_paths(paths: list[np.ndarray]) -> tuple[np.ndarray, np.ndarray, np.ndarr
         x = np.asarray(x, dtype=np.float64).reshape(-1, 2)
         out[e, : len(x)] = x
         out[e, len(x) :] = x[-1]
-        c = np.concatenate([[0.0], np.cumsum(np.hypot(*np.diff(x, axis=0).T))])
+        c = arc_lengths(x)
         cum[e, : len(x)] = c
         cum[e, len(x) :] = c[-1]
         counts[e] = len(x)
     return out, cum, counts
+
+
+def arc_lengths(path: np.ndarray) -> np.ndarray:
+    """(P,) arc length at each vertex of ``path`` (P, 2): ``np.cumsum`` of ``np.hypot``, as the DWA
+    reference has always been measured (``control.reference.cumulative_length``, which measures the
+    goal polyline, takes the root of the summed squares and may differ in the last bit)."""
+    return np.concatenate([[0.0], np.cumsum(np.hypot(*np.diff(path, axis=0).T))])
 
 
 def stop_lengths(path: np.ndarray, goals: np.ndarray) -> np.ndarray:
@@ -196,7 +206,7 @@ def stop_lengths(path: np.ndarray, goals: np.ndarray) -> np.ndarray:
     """
     p = np.asarray(path, dtype=np.float64).reshape(-1, 2)
     g = np.asarray(goals, dtype=np.float64).reshape(-1, 2)[:-1]
-    cum = np.concatenate([[0.0], np.cumsum(np.hypot(*np.diff(p, axis=0).T))])
+    cum = arc_lengths(p)
     out = np.zeros(len(g))
     k_from = 0
     for q, (gx, gy) in enumerate(g):
@@ -224,9 +234,3 @@ def pad_stops(stops: list[np.ndarray]) -> tuple[np.ndarray, np.ndarray]:
         out[e, : len(x)] = x
         counts[e] = len(x)
     return out, counts
-
-
-def polyline_length(path: np.ndarray) -> float:
-    """Length of a polyline (P, 2) in m."""
-    p = np.asarray(path, dtype=float).reshape(-1, 2)
-    return float(math.fsum(np.hypot(*np.diff(p, axis=0).T))) if len(p) > 1 else 0.0
