@@ -175,7 +175,6 @@ class DWAController:
         """Planning in lidar mode: each episode's map grows from what its robots sense; every
         ``replan_period`` a plan from the robots' mean centroid estimate if the map blocks the path."""
         t = step * float(self.prm[P.DT])
-        changed = False
         for e in np.nonzero(active)[0]:
             pl = self.planners[e]
             cnt = obs.away_count[e]
@@ -196,10 +195,8 @@ class DWAController:
                 self.abort[e] = ST_UNREACHABLE
                 continue
             self.refs.set(int(e), path.points, goals)
+            # the progress along the new path starts again, for this episode's robots only
             self.state[e, :, S.S_PATH] = 0.0
-            changed = True
-        if changed:
-            self.state[np.nonzero(active)[0], :, S.S_PATH] = 0.0
 
     def command(
         self, step: int, odom: Odometry, obs: Observation, centroid: np.ndarray, active: np.ndarray
