@@ -1,5 +1,6 @@
 """Robot-scans per second of the simulated lidar (the numba kernel against a plain numpy baseline)
-and of perception of those scans (the compiled FastPerception against the Python BatchPerception).
+and of perception of those scans (the compiled FastPerception against the numpy reference
+BatchPerception of tests/perception/reference).
 
 Setup: 360 beams, 4 robots in a 0.8 m square (shrouds occlude each other), 10 obstacles (6 circles,
 2 square polygons, 2 walls), B = 1000 episodes with jittered formation positions and headings,
@@ -11,17 +12,21 @@ from __future__ import annotations
 import argparse
 import os
 import platform
+import sys
 import time
 from collections.abc import Callable
+from pathlib import Path
 
 import numpy as np
 
-from omniform.perception.fast import FastPerception
-from omniform.perception.lidar import LidarConfig, beam_angles, episode_seeds, scan
-from omniform.perception.obstacles import ObstacleParams
-from omniform.perception.pipeline import BatchPerception
+from omniform.perception import FastPerception, LidarConfig, ObstacleParams, beam_angles
+from omniform.simulation.sensors.lidar import episode_seeds, scan
 from omniform.world.geometry import KIND_CIRCLE
 from omniform.world.world import World
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))  # the repository root: the reference
+
+from tests.perception.reference import BatchPerception
 
 
 def make_world() -> World:
@@ -163,9 +168,9 @@ def main() -> None:
         ref = BatchPerception(few, others, square, cfg, headings=headings[:few], obstacle_params=params)
         t_ref = timed(lambda ref=ref, few=few: ref.update(out[:few]), 1) * args.episodes / few  # type: ignore[misc]
         print(f"perception, {label}:")
-        for name, t in (("  compiled FastPerception", t_fast), ("  Python BatchPerception ", t_ref)):
+        for name, t in (("  compiled FastPerception", t_fast), ("  numpy BatchPerception  ", t_ref)):
             print(f"{name}: {t * 1e3:9.2f} ms per batch  -> {robot_scans / t:12,.0f} robot-scans/s")
-        print(f"  speed-up compiled / Python: {t_ref / t_fast:.0f}x")
+        print(f"  speed-up compiled / numpy: {t_ref / t_fast:.0f}x")
 
 
 if __name__ == "__main__":

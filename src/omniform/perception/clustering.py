@@ -1,213 +1,177 @@
-"""Scan validation and clustering of one lidar scan, in the robot's own frame (pure numpy).
+"""Scan validation and clustering of one lidar scan in the robot's own frame (compiled).
 
-Works on simulated scans and on real ``sensor_msgs/LaserScan`` ranges alike: build a
-:class:`~omniform.perception.lidar.LidarConfig` from the message (``beams = len(ranges)``,
-``fov = beams * angle_increment``, ``angle_min``, ``range_min``/``range_max``) and pass the ranges.
+Works on simulated scans and on real ``sensor_msgs/LaserScan`` ranges alike (see
+:class:`~omniform.perception.lidar.LidarConfig` for how a message maps to the lidar geometry).
+
+* Validation: NaN, negative, zero and out-of-range readings are no return (``inf``); a scan of the
+  wrong shape is a :class:`ScanError` (:func:`read_scan`).
+* Clustering: consecutive returns a < b join one cluster when at most ``max_gap`` inf beams lie
+  between them and ``‖p_a − p_b‖ ≤ max(jump_min, jump_factor·(b − a)·Δθ·r) + noise_rel·r`` with
+  ``r = max(r_a, r_b)``; on a full-circle lidar the last cluster continues into the first when they
+  meet that test across the ±180° seam.
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+import math
 
 import numpy as np
+from numba import njit
 
-from omniform.perception.lidar import LidarConfig, beam_angles
+from omniform.perception.params import (
+    CP_FULL,
+    CP_INC,
+    CP_JUMP_FACTOR,
+    CP_JUMP_MIN,
+    CP_MAX_GAP,
+    CP_MAX_R,
+    CP_MIN_POINTS,
+    CP_MIN_R,
+    CP_NOISE_REL,
+)
 
-__all__ = [
-    "Cluster",
-    "ClusterParams",
-    "ScanError",
-    "ScanStats",
-    "cluster_scan",
-    "scan_points",
-    "validate_scan",
-    "validate_scan_stats",
-]
+__all__ = ["ScanError", "read_scan", "scan_clusters"]
 
 
 class ScanError(ValueError):
-    """A scan that cannot be interpreted (wrong number of beams, not one-dimensional)."""
+    """A scan that cannot be interpreted (wrong number of beams, not one-dimensional, not numbers)."""
 
 
-@dataclass(frozen=True)
-class ScanStats:
-    """What :func:`validate_scan_stats` replaced by ``inf`` (no return).
-
-    Attributes:
-        beams: scan length.
-        nan: NaN readings.
-        negative: negative readings (including −inf).
-        out_of_range: readings of 0 or outside [``min_range``, ``max_range``].
-        returns: finite readings left.
-    """
-
-    beams: int
-    nan: int
-    negative: int
-    out_of_range: int
-    returns: int
-
-    @property
-    def empty(self) -> bool:
-        """No return at all (an inf-only or empty scan)."""
-        return self.returns == 0
-
-
-def validate_scan_stats(
-    ranges: object, expected_beams: int, min_range: float = 0.0, max_range: float = np.inf
-) -> tuple[np.ndarray, ScanStats]:
-    """Check a scan and normalize every kind of "no return" to ``inf``.
+def read_scan(ranges: object, beams: int) -> np.ndarray:
+    """One scan as a contiguous float64 (beams,) array, not copied when it already is one.
 
     Args:
-        ranges: one scan, (beams,) numbers in m (a list or array; a ROS ``LaserScan.ranges``).
-        expected_beams: the number of beams the lidar produces; an empty scan (0 beams) is accepted
-            as "no data" and gives an all-``inf`` scan of this length.
-        min_range, max_range: readings of 0 or outside this interval count as no return.
-
-    Returns:
-        ``(ranges, stats)``: a new float64 (expected_beams,) array with NaN, negative, zero and
-        out-of-range values replaced by ``inf``, and the counts.
+        ranges: (beams,) numbers in m (a list or array; a ROS ``LaserScan.ranges``). An empty scan
+            is "no data": every beam no return.
+        beams: the number of beams the lidar produces.
 
     Raises:
-        ScanError: the scan is not one-dimensional or has a length other than ``expected_beams``.
+        ScanError: the scan is not numbers, not one-dimensional, or has another number of beams.
     """
     try:
-        r = np.array(ranges, dtype=np.float64)
+        r = np.ascontiguousarray(ranges, dtype=np.float64)
     except (TypeError, ValueError) as exc:
         raise ScanError(f"scan ranges are not numbers: {exc}") from exc
     if r.ndim != 1:
         raise ScanError(f"a scan must be one-dimensional (beams,), got shape {r.shape}")
     if r.size == 0:
-        return np.full(expected_beams, np.inf), ScanStats(expected_beams, 0, 0, 0, 0)
-    if r.size != expected_beams:
+        return np.full(beams, np.inf)
+    if r.size != beams:
         raise ScanError(
-            f"scan has {r.size} beams but the lidar is configured for {expected_beams}; "
+            f"scan has {r.size} beams but the lidar is configured for {beams}; "
             "check LidarConfig.beams against the driver's angle_increment"
         )
-    nan = np.isnan(r)
-    neg = r < 0.0
-    r[nan | neg] = np.inf
-    bad = (r == 0.0) | (r < min_range) | ((r > max_range) & np.isfinite(r))
-    r[bad] = np.inf
-    stats = ScanStats(
-        beams=int(r.size),
-        nan=int(nan.sum()),
-        negative=int(neg.sum()),
-        out_of_range=int(bad.sum()),
-        returns=int(np.isfinite(r).sum()),
-    )
-    return r, stats
+    return r
 
 
-def validate_scan(ranges: object, expected_beams: int) -> np.ndarray:
-    """:func:`validate_scan_stats` without the counts: a float64 (expected_beams,) copy, no return = inf."""
-    return validate_scan_stats(ranges, expected_beams)[0]
+@njit(cache=True, inline="always", error_model="numpy")
+def _joins(r: np.ndarray, px: np.ndarray, py: np.ndarray, a: int, b: int, steps: int, cp: np.ndarray) -> bool:
+    """Whether returns a and b (``steps`` beams apart) belong to one cluster (the module's rule)."""
+    if steps - 1 > cp[CP_MAX_GAP]:
+        return False
+    far = max(r[a], r[b])
+    thr = max(cp[CP_JUMP_MIN], cp[CP_JUMP_FACTOR] * steps * cp[CP_INC] * far) + cp[CP_NOISE_REL] * far
+    dx = px[a] - px[b]
+    dy = py[a] - py[b]
+    return dx * dx + dy * dy <= thr * thr
 
 
-def scan_points(ranges: np.ndarray, cfg: LidarConfig) -> np.ndarray:
-    """(beams, 2) beam end points in the robot (body) frame in m; non-finite ranges give NaN rows."""
-    a = beam_angles(cfg, body_frame=True)
-    r = np.where(np.isfinite(ranges), ranges, np.nan)
-    pts = np.stack([r * np.cos(a), r * np.sin(a)], axis=1)
-    return pts + np.asarray(cfg.mount_offset, dtype=np.float64)
+@njit(cache=True, error_model="numpy")
+def _clusters(
+    r: np.ndarray, px: np.ndarray, py: np.ndarray, cp: np.ndarray, order: np.ndarray, start: np.ndarray
+) -> int:
+    """Cluster a validated scan; cluster k's beams are order[start[k]:start[k+1]]. Returns the count."""
+    beams = r.shape[0]
+    f = 0
+    for j in range(beams):
+        if math.isfinite(r[j]):
+            order[f] = j
+            f += 1
+    if f == 0:
+        return 0
+    # groups of consecutive returns: gstart[g] .. gstart[g+1] in the finite list
+    gstart = np.empty(f + 1, dtype=np.int64)
+    g = 0
+    gstart[0] = 0
+    for k in range(1, f):
+        if not _joins(r, px, py, order[k - 1], order[k], order[k] - order[k - 1], cp):
+            g += 1
+            gstart[g] = k
+    g += 1
+    gstart[g] = f
+    full = cp[CP_FULL] > 0.5
+    fin = order[:f].copy()
+    sizes = np.empty(g, dtype=np.int64)
+    if full and g > 1 and _joins(r, px, py, fin[f - 1], fin[0], fin[0] + beams - fin[f - 1], cp):
+        # the last group continues into the first across the seam: it becomes cluster 0
+        s_last = gstart[g - 1]
+        order[: f - s_last] = fin[s_last:]
+        order[f - s_last : f] = fin[:s_last]
+        sizes[0] = (f - s_last) + gstart[1]
+        for k in range(1, g - 1):
+            sizes[k] = gstart[k + 1] - gstart[k]
+        g -= 1
+    else:
+        for k in range(g):
+            sizes[k] = gstart[k + 1] - gstart[k]
+        if full and g == 1 and f > 1:
+            # one cluster all around: start it after its largest internal gap
+            best = -1
+            cut = 0
+            for k in range(f):
+                nxt = fin[k + 1] if k + 1 < f else fin[0] + beams
+                if nxt - fin[k] > best:
+                    best = nxt - fin[k]
+                    cut = k + 1
+            order[: f - cut] = fin[cut:]
+            order[f - cut : f] = fin[:cut]
+    # drop clusters below min_points, compacting the order list
+    kept = 0
+    src = 0
+    dst = 0
+    start[0] = 0
+    for k in range(g):
+        n = sizes[k]
+        if n >= cp[CP_MIN_POINTS]:
+            for q in range(n):
+                order[dst + q] = order[src + q]
+            dst += n
+            kept += 1
+            start[kept] = dst
+        src += n
+    return kept
 
 
-@dataclass(frozen=True)
-class ClusterParams:
-    """Clustering parameters.
+@njit(cache=True, error_model="numpy")
+def scan_clusters(
+    raw: np.ndarray, cos_b: np.ndarray, sin_b: np.ndarray, mount_x: float, mount_y: float, cp: np.ndarray
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray, int]:
+    """Validate and cluster one scan.
 
-    Attributes:
-        jump_min: smallest distance threshold between consecutive points of one cluster in m.
-        jump_factor: the threshold grows as ``jump_factor · Δθ · range`` (Δθ the angle between the
-            two beams), so distant objects whose returns are farther apart stay whole.
-        noise_rel: range noise allowance added to the threshold, as a share of the range
-            (3 × the default 1 % noise).
-        max_gap: number of missing (inf) beams bridged inside a cluster (dropouts).
-        min_points: clusters with fewer points are dropped (isolated noise).
+    Args:
+        raw: (beams,) ranges in m as read (NaN, negative, 0 and out of range allowed).
+        cos_b, sin_b: (beams,) cosine and sine of the beam angles in the body frame.
+        mount_x, mount_y: the lidar's position in the body frame in m.
+        cp: clustering parameters (``CP_*`` positions).
+
+    Returns:
+        ``(r, px, py, order, start, nc)``: validated ranges r (beams,) (no return = inf), the
+        returns' body-frame points px, py (beams,) in m (undefined where r is inf), and nc clusters,
+        cluster k made of the beams ``order[start[k]:start[k + 1]]`` in scan order.
     """
-
-    jump_min: float = 0.1
-    jump_factor: float = 3.0
-    noise_rel: float = 0.03
-    max_gap: int = 2
-    min_points: int = 1
-
-
-@dataclass(frozen=True)
-class Cluster:
-    """Consecutive returns of one object.
-
-    Attributes:
-        indices: (n,) beam indices in scan order (a cluster across ±180° continues from the last
-            beams into the first ones).
-        points: (n, 2) return points in the robot frame in m.
-        ranges: (n,) measured ranges in m.
-    """
-
-    indices: np.ndarray
-    points: np.ndarray
-    ranges: np.ndarray
-
-    @property
-    def size(self) -> int:
-        return int(self.indices.shape[0])
-
-    @property
-    def centroid(self) -> np.ndarray:
-        return np.asarray(self.points.mean(axis=0))
-
-    @property
-    def closest_point(self) -> np.ndarray:
-        """The return point nearest to the robot's origin."""
-        return np.asarray(self.points[int(np.argmin(np.hypot(self.points[:, 0], self.points[:, 1])))])
-
-    @property
-    def extent(self) -> float:
-        """Largest distance between two points of the cluster in m."""
-        d = self.points[:, None, :] - self.points[None, :, :]
-        return float(np.sqrt((d**2).sum(axis=2)).max()) if self.size > 1 else 0.0
-
-
-def cluster_scan(ranges: np.ndarray, cfg: LidarConfig, params: ClusterParams | None = None) -> list[Cluster]:
-    """Split a validated scan into clusters of consecutive returns.
-
-    Two returns ``p`` (beam a) and ``q`` (beam b > a, with at most ``max_gap`` inf beams between
-    them) belong to one cluster when
-    ``‖p − q‖ ≤ max(jump_min, jump_factor·(b − a)·Δθ·r) + noise_rel·r`` with ``r = max(r_a, r_b)``.
-    On a full-circle lidar the first and the last cluster are merged when they meet that test
-    across the ±180° seam.
-    """
-    p = ClusterParams() if params is None else params
-    r = np.asarray(ranges, dtype=np.float64)
-    pts = scan_points(r, cfg)
-    finite = np.flatnonzero(np.isfinite(r))
-    if finite.size == 0:
-        return []
-    inc = cfg.angle_increment
-
-    def joins(a: np.ndarray, b: np.ndarray, steps: np.ndarray) -> np.ndarray:
-        far = np.maximum(r[a], r[b])
-        thr = np.maximum(p.jump_min, p.jump_factor * steps * inc * far) + p.noise_rel * far
-        d = pts[a] - pts[b]
-        return np.asarray((steps - 1 <= p.max_gap) & (np.hypot(d[:, 0], d[:, 1]) <= thr))
-
-    a_idx, b_idx = finite[:-1], finite[1:]
-    breaks = np.flatnonzero(~joins(a_idx, b_idx, b_idx - a_idx)) + 1
-    groups = [g.tolist() for g in np.split(finite, breaks)]
-    if cfg.full_circle and len(groups) > 1:
-        last, first = groups[-1][-1], groups[0][0]
-        if joins(np.array([last]), np.array([first]), np.array([first + cfg.beams - last]))[0]:
-            groups[0] = groups.pop() + groups[0]
-    elif cfg.full_circle and len(groups) == 1 and finite.size > 1:
-        # one cluster all around: start it after its largest internal gap so it reads in order
-        idx = groups[0]
-        gaps = np.diff(np.r_[idx, idx[0] + cfg.beams])
-        cut = int(np.argmax(gaps)) + 1
-        groups[0] = idx[cut:] + idx[:cut]
-    out = []
-    for g in groups:
-        if len(g) < p.min_points:
-            continue
-        ii = np.asarray(g, dtype=np.int64)
-        out.append(Cluster(indices=ii, points=pts[ii], ranges=r[ii]))
-    return out
+    beams = raw.shape[0]
+    r = np.empty(beams)
+    px = np.empty(beams)
+    py = np.empty(beams)
+    for j in range(beams):
+        x = raw[j]
+        if math.isnan(x) or x <= 0.0 or x < cp[CP_MIN_R] or (x > cp[CP_MAX_R] and math.isfinite(x)):
+            x = np.inf
+        r[j] = x
+        if x < np.inf:
+            px[j] = x * cos_b[j] + mount_x
+            py[j] = x * sin_b[j] + mount_y
+    order = np.empty(beams, dtype=np.int64)
+    start = np.empty(beams + 1, dtype=np.int64)
+    nc = _clusters(r, px, py, cp, order, start)
+    return r, px, py, order, start, nc

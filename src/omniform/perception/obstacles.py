@@ -1,274 +1,492 @@
-"""Obstacle detection from one robot's scan clusters, in the robot's own frame (pure numpy).
+"""Obstacles from one robot's scan clusters, in the robot's own frame (compiled).
 
-Every cluster that is not a tracked robot is an obstacle. Its shape is fitted as
+Every cluster that is not a tracked robot is an obstacle. Its outline is fitted as
 
 * a **circle** (algebraic least squares, Kåsa, refined by geometric Gauss–Newton) when that fits
   clearly better than a straight line, the radius is plausible and the circle bulges toward the
   robot (its centre is beyond the returns);
 * otherwise a **polyline**: the points are split recursively at the point farthest from the chord
-  (iterative end-point fit) while it deviates more than a range-scaled tolerance, and every piece
-  is replaced by its total-least-squares segment (PCA) spanning the piece's returns. A straight
-  wall stays one segment; a polygon corner gives two.
-* one or two returns give a **point**.
+  (iterative end-point fit) while it deviates more than a range-scaled tolerance, neighbouring
+  pieces are merged back when their joint line fits within half the tolerance, and every piece is
+  its total-least-squares segment spanning the piece's returns. A straight wall stays one segment;
+  a polygon corner gives two;
+* one or two returns, or a cluster beyond ``fit_range``, give a **point** (the closest return).
 
-The obstacle's closest point to the robot is the closest point of the fitted shape to the origin
-(never farther or nearer than the closest return by more than the fit's tolerance, else that
-return), and
-``away = robot − closest = −closest`` is what :func:`omniform.control.reactive.avoidance_input`
-takes.
+The obstacle's closest point to the robot is the closest point of the fitted outline to the origin
+(:func:`obstacle_closest`), and ``away = robot − closest = −closest`` is what
+:func:`omniform.control.reactive.terms.avoidance_input` takes. :func:`slot_blocked` asks whether a
+point lies inside a seen obstacle (the ROS 2 agent's unreachable-goal check).
+
+The 2×2 and 3×3 linear algebra is written out (no LAPACK calls): a scan has tens of clusters and
+the per-call overhead of LAPACK would dominate. Points are (n, 2) arrays in the robot frame (m).
 """
 
 from __future__ import annotations
 
-from collections.abc import Iterable, Sequence
-from dataclasses import dataclass, field
+import math
 
 import numpy as np
+from numba import njit
 
-from omniform.perception.clustering import Cluster
+from omniform.perception.clustering import scan_clusters
+from omniform.perception.params import (
+    OP_CIRCLE_RATIO,
+    OP_FIT_RANGE,
+    OP_MAX_R,
+    OP_MIN_CIRCLE_POINTS,
+    OP_TOL_MIN,
+    OP_TOL_REL,
+)
 
-__all__ = [
-    "FittedShape",
-    "ObstacleParams",
-    "ObstacleSet",
-    "detect_obstacles",
-    "fit_circle",
-    "fit_line",
-    "fit_polyline",
-]
+__all__ = ["closest_obstacles", "obstacle_closest", "slot_blocked"]
 
 
-@dataclass(frozen=True)
-class ObstacleParams:
-    """Shape fitting parameters.
+@njit(cache=True, error_model="numpy")
+def _line(pts: np.ndarray, a: int, b: int) -> tuple[float, float, float, float, float]:
+    """Total-least-squares segment of pts[a..b] (inclusive): (x0, y0, x1, y1, rms).
 
-    Attributes:
-        circle_ratio: a circle is chosen only if its RMS residual is below this share of the
-            straight line's and not above ``1.5 ×`` the polyline's.
-        max_circle_radius: larger fitted circles are treated as polylines (m).
-        split_tol_min: smallest split tolerance of the polyline fit (m).
-        split_tol_rel: the split tolerance grows with the range by this factor (3 × the default
-            1 % range noise).
-        min_circle_points: fewer returns are never fitted with a circle.
-        fit_range: clusters whose closest return is farther than this (m) are not fitted: their
-            shape is a ``"point"`` at the closest return, which is then also the closest point
-            (saves time where the controllers do not act; default inf = fit every cluster).
+    The segment lies on the principal axis of the 2×2 scatter matrix (closed form) and spans the
+    points' projections; the RMS is measured along the minor axis directly (the smallest singular
+    value / √n, without the cancellation of λ_min).
     """
-
-    circle_ratio: float = 0.5
-    max_circle_radius: float = 3.0
-    split_tol_min: float = 0.03
-    split_tol_rel: float = 0.03
-    min_circle_points: int = 5
-    fit_range: float = float("inf")
-
-
-@dataclass(frozen=True)
-class FittedShape:
-    """The fitted outline of one obstacle cluster (robot frame, m).
-
-    Attributes:
-        kind: ``"circle"``, ``"polyline"`` or ``"point"``.
-        center, radius: the circle (``kind == "circle"``).
-        segments: (S, 4) x0, y0, x1, y1 of the polyline pieces (``kind == "polyline"``).
-        rms: RMS residual of the returns to the shape.
-    """
-
-    kind: str
-    center: np.ndarray = field(default_factory=lambda: np.zeros(2))
-    radius: float = 0.0
-    segments: np.ndarray = field(default_factory=lambda: np.zeros((0, 4)))
-    rms: float = 0.0
-
-
-@dataclass(frozen=True)
-class ObstacleSet:
-    """Detected obstacles of one scan, nearest first.
-
-    Attributes:
-        away: (M, 2) robot − closest point (robot frame), the input of ``avoidance_input``.
-        closest: (M, 2) closest points in the robot frame.
-        distance: (M,) their distances in m.
-        shapes: the M fitted shapes.
-        cluster: (M,) index of each obstacle's cluster in the scan's cluster list.
-    """
-
-    away: np.ndarray
-    closest: np.ndarray
-    distance: np.ndarray
-    shapes: tuple[FittedShape, ...]
-    cluster: np.ndarray
-
-    @property
-    def count(self) -> int:
-        return int(self.away.shape[0])
+    n = b - a + 1
+    mx = 0.0
+    my = 0.0
+    for k in range(a, b + 1):
+        mx += pts[k, 0]
+        my += pts[k, 1]
+    mx /= n
+    my /= n
+    sxx = 0.0
+    sxy = 0.0
+    syy = 0.0
+    for k in range(a, b + 1):
+        qx = pts[k, 0] - mx
+        qy = pts[k, 1] - my
+        sxx += qx * qx
+        sxy += qx * qy
+        syy += qy * qy
+    th = 0.5 * math.atan2(2.0 * sxy, sxx - syy)
+    ux = math.cos(th)
+    uy = math.sin(th)
+    tmin = np.inf
+    tmax = -np.inf
+    sq = 0.0
+    for k in range(a, b + 1):
+        qx = pts[k, 0] - mx
+        qy = pts[k, 1] - my
+        t = qx * ux + qy * uy
+        tmin = min(tmin, t)
+        tmax = max(tmax, t)
+        w = -qx * uy + qy * ux
+        sq += w * w
+    rms = math.sqrt(sq / n)
+    return mx + tmin * ux, my + tmin * uy, mx + tmax * ux, my + tmax * uy, rms
 
 
-def fit_circle(points: np.ndarray, iterations: int = 10) -> tuple[np.ndarray, float, float]:
-    """Circle through ``points`` (n ≥ 3): algebraic (Kåsa) fit refined by Gauss–Newton.
-
-    Returns ``(centre, radius, rms)``; ``rms`` is inf for a degenerate (collinear) set.
-    """
-    pts = np.asarray(points, dtype=np.float64)
-    m = pts.mean(axis=0)
-    q = pts - m  # centred for conditioning
-    A = np.column_stack([q, np.ones(len(q))])
-    b = (q**2).sum(axis=1)
-    sol, *_ = np.linalg.lstsq(A, b, rcond=None)
-    c = sol[:2] / 2.0
-    r2 = sol[2] + c @ c
-    if not np.isfinite(r2) or r2 <= 0.0:
-        return m, 0.0, np.inf
-    r = float(np.sqrt(r2))
-    for _ in range(iterations):
-        d = q - c
-        dist = np.maximum(np.hypot(d[:, 0], d[:, 1]), 1e-12)
-        res = dist - r
-        J = np.column_stack([-d / dist[:, None], -np.ones(len(q))])
-        try:
-            step = np.linalg.solve(J.T @ J + 1e-12 * np.eye(3), -J.T @ res)
-        except np.linalg.LinAlgError:
-            break
-        c = c + step[:2]
-        r = r + float(step[2])
-        if float(np.abs(step).max()) < 1e-9:
-            break
-    dist = np.hypot(*(q - c).T)
-    rms = float(np.sqrt(np.mean((dist - r) ** 2)))
-    if not np.isfinite(rms) or r <= 0.0:
-        return m, 0.0, np.inf
-    return c + m, abs(r), rms
+@njit(cache=True, inline="always", error_model="numpy")
+def _closest_on_segment(x0: float, y0: float, x1: float, y1: float) -> tuple[float, float]:
+    ex = x1 - x0
+    ey = y1 - y0
+    den = ex * ex + ey * ey
+    t = 0.0
+    if den > 0.0:
+        t = min(1.0, max(0.0, -(x0 * ex + y0 * ey) / den))
+    return x0 + t * ex, y0 + t * ey
 
 
-def fit_line(points: np.ndarray) -> tuple[np.ndarray, float]:
-    """Total-least-squares segment of ``points`` (n ≥ 2): ``(segment (4,), rms)``.
-
-    The segment lies on the principal axis and spans the projections of the points.
-    """
-    pts = np.asarray(points, dtype=np.float64)
-    m = pts.mean(axis=0)
-    q = pts - m
-    _, s, vt = np.linalg.svd(q, full_matrices=False)
-    u = vt[0]
-    t = q @ u
-    rms = float(s[-1] / np.sqrt(len(pts))) if len(s) > 1 else 0.0
-    a = m + t.min() * u
-    b = m + t.max() * u
-    return np.array([a[0], a[1], b[0], b[1]]), rms
-
-
-def _split(pts: np.ndarray, tol: np.ndarray, lo: int, hi: int, out: list[tuple[int, int]]) -> None:
-    """Iterative end-point fit of pts[lo:hi+1] into index pieces (inclusive ends)."""
-    stack = [(lo, hi)]
-    while stack:
-        a, b = stack.pop()
+@njit(cache=True, error_model="numpy")
+def _polyline_closest(pts: np.ndarray, tol: np.ndarray) -> tuple[float, float, float]:
+    """(x, y, rms): the closest point to the origin of the split-and-merge polyline of ``pts``
+    (n, 2), split tolerance ``tol`` (n,) in m per point, and the RMS residual of the returns."""
+    n = pts.shape[0]
+    # iterative end-point fit; the stack is processed left subtree first, so the pieces come out
+    # in scan order, as the merge below needs
+    stack_a = np.empty(n, dtype=np.int64)
+    stack_b = np.empty(n, dtype=np.int64)
+    piece_a = np.empty(n, dtype=np.int64)
+    piece_b = np.empty(n, dtype=np.int64)
+    top = 0
+    stack_a[0] = 0
+    stack_b[0] = n - 1
+    top = 1
+    n_pieces = 0
+    while top > 0:
+        top -= 1
+        a = stack_a[top]
+        b = stack_b[top]
         if b - a < 2:
-            out.append((a, b))
+            piece_a[n_pieces] = a
+            piece_b[n_pieces] = b
+            n_pieces += 1
             continue
-        e = pts[b] - pts[a]
-        n = float(np.hypot(*e))
-        seg = pts[a + 1 : b] - pts[a]
-        dev = np.abs(seg[:, 0] * e[1] - seg[:, 1] * e[0]) / n if n > 1e-12 else np.hypot(*seg.T)
-        k = int(np.argmax(dev - tol[a + 1 : b]))
-        if dev[k] > tol[a + 1 + k]:
-            split = a + 1 + k
-            stack.append((split, b))
-            stack.append((a, split))
+        ex = pts[b, 0] - pts[a, 0]
+        ey = pts[b, 1] - pts[a, 1]
+        en = math.hypot(ex, ey)
+        best = -np.inf
+        kbest = a + 1
+        dbest = 0.0
+        for k in range(a + 1, b):
+            sx = pts[k, 0] - pts[a, 0]
+            sy = pts[k, 1] - pts[a, 1]
+            dev = abs(sx * ey - sy * ex) / en if en > 1e-12 else math.hypot(sx, sy)
+            if dev - tol[k] > best:
+                best = dev - tol[k]
+                kbest = k
+                dbest = dev
+        if dbest > tol[kbest]:
+            stack_a[top] = kbest
+            stack_b[top] = b
+            stack_a[top + 1] = a
+            stack_b[top + 1] = kbest
+            top += 2
         else:
-            out.append((a, b))
+            piece_a[n_pieces] = a
+            piece_b[n_pieces] = b
+            n_pieces += 1
+    # merge neighbouring pieces whose joint line fits within half the median tolerance
+    m_a = np.empty(n_pieces, dtype=np.int64)
+    m_b = np.empty(n_pieces, dtype=np.int64)
+    m_a[0] = piece_a[0]
+    m_b[0] = piece_b[0]
+    n_m = 1
+    for p in range(1, n_pieces):
+        a0 = m_a[n_m - 1]
+        b = piece_b[p]
+        rms = _line(pts, a0, b)[4]
+        if rms <= 0.5 * np.median(tol[a0 : b + 1]):
+            m_b[n_m - 1] = b
+        else:
+            m_a[n_m] = piece_a[p]
+            m_b[n_m] = b
+            n_m += 1
+    best_d = np.inf
+    bx = 0.0
+    by = 0.0
+    sq = 0.0
+    for p in range(n_m):
+        x0, y0, x1, y1, rms = _line(pts, m_a[p], m_b[p])
+        sq += rms * rms * (m_b[p] - m_a[p] + 1)
+        qx, qy = _closest_on_segment(x0, y0, x1, y1)
+        d = math.hypot(qx, qy)
+        if d < best_d:
+            best_d = d
+            bx = qx
+            by = qy
+    return bx, by, math.sqrt(sq / n)
 
 
-def fit_polyline(points: np.ndarray, tol: np.ndarray | float) -> tuple[np.ndarray, float]:
-    """Split-and-fit polyline of ordered ``points``: ``(segments (S, 4), rms)``.
+@njit(cache=True, error_model="numpy")
+def _solve3(m: np.ndarray, v: np.ndarray) -> bool:
+    """Solve m x = v in place (x in v) by Gaussian elimination with partial pivoting; False if singular."""
+    for c in range(3):
+        piv = c
+        for r in range(c + 1, 3):
+            if abs(m[r, c]) > abs(m[piv, c]):
+                piv = r
+        if m[piv, c] == 0.0:
+            return False
+        if piv != c:
+            for k in range(3):
+                m[c, k], m[piv, k] = m[piv, k], m[c, k]
+            v[c], v[piv] = v[piv], v[c]
+        for r in range(c + 1, 3):
+            f = m[r, c] / m[c, c]
+            for k in range(c, 3):
+                m[r, k] -= f * m[c, k]
+            v[r] -= f * v[c]
+    for c in range(2, -1, -1):
+        s = v[c]
+        for k in range(c + 1, 3):
+            s -= m[c, k] * v[k]
+        v[c] = s / m[c, c]
+    return True
+
+
+@njit(cache=True, error_model="numpy")
+def _kasa(pts: np.ndarray, mx: float, my: float) -> tuple[float, float, float]:
+    """(cx, cy, r²) of the algebraic (Kåsa) circle through ``pts`` relative to their mean (mx, my):
+    least squares of [q, 1]·sol = ‖q‖² via the normal equations; r² = 0 when degenerate."""
+    n = pts.shape[0]
+    sxx = 0.0
+    sxy = 0.0
+    syy = 0.0
+    sx = 0.0
+    sy = 0.0
+    bx = 0.0
+    by = 0.0
+    bb = 0.0
+    for k in range(n):
+        qx = pts[k, 0] - mx
+        qy = pts[k, 1] - my
+        bq = qx * qx + qy * qy
+        sxx += qx * qx
+        sxy += qx * qy
+        syy += qy * qy
+        sx += qx
+        sy += qy
+        bx += qx * bq
+        by += qy * bq
+        bb += bq
+    m = np.empty((3, 3))
+    v = np.empty(3)
+    m[0, 0] = sxx
+    m[0, 1] = sxy
+    m[0, 2] = sx
+    m[1, 0] = sxy
+    m[1, 1] = syy
+    m[1, 2] = sy
+    m[2, 0] = sx
+    m[2, 1] = sy
+    m[2, 2] = n
+    v[0] = bx
+    v[1] = by
+    v[2] = bb
+    det2 = m[0, 0] * m[1, 1] - m[0, 1] * m[0, 1]
+    # collinear returns (rank-deficient to a least-squares solver's cutoff): no circle
+    if not det2 > 1e-20 * sxx * syy or sxx * syy == 0.0:
+        return 0.0, 0.0, 0.0
+    if not _solve3(m, v):
+        return 0.0, 0.0, 0.0
+    cx = v[0] / 2.0
+    cy = v[1] / 2.0
+    return cx, cy, v[2] + cx * cx + cy * cy
+
+
+@njit(cache=True, error_model="numpy")
+def _gauss_newton_step(
+    pts: np.ndarray, mx: float, my: float, cx: float, cy: float, r: float, jm: np.ndarray, g: np.ndarray
+) -> bool:
+    """One Gauss–Newton step on the residuals ‖q_k − c‖ − r (q = pts − mean): the step (dcx, dcy,
+    dr) into ``g`` (3,), ``jm`` (3, 3) scratch; False if the normal equations are singular."""
+    n = pts.shape[0]
+    # JᵀJ with rows J_k = (−d_x/‖d‖, −d_y/‖d‖, −1)
+    a11 = 1e-12
+    a12 = 0.0
+    a13 = 0.0
+    a22 = 1e-12
+    a23 = 0.0
+    g1 = 0.0
+    g2 = 0.0
+    g3 = 0.0
+    for k in range(n):
+        dx = pts[k, 0] - mx - cx
+        dy = pts[k, 1] - my - cy
+        dist = max(math.sqrt(dx * dx + dy * dy), 1e-12)
+        res = dist - r
+        jx = -dx / dist
+        jy = -dy / dist
+        a11 += jx * jx
+        a12 += jx * jy
+        a13 -= jx
+        a22 += jy * jy
+        a23 -= jy
+        g1 -= jx * res
+        g2 -= jy * res
+        g3 += res
+    jm[0, 0] = a11
+    jm[0, 1] = a12
+    jm[0, 2] = a13
+    jm[1, 0] = a12
+    jm[1, 1] = a22
+    jm[1, 2] = a23
+    jm[2, 0] = a13
+    jm[2, 1] = a23
+    jm[2, 2] = n + 1e-12
+    g[0] = g1
+    g[1] = g2
+    g[2] = g3
+    return _solve3(jm, g)
+
+
+@njit(cache=True, error_model="numpy")
+def _circle(pts: np.ndarray, iterations: int) -> tuple[float, float, float, float]:
+    """(cx, cy, r, rms) of the Kåsa fit refined by Gauss–Newton; rms inf if degenerate (collinear)."""
+    n = pts.shape[0]
+    mx = 0.0
+    my = 0.0
+    for k in range(n):
+        mx += pts[k, 0]
+        my += pts[k, 1]
+    mx /= n
+    my /= n
+    cx, cy, r2 = _kasa(pts, mx, my)
+    if not math.isfinite(r2) or r2 <= 0.0:
+        return mx, my, 0.0, np.inf
+    r = math.sqrt(r2)
+    jm = np.empty((3, 3))
+    g = np.empty(3)
+    for _ in range(iterations):
+        if not _gauss_newton_step(pts, mx, my, cx, cy, r, jm, g):
+            break
+        cx += g[0]
+        cy += g[1]
+        r += g[2]
+        if max(abs(g[0]), abs(g[1]), abs(g[2])) < 1e-9:
+            break
+    sq = 0.0
+    for k in range(n):
+        e = math.hypot(pts[k, 0] - mx - cx, pts[k, 1] - my - cy) - r
+        sq += e * e
+    rms = math.sqrt(sq / n)
+    if not math.isfinite(rms) or r <= 0.0:
+        return mx, my, 0.0, np.inf
+    return cx + mx, cy + my, abs(r), rms
+
+
+@njit(cache=True, error_model="numpy")
+def obstacle_closest(pts: np.ndarray, ranges: np.ndarray, prm: np.ndarray) -> tuple[float, float]:
+    """Closest point (x, y) to the robot of the fitted outline of one obstacle cluster (module docstring).
 
     Args:
-        tol: split tolerance in m, scalar or per point.
+        pts: (n, 2) returns in the robot frame (m), in scan order.
+        ranges: (n,) their ranges (m); the split tolerance grows with them.
+        prm: obstacle parameters (``OP_*`` positions).
     """
-    pts = np.asarray(points, dtype=np.float64)
-    n = len(pts)
-    t = np.broadcast_to(np.asarray(tol, dtype=np.float64), (n,))
-    pieces: list[tuple[int, int]] = []
-    _split(pts, t, 0, n - 1, pieces)
-    pieces.sort()
-    # merge neighbouring pieces whose joint line fits within half the tolerance (noise splits)
-    merged = [pieces[0]]
-    for a, b in pieces[1:]:
-        a0, _ = merged[-1]
-        _, rms = fit_line(pts[a0 : b + 1])
-        if rms <= 0.5 * float(np.median(t[a0 : b + 1])):
-            merged[-1] = (a0, b)
-        else:
-            merged.append((a, b))
-    segs = []
-    sq = 0.0
-    for a, b in merged:
-        seg, rms = fit_line(pts[a : b + 1])
-        segs.append(seg)
-        sq += rms**2 * (b - a + 1)
-    return np.array(segs).reshape(-1, 4), float(np.sqrt(sq / n))
+    n = pts.shape[0]
+    kn = 0
+    dn = np.inf
+    for k in range(n):
+        d = math.hypot(pts[k, 0], pts[k, 1])
+        if d < dn:
+            dn = d
+            kn = k
+    nx = pts[kn, 0]
+    ny = pts[kn, 1]
+    if n < 3 or dn > prm[OP_FIT_RANGE]:
+        return nx, ny
+    tol = np.empty(n)
+    slack = 0.0
+    for k in range(n):
+        tol[k] = max(prm[OP_TOL_MIN], prm[OP_TOL_REL] * ranges[k])
+        slack = max(slack, tol[k])
+    qx, qy, poly_rms = _polyline_closest(pts, tol)
+    if n >= prm[OP_MIN_CIRCLE_POINTS]:
+        line_rms = _line(pts, 0, n - 1)[4]
+        cx, cy, r, c_rms = _circle(pts, 10)
+        cn = math.hypot(cx, cy)
+        plausible = 0.0 < r <= prm[OP_MAX_R] and cn > dn
+        if plausible and c_rms < prm[OP_CIRCLE_RATIO] * line_rms and c_rms <= 1.5 * poly_rms + 1e-3:
+            qx = cx * (1.0 - r / cn)
+            qy = cy * (1.0 - r / cn)
+    # the fitted closest point must be as far as the closest return (within the fit's noise): a
+    # bad fit never makes the obstacle look farther away than it was measured, nor nearer — a
+    # circle fitted to a few returns of a wall seen at a grazing angle can pass through the robot
+    if abs(math.hypot(qx, qy) - dn) > slack:
+        return nx, ny
+    return qx, qy
 
 
-def _closest_on_segments(segs: np.ndarray) -> np.ndarray:
-    """Closest point to the origin over segments (S, 4)."""
-    a = segs[:, :2]
-    e = segs[:, 2:] - a
-    den = (e**2).sum(axis=1)
-    t = np.where(den > 0.0, np.clip(-(a * e).sum(axis=1) / np.where(den > 0.0, den, 1.0), 0.0, 1.0), 0.0)
-    q = a + t[:, None] * e
-    return np.asarray(q[int(np.argmin(np.hypot(q[:, 0], q[:, 1])))])
+@njit(cache=True, error_model="numpy")
+def closest_obstacles(
+    pts: np.ndarray, rr: np.ndarray, start: np.ndarray, nc: int, is_robot: np.ndarray, op: np.ndarray,
+    closest: np.ndarray,
+) -> int:
+    """The closest point of every obstacle cluster's outline, nearest first (ties in cluster order).
 
+    Args:
+        pts: (f, 2) the clustered returns in scan order (robot frame, m), rr (f,) their ranges;
+            cluster k is pts[start[k]:start[k + 1]], nc clusters.
+        is_robot: (nc,) clusters that are tracked robots, not obstacles.
+        op: outline fitting parameters (``OP_*`` positions).
+        closest: (M, 2) output: the first min(M, count) closest points.
 
-def fit_obstacle(cluster: Cluster, params: ObstacleParams | None = None) -> tuple[FittedShape, np.ndarray]:
-    """Fit one obstacle cluster: ``(shape, closest point)`` in the robot frame."""
-    p = ObstacleParams() if params is None else params
-    pts = cluster.points
-    nearest = cluster.closest_point
-    if len(pts) < 3 or float(np.hypot(*nearest)) > p.fit_range:
-        return FittedShape("point", center=nearest.copy()), nearest
-    tol = np.maximum(p.split_tol_min, p.split_tol_rel * cluster.ranges)
-    segs, poly_rms = fit_polyline(pts, tol)
-    _, line_rms = fit_line(pts)
-    shape = FittedShape("polyline", segments=segs, rms=poly_rms)
-    closest = _closest_on_segments(segs)
-    if len(pts) >= p.min_circle_points:
-        c, r, c_rms = fit_circle(pts)
-        plausible = 0.0 < r <= p.max_circle_radius and float(np.hypot(*c)) > float(np.hypot(*nearest))
-        if plausible and c_rms < p.circle_ratio * line_rms and c_rms <= 1.5 * poly_rms + 1e-3:
-            shape = FittedShape("circle", center=c, radius=r, rms=c_rms)
-            n = float(np.hypot(*c))
-            closest = c * (1.0 - r / n)
-    # the fitted closest point must be as far as the closest return (within the fit's noise): a bad
-    # fit never makes the obstacle look farther away than it was measured, nor nearer — a circle
-    # fitted to a few returns of a wall seen at a grazing angle can pass through the robot itself
-    slack = float(np.max(tol))
-    if abs(float(np.hypot(*closest)) - float(np.hypot(*nearest))) > slack:
-        closest = nearest
-    return shape, np.asarray(closest)
-
-
-def detect_obstacles(
-    clusters: Sequence[Cluster], exclude: Iterable[int] = (), params: ObstacleParams | None = None
-) -> ObstacleSet:
-    """Fit every cluster not in ``exclude`` (the tracked robots' clusters) as an obstacle."""
-    skip = {int(k) for k in exclude if int(k) >= 0}
-    shapes: list[FittedShape] = []
-    closest: list[np.ndarray] = []
-    index: list[int] = []
-    for k, c in enumerate(clusters):
-        if k in skip:
+    Returns:
+        The number of obstacle clusters (all of them, also those beyond M).
+    """
+    m_max = closest.shape[0]
+    qx = np.empty(nc)
+    qy = np.empty(nc)
+    qd = np.empty(nc)
+    n_obs = 0
+    for k in range(nc):
+        if is_robot[k]:
             continue
-        shape, q = fit_obstacle(c, params)
-        shapes.append(shape)
-        closest.append(q)
-        index.append(k)
-    cl = np.array(closest).reshape(-1, 2)
-    dist = np.hypot(cl[:, 0], cl[:, 1])
-    order = np.argsort(dist, kind="stable")
-    cl = cl[order]
-    return ObstacleSet(
-        away=-cl,
-        closest=cl,
-        distance=dist[order],
-        shapes=tuple(shapes[i] for i in order),
-        cluster=np.asarray(index, dtype=np.int64)[order],
-    )
+        x, y = obstacle_closest(pts[start[k] : start[k + 1]], rr[start[k] : start[k + 1]], op)
+        d = math.hypot(x, y)
+        pos = n_obs
+        while pos > 0 and qd[pos - 1] > d:  # insertion sort keeps ties in cluster order
+            qx[pos] = qx[pos - 1]
+            qy[pos] = qy[pos - 1]
+            qd[pos] = qd[pos - 1]
+            pos -= 1
+        qx[pos] = x
+        qy[pos] = y
+        qd[pos] = d
+        n_obs += 1
+    for m in range(min(m_max, n_obs)):
+        closest[m, 0] = qx[m]
+        closest[m, 1] = qy[m]
+    return n_obs
+
+
+@njit(cache=True, error_model="numpy")
+def _outline_blocks(
+    pts: np.ndarray, rr: np.ndarray, op: np.ndarray, gx: float, gy: float, margin: float
+) -> bool:
+    """Whether (gx, gy) is inside one obstacle cluster's fitted outline (the shape
+    :func:`obstacle_closest` chooses): inside its circle + margin when the fit chose a circle, else
+    within ``margin`` of a return."""
+    n = pts.shape[0]
+    dn = np.inf
+    near = np.inf
+    for k in range(n):
+        dn = min(dn, math.hypot(pts[k, 0], pts[k, 1]))
+        near = min(near, math.hypot(pts[k, 0] - gx, pts[k, 1] - gy))
+    by_points = near < margin
+    if n < 3 or dn > op[OP_FIT_RANGE] or n < op[OP_MIN_CIRCLE_POINTS]:
+        return by_points  # a point or a polyline
+    cx, cy, r, c_rms = _circle(pts, 10)
+    inside = math.hypot(gx - cx, gy - cy) < r + margin
+    if inside == by_points:
+        return inside  # the same answer whichever shape the fit chose
+    # otherwise decide the shape as obstacle_closest does (the polyline fit is the expensive part)
+    if not (0.0 < r <= op[OP_MAX_R] and math.hypot(cx, cy) > dn):
+        return by_points
+    line_rms = _line(pts, 0, n - 1)[4]
+    if not c_rms < op[OP_CIRCLE_RATIO] * line_rms:
+        return by_points
+    tol = np.empty(n)
+    for k in range(n):
+        tol[k] = max(op[OP_TOL_MIN], op[OP_TOL_REL] * rr[k])
+    poly_rms = _polyline_closest(pts, tol)[2]
+    return inside if c_rms <= 1.5 * poly_rms + 1e-3 else by_points
+
+
+@njit(cache=True, error_model="numpy")
+def slot_blocked(
+    raw: np.ndarray,
+    cos_b: np.ndarray,
+    sin_b: np.ndarray,
+    mount_x: float,
+    mount_y: float,
+    cp: np.ndarray,
+    op: np.ndarray,
+    robot_clusters: np.ndarray,
+    gx: float,
+    gy: float,
+    margin: float,
+) -> bool:
+    """Whether the point (gx, gy) (robot frame, m) is inside an obstacle seen in the scan ``raw``.
+
+    The scan is validated and clustered as by the perception pipeline (so cluster indices agree
+    with the tracks' ``cluster_of``); the clusters in ``robot_clusters`` (tracked neighbours,
+    −1 = none) are not obstacles.
+    """
+    r, px, py, order, start, nc = scan_clusters(raw, cos_b, sin_b, mount_x, mount_y, cp)
+    for k in range(nc):
+        robot = False
+        for c in robot_clusters:
+            robot = robot or c == k
+        if robot:
+            continue
+        m = start[k + 1] - start[k]
+        pts = np.empty((m, 2))
+        rr = np.empty(m)
+        for q in range(m):
+            pts[q, 0] = px[order[start[k] + q]]
+            pts[q, 1] = py[order[start[k] + q]]
+            rr[q] = r[order[start[k] + q]]
+        if _outline_blocks(pts, rr, op, gx, gy, margin):
+            return True
+    return False

@@ -1,166 +1,95 @@
-"""One scan → neighbours and obstacles (:func:`perceive`), and a batched helper for the simulator."""
+"""One robot's scan through the whole perception (compiled), and the batch loop over robots.
+
+:func:`perceive_one` is the perception every backend runs, per robot and scan:
+
+1. validation and clustering (:func:`omniform.perception.clustering.scan_clusters`);
+2. neighbour tracking (:func:`omniform.perception.tracking.track_neighbours`);
+3. the closest point of every other cluster's outline, nearest first
+   (:func:`omniform.perception.obstacles.closest_obstacles`).
+
+:func:`perceive_batch` runs it in parallel over episodes × robots (the simulators, through
+:class:`~omniform.perception.batch.FastPerception`); a robot's own process calls it one scan at a
+time (:class:`~omniform.perception.single_scan.ScanPerception`).
+"""
 
 from __future__ import annotations
 
-from collections.abc import Sequence
-from dataclasses import dataclass
-
 import numpy as np
+from numba import njit, prange
 
-from omniform.perception.clustering import (
-    Cluster,
-    ClusterParams,
-    ScanStats,
-    cluster_scan,
-    validate_scan_stats,
-)
-from omniform.perception.lidar import LidarConfig
-from omniform.perception.neighbours import NeighbourEstimate, NeighbourTracker, TrackerParams
-from omniform.perception.obstacles import ObstacleParams, ObstacleSet, detect_obstacles
+from omniform.perception.clustering import scan_clusters
+from omniform.perception.obstacles import closest_obstacles
+from omniform.perception.tracking import track_neighbours
 
-__all__ = ["BatchPerception", "Perception", "perceive"]
+__all__ = ["perceive_batch", "perceive_one"]
 
 
-@dataclass(frozen=True)
-class Perception:
-    """Everything one robot perceives from one scan (robot frame).
-
-    Attributes:
-        ranges: the validated scan (no return = inf).
-        stats: what validation replaced.
-        clusters: the scan's clusters.
-        neighbours: tracked neighbours (``None`` without a tracker).
-        obstacles: every non-robot cluster as an obstacle, nearest first.
-    """
-
-    ranges: np.ndarray
-    stats: ScanStats
-    clusters: tuple[Cluster, ...]
-    neighbours: NeighbourEstimate | None
-    obstacles: ObstacleSet
-
-
-def perceive(
-    ranges: object,
-    cfg: LidarConfig,
-    tracker: NeighbourTracker | None = None,
-    own_motion: Sequence[float] | np.ndarray | None = None,
-    cluster_params: ClusterParams | None = None,
-    obstacle_params: ObstacleParams | None = None,
-    neighbour_motion: np.ndarray | None = None,
-) -> Perception:
-    """Validate, cluster, track neighbours (if a tracker is given) and detect obstacles.
+@njit(cache=True, error_model="numpy")
+def perceive_one(
+    raw: np.ndarray, cos_b: np.ndarray, sin_b: np.ndarray, mount_x: float, mount_y: float,
+    cp: np.ndarray, tp: np.ndarray, op: np.ndarray, n_tracks: int,
+    prior: np.ndarray, est: np.ndarray, vel: np.ndarray, states: np.ndarray, misses: np.ndarray,
+    seen: np.ndarray, yaw: np.ndarray, motion: np.ndarray, has_motion: bool,
+    nbr_motion: np.ndarray, has_nbr_motion: bool, cluster_of: np.ndarray, closest: np.ndarray,
+) -> int:
+    """One robot's scan: updates its track arrays in place, writes the obstacles' closest points.
 
     Args:
-        ranges: (cfg.beams,) ranges (simulated or a ROS ``LaserScan.ranges``).
-        cfg: the lidar geometry (beam angles, mount, range limits).
-        tracker: the robot's :class:`NeighbourTracker` (updated in place).
-        own_motion: (dx, dy, dyaw) since the previous scan in the previous robot frame, if known.
-        neighbour_motion: (K, 2) the tracked neighbours' own displacements since the previous scan
-            (their broadcast odometry) in the previous robot frame, if known
-            (:meth:`NeighbourTracker.update`).
+        raw: (beams,) ranges in m as read.
+        cos_b, sin_b: (beams,) cosine and sine of the beam angles in the body frame.
+        mount_x, mount_y: the lidar's position in the body frame in m.
+        cp, tp, op: clustering, tracking and outline parameters (:mod:`omniform.perception.params`).
+        n_tracks: T, the tracks in use (rows of the track arrays).
+        prior, est, vel, states, misses, seen, yaw, cluster_of: the robot's tracks
+            (:mod:`omniform.perception.tracking`).
+        motion, has_motion, nbr_motion, has_nbr_motion: the own and the neighbours' broadcast
+            motion since the previous scan (:func:`~omniform.perception.tracking.track_neighbours`).
+        closest: (M, 2) output, the closest points of the obstacle outlines, nearest first.
 
-    Raises:
-        ScanError: the scan has the wrong length or shape.
+    Returns:
+        The number of obstacle clusters (the first min(M, ·) are in ``closest``).
     """
-    r, stats = validate_scan_stats(ranges, cfg.beams, cfg.min_range, cfg.max_range)
-    clusters = cluster_scan(r, cfg, cluster_params)
-    nb = None
-    robot_clusters: Sequence[int] = ()
-    if tracker is not None:
-        nb = tracker.update(clusters, own_motion, neighbour_motion=neighbour_motion)
-        robot_clusters = [int(c) for c in nb.cluster if c >= 0]
-    obstacles = detect_obstacles(clusters, robot_clusters, obstacle_params)
-    return Perception(ranges=r, stats=stats, clusters=tuple(clusters), neighbours=nb, obstacles=obstacles)
+    r, px, py, order, start, nc = scan_clusters(raw, cos_b, sin_b, mount_x, mount_y, cp)
+    f = start[nc] if nc > 0 else 0
+    pts = np.empty((f, 2))
+    rr = np.empty(f)
+    for q in range(f):
+        pts[q, 0] = px[order[q]]
+        pts[q, 1] = py[order[q]]
+        rr[q] = r[order[q]]
+    is_robot = track_neighbours(
+        pts, start, nc, tp, prior[:n_tracks], est[:n_tracks], vel[:n_tracks], states[:n_tracks],
+        misses[:n_tracks], seen[:n_tracks], yaw, motion, has_motion, nbr_motion[:n_tracks], has_nbr_motion,
+        cluster_of[:n_tracks],
+    )
+    return closest_obstacles(pts, rr, start, nc, is_robot, op, closest)
 
 
-class BatchPerception:
-    """A tracker per (episode, robot) and fixed-size outputs for the batch simulator.
+@njit(cache=True, parallel=True, error_model="numpy")
+def perceive_batch(
+    ranges: np.ndarray, cos_b: np.ndarray, sin_b: np.ndarray, mount_x: float, mount_y: float,
+    cp: np.ndarray, tp: np.ndarray, op: np.ndarray, n_tracks: np.ndarray,
+    prior: np.ndarray, est: np.ndarray, vel: np.ndarray, states: np.ndarray, misses: np.ndarray,
+    seen: np.ndarray, yaw: np.ndarray, motion: np.ndarray, has_motion: bool,
+    nbr_motion: np.ndarray, has_nbr_motion: bool, active: np.ndarray,
+    cluster_of: np.ndarray, closest: np.ndarray, n_obstacles: np.ndarray,
+) -> None:
+    """Every active episode's robots, in parallel over episodes × robots.
 
-    Args:
-        episodes: B.
-        neighbours: per robot the list of robot indices it tracks (e.g. every other robot, or the
-            graph neighbours); row k of the outputs is the k-th entry.
-        desired: (N, 2) desired formation positions (world frame), the initial predictions.
-        cfg: the lidar.
-        headings: (B, N) initial yaw (rad); zero when omitted.
-        max_obstacles: M, obstacle rows kept per robot (nearest first).
-        tracker_params, cluster_params, obstacle_params: see the respective modules.
-        start: (N, 2) or (B, N, 2) expected start positions (world frame), the trackers' start
-            prediction; default ``desired``.
-
-    :meth:`update` returns arrays in each robot's own frame; rotate by its heading to use them in
-    the world frame.
+    Shapes: ranges (B, N, beams); n_tracks (N,); prior/est/vel (B, N, T, 2); states/misses/seen/
+    cluster_of (B, N, T); yaw (B, N, 1); motion (B, N, 3); nbr_motion (B, N, T, 2) (the tracked
+    robots' broadcast displacements, previous robot frame); active (B,); closest (B, N, M, 2);
+    n_obstacles (B, N) (all obstacle clusters, of which the first min(M, ·) are in ``closest``).
     """
-
-    def __init__(
-        self,
-        episodes: int,
-        neighbours: Sequence[Sequence[int]],
-        desired: np.ndarray,
-        cfg: LidarConfig,
-        headings: np.ndarray | None = None,
-        max_obstacles: int = 16,
-        tracker_params: TrackerParams | None = None,
-        cluster_params: ClusterParams | None = None,
-        obstacle_params: ObstacleParams | None = None,
-        start: np.ndarray | None = None,
-    ):
-        self.cfg = cfg
-        self.episodes = episodes
-        self.n_robots = len(neighbours)
-        self.max_neighbours = max((len(n) for n in neighbours), default=0)
-        self.max_obstacles = max_obstacles
-        self.cluster_params = cluster_params
-        self.obstacle_params = obstacle_params
-        tp = TrackerParams(shroud_radius=cfg.shroud_radius) if tracker_params is None else tracker_params
-        hd = np.zeros((episodes, self.n_robots)) if headings is None else np.asarray(headings, dtype=float)
-        s0 = None if start is None else np.broadcast_to(np.asarray(start, dtype=float),
-                                                         (episodes, self.n_robots, 2))
-        self.trackers = [
-            [NeighbourTracker.from_formation(i, neighbours[i], desired, float(hd[b, i]), tp,
-                                             None if s0 is None else s0[b])
-             for i in range(self.n_robots)]
-            for b in range(episodes)
-        ]
-
-    def update(
-        self, ranges: np.ndarray, own_motion: np.ndarray | None = None,
-        neighbour_motion: np.ndarray | None = None,
-    ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-        """Perceive every robot's scan.
-
-        Args:
-            ranges: (B, N, beams) scans.
-            own_motion: optional (B, N, 3) dx, dy, dyaw since the previous scan (previous robot frame).
-            neighbour_motion: optional (B, N, K, 2) the tracked robots' own displacements since the
-                previous scan (broadcast odometry), in each robot's previous frame.
-
-        Returns:
-            ``rel`` (B, N, K, 2), ``valid`` (B, N, K) bool, ``away`` (B, N, M, 2) and
-            ``count`` (B, N) int (valid obstacle rows, nearest first). Rows beyond a robot's
-            neighbour count are zero and invalid.
-        """
-        B, N, K, M = self.episodes, self.n_robots, self.max_neighbours, self.max_obstacles
-        r = np.asarray(ranges)
-        if r.shape[:2] != (B, N):
-            raise ValueError(f"ranges must be ({B}, {N}, beams), got {r.shape}")
-        rel = np.zeros((B, N, K, 2))
-        valid = np.zeros((B, N, K), dtype=bool)
-        away = np.zeros((B, N, M, 2))
-        count = np.zeros((B, N), dtype=np.int64)
-        for b in range(B):
-            for i in range(N):
-                motion = None if own_motion is None else own_motion[b, i]
-                tr = self.trackers[b][i]
-                nm = None if neighbour_motion is None else np.asarray(neighbour_motion)[b, i, : tr.size]
-                res = perceive(r[b, i], self.cfg, tr, motion, self.cluster_params,
-                               self.obstacle_params, nm)
-                nb = res.neighbours
-                if nb is not None and nb.ids.size:
-                    rel[b, i, : nb.ids.size] = nb.rel
-                    valid[b, i, : nb.ids.size] = nb.valid
-                m = min(M, res.obstacles.count)
-                away[b, i, :m] = res.obstacles.away[:m]
-                count[b, i] = m
-        return rel, valid, away, count
+    B = ranges.shape[0]
+    N = ranges.shape[1]
+    for q in prange(B * N):
+        b = q // N
+        i = q % N
+        if not active[b]:
+            continue
+        n_obstacles[b, i] = perceive_one(
+            ranges[b, i], cos_b, sin_b, mount_x, mount_y, cp, tp, op, n_tracks[i],
+            prior[b, i], est[b, i], vel[b, i], states[b, i], misses[b, i], seen[b, i], yaw[b, i],
+            motion[b, i], has_motion, nbr_motion[b, i], has_nbr_motion, cluster_of[b, i], closest[b, i],
+        )

@@ -1,4 +1,4 @@
-"""A figure of one scan and what was perceived from it (like thesis Fig. 4.2), headless (Agg)."""
+"""A figure of one scan and what the perception made of it (like thesis Fig. 4.2), headless (Agg)."""
 
 from __future__ import annotations
 
@@ -6,95 +6,98 @@ import matplotlib
 
 matplotlib.use("Agg")
 
+from collections.abc import Sequence
 from pathlib import Path
 
 import numpy as np
+from matplotlib.axes import Axes
 from matplotlib.figure import Figure
 from matplotlib.patches import Circle
 
-from omniform.perception.clustering import scan_points
-from omniform.perception.lidar import LidarConfig
-from omniform.perception.neighbours import NeighbourState
-from omniform.perception.pipeline import Perception
+from omniform.perception.clustering import read_scan, scan_clusters
+from omniform.perception.lidar import LidarConfig, beam_angles
+from omniform.perception.params import ClusterParams, NeighbourState, cluster_param_vector
+from omniform.perception.single_scan import ScanResult
 
 __all__ = ["plot_scan"]
 
 
 def plot_scan(
-    ranges: np.ndarray,
-    result: Perception | None,
+    ranges: object,
+    result: ScanResult | None,
     path: str | Path,
     cfg: LidarConfig | None = None,
+    ids: Sequence[int] | None = None,
     title: str | None = None,
     extent: float | None = None,
+    cluster_params: ClusterParams | None = None,
 ) -> Path:
     """Draw a scan in the robot frame and save it to ``path`` (format from the suffix).
 
-    Shows the beam end points (grey), the clusters (one colour each), the detected neighbours
-    (their centre estimate, shroud circle and id; LOST ones dashed at their stale estimate), the
-    obstacles (fitted circle or polyline and the closest point with its ``away`` vector) and the
-    robot at the origin with its heading.
+    Shows the returns (one colour per cluster, as the perception clusters them), the tracked
+    neighbours (their centre estimate, shroud circle, id and state; LOST ones dashed at their stale
+    estimate), every obstacle's closest point with its ``away`` vector, and the robot at the origin
+    with its heading.
 
     Args:
-        ranges: (beams,) the scan (inf = no return).
-        result: :func:`~omniform.perception.pipeline.perceive` output, or ``None`` for points only.
+        ranges: (beams,) the scan in m (inf = no return).
+        result: what :meth:`~omniform.perception.single_scan.ScanPerception.update` returned for
+            this scan, or ``None`` for the returns only.
         cfg: the lidar geometry (defaults when omitted).
+        ids: the neighbours' robot indices (``ScanPerception.ids``); row numbers when omitted.
         extent: half-width of the view in m; by default fitted to the returns (at least 2 m).
+        cluster_params: the clustering the perception ran with (defaults when omitted).
     """
     cfg = LidarConfig() if cfg is None else cfg
-    r = np.asarray(ranges, dtype=np.float64)
-    pts = scan_points(np.where(np.isfinite(r), r, np.inf), cfg)
+    cp = cluster_param_vector(cfg, ClusterParams() if cluster_params is None else cluster_params)
+    ang = beam_angles(cfg, body_frame=True)
+    mx, my = (float(v) for v in cfg.mount_offset)
+    r, px, py, order, start, nc = scan_clusters(read_scan(ranges, cfg.beams), np.cos(ang), np.sin(ang),
+                                                mx, my, cp)
+    seen = np.isfinite(r)
     fig = Figure(figsize=(7, 7))
     ax = fig.add_subplot(1, 1, 1)
-    ax.scatter(pts[:, 0], pts[:, 1], s=4, color="0.7", label="returns", zorder=1)
+    ax.scatter(px[seen], py[seen], s=4, color="0.7", label="returns", zorder=1)
+    cmap = matplotlib.colormaps["tab20"]
+    for k in range(nc):
+        beams = order[start[k] : start[k + 1]]
+        ax.scatter(px[beams], py[beams], s=10, color=cmap(k % cmap.N), zorder=2)
     if result is not None:
-        cmap = matplotlib.colormaps["tab20"]
-        for k, c in enumerate(result.clusters):
-            ax.scatter(c.points[:, 0], c.points[:, 1], s=10, color=cmap(k % cmap.N), zorder=2)
-        nb = result.neighbours
-        if nb is not None:
-            for j in range(nb.ids.size):
-                lost = nb.states[j] == NeighbourState.LOST
-                cx, cy = nb.rel[j]
-                ax.add_patch(Circle((cx, cy), cfg.shroud_radius, fill=False, color="tab:blue",
-                                    linestyle="--" if lost else "-", linewidth=1.2, zorder=3))
-                ax.plot([cx], [cy], marker="+", color="tab:blue", markersize=9, zorder=4)
-                ax.annotate(f"{int(nb.ids[j])} {NeighbourState(int(nb.states[j])).name.lower()}", (cx, cy),
-                            xytext=(6, 6), textcoords="offset points", fontsize=8, color="tab:blue")
-        obs = result.obstacles
-        for m, shape in enumerate(obs.shapes):
-            if shape.kind == "circle":
-                ax.add_patch(Circle(tuple(shape.center), shape.radius, fill=False, color="tab:red",
-                                    linewidth=1.2, zorder=3))
-            elif shape.kind == "polyline":
-                for x0, y0, x1, y1 in shape.segments:
-                    ax.plot([x0, x1], [y0, y1], color="tab:red", linewidth=1.6, zorder=3)
-            q = obs.closest[m]
-            ax.plot([q[0]], [q[1]], marker="x", color="black", markersize=7, zorder=5)
-            ax.annotate("", xy=(0.0, 0.0), xytext=(q[0], q[1]),
-                        arrowprops={"arrowstyle": "->", "color": "0.4", "linewidth": 0.6}, zorder=2)
+        _draw_result(ax, result, cfg, ids)
     ax.add_patch(Circle((0.0, 0.0), cfg.shroud_radius, color="black", zorder=6))
     ax.annotate("", xy=(0.35, 0.0), xytext=(0.0, 0.0),
                 arrowprops={"arrowstyle": "->", "color": "black", "linewidth": 1.5}, zorder=6)
-    finite = pts[np.all(np.isfinite(pts), axis=1)]
     if extent is None:
-        extent = max(2.0, float(np.abs(finite).max()) * 1.05) if finite.size else 2.0
+        far = float(np.abs(np.concatenate([px[seen], py[seen]])).max()) if seen.any() else 0.0
+        extent = max(2.0, far * 1.05)
     ax.set_xlim(-extent, extent)
     ax.set_ylim(-extent, extent)
     ax.set_aspect("equal")
     ax.grid(True, linewidth=0.3)
     ax.set_xlabel("x (m, robot frame)")
     ax.set_ylabel("y (m, robot frame)")
+    sub = f"{nc} clusters"
     if result is not None:
-        nb = result.neighbours
-        found = 0 if nb is None else int(nb.valid.sum())
-        total = 0 if nb is None else int(nb.ids.size)
-        sub = (f"{len(result.clusters)} clusters, neighbours {found}/{total}, "
-               f"{result.obstacles.count} obstacles")
-        ax.set_title(f"{title}\n{sub}" if title else sub, fontsize=10)
-    elif title:
-        ax.set_title(title, fontsize=10)
+        sub += (f", neighbours {int(result.valid.sum())}/{result.valid.size}, "
+                f"{result.closest.shape[0]} obstacles")
+    ax.set_title(f"{title}\n{sub}" if title else sub, fontsize=10)
     out = Path(path)
     out.parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(out, dpi=120, bbox_inches="tight")
     return out
+
+
+def _draw_result(ax: Axes, result: ScanResult, cfg: LidarConfig, ids: Sequence[int] | None) -> None:
+    """The neighbours and the obstacles' closest points of one scan onto the axes ``ax``."""
+    names = list(range(result.rel.shape[0])) if ids is None else [int(j) for j in ids]
+    for j, (cx, cy) in enumerate(result.rel):
+        state = NeighbourState(int(result.states[j]))
+        ax.add_patch(Circle((cx, cy), cfg.shroud_radius, fill=False, color="tab:blue",
+                            linestyle="--" if state == NeighbourState.LOST else "-", linewidth=1.2, zorder=3))
+        ax.plot([cx], [cy], marker="+", color="tab:blue", markersize=9, zorder=4)
+        ax.annotate(f"{names[j]} {state.name.lower()}", (cx, cy), xytext=(6, 6),
+                    textcoords="offset points", fontsize=8, color="tab:blue")
+    for qx, qy in result.closest:
+        ax.plot([qx], [qy], marker="x", color="black", markersize=7, zorder=5)
+        ax.annotate("", xy=(0.0, 0.0), xytext=(qx, qy),
+                    arrowprops={"arrowstyle": "->", "color": "0.4", "linewidth": 0.6}, zorder=2)

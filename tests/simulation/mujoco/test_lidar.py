@@ -1,4 +1,4 @@
-"""The ray-cast lidar against the 2D engine's analytic lidar (perception/lidar.py) of the same world."""
+"""The ray-cast lidar against the 2D engine's analytic lidar (simulation/sensors/lidar.py), same world."""
 
 from __future__ import annotations
 
@@ -7,9 +7,10 @@ import numpy as np
 import pytest
 
 from omniform.config import builtin_names, load_scenario
-from omniform.perception.lidar import LidarConfig, scan_world
+from omniform.perception.lidar import LidarConfig
 from omniform.simulation.mujoco.lidar import RayLidar
 from omniform.simulation.mujoco.model import build_scene
+from omniform.simulation.sensors.lidar import scan_world
 from omniform.world.world import World
 
 from .conftest import mujoco_scenario

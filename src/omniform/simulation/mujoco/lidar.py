@@ -3,7 +3,7 @@
 Every robot casts ``cfg.beams`` horizontal rays (``mujoco.mj_multiRay``) from its lidar, at the
 middle of its shroud, against geom group 1 (obstacles, wall centre planes, the other robots'
 shrouds), excluding its own body (so it never sees its own shroud). The beam angles, mount offset
-and yaw follow :mod:`omniform.perception.lidar` (ROS ``LaserScan`` conventions): beam ``j`` at
+and yaw follow :class:`omniform.perception.lidar.LidarConfig` (ROS ``LaserScan`` conventions): beam ``j`` at
 ``first_angle + j·angle_increment`` in the lidar frame, which is the body frame turned by
 ``mount_yaw``; the body's yaw is the simulated hinge angle.
 
@@ -20,15 +20,9 @@ import mujoco
 import numpy as np
 from numba import njit
 
-from omniform.perception.lidar import (
-    _GOLDEN,
-    NORMAL_TABLE,
-    LidarConfig,
-    _mix64,
-    beam_angles,
-    beam_range,
-)
+from omniform.perception.lidar import LidarConfig, beam_angles
 from omniform.simulation.mujoco.model import LIDAR_GROUPS, MujocoScene
+from omniform.simulation.sensors.lidar import NORMAL_TABLE, measure_row
 
 __all__ = ["RayLidar", "range_model"]
 
@@ -44,24 +38,12 @@ def _range_model_kernel(
     step: np.uint64,
     normal_table: np.ndarray,
 ) -> None:
-    # perception.lidar's noise model (beam_range) on (B, N, beams) true ranges, in place
-    B, N, beams = ranges.shape
-    noisy = noise_sd_rel > 0.0 or dropout > 0.0
+    # the 2D caster's range model (measure_row) on (B, N, beams) true ranges, in place
+    B, N, _ = ranges.shape
     for b in range(B):
-        base = _mix64(seeds[b] ^ _mix64(step * _GOLDEN + _GOLDEN))
         for i in range(N):
-            row = ranges[b, i]
-            if not noisy:
-                for j in range(beams):
-                    if row[j] < min_range or row[j] > max_range:
-                        row[j] = np.inf
-                continue
-            row0 = np.uint64(i * beams + 1)
-            for j in range(beams):
-                row[j] = beam_range(
-                    row[j], base, row0 + np.uint64(j), min_range, max_range, noise_sd_rel, dropout,
-                    normal_table,
-                )
+            measure_row(ranges[b, i], seeds[b], step, i, min_range, max_range, noise_sd_rel, dropout,
+                        normal_table)
 
 
 def range_model(ranges: np.ndarray, cfg: LidarConfig, seeds: np.ndarray, step: int) -> np.ndarray:
@@ -70,7 +52,7 @@ def range_model(ranges: np.ndarray, cfg: LidarConfig, seeds: np.ndarray, step: i
     Args:
         ranges: (B, N, beams) float64 true ranges in m (``inf`` = nothing hit).
         cfg: the lidar.
-        seeds: (B,) per-episode noise seeds (as :func:`omniform.perception.lidar.scan` takes them).
+        seeds: (B,) per-episode noise seeds (as :func:`omniform.simulation.sensors.lidar.scan` takes them).
         step: the scan counter.
 
     Returns:

@@ -18,27 +18,11 @@ __all__ = ["observe_between_scans"]
 
 @njit(cache=True)
 def observe_between_scans(
-    t: float,
-    pos: np.ndarray,
-    act: np.ndarray,
-    scan_rel: np.ndarray,
-    scan_vel: np.ndarray,
-    scan_pos: np.ndarray,
-    scan_t: np.ndarray,
-    scan_away: np.ndarray,
-    scan_count: np.ndarray,
-    others_idx: np.ndarray,
-    slot_track: np.ndarray,
-    slot_valid: np.ndarray,
-    order: np.ndarray,
-    robots_count: np.ndarray,
-    compensate: bool,
-    broadcast: bool,
-    o_rel: np.ndarray,
-    o_rel_valid: np.ndarray,
-    o_away: np.ndarray,
-    o_away_count: np.ndarray,
-    o_robots: np.ndarray,
+    t: float, pos: np.ndarray, act: np.ndarray, scan_rel: np.ndarray, scan_vel: np.ndarray,
+    scan_pos: np.ndarray, scan_t: np.ndarray, scan_away: np.ndarray, scan_count: np.ndarray,
+    others_idx: np.ndarray, slot_track: np.ndarray, slot_valid: np.ndarray, order: np.ndarray,
+    robots_count: np.ndarray, compensate: bool, broadcast: bool, o_rel: np.ndarray,
+    o_rel_valid: np.ndarray, o_away: np.ndarray, o_away_count: np.ndarray, o_robots: np.ndarray,
     o_robots_count: np.ndarray,
 ) -> None:
     """Fill the observation arrays ``o_*`` of the active episodes in place.

@@ -1,9 +1,10 @@
 """Lidar sensing for the stepped engine (``sensing.mode: lidar``).
 
-Every robot carries the simulated lidar of :mod:`omniform.perception.lidar`: at the scan rate the
-whole batch is scanned at once (the other robots' shrouds are in the world, so robots occlude each
-other), every scan goes through the compiled perception of :mod:`omniform.perception.fast`, and the
-result becomes each robot's :class:`~omniform.core.types.Observation`:
+Every robot carries the simulated lidar of :mod:`omniform.simulation.sensors.lidar`: at the scan
+rate the whole batch is scanned at once (the other robots' shrouds are in the world, so robots
+occlude each other), every scan goes through the perception of :mod:`omniform.perception`
+(:class:`~omniform.perception.batch.FastPerception`), and the result becomes each robot's
+:class:`~omniform.core.types.Observation`:
 
 * ``rel``: the graph neighbours' tracked centres, rotated from the robot frame by its heading;
   ``rel_valid`` False while a neighbour is LOST;
@@ -34,11 +35,9 @@ import numpy as np
 
 from omniform.config.sensing import SensingConfig
 from omniform.core.types import Observation
-from omniform.perception.fast import RECOVERED, TRACKED, FastPerception
-from omniform.perception.lidar import LidarConfig, scan
-from omniform.perception.neighbours import TrackerParams
-from omniform.perception.obstacles import ObstacleParams
+from omniform.perception import FastPerception, LidarConfig, NeighbourState, ObstacleParams, TrackerParams
 from omniform.simulation.sensors.between_scans import observe_between_scans
+from omniform.simulation.sensors.lidar import scan
 
 __all__ = ["FALSE_NEIGHBOUR_ERROR", "LidarSensing", "lidar_config"]
 
@@ -46,6 +45,7 @@ __all__ = ["FALSE_NEIGHBOUR_ERROR", "LidarSensing", "lidar_config"]
 FALSE_NEIGHBOUR_ERROR = 0.25
 #: Obstacles are scored within this multiple of ``controller.safe_distance`` (where eq. 3.7 acts).
 SCORE_RANGE_FACTOR = 2.0
+_MATCHED = (int(NeighbourState.TRACKED), int(NeighbourState.RECOVERED))  # track states seen this scan
 _SEED_TAG = 0x6C69646172  # keeps the lidar noise stream apart from the start draws of the same seed
 
 
@@ -186,7 +186,7 @@ class LidarSensing:
         rel_w = _rotate(rel, c, s)
         if self.vel_gain > 0.0:
             # neighbour velocity in the world from two consecutive matches (own odometry + scan)
-            fresh = np.isin(self.perception.states[:, :, :T], (TRACKED, RECOVERED))
+            fresh = np.isin(self.perception.states[:, :, :T], _MATCHED)
             both = fresh & self.scan_fresh[:, :, :T] & act[:, None, None]
             dt = np.maximum(truth.t - self.scan_t, 1e-9)[:, None, None, None]
             before = self.scan_pos[:, :, None, :] + self.scan_rel[:, :, :T]
@@ -212,8 +212,9 @@ class LidarSensing:
 
     def _cast(self, truth: Any, idx: np.ndarray) -> np.ndarray:
         """(len(idx), N, beams) scans of the episodes ``idx`` at the true poses, noise drawn from
-        ``self.seeds[idx]`` and the scan counter: the 2D ray caster of :mod:`omniform.perception.lidar`
-        (the MuJoCo backend overrides this to cast its rays in the physics world)."""
+        ``self.seeds[idx]`` and the scan counter: the 2D ray caster of
+        :mod:`omniform.simulation.sensors.lidar` (the MuJoCo backend overrides this to cast its rays
+        in the physics world)."""
         w = self.compiled.world
         pos = np.asarray(truth.position, dtype=np.float64)[idx]
         yaw = np.asarray(truth.yaw, dtype=np.float64)[idx]

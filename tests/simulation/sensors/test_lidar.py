@@ -9,7 +9,8 @@ import pytest
 from hypothesis import assume, given, settings
 from hypothesis import strategies as st
 
-from omniform.perception.lidar import LidarConfig, beam_angles, scan, scan_world
+from omniform.perception.lidar import LidarConfig, beam_angles
+from omniform.simulation.sensors.lidar import scan, scan_world
 from omniform.world.world import World
 
 QUIET = LidarConfig(noise_sd_rel=0.0, dropout=0.0)

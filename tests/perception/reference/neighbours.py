@@ -1,4 +1,5 @@
-"""Neighbour detection and tracking from one robot's scan clusters, in the robot's own frame.
+"""Reference neighbour detection and tracking from one robot's scan clusters (numpy; the readable
+counterpart of :mod:`omniform.perception.tracking`), in the robot's own frame.
 
 A neighbour is seen as an arc of its lidar shroud (a cylinder of known radius). Per scan:
 
@@ -21,65 +22,21 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from dataclasses import dataclass
-from enum import IntEnum
 
 import numpy as np
 from scipy.optimize import linear_sum_assignment
+from tests.perception.reference.clustering import Cluster
 
-from omniform.perception.clustering import Cluster
+from omniform.perception.params import NeighbourState, TrackerParams
 
 __all__ = [
     "NeighbourEstimate",
-    "NeighbourState",
     "NeighbourTracker",
-    "TrackerParams",
     "fit_known_circle",
     "robot_candidates",
 ]
 
 _INFEASIBLE = 1e9
-
-
-class NeighbourState(IntEnum):
-    """Per-neighbour track state."""
-
-    TRACKED = 0  # matched this scan
-    COASTING = 1  # unmatched for < lost_after scans: the prediction is reported (valid)
-    LOST = 2  # unmatched for >= lost_after scans (or never seen): stale estimate, not valid
-    RECOVERED = 3  # matched this scan after having been LOST
-
-
-@dataclass(frozen=True)
-class TrackerParams:
-    """Neighbour tracking parameters (lengths in m).
-
-    Attributes:
-        shroud_radius: radius of the other robots' lidar shrouds.
-        margin: a robot candidate's extent may exceed the shroud diameter by this much (noise).
-        gate: largest distance between a prediction and a matched centre.
-        recover_gate: the same for re-acquiring a LOST neighbour.
-        acquire_gate: the same for a neighbour never seen yet (its start prediction may be off by
-            the placement error); ``None`` = ``recover_gate``.
-        lost_after: consecutive unmatched scans before a neighbour is LOST.
-        velocity_gain: smoothing of the per-scan displacement estimate (0 = constant position).
-        max_step: cap on the predicted displacement per scan.
-        odometry_gain: with the neighbours' broadcast odometry (``neighbour_motion``), a track
-            matched again on consecutive scans is estimated as its dead-reckoned position moved
-            toward the new measurement by this share (a constant-gain filter; 1 = the raw
-            measurement). The dead-reckoned position is as good as the last estimate, so this
-            averages the range noise of several scans: the error variance becomes g/(2−g) of one
-            scan's (1/3 at 0.5). Without the odometry the raw measurement is taken.
-    """
-
-    shroud_radius: float = 0.1
-    margin: float = 0.08
-    gate: float = 0.5
-    recover_gate: float = 0.8
-    acquire_gate: float | None = None
-    lost_after: int = 3
-    velocity_gain: float = 0.5
-    max_step: float = 0.3
-    odometry_gain: float = 0.5
 
 
 @dataclass(frozen=True)

@@ -1,16 +1,13 @@
-"""The compiled single-scan perception (perception/fast_scan.py) against the reference ``perceive``."""
+"""The single-scan perception (perception/single_scan.py) against the numpy reference ``perceive``."""
 
 from __future__ import annotations
 
 import numpy as np
 import pytest
+from tests.perception.reference import NeighbourTracker, perceive, slot_in_shapes
 
-from omniform.deploy.ros2.core import AgentCore
-from omniform.perception.clustering import ScanError
-from omniform.perception.fast_scan import ScanPerception
-from omniform.perception.lidar import LidarConfig, episode_seeds, scan_world
-from omniform.perception.neighbours import NeighbourState, NeighbourTracker
-from omniform.perception.pipeline import perceive
+from omniform.perception import LidarConfig, NeighbourState, ScanError, ScanPerception
+from omniform.simulation.sensors.lidar import episode_seeds, scan_world
 from omniform.world.world import World
 
 SQUARE = np.array([[0.0, 0.0], [0.8, 0.0], [0.8, 0.8], [0.0, 0.8]])
@@ -69,7 +66,7 @@ def _side_by_side(cfg: LidarConfig, seed: int, steps: int, broadcast: bool = Fal
             assert got.closest.shape == want.obstacles.closest.shape
             np.testing.assert_allclose(got.closest, want.obstacles.closest, atol=1e-9, rtol=0)
             np.testing.assert_allclose(got.away, want.obstacles.away, atol=1e-9, rtol=0)
-            blocked = AgentCore._slot_in_shapes(want, slot, 0.25)
+            blocked = slot_in_shapes(want, slot, 0.25)
             assert got.blocked == blocked, (k, i, slot)
             for s in nb.states:
                 seen[NeighbourState(int(s)).name] = seen.get(NeighbourState(int(s)).name, 0) + 1
@@ -110,7 +107,7 @@ def test_slot_inside_a_fitted_circle_but_far_from_its_returns() -> None:
     # point at ≈ (1.82, 0.57)), so only the fitted circle blocks it
     for slot, inside in (((2.0, 0.0), True), ((2.0, 0.65), True), ((2.0, 0.75), False), ((-2.0, 0.0), False)):
         assert sp.update(r, slot=slot, margin=0.1).blocked is inside, slot
-        assert AgentCore._slot_in_shapes(want, np.array(slot), 0.1) is inside
+        assert slot_in_shapes(want, np.array(slot), 0.1) is inside
     res = sp.update(r)
     assert res.blocked is None
     assert res.closest.shape == (1, 2)

@@ -1,18 +1,18 @@
-"""The compiled batched perception (perception/fast.py) against the Python reference (perceive)."""
+"""The batched perception (perception/batch.py, pipeline.py, tracking.py, obstacles.py) against the
+numpy reference (tests/perception/reference)."""
 
 from __future__ import annotations
 
 import numpy as np
 import pytest
 from scipy.optimize import linear_sum_assignment
+from tests.perception.reference import BatchPerception, cluster_scan, fit_obstacle, validate_scan_stats
 
-from omniform.perception.clustering import cluster_scan, validate_scan_stats
-from omniform.perception.fast import FastPerception, obstacle_param_vector
-from omniform.perception.fast_fit import assign, obstacle_closest
-from omniform.perception.lidar import LidarConfig, episode_seeds, scan_world
-from omniform.perception.neighbours import NeighbourState, TrackerParams
-from omniform.perception.obstacles import ObstacleParams, fit_obstacle
-from omniform.perception.pipeline import BatchPerception
+from omniform.perception import FastPerception, LidarConfig, NeighbourState, ObstacleParams, TrackerParams
+from omniform.perception.obstacles import obstacle_closest
+from omniform.perception.params import obstacle_param_vector
+from omniform.perception.tracking import assign
+from omniform.simulation.sensors.lidar import episode_seeds, scan_world
 from omniform.world.world import World
 
 CFG = LidarConfig()
