@@ -182,7 +182,7 @@ def _message(err: Any) -> str:
         if isinstance(bound, int):
             shown = str(bound)
         else:
-            shown = fmt_num(bound) if isinstance(bound, float) else bound
+            shown = fmt_num(bound) if isinstance(bound, float) else str(bound)
         return f"must be {sym} {shown}, got {short_repr(value)}"
     if kind == "too_short":
         return f"needs at least {ctx.get('min_length')} items, got {ctx.get('actual_length')}"
