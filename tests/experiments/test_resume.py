@@ -14,7 +14,8 @@ from pathlib import Path
 import pytest
 
 from omniform.experiments.store import ResultStore
-from omniform.experiments.sweep import load_sweep, run_sweep
+from omniform.experiments.sweep import load_sweep
+from omniform.experiments.sweep_run import run_sweep
 
 # Slow enough (small dt) that the store can be caught part-filled: 2 cells x 20 episodes, chunks of 2.
 KILL_SWEEP = """\
@@ -99,7 +100,7 @@ def test_kill_9_and_resume(tmp_path: Path) -> None:
     assert len(pairs) == total and set(pairs) == expected  # no duplicates, nothing missing
 
     fresh = tmp_path / "fresh.db"
-    with ResultStore(fresh) as store:
+    with ResultStore(fresh, "a") as store:
         run_sweep(sweep, store, workers=1)
     with ResultStore(db) as a, ResultStore(fresh) as b:
         resumed_rows, fresh_rows = a.all_rows(), b.all_rows()

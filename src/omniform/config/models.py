@@ -30,6 +30,7 @@ from .common import (
     problems,
     short_repr,
 )
+from .limits import MAX_EPISODES, MAX_ROBOTS, MAX_SEED, MAX_START_REDRAWS, MAX_STEPS
 from .planning import DWAConfig
 from .registered import ControllerName
 from .safety import SafetyConfig
@@ -42,7 +43,9 @@ class RobotsConfig(BaseModel):
     model_config = MODEL_CONFIG
 
     start: list[Point] = Field(
-        min_length=2, description="Start positions [[x, y], ...] (m), one per robot, N >= 2. Required."
+        min_length=2,
+        max_length=MAX_ROBOTS,
+        description="Start positions [[x, y], ...] (m), one per robot, 2 <= N <= 1000. Required.",
     )
     start_noise_sd: Num = Field(
         default=0.0,
@@ -54,7 +57,10 @@ class RobotsConfig(BaseModel):
         default=0.0, ge=0, description="Body radius for collision checks (m); default 0 = point robots."
     )
     max_start_redraws: Int = Field(
-        default=1000, ge=1, description="Maximum redraws of a noisy start per episode; default 1000."
+        default=1000,
+        ge=1,
+        le=MAX_START_REDRAWS,
+        description="Maximum redraws of a noisy start per episode, 1..100000; default 1000.",
     )
 
     @property
@@ -67,10 +73,19 @@ def _is_number(v: Any) -> bool:
     return isinstance(v, (int, float)) and not isinstance(v, bool)
 
 
+def _positive_finite(v: float) -> bool:
+    """Whether a number is a finite float > 0 (an integer too large for a float is not)."""
+    try:
+        f = float(v)
+    except OverflowError:
+        return False
+    return math.isfinite(f) and f > 0
+
+
 def _weights_before(value: Any) -> Any:
     """Validate ``formation.weights``: one positive number, or a list of positive numbers."""
     if _is_number(value):
-        if not math.isfinite(value) or value <= 0:
+        if not _positive_finite(value):
             raise problem("", f"must be a finite number > 0 (got {short_repr(value)})")
         return float(value)
     if isinstance(value, (list, tuple)):
@@ -78,7 +93,7 @@ def _weights_before(value: Any) -> Any:
         for k, w in enumerate(value):
             if not _is_number(w):
                 bad.append((f"[{k}]", f"expected a number, got {short_repr(w)}"))
-            elif not math.isfinite(w) or w <= 0:
+            elif not _positive_finite(w):
                 bad.append((f"[{k}]", f"must be a finite number > 0 (got {short_repr(w)})"))
         if bad:
             raise problems(bad)
@@ -125,6 +140,7 @@ class FormationConfig(BaseModel):
 
     positions: list[Point] = Field(
         min_length=2,
+        max_length=MAX_ROBOTS,
         description="Desired positions p*_i [[x, y], ...] (m), one per robot, any common origin. Required.",
     )
     edges: list[Edge] | None = Field(
@@ -414,21 +430,40 @@ class RobotModelConfig(BaseModel):
     wheel_radius: Num = Field(default=0.05, gt=0, description="Wheel radius (m); default 0.05.")
 
 
+#: Default simulation step (s).
+DEFAULT_DT = 0.01
+
+
 class SimConfig(BaseModel):
     """Simulation settings (scenario key ``sim``)."""
 
     model_config = MODEL_CONFIG
 
-    dt: Num = Field(default=0.01, gt=0, description="Time step (s); default 0.01.")
+    dt: Num = Field(
+        default=DEFAULT_DT, gt=0, description="Time step (s); t_max / dt is at most 10^7 steps; default 0.01."
+    )
     t_max: Num = Field(default=300.0, gt=0, description="Horizon (s), >= dt; default 300.")
-    seed: Int = Field(default=0, ge=0, description="Base random seed; default 0.")
-    episodes: Int = Field(default=1, ge=1, description="Number of Monte-Carlo episodes; default 1.")
-    log_every: Int = Field(default=10, ge=1, description="Steps between logged samples; default 10.")
+    seed: Int = Field(default=0, ge=0, le=MAX_SEED, description="Base random seed, 0..2^62; default 0.")
+    episodes: Int = Field(
+        default=1, ge=1, le=MAX_EPISODES, description="Number of Monte-Carlo episodes, 1..10^7; default 1."
+    )
+    log_every: Int = Field(
+        default=10, ge=1, le=MAX_STEPS, description="Steps between logged samples, 1..10^7; default 10."
+    )
 
     @model_validator(mode="after")
     def _horizon(self) -> SimConfig:
         if self.t_max < self.dt:
             raise problem("t_max", f"must be >= dt ({fmt_num(self.t_max)} < {fmt_num(self.dt)})")
+        steps = self.t_max / self.dt
+        if steps > MAX_STEPS:
+            # blame the horizon when even the default step could not cover it, else the step
+            key = "t_max" if self.t_max > MAX_STEPS * DEFAULT_DT else "dt"
+            raise problem(
+                key,
+                f"t_max / dt = {fmt_num(self.t_max)} / {fmt_num(self.dt)} = {steps:.3g} steps per episode; "
+                f"at most {MAX_STEPS:.0e} (a shorter t_max or a larger dt)",
+            )
         return self
 
     @property
