@@ -10,13 +10,13 @@ import numpy as np
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
+from tests.control.safety_reference import Tables, safety_params
 
 from omniform.control.safety import params as S  # noqa: N812
 from omniform.control.safety.filter import BRAKING, FILTERED
 from omniform.control.safety.tracking import WX, WY, slot
 from omniform.models.actuator import actuate
 from omniform.world.geometry import closest_on_circle, closest_on_segment
-from tests.control.safety_reference import Tables, safety_params
 
 RADIUS = 0.2
 

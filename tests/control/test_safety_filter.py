@@ -8,12 +8,6 @@ import numpy as np
 import pytest
 from hypothesis import assume, event, given, settings
 from hypothesis import strategies as st
-
-from omniform.control.safety import params as S  # noqa: N812
-from omniform.control.safety.barrier import allowed_speed, braking_distance
-from omniform.control.safety.filter import BRAKING, FILTERED, LIMITED, UNCHANGED, brake
-from omniform.models.actuator import actuate
-from omniform.control.safety.tracking import UX, WX, WY, slot
 from tests.control.safety_reference import (
     Tables,
     allowance,
@@ -24,6 +18,12 @@ from tests.control.safety_reference import (
     verdict,
 )
 from tests.control.safety_reference import allowed_speed as allowed_speed_ref
+
+from omniform.control.safety import params as S  # noqa: N812
+from omniform.control.safety.barrier import allowed_speed, braking_distance
+from omniform.control.safety.filter import BRAKING, FILTERED, LIMITED, UNCHANGED, brake
+from omniform.control.safety.tracking import UX, WX, WY, slot
+from omniform.models.actuator import actuate
 
 RADIUS = 0.2
 PRM = safety_params(profile=False, radius=RADIUS)

@@ -8,11 +8,11 @@ import numpy as np
 import pytest
 from hypothesis import assume, event, given, settings
 from hypothesis import strategies as st
+from tests.control.safety_reference import reference_qp, safety_params, verdict
 
 from omniform.control.safety import params as S  # noqa: N812
 from omniform.control.safety.barrier import ROW_SIZE
 from omniform.control.safety.qp import clip, nearest_on_boundary, regular_polygon, solve
-from tests.control.safety_reference import reference_qp, verdict, safety_params
 
 PRM = safety_params(polygon_sides=16)
 K = int(PRM[S.SIDES])

@@ -27,6 +27,10 @@ BUILTINS = (
 )
 HORIZON = "sim.t_max=25"
 SEED = 7
+#: the stored outcomes predate the safety filter (on by default since issue 13): the cases run the
+#: laws without it, so they still prove every law unchanged bit for bit; the filter's own effect is
+#: measured in docs/safety.md
+SAFETY_OFF = "controller.safety.enabled=false"
 
 
 @dataclass(frozen=True)
@@ -68,7 +72,7 @@ def _cases() -> list[Case]:
                         "stepper", 1))
     out.append(Case("exp2-two-obstacles-mujoco-lidar", "exp2-two-obstacles",
                     ("sim.t_max=6", "backend=mujoco", "sensing.mode=lidar"), "stepper", 1))
-    return out
+    return [Case(c.name, c.scenario, (*c.overrides, SAFETY_OFF), c.engine, c.episodes) for c in out]
 
 
 CASES = _cases()

@@ -67,3 +67,11 @@ class SafetyConfig(BaseModel):
         description="Farthest a sensed point may have moved since the previous control step to count "
         "as the same point (m); farther, it is new and its velocity starts at 0; default 0.2.",
     )
+    range: Num = Field(
+        default=1.5,
+        gt=0,
+        description="Gap from the robot's body (m) within which the fused kernel passes obstacle points "
+        "and teammates to the filter (other sensing passes what it senses); must exceed the braking "
+        "distance from the largest closing speed, (V + w)·T + (V + w)²/(2·a_b) = 1.12 m for the Nexus "
+        "(V = 0.7 m/s) against an obstacle walking at w = 0.35 m/s; default 1.5.",
+    )

@@ -92,6 +92,8 @@ class RobotObservation:
         estimate_nbr: (K, 2) the neighbours' broadcast centroid estimates (``consensus`` only).
         centroid: (2,) the central coordinator's centroid (``coordinator`` only, the thesis' master).
         v_dwa_nbr: (K, 2) the neighbours' last broadcast DWA velocities (DWA only; None: zeros).
+        velocity: (2,) own measured velocity (odometry, m/s), for the safety filter (None: not
+            measured; the filter then takes the velocity its previous command drives).
     """
 
     position: np.ndarray
@@ -103,6 +105,7 @@ class RobotObservation:
     estimate_nbr: np.ndarray | None = None
     centroid: np.ndarray | None = None
     v_dwa_nbr: np.ndarray | None = None
+    velocity: np.ndarray | None = None
 
 
 @dataclass
@@ -150,6 +153,8 @@ class Compiled:
         ref_path, ref_cum: (W, 2) the centroid reference and its cumulative arc lengths.
         params: the parameter vector (``control.params``), effective gains included.
         c_f: (N,) each robot's effective formation gain (``control.gains``).
+        safety: the safety filter's parameter vector (``control.safety.params``) for the
+            simulators' loop (period ``sim.dt``, no latency).
         n_steps, log_every: the horizon in steps and the logging period in steps.
         goal_path: (W', 2) the goal's waypoints the scorer checks, (0, 2) for a point goal.
     """
@@ -166,6 +171,7 @@ class Compiled:
     ref_cum: np.ndarray
     params: np.ndarray
     c_f: np.ndarray
+    safety: np.ndarray
     n_steps: int
     log_every: int
     goal_path: np.ndarray = field(default_factory=lambda: np.zeros((0, 2)))

@@ -10,6 +10,7 @@ from omniform.config import Scenario
 from omniform.control.gains import formation_gains
 from omniform.control.params import build_params
 from omniform.control.reference import cumulative_length
+from omniform.control.safety.params import build_safety_params
 from omniform.core.types import Compiled
 from omniform.formation.graph import neighbour_table
 from omniform.simulation.scoring import goal_waypoints
@@ -65,6 +66,7 @@ def compile_scenario(scenario: Scenario) -> Compiled:
         ref_cum=cum,
         params=build_params(s),
         c_f=formation_gains(s),
+        safety=build_safety_params(s),
         n_steps=n_steps,
         log_every=int(s.sim.log_every),
         goal_path=goal_waypoints(s.goal.waypoints),

@@ -23,6 +23,7 @@ from omniform.config import Scenario
 from omniform.control import params as P  # noqa: N812
 from omniform.control.gains import gains_used
 from omniform.control.reactive.batch import desired_offsets
+from omniform.control.safety import guard as G  # noqa: N812
 from omniform.core.registry import names
 from omniform.models.mecanum import wheel_speeds
 from omniform.simulation import kernel as K  # noqa: N812
@@ -194,8 +195,9 @@ def _run_kernel(
     logged: Sequence[int],
     chunk: int,
     progress: Callable[[int], None] | None,
-) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-    """All episodes through the fused kernel, in chunks; returns score, path_len, dist_err, logs."""
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray, list[dict[str, Any]]]:
+    """All episodes through the fused kernel, in chunks; returns score, path_len, dist_err, logs and
+    each episode's safety keys (``control.safety.guard.summary``)."""
     b_total, n = starts.shape[0], starts.shape[1]
     # nothing logged: the kernel writes no row, so one row stands in for the whole horizon
     n_rows = c.n_steps // c.log_every + 1 if logged else 1
@@ -208,6 +210,7 @@ def _run_kernel(
     metrics = np.zeros((b_total, S.score_size(len(c.goal_path))))
     path_len = np.zeros((b_total, n))
     dist_err = np.zeros((b_total, n, 2))
+    sstats = np.zeros((b_total, n, G.STAT_SIZE))
     w = c.world
     dofs = desired_offsets(c.desired)
     dstar0, n_edges = S.formation_constants(c.desired, c.nbr, c.nbr_cnt)
@@ -234,19 +237,21 @@ def _run_kernel(
                 c.goal_path,
                 c.params,
                 c.c_f,
+                c.safety,
                 c.n_steps,
                 c.log_every,
                 slot[lo:hi],
                 metrics[lo:hi],
                 path_len[lo:hi],
                 dist_err[lo:hi],
+                sstats[lo:hi],
                 log,
                 log_zeta,
                 log_ref,
             )
         if progress is not None:
             progress(hi - lo)
-    return metrics, path_len, dist_err, log, log_zeta, log_ref
+    return metrics, path_len, dist_err, log, log_zeta, log_ref, [G.summary(x) for x in sstats]
 
 
 def run_batch(
@@ -322,7 +327,9 @@ def run_batch(
     log_yaw: np.ndarray | None = None
     planned: dict[int, np.ndarray] = {}
     if use_kernel:
-        metrics, path_len, dist_err, log, log_zeta, log_ref = _run_kernel(c, starts, logged, chunk, progress)
+        metrics, path_len, dist_err, log, log_zeta, log_ref, extras = _run_kernel(
+            c, starts, logged, chunk, progress
+        )
     else:
         from omniform.core.types import Setup
         from omniform.simulation.runner import run_stepped

@@ -19,6 +19,8 @@ from numba import njit, prange
 from omniform.control import params as P  # noqa: N812
 from omniform.control.reactive import step as R  # noqa: N812
 from omniform.control.reference import path_point
+from omniform.control.safety import guard as G  # noqa: N812
+from omniform.control.safety import params as SP  # noqa: N812
 from omniform.core.jit import njit_borrowed
 from omniform.models.actuator import actuate
 from omniform.simulation.scoring import observe_world, score_finish, score_init, score_step
@@ -27,12 +29,13 @@ LOG_FIELDS = 6  # px, py, vx, vy, ux, uy per robot; zeta logged separately
 
 
 @njit(cache=True, error_model="numpy")
-def _workspace(p0: np.ndarray, kmax: int, n_obs: int) -> tuple[np.ndarray, ...]:
+def _workspace(p0: np.ndarray, kmax: int, n_obs: int, sprm: np.ndarray) -> tuple[np.ndarray, ...]:
     """The work arrays of one episode (what :func:`_episode_loop` unpacks), from its start p0 (N, 2)."""
     n = p0.shape[0]
     state = np.zeros((n, R.STATE_SIZE))
     for i in range(n):
         state[i, R.FIRST] = 1.0
+    s_vel, s_known, s_state, s_next, s_rows, s_poly, _ = G.new_tables(n, n_obs, n, sprm)
     return (
         p0.copy(),  # p
         p0.copy(),  # p_old
@@ -53,6 +56,12 @@ def _workspace(p0: np.ndarray, kmax: int, n_obs: int) -> tuple[np.ndarray, ...]:
         np.zeros((max(n_obs, n, 1), 2)),  # scratch
         np.zeros((n, max(n_obs, 1), 3)),  # cp: closest obstacle points
         np.zeros((n, n)),  # pair: robot distances
+        s_vel,  # the safety filter's tables (control.safety.guard)
+        s_known,
+        s_state,
+        s_next,
+        s_rows,
+        s_poly,
     )
 
 
@@ -76,11 +85,13 @@ def _episode_loop(
     goal_path: np.ndarray,
     prm: np.ndarray,
     c_f: np.ndarray,
+    sprm: np.ndarray,
     n_steps: int,
     log_every: int,
     sc: np.ndarray,
     path_len: np.ndarray,
     dist_err: np.ndarray,
+    sstats: np.ndarray,
     log: np.ndarray,
     log_zeta: np.ndarray,
     log_ref: np.ndarray,
@@ -95,10 +106,14 @@ def _episode_loop(
     """
     (
         p, p_old, v, u, state, new_state, est, rel, znb, enb, valid, wbuf, away, n_away, robots, n_robots,
-        scratch, cp, pair,
+        scratch, cp, pair, s_vel, s_known, s_state, s_next, s_rows, s_poly,
     ) = work
     n = p.shape[0]
     score_init(sc)
+    for i in range(n):
+        for a in range(G.STAT_SIZE):
+            sstats[i, a] = 0.0
+        sstats[i, G.H_MIN] = math.inf
     for step in range(n_steps + 1):
         observe_world(p, kinds, circles, segs, seg_range, offsets[step], cp, pair)
         ref_min = state[0, R.REF_S]
@@ -112,8 +127,10 @@ def _episode_loop(
         if step == n_steps:
             break
         cx, cy = _broadcasts(p, state, dofs, prm, est)
-        _observe(p, kinds.shape[0], cp, pair, nbr, nbr_cnt, prm, rel, away, n_away, robots, n_robots)
-        # --- control, robot by robot, from local information (the law's one per-robot step)
+        _observe(p, kinds.shape[0], cp, pair, nbr, nbr_cnt, prm, sprm, rel, away, n_away, robots, n_robots)
+        # --- control, robot by robot, from local information (the law's one per-robot step); the
+        # applied velocity v is the robots' measured own velocity
+        safety = (v, s_vel, s_known, s_state, s_next, s_rows, s_poly, sprm, sstats)
         for i in range(n):
             for k in range(nbr_cnt[i]):
                 j = nbr[i, k]
@@ -123,7 +140,7 @@ def _episode_loop(
                 enb[k, 1] = est[j, 1]
             u[i, 0], u[i, 1] = R.robot_step(
                 i, p, rel, valid, away, n_away, robots, n_robots, znb, enb, cx, cy, nbr_w, nbr_cnt,
-                desired_rel, dofs, ref_path, ref_cum, c_f, state, new_state, wbuf, scratch, prm,
+                desired_rel, dofs, ref_path, ref_cum, c_f, state, new_state, wbuf, scratch, prm, safety,
             )
         row = step // log_every if logging and step % log_every == 0 else -1
         if row >= 0:
@@ -136,6 +153,7 @@ def _episode_loop(
             log_ref[row, 0], log_ref[row, 1] = path_point(ref_path, ref_cum, ref_min)
         _integrate(u, v, p, p_old, path_len, prm, log, row)
         state, new_state = new_state, state
+        s_state, s_next = s_next, s_state
     score_finish(sc, p, prm)
 
 
@@ -169,6 +187,7 @@ def _observe(
     nbr: np.ndarray,
     nbr_cnt: np.ndarray,
     prm: np.ndarray,
+    sprm: np.ndarray,
     rel: np.ndarray,
     away: np.ndarray,
     n_away: np.ndarray,
@@ -178,11 +197,15 @@ def _observe(
     """Every robot's ideal local observation of the ``n_obs`` obstacles into the tables rel
     (N, K, 2), away (N, M, 2), robots (N, N, 2) and their counts: only the obstacles and robots
     within reach of the avoidance law (the step's own filter gives the same rows; this one is
-    cheaper)."""
+    cheaper), or, with the safety filter on, within its ``range`` (the law's terms ignore the
+    farther rows, in the same order)."""
     n = p.shape[0]
     radius = prm[P.RADIUS]
     r_safe = prm[P.R_SAFE]
     r_robot = prm[P.ROBOT_SAFE]
+    if sprm[SP.ENABLED] > 0.5:
+        r_safe = max(r_safe, sprm[SP.RANGE])
+        r_robot = max(r_robot, sprm[SP.RANGE])
     for i in range(n):
         for k in range(nbr_cnt[i]):
             j = nbr[i, k]
@@ -256,12 +279,14 @@ def simulate_batch(
     goal_path: np.ndarray,
     prm: np.ndarray,
     c_f: np.ndarray,
+    sprm: np.ndarray,
     n_steps: int,
     log_every: int,
     log_slot: np.ndarray,
     sc: np.ndarray,
     path_len: np.ndarray,
     dist_err: np.ndarray,
+    sstats: np.ndarray,
     log: np.ndarray,
     log_zeta: np.ndarray,
     log_ref: np.ndarray,
@@ -280,11 +305,12 @@ def simulate_batch(
         ref_path, ref_cum: (W, 2) centroid reference path and its cumulative arc lengths.
         goal_path: (W', 2) the goal's waypoints for the scorer, (0, 2) for a point goal.
         prm: parameter vector (``control.params``); c_f: (N,) each robot's effective formation gain
-            (``control.gains``).
+            (``control.gains``); sprm: the safety filter's (``control.safety.params``).
         n_steps, log_every: horizon and logging period in steps.
         log_slot: (B,) the log row of each episode, −1 for an unlogged one.
         sc: (B, score_size(W')) output (``simulation.scoring``); path_len: (B, N) output; dist_err:
-            (B, N, 2) output sums of the |‖p_j − p_0‖ − ‖p*_j − p*_0‖| error and its square.
+            (B, N, 2) output sums of the |‖p_j − p_0‖ − ‖p*_j − p*_0‖| error and its square;
+            sstats: (B, N, STAT_SIZE) output safety filter counters (``control.safety.guard``).
         log: (L, T, N, 6), log_zeta: (L, T, N, 2), log_ref: (L, T, 2) outputs of the logged episodes.
     """
     kmax = nbr.shape[1]
@@ -292,9 +318,9 @@ def simulate_batch(
     for b in prange(p0.shape[0]):
         slot = log_slot[b]
         s = max(slot, 0)
-        work = _workspace(p0[b], kmax, n_obs)
+        work = _workspace(p0[b], kmax, n_obs, sprm)
         _episode_loop(
             work, dofs, dstar0, n_edges, desired_rel, nbr, nbr_w, nbr_cnt, kinds, circles, segs, seg_range,
-            offsets, ref_path, ref_cum, goal_path, prm, c_f, n_steps, log_every, sc[b], path_len[b],
-            dist_err[b], log[s], log_zeta[s], log_ref[s], slot >= 0,
+            offsets, ref_path, ref_cum, goal_path, prm, c_f, sprm, n_steps, log_every, sc[b], path_len[b],
+            dist_err[b], sstats[b], log[s], log_zeta[s], log_ref[s], slot >= 0,
         )

@@ -37,6 +37,8 @@ from omniform.control.gains import LoopTiming, formation_gains
 from omniform.control.params import build_params
 from omniform.control.reactive.agent import pad, rows, vec
 from omniform.control.reference import cumulative_length
+from omniform.control.safety.guard import RobotTables
+from omniform.control.safety.params import build_safety_params
 from omniform.core.types import RobotObservation
 from omniform.formation.graph import neighbour_table
 from omniform.planning.planner import GlobalPlanner
@@ -94,6 +96,7 @@ class DWAAgent:
         self.c_f = float(formation_gains(s, timing)[robot])
         self._c_f = np.array([self.c_f])
         self._prm = build_params(s)
+        self.safety = RobotTables(build_safety_params(s, timing), n - 1)
         self.planning = bool(s.planning.enabled)
         self._observed_map = self.planning and s.sensing.mode != "ideal"
         self._dwa = dwa_params(s, self.planning)
@@ -111,6 +114,7 @@ class DWAAgent:
         reference is rebuilt (re-planned) at the next step."""
         self._state = S.initial_state(1)
         self._next = S.initial_state(1)
+        self.safety.reset()
         self._memory = ObstacleMemory((1,), memory_frames(self.scenario.controller.dwa))
         self._planner: GlobalPlanner | None = None
         self._refs: PathTable | None = None
@@ -215,7 +219,8 @@ class DWAAgent:
             self._start_reference(self.centroid)
         if self._observed_map:
             self._replan(pos[0], away)
-        return self._robot_step(pos, rel, valid, away, robots, v_nbr, dt)
+        vel = None if obs.velocity is None else vec(obs.velocity, (2,), "velocity")
+        return self._robot_step(pos, rel, valid, away, robots, v_nbr, dt, vel)
 
     def _robot_step(
         self,
@@ -226,21 +231,27 @@ class DWAAgent:
         robots: np.ndarray,
         v_nbr: np.ndarray,
         dt: float,
+        velocity: np.ndarray | None = None,
     ) -> np.ndarray:
         """The step on the checked observation, as tables of one robot; the state rows swap."""
         mem = self._memory
         mem.fit(len(away))
         refs = self._refs
         assert refs is not None
-        one = np.ones(1, dtype=np.int64)
+        t_away, n_away, t_robots, n_robots, safety = self.safety.tables(away, robots, velocity)
+        if not self.safety.enabled:
+            # the law alone, on the rows as given
+            one = np.ones(1, dtype=np.int64)
+            t_away, n_away, t_robots, n_robots = pad(away)[None], one * len(away), pad(robots)[None], one * len(robots)
         ux, uy = S.robot_step(
-            0, pos, rel, valid, pad(away)[None], one * len(away), pad(robots)[None], one * len(robots), v_nbr,
+            0, pos, rel, valid, t_away, n_away, t_robots, n_robots, v_nbr,
             self._w, self._cnt, self._desired_rel, self._offsets, self._c_f,
             (refs.paths[0], refs.cums[0], refs.counts[0], refs.stops[0], refs.n_stops[0]), self._goal_path,
             self._goal_cum, self._state, self._next, (mem.q, mem.normal, mem.shift, mem.count), self._work,
-            self._wbuf, np.zeros((max(len(robots), 1), 2)), dt, self._prm, self._dwa,
+            self._wbuf, np.zeros((max(t_robots.shape[1], 1), 2)), dt, self._prm, self._dwa, safety,
         )
         self._state, self._next = self._next, self._state
+        self.safety.swap()
         self._t += dt
         return np.array([ux, uy])
 

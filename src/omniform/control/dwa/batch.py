@@ -23,6 +23,8 @@ from omniform.control.dwa.costmap import costmap_cells
 from omniform.control.dwa.memory import ObstacleMemory, memory_frames
 from omniform.control.dwa.params import N_ROBOTS, dwa_params
 from omniform.control.dwa.reference import PathTable, initial_reference, remaining_goals
+from omniform.control.safety import guard as G  # noqa: N812
+from omniform.control.safety import params as SP  # noqa: N812
 from omniform.core.types import ST_UNREACHABLE, Observation, Odometry, Setup
 from omniform.planning.planner import PlannedPath
 from omniform.planning.scenario import goal_points, make_planner, warn_unreachable
@@ -36,7 +38,8 @@ def step_batch(
     goal_cum: np.ndarray, active: np.ndarray, state: np.ndarray, new_state: np.ndarray,
     memory: tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray],
     work: tuple[np.ndarray, np.ndarray, np.ndarray], dt: float, prm: np.ndarray, dwa: np.ndarray,
-    u: np.ndarray, no_admissible: np.ndarray,
+    u: np.ndarray, no_admissible: np.ndarray, vel: np.ndarray,
+    s_tables: tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray], sprm: np.ndarray,
 ) -> None:
     """:func:`~omniform.control.dwa.step.robot_step` for every robot of every running episode.
 
@@ -55,12 +58,17 @@ def step_batch(
             work: (field, occ, sq) each (B, N, H, H).
         dt: the step (s); prm, dwa: the parameter vectors; u: (B, N, 2) output commands;
         no_admissible: (B,) decisions at which some robot had no admissible sample, counted on.
+        vel: (B, N, 2) the robots' measured own velocities (odometry, m/s).
+        s_tables: the safety filter's (robots_vel, robots_vel_known, state, new_state, stats), each
+            (B, ...) (``control.safety.guard.BatchTables``; state updated in place); sprm: its
+            parameters.
     """
     rel, valid, away, n_away, robots, n_robots = obs
     nbr, nbr_w, nbr_cnt, desired_rel, offsets, c_f = graph
     paths, cums, counts, stops, n_stops = refs
     q, normal, shift, count = memory
     field, occ, sq = work
+    s_vel, s_known, s_state, s_next, s_stats = s_tables
     b_n, n = odom.shape[0], odom.shape[1]
     kmax = max(nbr.shape[1], 1)
     for r in prange(b_n * n):
@@ -73,11 +81,14 @@ def step_batch(
         for k in range(nbr_cnt[i]):
             v_nbr[k, 0] = state[b, nbr[i, k], S.V_X]
             v_nbr[k, 1] = state[b, nbr[i, k], S.V_Y]
+        s_rows, s_poly = G.episode_work(away.shape[2], robots.shape[2], sprm)
+        safety = (vel[b], s_vel[b], s_known[b], s_state[b], s_next[b], s_rows, s_poly, sprm, s_stats[b])
         u[b, i, 0], u[b, i, 1] = S.robot_step(
             i, odom[b], rel[b], valid[b], away[b], n_away[b], robots[b], n_robots[b], v_nbr, nbr_w, nbr_cnt,
             desired_rel, offsets, c_f, (paths[b], cums[b], counts[b], stops[b], n_stops[b]), goal_path,
             goal_cum, state[b], new_state[b], (q[b], normal[b], shift[b], count[b]),
             (field[b], occ[b], sq[b]), np.empty(kmax), np.empty((max(robots.shape[2], 1), 2)), dt, prm, dwa,
+            safety,
         )
     for b in prange(b_n):
         if not active[b]:
@@ -86,6 +97,9 @@ def step_batch(
         for i in range(n):
             for a in range(S.STATE_SIZE):
                 state[b, i, a] = new_state[b, i, a]
+            if sprm[SP.ENABLED] > 0.5:  # the filter ran: its new rows become the current ones
+                for a in range(s_state.shape[2]):
+                    s_state[b, i, a] = s_next[b, i, a]
             bad = bad or (state[b, i, S.DECIDED] > 0.5 and state[b, i, S.OK] < 0.5)
         if bad:
             no_admissible[b] += 1
@@ -132,6 +146,7 @@ class DWAController:
         self.u = np.zeros((b, n, 2))
         self.no_admissible = np.zeros(b, dtype=np.int64)
         self.centroids = np.zeros((b, n, 2))
+        self.safety = G.BatchTables(c.safety, b, n)
         m = costmap_cells(float(d.costmap_size), float(d.costmap_resolution))
         # each robot's costmap and its work space: field (m), occupancy, squared distances
         self.costmaps = (
@@ -210,12 +225,14 @@ class DWAController:
             self._replan(step, odom, obs, active)
         mem = self.memory
         mem.fit(obs.away.shape[2])
+        sf = self.safety.for_widths(obs.away.shape[2], obs.robots.shape[2])
         r = self.refs
         step_batch(
             odom.position, (obs.rel, obs.rel_valid, obs.away, obs.away_count, obs.robots, obs.robots_count),
             self.graph, (r.paths, r.cums, r.counts, r.stops, r.n_stops), c.ref_path, c.ref_cum, active,
             self.state, self._work, (mem.q, mem.normal, mem.shift, mem.count), self.costmaps,
-            float(self.prm[P.DT]), self.prm, self.dwa, self.u, self.no_admissible,
+            float(self.prm[P.DT]), self.prm, self.dwa, self.u, self.no_admissible, odom.velocity,
+            (sf.robots_vel, sf.robots_vel_known, sf.state, sf.new_state, sf.stats), sf.prm,
         )
         return self.u, self.omega
 
@@ -224,7 +241,10 @@ class DWAController:
         return self.refs.path(b)
 
     def episode_extras(self, b: int) -> dict[str, Any]:
-        out: dict[str, Any] = {"dwa_decisions_without_admissible_sample": int(self.no_admissible[b])}
+        out: dict[str, Any] = {
+            "dwa_decisions_without_admissible_sample": int(self.no_admissible[b]),
+            **self.safety.episode_summary(b),
+        }
         if self.planning:
             out["planned_path_length"] = self.refs.length(b)
             out["replans"] = int(self.replans[b])

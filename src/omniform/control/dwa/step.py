@@ -28,6 +28,8 @@ Python around the step (:mod:`.reference`).
 
 from __future__ import annotations
 
+from typing import Any
+
 import numpy as np
 from numba import njit
 
@@ -38,6 +40,7 @@ from omniform.control.dwa.memory import remember
 from omniform.control.dwa.path import goal_progress, locate
 from omniform.control.dwa.rollout import choose
 from omniform.control.reactive.terms import avoidance_input, body_gaps, formation_term, group_scale
+from omniform.control.safety.guard import guard
 
 # one robot's state row: virtual heading θ (rad); last DWA velocity (m/s, world) and ω (rad/s);
 # progress along the DWA reference and along the goal polyline (m); time since the last decision
@@ -197,10 +200,11 @@ def robot_step(
     state: np.ndarray, new_state: np.ndarray,
     memory: tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray],
     work: tuple[np.ndarray, np.ndarray, np.ndarray], wbuf: np.ndarray, scratch: np.ndarray, dt: float,
-    prm: np.ndarray, dwa: np.ndarray,
+    prm: np.ndarray, dwa: np.ndarray, safety: tuple[Any, ...],
 ) -> tuple[float, float]:
-    """Robot i's command u_i = u_i^f + u_push + s·u_i^dwa (eq. 3.14) from its local observation, and
-    its next state row.
+    """Robot i's command u_i = u_i^f + u_push + s·u_i^dwa (eq. 3.14) from its local observation,
+    through the safety filter (``control.safety.guard``; unchanged with the filter off), and its
+    next state row.
 
     Every array but the reference, the goal polyline and the work buffers is a table over the
     robots of one episode; the step reads robot i's rows only and writes robot i's row of
@@ -228,6 +232,7 @@ def robot_step(
         dt: time since the previous step (s).
         prm: the reactive law's parameter vector (``control.params``: radius, robot push,
             actuator speed, goal tolerance); dwa: the DWA's (``control.dwa.params``).
+        safety: robot i's episode's safety filter tables (``control.safety.guard``).
 
     Returns:
         (u_x, u_y) in m/s, world axes.
@@ -261,4 +266,4 @@ def robot_step(
     vx = new_state[i, V_X]
     vy = new_state[i, V_Y]
     sc = group_scale(ufx, ufy, vx, vy, prm[P.MAX_SPEED])
-    return ufx + sc * vx, ufy + sc * vy
+    return guard(i, ufx + sc * vx, ufy + sc * vy, odom, away, n_away, robots, n_robots, safety)

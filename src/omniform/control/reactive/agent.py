@@ -15,6 +15,8 @@ from omniform.control.params import CENTROID_SOURCES, build_params
 from omniform.control.reactive import step as R  # noqa: N812
 from omniform.control.reactive.batch import desired_offsets
 from omniform.control.reference import cumulative_length, path_point
+from omniform.control.safety.guard import RobotTables
+from omniform.control.safety.params import build_safety_params
 from omniform.core.types import RobotObservation
 from omniform.formation.graph import neighbour_table
 
@@ -62,6 +64,7 @@ class ReactiveAgent:
         self._prm = build_params(scenario)
         self.c_f = float(formation_gains(scenario, timing)[robot])
         self._c_f = np.array([self.c_f])
+        self.safety = RobotTables(build_safety_params(scenario, timing), n - 1)
         self._mode = CENTROID_SOURCES[scenario.controller.centroid]
         g = scenario.goal
         path = g.waypoints if g.waypoints is not None else [g.position]
@@ -73,6 +76,7 @@ class ReactiveAgent:
         """Forget all controller state (ζ, γ, ρ, reference progress, consensus correction)."""
         self._state = R.initial_state(1)
         self._next = R.initial_state(1)
+        self.safety.reset()
         self.estimate = np.zeros(2)
 
     @property
@@ -129,15 +133,20 @@ class ReactiveAgent:
             if obs.estimate_nbr is None
             else vec(obs.estimate_nbr, (k, 2), "estimate_nbr")
         )
-        one = np.ones(1, dtype=np.int64)
+        vel = None if obs.velocity is None else vec(obs.velocity, (2,), "velocity")
+        t_away, n_away, t_robots, n_robots, safety = self.safety.tables(away, robots, vel)
+        if not self.safety.enabled:
+            # the law alone, on the rows as given
+            one = np.ones(1, dtype=np.int64)
+            t_away, n_away, t_robots, n_robots = pad(away)[None], one * len(away), pad(robots)[None], one * len(robots)
         ux, uy = R.robot_step(
-            0, pos.reshape(1, 2), pad(rel)[None], pad1(valid, np.bool_)[None], pad(away)[None],
-            one * len(away),
-            pad(robots)[None], one * len(robots), pad(znb), pad(est_nbr), cen[0], cen[1], self._w, self._cnt,
-            self._desired_rel, self._dofs, self._path, self._cum, self._c_f, self._state, self._next,
-            np.zeros(max(k, 1)), np.zeros((max(len(away), len(robots), 1), 2)), prm,
+            0, pos.reshape(1, 2), pad(rel)[None], pad1(valid, np.bool_)[None], t_away, n_away, t_robots, n_robots,
+            pad(znb), pad(est_nbr), cen[0], cen[1], self._w, self._cnt, self._desired_rel, self._dofs, self._path,
+            self._cum, self._c_f, self._state, self._next, np.zeros(max(k, 1)),
+            np.zeros((max(t_away.shape[1], t_robots.shape[1], 1), 2)), prm, safety,
         )
         self._state, self._next = self._next, self._state
+        self.safety.swap()
         return np.array([ux, uy])
 
 

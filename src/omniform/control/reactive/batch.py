@@ -10,6 +10,8 @@ from numba import njit, prange
 
 from omniform.control import params as P  # noqa: N812
 from omniform.control.reactive import step as R  # noqa: N812
+from omniform.control.safety import guard as G  # noqa: N812
+from omniform.control.safety import params as SP  # noqa: N812
 from omniform.core.types import Observation, Odometry, Setup
 
 
@@ -44,6 +46,9 @@ def step_batch(
     state: np.ndarray,
     new_state: np.ndarray,
     u: np.ndarray,
+    vel: np.ndarray,
+    s_tables: tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray],
+    sprm: np.ndarray,
 ) -> None:
     """:func:`~omniform.control.reactive.step.robot_step` for every robot of every running episode.
 
@@ -55,10 +60,15 @@ def step_batch(
         prm: parameters; active: (B,) bool.
         state: (B, N, STATE_SIZE) updated in place (``new_state`` is work space of the same shape).
         u: (B, N, 2) output commands.
+        vel: (B, N, 2) the robots' measured own velocities (odometry, m/s).
+        s_tables: the safety filter's (robots_vel, robots_vel_known, state, new_state, stats), each
+            (B, ...) (``control.safety.guard.BatchTables``; state updated in place); sprm: its
+            parameters.
     """
     n = odom.shape[1]
     kmax = max(nbr.shape[1], 1)
     mode = int(prm[P.CENTROID])
+    s_vel, s_known, s_state, s_next, s_stats = s_tables
     for b in prange(odom.shape[0]):
         if not active[b]:
             continue
@@ -69,6 +79,8 @@ def step_batch(
         est = np.zeros((n, 2))
         st = state[b]
         nst = new_state[b]
+        s_rows, s_poly = G.episode_work(away.shape[2], robots.shape[2], sprm)
+        safety = (vel[b], s_vel[b], s_known[b], s_state[b], s_next[b], s_rows, s_poly, sprm, s_stats[b])
         if mode == 2:
             for i in range(n):
                 est[i, 0], est[i, 1] = R.estimate(
@@ -85,11 +97,15 @@ def step_batch(
             u[b, i, 0], u[b, i, 1] = R.robot_step(
                 i, odom[b], rel[b], rel_valid[b], away[b], away_count[b], robots[b], robots_count[b], znb,
                 enb, centroid[b, 0], centroid[b, 1], nbr_w, nbr_cnt, desired_rel, dofs, ref_path, ref_cum,
-                c_f, st, nst, wbuf, scratch, prm,
+                c_f, st, nst, wbuf, scratch, prm, safety,
             )
         for i in range(n):
             for a in range(R.STATE_SIZE):
                 st[i, a] = nst[i, a]
+        if sprm[SP.ENABLED] > 0.5:  # the filter ran: its new rows become the current ones
+            for i in range(n):
+                for a in range(s_state.shape[2]):
+                    s_state[b, i, a] = s_next[b, i, a]
 
 
 class ReactiveController:
@@ -112,17 +128,20 @@ class ReactiveController:
         self.u = np.zeros((b, n, 2))
         self.omega = np.zeros((b, n))
         self.dofs = desired_offsets(c.desired)
+        self.safety = G.BatchTables(c.safety, b, n)
 
     def command(
         self, step: int, odom: Odometry, obs: Observation, centroid: np.ndarray, active: np.ndarray
     ) -> tuple[np.ndarray, np.ndarray]:
         c = self.compiled
+        sf = self.safety.for_widths(obs.away.shape[2], obs.robots.shape[2])
         step_batch(
             odom.position, centroid, obs.rel, obs.rel_valid, obs.away, obs.away_count, obs.robots,
             obs.robots_count, c.nbr, c.nbr_w, c.nbr_cnt, c.desired_rel, self.dofs, c.ref_path, c.ref_cum,
-            c.c_f, c.params, active, self.state, self._work, self.u,
+            c.c_f, c.params, active, self.state, self._work, self.u, odom.velocity,
+            (sf.robots_vel, sf.robots_vel_known, sf.state, sf.new_state, sf.stats), sf.prm,
         )
         return self.u, self.omega
 
     def episode_extras(self, b: int) -> dict[str, Any]:
-        return {}
+        return self.safety.episode_summary(b)

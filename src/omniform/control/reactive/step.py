@@ -15,6 +15,8 @@ thesis' central coordinator (``centroid: coordinator``) — the coordinator's ce
 
 from __future__ import annotations
 
+from typing import Any
+
 import numpy as np
 from numba import njit
 
@@ -28,6 +30,7 @@ from omniform.control.reactive.terms import (
     zeta_rate,
 )
 from omniform.control.reference import advance_reference, path_point
+from omniform.control.safety.guard import guard
 from omniform.core.jit import njit_borrowed
 
 # one robot's state row
@@ -121,11 +124,16 @@ def robot_step(
     wbuf: np.ndarray,
     scratch: np.ndarray,
     prm: np.ndarray,
+    safety: tuple[Any, ...],
 ) -> tuple[float, float]:
-    """Robot i's command u_i (eq. 3.2) from its local observation, and its next state row.
+    """Robot i's command u_i (eq. 3.2) from its local observation, through the safety filter, and
+    its next state row.
 
     Every array is a table over the robots of one episode; the step reads robot i's rows only
-    (its own observation and parameters) and writes robot i's row of ``new_state``.
+    (its own observation and parameters) and writes robot i's row of ``new_state`` (and of the
+    safety filter's tables). The law's own state follows its nominal command (eq. 3.2); the
+    returned command is the filter's (``control.safety.guard``; the nominal one with the filter
+    off).
 
     Args:
         i: the robot.
@@ -145,6 +153,7 @@ def robot_step(
         state, new_state: (R, STATE_SIZE) state tables (read row i, write row i).
         wbuf: (K,) work space; scratch: (max(M, R', 1), 2) work space.
         prm: parameter vector (``control.params``).
+        safety: robot i's episode's safety filter tables (``control.safety.guard``).
 
     Returns:
         (u_x, u_y) in m/s, world axes.
@@ -161,7 +170,7 @@ def robot_step(
         wbuf, scratch, prm,
     )
     _next_state(i, state, new_state, dzx, dzy, ex, ey, est_x, est_y, est_nbr, nbr_w, nbr_cnt, ref_cum, prm)
-    return ux, uy
+    return guard(i, ux, uy, odom, away, n_away, robots, n_robots, safety)
 
 
 @njit(cache=True, inline="always", error_model="numpy")

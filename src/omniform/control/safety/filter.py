@@ -160,9 +160,13 @@ def safe_command(
         for k in range(state.shape[1]):
             new_state[i, k] = state[i, k]
         return ux, uy, UNCHANGED, math.inf
-    # on the first step the previous command is taken to be the measured velocity
-    px = vel[i, 0] if state[i, FIRST] > 0.5 else state[i, UX]
-    py = vel[i, 1] if state[i, FIRST] > 0.5 else state[i, UY]
+    # on the first step the previous command is taken to be the measured velocity (rest where
+    # none is measured)
+    px = state[i, UX]
+    py = state[i, UY]
+    if state[i, FIRST] > 0.5:
+        px = vel[i, 0] if math.isfinite(vel[i, 0]) and math.isfinite(vel[i, 1]) else 0.0
+        py = vel[i, 1] if math.isfinite(vel[i, 0]) and math.isfinite(vel[i, 1]) else 0.0
     track(i, odom, away, n_away, robots, n_robots, robots_vel, robots_vel_known, state, new_state, prm)
     nb = barrier_rows(i, away, n_away, robots, n_robots, new_state, rows, prm)
     x, y, status = _filtered(ux, uy, px, py, rows, nb, poly, prm)

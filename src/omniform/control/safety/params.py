@@ -35,8 +35,9 @@ from omniform.control.gains import LoopTiming
     MIN_SPEED,
     S_WIDTH,
     ALLOWANCE,
+    RANGE,
     NORMALS,
-) = range(18)
+) = range(19)
 
 
 def safety_enabled(controller: ControllerConfig) -> bool:
@@ -86,6 +87,7 @@ def build_safety_params(scenario: Scenario, timing: LoopTiming | None = None) ->
     p[MIN_SPEED] = act.min_speed
     p[S_WIDTH] = act.s_curve_width
     p[ALLOWANCE] = profile_allowance(scenario, period, latency)
+    p[RANGE] = cfg.range
     phi = 2.0 * np.pi * np.arange(k) / k
     p[NORMALS : NORMALS + 2 * k] = np.column_stack([np.cos(phi), np.sin(phi)]).ravel()
     p[NORMALS + 2 * k :] = np.column_stack([np.cos(phi + np.pi / k), np.sin(phi + np.pi / k)]).ravel()
