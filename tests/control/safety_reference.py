@@ -77,9 +77,10 @@ def barrier_halfplanes(
     g, h = [], []
     for row, w in zip(away, w_obs, strict=True):
         n = row / np.linalg.norm(row)
-        d = np.linalg.norm(row) - r - margin
+        chat = max(float(n @ w), 0.0)
+        d = np.linalg.norm(row) - r - margin - prm[S.ESCAPE] * chat
         g.append(-n)
-        h.append(allowed_speed(d, prm) - max(float(n @ w), 0.0))
+        h.append(allowed_speed(d, prm) - chat)
     for row, w in zip(robots, w_rob, strict=True):
         n = row / np.linalg.norm(row)
         d = np.linalg.norm(row) - 2 * r - margin

@@ -146,7 +146,7 @@ def test_never_closer_than_the_margin_to_a_moving_disc(
 
 def test_corner_between_two_walls():
     prm = safety_params(radius=RADIUS)
-    walls = [Obstacle(np.array([2.0, -3.0]), np.array([2.0, 3.0])), Obstacle(np.array([-3.0, 1.0]), np.array([3.0, 1.0]))]
+    walls = [Obstacle(np.array([2.0, -3.0]), np.array([2.0, 3.0])), Obstacle(np.array([-3.0, 1.0]), np.array([3.0, 1.0]))]  # noqa: E501
     run = drive_at(walls, (0.0, 0.0), (4.0, 2.0), 1.0, prm, 6.0)
     assert prm[S.MARGIN] - 1e-9 <= run.least < prm[S.MARGIN] + 0.02
     assert run.braking == 0  # both barriers are met at once (braking_share)

@@ -385,7 +385,9 @@ class ControllerConfig(BaseModel):
     dwa: DWAConfig = Field(
         default_factory=DWAConfig, description="DWA parameters, used with type dwa (see DWAConfig)."
     )
-    safety: SafetyConfig = Field(default_factory=SafetyConfig, description="Safety filter (see SafetyConfig).")
+    safety: SafetyConfig = Field(
+        default_factory=SafetyConfig, description="Safety filter on every command (see SafetyConfig)."
+    )
 
 
 class ActuatorConfig(BaseModel):

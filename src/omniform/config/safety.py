@@ -75,3 +75,11 @@ class SafetyConfig(BaseModel):
         "distance from the largest closing speed, (V + w)·T + (V + w)²/(2·a_b) = 1.12 m for the Nexus "
         "(V = 0.7 m/s) against an obstacle walking at w = 0.35 m/s; default 1.5.",
     )
+    escape_time: Num = Field(
+        default=1.0,
+        ge=0,
+        description="Extra gap kept from an approaching obstacle, as time at its estimated approach "
+        "speed (s): the gap counted is shortened by escape_time x approach speed, so a robot leaves "
+        "room to get out of a walking obstacle's way before it is pinned against another one; 0 = "
+        "only the braking distance; default 1.",
+    )

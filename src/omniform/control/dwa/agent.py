@@ -242,7 +242,8 @@ class DWAAgent:
         if not self.safety.enabled:
             # the law alone, on the rows as given
             one = np.ones(1, dtype=np.int64)
-            t_away, n_away, t_robots, n_robots = pad(away)[None], one * len(away), pad(robots)[None], one * len(robots)
+            t_away, n_away = pad(away)[None], one * len(away)
+            t_robots, n_robots = pad(robots)[None], one * len(robots)
         ux, uy = S.robot_step(
             0, pos, rel, valid, t_away, n_away, t_robots, n_robots, v_nbr,
             self._w, self._cnt, self._desired_rel, self._offsets, self._c_f,

@@ -138,11 +138,12 @@ class ReactiveAgent:
         if not self.safety.enabled:
             # the law alone, on the rows as given
             one = np.ones(1, dtype=np.int64)
-            t_away, n_away, t_robots, n_robots = pad(away)[None], one * len(away), pad(robots)[None], one * len(robots)
+            t_away, n_away = pad(away)[None], one * len(away)
+            t_robots, n_robots = pad(robots)[None], one * len(robots)
         ux, uy = R.robot_step(
-            0, pos.reshape(1, 2), pad(rel)[None], pad1(valid, np.bool_)[None], t_away, n_away, t_robots, n_robots,
-            pad(znb), pad(est_nbr), cen[0], cen[1], self._w, self._cnt, self._desired_rel, self._dofs, self._path,
-            self._cum, self._c_f, self._state, self._next, np.zeros(max(k, 1)),
+            0, pos.reshape(1, 2), pad(rel)[None], pad1(valid, np.bool_)[None], t_away, n_away, t_robots,
+            n_robots, pad(znb), pad(est_nbr), cen[0], cen[1], self._w, self._cnt, self._desired_rel,
+            self._dofs, self._path, self._cum, self._c_f, self._state, self._next, np.zeros(max(k, 1)),
             np.zeros((max(t_away.shape[1], t_robots.shape[1], 1), 2)), prm, safety,
         )
         self._state, self._next = self._next, self._state

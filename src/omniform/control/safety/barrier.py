@@ -2,12 +2,13 @@
 
 Gap and closing speed. For a sensed obstacle boundary point q (row ``p_i − q`` of ``away``) let
 n = (p_i − q)/‖p_i − q‖ (unit, from the obstacle toward the robot), the gap
-d = ‖p_i − q‖ − r − margin − δ (r the body radius, δ the actuator profile's allowance,
-``params.profile_allowance``) and, for a command u with the obstacle moving at the estimated
-velocity w (``control.safety.tracking``, E2), the closing speed c = −n·u + ĉ with
+d = ‖p_i − q‖ − r − margin − δ − τ_e·ĉ (r the body radius, δ the actuator profile's allowance,
+``params.profile_allowance``, τ_e ``escape_time``) and, for a command u with the obstacle moving
+at the estimated velocity w (``control.safety.tracking``, E2), the closing speed c = −n·u + ĉ with
 ĉ = max(n·w, 0): only an approach counts, so an estimation error never loosens the barrier
-against a static obstacle. For a teammate j (row ``p_i − p_j`` of ``robots``) d = ‖p_i − p_j‖ − 2r − margin − δ and
-ĉ_j = n·w_j (its own part of the closing speed, either sign).
+against a static obstacle; τ_e·ĉ keeps room to get out of an approaching obstacle's way. For a
+teammate j (row ``p_i − p_j`` of ``robots``) d = ‖p_i − p_j‖ − 2r − margin − δ and ĉ_j = n·w_j
+(its own part of the closing speed, either sign).
 
 Braking distance (the DWA's admissibility, ``control/dwa.py``): a command is held for T (the
 control period plus latency) before the next one can brake, and the barrier counts on braking at
@@ -136,9 +137,9 @@ def barrier_rows(
             continue
         nx = away[i, k, 0] / dist
         ny = away[i, k, 1] / dist
-        d = dist - r - margin
         o = slot(m, k, False)
         chat = max(nx * tracked[i, o + WX] + ny * tracked[i, o + WY], 0.0)
+        d = dist - r - margin - prm[S.ESCAPE] * chat
         _put_row(rows, c, nx, ny, allowed_speed(d, t, a) - chat, d, chat, 1.0, v_max)
         c += 1
     for k in range(min(n_robots[i], robots.shape[1])):

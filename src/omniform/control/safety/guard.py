@@ -212,8 +212,8 @@ class RobotTables:
         out_r[0, : len(r)] = r
         self.vel[0] = np.nan if velocity is None else velocity
         safety = (
-            self.vel, self.robots_vel, self.robots_vel_known, self.state, self.new_state, self.rows, self.poly,
-            self.prm, self.stats,
+            self.vel, self.robots_vel, self.robots_vel_known, self.state, self.new_state, self.rows,
+            self.poly, self.prm, self.stats,
         )
         return out_a, np.array([len(a)], dtype=np.int64), out_r, np.array([len(r)], dtype=np.int64), safety
 

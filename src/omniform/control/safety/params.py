@@ -36,8 +36,9 @@ from omniform.control.gains import LoopTiming
     S_WIDTH,
     ALLOWANCE,
     RANGE,
+    ESCAPE,
     NORMALS,
-) = range(19)
+) = range(20)
 
 
 def safety_enabled(controller: ControllerConfig) -> bool:
@@ -88,6 +89,7 @@ def build_safety_params(scenario: Scenario, timing: LoopTiming | None = None) ->
     p[S_WIDTH] = act.s_curve_width
     p[ALLOWANCE] = profile_allowance(scenario, period, latency)
     p[RANGE] = cfg.range
+    p[ESCAPE] = cfg.escape_time
     phi = 2.0 * np.pi * np.arange(k) / k
     p[NORMALS : NORMALS + 2 * k] = np.column_stack([np.cos(phi), np.sin(phi)]).ravel()
     p[NORMALS + 2 * k :] = np.column_stack([np.cos(phi + np.pi / k), np.sin(phi + np.pi / k)]).ravel()

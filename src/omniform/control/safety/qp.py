@@ -93,7 +93,7 @@ def nearest_on_boundary(x: float, y: float, poly: np.ndarray, m: int) -> tuple[f
 @njit(cache=True, inline="always", error_model="numpy")
 def satisfies(rows: np.ndarray, n: int, x: float, y: float, tol: float) -> bool:
     """Whether (x, y) keeps every row a·x ≤ β of rows[:n] within tol."""
-    for k in range(n):
+    for k in range(n):  # noqa: SIM110 (a loop compiles; a generator in all() does not)
         if rows[k, AX] * x + rows[k, AY] * y > rows[k, BETA] + tol:
             return False
     return True
@@ -113,7 +113,9 @@ def _inside(poly: np.ndarray, m: int, x: float, y: float) -> bool:
 
 
 @njit_borrowed()
-def solve(ux: float, uy: float, rows: np.ndarray, n: int, poly: np.ndarray, m: int) -> tuple[float, float, bool]:
+def solve(
+    ux: float, uy: float, rows: np.ndarray, n: int, poly: np.ndarray, m: int
+) -> tuple[float, float, bool]:
     """argmin ‖x − u‖² over poly[0, :m] ∩ {rows[k] with USED: a·x ≤ β}.
 
     Args:
