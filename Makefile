@@ -39,8 +39,9 @@ lint: $(STAMP)
 	$(BIN)/ruff check src tests benchmarks examples
 	$(BIN)/mypy src
 
+# one worker per core, a test file per worker (module fixtures such as a recorded ROS run are shared)
 test: $(TF2_MSGS) gl lint
-	MPLBACKEND=Agg $(BIN)/python -m pytest -q
+	MPLBACKEND=Agg $(BIN)/python -m pytest -q -n auto --dist loadfile
 
 bench: $(STAMP)
 	$(BIN)/python benchmarks/bench_reactive.py

@@ -123,6 +123,13 @@ def over_dds(scenario: str, sets: list[str], rate: float) -> None:
     waited = [a["counts"]["waited_for_odom"] / max(a["counts"]["scans"], 1) for a in agents]
     print(f"    scans that waited for their odometry: {', '.join(f'{100 * w:.0f} %' for w in waited)}")
     print(f"    bridge: scan published -> cmd_vel arrived: median {bridge['median']}, p95 {bridge['p95']}")
+    lag = d["ros"].get("odom_lag_ms")
+    if lag:  # paced runs only: how far behind the wall-clock schedule each odometry tick went out
+        print(
+            f"    bridge: odometry tick behind schedule: median {lag['median']}, p99 {lag['p99']}, "
+            f"max {lag['max']} ms; {lag['late_ticks']} of {lag['ticks']} ticks later than one period "
+            f"(target: median < one {1e3 / 50:.0f} ms period)"
+        )
     share = np.median(col("compute_ms", "median")) / (TARGET_S * 1e3)
     print(f"  compute per scan (median of the agents' medians) / the 5 ms target: {share:.2f}")
 
