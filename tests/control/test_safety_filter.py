@@ -210,7 +210,8 @@ def test_moving_point_velocity_enters_the_barrier():
     # the first measurement along n = (−1, 0) counts with weight g: w = (−g·0.3, 0)
     assert tab.new_state[0, o + WX] == pytest.approx(-g * w)
     assert tab.new_state[0, o + WY] == 0.0
-    d = 1.0 - step - RADIUS - MARGIN
+    # the gap is shortened by escape_time × the approach speed ĉ = n·w = g·0.3
+    d = 1.0 - step - RADIUS - MARGIN - PRM[S.ESCAPE] * g * w
     assert tab.rows[0, 2] == pytest.approx(allowed_speed(d, T, A_EFF) - g * w)
 
 

@@ -59,9 +59,10 @@ def test_guard_on_stops_a_robot_driving_into_a_wall_and_counts_it() -> None:
     safety = (np.zeros((1, 2)), rv, known, state, nxt, rows, poly, prm, stats)
     ux, _ = G.guard(0, -0.7, 0.0, np.zeros((1, 2)), away, np.array([1]), np.zeros((1, 1, 2)),
                     np.zeros(1, dtype=np.int64), safety)
-    # from rest, within one step of a·T = 0.01 m/s, and not toward the wall beyond what braking allows
-    assert -0.01 - 1e-12 <= ux <= 0.0
-    assert stats[0, G.CALLS] == 1.0
+    # 1.2 mm inside the margin (+ profile allowance): the command leads out, never toward the wall
+    # (a command through the profile's deadzone, so it is larger than the velocity it drives)
+    assert ux > 0.0
+    assert stats[0, G.CALLS] == 1.0 and stats[0, G.FILTERED_N] + stats[0, G.BRAKING_N] == 1.0
     assert stats[0, G.H_MIN] < 0.2
 
 
