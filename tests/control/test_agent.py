@@ -33,6 +33,7 @@ def _drive_agents(s, steps):
                 away=p[i] - q[i],
                 robots=p[i] - np.delete(p, i, axis=0),
                 zeta_nbr=np.array([zetas[j] for j in nb]),
+                velocity=v[i],  # the measured own velocity, as the kernel gives its safety filter
             )
             u[i] = ag.step(obs)
         for i in range(n):
@@ -44,7 +45,11 @@ def _drive_agents(s, steps):
 
 
 def test_agents_follow_the_batch_engine():
-    s = load_scenario("thesis-numerical", ["controller.centroid=local", "sim.t_max=12", "sim.log_every=1"])
+    # the fused kernel passes its safety filter only the points and teammates within
+    # controller.safety.range; the agents are given everything: a range over the whole world makes
+    # both see the same (a teammate entering the range has no velocity history in the kernel)
+    over = ["controller.centroid=local", "sim.t_max=12", "sim.log_every=1", "controller.safety.range=100"]
+    s = load_scenario("thesis-numerical", over)
     traj = run_batch(s, log_episodes=(0,)).trajectories[0]
     mine = _drive_agents(s, len(traj.t) - 1)
     # same law, summed in another order: agreement to rounding, far below a millimetre
