@@ -86,7 +86,7 @@ def barrier_halfplanes(
         d = np.linalg.norm(row) - 2 * r - margin
         s = allowed_speed(d, prm)
         g.append(-n)
-        h.append(min(share * s, s - float(n @ w)))
+        h.append(min(share * s + max(-float(n @ w), 0.0), s - float(n @ w)))
     return np.array(g).reshape(-1, 2), np.array(h)
 
 

@@ -75,7 +75,9 @@ def test_agent_rejects_bad_observations():
 
 
 def test_lost_neighbour_drops_out_of_the_formation_term():
-    s = load_scenario("thesis-numerical", ["controller.centroid=local", "controller.terms.group=false"])
+    # the law's formation term itself: the safety filter off (it would cap 10 m/s at the limits)
+    over = ["controller.centroid=local", "controller.terms.group=false", "controller.safety.enabled=false"]
+    s = load_scenario("thesis-numerical", over)
     ag = ReactiveAgent(s, 0)
     # neighbour 1 is 1 m further along +y than desired, neighbour 2 exactly in place
     obs = AgentObservation(position=np.zeros(2), rel=np.array([[0.0, 4.0], [-2.0, 0.0]]))

@@ -146,7 +146,9 @@ def test_goal_slot_inside_an_obstacle_is_unreachable() -> None:
         {
             "robots": {"start": [[-0.5, 0.0], [0.5, 0.0]]},
             "formation": {"positions": [[-0.5, 0.0], [0.5, 0.0]]},
-            "goal": {"position": [3.0, 0.0]},
+            # a goal tolerance this loose keeps the scenario past the loader's "cannot succeed"
+            # check (slot 0.6 m inside the circle), so the agents' own check is what is tested
+            "goal": {"position": [3.0, 0.0], "tolerance": 0.5},
             "world": {"obstacles": [{"circle": {"center": [3.5, 0.0], "radius": 0.6}}]},
             "sensing": {"lidar": {"rate_hz": 5.0}},
         }

@@ -31,11 +31,14 @@ for no more outward speed than a robot at rest reaches within one period.
 Constraints (half-planes A·u ≤ β in the command u, A = −n):
 
 * obstacle point:  −n·u ≤ s(d) − ĉ                                               (B3)
-* teammate:        −n·u ≤ min(σ·s(d), s(d) − ĉ_j)                                (B4)
+* teammate:        −n·u ≤ min(σ·s(d) + max(−ĉ_j, 0), s(d) − ĉ_j)                 (B4)
 
-(B4) is the reciprocal share σ (``controller.safety.share``): with σ ≤ ½ two robots that both run
-the filter keep −n·(u_i − u_j) ≤ s(d) together whatever they do otherwise; the second term makes
-a robot take the rest when a teammate is seen to take more than its share (one that does not run
+(B4) is the reciprocal share σ (``controller.safety.share``) of the pair's closing speed: with
+σ ≤ ½ two robots that both run the filter keep −n·(u_i − u_j) ≤ s(d) together; a teammate seen
+moving away (ĉ_j < 0) adds its receding speed to the robot's allowance, so a robot following a
+teammate in formation is not slowed while the two do not close (the teammate's own (B4) then sees
+the follower's approach as its ĉ and keeps its part to s(d) minus it). The second term makes a
+robot take the rest when a teammate is seen to take more than its share (one that does not run
 the filter, or brakes), as far as its estimate of ĉ_j goes.
 """
 
@@ -152,7 +155,7 @@ def barrier_rows(
         o = slot(m, k, True)
         chat = nx * tracked[i, o + WX] + ny * tracked[i, o + WY]
         s = allowed_speed(d, t, a)
-        _put_row(rows, c, nx, ny, min(share * s, s - chat), d, chat, 1.0 / share, v_max)
+        _put_row(rows, c, nx, ny, min(share * s + max(-chat, 0.0), s - chat), d, chat, 1.0 / share, v_max)
         c += 1
     return c
 
@@ -161,14 +164,16 @@ def barrier_rows(
 def least_barrier(rows: np.ndarray, n: int, ux: float, uy: float, prm: np.ndarray) -> float:
     """min over the rows of h = d − b(c_eff) (m) for command u (m/s), +inf without rows.
 
-    c_eff is the closing speed a row limits: −n·u + ĉ for an obstacle (B3), max((−n·u)/σ, −n·u + ĉ_j)
-    for a teammate (B4); h ≥ 0 exactly where the command keeps the row with d ≥ 0.
+    c_eff is the closing speed a row limits: −n·u + ĉ for an obstacle (B3),
+    max((−n·u − max(−ĉ_j, 0))/σ, −n·u + ĉ_j) for a teammate (B4); h ≥ 0 exactly where the command
+    keeps the row with d ≥ 0.
     """
     a, t, _ = effective_limits(prm)
     h = math.inf
     for k in range(n):
         own = rows[k, AX] * ux + rows[k, AY] * uy
         # an obstacle row has 1/σ = 1 and ĉ ≥ 0: the second term
-        ceff = max(own * rows[k, INV_SHARE], own + rows[k, CLOSING])
+        recede = max(-rows[k, CLOSING], 0.0)
+        ceff = max((own - recede) * rows[k, INV_SHARE], own + rows[k, CLOSING])
         h = min(h, rows[k, GAP] - braking_distance(ceff, t, a))
     return h
