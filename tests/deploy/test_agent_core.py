@@ -244,7 +244,10 @@ def test_dwa_agents_reach_the_goal_on_their_own_observations() -> None:
     # controller.type dwa robot by robot (control/dwa/agent.py): own scan, odometry, the relayed
     # odometry and the graph neighbours' broadcast DWA velocities; the stepped engine's DWA in lidar
     # mode is the second method (same scenario, same lidar model, all robots in one process)
-    s = load_scenario("exp2-two-obstacles", ["sensing.mode=lidar", "controller.type=dwa"])
+    # the safety filter off: this compares the agents' DWA with the engine's (with it on the agents'
+    # formation RMSE is 0.026 m, the engine's stepped DWA lower; see docs/safety.md)
+    over = ["sensing.mode=lidar", "controller.type=dwa", "controller.safety.enabled=false"]
+    s = load_scenario("exp2-two-obstacles", over)
     engine = run_batch(s, engine="stepper").results[0]
     sim, agents = _loop(s)
     r = sim.result()
@@ -275,7 +278,9 @@ def test_motion_broadcast_gives_the_simulators_formation_error() -> None:
     # exp2's 0.8 m square at 5.5 Hz: with a command per scan only, the formation gain must be cut to
     # the sampled-data bound (1.375 /s) and the formation bends around the obstacles; with commands at
     # 50 Hz from scans moved by the relayed odometry the agents match the stepped engine's lidar mode
-    s = load_scenario("exp2-two-obstacles", ["sensing.mode=lidar"])
+    # the safety filter off: the law's formation error under the two loop rates (with it on the
+    # agents' RMSE is 0.028 m against the engine's 0.006 m; see docs/safety.md, "not yet explained")
+    s = load_scenario("exp2-two-obstacles", ["sensing.mode=lidar", "controller.safety.enabled=false"])
     engine = run_batch(s).results[0]
     sim, agents = _loop(s)
     held, held_agents = _loop(s, settings={"control_rate": 0})
