@@ -93,6 +93,7 @@ def test_out_writes_figures_animation_and_trajectories(tmp_path: Path, capsys):
             "episode0000_trajectories.npz",
             "episode0000_paths.png",
             "episode0000_distance_errors.png",
+            "episode0000_clearance.png",
             "episode0000_animation.gif",
         ]
     )

@@ -62,6 +62,8 @@ def write_outputs(
     Returns the paths written.
     """
     from omniform.viz.animation import write_animation
+    from omniform.control.safety import params as SP  # noqa: N812
+    from omniform.viz.clearance import plot_clearance
     from omniform.viz.figures import plot_distance_errors, plot_run
 
     out.mkdir(parents=True, exist_ok=True)
@@ -70,6 +72,9 @@ def write_outputs(
     p.write_text(json.dumps(summary, indent=2) + "\n")
     written.append(p)
     scene = scene_from_scenario(scenario)
+    prm = SP.build_safety_params(scenario)
+    # the barrier's margin as the simulators run it (with the actuator profile's allowance)
+    margin = float(prm[SP.MARGIN] + prm[SP.ALLOWANCE]) if prm[SP.ENABLED] > 0.5 else None
     for e, traj in sorted(batch.trajectories.items()):
         stem = f"episode{e:04d}"
         npz = out / f"{stem}_trajectories.npz"
@@ -77,6 +82,7 @@ def write_outputs(
         written.append(npz)
         written.append(plot_run(scene, traj, out / f"{stem}_paths.png"))
         written.append(plot_distance_errors(scene, traj, out / f"{stem}_distance_errors.png"))
+        written.append(plot_clearance(scene, traj, out / f"{stem}_clearance.png", margin=margin))
         written.append(write_animation(scene, traj, out / f"{stem}_animation.{animation}", progress=progress))
         if getattr(scenario, "backend", "batch") == "mujoco":
             from omniform.simulation.mujoco.render import write_video
