@@ -6,11 +6,11 @@ from pathlib import Path
 
 import matplotlib.image as mpimg
 import numpy as np
+from tests.viz.conftest import make_trajectory
 
 from omniform.simulation.trajectory import Trajectory
 from omniform.viz.clearance import clearances, plot_clearance
 from omniform.viz.scene import ObstacleDrawing, SceneDrawing
-from tests.viz.conftest import make_trajectory
 
 
 def _scene(obstacles: tuple[ObstacleDrawing, ...]) -> SceneDrawing:

@@ -61,8 +61,8 @@ def write_outputs(
 
     Returns the paths written.
     """
-    from omniform.viz.animation import write_animation
     from omniform.control.safety import params as SP  # noqa: N812
+    from omniform.viz.animation import write_animation
     from omniform.viz.clearance import plot_clearance
     from omniform.viz.figures import plot_distance_errors, plot_run
 
