@@ -18,6 +18,7 @@ EXPECTED = [
     "exp2-two-obstacles",
     "exp3-corridor",
     "exp4-narrow-corridor",
+    "grid-100",
     "hexagon-field",
     "maze",
     "moving-crossing",

@@ -16,6 +16,7 @@ from pydantic import BaseModel, BeforeValidator, Field, model_serializer, model_
 from pydantic_core import PydanticCustomError
 
 from omniform.formation.graph import laplacian
+from omniform.formation.shapes import is_rigid, rigidity_rank
 
 from .common import (
     MODEL_CONFIG,
@@ -30,6 +31,7 @@ from .common import (
     problems,
     short_repr,
 )
+from .formation_shape import GraphRule, ShapeConfig, expand_formation
 from .limits import MAX_EPISODES, MAX_ROBOTS, MAX_SEED, MAX_START_REDRAWS, MAX_STEPS
 from .planning import DWAConfig
 from .registered import ControllerName
@@ -44,7 +46,13 @@ class RobotsConfig(BaseModel):
     start: list[Point] = Field(
         min_length=2,
         max_length=MAX_ROBOTS,
-        description="Start positions [[x, y], ...] (m), one per robot, 2 <= N <= 1000. Required.",
+        description="Start positions [[x, y], ...] (m), one per robot, 2 <= N <= 1000. Required "
+        "unless start_centroid is given.",
+    )
+    start_centroid: Point | None = Field(
+        default=None,
+        description="Instead of start: the robots start in formation (formation.positions or "
+        "formation.shape), its centroid at this point [x, y] (m); default null.",
     )
     start_noise_sd: Num = Field(
         default=0.0,
@@ -152,6 +160,26 @@ class FormationConfig(BaseModel):
         description="Edge weights w_ij > 0 (dimensionless): one number for all edges, or a list "
         "with one per edge (in `edges` order); default 1.",
     )
+    shape: ShapeConfig | None = Field(
+        default=None,
+        description="The positions from a shape instead of a list: {type: grid | circle | polygon | "
+        "line | wedge | v, n, spacing (m), columns, sides, angle (deg)}; default null.",
+    )
+    graph: GraphRule | None = Field(
+        default=None,
+        description="The edges from a rule instead of a list: complete | ring | knn(k) | delaunay | "
+        "rigid (minimally rigid, 2N - 3 edges); default null.",
+    )
+    rigid: Bool = Field(
+        default=False,
+        description="Refuse a graph that is not rigid in the plane (rigidity-matrix rank 2N - 3 at the "
+        "desired positions); default false.",
+    )
+
+    @model_validator(mode="before")
+    @classmethod
+    def _from_shape_and_rule(cls, data: Any) -> Any:
+        return expand_formation(data)
 
     @property
     def n(self) -> int:
@@ -196,6 +224,12 @@ class FormationConfig(BaseModel):
             if len(comps) > 1:
                 text = " and ".join("{" + ", ".join(map(str, c)) + "}" for c in comps)
                 found.append(("edges", f"graph is not connected: components {text}"))
+        if not found and self.rigid and not is_rigid(self.position_array(), self.edge_list()):
+            rank = rigidity_rank(self.position_array(), self.edge_list())
+            found.append(
+                ("edges", f"graph is not rigid at the desired positions: rigidity-matrix rank {rank}, "
+                 f"a rigid graph of {n} robots has {2 * n - 3} (graph: rigid or delaunay builds one)")
+            )  # fmt: skip
         if found:
             raise problems(found)
         return self

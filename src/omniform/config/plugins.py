@@ -84,8 +84,3 @@ def load_plugins(entries: Any, base: Path | None) -> tuple[list[str], list[Probl
         _LOADED[key] = True
         out.append(key)
     return out, found
-
-
-def loaded_plugins() -> list[str]:
-    """Every plugin imported in this process, in order (for worker processes to import too)."""
-    return list(_LOADED)

@@ -2,13 +2,14 @@
 
 from __future__ import annotations
 
-from typing import Annotated
+from typing import Annotated, Any
 
 from pydantic import BaseModel, Field, Strict, model_validator
 
 from .backend import Backend, MujocoConfig
 from .checks import scenario_errors
 from .common import MODEL_CONFIG, Problem, dist, fmt_num, fmt_point, problems
+from .formation_shape import start_from_centroid
 from .models import (
     ActuatorConfig,
     ControllerConfig,
@@ -90,6 +91,11 @@ class Scenario(BaseModel):
     mujoco: MujocoConfig = Field(
         default_factory=MujocoConfig, description="MuJoCo physics settings (see MujocoConfig)."
     )
+
+    @model_validator(mode="before")
+    @classmethod
+    def _start_from_centroid(cls, data: Any) -> Any:
+        return start_from_centroid(data)
 
     @property
     def n_robots(self) -> int:

@@ -159,15 +159,6 @@ def safe_outline(obstacle: ObstacleDrawing, distance: float, resolution: int = 9
     return _chain_outline(vertices, float(distance), step=max(distance / 4.0, 1e-3), arc_step=arc_step)
 
 
-def obstacle_positions(scene: SceneDrawing, obstacle_offsets: np.ndarray, k: int) -> list[ObstacleDrawing]:
-    """Every obstacle at time sample ``k``."""
-    offsets = np.asarray(obstacle_offsets)
-    out = []
-    for j, obs in enumerate(scene.obstacles):
-        out.append(obs.translated(offsets[k, j]) if offsets.size and j < offsets.shape[1] else obs)
-    return out
-
-
 def scene_bounds(scene: SceneDrawing, positions: np.ndarray, obstacle_offsets: np.ndarray,
                  margin: float = 0.08) -> tuple[float, float, float, float]:
     """(xmin, xmax, ymin, ymax) enclosing the robots, goal, waypoints and obstacles at all times."""
