@@ -474,7 +474,9 @@ def test_a_run_with_a_doubtful_scenario_warns_on_stderr_and_in_the_summary(
     import json
 
     argv = ["run", "thesis-numerical", "--json", "-q", "--set", "goal.position=[4,7]", "--set", "sim.t_max=2"]
-    with deadline(DEADLINE_S):
+    # unlike the validation cases this one runs: on a fresh checkout that compiles the kernel
+    # (minutes on a loaded 2-core machine); the deadline is for a hang, not for speed
+    with deadline(20 * DEADLINE_S):
         assert main(argv) == 0
     out = json.loads(capsys.readouterr().out)
     assert any(
