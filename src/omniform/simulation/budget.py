@@ -13,7 +13,7 @@ import os
 from collections.abc import Sequence
 
 from omniform.config import Scenario
-from omniform.control.dwa_costmap import costmap_cells
+from omniform.control.dwa.costmap import costmap_cells
 
 #: Bytes one episode's results take in memory (the ``EpisodeResult`` and its rows of the
 #: per-episode arrays; measured ≈ 1 kB held and 2.3 kB at the peak for 4 robots), per robot.
