@@ -123,7 +123,7 @@ def test_stale_odometry_stops_the_robot() -> None:
     s = load_scenario("wall-gap")
     a = AgentCore(s, AgentSettings(robot=0, odom_timeout=0.25))
     a.on_odom(0.5, -0.5, 0.0, 0.0)
-    scan = np.full(360, np.inf)
+    scan = np.full(360, 2.0)  # a round wall 2 m away: a usable scan (an all-inf one is ``blind``)
     a.on_scan(scan, 0.1)
     u = a.on_scan(scan, 1.0)  # odometry 1 s old
     assert np.all(u == 0.0)
@@ -135,10 +135,11 @@ def test_stale_scan_is_reported() -> None:
     s = load_scenario("wall-gap")
     a = AgentCore(s, AgentSettings(robot=0, scan_timeout=0.6))
     a.on_odom(0.5, -0.5, 0.0, 0.0)
-    a.on_scan(np.full(360, np.inf), 0.0)
+    a.on_scan(np.full(360, 2.0), 0.0)
     a.on_odom(0.5, -0.5, 0.0, 1.0)
     safe, ws = a.check(1.0)
-    assert not safe and ws[0].code == "scan_stale"
+    assert not safe and [w.code for w in ws] == ["scan_stale"]
+    assert "USB/power" in ws[0].message  # no scan at all: the cable, power or driver
 
 
 def test_goal_slot_inside_an_obstacle_is_unreachable() -> None:
@@ -146,7 +147,9 @@ def test_goal_slot_inside_an_obstacle_is_unreachable() -> None:
         {
             "robots": {"start": [[-0.5, 0.0], [0.5, 0.0]]},
             "formation": {"positions": [[-0.5, 0.0], [0.5, 0.0]]},
-            "goal": {"position": [3.0, 0.0]},
+            # a goal this loose lets the scenario pass the loader's feasibility check: the agents'
+            # lidar test is what is tested here
+            "goal": {"position": [3.0, 0.0], "tolerance": 1.0},
             "world": {"obstacles": [{"circle": {"center": [3.5, 0.0], "radius": 0.6}}]},
             "sensing": {"lidar": {"rate_hz": 5.0}},
         }
@@ -311,8 +314,11 @@ def test_motion_rows_are_relayed_over_graph_neighbours_only() -> None:
     np.testing.assert_allclose(a[0].relay.heard[3, :3], [1.0, 3.0, 30.0])
     assert np.isnan(a[0].relay.heard[0]).all()
     np.testing.assert_allclose(a[0].relay.heard[1, :3], [1.0, 1.0, 10.0])
+    assert a[0].ignored["motion_rows"] == 2  # the NaN row and robot 9 (its own row is no fault)
     with pytest.raises(ValueError, match=r"motion rows must be \(R, 7\)"):
-        a[0].on_motion(np.zeros((2, 3)))
+        a[0].relay.on_motion(np.zeros((2, 3)))
+    a[0].on_motion(np.zeros((2, 3)))  # the agent ignores a malformed message and counts it
+    assert a[0].ignored["motion_rows"] == 3
     # too old to use: after motion_timeout a relayed pose moves nothing
     assert np.isnan(a[0].relay.others_at(1.0 + 0.6)).all()
 

@@ -13,9 +13,13 @@ velocity for the neighbours' agreement term, which it subscribes from its graph 
 
 The command is computed in the scan callback (:class:`omniform.deploy.ros2.core.AgentCore`) and
 published at once, and between scans by a timer at ``control_rate`` from the last scan moved by the
-odometry (own and relayed); that timer also publishes ``zeta`` and ``motion``. A watchdog timer
-publishes a zero command while the scan or odometry is stale or a neighbour is lost, and on
-shutdown the node sends a last zero command. ROS parameters (``--ros-args -p name:=value``,
+odometry (own and relayed); that timer also publishes ``zeta`` and ``motion``. Every command keeps
+the scenario's ``actuator.max_speed`` and ``max_accel`` (:mod:`~omniform.deploy.ros2.command_limit`).
+While an input is stale or unusable (:mod:`~omniform.deploy.ros2.input_check`) or a neighbour is
+lost or halted, the ticks and a watchdog timer publish a command that brakes to zero at
+``max_accel``; on shutdown the node brakes the same way and sends a last zero command. No message
+content makes the node exit: bad input is a warning in ``status``. ``scan`` and ``odom`` are
+subscribed best effort (the sensor-data QoS of drivers), the rest reliable. ROS parameters (``--ros-args -p name:=value``,
 :mod:`omniform.deploy.ros2.agent_params`) override the settings: ``centroid``, ``scan_timeout``,
 ``odom_timeout``, ``neighbour_timeout``, ``prior``, ``odom_origin`` ([x, y, yaw]), ``shroud_radius``
 and ``lidar_mount`` ([x, y, yaw]; both default to the scenario's ``sensing.lidar``), ``sample_gain``,
@@ -49,7 +53,7 @@ from geometry_msgs.msg import PointStamped, PoseStamped, Twist, Vector3Stamped
 from nav_msgs.msg import Odometry
 from rcl_interfaces.msg import ParameterDescriptor
 from rclpy.parameter import Parameter
-from rclpy.qos import QoSProfile, ReliabilityPolicy
+from rclpy.qos import QoSProfile, ReliabilityPolicy, qos_profile_sensor_data
 from rclpy.signals import SignalHandlerOptions
 from sensor_msgs.msg import LaserScan
 from std_msgs.msg import Float64MultiArray, String
@@ -66,6 +70,9 @@ __all__ = ["AgentNode", "run_agent"]
 
 #: wall seconds a scan may wait for the odometry of its own time
 MAX_ODOM_WAIT = 0.1
+#: s a neighbour's ζ stamp may lie ahead of this node's clock and still count as its time heard
+#: (clocks a little apart); a stamp further ahead would keep a dead neighbour "heard" for that long
+MAX_STAMP_AHEAD = 0.5
 
 
 class AgentNode:
@@ -130,6 +137,11 @@ class AgentNode:
         # wait, so a backlog (a burst from a lockstep simulator, or a node that was busy) would make a
         # scan wait for the backlog to be taken one by one before its own odometry is reached
         self.qos_odom = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE)
+        # scan and odometry come from drivers, which publish BEST_EFFORT (the sensor-data profile):
+        # a RELIABLE subscription would not match them. A best-effort subscription matches both
+        # kinds of publisher (the bridge's are reliable)
+        self.qos_scan = qos_profile_sensor_data  # best effort, keep last 5, volatile
+        self.qos_odom_in = QoSProfile(depth=1, reliability=ReliabilityPolicy.BEST_EFFORT)
         self.pub_cmd = node.create_publisher(Twist, "cmd_vel", self.qos)
         self.pub_zeta = node.create_publisher(Vector3Stamped, "zeta", self.qos)
         self.pub_status = node.create_publisher(String, "status", self.qos)
@@ -146,8 +158,8 @@ class AgentNode:
         node, qos, core, p = self.node, self.qos, self.core, self.prefix
         # odometry first: the executor serves ready subscriptions in creation order, so an odometry
         # message queued with a scan is taken first and the scan need not wait for it
-        node.create_subscription(Odometry, "odom", self._on_odom, self.qos_odom)
-        node.create_subscription(LaserScan, "scan", self._on_scan, qos)
+        node.create_subscription(Odometry, "odom", self._on_odom, self.qos_odom_in)
+        node.create_subscription(LaserScan, "scan", self._on_scan, self.qos_scan)
         node.create_subscription(PoseStamped, "goal", self._on_goal, qos)
         for j in core.neighbours:
             node.create_subscription(Vector3Stamped, f"/{p}{j}/zeta", lambda m, j=j: self._on_zeta(j, m), qos)
@@ -218,7 +230,7 @@ class AgentNode:
         """Answer the waiting scan: perceive, command, broadcast (``lock`` held)."""
         c0, w0 = time.process_time(), time.perf_counter()
         ranges, t, t0, c_spent, w_spent = self.pending.pop()
-        u = self.core.on_scan(ranges, t)
+        u = self.core.on_scan(ranges, t, self.now())
         self.pub_cmd.publish(msgs.twist(float(u[0]), float(u[1])))
         self.timer.record(t0, w0, c0, w_spent, c_spent)
         self.counts["scans"] += 1
@@ -237,14 +249,16 @@ class AgentNode:
         with self.lock:
             core = self.core
             if not self.lidar_set:
-                core.set_lidar(lidar_from_scan(m, self.params.shroud_radius, self.params.lidar_mount))
+                try:
+                    lidar = lidar_from_scan(m, self.params.shroud_radius, self.params.lidar_mount)
+                except ValueError as e:  # the lidar geometry comes from the first usable scan
+                    u = core.reject_scan(msgs.seconds(m.header.stamp), f"{e}: stopped", self.now())
+                    self.pub_cmd.publish(msgs.twist(float(u[0]), float(u[1])))
+                    return
+                core.set_lidar(lidar)
                 self.lidar_set = True
+            # a scan with another number of ranges is answered too: the core brakes (scan_invalid)
             ranges = np.asarray(m.ranges, dtype=np.float64)
-            if ranges.shape[0] != core.lidar.beams:
-                self.node.get_logger().error(
-                    f"scan has {ranges.shape[0]} beams, expected {core.lidar.beams}; ignored"
-                )
-                return
             if self.pending:
                 self._process()  # an older scan still waiting is answered first, never dropped
             self.pending.append(
@@ -273,14 +287,19 @@ class AgentNode:
             self.node.get_logger().error(f"goal in frame {m.header.frame_id!r} ignored: give it in 'world'")
             return
         with self.lock:
-            self.core.set_goal([(m.pose.position.x, m.pose.position.y)])
+            try:
+                self.core.set_goal([(m.pose.position.x, m.pose.position.y)])
+            except ValueError as e:
+                self.node.get_logger().error(f"goal ignored: {e}")
+                return
         self.node.get_logger().info(f"new goal ({m.pose.position.x:.2f}, {m.pose.position.y:.2f})")
 
     def _on_zeta(self, j: int, m: Vector3Stamped) -> None:
         with self.lock:
             # the later of arrival and send time: under a busy sim clock the arrival time can lag
             # the scans it is compared with, and across robots the sender's clock can lag ours
-            t = max(self.now(), msgs.seconds(m.header.stamp))
+            now = self.now()
+            t = max(now, min(msgs.seconds(m.header.stamp), now + MAX_STAMP_AHEAD))
             self.core.on_neighbour_zeta(j, m.vector.x, m.vector.y, t, m.vector.z)
 
     def _on_motion(self, j: int, m: Float64MultiArray) -> None:
@@ -288,11 +307,11 @@ class AgentNode:
         if data.size % len(MOTION_FIELDS):
             self.node.get_logger().error(
                 f"motion message from robot {j} has {data.size} values, "
-                f"not rows of {len(MOTION_FIELDS)}; ignored"
+                f"not rows of {len(MOTION_FIELDS)}; ignored",
+                throttle_duration_sec=5.0,
             )
-            return
-        with self.lock:
-            self.core.on_motion(data.reshape(-1, len(MOTION_FIELDS)))
+        with self.lock:  # the core ignores (and counts) what it cannot use
+            self.core.on_motion(data, self.now())
 
     # --- timers --------------------------------------------------------------------------------
 
@@ -317,8 +336,21 @@ class AgentNode:
                 self._process()  # its odometry did not come: answer with what there is (may be a stop)
             safe, _ = self.core.check(t)
             if not safe:
-                self.pub_cmd.publish(msgs.twist(0.0, 0.0))
+                u = self.core.brake(t)  # toward zero at the acceleration limit
+                self.pub_cmd.publish(msgs.twist(float(u[0]), float(u[1])))
                 self.counts["zero_commands"] += 1
+
+    def _brake_to_zero(self) -> None:
+        """On the way out: brake at the acceleration limit in 20 ms steps of wall time (the
+        simulated clock may have stopped with the bridge), at most the time a stop from top speed
+        takes (``lock`` held; no callbacks run meanwhile)."""
+        limit = self.core.limit
+        t0 = limit.t if limit.t is not None else 0.0
+        w0 = time.perf_counter()
+        while limit.moving and time.perf_counter() - w0 <= limit.stopping_time() + 0.1:
+            time.sleep(0.02)
+            u = limit.brake(t0 + time.perf_counter() - w0)
+            self.pub_cmd.publish(msgs.twist(float(u[0]), float(u[1])))
 
     def _status_tick(self) -> None:
         with self.lock:
@@ -337,6 +369,7 @@ class AgentNode:
         while not stop.is_set() and rclpy.ok():
             rclpy.spin_once(self.node, timeout_sec=0.05)
         with self.lock:
+            self._brake_to_zero()
             self.pub_cmd.publish(msgs.twist(0.0, 0.0))  # never leave a moving command behind
             self.counts["zero_commands"] += 1
             self.publish_status(self.now())

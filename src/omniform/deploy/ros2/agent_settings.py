@@ -76,8 +76,9 @@ class AgentSettings:
 
 @dataclass(frozen=True)
 class Warning_:
-    """An active warning: ``code`` is stable (scan_stale, odom_stale, neighbour_lost, stalled,
-    unreachable, waiting), ``message`` says what to do."""
+    """An active warning: ``code`` is stable (waiting, scan_stale, scan_invalid, blind, odom_stale,
+    odom_invalid, odom_jump, neighbour_lost, neighbour_invalid, neighbour_halted, stalled,
+    unreachable; docs/ros2.md), ``message`` names the cause and says what to do."""
 
     code: str
     message: str

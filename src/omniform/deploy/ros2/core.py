@@ -29,6 +29,7 @@ for the period at which the neighbours' positions reach it (:attr:`AgentCore.loo
 
 from __future__ import annotations
 
+import math
 from typing import Any
 
 import numpy as np
@@ -41,8 +42,10 @@ from omniform.core.registry import make_robot_law
 from omniform.core.types import RobotObservation
 from omniform.deploy.ros2 import watchdog
 from omniform.deploy.ros2.agent_settings import AgentSettings, Warning_, centroid_source
+from omniform.deploy.ros2.command_limit import CommandLimit
 from omniform.deploy.ros2.control_loop import ControlLoop
-from omniform.deploy.ros2.motion import MotionRelay, OwnOdometry
+from omniform.deploy.ros2.input_check import MAX_COORD, jump_bound, odom_problem, scan_problem, zeta_problem
+from omniform.deploy.ros2.motion import MOTION_FIELDS, MotionRelay, OwnOdometry
 from omniform.deploy.ros2.neighbour_links import NeighbourLinks
 from omniform.deploy.ros2.sampled import graph_diameter
 from omniform.deploy.ros2.scan_view import ScanView
@@ -67,7 +70,13 @@ class AgentCore:
     Attributes:
         odom, relay, scan, loop, links: the pieces (see the module docstring).
         neighbours: the graph neighbours j (the row order of ``links``); others: every other robot.
-        scan_t: time of the last scan (s); start_t: time of the first command (None before).
+        scan_t: time of the last usable scan (s); start_t: time of the first command (None before).
+        scan_heard, odom_heard: stamps of the latest scan and odometry message, usable or not (s).
+        limit: the speed and acceleration limits of every command it returns
+            (:class:`~omniform.deploy.ros2.command_limit.CommandLimit`, the scenario's ``actuator``).
+        faults: the fault of each input whose latest message was unusable (``input_check``), keyed
+            ``scan``, ``odom``, ``neighbour <j>``; ignored: counts of relayed rows and centroid
+            estimates that were ignored as malformed (they stop nothing).
     """
 
     def __init__(self, scenario: Scenario, settings: AgentSettings):
@@ -101,6 +110,13 @@ class AgentCore:
         self.loop = ControlLoop(
             self.dt, settings.scan_timeout, self.control_period, float(s.success.stall_progress)
         )
+        act = s.actuator
+        self.limit = CommandLimit(float(act.max_speed), act.max_accel, self.control_period or lidar.period)
+        # the fault of each input's latest message ("scan", "odom", "neighbour j"), until a good one
+        self.faults: dict[str, Warning_] = {}
+        self.scan_heard = -np.inf  # stamp of the latest scan message, usable or not (s)
+        self.odom_heard = -np.inf  # the same for odometry
+        self.ignored = {"motion_rows": 0, "centroids": 0}
         self.goal: list[tuple[float, float]] | None = None  # None: the scenario's goal
         self.set_lidar(lidar)  # builds the law
         self.neighbours = list(self.agent.neighbours)
@@ -171,10 +187,19 @@ class AgentCore:
         """The lidar's geometry and rate (the node takes them from the first LaserScan, before any
         control step: the law is rebuilt for the scan period)."""
         self.scan.set_lidar(cfg)
+        if self.control_period <= 0:
+            self.limit.period = cfg.period
         self._build_agent()
 
     def set_goal(self, points: list[tuple[float, float]]) -> None:
-        """A new centroid goal point (world frame): the law restarts from zero state."""
+        """A new centroid goal point (world frame): the law restarts from zero state.
+
+        Raises:
+            ValueError: a coordinate that is not finite or beyond ``input_check.MAX_COORD``.
+        """
+        gx, gy = (float(v) for v in points[-1])
+        if not (math.isfinite(gx) and math.isfinite(gy) and max(abs(gx), abs(gy)) <= MAX_COORD):
+            raise ValueError(f"goal ({gx}, {gy}) must be finite and within {MAX_COORD:.0e} m")
         self.goal = [(float(points[-1][0]), float(points[-1][1]))]
         self._build_agent()
         self.loop.restart_progress(self.scan_t if self.scan_t > -np.inf else 0.0)
@@ -205,24 +230,85 @@ class AgentCore:
     def on_odom(
         self, x: float, y: float, yaw: float, t: float, vx: float = 0.0, vy: float = 0.0, wz: float = 0.0
     ) -> None:
-        """Own odometry at time t: pose in the odometry frame, twist (vx, vy, wz) in the body frame."""
-        self.odom.update(x, y, yaw, t, vx, vy, wz)
+        """Own odometry at time t: pose in the odometry frame, twist (vx, vy, wz) in the body frame.
+
+        A message with a non-finite value, a stamp older than the last, or a pose the robot cannot
+        have reached since the last accepted one (``input_check.jump_bound``) is not used: the
+        ``odom_invalid`` / ``odom_jump`` fault stops the robot until a usable message arrives."""
+        values = tuple(float(v) for v in (x, y, yaw, vx, vy, wz))
+        if math.isfinite(t):
+            self.odom_heard = max(self.odom_heard, t)
+        w = odom_problem(values, t, self.odom.t)
+        if w is None and self.odom.pose is not None:
+            w = self._jump(self.odom.to_world(*values[:3]), t)
+        if w is not None:
+            self.faults["odom"] = w
+            return
+        self.faults.pop("odom", None)
+        self.odom.update(values[0], values[1], values[2], t, *values[3:])
+
+    def _jump(self, pose: tuple[float, float, float], t: float) -> Warning_ | None:
+        """``odom_jump`` if the world pose at t is farther from the last accepted one than the robot moves."""
+        assert self.odom.pose is not None
+        px, py, pyaw = self.odom.pose
+        dt = t - self.odom.t
+        act = self.scenario.actuator
+        accel = math.inf if act.max_accel is None else float(act.max_accel)
+        d_max, yaw_max = jump_bound(
+            dt, float(act.max_speed), accel, float(self.scenario.robot.wheel_base), self.settings.odom_timeout
+        )
+        d = math.hypot(pose[0] - px, pose[1] - py)
+        dyaw = abs(math.remainder(pose[2] - pyaw, 2 * math.pi))
+        if d <= d_max and dyaw <= yaw_max:
+            return None
+        return Warning_(
+            "odom_jump",
+            f"odometry jumped {d:.2f} m and {math.degrees(dyaw):.0f} deg in {dt:.3f} s (at most "
+            f"{d_max:.2f} m, {math.degrees(yaw_max):.0f} deg possible): stopped; if the base driver "
+            "reset its odometry, restart the agent with the right odom_origin",
+        )
 
     def on_neighbour_zeta(self, j: int, zx: float, zy: float, t: float, halt: float = 0.0) -> None:
-        """Neighbour j's broadcast ζ_j, heard at time t, with its halt level (0 = moving)."""
+        """Neighbour j's broadcast ζ_j, heard at time t, with its halt level (0 = moving). An
+        invalid one (``input_check.zeta_problem``) is the ``neighbour_invalid`` fault until j's next
+        valid one; a robot that is no graph neighbour is ignored."""
+        if j not in self.neighbours:
+            return
+        w = zeta_problem(j, float(zx), float(zy), float(t), float(halt))
+        if w is not None:
+            self.faults[f"neighbour {j}"] = w
+            return
+        self.faults.pop(f"neighbour {j}", None)
         self.links.on_zeta(j, zx, zy, t, halt)
 
     def on_neighbour_dwa(self, j: int, vx: float, vy: float) -> None:
         """Neighbour j's broadcast DWA velocity v_j^dwa (world frame, m/s; DWA's agreement term)."""
-        self.links.on_dwa(j, vx, vy)
+        if j in self.neighbours:
+            self.links.on_dwa(j, vx, vy)
 
     def on_neighbour_centroid(self, j: int, cx: float, cy: float) -> None:
-        """Neighbour j's centroid estimate x_j (consensus source)."""
-        self.links.on_centroid(j, cx, cy)
+        """Neighbour j's centroid estimate x_j (consensus source); one that is not finite or beyond
+        ``input_check.MAX_COORD`` counts as none (the law then uses its own)."""
+        if j not in self.neighbours:
+            return
+        ok = math.isfinite(cx) and math.isfinite(cy) and max(abs(cx), abs(cy)) <= MAX_COORD
+        self.ignored["centroids"] += int(not ok)
+        self.links.on_centroid(j, cx if ok else math.nan, cy if ok else math.nan)
 
-    def on_motion(self, rows: np.ndarray) -> None:
-        """A graph neighbour's motion broadcast (``motion.MotionRelay.on_motion``)."""
-        self.relay.on_motion(rows)
+    def on_motion(self, rows: np.ndarray, t: float | None = None) -> None:
+        """A graph neighbour's motion broadcast heard at time t (``motion.MotionRelay.on_motion``);
+        a message that is not rows of 7 numbers is ignored (counted in the status)."""
+        try:
+            a = np.asarray(rows, dtype=np.float64)
+        except (TypeError, ValueError):
+            a = np.zeros((0, 1))
+        width = len(MOTION_FIELDS)
+        if a.ndim == 1 and a.size % width == 0:
+            a = a.reshape(-1, width)
+        if a.ndim != 2 or a.shape[1] != width:
+            self.ignored["motion_rows"] += max(a.size // width, 1)
+            return
+        self.ignored["motion_rows"] += self.relay.on_motion(a, t)
 
     def motion_rows(self, t: float) -> np.ndarray:
         """(R, 7) the motion broadcast of this robot at time t (``motion.MotionRelay.rows``)."""
@@ -230,15 +316,35 @@ class AgentCore:
 
     # --- commands --------------------------------------------------------------------------------
 
-    def on_scan(self, ranges: np.ndarray, t: float) -> np.ndarray:
-        """Perceive one scan taken at time t and return the body-frame command (vx, vy) in m/s.
+    def on_scan(self, ranges: np.ndarray, t: float, now: float | None = None) -> np.ndarray:
+        """Perceive one scan taken at time t and return the body-frame command (vx, vy) in m/s to
+        publish at time ``now`` (default t), within the robot's limits (:attr:`limit`).
 
-        Call :meth:`advance` after the command is sent. Returns zeros while unsafe (no odometry yet,
-        a stale sensor, a lost or halted neighbour): a stopped robot's controller does not run.
+        Call :meth:`advance` after the command is sent. While unsafe (no odometry yet, a stale or
+        faulty input, a lost or halted neighbour) the controller does not run and the command brakes
+        toward zero at ``actuator.max_accel``. An unusable scan (``input_check.scan_problem``: no
+        ranges, the wrong number, none usable, a stamp that is not finite or older than the last)
+        is not perceived: it is the ``scan_invalid`` or ``blind`` fault until a usable one arrives.
         """
+        now = t if now is None else now
+        try:
+            a = np.asarray(ranges, dtype=np.float64)
+        except (TypeError, ValueError):
+            a = np.zeros(0)
+        lidar = self.lidar
+        w = scan_problem(a, lidar.beams, lidar.min_range, lidar.max_range)
+        if w is None and not (math.isfinite(t) and t >= self.scan_t):
+            w = Warning_(
+                "scan_invalid", f"scan stamped {t} s, before the previous scan ({self.scan_t} s): stopped"
+            )
+        if w is not None:
+            return self._scan_fault(t, w, now)
+        self.faults.pop("scan", None)
         self.scan_t = t
+        self.scan_heard = max(self.scan_heard, t)
         if self.odom.pose is None or t - self.odom.t > self.settings.odom_timeout:
-            return self.loop.stop()
+            self.loop.stop()
+            return self.limit.brake(now)
         x, y, yaw = self.odom.at(t)
         if self.start_t is None:
             self.start_t = t
@@ -246,25 +352,46 @@ class AgentCore:
             self.links.start(t)
         slot = self.path[-1] - self.offset_to_centre  # the robot's own goal slot (final goal + p*_i − p*_cen)
         margin = float(self.scenario.robots.radius) + 0.05  # the body radius + 5 cm
-        self.scan.take(ranges, (x, y, yaw), self.relay.others_at(t), slot, margin)
+        self.scan.take(a, (x, y, yaw), self.relay.others_at(t), slot, margin)
         if self.halt_level(t) > 0:
-            return self.loop.stop()
+            self.loop.stop()
+            return self.limit.brake(now)
         u = self.loop.command(t, yaw, lambda: self._observation(t, x, y), force=True)
         assert u is not None
-        return u
+        return self.limit(u, now)
+
+    def reject_scan(self, t: float, message: str, now: float | None = None) -> np.ndarray:
+        """A scan stamped t that the node cannot even read (e.g. a LaserScan whose geometry is
+        unusable, the first one included): the ``scan_invalid`` fault with ``message`` as its cause;
+        returns the braking command (2,) to publish at ``now`` (default t)."""
+        return self._scan_fault(t, Warning_("scan_invalid", message), now)
+
+    def _scan_fault(self, t: float, w: Warning_, now: float | None) -> np.ndarray:
+        if math.isfinite(t):
+            self.scan_heard = max(self.scan_heard, t)
+        self.faults["scan"] = w
+        self.loop.stop()
+        return self.limit.brake(t if now is None else now)
 
     def on_tick(self, t: float) -> np.ndarray | None:
         """Between scans: the body-frame command (vx, vy) at time t from the last scan moved by the
-        odometry since it (own and, with ``broadcast_motion``, the teammates'), or None when there is
-        nothing new to send (ticks are off, no scan yet, the robot is stopped — the watchdog sends
-        the zeros — or the controller is already integrated past t)."""
+        odometry since it (own and, with ``broadcast_motion``, the teammates'), within the limits;
+        while the robot is stopped and its last command was not zero, the next braking command;
+        None when there is nothing new to send (ticks are off, no scan yet, a stopped robot already
+        at zero — the watchdog sends the zeros — or the controller is already integrated past t)."""
+        if self.odom.pose is None or self.halt_level(t) > 0 or t - self.odom.t > self.settings.odom_timeout:
+            return self.limit.brake(t) if self.limit.moving else None
         # a held observation exists only after a scan's command (and is dropped when the robot stops)
-        if self.control_period <= 0 or self.loop.held is None or self.odom.pose is None:
-            return None
-        if self.halt_level(t) > 0 or t - self.odom.t > self.settings.odom_timeout:
+        if self.control_period <= 0 or self.loop.held is None:
             return None
         x, y, yaw = self.odom.at(t)
-        return self.loop.command(t, yaw, lambda: self._observation(t, x, y), force=False)
+        u = self.loop.command(t, yaw, lambda: self._observation(t, x, y), force=False)
+        return None if u is None else self.limit(u, t)
+
+    def brake(self, t: float) -> np.ndarray:
+        """The command (2,) of a stopped robot at time t: toward zero at ``actuator.max_accel``
+        (``command_limit.CommandLimit.brake``); the node's watchdog publishes it while unsafe."""
+        return self.limit.brake(t)
 
     def advance(self) -> None:
         """With ``control_rate`` 0, the law over the rest of the scan period now, after the command

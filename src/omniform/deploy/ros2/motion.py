@@ -18,6 +18,9 @@ __all__ = ["MOTION_FIELDS", "MotionRelay", "OwnOdometry"]
 
 #: the columns of a motion broadcast row (:meth:`MotionRelay.rows`)
 MOTION_FIELDS = ("robot", "t", "x", "y", "yaw", "vx", "vy")
+#: a relayed row farther out (m) or faster (m/s) than this is no robot of a lab: ignored
+MAX_RELAY_COORD = 1.0e5
+MAX_RELAY_SPEED = 100.0
 
 
 class OwnOdometry:
@@ -40,11 +43,15 @@ class OwnOdometry:
         self.vel = (0.0, 0.0, 0.0)
         self.t = -math.inf
 
-    def update(self, x: float, y: float, yaw: float, t: float, vx: float, vy: float, wz: float) -> None:
-        """Odometry at time t: pose in the odometry frame, twist (vx, vy, wz) in the body frame."""
+    def to_world(self, x: float, y: float, yaw: float) -> tuple[float, float, float]:
+        """A pose (x, y, yaw) of the odometry frame in the world frame (m, rad)."""
         ox, oy, oyaw = self.origin
         c, s = math.cos(oyaw), math.sin(oyaw)
-        self.pose = (ox + c * x - s * y, oy + s * x + c * y, yaw + oyaw)
+        return ox + c * x - s * y, oy + s * x + c * y, yaw + oyaw
+
+    def update(self, x: float, y: float, yaw: float, t: float, vx: float, vy: float, wz: float) -> None:
+        """Odometry at time t: pose in the odometry frame, twist (vx, vy, wz) in the body frame."""
+        self.pose = self.to_world(x, y, yaw)
         cy, sy = math.cos(self.pose[2]), math.sin(self.pose[2])
         self.vel = (cy * vx - sy * vy, sy * vx + cy * vy, wz)
         self.t = t
@@ -87,25 +94,36 @@ class MotionRelay:
         self.extrapolate = float(extrapolate)
         self.heard = np.full((n, 6), np.nan)
 
-    def on_motion(self, rows: np.ndarray) -> None:
+    def on_motion(self, rows: np.ndarray, t: float | None = None) -> int:
         """A graph neighbour's broadcast: rows (robot, t, x, y, yaw, vx, vy), its own odometry pose
-        and world velocity and the newest it heard of every other robot (see :meth:`rows`).
+        and world velocity and the newest it heard of every other robot (see :meth:`rows`), heard
+        at time t (None: not known).
 
-        Keeps the newest row per robot; rows about this robot, unknown robots or with non-finite
-        values are ignored. Raises ValueError for an array that is not (R, 7).
+        Keeps the newest row per robot; rows about this robot, unknown robots, with non-finite
+        values, beyond :data:`MAX_RELAY_COORD` or :data:`MAX_RELAY_SPEED`, or stamped more than
+        ``motion_timeout`` after t (a row from the future would never be replaced) are ignored.
+        Returns how many rows were ignored. Raises ValueError for an array that is not (R, 7).
         """
         a = np.asarray(rows, dtype=np.float64)
         if a.ndim != 2 or a.shape[1] != len(MOTION_FIELDS):
             raise ValueError(f"motion rows must be (R, {len(MOTION_FIELDS)}), got shape {a.shape}")
         n = self.heard.shape[0]
+        latest = math.inf if t is None else t + self.motion_timeout
+        ignored = 0
         for row in a:
-            if not np.all(np.isfinite(row)):
-                continue
-            j = int(row[0])
-            if j != row[0] or not 0 <= j < n or j == self.robot:
+            j = int(row[0]) if math.isfinite(row[0]) else -1
+            plausible = (
+                np.all(np.isfinite(row))
+                and max(abs(row[2]), abs(row[3])) <= MAX_RELAY_COORD
+                and math.hypot(row[5], row[6]) <= MAX_RELAY_SPEED
+                and row[1] <= latest
+            )
+            if not plausible or j != row[0] or not 0 <= j < n or j == self.robot:
+                ignored += int(j != self.robot)  # a robot's own row relayed back is normal
                 continue
             if not self.heard[j, 0] >= row[1]:  # NaN (never heard) or older
                 self.heard[j] = row[1:]
+        return ignored
 
     def rows(self, t: float, own: OwnOdometry) -> np.ndarray:
         """(R, 7) rows this robot broadcasts at time t: its own odometry pose extrapolated to t and

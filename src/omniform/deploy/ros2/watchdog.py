@@ -1,11 +1,14 @@
 """The agent's watchdog (thesis §2.10): when the robot must stop, what it warns about, its status.
 
-The command is zero, with a warning, when the last scan or odometry is older than its timeout, or
-when a graph neighbour's broadcast has not been heard for ``neighbour_timeout`` (``neighbour_lost``:
-the neighbour's process or link died; a formation that goes on without it is not the formation that
-was planned). A stopped robot says so in its broadcast (its halt level), and every robot that hears
-a halted neighbour stops too (``neighbour_halted``), so the whole formation stands still rather than
-driving into its stopped members. ``stalled`` (no progress toward the goal for
+The command brakes to zero (at ``actuator.max_accel``), with a warning, when the last scan or
+odometry is older than its timeout, when the latest message of an input was unusable
+(:mod:`~omniform.deploy.ros2.input_check`: ``scan_invalid``, ``blind``, ``odom_invalid``,
+``odom_jump``, ``neighbour_invalid``), or when a graph neighbour's broadcast has not been heard for
+``neighbour_timeout`` (``neighbour_lost``: the neighbour's process or link died; a formation that
+goes on without it is not the formation that was planned). A stopped robot says so in its
+broadcast (its halt level), and every robot that hears a halted neighbour stops too
+(``neighbour_halted``), so the whole formation stands still rather than driving into its stopped
+members. ``stalled`` (no progress toward the goal for
 ``success.stall_time``) and ``unreachable`` (the robot's goal slot lies inside an obstacle its lidar
 sees) are warnings only; a law that knows it cannot reach the goal (the DWA's planner) stops it.
 """
@@ -27,15 +30,11 @@ __all__ = ["check", "fault", "halt_level", "status"]
 
 
 def fault(core: AgentCore, t: float) -> str | None:
-    """Why the robot stops on its own at time t (stale scan or odometry, lost neighbour, no path), or None."""
-    st = core.settings
-    if t - core.scan_t > st.scan_timeout:
-        return f"scan {t - core.scan_t:.2f} s old"
-    if t - core.odom.t > st.odom_timeout:
-        return f"odometry {t - core.odom.t:.2f} s old"
-    lost = core.links.lost(t, st.neighbour_timeout)
-    if lost:
-        return "neighbour " + ", ".join(map(str, lost)) + " not heard"
+    """Why the robot stops on its own at time t (a stale or unusable input, a lost neighbour, no
+    path), or None."""
+    ws = _stops(core, t)
+    if ws:
+        return f"{ws[0].code}: {ws[0].message}"
     if core.agent.unreachable:
         return "the planner found no path to the goal"
     return None
@@ -60,20 +59,25 @@ def halt_level(core: AgentCore, t: float) -> int:
 
 
 def _stops(core: AgentCore, t: float) -> list[Warning_]:
-    """The warnings of a stale sensor or a lost neighbour (each stops the robot)."""
+    """The warnings of a stale or unusable input or a lost neighbour (each stops the robot)."""
     st = core.settings
     ws = []
-    if t - core.scan_t > st.scan_timeout:
+    if t - core.scan_heard > st.scan_timeout:
         ws.append(
             Warning_(
                 "scan_stale",
-                f"no scan for {t - core.scan_t:.2f} s: stopped; check the lidar driver and its USB/power",
+                f"no scan for {t - core.scan_heard:.2f} s: stopped; check the lidar driver and its USB/power",
             )
         )
-    if t - core.odom.t > st.odom_timeout:
+    if t - core.odom_heard > st.odom_timeout:
         ws.append(
-            Warning_("odom_stale", f"no odometry for {t - core.odom.t:.2f} s: stopped; check the base driver")
+            Warning_(
+                "odom_stale", f"no odometry for {t - core.odom_heard:.2f} s: stopped; check the base driver"
+            )
         )
+    # the latest message of an input was unusable (input_check): the last usable one is as old as
+    # the fault, so the stale warnings above are for inputs that stopped arriving altogether
+    ws.extend(core.faults.values())
     lost = core.links.lost(t, st.neighbour_timeout)
     if lost:
         who = ", ".join(map(str, lost))
@@ -87,10 +91,14 @@ def _stops(core: AgentCore, t: float) -> list[Warning_]:
 
 
 def check(core: AgentCore, t: float) -> tuple[bool, list[Warning_]]:
-    """Watchdog at time t: (safe to move, active warnings). The node publishes a zero command
-    whenever it is not safe."""
+    """Watchdog at time t: (safe to move, active warnings). While it is not safe the node publishes
+    the braking command (:meth:`AgentCore.brake`: toward zero at ``actuator.max_accel``)."""
     if core.odom.pose is None or core.scan_t == -math.inf:
-        return False, [Warning_("waiting", "waiting for the first scan and odometry")]
+        need = {"scan": core.scan_t == -math.inf, "odometry": core.odom.pose is None}
+        waiting = Warning_(
+            "waiting", "waiting for the first usable " + " and ".join(k for k, v in need.items() if v)
+        )
+        return False, [waiting, *core.faults.values()]
     ws = _stops(core, t)
     safe = not ws
     if not ws and halt_level(core, t) > 1:
@@ -126,11 +134,16 @@ def status(core: AgentCore, t: float) -> dict[str, Any]:
     safe, ws = check(core, t)
     est = core.centroid_estimate()
     v = core.v_dwa
+    state = "moving" if safe else "waiting" if ws and ws[0].code == "waiting" else "stopped"
     return {
         "robot": core.robot,
         "t": round(t, 3),
-        "state": "moving" if safe else "stopped",
+        # waiting: no usable scan and odometry yet; moving: commands from the law; stopped: a
+        # warning that stops the robot is active (the command brakes to zero, then stays zero)
+        "state": state,
         "warnings": [{"code": w.code, "message": w.message} for w in ws],
+        "command": [round(float(x), 4) for x in core.limit.u],
+        "ignored": dict(core.ignored),
         "controller": core.scenario.controller.type,
         # the formation gain this robot uses (control.gains), and the loop period it is bounded for
         "c_f": round(float(core.agent.c_f), 6),
