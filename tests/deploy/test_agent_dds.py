@@ -24,16 +24,23 @@ from std_msgs.msg import String
 rclpy.init()
 n = rclpy.create_node("fake_drivers")
 scan_pub = n.create_publisher(LaserScan, "/robot0/scan", qos_profile_sensor_data)
-odom_pub = n.create_publisher(Odometry, "/robot0/odom", QoSProfile(depth=1, reliability=ReliabilityPolicy.BEST_EFFORT))
+best_effort = QoSProfile(depth=1, reliability=ReliabilityPolicy.BEST_EFFORT)
+odom_pub = n.create_publisher(Odometry, "/robot0/odom", best_effort)
 zeta_pub = {j: n.create_publisher(Vector3Stamped, f"/robot{j}/zeta", 10) for j in (1, 2)}
 cmds, status = [], []
-n.create_subscription(Twist, "/robot0/cmd_vel", lambda m: cmds.append((m.linear.x, m.linear.y, m.angular.z)), 10)
-n.create_subscription(String, "/robot0/status", lambda m: status.append((phase[0], json.loads(m.data))), 10)
+def on_cmd(m):
+    cmds.append((m.linear.x, m.linear.y, m.angular.z))
+def on_status(m):
+    status.append((phase[0], json.loads(m.data)))
+n.create_subscription(Twist, "/robot0/cmd_vel", on_cmd, 10)
+n.create_subscription(String, "/robot0/status", on_status, 10)
 phase = ["connect"]
 t_end = time.monotonic() + 60
-while (scan_pub.get_subscription_count() < 1 or odom_pub.get_subscription_count() < 1) and time.monotonic() < t_end:
+def matched():
+    return [scan_pub.get_subscription_count(), odom_pub.get_subscription_count()]
+while min(matched()) < 1 and time.monotonic() < t_end:
     rclpy.spin_once(n, timeout_sec=0.05)
-matched = [scan_pub.get_subscription_count(), odom_pub.get_subscription_count()]
+connected = matched()
 
 def scan(beams, inc):
     m = LaserScan()
@@ -55,7 +62,8 @@ def odom(x):
 
 # (phase, seconds, scan beams, angle increment, odometry x)
 plan = [("bad_geometry", 1.5, 360, 0.0, 0.5), ("good", 2.0, 360, 2 * math.pi / 360, 0.5),
-        ("wrong_length", 1.5, 180, 2 * math.pi / 360, 0.5), ("nan_odom", 1.5, 360, 2 * math.pi / 360, math.nan),
+        ("wrong_length", 1.5, 180, 2 * math.pi / 360, 0.5),
+        ("nan_odom", 1.5, 360, 2 * math.pi / 360, math.nan),
         ("recovered", 2.0, 360, 2 * math.pi / 360, 0.5)]
 for name, secs, beams, inc, x in plan:
     phase[0] = name
@@ -73,7 +81,7 @@ for name, secs, beams, inc, x in plan:
         end = time.monotonic() + 0.02
         while time.monotonic() < end:
             rclpy.spin_once(n, timeout_sec=0.005)
-print(json.dumps({"matched": matched, "cmds": cmds, "status": status}))
+print(json.dumps({"matched": connected, "cmds": cmds, "status": status}))
 """
 
 
@@ -86,7 +94,8 @@ def test_agent_connects_to_best_effort_drivers_and_survives_bad_input() -> None:
         env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
     )  # fmt: skip
     try:
-        out = subprocess.run([sys.executable, "-c", _DRIVERS], env=env, capture_output=True, text=True, timeout=150)
+        drivers = [sys.executable, "-c", _DRIVERS]
+        out = subprocess.run(drivers, env=env, capture_output=True, text=True, timeout=150)
         assert out.returncode == 0, out.stderr[-3000:]
         alive = agent.poll() is None
     finally:

@@ -19,14 +19,14 @@ While an input is stale or unusable (:mod:`~omniform.deploy.ros2.input_check`) o
 lost or halted, the ticks and a watchdog timer publish a command that brakes to zero at
 ``max_accel``; on shutdown the node brakes the same way and sends a last zero command. No message
 content makes the node exit: bad input is a warning in ``status``. ``scan`` and ``odom`` are
-subscribed best effort (the sensor-data QoS of drivers), the rest reliable. ROS parameters (``--ros-args -p name:=value``,
-:mod:`omniform.deploy.ros2.agent_params`) override the settings: ``centroid``, ``scan_timeout``,
-``odom_timeout``, ``neighbour_timeout``, ``prior``, ``odom_origin`` ([x, y, yaw]), ``shroud_radius``
-and ``lidar_mount`` ([x, y, yaw]; both default to the scenario's ``sensing.lidar``), ``sample_gain``,
-``control_rate`` (Hz, 0: a command per scan only), ``broadcast_motion`` (``""``: the scenario's
-``sensing.perception.broadcast_motion``, or ``true`` / ``false``), ``motion_timeout`` (s),
-``link_latency`` (s, the delay the formation gain bound allows for), ``watchdog_rate`` (Hz),
-``status_rate`` (Hz).
+subscribed best effort (the sensor-data QoS of drivers), the rest reliable. ROS parameters
+(``--ros-args -p name:=value``, :mod:`omniform.deploy.ros2.agent_params`) override the settings:
+``centroid``, ``scan_timeout``, ``odom_timeout``, ``neighbour_timeout``, ``prior``, ``odom_origin``
+([x, y, yaw]), ``shroud_radius`` and ``lidar_mount`` ([x, y, yaw]; both default to the scenario's
+``sensing.lidar``), ``sample_gain``, ``control_rate`` (Hz, 0: a command per scan only),
+``broadcast_motion`` (``""``: the scenario's ``sensing.perception.broadcast_motion``, or ``true`` /
+``false``), ``motion_timeout`` (s), ``link_latency`` (s, the delay the formation gain bound allows
+for), ``watchdog_rate`` (Hz), ``status_rate`` (Hz).
 
 Before it subscribes to anything the node compiles (or loads from numba's cache) every compiled
 function a scan runs (:meth:`AgentCore.warm_up`), so the first scans are answered in the same time as
