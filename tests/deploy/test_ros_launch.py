@@ -77,7 +77,7 @@ def test_four_agents_reach_the_goal_and_the_bag_holds_every_topic(
         kind, n_cmd = counts[f"{ns}/cmd_vel"]
         assert kind == "geometry_msgs/msg/Twist"
         agent = d["agents"][i]["counts"]
-        # one per scan and per between-scan tick, plus the watchdog's and the exit's zeros
+        # one per scan and per between-scan tick, plus the watchdog's and the exit's braking and zeros
         assert n_cmd == agent["commands"] + agent["tick_commands"] + agent["zero_commands"]
         # commands between scans at 50 Hz: about 8 per scan period while driving
         assert agent["tick_commands"] > 5 * agent["scans"], agent

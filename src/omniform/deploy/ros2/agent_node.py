@@ -100,6 +100,8 @@ class AgentNode:
         self.warm_up_s = time.perf_counter() - w0
         self.lock = threading.Lock()
         self.timer = ScanTimer()
+        # commands: at scans; tick_commands: between scans (also braking ones); zero_commands: the
+        # watchdog's, a rejected scan's and the shutdown's (braking toward zero, then zero)
         self.counts = dict.fromkeys(
             (
                 "scans",
@@ -254,6 +256,7 @@ class AgentNode:
                 except ValueError as e:  # the lidar geometry comes from the first usable scan
                     u = core.reject_scan(msgs.seconds(m.header.stamp), f"{e}: stopped", self.now())
                     self.pub_cmd.publish(msgs.twist(float(u[0]), float(u[1])))
+                    self.counts["zero_commands"] += 1
                     return
                 core.set_lidar(lidar)
                 self.lidar_set = True
@@ -351,6 +354,7 @@ class AgentNode:
             time.sleep(0.02)
             u = limit.brake(t0 + time.perf_counter() - w0)
             self.pub_cmd.publish(msgs.twist(float(u[0]), float(u[1])))
+            self.counts["zero_commands"] += 1
 
     def _status_tick(self) -> None:
         with self.lock:
