@@ -9,7 +9,7 @@ from pydantic import BaseModel, Field, Strict, model_validator
 from .backend import Backend, MujocoConfig
 from .checks import scenario_errors
 from .common import MODEL_CONFIG, Problem, dist, fmt_num, fmt_point, problems
-from .formation_shape import start_from_centroid
+from .formation import start_from_centroid
 from .models import (
     ActuatorConfig,
     ControllerConfig,
