@@ -27,6 +27,7 @@ tool is reported by name and the exit status is 1.
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import hashlib
 import importlib.metadata
 import json
@@ -235,6 +236,42 @@ def _run(cmd: Sequence[str]) -> None:
         raise BuildError(f"compiling tf2_msgs failed:\n{' '.join(cmd)}\n{out.stderr.strip()[-3000:]}")
 
 
+@dataclasses.dataclass
+class _Compiler:
+    """The compiler command line shared by every library of the build (stage/lib, stage/py)."""
+
+    tools: dict[str, str]
+    flags: list[str]
+    link: list[str]
+    lib: pathlib.Path
+    py: pathlib.Path
+    runtime: tuple[str, ...] = ("-lrosidl_runtime_c", "-lrcutils")
+
+    def so(
+        self,
+        kind: str,
+        sources: list[pathlib.Path],
+        libs: list[str],
+        cxx: bool = False,
+        python: bool = False,
+        ext: bool = False,
+    ) -> None:
+        """Compile ``sources`` into lib/lib<pkg>__rosidl_<kind>.so, or with ``ext`` into the Python
+        extension module <pkg>/<pkg>_s__rosidl_<kind>.so."""
+        name = f"lib{PACKAGE}__rosidl_{kind}.so"
+        cmd = [self.tools["cxx"] if cxx else self.tools["cc"], *self.flags]
+        if cxx:
+            cmd.append("-std=c++17")
+        if python or ext:
+            cmd += [f"-I{self.tools['python_include']}", f"-I{self.tools['numpy_include']}"]
+        if ext:
+            out = self.py / f"{PACKAGE}_s__rosidl_{kind}.so"
+        else:
+            out = self.lib / name
+            cmd.append(f"-Wl,-soname,{name}")
+        _run([*cmd, *map(str, sources), "-o", str(out), *self.link, *libs, *self.runtime])
+
+
 def _compile(prefix: pathlib.Path, gen: pathlib.Path, stage: pathlib.Path, tools: dict[str, str]) -> None:
     """Compile the generated sources into ``stage/{lib,py,include}``."""
     inc = stage / "include" / PACKAGE / PACKAGE / "msg"
@@ -250,36 +287,21 @@ def _compile(prefix: pathlib.Path, gen: pathlib.Path, stage: pathlib.Path, tools
     ros_inc = prefix / "include"
     flags = ["-shared", "-fPIC", "-O2", f"-I{stage / 'include' / PACKAGE}", f"-I{ros_inc}"]
     flags += [f"-I{d}" for d in sorted(ros_inc.iterdir()) if d.is_dir()]
-    link = [f"-L{lib}", f"-L{prefix / 'lib'}"]
-    runtime = ["-lrosidl_runtime_c", "-lrcutils"]
-    deps_c = [f"-l{d}__rosidl_generator_c" for d in DEPENDENCIES]
+    cc = _Compiler(tools, flags, [f"-L{lib}", f"-L{prefix / 'lib'}"], lib, py)
+    _compile_c(cc, gen)
+    _compile_python(cc, gen)
+    (py / "msg").mkdir()
+    for f in (gen / "py" / "msg").glob("*.py"):
+        shutil.copy2(f, py / "msg" / f.name)
+    (py / "__init__.py").write_text("")
 
-    def so(
-        kind: str,
-        sources: list[pathlib.Path],
-        libs: list[str],
-        cxx: bool = False,
-        python: bool = False,
-        ext: bool = False,
-    ) -> None:
-        """Compile ``sources`` into lib/lib<pkg>__rosidl_<kind>.so, or with ``ext`` into the Python
-        extension module <pkg>/<pkg>_s__rosidl_<kind>.so."""
-        name = f"lib{PACKAGE}__rosidl_{kind}.so"
-        cmd = [tools["cxx"] if cxx else tools["cc"], *flags]
-        if cxx:
-            cmd.append("-std=c++17")
-        if python or ext:
-            cmd += [f"-I{tools['python_include']}", f"-I{tools['numpy_include']}"]
-        if ext:
-            out = py / f"{PACKAGE}_s__rosidl_{kind}.so"
-        else:
-            out = lib / name
-            cmd.append(f"-Wl,-soname,{name}")
-        _run([*cmd, *map(str, sources), "-o", str(out), *link, *libs, *runtime])
 
+def _compile_c(cc: _Compiler, gen: pathlib.Path) -> None:
+    """The C message library and its three C type supports."""
     own_c = f"-l{PACKAGE}__rosidl_generator_c"
-    so("generator_c", sorted((gen / "c" / "msg" / "detail").glob("*.c")), deps_c)
-    so(
+    deps_c = [f"-l{d}__rosidl_generator_c" for d in DEPENDENCIES]
+    cc.so("generator_c", sorted((gen / "c" / "msg" / "detail").glob("*.c")), deps_c)
+    cc.so(
         "typesupport_fastrtps_c",
         sorted((gen / "typesupport_fastrtps_c" / "msg" / "detail").glob("*.cpp")),
         [
@@ -293,21 +315,25 @@ def _compile(prefix: pathlib.Path, gen: pathlib.Path, stage: pathlib.Path, tools
         ],
         cxx=True,
     )
-    so(
+    cc.so(
         "typesupport_introspection_c",
         sorted((gen / "typesupport_introspection_c" / "msg" / "detail").glob("*.c")),
         [own_c, "-lgeometry_msgs__rosidl_typesupport_introspection_c", "-lgeometry_msgs__rosidl_generator_c"],
     )
-    so(
+    cc.so(
         "typesupport_c",
         sorted((gen / "typesupport_c" / "msg").glob("*.cpp")),
         [own_c, "-lrosidl_typesupport_c", "-lrcpputils"],
         cxx=True,
     )
-    # the message conversions between Python objects and C structs, then one extension module per
-    # type support (the one rclpy imports is rosidl_typesupport_c)
+
+
+def _compile_python(cc: _Compiler, gen: pathlib.Path) -> None:
+    """The message conversions between Python objects and C structs, then one extension module per
+    type support (the one rclpy imports is rosidl_typesupport_c)."""
+    own_c = f"-l{PACKAGE}__rosidl_generator_c"
     pyc = gen / "py"
-    so(
+    cc.so(
         "generator_py",
         sorted((pyc / "msg").glob("*_s.c")),
         [
@@ -319,16 +345,12 @@ def _compile(prefix: pathlib.Path, gen: pathlib.Path, stage: pathlib.Path, tools
         python=True,
     )
     for t in TYPESUPPORTS:
-        so(
+        cc.so(
             f"typesupport_{t}",
             [pyc / f"_{PACKAGE}_s.ep.rosidl_typesupport_{t}.c"],
             [f"-l{PACKAGE}__rosidl_generator_py", f"-l{PACKAGE}__rosidl_typesupport_{t}", own_c],
             ext=True,
         )
-    (py / "msg").mkdir()
-    for f in (pyc / "msg").glob("*.py"):
-        shutil.copy2(f, py / "msg" / f.name)
-    (py / "__init__.py").write_text("")
 
 
 def _put(src: pathlib.Path, dst: pathlib.Path) -> None:
