@@ -1,7 +1,8 @@
 """Agent-steps per second of the reactive law: the fused batch kernel against a per-robot Python loop.
 
-Scenario: thesis-numerical (4 robots, 2 circular obstacles) with start noise SD = 1 m and a 60 s
-horizon. An agent-step is one robot advanced by one time step; the kernel's count is taken from
+Scenario: thesis-numerical (4 robots, 2 circular obstacles) with start noise SD = 1 m, a 60 s
+horizon and 10 ms steps (the scenario's own 1 ms would only make every run ten times longer; the
+cost of a step is what is measured). An agent-step is one robot advanced by one time step; the kernel's count is taken from
 each episode's actual end time (episodes finish individually). Two baselines, measured in the
 same run: the kernel's whole work (default-variant law, actuator profile and per-step scoring)
 written as a per-robot pure-Python loop, whose trajectory is checked against the kernel's (it
@@ -268,8 +269,9 @@ def main() -> None:
     ap.add_argument("--repeat", type=int, default=3)
     ap.add_argument("--baseline-steps", type=int, default=3000)
     args = ap.parse_args()
-    s = load_scenario("thesis-numerical", ["robots.start_noise_sd=1.0", "sim.t_max=60"])
-    s0 = load_scenario("thesis-numerical", ["sim.log_every=1", "sim.t_max=60"])
+    ten_ms = ["sim.dt=0.01", "sim.t_max=60"]
+    s = load_scenario("thesis-numerical", ["robots.start_noise_sd=1.0", "sim.log_every=10", *ten_ms])
+    s0 = load_scenario("thesis-numerical", ["sim.log_every=1", *ten_ms])
     run_batch(s, episodes=2)  # compile / load the cached kernel
     print(
         f"machine: {platform.machine()} {platform.processor() or ''} cpus={os.cpu_count()} "

@@ -58,12 +58,15 @@ def test_every_builtin_loads_and_round_trips(name: str) -> None:
 
 
 def test_thesis_numerical_values() -> None:
+    """The thesis' numerical example as the thesis ran it (issue 18, SPEC §2): goal at the origin
+    (eq. 3.5), a 0.7 m/s cap on the velocity vector and no other actuator limit, a fixed 300 s
+    horizon without a stall stop, 1 ms steps; the DWA's window gets the Gazebo robots' 1 m/s²."""
     s = load_scenario("thesis-numerical")
     assert s.robots.start == [(5, 10), (5, 12), (2, 10), (2, 12)]
     assert s.robots.radius == 0 and s.robots.start_noise_sd == 0
     assert s.formation.positions == [(0, 0), (0, 3), (-2, 0), (-2, 3)]
     assert s.formation.edge_list() == [(0, 1), (0, 2), (1, 3), (2, 3)]
-    assert s.goal.final_goal == (-1, -1)
+    assert s.goal.final_goal == (0, 0)
     assert [(o.kind, o.circle.center, o.circle.radius) for o in s.world.obstacles if o.circle] == [
         ("circle", (4, 7), 0.75),
         ("circle", (1, 4), 0.75),
@@ -72,7 +75,12 @@ def test_thesis_numerical_values() -> None:
     g = s.controller.gains
     assert (g.c_f, g.c_p, g.c_i, g.c_d, g.c_alpha, g.c_zeta) == (10, 1, 0.9, 0, 400, 10)
     assert s.controller.safe_distance == 0.5
-    assert (s.sim.t_max, s.sim.dt) == (300, 0.01)
+    assert (s.sim.t_max, s.sim.dt) == (300, 0.001)
+    a = s.actuator
+    assert (a.max_speed, a.max_accel, a.deadzone, a.min_speed) == (0.7, None, 0, 0)
+    assert a.accel_limit == math.inf
+    assert s.success.stall_time is None and s.success.stall_limit == math.inf
+    assert s.controller.dwa.max_accel == 1.0
 
 
 def test_hexagon_field_geometry() -> None:

@@ -37,14 +37,16 @@ def _drive_agents(s, steps):
             u[i] = ag.step(obs)
         for i in range(n):
             v[i] = actuate(u[i, 0], u[i, 1], v[i, 0], v[i, 1], s.sim.dt, a.enabled, a.deadzone, a.min_speed,
-                           a.max_speed, a.max_accel, a.s_curve_width)
+                           a.max_speed, a.accel_limit, a.s_curve_width)
         p = p + v * s.sim.dt
         out.append(p.copy())
     return np.array(out)
 
 
 def test_agents_follow_the_batch_engine():
-    s = load_scenario("thesis-numerical", ["controller.centroid=local", "sim.t_max=12", "sim.log_every=1"])
+    # 10 ms steps: the agents are stepped in Python, and the thesis' 1 ms would make this 12,000 steps
+    s = load_scenario("thesis-numerical", ["controller.centroid=local", "sim.t_max=12", "sim.log_every=1",
+                                           "sim.dt=0.01"])
     traj = run_batch(s, log_episodes=(0,)).trajectories[0]
     mine = _drive_agents(s, len(traj.t) - 1)
     # same law, summed in another order: agreement to rounding, far below a millimetre

@@ -27,6 +27,20 @@ BUILTINS = (
 )
 HORIZON = "sim.t_max=25"
 SEED = 7
+#: Built-ins changed on purpose since the capture, with the overrides that load them as they were
+#: then: thesis-numerical became the thesis' numerical example as the thesis ran it (issue 18: goal
+#: at the origin, no acceleration limit, deadzone or minimum speed, 1 ms steps, no stall stop).
+PINNED: dict[str, tuple[str, ...]] = {
+    "thesis-numerical": (
+        "goal.position=[-1, -1]",
+        "actuator.max_accel=1.0",
+        "actuator.deadzone=0.03",
+        "actuator.min_speed=0.1",
+        "sim.dt=0.01",
+        "sim.log_every=10",
+        "success.stall_time=30",
+    ),
+}
 
 
 @dataclass(frozen=True)
@@ -71,7 +85,13 @@ def _cases() -> list[Case]:
     return out
 
 
-CASES = _cases()
+def _pinned(case: Case) -> Case:
+    """The case with the overrides that load its scenario as it was at the capture."""
+    extra = PINNED.get(case.scenario, ())
+    return Case(case.name, case.scenario, (*extra, *case.overrides), case.engine, case.episodes)
+
+
+CASES = [_pinned(c) for c in _cases()]
 
 
 def with_horizon(case: Case, t_max: float) -> Case:

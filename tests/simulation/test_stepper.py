@@ -6,19 +6,24 @@ import pytest
 from omniform.config import load_scenario
 from omniform.control.reactive.batch import ReactiveController
 from omniform.core import registry
-from omniform.core.types import Setup
+from omniform.core.types import ST_COLLISION, ST_TIMEOUT, ST_UNREACHABLE, STATUS_NAMES, Setup
 from omniform.simulation import scoring as S  # noqa: N812
 from omniform.simulation.engine import run_batch
 from omniform.simulation.plants import KinematicPlant
 from omniform.simulation.runner import run_stepped
 
+#: thesis-numerical steps at 1 ms (the thesis' example); these tests compare the engines' loops,
+#: which 10 ms steps test as well in a tenth of the time
+TEN_MS = "sim.dt=0.01"
+NOISY = ["robots.start_noise_sd=1", TEN_MS]
+
 
 @pytest.mark.parametrize(
     ("name", "overrides"),
     [
-        ("thesis-numerical", ["robots.start_noise_sd=1", "sim.t_max=40"]),
-        ("thesis-numerical", ["robots.start_noise_sd=1", "sim.t_max=40", "controller.centroid=consensus"]),
-        ("thesis-numerical", ["robots.start_noise_sd=1", "sim.t_max=40", "controller.centroid=coordinator"]),
+        ("thesis-numerical", [*NOISY, "sim.t_max=40"]),
+        ("thesis-numerical", [*NOISY, "sim.t_max=40", "controller.centroid=consensus"]),
+        ("thesis-numerical", [*NOISY, "sim.t_max=40", "controller.centroid=coordinator"]),
         ("hexagon-field", ["sim.t_max=30"]),
         ("moving-crossing", []),
         ("wall-gap", []),
@@ -59,7 +64,7 @@ class _GiveUp(ReactiveController):
 
     def command(self, step, odom, obs, centroid, active):
         if step == 50:
-            self.abort[1] = S.ST_UNREACHABLE
+            self.abort[1] = ST_UNREACHABLE
         return super().command(step, odom, obs, centroid, active)
 
 
@@ -78,7 +83,7 @@ class _Bump(KinematicPlant):
 def test_controller_abort_and_plant_contact_end_episodes():
     registry.register("controller", "test-give-up", _GiveUp)
     registry.register("plant", "test-bump", _Bump)
-    s = load_scenario("thesis-numerical", ["robots.start_noise_sd=1", "sim.t_max=5"])
+    s = load_scenario("thesis-numerical", [*NOISY, "sim.t_max=5"])
     from omniform.simulation.compile import compile_scenario
     from omniform.simulation.starts import draw_starts
 
@@ -86,10 +91,10 @@ def test_controller_abort_and_plant_contact_end_episodes():
     starts, _ = draw_starts(c.start, 1.0, 0.0, c.world, c.offsets[0], [0, 1, 2], 10)
     out = run_stepped(Setup(s, c, starts, [0, 1, 2]), "ideal", "test-give-up", "test-bump")
     status = out.score[:, S.M_STATUS].astype(int).tolist()
-    assert status == [S.ST_COLLISION, S.ST_UNREACHABLE, S.ST_TIMEOUT]
+    assert status == [ST_COLLISION, ST_UNREACHABLE, ST_TIMEOUT]
     assert out.score[0, S.M_END_TIME] == pytest.approx(0.20)
     assert out.score[1, S.M_END_TIME] == pytest.approx(0.50)
-    assert S.STATUS_NAMES[S.ST_UNREACHABLE] == "unreachable"
+    assert STATUS_NAMES[ST_UNREACHABLE] == "unreachable"
 
 
 @pytest.mark.parametrize("mode", ["ideal", "lidar"])
@@ -98,7 +103,7 @@ def test_split_over_processes_gives_the_same_episodes(mode):
     from omniform.simulation.compile import compile_scenario
     from omniform.simulation.starts import draw_starts
 
-    s = load_scenario("thesis-numerical", ["robots.start_noise_sd=1", "sim.t_max=6", f"sensing.mode={mode}"])
+    s = load_scenario("thesis-numerical", [*NOISY, "sim.t_max=6", f"sensing.mode={mode}"])
     c = compile_scenario(s)
     seeds = list(range(5, 11))
     starts, _ = draw_starts(c.start, 1.0, 0.0, c.world, c.offsets[0], seeds, 10)

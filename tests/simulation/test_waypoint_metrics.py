@@ -11,6 +11,7 @@ import pytest
 
 from omniform.config import load_scenario
 from omniform.control import params as P  # noqa: N812
+from omniform.core.types import ST_SUCCESS, ST_WAYPOINT, STATUS_NAMES
 from omniform.simulation import scoring as S  # noqa: N812
 from omniform.simulation.compile import compile_scenario
 from omniform.simulation.engine import run_batch
@@ -36,7 +37,8 @@ def _score_centroid_path(name: str, centroids: np.ndarray, ref_done: bool) -> np
         p = np.ascontiguousarray(cen + shape)
         S.observe_world(p, kinds, w.circles, w.segments, w.seg_range, c.offsets[0], cp, pair)
         going = S.score_step(
-            step, p, p_old, cp, pair, kinds, w.segments, w.seg_range, c.offsets[0], c.nbr, c.nbr_cnt,
+            step, p, p_old, cp, pair, kinds, w.circles, w.segments, w.seg_range, c.offsets[0], c.nbr,
+            c.nbr_cnt,
             c.desired_rel, dstar0, n_edges, total if ref_done else 0.0, c.ref_path, c.ref_cum,
             c.goal_path, c.params, sc, dist_err,
         )
@@ -70,8 +72,8 @@ def test_metrics_of_a_hand_computed_centroid_path() -> None:
     assert math.sqrt(sc[S.N_SCORE + 2]) == pytest.approx(math.sqrt(2.0), abs=1e-12)  # corner (2, 2)
     assert sc[S.N_SCORE + 1] == pytest.approx(0.0, abs=1e-24)  # corner (2, 0) driven through
     # settled at the goal in shape, but a corner was missed: not a success
-    assert sc[S.M_STATUS] == S.ST_WAYPOINT
-    assert S.STATUS_NAMES[S.ST_WAYPOINT] == "waypoint"
+    assert sc[S.M_STATUS] == ST_WAYPOINT
+    assert STATUS_NAMES[ST_WAYPOINT] == "waypoint"
     assert math.isnan(sc[S.M_TIME_TO_GOAL])
 
     # the same run round the square itself: on the polyline, every corner passed, a success
@@ -79,7 +81,7 @@ def test_metrics_of_a_hand_computed_centroid_path() -> None:
     sc = _score_centroid_path("exp1-square", np.vstack([path, settle]), ref_done=True)
     assert math.sqrt(sc[S.M_PATH_DEV_SQ]) == pytest.approx(0.0, abs=1e-12)
     assert S.waypoints_missed(sc, 5, 0.25) == 0
-    assert sc[S.M_STATUS] == S.ST_SUCCESS
+    assert sc[S.M_STATUS] == ST_SUCCESS
 
 
 def test_deviation_is_measured_from_the_start_centroid() -> None:

@@ -377,7 +377,14 @@ class ActuatorConfig(BaseModel):
 
     enabled: Bool = Field(default=True, description="Apply the profile (false = ideal p' = u); default true.")
     max_speed: Num = Field(default=0.7, gt=0, description="Maximum speed (m/s); default 0.7.")
-    max_accel: Num = Field(default=1.0, gt=0, description="Maximum acceleration (m/s^2); default 1.0.")
+    max_accel: Num | None = Field(
+        default=1.0,
+        gt=0,
+        description="Largest change of the applied velocity vector per second (m/s^2), > 0; null = no "
+        "limit over time (the speed cap alone, as in the thesis' numerical example); default 1.0. "
+        "Not the 'acceleration of 1 m/s^2' of thesis §4.2.2, which is the unit slope of the input -> "
+        "speed map (docs/controller.md).",
+    )
     deadzone: Num = Field(
         default=0.03, ge=0, description="Commands below this speed give 0 (m/s); default 0.03."
     )
@@ -389,6 +396,11 @@ class ActuatorConfig(BaseModel):
         gt=0,
         description="Width of the logistic S-curve just above the deadzone (m/s); default 0.0025.",
     )
+
+    @property
+    def accel_limit(self) -> float:
+        """``max_accel`` as a number (m/s^2): ``inf`` when there is no limit (null)."""
+        return math.inf if self.max_accel is None else float(self.max_accel)
 
     @model_validator(mode="after")
     def _ordered(self) -> ActuatorConfig:
@@ -446,8 +458,12 @@ class SuccessConfig(BaseModel):
     settle_time: Num = Field(
         default=1.0, ge=0, description="Time the centroid must stay within tolerance (s); default 1."
     )
-    stall_time: Num = Field(
-        default=30.0, gt=0, description="Time without progress before 'stalled' (s); default 30."
+    stall_time: Num | None = Field(
+        default=30.0,
+        gt=0,
+        description="Time without progress before the episode ends as 'stalled' (s), > 0; null = no "
+        "stall stop (every unfinished episode runs to sim.t_max, as the thesis' fixed 300 s runs did); "
+        "default 30.",
     )
     stall_progress: Num = Field(
         default=0.1,
@@ -455,3 +471,8 @@ class SuccessConfig(BaseModel):
         description="Improvement of the best centroid-to-goal distance needed within stall_time (m); "
         "default 0.1.",
     )
+
+    @property
+    def stall_limit(self) -> float:
+        """``stall_time`` as a number (s): ``inf`` when there is no stall stop (null)."""
+        return math.inf if self.stall_time is None else float(self.stall_time)

@@ -39,7 +39,8 @@ class Scenario(BaseModel):
 
     Cross-field rules: ``formation.positions`` has one entry per robot; no two desired positions
     closer than ``2 * robots.radius``; no two starts closer than ``2 * robots.radius``; with
-    ``robots.start_noise_sd == 0`` no start body may touch an obstacle (at t = 0).
+    ``robots.start_noise_sd == 0`` no start body may touch an obstacle (at t = 0); the DWA needs an
+    acceleration limit (``controller.dwa.max_accel``, or ``actuator.max_accel`` when that is not null).
     """
 
     model_config = MODEL_CONFIG
@@ -148,6 +149,19 @@ class Scenario(BaseModel):
                                 f"robot {i} at {fmt_point(p)} {what} world.obstacles[{k}] ({obs.kind})",
                             )
                         )
+        if (
+            self.controller.type == "dwa"
+            and self.actuator.max_accel is None
+            and self.controller.dwa.max_accel is None
+        ):
+            # the dynamic window and eq. 3.12 are built on a finite acceleration
+            found.append(
+                (
+                    "controller.dwa.max_accel",
+                    "the DWA needs an acceleration limit (m/s^2) and actuator.max_accel is null "
+                    "(no limit): give controller.dwa.max_accel",
+                )
+            )
         if found:
             raise problems(found)
         return self

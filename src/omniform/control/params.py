@@ -4,6 +4,10 @@ The numba kernels read parameters by the index constants below; :func:`resolve_f
 place that says what the ``thesis`` and ``default`` variants differ in (docs/controller.md gives
 the measured effect of each fix). The gains a robot actually uses are decided in
 :mod:`omniform.control.gains`; ``C_F`` here is the formation gain as the scenario gives it.
+
+A limit the scenario switches off (``actuator.max_accel: null``, ``success.stall_time: null``) is
+``inf`` here: the kernels' comparisons against it (``dv > max_accel·dt``, ``t − t_best > stall``)
+are then never true, so "off" needs no branch of its own in any engine.
 """
 
 from __future__ import annotations
@@ -153,14 +157,14 @@ def build_params(scenario: Scenario) -> np.ndarray:
     p[DEADZONE] = a.deadzone
     p[MIN_SPEED] = a.min_speed
     p[MAX_SPEED] = a.max_speed
-    p[MAX_ACCEL] = a.max_accel
+    p[MAX_ACCEL] = a.accel_limit
     p[S_WIDTH] = a.s_curve_width
     p[DT] = s.sim.dt
     p[RADIUS] = s.robots.radius
     p[GOAL_TOL] = s.goal.tolerance
     p[SETTLE] = s.success.settle_time
     p[FORM_TOL] = s.success.formation_tolerance
-    p[STALL_TIME] = s.success.stall_time
+    p[STALL_TIME] = s.success.stall_limit
     p[STALL_PROGRESS] = s.success.stall_progress
     p[REF_SPEED] = s.goal.speed
     p[LOOKAHEAD] = 1.0

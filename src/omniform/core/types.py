@@ -27,9 +27,12 @@ if TYPE_CHECKING:
     ST_FORMATION,
     ST_UNREACHABLE,
     ST_WAYPOINT,
-) = range(8)
+    ST_TRAPPED,
+) = range(9)
 #: ``failure`` of the run summary for each code (None: still running, or success)
-STATUS_NAMES = (None, None, "collision", "timeout", "stalled", "formation", "unreachable", "waypoint")
+STATUS_NAMES = (
+    None, None, "collision", "timeout", "stalled", "formation", "unreachable", "waypoint", "trapped",
+)
 
 
 class Status:
@@ -43,6 +46,7 @@ class Status:
     FORMATION = ST_FORMATION
     UNREACHABLE = ST_UNREACHABLE
     WAYPOINT = ST_WAYPOINT
+    TRAPPED = ST_TRAPPED
 
 
 @dataclass

@@ -11,7 +11,11 @@ Per sweep in the store:
   and metric summaries;
 * when the rows carry ``distance_rmse_to_robot0``, a robustness table in the form of Table 5.3:
   per cell the RMSE and SD of the error of each robot j's distance to robot 0 (mean over the
-  cell's episodes).
+  cell's episodes);
+* for a built-in sweep that reproduces a thesis table (``thesis-table-5-1``, ``thesis-table-5-2``):
+  the thesis' counts next to each variant's with Wilson intervals, the cells' χ² spread, the
+  failure causes and a bar chart per column (:mod:`omniform.experiments.thesis_tables`),
+  ``<sweep>_vs_thesis.md/.csv/.png``.
 
 ``report.md`` in the output directory holds all tables of all sweeps.
 """
@@ -29,11 +33,14 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+from omniform.core.types import STATUS_NAMES
 from omniform.experiments.store import CellRecord, ResultStore, SweepRecord
 from omniform.experiments.sweep import fmt_value, short_key
+from omniform.experiments.thesis_tables import comparison
 from omniform.metrics.stats import wilson_interval
 
-FAILURES = ("collision", "timeout", "stalled", "formation")
+#: the failure causes counted per cell (every ``failure`` of the run summary)
+FAILURES = tuple(name for name in STATUS_NAMES if name is not None)
 
 
 @dataclass
@@ -342,6 +349,37 @@ def sweep_report(store: ResultStore, record: SweepRecord) -> tuple[list[SuccessT
     return success_tables(record, stats), stats
 
 
+def _thesis_comparison(
+    name: str, tables: Sequence[SuccessTable], out: Path, parts: list[str], plots: bool
+) -> list[Path]:
+    """The thesis table this sweep reproduces next to its tables, if any: appended to ``parts`` and
+    written as ``<sweep>_vs_thesis.md/.csv(/.png)``; returns the files written."""
+    cmp = comparison(name, tables)
+    if cmp is None:
+        return []
+    t = cmp.thesis
+    rows = ", ".join(fmt_value(v) for v in t.rows)
+    md = (
+        f"### {name} — next to the thesis' {t.name}\n\n"
+        f"Column totals over {short_key(t.row_key)} ∈ {{{rows}}}, successes with Wilson 95 % intervals."
+        f"{' ' + cmp.totals_note() if cmp.totals_note() else ''}\n\n{markdown_table(cmp.totals_grid())}\n\n"
+        f"Per cell, successes out of {t.episodes}:\n\n{markdown_table(cmp.cells_grid())}\n\n"
+        "Spread of the cells (χ² test of one success rate for all cells): "
+        f"{'; '.join(cmp.spread_lines())}.\n\n"
+        f"Failure causes over the table: {cmp.failure_line()}.\n"
+    )
+    parts.append(md)
+    stem = f"{slugify(name)}_vs_thesis"
+    written = []
+    for suffix, text in ((".md", md), (".csv", to_csv(cmp.totals_grid()) + "\n" + to_csv(cmp.cells_grid()))):
+        p = out / f"{stem}{suffix}"
+        p.write_text(text, encoding="utf-8")
+        written.append(p)
+    if plots:
+        written.append(cmp.plot(out / f"{stem}.png"))
+    return written
+
+
 def write_report(
     store_path: str | Path, out: str | Path, sweeps: Sequence[str] | None = None, plots: bool = True
 ) -> tuple[str, list[Path]]:
@@ -380,6 +418,7 @@ def write_report(
                     p = out / f"{t.slug}.png"
                     heatmap(t, p)
                     paths.append(p)
+            paths += _thesis_comparison(rec.name, tables, out, parts, plots)
             p = out / f"{slugify(rec.name)}_cells.csv"
             p.write_text(cells_csv(rec, stats), encoding="utf-8")
             paths.append(p)

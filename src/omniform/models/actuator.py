@@ -7,7 +7,8 @@ Speed s = ‖u‖ is shaped and the direction of u is kept:
   centred at deadzone + 4w lifts small commands from ≈ 0 at the deadzone (1.8 % of ``min_speed``)
   to ``min_speed`` (98 % of it at deadzone + 8w); commands above ``min_speed`` pass unchanged;
 * at most ``max_speed``;
-* the applied velocity vector changes by at most ``max_accel·dt`` per step.
+* the applied velocity vector changes by at most ``max_accel·dt`` per step (``max_accel`` = inf:
+  no limit over time, the shaped command is applied at once — the thesis' numerical example).
 
 With the profile switched off the command is applied as it is (p' = u).
 """
@@ -46,7 +47,10 @@ def actuate(
     max_accel: float,
     width: float,
 ) -> tuple[float, float]:
-    """Velocity applied this step given command u and the previous applied velocity v (m/s)."""
+    """Velocity applied this step given command u and the previous applied velocity v (m/s).
+
+    ``max_accel`` (m/s²) may be inf (no rate limit); then ``lim`` is inf and no step is scaled.
+    """
     if not enabled:
         return ux, uy
     s = math.sqrt(ux * ux + uy * uy)

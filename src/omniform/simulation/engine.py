@@ -22,6 +22,7 @@ import numpy as np
 from omniform.config import Scenario
 from omniform.control import params as P  # noqa: N812
 from omniform.core.registry import names
+from omniform.core.types import ST_SUCCESS, ST_UNREACHABLE, STATUS_NAMES
 from omniform.models.mecanum import wheel_speeds
 from omniform.simulation import kernel as K  # noqa: N812
 from omniform.simulation import scoring as S  # noqa: N812
@@ -106,12 +107,12 @@ def _episode_result(
     mean_err = dist_err[1:, 0] / samples
     rmse = np.sqrt(dist_err[1:, 1] / samples)
     sd = np.sqrt(np.maximum(dist_err[1:, 1] / samples - mean_err**2, 0.0))
-    success = status == S.ST_SUCCESS
+    success = status == ST_SUCCESS
     return EpisodeResult(
         episode=b,
         seed=seed,
         success=success,
-        failure=S.STATUS_NAMES[status],
+        failure=STATUS_NAMES[status],
         time_to_goal=float(m[S.M_TIME_TO_GOAL]) if success else None,
         min_obstacle_clearance=float(m[S.M_MIN_CLEARANCE]) if has_obstacles else None,
         min_robot_separation=float(m[S.M_MIN_SEPARATION]),
@@ -149,7 +150,7 @@ def _unreachable_result(
         episode=b,
         seed=seed,
         success=False,
-        failure=S.STATUS_NAMES[S.ST_UNREACHABLE],
+        failure=STATUS_NAMES[ST_UNREACHABLE],
         time_to_goal=None,
         min_obstacle_clearance=None,
         min_robot_separation=sep,

@@ -176,8 +176,8 @@ def _episode_loop(
         for i in range(1, n):
             ref_min = min(ref_min, state[i, R.REF_S])
         if not score_step(
-            step, p, p_old, cp, pair, kinds, segs, seg_range, offsets[step], nbr, nbr_cnt, desired_rel,
-            dstar0, n_edges, ref_min, ref_path, ref_cum, goal_path, prm, sc, dist_err,
+            step, p, p_old, cp, pair, kinds, circles, segs, seg_range, offsets[step], nbr, nbr_cnt,
+            desired_rel, dstar0, n_edges, ref_min, ref_path, ref_cum, goal_path, prm, sc, dist_err,
         ):
             break
         if step == n_steps:

@@ -5,8 +5,9 @@ the batched form), so outcomes are comparable whatever the sensing, controller o
 
 An episode's running metrics live in one float vector ``sc`` of length ``score_size(W)``: the
 first ``N_METRICS`` entries are the reported metrics, then bookkeeping (settle and stall clocks,
-the start centroid) up to ``N_SCORE``, then for a goal with W waypoints the least squared distance
-of the centroid to each waypoint so far. Outcome codes in ``sc[M_STATUS]``: see ``STATUS_NAMES``.
+the start centroid, the steps since the last progress and how many of them had the formation split
+around an obstacle) up to ``N_SCORE``, then for a goal with W waypoints the least squared distance
+of the centroid to each waypoint so far. Outcome codes in ``sc[M_STATUS]``: ``core.types.ST_*``.
 
 Waypoints (goal ``waypoints``; the arrays are empty for a point goal): ``M_PATH_DEV_SQ`` is the
 largest squared distance of the centroid from the goal polyline (start centroid → waypoints in
@@ -24,19 +25,37 @@ from numba import njit, prange
 
 from omniform.control import params as P  # noqa: N812
 from omniform.control.reference import path_point
-from omniform.world.geometry import KIND_SEGMENT, closest_on_obstacle, segments_cross
-
-(
-    ST_RUNNING,
-    ST_SUCCESS,
+from omniform.core.types import (
     ST_COLLISION,
-    ST_TIMEOUT,
-    ST_STALLED,
     ST_FORMATION,
-    ST_UNREACHABLE,
+    ST_RUNNING,
+    ST_STALLED,
+    ST_SUCCESS,
+    ST_TIMEOUT,
+    ST_TRAPPED,
     ST_WAYPOINT,
-) = range(8)
-STATUS_NAMES = (None, None, "collision", "timeout", "stalled", "formation", "unreachable", "waypoint")
+)
+from omniform.world.geometry import (
+    KIND_SEGMENT,
+    closest_on_obstacle,
+    segment_obstacle_distance,
+    segments_cross,
+)
+
+#: An episode that did not reach the goal is ``trapped`` (not ``timeout``/``stalled``) only if its
+#: centroid made no progress for at least this long before it ended (s; or ``success.stall_time``
+#: if shorter): a formation that is only passing an obstacle when the horizon cuts it off still moves
+TRAP_STILL = 20.0
+#: ... and in at least this share of the steps since its last progress two robots were within
+#: ``TRAP_REACH`` safe distances (``controller.safe_distance``) of one obstacle's boundary, on
+#: opposite sides of it (:func:`split_around_obstacle`). A share, not the last state: at a 10 ms step
+#: the thesis law's trap is a limit cycle that swings the robots out of that band now and then
+#: (0.8–0.99 of the steps of a trapped episode are split at 10 ms, all of them at 1 ms)
+TRAP_SHARE = 0.5
+TRAP_REACH = 2.5
+#: cos of the largest angle between an obstacle's push on a robot and the direction away from the
+#: other robot of the pair (60°): the trap's pushes point apart (cos 0.8 in the thesis' example)
+TRAP_APART = 0.5
 
 (
     M_STATUS,
@@ -53,7 +72,9 @@ STATUS_NAMES = (None, None, "collision", "timeout", "stalled", "formation", "unr
     M_PATH_DEV_SQ,
     N_METRICS,
 ) = range(13)
-S_SINCE, S_BEST, S_BEST_T, S_START_X, S_START_Y, N_SCORE = range(N_METRICS, N_METRICS + 6)
+S_SINCE, S_BEST, S_BEST_T, S_START_X, S_START_Y, S_STILL_N, S_SPLIT_N, N_SCORE = range(
+    N_METRICS, N_METRICS + 8
+)
 
 
 def score_size(n_waypoints: int) -> int:
@@ -189,6 +210,7 @@ def score_step(
     cp: np.ndarray,
     pair: np.ndarray,
     kinds: np.ndarray,
+    circles: np.ndarray,
     segs: np.ndarray,
     seg_range: np.ndarray,
     off: np.ndarray,
@@ -212,8 +234,9 @@ def score_step(
     (SPEC §5), the Table 5.3 distance errors to robot 0 (``dist_err`` (N, 2): sum and sum of
     squares, row 0 unused), the deviation from the goal polyline and the closest approach to each
     waypoint, success (centroid within tolerance of the final goal for the settle time with
-    e_f ≤ tolerance, reference at its end, every intermediate waypoint passed; else ``waypoint``)
-    and stall (no progress for ``STALL_TIME``).
+    e_f ≤ tolerance, reference at its end, every intermediate waypoint passed; else ``waypoint``),
+    stall (no progress for ``STALL_TIME``) and, for :func:`score_finish`'s ``trapped``, the steps
+    since the last progress and those of them with the formation split around an obstacle.
 
     Args:
         ref_min: the least advanced robot reference arc length (a path is done when all are).
@@ -310,31 +333,104 @@ def score_step(
     if progress < sc[S_BEST] - prm[P.STALL_PROGRESS]:
         sc[S_BEST] = progress
         sc[S_BEST_T] = t
+        sc[S_STILL_N] = 0.0
+        sc[S_SPLIT_N] = 0.0
     elif not in_goal and t - sc[S_BEST_T] > prm[P.STALL_TIME]:
         sc[M_STATUS] = ST_STALLED
         sc[M_EVENT_X] = cx
         sc[M_EVENT_Y] = cy
         return False
+    sc[S_STILL_N] += 1.0
+    if split_around_obstacle(p, cp, kinds, circles, segs, seg_range, off, prm) >= 0:
+        sc[S_SPLIT_N] += 1.0
     return True
 
 
 @njit(cache=True, inline="always", error_model="numpy")
-def score_finish(sc: np.ndarray, p: np.ndarray, prm: np.ndarray) -> None:
-    """Close an episode that ran to the horizon: ``timeout``, or ``formation`` if it settled at the
-    goal but never within the formation tolerance."""
-    if sc[M_STATUS] != ST_RUNNING:
-        return
+def _pushed_apart(p: np.ndarray, cp: np.ndarray, i: int, j: int, k: int) -> bool:
+    """Whether obstacle k pushes robot i away from robot j: the direction from i's closest point of k
+    to i makes an angle under 60° with p_i − p_j (cos > ``TRAP_APART``)."""
+    ax = p[i, 0] - cp[i, k, 0]
+    ay = p[i, 1] - cp[i, k, 1]
+    dx = p[i, 0] - p[j, 0]
+    dy = p[i, 1] - p[j, 1]
+    den = math.sqrt((ax * ax + ay * ay) * (dx * dx + dy * dy))
+    return den > 0.0 and ax * dx + ay * dy > TRAP_APART * den
+
+
+@njit(cache=True, inline="always", error_model="numpy")
+def split_around_obstacle(
+    p: np.ndarray,
+    cp: np.ndarray,
+    kinds: np.ndarray,
+    circles: np.ndarray,
+    segs: np.ndarray,
+    seg_range: np.ndarray,
+    off: np.ndarray,
+    prm: np.ndarray,
+) -> int:
+    """The obstacle a formation is split around, or −1: the first k with two robots i, j whose bodies
+    are within ``TRAP_REACH`` safe distances of it, each pushed by it away from the other
+    (:func:`_pushed_apart`), and the segment between them through its safe disc (within R_safe of
+    its boundary): one robot on each side, so the pushes across that segment cancel.
+
+    Through the safe disc, not the obstacle itself: in the thesis' example the trap is a 2 m edge
+    with both ends at R_safe from a circle of radius 0.75, and sqrt(1.25² − 1²) = 0.75 puts that
+    edge exactly tangent to the obstacle. The push test keeps out two robots on the same side of
+    a wall (pushed side by side, not apart) and robots inside a concave obstacle (pushed together).
+
+    Args:
+        p: (N, 2) positions; cp: (N, K, 3) their closest obstacle points and distances
+            (:func:`observe_world` of the same state); kinds, circles, segs, seg_range: the world;
+            off: (K, 2) the obstacles' displacements at that state; prm: parameter vector.
+    """
     n = p.shape[0]
-    sc[M_STATUS] = ST_TIMEOUT
-    if sc[S_SINCE] >= 0.0 and sc[M_END_TIME] - sc[S_SINCE] >= prm[P.SETTLE] - 1e-12:
-        sc[M_STATUS] = ST_FORMATION
-    cx = 0.0
-    cy = 0.0
-    for i in range(n):
-        cx += p[i, 0] / n
-        cy += p[i, 1] / n
-    sc[M_EVENT_X] = cx
-    sc[M_EVENT_Y] = cy
+    r_safe = prm[P.R_SAFE]
+    reach = TRAP_REACH * r_safe + prm[P.RADIUS]
+    for k in range(kinds.shape[0]):
+        for i in range(n):
+            if cp[i, k, 2] > reach:
+                continue
+            for j in range(i + 1, n):
+                if cp[j, k, 2] > reach:
+                    continue
+                if not (_pushed_apart(p, cp, i, j, k) and _pushed_apart(p, cp, j, i, k)):
+                    continue
+                gap = segment_obstacle_distance(
+                    p[i, 0], p[i, 1], p[j, 0], p[j, 1], kinds[k], circles[k], segs, seg_range[k, 0],
+                    seg_range[k, 1], off[k, 0], off[k, 1],
+                )
+                if gap < r_safe:
+                    return k
+    return -1
+
+
+@njit(cache=True, inline="always", error_model="numpy")
+def score_finish(sc: np.ndarray, p: np.ndarray, prm: np.ndarray) -> None:
+    """Close an episode: one that ran to the horizon is ``timeout``, or ``formation`` if it settled
+    at the goal but never within the formation tolerance; then a ``timeout`` or ``stalled`` episode
+    whose centroid made no progress for ``min(TRAP_STILL, stall_time)`` before its end, with the
+    formation split around an obstacle in at least ``TRAP_SHARE`` of those steps, is ``trapped``
+    (the counts come from :func:`score_step`). ``p`` (N, 2): the episode's last positions."""
+    n = p.shape[0]
+    if sc[M_STATUS] == ST_RUNNING:
+        sc[M_STATUS] = ST_TIMEOUT
+        if sc[S_SINCE] >= 0.0 and sc[M_END_TIME] - sc[S_SINCE] >= prm[P.SETTLE] - 1e-12:
+            sc[M_STATUS] = ST_FORMATION
+        cx = 0.0
+        cy = 0.0
+        for i in range(n):
+            cx += p[i, 0] / n
+            cy += p[i, 1] / n
+        sc[M_EVENT_X] = cx
+        sc[M_EVENT_Y] = cy
+    status = sc[M_STATUS]
+    if status != ST_TIMEOUT and status != ST_STALLED:
+        return
+    if sc[M_END_TIME] - sc[S_BEST_T] < min(TRAP_STILL, prm[P.STALL_TIME]) - 1e-9:
+        return
+    if sc[S_SPLIT_N] >= TRAP_SHARE * max(sc[S_STILL_N], 1.0):
+        sc[M_STATUS] = ST_TRAPPED
 
 
 def formation_constants(desired: np.ndarray, nbr: np.ndarray, nbr_cnt: np.ndarray) -> tuple[np.ndarray, int]:
@@ -381,6 +477,7 @@ def score_batch(
             continue
         observe_world(p[b], kinds, circles, segs, seg_range, off, cp[b], pair[b])
         score_step(
-            step, p[b], p_old[b], cp[b], pair[b], kinds, segs, seg_range, off, nbr, nbr_cnt, desired_rel,
+            step, p[b], p_old[b], cp[b], pair[b], kinds, circles, segs, seg_range, off, nbr, nbr_cnt,
+            desired_rel,
             dstar0, n_edges, ref_min[b], ref_path, ref_cum, goal_path, prm, sc[b], dist_err[b],
         )

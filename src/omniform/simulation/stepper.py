@@ -28,7 +28,7 @@ from numba import njit
 from omniform.control import params as P  # noqa: N812
 from omniform.control.reference import path_point
 from omniform.core.registry import make_part
-from omniform.core.types import GroundTruth, Observation, Odometry, Setup
+from omniform.core.types import ST_COLLISION, ST_RUNNING, GroundTruth, Observation, Odometry, Setup
 from omniform.simulation import scoring as S  # noqa: N812
 
 LOG_FIELDS = 6  # px, py, vx, vy, ux, uy per robot, as in the fused kernel
@@ -266,7 +266,7 @@ class EpisodeStepper:
     @property
     def active(self) -> np.ndarray:
         """(B,) bool, episodes still running."""
-        return self.score[:, S.M_STATUS] == S.ST_RUNNING
+        return self.score[:, S.M_STATUS] == ST_RUNNING
 
     def _score(self) -> None:
         c = self.setup.compiled
@@ -279,7 +279,7 @@ class EpisodeStepper:
             self._cp, self._pair,
         )
         if pl.contact is not None:
-            self._end(pl.contact & self.active, S.ST_COLLISION)
+            self._end(pl.contact & self.active, ST_COLLISION)
 
     def _end(self, mask: np.ndarray, status: int) -> None:
         """End the episodes in ``mask`` with ``status`` at their current centroid."""

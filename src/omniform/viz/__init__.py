@@ -7,12 +7,16 @@ Viz draws from a plain :class:`~omniform.viz.scene.SceneDrawing` plus a
 from omniform.viz.animation import write_animation
 from omniform.viz.figures import plot_distance_errors, plot_run
 from omniform.viz.scene import ObstacleDrawing, SceneDrawing, safe_outline
+from omniform.viz.success_bars import plot_success_bars
+from omniform.viz.trap import plot_trapped
 
 __all__ = [
     "ObstacleDrawing",
     "SceneDrawing",
     "plot_distance_errors",
     "plot_run",
+    "plot_success_bars",
+    "plot_trapped",
     "safe_outline",
     "write_animation",
 ]

@@ -134,6 +134,55 @@ def segments_cross(
     return d1 * d2 < 0.0 and d3 * d4 < 0.0
 
 
+@njit(cache=True, inline="always", error_model="numpy")
+def _point_segment_distance(px: float, py: float, ax: float, ay: float, bx: float, by: float) -> float:
+    qx, qy = closest_on_segment(px, py, ax, ay, bx, by)
+    return math.sqrt((px - qx) ** 2 + (py - qy) ** 2)
+
+
+@njit(cache=True, inline="always", error_model="numpy")
+def segment_obstacle_distance(
+    ax: float,
+    ay: float,
+    bx: float,
+    by: float,
+    kind: int,
+    circle: np.ndarray,
+    segs: np.ndarray,
+    start: int,
+    stop: int,
+    ox: float,
+    oy: float,
+) -> float:
+    """Least distance (m) between the segment a-b and one obstacle's boundary, 0 where the segment
+    crosses it (arguments as :func:`closest_on_obstacle`).
+
+    A circle: the centre's distance from the segment less the radius (0 if that is negative). A
+    polygon or a wall: the least distance to its edges (segment to segment). The scorer asks it of
+    two robots outside every obstacle, so a segment inside a polygon is not treated.
+    """
+    if kind == KIND_CIRCLE:
+        cx = circle[0] + ox
+        cy = circle[1] + oy
+        return max(0.0, _point_segment_distance(cx, cy, ax, ay, bx, by) - circle[2])
+    best = np.inf
+    for s in range(start, stop):
+        cx = segs[s, 0] + ox
+        cy = segs[s, 1] + oy
+        dx = segs[s, 2] + ox
+        dy = segs[s, 3] + oy
+        if segments_cross(ax, ay, bx, by, cx, cy, dx, dy):
+            return 0.0
+        best = min(
+            best,
+            _point_segment_distance(ax, ay, cx, cy, dx, dy),
+            _point_segment_distance(bx, by, cx, cy, dx, dy),
+            _point_segment_distance(cx, cy, ax, ay, bx, by),
+            _point_segment_distance(dx, dy, ax, ay, bx, by),
+        )
+    return best
+
+
 @njit(cache=True, error_model="numpy")
 def _closest_many(
     pts: np.ndarray,

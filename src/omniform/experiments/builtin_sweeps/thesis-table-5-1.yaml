@@ -6,6 +6,8 @@ description: |
 base: thesis-numerical
 set:
   robots.start_noise_sd: 1.0
+  sim.t_max: 300            # the thesis ran a fixed 0-300 s: no stall stop
+  success.stall_time: null
 grid:
   controller.gains.c_f: [8, 9, 10, 11, 12]
   controller.gains.c_alpha: [300, 400, 500]
