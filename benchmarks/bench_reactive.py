@@ -2,12 +2,12 @@
 
 Scenario: thesis-numerical (4 robots, 2 circular obstacles) with start noise SD = 1 m, a 60 s
 horizon and 10 ms steps (the scenario's own 1 ms would only make every run ten times longer; the
-cost of a step is what is measured). An agent-step is one robot advanced by one time step; the kernel's count is taken from
-each episode's actual end time (episodes finish individually). Two baselines, measured in the
-same run: the kernel's whole work (default-variant law, actuator profile and per-step scoring)
-written as a per-robot pure-Python loop, whose trajectory is checked against the kernel's (it
-agrees to rounding, so both simulate the same thing); and a lighter loop with the thesis law and
-no metrics, the earlier baseline, for comparison.
+cost of a step is what is measured). An agent-step is one robot advanced by one time step; the
+kernel's count is taken from each episode's actual end time (episodes finish individually). Two
+baselines, measured in the same run: the kernel's whole work (default-variant law, actuator profile
+and per-step scoring) written as a per-robot pure-Python loop, whose trajectory is checked against
+the kernel's (it agrees to rounding, so both simulate the same thing); and a lighter loop with the
+thesis law and no metrics, the earlier baseline, for comparison.
 
 Usage: python benchmarks/bench_reactive.py [--episodes 1000] [--repeat 3]
 """

@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 from omniform.config import load_scenario
-from omniform.control.dwa_agent import DWAAgent
+from omniform.control.dwa.agent import DWAAgent
 from omniform.core.types import GroundTruth, Setup
 from omniform.core.types import RobotObservation as AgentObservation
 from omniform.models.actuator import actuate
@@ -97,7 +97,7 @@ def _drive(
                 a.deadzone,
                 a.min_speed,
                 a.max_speed,
-                a.max_accel,
+                a.accel_limit,
                 a.s_curve_width,
             )
             p[i, 0] += v[i, 0] * dt

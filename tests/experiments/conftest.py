@@ -32,13 +32,14 @@ def small_sweep(tmp_path: Path) -> Path:
 def small_store(tmp_path_factory: pytest.TempPathFactory) -> Path:
     """The small sweep run inline (one process) into a fresh store; shared, treat as read-only."""
     from omniform.experiments.store import ResultStore
-    from omniform.experiments.sweep import load_sweep, run_sweep
+    from omniform.experiments.sweep import load_sweep
+    from omniform.experiments.sweep_run import run_sweep
 
     d = tmp_path_factory.mktemp("small")
     sweep_file = d / "small.yaml"
     sweep_file.write_text(SMALL_SWEEP, encoding="utf-8")
     db = d / "inline.db"
-    with ResultStore(db) as store:
+    with ResultStore(db, "a") as store:
         state = run_sweep(load_sweep(sweep_file), store, workers=1)
     assert state.inserted == 96
     return db

@@ -10,6 +10,7 @@ from omniform.control import params as P  # noqa: N812
 from omniform.core.types import ST_STALLED, ST_TIMEOUT, ST_TRAPPED, STATUS_NAMES
 from omniform.simulation import scoring as S  # noqa: N812
 from omniform.simulation.compile import compile_scenario
+from omniform.simulation.trap import TRAP_STILL, split_around_obstacle
 from omniform.world.geometry import segment_obstacle_distance
 
 from .conftest import SQUARE, make
@@ -30,7 +31,7 @@ def _split(positions, obstacles):  # type: ignore[no-untyped-def]
     pair = np.zeros((len(p), len(p)))
     off = np.zeros((w.n_obstacles, 2))
     S.observe_world(p, w.kinds, w.circles, w.segments, w.seg_range, off, cp, pair)
-    return S.split_around_obstacle(p, cp, w.kinds, w.circles, w.segments, w.seg_range, off, c.params)
+    return split_around_obstacle(p, cp, w.kinds, w.circles, w.segments, w.seg_range, off, c.params)
 
 
 def test_segment_obstacle_distance_by_hand() -> None:
@@ -90,7 +91,7 @@ def test_score_finish_names_a_trap_only_when_still_and_split() -> None:
     running = S.ST_RUNNING
     assert _finished(running, 80.0, 0.9) == "trapped"
     assert _finished(running, 80.0, 0.3) == "timeout"  # still, but not split around an obstacle
-    assert _finished(running, S.TRAP_STILL - 1.0, 1.0) == "timeout"  # moved a moment ago
+    assert _finished(running, TRAP_STILL - 1.0, 1.0) == "timeout"  # moved a moment ago
     assert _finished(ST_STALLED, 31.0, 0.8, stall_time=30.0) == "trapped"
     assert _finished(ST_STALLED, 11.0, 0.8, stall_time=10.0) == "trapped"  # the stall stop came first
     assert _finished(ST_STALLED, 31.0, 0.1, stall_time=30.0) == "stalled"

@@ -6,20 +6,20 @@ from typing import Annotated
 
 from pydantic import BaseModel, Field, Strict, model_validator
 
+from .actuator import ActuatorConfig, RobotModelConfig
 from .backend import Backend, MujocoConfig
+from .checks import scenario_errors
 from .common import MODEL_CONFIG, Problem, dist, fmt_num, fmt_point, problems
 from .models import (
-    ActuatorConfig,
     ControllerConfig,
     FormationConfig,
     GoalConfig,
-    RobotModelConfig,
     RobotsConfig,
     SensingConfig,
     SimConfig,
     SuccessConfig,
 )
-from .obstacles import WorldConfig
+from .obstacles import ObstacleConfig, WorldConfig
 from .planning import PlanningConfig
 from .random_obstacles import generate_circles
 
@@ -34,13 +34,28 @@ def positions_mismatch(n_positions: int, n_robots: int) -> Problem:
     )
 
 
+def _bounding_disc(o: ObstacleConfig) -> tuple[tuple[float, float], float]:
+    """(centre, radius) in m of a disc that contains the obstacle at t = 0."""
+    if o.circle is not None:
+        return o.circle.center, float(o.circle.radius)
+    if o.polygon is not None:
+        corners = list(o.polygon)
+    else:
+        assert o.segment is not None
+        corners = [o.segment.from_, o.segment.to]
+    c = o.reference_point
+    # the relative margin covers the rounding of the distances the field is tested with
+    return c, max(dist(c, p) for p in corners) * (1 + 1e-12)
+
+
 class Scenario(BaseModel):
     """A complete scenario. Only ``robots``, ``formation`` and ``goal`` are required.
 
     Cross-field rules: ``formation.positions`` has one entry per robot; no two desired positions
     closer than ``2 * robots.radius``; no two starts closer than ``2 * robots.radius``; with
-    ``robots.start_noise_sd == 0`` no start body may touch an obstacle (at t = 0); the DWA needs an
-    acceleration limit (``controller.dwa.max_accel``, or ``actuator.max_accel`` when that is not null).
+    ``robots.start_noise_sd == 0`` no start body may touch an obstacle (at t = 0); then the
+    physics checks of :func:`~omniform.config.checks.scenario_errors` (rates, the formation loop's
+    stability, the goal, the planning grid; the DWA needs a finite acceleration limit).
     """
 
     model_config = MODEL_CONFIG
@@ -90,15 +105,9 @@ class Scenario(BaseModel):
         spec = self.world.random_obstacles
         if spec is None or self.world.generated_count:
             return self
-        explicit = self.world.obstacles
-
-        def to_explicit(p: tuple[float, float]) -> float:
-            return min((o.signed_distance(p) for o in explicit), default=float("inf"))
-
+        fixed = [(*_bounding_disc(o), o.signed_distance) for o in self.world.obstacles]
         try:
-            circles = generate_circles(
-                spec, self.robots.start, self.robots.radius, self.goal.points, to_explicit
-            )
+            circles = generate_circles(spec, self.robots.start, self.robots.radius, self.goal.points, fixed)
         except ValueError as err:
             raise problems([("world.random_obstacles", str(err))]) from None
         # the model is frozen; the expanded world replaces the one read from the file
@@ -149,19 +158,9 @@ class Scenario(BaseModel):
                                 f"robot {i} at {fmt_point(p)} {what} world.obstacles[{k}] ({obs.kind})",
                             )
                         )
-        if (
-            self.controller.type == "dwa"
-            and self.actuator.max_accel is None
-            and self.controller.dwa.max_accel is None
-        ):
-            # the dynamic window and eq. 3.12 are built on a finite acceleration
-            found.append(
-                (
-                    "controller.dwa.max_accel",
-                    "the DWA needs an acceleration limit (m/s^2) and actuator.max_accel is null "
-                    "(no limit): give controller.dwa.max_accel",
-                )
-            )
+        if not found:
+            # the physics checks assume the lengths and the geometry above are consistent
+            found = scenario_errors(self)
         if found:
             raise problems(found)
         return self

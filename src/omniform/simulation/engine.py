@@ -21,11 +21,14 @@ import numpy as np
 
 from omniform.config import Scenario
 from omniform.control import params as P  # noqa: N812
+from omniform.control.gains import gains_used
+from omniform.control.reactive.batch import desired_offsets
 from omniform.core.registry import names
 from omniform.core.types import ST_SUCCESS, ST_UNREACHABLE, STATUS_NAMES
 from omniform.models.mecanum import wheel_speeds
 from omniform.simulation import kernel as K  # noqa: N812
 from omniform.simulation import scoring as S  # noqa: N812
+from omniform.simulation.budget import check_run
 from omniform.simulation.compile import Compiled, compile_scenario, reference_path
 from omniform.simulation.starts import draw_starts, episode_seed
 from omniform.simulation.trajectory import Trajectory
@@ -84,6 +87,8 @@ class BatchResult:
     results: list[EpisodeResult]
     wall_time_s: float
     trajectories: dict[int, Trajectory] = field(default_factory=dict)
+    #: the gains the robots used (``control.gains.gains_used``): c_f per robot after the bound
+    gains: dict[str, Any] = field(default_factory=dict)
 
     @property
     def success_rate(self) -> float:
@@ -193,7 +198,8 @@ def _run_kernel(
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """All episodes through the fused kernel, in chunks; returns score, path_len, dist_err, logs."""
     b_total, n = starts.shape[0], starts.shape[1]
-    n_rows = c.n_steps // c.log_every + 1
+    # nothing logged: the kernel writes no row, so one row stands in for the whole horizon
+    n_rows = c.n_steps // c.log_every + 1 if logged else 1
     log = np.zeros((max(len(logged), 1), n_rows, n, K.LOG_FIELDS))
     log_zeta = np.zeros((max(len(logged), 1), n_rows, n, 2))
     log_ref = np.zeros((max(len(logged), 1), n_rows, 2))
@@ -204,13 +210,17 @@ def _run_kernel(
     path_len = np.zeros((b_total, n))
     dist_err = np.zeros((b_total, n, 2))
     w = c.world
+    dofs = desired_offsets(c.desired)
+    dstar0, n_edges = S.formation_constants(c.desired, c.nbr, c.nbr_cnt)
     for lo in range(0, b_total, chunk):
         hi = min(b_total, lo + chunk)
         # episodes end at different times: small chunks keep both threads busy to the end
         with numba.parallel_chunksize(4):
             K.simulate_batch(
                 starts[lo:hi],
-                c.desired,
+                dofs,
+                dstar0,
+                n_edges,
                 c.desired_rel,
                 c.nbr,
                 c.nbr_w,
@@ -263,6 +273,10 @@ def run_batch(
 
     Returns:
         A :class:`BatchResult` with one :class:`EpisodeResult` per episode.
+
+    Raises:
+        MemoryBudgetError: the run's arrays would not fit in the memory available
+            (``simulation.budget``), found before any is allocated.
     """
     s = scenario
     b_total = int(episodes if episodes is not None else s.sim.episodes)
@@ -275,6 +289,8 @@ def run_batch(
     if engine == "kernel" and parts != _KERNEL_PARTS:
         raise ValueError(f"the fused kernel runs {_KERNEL_PARTS}, not {parts}")
     use_kernel = parts == _KERNEL_PARTS and engine != "stepper"
+    logged = sorted({e for e in log_episodes if 0 <= e < b_total})
+    check_run(s, b_total, logged)
     unreachable = None
     try:
         c = compile_scenario(s)
@@ -299,7 +315,6 @@ def run_batch(
         seeds,
         int(s.robots.max_start_redraws),
     )
-    logged = sorted({e for e in log_episodes if 0 <= e < b_total})
     w = c.world
     if unreachable is not None:
         results = [_unreachable_result(b, seeds[b], starts[b], c, s, int(redraws[b])) for b in range(b_total)]
@@ -355,6 +370,7 @@ def run_batch(
         results=results,
         wall_time_s=wall,
         trajectories=trajectories,
+        gains=gains_used(s),
     )
 
 

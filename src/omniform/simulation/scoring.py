@@ -35,27 +35,8 @@ from omniform.core.types import (
     ST_TRAPPED,
     ST_WAYPOINT,
 )
-from omniform.world.geometry import (
-    KIND_SEGMENT,
-    closest_on_obstacle,
-    segment_obstacle_distance,
-    segments_cross,
-)
-
-#: An episode that did not reach the goal is ``trapped`` (not ``timeout``/``stalled``) only if its
-#: centroid made no progress for at least this long before it ended (s; or ``success.stall_time``
-#: if shorter): a formation that is only passing an obstacle when the horizon cuts it off still moves
-TRAP_STILL = 20.0
-#: ... and in at least this share of the steps since its last progress two robots were within
-#: ``TRAP_REACH`` safe distances (``controller.safe_distance``) of one obstacle's boundary, on
-#: opposite sides of it (:func:`split_around_obstacle`). A share, not the last state: at a 10 ms step
-#: the thesis law's trap is a limit cycle that swings the robots out of that band now and then
-#: (0.8–0.99 of the steps of a trapped episode are split at 10 ms, all of them at 1 ms)
-TRAP_SHARE = 0.5
-TRAP_REACH = 2.5
-#: cos of the largest angle between an obstacle's push on a robot and the direction away from the
-#: other robot of the pair (60°): the trap's pushes point apart (cos 0.8 in the thesis' example)
-TRAP_APART = 0.5
+from omniform.simulation.trap import TRAP_SHARE, TRAP_STILL, split_around_obstacle
+from omniform.world.geometry import KIND_SEGMENT, closest_on_obstacle, segments_cross
 
 (
     M_STATUS,
@@ -236,7 +217,8 @@ def score_step(
     waypoint, success (centroid within tolerance of the final goal for the settle time with
     e_f ≤ tolerance, reference at its end, every intermediate waypoint passed; else ``waypoint``),
     stall (no progress for ``STALL_TIME``) and, for :func:`score_finish`'s ``trapped``, the steps
-    since the last progress and those of them with the formation split around an obstacle.
+    since the last progress and those of them with the formation split around an obstacle
+    (:func:`omniform.simulation.trap.split_around_obstacle`).
 
     Args:
         ref_min: the least advanced robot reference arc length (a path is done when all are).
@@ -246,19 +228,55 @@ def score_step(
         n_edges: number of graph edges.
     """
     n = p.shape[0]
-    n_obs = kinds.shape[0]
     t = step * prm[P.DT]
-    radius = prm[P.RADIUS]
     cx = 0.0
     cy = 0.0
     for i in range(n):
         cx += p[i, 0] / n
         cy += p[i, 1] / n
+    collided = _contacts(step, p, p_old, cp, pair, kinds, segs, seg_range, off, prm, sc)
+    ef = _shape_errors(p, pair, nbr, nbr_cnt, desired_rel, dstar0, n_edges, sc, dist_err)
+    sc[M_END_TIME] = t
+    n_wp = goal_path.shape[0]
+    if n_wp > 0:
+        track_waypoints(step == 0, cx, cy, goal_path, sc)
+    if collided:
+        sc[M_STATUS] = ST_COLLISION
+        sc[M_EVENT_X] = cx
+        sc[M_EVENT_Y] = cy
+        return False
+    if not _goal_and_stall(t, cx, cy, ef, ref_min, ref_path, ref_cum, n_wp, prm, sc):
+        return False
+    # the trap's evidence for score_finish: steps since the last progress, and those split
+    sc[S_STILL_N] += 1.0
+    if split_around_obstacle(p, cp, kinds, circles, segs, seg_range, off, prm) >= 0:
+        sc[S_SPLIT_N] += 1.0
+    return True
+
+
+@njit(cache=True, inline="always", error_model="numpy")
+def _contacts(
+    step: int,
+    p: np.ndarray,
+    p_old: np.ndarray,
+    cp: np.ndarray,
+    pair: np.ndarray,
+    kinds: np.ndarray,
+    segs: np.ndarray,
+    seg_range: np.ndarray,
+    off: np.ndarray,
+    prm: np.ndarray,
+    sc: np.ndarray,
+) -> bool:
+    """Clearance and separation minima into ``sc``; True on a collision: a body disc of ``RADIUS``
+    overlapping an obstacle boundary, a wall crossed between steps, or two bodies overlapping."""
+    n = p.shape[0]
+    radius = prm[P.RADIUS]
     min_clear = sc[M_MIN_CLEARANCE]
     min_sep = sc[M_MIN_SEPARATION]
     collided = False
     for i in range(n):
-        for k in range(n_obs):
+        for k in range(kinds.shape[0]):
             clear = cp[i, k, 2] - radius
             if clear < min_clear:
                 min_clear = clear
@@ -282,6 +300,24 @@ def score_step(
                 collided = True
     sc[M_MIN_CLEARANCE] = min_clear
     sc[M_MIN_SEPARATION] = min_sep
+    return collided
+
+
+@njit(cache=True, inline="always", error_model="numpy")
+def _shape_errors(
+    p: np.ndarray,
+    pair: np.ndarray,
+    nbr: np.ndarray,
+    nbr_cnt: np.ndarray,
+    desired_rel: np.ndarray,
+    dstar0: np.ndarray,
+    n_edges: int,
+    sc: np.ndarray,
+    dist_err: np.ndarray,
+) -> float:
+    """The formation error e_f (SPEC §5) of this step into the running metrics, and the Table 5.3
+    distance errors to robot 0 into ``dist_err``; returns e_f."""
+    n = p.shape[0]
     acc = 0.0
     for i in range(n):
         for k in range(nbr_cnt[i]):
@@ -295,19 +331,29 @@ def score_step(
     sc[M_EF_MAX] = max(sc[M_EF_MAX], ef)
     sc[M_EF_FINAL] = ef
     sc[M_SAMPLES] += 1
-    sc[M_END_TIME] = t
     for j in range(1, n):
         err = abs(pair[0, j] - dstar0[j])
         dist_err[j, 0] += err
         dist_err[j, 1] += err * err
-    n_wp = goal_path.shape[0]
-    if n_wp > 0:
-        track_waypoints(step == 0, cx, cy, goal_path, sc)
-    if collided:
-        sc[M_STATUS] = ST_COLLISION
-        sc[M_EVENT_X] = cx
-        sc[M_EVENT_Y] = cy
-        return False
+    return ef
+
+
+@njit(cache=True, inline="always", error_model="numpy")
+def _goal_and_stall(
+    t: float,
+    cx: float,
+    cy: float,
+    ef: float,
+    ref_min: float,
+    ref_path: np.ndarray,
+    ref_cum: np.ndarray,
+    n_wp: int,
+    prm: np.ndarray,
+    sc: np.ndarray,
+) -> bool:
+    """Success (the centroid (cx, cy) within tolerance of the final goal for the settle time with
+    e_f ≤ tolerance, the reference at its end, every intermediate waypoint passed; else
+    ``waypoint``) and stall (no progress for ``STALL_TIME``); True while the episode goes on."""
     total = ref_cum[ref_cum.shape[0] - 1]
     gx = ref_path[ref_path.shape[0] - 1, 0]
     gy = ref_path[ref_path.shape[0] - 1, 1]
@@ -340,69 +386,7 @@ def score_step(
         sc[M_EVENT_X] = cx
         sc[M_EVENT_Y] = cy
         return False
-    sc[S_STILL_N] += 1.0
-    if split_around_obstacle(p, cp, kinds, circles, segs, seg_range, off, prm) >= 0:
-        sc[S_SPLIT_N] += 1.0
     return True
-
-
-@njit(cache=True, inline="always", error_model="numpy")
-def _pushed_apart(p: np.ndarray, cp: np.ndarray, i: int, j: int, k: int) -> bool:
-    """Whether obstacle k pushes robot i away from robot j: the direction from i's closest point of k
-    to i makes an angle under 60° with p_i − p_j (cos > ``TRAP_APART``)."""
-    ax = p[i, 0] - cp[i, k, 0]
-    ay = p[i, 1] - cp[i, k, 1]
-    dx = p[i, 0] - p[j, 0]
-    dy = p[i, 1] - p[j, 1]
-    den = math.sqrt((ax * ax + ay * ay) * (dx * dx + dy * dy))
-    return den > 0.0 and ax * dx + ay * dy > TRAP_APART * den
-
-
-@njit(cache=True, inline="always", error_model="numpy")
-def split_around_obstacle(
-    p: np.ndarray,
-    cp: np.ndarray,
-    kinds: np.ndarray,
-    circles: np.ndarray,
-    segs: np.ndarray,
-    seg_range: np.ndarray,
-    off: np.ndarray,
-    prm: np.ndarray,
-) -> int:
-    """The obstacle a formation is split around, or −1: the first k with two robots i, j whose bodies
-    are within ``TRAP_REACH`` safe distances of it, each pushed by it away from the other
-    (:func:`_pushed_apart`), and the segment between them through its safe disc (within R_safe of
-    its boundary): one robot on each side, so the pushes across that segment cancel.
-
-    Through the safe disc, not the obstacle itself: in the thesis' example the trap is a 2 m edge
-    with both ends at R_safe from a circle of radius 0.75, and sqrt(1.25² − 1²) = 0.75 puts that
-    edge exactly tangent to the obstacle. The push test keeps out two robots on the same side of
-    a wall (pushed side by side, not apart) and robots inside a concave obstacle (pushed together).
-
-    Args:
-        p: (N, 2) positions; cp: (N, K, 3) their closest obstacle points and distances
-            (:func:`observe_world` of the same state); kinds, circles, segs, seg_range: the world;
-            off: (K, 2) the obstacles' displacements at that state; prm: parameter vector.
-    """
-    n = p.shape[0]
-    r_safe = prm[P.R_SAFE]
-    reach = TRAP_REACH * r_safe + prm[P.RADIUS]
-    for k in range(kinds.shape[0]):
-        for i in range(n):
-            if cp[i, k, 2] > reach:
-                continue
-            for j in range(i + 1, n):
-                if cp[j, k, 2] > reach:
-                    continue
-                if not (_pushed_apart(p, cp, i, j, k) and _pushed_apart(p, cp, j, i, k)):
-                    continue
-                gap = segment_obstacle_distance(
-                    p[i, 0], p[i, 1], p[j, 0], p[j, 1], kinds[k], circles[k], segs, seg_range[k, 0],
-                    seg_range[k, 1], off[k, 0], off[k, 1],
-                )
-                if gap < r_safe:
-                    return k
-    return -1
 
 
 @njit(cache=True, inline="always", error_model="numpy")

@@ -19,7 +19,11 @@ __all__ = ["plot_trapped"]
 
 
 def plot_trapped(
-    scene: SceneDrawing, traj: Trajectory, path: str | Path, split: tuple[int, int] | None = None, dpi: int = 110
+    scene: SceneDrawing,
+    traj: Trajectory,
+    path: str | Path,
+    split: tuple[int, int] | None = None,
+    dpi: int = 110,
 ) -> Path:
     """Three panels of one episode, written as a PNG.
 
