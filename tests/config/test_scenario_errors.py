@@ -259,6 +259,19 @@ def test_actuator_order(minimal: dict[str, Any]) -> None:
     assert error_of(minimal) == "actuator.min_speed: must be <= max_speed (0.9 > 0.7)"
 
 
+def test_no_acceleration_limit_and_the_dwa(minimal: dict[str, Any]) -> None:
+    # null = no limit over time: fine for the reactive law, refused for the DWA unless it has its own
+    minimal["actuator"] = {"max_accel": None}
+    assert scenario_from_dict(minimal).actuator.accel_limit == math.inf
+    minimal["controller"] = {"type": "dwa"}
+    assert error_of(minimal) == (
+        "controller.dwa.max_accel: the DWA needs an acceleration limit (m/s^2) and actuator.max_accel "
+        "is null (no limit): give controller.dwa.max_accel"
+    )
+    minimal["controller"] = {"type": "dwa", "dwa": {"max_accel": 2.0}}
+    assert scenario_from_dict(minimal).controller.dwa.max_accel == 2.0
+
+
 def test_t_max_at_least_dt(minimal: dict[str, Any]) -> None:
     minimal["sim"] = {"dt": 0.5, "t_max": 0.1}
     assert error_of(minimal) == "sim.t_max: must be >= dt (0.1 < 0.5)"

@@ -148,7 +148,7 @@ def scenario_dict(draw: st.DrawFn) -> dict[str, Any]:
             "deadzone": dz,
             "min_speed": lo,
             "max_speed": hi,
-            "max_accel": draw(num(0.1, 5)),
+            "max_accel": draw(st.one_of(st.none(), num(0.1, 5))),  # null: no limit over time
             "enabled": draw(st.booleans()),
         }
     if draw(st.booleans()):
@@ -178,8 +178,11 @@ def test_random_valid_scenarios_round_trip(data: dict[str, Any], workdir: Path) 
     try:
         s = scenario_from_dict(data)
     except ScenarioError as err:
-        # the thesis variant's gain may be too high for the drawn step: not a valid scenario
-        assume(not all("formation loop is unstable" in m for _, m in err.problems))
+        # combinations the physics checks refuse, not valid scenarios: the thesis variant's gain too
+        # high for the drawn step, a DWA period longer than the drawn run, a DWA without an
+        # acceleration limit (actuator.max_accel null)
+        refused = ("formation loop is unstable", "DWA would decide once", "the DWA needs an acceleration")
+        assume(not all(any(r in m for r in refused) for _, m in err.problems))
         raise
     assert s.n_robots == len(data["robots"]["start"])
     path = workdir / "roundtrip.yaml"
