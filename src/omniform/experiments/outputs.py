@@ -49,6 +49,25 @@ def scene_from_scenario(scenario: Any) -> SceneDrawing:
     )
 
 
+def final_split(scenario: Any, traj: Any) -> tuple[int, int] | None:
+    """The two robots either side of an obstacle at the last logged state of ``traj``
+    (:func:`omniform.simulation.trap.split_pair`), or None when the formation is not split."""
+    from omniform.simulation.compile import compile_scenario
+    from omniform.simulation.scoring import observe_world
+    from omniform.simulation.trap import split_pair
+
+    c = compile_scenario(scenario)
+    w = c.world
+    p = np.ascontiguousarray(np.asarray(traj.positions, dtype=float)[-1])
+    off = np.ascontiguousarray(np.asarray(traj.obstacle_offsets, dtype=float)[-1])
+    n = p.shape[0]
+    cp = np.zeros((n, w.n_obstacles, 3))
+    pair = np.zeros((n, n))
+    observe_world(p, w.kinds, w.circles, w.segments, w.seg_range, off, cp, pair)
+    k, i, j = split_pair(p, cp, w.kinds, w.circles, w.segments, w.seg_range, off, c.params)
+    return None if k < 0 else (int(i), int(j))
+
+
 def write_outputs(
     scenario: Any,
     batch: BatchResult,
@@ -57,7 +76,9 @@ def write_outputs(
     animation: str = "gif",
     progress: bool = True,
 ) -> list[Path]:
-    """Write summary.json, then per logged episode trajectories, Fig. 5.1 / 5.2-style PNGs and an animation.
+    """Write summary.json, then per logged episode trajectories, Fig. 5.1 / 5.2-style PNGs and an
+    animation; for a ``trapped`` episode also ``<episode>_trapped.png``
+    (:func:`omniform.viz.trap.plot_trapped`: its paths, ζ and progress, the split pair in red).
 
     Returns the paths written.
     """
@@ -77,6 +98,11 @@ def write_outputs(
         written.append(npz)
         written.append(plot_run(scene, traj, out / f"{stem}_paths.png"))
         written.append(plot_distance_errors(scene, traj, out / f"{stem}_distance_errors.png"))
+        if e < len(batch.results) and batch.results[e].failure == "trapped":
+            from omniform.viz.trap import plot_trapped
+
+            split = final_split(scenario, traj)
+            written.append(plot_trapped(scene, traj, out / f"{stem}_trapped.png", split))
         written.append(write_animation(scene, traj, out / f"{stem}_animation.{animation}", progress=progress))
         if getattr(scenario, "backend", "batch") == "mujoco":
             from omniform.simulation.mujoco.render import write_video

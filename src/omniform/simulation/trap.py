@@ -46,7 +46,7 @@ def _pushed_apart(p: np.ndarray, cp: np.ndarray, i: int, j: int, k: int) -> bool
 
 
 @njit(cache=True, inline="always", error_model="numpy")
-def split_around_obstacle(
+def split_pair(
     p: np.ndarray,
     cp: np.ndarray,
     kinds: np.ndarray,
@@ -55,11 +55,12 @@ def split_around_obstacle(
     seg_range: np.ndarray,
     off: np.ndarray,
     prm: np.ndarray,
-) -> int:
-    """The obstacle a formation is split around, or −1: the first k with two robots i, j whose bodies
-    are within ``TRAP_REACH`` safe distances of it, each pushed by it away from the other
-    (:func:`_pushed_apart`), and the segment between them through its safe disc (within R_safe of
-    its boundary): one robot on each side, so the pushes across that segment cancel.
+) -> tuple[int, int, int]:
+    """``(k, i, j)``: the obstacle a formation is split around and the two robots either side of it,
+    or ``(-1, -1, -1)``. The first k with two robots i < j whose bodies are within ``TRAP_REACH``
+    safe distances of it, each pushed by it away from the other (:func:`_pushed_apart`), and the
+    segment between them through its safe disc (within R_safe of its boundary): one robot on each
+    side, so the pushes across that segment cancel.
 
     Through the safe disc, not the obstacle itself: in the thesis' example the trap is a 2 m edge
     with both ends at R_safe from a circle of radius 0.75, and sqrt(1.25² − 1²) = 0.75 puts that
@@ -68,8 +69,8 @@ def split_around_obstacle(
 
     Args:
         p: (N, 2) positions; cp: (N, K, 3) their closest obstacle points and distances
-            (:func:`observe_world` of the same state); kinds, circles, segs, seg_range: the world;
-            off: (K, 2) the obstacles' displacements at that state; prm: parameter vector.
+            (``scoring.observe_world`` of the same state); kinds, circles, segs, seg_range: the
+            world; off: (K, 2) the obstacles' displacements at that state; prm: parameter vector.
     """
     n = p.shape[0]
     r_safe = prm[P.R_SAFE]
@@ -88,5 +89,20 @@ def split_around_obstacle(
                     seg_range[k, 1], off[k, 0], off[k, 1],
                 )
                 if gap < r_safe:
-                    return k
-    return -1
+                    return k, i, j
+    return -1, -1, -1
+
+
+@njit(cache=True, inline="always", error_model="numpy")
+def split_around_obstacle(
+    p: np.ndarray,
+    cp: np.ndarray,
+    kinds: np.ndarray,
+    circles: np.ndarray,
+    segs: np.ndarray,
+    seg_range: np.ndarray,
+    off: np.ndarray,
+    prm: np.ndarray,
+) -> int:
+    """The obstacle a formation is split around (:func:`split_pair`), or −1."""
+    return split_pair(p, cp, kinds, circles, segs, seg_range, off, prm)[0]

@@ -1,0 +1,34 @@
+"""The thesis variant reproduces thesis Table 5.1 on a small batch (issue 18).
+
+The thesis' Table 5.1 pools 670 successes of 1500 runs (its cells sum to 219 + 235 + 219; start
+noise SD 1 m). A batch of ``N`` episodes of the thesis law at the scenario's own gains (c_f 10,
+c_α 400), full 300 s horizon at the scenario's 1 ms steps, must land inside the central 95 % of
+Binomial(N, 670/1500): the thesis' rate cannot be told apart from ours on this batch. The seeds are
+fixed, so the test is deterministic; it fails when a change of the law, the integrator or the
+scenario moves the rate out of the thesis' range (the old scenario gave 0 of N).
+"""
+
+from __future__ import annotations
+
+from collections import Counter
+
+from scipy.stats import binom
+
+from omniform.config import load_scenario
+from omniform.simulation.engine import run_batch
+
+N = 40
+THESIS_RATE = 670 / 1500
+
+
+def test_thesis_variant_inside_the_thesis_binomial_interval_and_default_succeeds() -> None:
+    lo, hi = (int(x) for x in binom.interval(0.95, N, THESIS_RATE))
+    assert (lo, hi) == (12, 24)  # by hand: 17.9 ± 1.96 · 3.14
+    s = load_scenario("thesis-numerical", ["robots.start_noise_sd=1", "controller.variant=thesis"])
+    thesis = run_batch(s, episodes=N, seed=0, log_episodes=()).results
+    k = sum(r.success for r in thesis)
+    assert lo <= k <= hi, k  # measured: 19 (the sweep's cell c_f 10, c_α 400, seeds 0-39)
+    # every failure of the thesis law is the split-around-an-obstacle trap, none a collision
+    assert set(Counter(r.failure for r in thesis if not r.success)) == {"trapped"}
+    d = load_scenario("thesis-numerical", ["robots.start_noise_sd=1"])
+    assert all(r.success for r in run_batch(d, episodes=N, seed=0, log_episodes=()).results)
