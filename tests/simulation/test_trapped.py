@@ -17,9 +17,11 @@ from .conftest import SQUARE, make
 
 
 def _world(obstacles):  # type: ignore[no-untyped-def]
-    """The square formation, started away from the obstacles (only the world and the parameters are used)."""
+    """The square formation away from the obstacles (only the world and the parameters are used)."""
     far = [[10, 10], [10, 11], [11, 10], [11, 11]]
-    d = {**SQUARE, "robots": {"start": far}, "world": {"obstacles": obstacles}}
+    # the goal far from the obstacles too (the config checks refuse a goal that cannot be reached)
+    goal = {"position": [20, 20]}
+    d = {**SQUARE, "robots": {"start": far}, "goal": goal, "world": {"obstacles": obstacles}}
     c = compile_scenario(make(d))
     return c, c.world
 
