@@ -97,7 +97,7 @@ def _drive(
                 a.deadzone,
                 a.min_speed,
                 a.max_speed,
-                a.max_accel,
+                a.accel_limit,
                 a.s_curve_width,
             )
             p[i, 0] += v[i, 0] * dt

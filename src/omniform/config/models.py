@@ -225,48 +225,6 @@ class ControllerConfig(BaseModel):
     )
 
 
-class ActuatorConfig(BaseModel):
-    """Velocity profile of the robots (scenario key ``actuator``, thesis §4.2.2)."""
-
-    model_config = MODEL_CONFIG
-
-    enabled: Bool = Field(default=True, description="Apply the profile (false = ideal p' = u); default true.")
-    max_speed: Num = Field(default=0.7, gt=0, description="Maximum speed (m/s); default 0.7.")
-    max_accel: Num = Field(default=1.0, gt=0, description="Maximum acceleration (m/s^2); default 1.0.")
-    deadzone: Num = Field(
-        default=0.03, ge=0, description="Commands below this speed give 0 (m/s); default 0.03."
-    )
-    min_speed: Num = Field(
-        default=0.1, ge=0, description="Minimum speed above the deadzone (m/s); default 0.1."
-    )
-    s_curve_width: Num = Field(
-        default=0.0025,
-        gt=0,
-        description="Width of the logistic S-curve just above the deadzone (m/s); default 0.0025.",
-    )
-
-    @model_validator(mode="after")
-    def _ordered(self) -> ActuatorConfig:
-        if self.deadzone > self.min_speed:
-            raise problem(
-                "deadzone", f"must be <= min_speed ({fmt_num(self.deadzone)} > {fmt_num(self.min_speed)})"
-            )
-        if self.min_speed > self.max_speed:
-            raise problem(
-                "min_speed", f"must be <= max_speed ({fmt_num(self.min_speed)} > {fmt_num(self.max_speed)})"
-            )
-        return self
-
-
-class RobotModelConfig(BaseModel):
-    """Mecanum base geometry (scenario key ``robot``), Nexus robot values."""
-
-    model_config = MODEL_CONFIG
-
-    wheel_base: Num = Field(default=0.30, gt=0, description="Wheel span l_x + l_y (m); default 0.30.")
-    wheel_radius: Num = Field(default=0.05, gt=0, description="Wheel radius (m); default 0.05.")
-
-
 #: Default simulation step (s).
 DEFAULT_DT = 0.01
 
@@ -320,8 +278,12 @@ class SuccessConfig(BaseModel):
     settle_time: Num = Field(
         default=1.0, ge=0, description="Time the centroid must stay within tolerance (s); default 1."
     )
-    stall_time: Num = Field(
-        default=30.0, gt=0, description="Time without progress before 'stalled' (s); default 30."
+    stall_time: Num | None = Field(
+        default=30.0,
+        gt=0,
+        description="Time without progress before the episode ends as 'stalled' (s), > 0; null = no "
+        "stall stop (every unfinished episode runs to sim.t_max, as the thesis' fixed 300 s runs did); "
+        "default 30.",
     )
     stall_progress: Num = Field(
         default=0.1,
@@ -329,3 +291,8 @@ class SuccessConfig(BaseModel):
         description="Improvement of the best centroid-to-goal distance needed within stall_time (m); "
         "default 0.1.",
     )
+
+    @property
+    def stall_limit(self) -> float:
+        """``stall_time`` as a number (s): ``inf`` when there is no stall stop (null)."""
+        return math.inf if self.stall_time is None else float(self.stall_time)

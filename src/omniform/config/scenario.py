@@ -8,6 +8,7 @@
 
 from __future__ import annotations
 
+from .actuator import ActuatorConfig, RobotModelConfig
 from .common import Point
 from .errors import ScenarioError
 from .loader import (
@@ -21,13 +22,11 @@ from .loader import (
     scenario_to_yaml,
 )
 from .models import (
-    ActuatorConfig,
     ControllerConfig,
     FixesConfig,
     FormationConfig,
     GainsConfig,
     GoalConfig,
-    RobotModelConfig,
     RobotsConfig,
     SensingConfig,
     SimConfig,

@@ -6,16 +6,15 @@ from typing import Annotated, Any
 
 from pydantic import BaseModel, Field, Strict, model_validator
 
+from .actuator import ActuatorConfig, RobotModelConfig
 from .backend import Backend, MujocoConfig
 from .checks import scenario_errors
 from .common import MODEL_CONFIG, Problem, dist, fmt_num, fmt_point, problems
 from .formation import start_from_centroid
 from .models import (
-    ActuatorConfig,
     ControllerConfig,
     FormationConfig,
     GoalConfig,
-    RobotModelConfig,
     RobotsConfig,
     SensingConfig,
     SimConfig,
@@ -57,7 +56,7 @@ class Scenario(BaseModel):
     closer than ``2 * robots.radius``; no two starts closer than ``2 * robots.radius``; with
     ``robots.start_noise_sd == 0`` no start body may touch an obstacle (at t = 0); then the
     physics checks of :func:`~omniform.config.checks.scenario_errors` (rates, the formation loop's
-    stability, the goal, the planning grid).
+    stability, the goal, the planning grid; the DWA needs a finite acceleration limit).
     """
 
     model_config = MODEL_CONFIG

@@ -64,7 +64,7 @@ def dwa_params(scenario: Scenario, has_path: bool) -> np.ndarray:
     w = d.weights
     p = np.zeros(N_DWA_PARAMS)
     p[V_MAX] = float(d.max_speed if d.max_speed is not None else a.max_speed)
-    p[A_MAX] = float(d.max_accel if d.max_accel is not None else a.max_accel)
+    p[A_MAX] = float(d.max_accel) if d.max_accel is not None else a.accel_limit  # finite: config checks
     p[W_MAX] = d.max_omega
     p[ALPHA_MAX] = d.max_alpha
     p[PERIOD] = d.period

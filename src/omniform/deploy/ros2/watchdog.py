@@ -111,7 +111,7 @@ def check(core: AgentCore, t: float) -> tuple[bool, list[Warning_]]:
         and float(np.hypot(*(law.estimate - core.path[-1]))) <= core.scenario.goal.tolerance
     )
     since = core.loop.best_t
-    if core.start_t is not None and not at_goal and t - since > float(core.scenario.success.stall_time):
+    if core.start_t is not None and not at_goal and t - since > core.scenario.success.stall_limit:
         ws.append(Warning_("stalled", f"no progress toward the goal for {t - since:.0f} s"))
     if core.scan.unreachable:
         ws.append(
