@@ -38,17 +38,18 @@ def _drive_agents(s, steps):
             u[i] = ag.step(obs)
         for i in range(n):
             v[i] = actuate(u[i, 0], u[i, 1], v[i, 0], v[i, 1], s.sim.dt, a.enabled, a.deadzone, a.min_speed,
-                           a.max_speed, a.max_accel, a.s_curve_width)
+                           a.max_speed, a.accel_limit, a.s_curve_width)
         p = p + v * s.sim.dt
         out.append(p.copy())
     return np.array(out)
 
 
 def test_agents_follow_the_batch_engine():
-    # the fused kernel passes its safety filter only the points and teammates within
+    # 10 ms steps: the agents are stepped in Python, and the thesis' 1 ms would make this 12,000 steps.
+    # The fused kernel passes its safety filter only the points and teammates within
     # controller.safety.range; the agents are given everything: a range over the whole world makes
     # both see the same (a teammate entering the range has no velocity history in the kernel)
-    over = ["controller.centroid=local", "sim.t_max=12", "sim.log_every=1", "controller.safety.range=100"]
+    over = ["controller.centroid=local", "sim.t_max=12", "sim.log_every=1", "sim.dt=0.01", "controller.safety.range=100"]
     s = load_scenario("thesis-numerical", over)
     traj = run_batch(s, log_episodes=(0,)).trajectories[0]
     mine = _drive_agents(s, len(traj.t) - 1)

@@ -80,6 +80,15 @@ def _rate_errors(s: Scenario) -> list[Problem]:
 def _dwa_errors(s: Scenario) -> list[Problem]:
     if s.controller.type != "dwa":
         return []
+    if s.actuator.max_accel is None and s.controller.dwa.max_accel is None:
+        # the dynamic window and eq. 3.12 are built on a finite acceleration
+        return [
+            (
+                "controller.dwa.max_accel",
+                "the DWA needs an acceleration limit (m/s^2) and actuator.max_accel is null "
+                "(no limit): give controller.dwa.max_accel",
+            )
+        ]
     period = float(s.controller.dwa.period)
     if period > float(s.sim.t_max):
         return [

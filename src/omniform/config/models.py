@@ -7,15 +7,9 @@ are ``robots.start``, ``formation.positions`` and ``goal`` (``position`` or ``wa
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
-from itertools import combinations
-from typing import Annotated, Any, Literal
+from typing import Any, Literal
 
-import numpy as np
-from pydantic import BaseModel, BeforeValidator, Field, model_serializer, model_validator
-from pydantic_core import PydanticCustomError
-
-from omniform.formation.graph import laplacian
+from pydantic import BaseModel, Field, model_serializer, model_validator
 
 from .common import (
     MODEL_CONFIG,
@@ -23,13 +17,10 @@ from .common import (
     Int,
     Num,
     Point,
-    Problem,
     fmt_num,
-    fmt_point,
     problem,
-    problems,
-    short_repr,
 )
+from .formation import FormationConfig as FormationConfig  # the formation section lives in formation.py
 from .limits import MAX_EPISODES, MAX_ROBOTS, MAX_SEED, MAX_START_REDRAWS, MAX_STEPS
 from .planning import DWAConfig
 from .registered import ControllerName
@@ -45,7 +36,13 @@ class RobotsConfig(BaseModel):
     start: list[Point] = Field(
         min_length=2,
         max_length=MAX_ROBOTS,
-        description="Start positions [[x, y], ...] (m), one per robot, 2 <= N <= 1000. Required.",
+        description="Start positions [[x, y], ...] (m), one per robot, 2 <= N <= 1000. Required "
+        "unless start_centroid is given.",
+    )
+    start_centroid: Point | None = Field(
+        default=None,
+        description="Instead of start: the robots start in formation (formation.positions or "
+        "formation.shape), its centroid at this point [x, y] (m); default null.",
     )
     start_noise_sd: Num = Field(
         default=0.0,
@@ -67,164 +64,6 @@ class RobotsConfig(BaseModel):
     def n(self) -> int:
         """Number of robots."""
         return len(self.start)
-
-
-def _is_number(v: Any) -> bool:
-    return isinstance(v, (int, float)) and not isinstance(v, bool)
-
-
-def _positive_finite(v: float) -> bool:
-    """Whether a number is a finite float > 0 (an integer too large for a float is not)."""
-    try:
-        f = float(v)
-    except OverflowError:
-        return False
-    return math.isfinite(f) and f > 0
-
-
-def _weights_before(value: Any) -> Any:
-    """Validate ``formation.weights``: one positive number, or a list of positive numbers."""
-    if _is_number(value):
-        if not _positive_finite(value):
-            raise problem("", f"must be a finite number > 0 (got {short_repr(value)})")
-        return float(value)
-    if isinstance(value, (list, tuple)):
-        bad: list[Problem] = []
-        for k, w in enumerate(value):
-            if not _is_number(w):
-                bad.append((f"[{k}]", f"expected a number, got {short_repr(w)}"))
-            elif not _positive_finite(w):
-                bad.append((f"[{k}]", f"must be a finite number > 0 (got {short_repr(w)})"))
-        if bad:
-            raise problems(bad)
-        return [float(w) for w in value]
-    raise problem("", f"expected a number > 0 or a list of one per edge, got {short_repr(value)}")
-
-
-def _edge_before(value: Any) -> Any:
-    if isinstance(value, (str, bytes)) or not isinstance(value, Sequence) or len(value) != 2:
-        raise PydanticCustomError(
-            "edge_type", "expected an edge [i, j] of two robot indices, got {got}", {"got": short_repr(value)}
-        )
-    return tuple(value)
-
-
-#: An undirected edge ``[i, j]`` between robots i and j.
-Edge = Annotated[tuple[Int, Int], BeforeValidator(_edge_before)]
-
-
-def connected_components(n: int, edges: Sequence[tuple[int, int]]) -> list[list[int]]:
-    """Connected components of an undirected graph on nodes ``0..n-1``, each sorted, by smallest node."""
-    parent = list(range(n))
-
-    def find(i: int) -> int:
-        while parent[i] != i:
-            parent[i] = parent[parent[i]]
-            i = parent[i]
-        return i
-
-    for i, j in edges:
-        ri, rj = find(i), find(j)
-        if ri != rj:
-            parent[max(ri, rj)] = min(ri, rj)
-    groups: dict[int, list[int]] = {}
-    for i in range(n):
-        groups.setdefault(find(i), []).append(i)
-    return sorted(groups.values())
-
-
-class FormationConfig(BaseModel):
-    """Desired formation and communication graph (scenario key ``formation``)."""
-
-    model_config = MODEL_CONFIG
-
-    positions: list[Point] = Field(
-        min_length=2,
-        max_length=MAX_ROBOTS,
-        description="Desired positions p*_i [[x, y], ...] (m), one per robot, any common origin. Required.",
-    )
-    edges: list[Edge] | None = Field(
-        default=None,
-        description="Undirected graph edges [[i, j], ...]; default null = complete graph "
-        "(all pairs i < j in lexicographic order). Must be connected.",
-    )
-    weights: Annotated[float | list[float], BeforeValidator(_weights_before)] = Field(
-        default=1.0,
-        description="Edge weights w_ij > 0 (dimensionless): one number for all edges, or a list "
-        "with one per edge (in `edges` order); default 1.",
-    )
-
-    @property
-    def n(self) -> int:
-        """Number of robots (length of ``positions``)."""
-        return len(self.positions)
-
-    @model_validator(mode="after")
-    def _check_graph(self) -> FormationConfig:
-        found: list[Problem] = []
-        n = self.n
-        seen_pos: dict[tuple[float, float], int] = {}
-        for i, p in enumerate(self.positions):
-            if p in seen_pos:
-                found.append(
-                    (f"positions[{i}]", f"same desired position as positions[{seen_pos[p]}] {fmt_point(p)}")
-                )
-            else:
-                seen_pos[p] = i
-        edges_ok = True
-        if self.edges is not None:
-            seen: dict[frozenset[int], int] = {}
-            for k, (i, j) in enumerate(self.edges):
-                missing = [r for r in (i, j) if not 0 <= r < n]
-                if missing:
-                    found.extend(
-                        (f"edges[{k}]", f"robot {r} does not exist (robots are 0..{n - 1})") for r in missing
-                    )
-                    edges_ok = False
-                elif i == j:
-                    found.append((f"edges[{k}]", f"self edge [{i}, {j}]"))
-                    edges_ok = False
-                elif frozenset((i, j)) in seen:
-                    found.append((f"edges[{k}]", f"duplicate of edges[{seen[frozenset((i, j))]}] [{i}, {j}]"))
-                    edges_ok = False
-                else:
-                    seen[frozenset((i, j))] = k
-        n_edges = len(self.edges) if self.edges is not None else n * (n - 1) // 2
-        if isinstance(self.weights, list) and len(self.weights) != n_edges:
-            found.append(("weights", f"has {len(self.weights)} weights but there are {n_edges} edges"))
-        if edges_ok and self.edges is not None:
-            comps = connected_components(n, self.edges)
-            if len(comps) > 1:
-                text = " and ".join("{" + ", ".join(map(str, c)) + "}" for c in comps)
-                found.append(("edges", f"graph is not connected: components {text}"))
-        if found:
-            raise problems(found)
-        return self
-
-    def edge_list(self) -> list[tuple[int, int]]:
-        """Edges as ``(i, j)`` pairs (the complete graph when ``edges`` is null)."""
-        if self.edges is None:
-            return list(combinations(range(self.n), 2))
-        return [(int(i), int(j)) for i, j in self.edges]
-
-    def edge_array(self) -> np.ndarray:
-        """Edges as an ``(E, 2)`` int array."""
-        return np.asarray(self.edge_list(), dtype=int).reshape(-1, 2)
-
-    def weight_array(self) -> np.ndarray:
-        """Edge weights as an ``(E,)`` float array (aligned with :meth:`edge_array`)."""
-        n_edges = len(self.edge_list())
-        if isinstance(self.weights, list):
-            return np.asarray(self.weights, dtype=float)
-        return np.full(n_edges, float(self.weights))
-
-    def position_array(self) -> np.ndarray:
-        """Desired positions as an ``(N, 2)`` float array."""
-        return np.asarray(self.positions, dtype=float).reshape(-1, 2)
-
-    def laplacian(self) -> np.ndarray:
-        """Weighted graph Laplacian ``L = D - W`` as an ``(N, N)`` float array."""
-        return laplacian(self.n, self.edge_array(), self.weight_array())
 
 
 class GoalConfig(BaseModel):
@@ -390,48 +229,6 @@ class ControllerConfig(BaseModel):
     )
 
 
-class ActuatorConfig(BaseModel):
-    """Velocity profile of the robots (scenario key ``actuator``, thesis §4.2.2)."""
-
-    model_config = MODEL_CONFIG
-
-    enabled: Bool = Field(default=True, description="Apply the profile (false = ideal p' = u); default true.")
-    max_speed: Num = Field(default=0.7, gt=0, description="Maximum speed (m/s); default 0.7.")
-    max_accel: Num = Field(default=1.0, gt=0, description="Maximum acceleration (m/s^2); default 1.0.")
-    deadzone: Num = Field(
-        default=0.03, ge=0, description="Commands below this speed give 0 (m/s); default 0.03."
-    )
-    min_speed: Num = Field(
-        default=0.1, ge=0, description="Minimum speed above the deadzone (m/s); default 0.1."
-    )
-    s_curve_width: Num = Field(
-        default=0.0025,
-        gt=0,
-        description="Width of the logistic S-curve just above the deadzone (m/s); default 0.0025.",
-    )
-
-    @model_validator(mode="after")
-    def _ordered(self) -> ActuatorConfig:
-        if self.deadzone > self.min_speed:
-            raise problem(
-                "deadzone", f"must be <= min_speed ({fmt_num(self.deadzone)} > {fmt_num(self.min_speed)})"
-            )
-        if self.min_speed > self.max_speed:
-            raise problem(
-                "min_speed", f"must be <= max_speed ({fmt_num(self.min_speed)} > {fmt_num(self.max_speed)})"
-            )
-        return self
-
-
-class RobotModelConfig(BaseModel):
-    """Mecanum base geometry (scenario key ``robot``), Nexus robot values."""
-
-    model_config = MODEL_CONFIG
-
-    wheel_base: Num = Field(default=0.30, gt=0, description="Wheel span l_x + l_y (m); default 0.30.")
-    wheel_radius: Num = Field(default=0.05, gt=0, description="Wheel radius (m); default 0.05.")
-
-
 #: Default simulation step (s).
 DEFAULT_DT = 0.01
 
@@ -485,8 +282,12 @@ class SuccessConfig(BaseModel):
     settle_time: Num = Field(
         default=1.0, ge=0, description="Time the centroid must stay within tolerance (s); default 1."
     )
-    stall_time: Num = Field(
-        default=30.0, gt=0, description="Time without progress before 'stalled' (s); default 30."
+    stall_time: Num | None = Field(
+        default=30.0,
+        gt=0,
+        description="Time without progress before the episode ends as 'stalled' (s), > 0; null = no "
+        "stall stop (every unfinished episode runs to sim.t_max, as the thesis' fixed 300 s runs did); "
+        "default 30.",
     )
     stall_progress: Num = Field(
         default=0.1,
@@ -494,3 +295,8 @@ class SuccessConfig(BaseModel):
         description="Improvement of the best centroid-to-goal distance needed within stall_time (m); "
         "default 0.1.",
     )
+
+    @property
+    def stall_limit(self) -> float:
+        """``stall_time`` as a number (s): ``inf`` when there is no stall stop (null)."""
+        return math.inf if self.stall_time is None else float(self.stall_time)

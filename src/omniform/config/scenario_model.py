@@ -2,19 +2,19 @@
 
 from __future__ import annotations
 
-from typing import Annotated
+from typing import Annotated, Any
 
 from pydantic import BaseModel, Field, Strict, model_validator
 
+from .actuator import ActuatorConfig, RobotModelConfig
 from .backend import Backend, MujocoConfig
 from .checks import scenario_errors
 from .common import MODEL_CONFIG, Problem, dist, fmt_num, fmt_point, problems
+from .formation import start_from_centroid
 from .models import (
-    ActuatorConfig,
     ControllerConfig,
     FormationConfig,
     GoalConfig,
-    RobotModelConfig,
     RobotsConfig,
     SensingConfig,
     SimConfig,
@@ -56,7 +56,7 @@ class Scenario(BaseModel):
     closer than ``2 * robots.radius``; no two starts closer than ``2 * robots.radius``; with
     ``robots.start_noise_sd == 0`` no start body may touch an obstacle (at t = 0); then the
     physics checks of :func:`~omniform.config.checks.scenario_errors` (rates, the formation loop's
-    stability, the goal, the planning grid).
+    stability, the goal, the planning grid; the DWA needs a finite acceleration limit).
     """
 
     model_config = MODEL_CONFIG
@@ -90,6 +90,11 @@ class Scenario(BaseModel):
     mujoco: MujocoConfig = Field(
         default_factory=MujocoConfig, description="MuJoCo physics settings (see MujocoConfig)."
     )
+
+    @model_validator(mode="before")
+    @classmethod
+    def _start_from_centroid(cls, data: Any) -> Any:
+        return start_from_centroid(data)
 
     @property
     def n_robots(self) -> int:

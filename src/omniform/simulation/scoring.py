@@ -5,8 +5,9 @@ the batched form), so outcomes are comparable whatever the sensing, controller o
 
 An episode's running metrics live in one float vector ``sc`` of length ``score_size(W)``: the
 first ``N_METRICS`` entries are the reported metrics, then bookkeeping (settle and stall clocks,
-the start centroid) up to ``N_SCORE``, then for a goal with W waypoints the least squared distance
-of the centroid to each waypoint so far. Outcome codes in ``sc[M_STATUS]``: see ``STATUS_NAMES``.
+the start centroid, the steps since the last progress and how many of them had the formation split
+around an obstacle) up to ``N_SCORE``, then for a goal with W waypoints the least squared distance
+of the centroid to each waypoint so far. Outcome codes in ``sc[M_STATUS]``: ``core.types.ST_*``.
 
 Waypoints (goal ``waypoints``; the arrays are empty for a point goal): ``M_PATH_DEV_SQ`` is the
 largest squared distance of the centroid from the goal polyline (start centroid → waypoints in
@@ -24,19 +25,18 @@ from numba import njit, prange
 
 from omniform.control import params as P  # noqa: N812
 from omniform.control.reference import path_point
-from omniform.world.geometry import KIND_SEGMENT, closest_on_obstacle, segments_cross
-
-(
-    ST_RUNNING,
-    ST_SUCCESS,
+from omniform.core.types import (
     ST_COLLISION,
-    ST_TIMEOUT,
-    ST_STALLED,
     ST_FORMATION,
-    ST_UNREACHABLE,
+    ST_RUNNING,
+    ST_STALLED,
+    ST_SUCCESS,
+    ST_TIMEOUT,
+    ST_TRAPPED,
     ST_WAYPOINT,
-) = range(8)
-STATUS_NAMES = (None, None, "collision", "timeout", "stalled", "formation", "unreachable", "waypoint")
+)
+from omniform.simulation.trap import TRAP_SHARE, TRAP_STILL, split_around_obstacle
+from omniform.world.geometry import KIND_SEGMENT, closest_on_obstacle, segments_cross
 
 (
     M_STATUS,
@@ -53,7 +53,9 @@ STATUS_NAMES = (None, None, "collision", "timeout", "stalled", "formation", "unr
     M_PATH_DEV_SQ,
     N_METRICS,
 ) = range(13)
-S_SINCE, S_BEST, S_BEST_T, S_START_X, S_START_Y, N_SCORE = range(N_METRICS, N_METRICS + 6)
+S_SINCE, S_BEST, S_BEST_T, S_START_X, S_START_Y, S_STILL_N, S_SPLIT_N, N_SCORE = range(
+    N_METRICS, N_METRICS + 8
+)
 
 
 def score_size(n_waypoints: int) -> int:
@@ -189,6 +191,7 @@ def score_step(
     cp: np.ndarray,
     pair: np.ndarray,
     kinds: np.ndarray,
+    circles: np.ndarray,
     segs: np.ndarray,
     seg_range: np.ndarray,
     off: np.ndarray,
@@ -212,8 +215,10 @@ def score_step(
     (SPEC §5), the Table 5.3 distance errors to robot 0 (``dist_err`` (N, 2): sum and sum of
     squares, row 0 unused), the deviation from the goal polyline and the closest approach to each
     waypoint, success (centroid within tolerance of the final goal for the settle time with
-    e_f ≤ tolerance, reference at its end, every intermediate waypoint passed; else ``waypoint``)
-    and stall (no progress for ``STALL_TIME``).
+    e_f ≤ tolerance, reference at its end, every intermediate waypoint passed; else ``waypoint``),
+    stall (no progress for ``STALL_TIME``) and, for :func:`score_finish`'s ``trapped``, the steps
+    since the last progress and those of them with the formation split around an obstacle
+    (:func:`omniform.simulation.trap.split_around_obstacle`).
 
     Args:
         ref_min: the least advanced robot reference arc length (a path is done when all are).
@@ -240,7 +245,13 @@ def score_step(
         sc[M_EVENT_X] = cx
         sc[M_EVENT_Y] = cy
         return False
-    return _goal_and_stall(t, cx, cy, ef, ref_min, ref_path, ref_cum, n_wp, prm, sc)
+    if not _goal_and_stall(t, cx, cy, ef, ref_min, ref_path, ref_cum, n_wp, prm, sc):
+        return False
+    # the trap's evidence for score_finish: steps since the last progress, and those split
+    sc[S_STILL_N] += 1.0
+    if split_around_obstacle(p, cp, kinds, circles, segs, seg_range, off, prm) >= 0:
+        sc[S_SPLIT_N] += 1.0
+    return True
 
 
 @njit(cache=True, inline="always", error_model="numpy")
@@ -368,6 +379,8 @@ def _goal_and_stall(
     if progress < sc[S_BEST] - prm[P.STALL_PROGRESS]:
         sc[S_BEST] = progress
         sc[S_BEST_T] = t
+        sc[S_STILL_N] = 0.0
+        sc[S_SPLIT_N] = 0.0
     elif not in_goal and t - sc[S_BEST_T] > prm[P.STALL_TIME]:
         sc[M_STATUS] = ST_STALLED
         sc[M_EVENT_X] = cx
@@ -378,21 +391,30 @@ def _goal_and_stall(
 
 @njit(cache=True, inline="always", error_model="numpy")
 def score_finish(sc: np.ndarray, p: np.ndarray, prm: np.ndarray) -> None:
-    """Close an episode that ran to the horizon: ``timeout``, or ``formation`` if it settled at the
-    goal but never within the formation tolerance."""
-    if sc[M_STATUS] != ST_RUNNING:
-        return
+    """Close an episode: one that ran to the horizon is ``timeout``, or ``formation`` if it settled
+    at the goal but never within the formation tolerance; then a ``timeout`` or ``stalled`` episode
+    whose centroid made no progress for ``min(TRAP_STILL, stall_time)`` before its end, with the
+    formation split around an obstacle in at least ``TRAP_SHARE`` of those steps, is ``trapped``
+    (the counts come from :func:`score_step`). ``p`` (N, 2): the episode's last positions."""
     n = p.shape[0]
-    sc[M_STATUS] = ST_TIMEOUT
-    if sc[S_SINCE] >= 0.0 and sc[M_END_TIME] - sc[S_SINCE] >= prm[P.SETTLE] - 1e-12:
-        sc[M_STATUS] = ST_FORMATION
-    cx = 0.0
-    cy = 0.0
-    for i in range(n):
-        cx += p[i, 0] / n
-        cy += p[i, 1] / n
-    sc[M_EVENT_X] = cx
-    sc[M_EVENT_Y] = cy
+    if sc[M_STATUS] == ST_RUNNING:
+        sc[M_STATUS] = ST_TIMEOUT
+        if sc[S_SINCE] >= 0.0 and sc[M_END_TIME] - sc[S_SINCE] >= prm[P.SETTLE] - 1e-12:
+            sc[M_STATUS] = ST_FORMATION
+        cx = 0.0
+        cy = 0.0
+        for i in range(n):
+            cx += p[i, 0] / n
+            cy += p[i, 1] / n
+        sc[M_EVENT_X] = cx
+        sc[M_EVENT_Y] = cy
+    status = sc[M_STATUS]
+    if status != ST_TIMEOUT and status != ST_STALLED:
+        return
+    if sc[M_END_TIME] - sc[S_BEST_T] < min(TRAP_STILL, prm[P.STALL_TIME]) - 1e-9:
+        return
+    if sc[S_SPLIT_N] >= TRAP_SHARE * max(sc[S_STILL_N], 1.0):
+        sc[M_STATUS] = ST_TRAPPED
 
 
 def formation_constants(desired: np.ndarray, nbr: np.ndarray, nbr_cnt: np.ndarray) -> tuple[np.ndarray, int]:
@@ -439,6 +461,7 @@ def score_batch(
             continue
         observe_world(p[b], kinds, circles, segs, seg_range, off, cp[b], pair[b])
         score_step(
-            step, p[b], p_old[b], cp[b], pair[b], kinds, segs, seg_range, off, nbr, nbr_cnt, desired_rel,
+            step, p[b], p_old[b], cp[b], pair[b], kinds, circles, segs, seg_range, off, nbr, nbr_cnt,
+            desired_rel,
             dstar0, n_edges, ref_min[b], ref_path, ref_cum, goal_path, prm, sc[b], dist_err[b],
         )
