@@ -21,13 +21,16 @@ from omniform.control.safety.tracking import initial_state
 
 
 def safety_params(**keys: float | int | bool) -> np.ndarray:
-    """The parameter vector of thesis-numerical (default variant) with ``controller.safety`` keys
+    """The parameter vector of thesis-numerical (default variant, Nexus actuator at 10 ms) with ``controller.safety`` keys
     overridden; ``profile=False`` switches the actuator profile off, ``period`` sets ``sim.dt``,
     ``radius`` sets ``robots.radius``."""
     profile = bool(keys.pop("profile", True))
     period = keys.pop("period", None)
     radius = keys.pop("radius", None)
-    s = load_scenario("thesis-numerical")
+    # the Nexus actuator at 10 ms, as thesis-numerical was before issue 18 made it the thesis' own
+    # numerical example (no acceleration limit, 1 ms steps)
+    s = load_scenario("thesis-numerical", ["actuator.max_accel=1.0", "actuator.deadzone=0.03",
+                                           "actuator.min_speed=0.1", "sim.dt=0.01"])
     data = s.model_dump()
     data["controller"]["safety"].update(keys)
     data["actuator"]["enabled"] = profile

@@ -49,7 +49,8 @@ def test_agents_follow_the_batch_engine():
     # The fused kernel passes its safety filter only the points and teammates within
     # controller.safety.range; the agents are given everything: a range over the whole world makes
     # both see the same (a teammate entering the range has no velocity history in the kernel)
-    over = ["controller.centroid=local", "sim.t_max=12", "sim.log_every=1", "sim.dt=0.01", "controller.safety.range=100"]
+    over = ["controller.centroid=local", "sim.t_max=12", "sim.log_every=1", "sim.dt=0.01",
+            "controller.safety.range=100"]
     s = load_scenario("thesis-numerical", over)
     traj = run_batch(s, log_episodes=(0,)).trajectories[0]
     mine = _drive_agents(s, len(traj.t) - 1)

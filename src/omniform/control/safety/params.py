@@ -79,7 +79,7 @@ def build_safety_params(scenario: Scenario, timing: LoopTiming | None = None) ->
     p[VEL_GAIN] = cfg.velocity_gain
     p[MATCH_DIST] = cfg.match_distance
     p[V_MAX] = act.max_speed
-    p[A_MAX] = act.max_accel
+    p[A_MAX] = accel_bound(scenario, period)
     p[PERIOD] = period
     p[DELAY] = period + latency
     p[RADIUS] = scenario.robots.radius
@@ -109,8 +109,16 @@ def profile_allowance(scenario: Scenario, period: float, latency: float = 0.0) -
     act = scenario.actuator
     if not act.enabled:
         return 0.0
-    v_b = float(act.deadzone) + float(act.max_accel) * period
-    return v_b * (period + latency) + v_b * v_b / (2.0 * float(act.max_accel))
+    a = accel_bound(scenario, period)
+    v_b = float(act.deadzone) + a * period
+    return v_b * (period + latency) + v_b * v_b / (2.0 * a)
+
+
+def accel_bound(scenario: Scenario, period: float) -> float:
+    """The acceleration (m/s²) the filter works with: ``actuator.max_accel``, or with no limit
+    (null) 2·max_speed/period, the least from which every velocity of the speed disc reaches every
+    other within one period (so the limit polygon never cuts, and every figure stays finite)."""
+    return min(scenario.actuator.accel_limit, 2.0 * float(scenario.actuator.max_speed) / period)
 
 
 def polygon_sides(prm: np.ndarray) -> int:
