@@ -22,8 +22,8 @@ from omniform.control.safety.tracking import initial_state
 
 def safety_params(**keys: float | int | bool) -> np.ndarray:
     """The parameter vector of thesis-numerical (default variant, Nexus actuator at 10 ms) with
-    ``controller.safety`` keys overridden; ``profile=False`` switches the actuator profile off, ``period`` sets ``sim.dt``,
-    ``radius`` sets ``robots.radius``."""
+    ``controller.safety`` keys overridden; ``profile=False`` switches the actuator profile off,
+    ``period`` sets ``sim.dt``, ``radius`` sets ``robots.radius``."""
     profile = bool(keys.pop("profile", True))
     period = keys.pop("period", None)
     radius = keys.pop("radius", None)
