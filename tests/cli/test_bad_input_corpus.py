@@ -79,7 +79,9 @@ BOUNDS: list[tuple[list[str], str]] = [
     *_cases("sim.episodes", [MAX_EPISODES + 1, 10**9, 10**18]),
     *_cases("sim.seed", [MAX_SEED + 1, 2**64, 10**30]),
     *_cases("robots.max_start_redraws", [100_001, 10**9]),
-    *_cases("sensing.lidar.rate_hz", ["100.5", "1e3", "1e9", "1e300"], LIDAR),
+    # thesis-numerical steps at 1 ms: at most 1000 scans/s; at a 10 ms step at most 100
+    *_cases("sensing.lidar.rate_hz", ["1000.5", "1e4", "1e9", "1e300"], LIDAR),
+    *_cases("sensing.lidar.rate_hz", ["100.5", "1e3"], LIDAR, "sim.dt=0.01"),
     *_cases("sensing.lidar.noise_sd_rel", ["1.5", "1e6", "1e300"]),
     *_cases("sensing.lidar.beams", [100_001, 10**9]),
     *_cases("sensing.lidar.noise_seed", [MAX_SEED + 1]),
@@ -460,7 +462,7 @@ def test_a_run_that_cannot_fit_in_memory_is_refused_before_it_starts(
 ) -> None:
     monkeypatch.setattr("omniform.simulation.budget.available_bytes", lambda: 50_000_000)
     refused(
-        capsys, ["run", "thesis-numerical", "-q", "-n", "1000000"], "needs about 2.8 GB", "fewer --episodes"
+        capsys, ["run", "thesis-numerical", "-q", "-n", "1000000"], "needs about 2.8", "episode results 2.8 GB", "fewer --episodes"
     )
 
 
