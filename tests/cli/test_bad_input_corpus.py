@@ -462,7 +462,11 @@ def test_a_run_that_cannot_fit_in_memory_is_refused_before_it_starts(
 ) -> None:
     monkeypatch.setattr("omniform.simulation.budget.available_bytes", lambda: 50_000_000)
     refused(
-        capsys, ["run", "thesis-numerical", "-q", "-n", "1000000"], "needs about 2.8", "episode results 2.8 GB", "fewer --episodes"
+        capsys,
+        ["run", "thesis-numerical", "-q", "-n", "1000000"],
+        "needs about 2.8",
+        "episode results 2.8 GB",
+        "fewer --episodes",
     )
 
 

@@ -29,7 +29,7 @@ def test_the_estimate_counts_offsets_logs_episodes_and_costmaps() -> None:
 
 
 def test_a_run_that_cannot_fit_is_refused_with_the_estimate(monkeypatch: pytest.MonkeyPatch) -> None:
-    s = load_scenario("thesis-numerical")
+    s = load_scenario("thesis-numerical", ["sim.dt=0.01"])  # the 300 s horizon in 30,000 steps
     monkeypatch.setattr(budget, "available_bytes", lambda: 100_000_000)
     # 4 robots x 700 B = 2.8 kB per episode: 28,000 episodes fit in 80 % of 100 MB, 30,000 do not
     check_run(s, 28_000, [])
@@ -56,9 +56,11 @@ def test_an_unlogged_run_allocates_what_its_episodes_use_not_the_horizon() -> No
     # obstacles nothing else is tabulated over the horizon. A log for the horizon would be 10^6 rows
     # x 4 robots x 8 floats = 256 MB.
     s = load_scenario(
-        "thesis-numerical", ["sim.t_max=100000", "world.obstacles=[]", "success.stall_time=1000"]
+        "thesis-numerical",
+        ["sim.dt=0.01", "sim.t_max=100000", "world.obstacles=[]", "success.stall_time=1000"],
     )
-    run_batch(load_scenario("thesis-numerical", ["sim.t_max=1", "world.obstacles=[]"]), 2, log_episodes=())
+    run_batch(load_scenario("thesis-numerical", ["sim.dt=0.01", "sim.t_max=1", "world.obstacles=[]"]), 2,
+              log_episodes=())
     tracemalloc.start()  # after a warm-up run: the imports and the kernel's cache load are not counted
     try:
         batch = run_batch(s, episodes=2, log_episodes=())

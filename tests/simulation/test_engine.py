@@ -5,7 +5,9 @@ import dataclasses
 
 import numpy as np
 import pytest
+from tests.reference.cases import PINNED
 
+from omniform.config import load_scenario
 from omniform.formation.graph import algebraic_connectivity, laplacian
 from omniform.simulation.engine import run_batch
 
@@ -80,10 +82,13 @@ def test_thesis_numerical_default_succeeds(thesis):
 def test_thesis_variant_winds_up_zeta(thesis):
     """The equations as written: ζ keeps what every encounter added (no leak), so the formation
     is pushed far past the goal."""
+    # the numerical example with the Nexus' 1 m/s² rate limit and goal (-1, -1) (as before issue 18;
+    # without them the thesis variant succeeds in about 44 % of the draws, Table 5.1)
+    pinned = load_scenario("thesis-numerical", list(PINNED["thesis-numerical"]))
     s = make(
         {
-            **thesis.model_dump(by_alias=True),
-            "controller": {**thesis.controller.model_dump(), "variant": "thesis"},
+            **pinned.model_dump(by_alias=True),
+            "controller": {**pinned.controller.model_dump(), "variant": "thesis"},
         }
     )
     out = run_batch(s, log_episodes=(0,))

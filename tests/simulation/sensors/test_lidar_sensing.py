@@ -7,6 +7,7 @@ import math
 
 import numpy as np
 import pytest
+from tests.reference.cases import PINNED
 
 from omniform.config import ScenarioError, load_scenario
 from omniform.core.types import GroundTruth, Setup
@@ -41,8 +42,11 @@ def test_builtin_scenarios_succeed_with_lidar(name: str) -> None:
 
 
 def test_noise_free_neighbour_error_below_2_cm_and_default_noise_below_5_cm() -> None:
-    quiet = lidar_run("thesis-numerical", 1, "sensing.lidar.noise_sd_rel=0", "sensing.lidar.dropout=0")
-    noisy = lidar_run("thesis-numerical", 1)
+    # the Nexus' 1 m/s² rate limit (PINNED: the numerical example as it was before issue 18 gave it
+    # no limit): a robot that changes its velocity at once between scans is a different test
+    quiet = lidar_run("thesis-numerical", 1, *PINNED["thesis-numerical"], "sensing.lidar.noise_sd_rel=0",
+                      "sensing.lidar.dropout=0")
+    noisy = lidar_run("thesis-numerical", 1, *PINNED["thesis-numerical"])
     q, n = quiet.results[0].extras, noisy.results[0].extras
     assert q["neighbour_error_max"] < 0.02 and q["missed_neighbours"] == 0
     assert q["obstacle_error_max"] < 0.01
