@@ -255,6 +255,59 @@ def _run_kernel(
     return metrics, path_len, dist_err, log, log_zeta, log_ref, [G.summary(x) for x in sstats]
 
 
+def _compile_or_unreachable(s: Scenario) -> tuple[Any, str | None]:
+    """The compiled scenario, and the planner's message when no path exists for the formation (then
+    compiled without planning: every episode ends at its start as ``unreachable``)."""
+    try:
+        return compile_scenario(s), None
+    except ValueError as err:
+        from omniform.planning.scenario import UnreachableGoalError
+
+        if not isinstance(err, UnreachableGoalError):
+            raise
+        unreachable = str(err)
+        logging.getLogger("omniform.planning").warning("%s; every episode ends as unreachable", unreachable)
+        off = s.planning.model_copy(update={"enabled": False})
+        return compile_scenario(s.model_copy(update={"planning": off})), unreachable
+
+
+def _trajectory(
+    s: Scenario,
+    c: Any,
+    metrics: np.ndarray,
+    k: int,
+    log: np.ndarray,
+    log_zeta: np.ndarray,
+    log_ref: np.ndarray,
+    log_yaw: np.ndarray | None,
+    planned: np.ndarray | None,
+    episode: int,
+    seed: int,
+) -> Trajectory:
+    """Logged episode ``episode`` (row ``k`` of the logs, (L, rows, N, ·)) up to its end."""
+    dt = float(c.params[P.DT])
+    end_step = round(metrics[S.M_END_TIME] / dt)
+    rows = max(1, -(-end_step // c.log_every))
+    steps = np.arange(rows) * c.log_every
+    vel = log[k, :rows, :, 2:4]
+    return Trajectory(
+        t=steps * dt,
+        positions=log[k, :rows, :, 0:2].copy(),
+        velocities=vel.copy(),
+        commands=log[k, :rows, :, 4:6].copy(),
+        zeta=log_zeta[k, :rows].copy(),
+        wheel_speeds=wheel_speeds(vel, 0.0, float(s.robot.wheel_base), float(s.robot.wheel_radius)),
+        centroid_reference=log_ref[k, :rows].copy(),
+        obstacle_offsets=c.offsets[steps].copy(),
+        formation_error=formation_error(log[k, :rows, :, 0:2], c.desired, s.formation.edge_array()),
+        yaw=np.zeros((rows, log.shape[2])) if log_yaw is None else log_yaw[k, :rows].copy(),
+        # the global plan: the DWA's last one, or the reactive reference when it was planned
+        planned_path=planned if planned is not None else (c.ref_path.copy() if s.planning.enabled else None),
+        episode=episode,
+        seed=seed,
+    )
+
+
 def run_batch(
     scenario: Scenario,
     episodes: int | None = None,
@@ -296,35 +349,17 @@ def run_batch(
     use_kernel = parts == _KERNEL_PARTS and engine != "stepper"
     logged = sorted({e for e in log_episodes if 0 <= e < b_total})
     check_run(s, b_total, logged)
-    unreachable = None
-    try:
-        c = compile_scenario(s)
-    except ValueError as err:
-        from omniform.planning.scenario import UnreachableGoalError
-
-        if not isinstance(err, UnreachableGoalError):
-            raise
-        # no path for the formation: every episode ends at its start as "unreachable"
-        unreachable = str(err)
-        logging.getLogger("omniform.planning").warning("%s; every episode ends as unreachable", unreachable)
-        off = s.planning.model_copy(update={"enabled": False})
-        c = compile_scenario(s.model_copy(update={"planning": off}))
+    c, unreachable = _compile_or_unreachable(s)
     t0 = time.perf_counter()
     seeds = [episode_seed(base, b) for b in range(b_total)]
     starts, redraws = draw_starts(
-        c.start,
-        float(s.robots.start_noise_sd),
-        float(s.robots.radius),
-        c.world,
-        c.offsets[0],
-        seeds,
+        c.start, float(s.robots.start_noise_sd), float(s.robots.radius), c.world, c.offsets[0], seeds,
         int(s.robots.max_start_redraws),
-    )
+    )  # fmt: skip
     w = c.world
     if unreachable is not None:
         results = [_unreachable_result(b, seeds[b], starts[b], c, s, int(redraws[b])) for b in range(b_total)]
         return BatchResult(str(s.name), str(s.controller.type), results, time.perf_counter() - t0)
-    extras: list[dict[str, Any]] = [{} for _ in range(b_total)]
     log_yaw: np.ndarray | None = None
     planned: dict[int, np.ndarray] = {}
     if use_kernel:
@@ -348,37 +383,11 @@ def run_batch(
         )
         for b in range(b_total)
     ]
-    trajectories = {}
-    dt = float(c.params[P.DT])
-    for k, e in enumerate(logged):
-        end_step = round(metrics[e, S.M_END_TIME] / dt)
-        rows = max(1, -(-end_step // c.log_every))
-        steps = np.arange(rows) * c.log_every
-        vel = log[k, :rows, :, 2:4]
-        trajectories[e] = Trajectory(
-            t=steps * dt,
-            positions=log[k, :rows, :, 0:2].copy(),
-            velocities=vel.copy(),
-            commands=log[k, :rows, :, 4:6].copy(),
-            zeta=log_zeta[k, :rows].copy(),
-            wheel_speeds=wheel_speeds(vel, 0.0, float(s.robot.wheel_base), float(s.robot.wheel_radius)),
-            centroid_reference=log_ref[k, :rows].copy(),
-            obstacle_offsets=c.offsets[steps].copy(),
-            formation_error=formation_error(log[k, :rows, :, 0:2], c.desired, s.formation.edge_array()),
-            yaw=np.zeros((rows, log.shape[2])) if log_yaw is None else log_yaw[k, :rows].copy(),
-            # the global plan: the DWA's last one, or the reactive reference when it was planned
-            planned_path=planned.get(e, c.ref_path.copy() if s.planning.enabled else None),
-            episode=e,
-            seed=seeds[e],
-        )
-    return BatchResult(
-        scenario=str(s.name),
-        controller=str(s.controller.type),
-        results=results,
-        wall_time_s=wall,
-        trajectories=trajectories,
-        gains=gains_used(s),
-    )
+    trajectories = {
+        e: _trajectory(s, c, metrics[e], k, log, log_zeta, log_ref, log_yaw, planned.get(e), e, seeds[e])
+        for k, e in enumerate(logged)
+    }
+    return BatchResult(str(s.name), str(s.controller.type), results, wall, trajectories, gains_used(s))
 
 
 def formation_error(positions: np.ndarray, desired: np.ndarray, edges: np.ndarray) -> np.ndarray:

@@ -65,6 +65,38 @@ def _workspace(p0: np.ndarray, kmax: int, n_obs: int, sprm: np.ndarray) -> tuple
     )
 
 
+@njit(cache=True, inline="always", error_model="numpy")
+def _reset_stats(sstats: np.ndarray) -> None:
+    """The safety filter's per-robot statistics (N, STAT_SIZE) at the start of an episode."""
+    for i in range(sstats.shape[0]):
+        for a in range(G.STAT_SIZE):
+            sstats[i, a] = 0.0
+        sstats[i, G.H_MIN] = math.inf
+
+
+@njit(cache=True, inline="always", error_model="numpy")
+def _log_step(
+    row: int,
+    p: np.ndarray,
+    u: np.ndarray,
+    state: np.ndarray,
+    ref_path: np.ndarray,
+    ref_cum: np.ndarray,
+    ref_min: float,
+    log: np.ndarray,
+    log_zeta: np.ndarray,
+    log_ref: np.ndarray,
+) -> None:
+    """Log row ``row``: the state this step's control acted on (positions, commands, ζ, reference);
+    element by element (slice assignment needs reference counting, off in the episode loop)."""
+    for i in range(p.shape[0]):
+        for a in range(2):
+            log[row, i, a] = p[i, a]
+            log[row, i, 4 + a] = u[i, a]
+            log_zeta[row, i, a] = state[i, R.ZETA_X + a]
+    log_ref[row, 0], log_ref[row, 1] = path_point(ref_path, ref_cum, ref_min)
+
+
 @njit_borrowed()
 def _episode_loop(
     work: tuple[np.ndarray, ...],
@@ -110,10 +142,7 @@ def _episode_loop(
     ) = work
     n = p.shape[0]
     score_init(sc)
-    for i in range(n):
-        for a in range(G.STAT_SIZE):
-            sstats[i, a] = 0.0
-        sstats[i, G.H_MIN] = math.inf
+    _reset_stats(sstats)
     for step in range(n_steps + 1):
         observe_world(p, kinds, circles, segs, seg_range, offsets[step], cp, pair)
         ref_min = state[0, R.REF_S]
@@ -144,13 +173,7 @@ def _episode_loop(
             )
         row = step // log_every if logging and step % log_every == 0 else -1
         if row >= 0:
-            # the state this control acted on
-            for i in range(n):
-                for a in range(2):
-                    log[row, i, a] = p[i, a]
-                    log[row, i, 4 + a] = u[i, a]
-                    log_zeta[row, i, a] = state[i, R.ZETA_X + a]
-            log_ref[row, 0], log_ref[row, 1] = path_point(ref_path, ref_cum, ref_min)
+            _log_step(row, p, u, state, ref_path, ref_cum, ref_min, log, log_zeta, log_ref)
         _integrate(u, v, p, p_old, path_len, prm, log, row)
         state, new_state = new_state, state
         s_state, s_next = s_next, s_state

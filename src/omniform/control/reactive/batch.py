@@ -99,13 +99,19 @@ def step_batch(
                 enb, centroid[b, 0], centroid[b, 1], nbr_w, nbr_cnt, desired_rel, dofs, ref_path, ref_cum,
                 c_f, st, nst, wbuf, scratch, prm, safety,
             )
-        for i in range(n):
-            for a in range(R.STATE_SIZE):
-                st[i, a] = nst[i, a]
-        if sprm[SP.ENABLED] > 0.5:  # the filter ran: its new rows become the current ones
-            for i in range(n):
-                for a in range(s_state.shape[2]):
-                    s_state[b, i, a] = s_next[b, i, a]
+        _commit(st, nst, s_state[b], s_next[b], sprm[SP.ENABLED] > 0.5)
+
+
+@njit(cache=True, inline="always", error_model="numpy")
+def _commit(st: np.ndarray, nst: np.ndarray, s_st: np.ndarray, s_nst: np.ndarray, filtered: bool) -> None:
+    """One episode's next state rows (N, ·) become its current ones; the filter's only if it ran."""
+    for i in range(st.shape[0]):
+        for a in range(st.shape[1]):
+            st[i, a] = nst[i, a]
+    if filtered:
+        for i in range(s_st.shape[0]):
+            for a in range(s_st.shape[1]):
+                s_st[i, a] = s_nst[i, a]
 
 
 class ReactiveController:
