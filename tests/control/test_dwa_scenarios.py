@@ -48,7 +48,11 @@ def test_dwa_in_lidar_mode_without_planner_reaches_the_goal(name: str) -> None:
 
 
 def test_corridor_entrance_stalls_without_planning_and_says_where() -> None:
-    s = load_scenario("exp3-corridor", ["controller.type=dwa", "planning.enabled=false"])
+    # the DWA alone (no safety filter) stops at the corridor's entrance, and the stall says where;
+    # with the filter's tighter clearance it gets through (34.2 s, measured)
+    dwa_alone = ["controller.type=dwa", "planning.enabled=false"]
+    assert run_batch(load_scenario("exp3-corridor", dwa_alone)).results[0].success
+    s = load_scenario("exp3-corridor", [*dwa_alone, "controller.safety.enabled=false"])
     e = run_batch(s, episodes=1).results[0]
     assert e.failure == "stalled"
     assert e.failure_position is not None and 2.0 < e.failure_position[0] < 4.0

@@ -17,7 +17,12 @@ from .conftest import SQUARE, make
 def _formation_only(start, c_f=1.0, t_max=3.0):
     d = copy.deepcopy(SQUARE)
     d["robots"]["start"] = start
-    d["controller"] = {"gains": {"c_f": c_f}, "terms": {"group": False, "avoidance": False}}
+    # the equations alone: no safety filter (its speed limit would cut the exponential decay)
+    d["controller"] = {
+        "gains": {"c_f": c_f},
+        "terms": {"group": False, "avoidance": False},
+        "safety": {"enabled": False},
+    }
     d["actuator"] = {"enabled": False}
     d["sim"] = {"t_max": t_max, "dt": 0.001, "log_every": 10}
     return make(d)
@@ -112,7 +117,7 @@ def test_collision_reported_when_avoidance_off():
     # slightly off the centre line: a perfectly symmetric head-on approach splits the formation
     # around a wide obstacle and stalls (see docs/controller.md)
     d["world"] = {"obstacles": [{"circle": {"center": [0.5, 0.2], "radius": 0.8}}]}
-    d["controller"] = {"terms": {"avoidance": False}}
+    d["controller"] = {"terms": {"avoidance": False}, "safety": {"enabled": False}}
     d["sim"] = {"t_max": 60}
     r = run_batch(make(d)).results[0]
     assert r.failure == "collision"
@@ -120,6 +125,10 @@ def test_collision_reported_when_avoidance_off():
     d["controller"] = {}
     r = run_batch(make(d)).results[0]
     assert r.success and r.min_obstacle_clearance > 0
+    # without the avoidance term the safety filter alone keeps the bodies off the obstacle
+    d["controller"] = {"terms": {"avoidance": False}}
+    r = run_batch(make(d)).results[0]
+    assert r.failure != "collision" and r.min_obstacle_clearance > 0
 
 
 def test_point_robot_cannot_jump_a_wall():
@@ -127,10 +136,14 @@ def test_point_robot_cannot_jump_a_wall():
     d["robots"]["start"] = [[-2, 0], [-2, 1], [-1, 0], [-1, 1]]
     d["goal"] = {"position": [3.5, 0.5]}
     d["world"] = {"obstacles": [{"segment": {"from": [1.0, -5], "to": [1.0, 5]}}]}
-    d["controller"] = {"terms": {"avoidance": False}}
+    d["controller"] = {"terms": {"avoidance": False}, "safety": {"enabled": False}}
     d["sim"] = {"t_max": 30}
     r = run_batch(make(d)).results[0]
     assert r.failure == "collision"
+    # the safety filter stops them at the wall instead (nothing pulls them around it)
+    d["controller"] = {"terms": {"avoidance": False}}
+    r = run_batch(make(d)).results[0]
+    assert r.failure != "collision" and r.min_obstacle_clearance > 0
 
 
 def test_stall_when_goal_is_straight_behind_an_obstacle():

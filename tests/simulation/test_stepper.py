@@ -16,17 +16,21 @@ from omniform.simulation.runner import run_stepped
 #: which 10 ms steps test as well in a tenth of the time
 TEN_MS = "sim.dt=0.01"
 NOISY = ["robots.start_noise_sd=1", TEN_MS]
+#: with the safety filter the two engines differ (the kernel hands the filter the obstacle points and
+#: teammates within controller.safety.range, the stepper its whole observation; docs/safety.md):
+#: the comparison is of the law without it
+OFF = "controller.safety.enabled=false"
 
 
 @pytest.mark.parametrize(
     ("name", "overrides"),
     [
-        ("thesis-numerical", [*NOISY, "sim.t_max=40"]),
-        ("thesis-numerical", [*NOISY, "sim.t_max=40", "controller.centroid=consensus"]),
-        ("thesis-numerical", [*NOISY, "sim.t_max=40", "controller.centroid=coordinator"]),
-        ("hexagon-field", ["sim.t_max=30"]),
-        ("moving-crossing", []),
-        ("wall-gap", []),
+        ("thesis-numerical", [*NOISY, "sim.t_max=40", OFF]),
+        ("thesis-numerical", [*NOISY, "sim.t_max=40", "controller.centroid=consensus", OFF]),
+        ("thesis-numerical", [*NOISY, "sim.t_max=40", "controller.centroid=coordinator", OFF]),
+        ("hexagon-field", ["sim.t_max=30", OFF]),
+        ("moving-crossing", [OFF]),
+        ("wall-gap", [OFF]),
     ],
 )
 def test_stepper_reproduces_fused_kernel(name, overrides):
