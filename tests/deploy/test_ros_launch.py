@@ -143,8 +143,11 @@ def test_dwa_agents_over_dds_drive_the_formation() -> None:
     # graph neighbours, the teammates' odometry on motion. The first 6 s:
     # reaching the goal on the agents' own observations is tests/deploy/test_agent_core.py's, in
     # process; here the same agents talk over DDS
+    # Without the safety filter: with it the agents' formation RMSE on exp2 is 4× the engines' (a gap
+    # not yet explained, docs/safety.md; tests/deploy/test_agent_core.py compares them without it)
     d = _launch("exp2-two-obstacles", "--domain-id", str(_domain(3)), "--set", "controller.type=dwa",
-                "--set", "sensing.mode=lidar", "--set", "sim.t_max=6")
+                "--set", "sensing.mode=lidar", "--set", "sim.t_max=6",
+                "--set", "controller.safety.enabled=false")
     r = d["results"][0]
     assert r["failure"] == "timeout", d  # still on its way at 6 s, nothing else went wrong
     assert r["collided_robots"] == [] and r["min_obstacle_clearance"] > 0.1

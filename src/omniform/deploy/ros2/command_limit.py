@@ -83,7 +83,10 @@ class CommandLimit:
             dn = math.hypot(d[0], d[1])
             lim = self.max_accel * dt
             if dn > lim:
-                want = prev + d * (lim / dn)
+                limited = prev + d * (lim / dn)
+                # within rounding of the wanted command (a stop reached this period): exactly that
+                gap_left = math.hypot(want[0] - limited[0], want[1] - limited[1])
+                want = want if gap_left < 1e-12 else limited
         self.u = want
         if math.isfinite(t):
             self.t = t if self.t is None else max(self.t, t)
