@@ -11,6 +11,7 @@ import pytest
 
 from omniform.config import load_scenario
 from omniform.control import params as P  # noqa: N812
+from omniform.control.reactive.batch import desired_offsets
 from omniform.core.types import ST_SUCCESS, ST_WAYPOINT, STATUS_NAMES
 from omniform.simulation import scoring as S  # noqa: N812
 from omniform.simulation.compile import compile_scenario
@@ -29,7 +30,8 @@ def _score_centroid_path(name: str, centroids: np.ndarray, ref_done: bool) -> np
     dist_err = np.zeros((n, 2))
     cp = np.zeros((n, max(w.n_obstacles, 1), 3))
     pair = np.zeros((n, n))
-    dstar0, n_edges = S.formation_constants(c.desired, c.nbr, c.nbr_cnt)
+    dstar0 = S.formation_constants(c.desired)
+    survivors = (c.links.fail_step, c.links.score_from, desired_offsets(c.desired))
     kinds = w.kinds if w.n_obstacles else np.zeros(0, dtype=np.int64)
     p_old = centroids[0] + shape
     total = float(c.ref_cum[-1])
@@ -39,7 +41,7 @@ def _score_centroid_path(name: str, centroids: np.ndarray, ref_done: bool) -> np
         going = S.score_step(
             step, p, p_old, cp, pair, kinds, w.circles, w.segments, w.seg_range, c.offsets[0], c.nbr,
             c.nbr_cnt,
-            c.desired_rel, dstar0, n_edges, total if ref_done else 0.0, c.ref_path, c.ref_cum,
+            c.desired_rel, dstar0, survivors, total if ref_done else 0.0, c.ref_path, c.ref_cum,
             c.goal_path, c.params, sc, dist_err,
         )
         p_old = p

@@ -10,6 +10,7 @@ from .actuator import ActuatorConfig, RobotModelConfig
 from .backend import Backend, MujocoConfig
 from .checks import scenario_errors
 from .common import MODEL_CONFIG, Problem, dist, fmt_num, fmt_point, problems
+from .comms import CommsConfig
 from .formation import start_from_centroid
 from .models import (
     ControllerConfig,
@@ -47,6 +48,33 @@ def _bounding_disc(o: ObstacleConfig) -> tuple[tuple[float, float], float]:
     c = o.reference_point
     # the relative margin covers the rounding of the distances the field is tested with
     return c, max(dist(c, p) for p in corners) * (1 + 1e-12)
+
+
+def _comms_problems(s: Scenario) -> list[Problem]:
+    """``comms.failures`` against the team: robots that exist, two survivors at least, a law that
+    handles a death."""
+    found: list[Problem] = []
+    fails = s.comms.failures
+    for k, f in enumerate(fails):
+        if f.robot >= s.n_robots:
+            found.append(
+                (
+                    f"comms.failures[{k}].robot",
+                    f"is {f.robot}, but there are {s.n_robots} robots (0..{s.n_robots - 1})",
+                )
+            )
+    if fails and s.n_robots - len(fails) < 2:
+        found.append(
+            ("comms.failures", f"{len(fails)} of {s.n_robots} robots fail: a formation needs two survivors")
+        )
+    if fails and s.controller.type != "reactive":
+        found.append(
+            (
+                "comms.failures",
+                f"robot failures are modelled for the reactive controller, not {s.controller.type!r}",
+            )
+        )
+    return found
 
 
 class Scenario(BaseModel):
@@ -89,6 +117,11 @@ class Scenario(BaseModel):
     )
     mujoco: MujocoConfig = Field(
         default_factory=MujocoConfig, description="MuJoCo physics settings (see MujocoConfig)."
+    )
+    comms: CommsConfig = Field(
+        default_factory=CommsConfig,
+        description="Message loss, delay and robot failures between graph neighbours (see "
+        "CommsConfig); default: every message arrives at once.",
     )
 
     @model_validator(mode="before")
@@ -164,6 +197,7 @@ class Scenario(BaseModel):
                                 f"robot {i} at {fmt_point(p)} {what} world.obstacles[{k}] ({obs.kind})",
                             )
                         )
+        found += _comms_problems(self)
         if not found:
             # the physics checks assume the lengths and the geometry above are consistent
             found = scenario_errors(self)

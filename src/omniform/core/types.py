@@ -14,6 +14,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 if TYPE_CHECKING:
+    from omniform.comms.plan import LinkPlan
     from omniform.config import Scenario
     from omniform.world.world import World
 
@@ -160,6 +161,7 @@ class Compiled:
         safety: the safety filter's parameter vector (``control.safety.params``) for the
             simulators' loop (period ``sim.dt``, no latency).
         n_steps, log_every: the horizon in steps and the logging period in steps.
+        links: the ``comms`` section (loss, delay, failures; ``comms.plan.LinkPlan``).
         goal_path: (W', 2) the goal's waypoints the scorer checks, (0, 2) for a point goal.
     """
 
@@ -178,6 +180,7 @@ class Compiled:
     safety: np.ndarray
     n_steps: int
     log_every: int
+    links: LinkPlan
     goal_path: np.ndarray = field(default_factory=lambda: np.zeros((0, 2)))
 
 

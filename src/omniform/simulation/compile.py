@@ -6,6 +6,7 @@ import math
 
 import numpy as np
 
+from omniform.comms.plan import link_plan, rewire_edges
 from omniform.config import Scenario
 from omniform.control.gains import formation_gains
 from omniform.control.params import build_params
@@ -38,7 +39,12 @@ def compile_scenario(scenario: Scenario) -> Compiled:
     start = np.asarray(s.robots.start, dtype=np.float64)
     desired = np.asarray(f.positions, dtype=np.float64)
     n = start.shape[0]
-    nbr, nbr_w, nbr_cnt = neighbour_table(n, f.edge_array(), f.weight_array())
+    # the edges a failure may add (comms.plan's rewiring rule) ride along with weight 0
+    extra = rewire_edges(s)
+    added = np.array([(a, b) for a, b, _ in extra], dtype=int).reshape(-1, 2)
+    edges = np.concatenate([f.edge_array(), added])
+    weights = np.concatenate([f.weight_array(), np.zeros(len(extra))])
+    nbr, nbr_w, nbr_cnt = neighbour_table(n, edges, weights)
     desired_rel = np.zeros((n, nbr.shape[1], 2))
     for i in range(n):
         for k in range(nbr_cnt[i]):
@@ -69,5 +75,6 @@ def compile_scenario(scenario: Scenario) -> Compiled:
         safety=build_safety_params(s),
         n_steps=n_steps,
         log_every=int(s.sim.log_every),
+        links=link_plan(s, nbr, nbr_cnt),
         goal_path=goal_waypoints(s.goal.waypoints),
     )

@@ -19,6 +19,7 @@ from typing import Any
 import numba
 import numpy as np
 
+from omniform.comms.plan import episode_summary, failed_by
 from omniform.config import Scenario
 from omniform.control import params as P  # noqa: N812
 from omniform.control.gains import gains_used
@@ -193,12 +194,14 @@ def engine_for(scenario: Scenario) -> tuple[str, str, str]:
 def _run_kernel(
     c: Compiled,
     starts: np.ndarray,
+    seeds: Sequence[int],
     logged: Sequence[int],
     chunk: int,
     progress: Callable[[int], None] | None,
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray, list[dict[str, Any]]]:
     """All episodes through the fused kernel, in chunks; returns score, path_len, dist_err, logs and
-    each episode's safety keys (``control.safety.guard.summary``)."""
+    each episode's safety keys (``control.safety.guard.summary``) and comms keys
+    (``comms.plan.episode_summary``)."""
     b_total, n = starts.shape[0], starts.shape[1]
     # nothing logged: the kernel writes no row, so one row stands in for the whole horizon
     n_rows = c.n_steps // c.log_every + 1 if logged else 1
@@ -214,7 +217,10 @@ def _run_kernel(
     sstats = np.zeros((b_total, n, G.STAT_SIZE))
     w = c.world
     dofs = desired_offsets(c.desired)
-    dstar0, n_edges = S.formation_constants(c.desired, c.nbr, c.nbr_cnt)
+    dstar0 = S.formation_constants(c.desired)
+    lk = c.links
+    link_stats = np.zeros((b_total, K.LINK_STATS))
+    seed_arr = np.asarray(seeds, dtype=np.int64)
     for lo in range(0, b_total, chunk):
         hi = min(b_total, lo + chunk)
         # episodes end at different times: small chunks keep both threads busy to the end
@@ -223,7 +229,6 @@ def _run_kernel(
                 starts[lo:hi],
                 dofs,
                 dstar0,
-                n_edges,
                 c.desired_rel,
                 c.nbr,
                 c.nbr_w,
@@ -249,10 +254,14 @@ def _run_kernel(
                 log,
                 log_zeta,
                 log_ref,
+                (lk.params, lk.fail_step, lk.edge_tag, lk.score_from),
+                seed_arr[lo:hi],
+                link_stats[lo:hi],
             )
         if progress is not None:
             progress(hi - lo)
-    return metrics, path_len, dist_err, log, log_zeta, log_ref, [G.summary(x) for x in sstats]
+    extras = [{**G.summary(x), **episode_summary(lk, link_stats[b])} for b, x in enumerate(sstats)]
+    return metrics, path_len, dist_err, log, log_zeta, log_ref, extras
 
 
 def _compile_or_unreachable(s: Scenario) -> tuple[Any, str | None]:
@@ -364,7 +373,7 @@ def run_batch(
     planned: dict[int, np.ndarray] = {}
     if use_kernel:
         metrics, path_len, dist_err, log, log_zeta, log_ref, extras = _run_kernel(
-            c, starts, logged, chunk, progress
+            c, starts, seeds, logged, chunk, progress
         )
     else:
         from omniform.core.types import Setup
@@ -383,6 +392,9 @@ def run_batch(
         )
         for b in range(b_total)
     ]
+    if c.links.enabled:
+        for r in results:
+            r.extras["robots_failed"] = failed_by(c.links, r.end_time, float(c.params[P.DT]))
     trajectories = {
         e: _trajectory(s, c, metrics[e], k, log, log_zeta, log_ref, log_yaw, planned.get(e), e, seeds[e])
         for k, e in enumerate(logged)

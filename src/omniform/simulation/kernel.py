@@ -12,10 +12,13 @@ calls the same step through the law's batch part with other sensing and plants.
 from __future__ import annotations
 
 import math
+from typing import Any
 
 import numpy as np
 from numba import njit, prange
 
+from omniform.comms import channel as CH  # noqa: N812
+from omniform.comms import team as T  # noqa: N812
 from omniform.control import params as P  # noqa: N812
 from omniform.control.reactive import step as R  # noqa: N812
 from omniform.control.reference import path_point
@@ -26,6 +29,9 @@ from omniform.models.actuator import actuate
 from omniform.simulation.scoring import observe_world, score_finish, score_init, score_step
 
 LOG_FIELDS = 6  # px, py, vx, vy, ux, uy per robot; zeta logged separately
+MSG_FIELDS = 4  # what a robot broadcasts each step: ζ (2), its centroid estimate (2)
+#: an episode's link counters (``comms.channel.STATS_SIZE``) then its team record (``comms.team``)
+LINK_STATS = CH.STATS_SIZE + T.TEAM_SIZE
 
 
 @njit(cache=True, error_model="numpy")
@@ -100,9 +106,9 @@ def _log_step(
 @njit_borrowed()
 def _episode_loop(
     work: tuple[np.ndarray, ...],
+    links: tuple[Any, ...],
     dofs: np.ndarray,
     dstar0: np.ndarray,
-    n_edges: int,
     desired_rel: np.ndarray,
     nbr: np.ndarray,
     nbr_w: np.ndarray,
@@ -135,22 +141,27 @@ def _episode_loop(
     Compiled without numba's reference counting (it allocates nothing): in a loop this hot the
     atomic reference-count updates of every array handed to a function or sliced cost as much as
     the arithmetic (BENCHMARKS.md, "the per-robot step and reference counting").
+
+    ``links``: (cprm, fail_step, edge_tag, score_from, seed, msgs, chan, team) — the episode's
+    ``comms`` (``comms.plan.LinkPlan``, its seed, its message table (N, MSG_FIELDS), link tables
+    and team tables; ``comms.team``). With comms off (cprm[C_ON] = 0) none of it is touched.
     """
     (
         p, p_old, v, u, state, new_state, est, rel, znb, enb, valid, wbuf, away, n_away, robots, n_robots,
         scratch, cp, pair, s_vel, s_known, s_state, s_next, s_rows, s_poly,
     ) = work
+    linked = links[0][CH.C_ON] > 0.5
+    fail_step = links[1]
+    survivors = (fail_step, links[3], dofs)
     n = p.shape[0]
     score_init(sc)
     _reset_stats(sstats)
     for step in range(n_steps + 1):
         observe_world(p, kinds, circles, segs, seg_range, offsets[step], cp, pair)
-        ref_min = state[0, R.REF_S]
-        for i in range(1, n):
-            ref_min = min(ref_min, state[i, R.REF_S])
+        ref_min = _ref_min(step, state, fail_step)
         if not score_step(
             step, p, p_old, cp, pair, kinds, circles, segs, seg_range, offsets[step], nbr, nbr_cnt,
-            desired_rel, dstar0, n_edges, ref_min, ref_path, ref_cum, goal_path, prm, sc, dist_err,
+            desired_rel, dstar0, survivors, ref_min, ref_path, ref_cum, goal_path, prm, sc, dist_err,
         ):
             break
         if step == n_steps:
@@ -160,17 +171,24 @@ def _episode_loop(
         # --- control, robot by robot, from local information (the law's one per-robot step); the
         # applied velocity v is the robots' measured own velocity
         safety = (v, s_vel, s_known, s_state, s_next, s_rows, s_poly, sprm, sstats)
-        for i in range(n):
-            for k in range(nbr_cnt[i]):
-                j = nbr[i, k]
-                znb[k, 0] = state[j, R.ZETA_X]
-                znb[k, 1] = state[j, R.ZETA_Y]
-                enb[k, 0] = est[j, 0]
-                enb[k, 1] = est[j, 1]
-            u[i, 0], u[i, 1] = R.robot_step(
-                i, p, rel, valid, away, n_away, robots, n_robots, znb, enb, cx, cy, nbr_w, nbr_cnt,
-                desired_rel, dofs, ref_path, ref_cum, c_f, state, new_state, wbuf, scratch, prm, safety,
+        if linked:
+            _linked_control(
+                step, links, p, u, state, new_state, est, rel, znb, enb, valid, wbuf, away, n_away,
+                robots, n_robots, scratch, cx, cy, nbr, nbr_cnt, desired_rel, dofs, ref_path, ref_cum, c_f,
+                prm, safety,
             )
+        else:
+            for i in range(n):
+                for k in range(nbr_cnt[i]):
+                    j = nbr[i, k]
+                    znb[k, 0] = state[j, R.ZETA_X]
+                    znb[k, 1] = state[j, R.ZETA_Y]
+                    enb[k, 0] = est[j, 0]
+                    enb[k, 1] = est[j, 1]
+                u[i, 0], u[i, 1] = R.robot_step(
+                    i, p, rel, valid, away, n_away, robots, n_robots, znb, enb, cx, cy, nbr_w, nbr_cnt,
+                    desired_rel, dofs, ref_path, ref_cum, c_f, state, new_state, wbuf, scratch, prm, safety,
+                )
         row = step // log_every if logging and step % log_every == 0 else -1
         if row >= 0:
             _log_step(row, p, u, state, ref_path, ref_cum, ref_min, log, log_zeta, log_ref)
@@ -178,6 +196,61 @@ def _episode_loop(
         state, new_state = new_state, state
         s_state, s_next = s_next, s_state
     score_finish(sc, p, prm)
+
+
+@njit(cache=True, inline="always", error_model="numpy")
+def _ref_min(step: int, state: np.ndarray, fail_step: np.ndarray) -> float:
+    """The least advanced reference arc length of the robots alive at ``step`` (the scorer's path
+    progress; a dead robot's reference stopped with it)."""
+    ref_min = state[0, R.REF_S] if step < fail_step[0] else math.inf
+    for i in range(1, state.shape[0]):
+        if step < fail_step[i]:
+            ref_min = min(ref_min, state[i, R.REF_S])
+    return ref_min
+
+
+@njit_borrowed(inline="always")
+def _linked_control(
+    step: int, links: tuple[Any, ...], p: np.ndarray, u: np.ndarray, state: np.ndarray, new_state: np.ndarray,
+    est: np.ndarray, rel: np.ndarray, znb: np.ndarray, enb: np.ndarray, valid: np.ndarray, wbuf: np.ndarray,
+    away: np.ndarray, n_away: np.ndarray, robots: np.ndarray, n_robots: np.ndarray, scratch: np.ndarray,
+    cx: float, cy: float, nbr: np.ndarray, nbr_cnt: np.ndarray, desired_rel: np.ndarray, dofs: np.ndarray,
+    ref_path: np.ndarray, ref_cum: np.ndarray, c_f: np.ndarray, prm: np.ndarray, safety: tuple[Any, ...],
+) -> None:
+    """The control loop of :func:`_episode_loop` with ``comms`` on: every robot broadcasts (ζ, its
+    estimate), the links deliver (``comms.team.exchange``), and each robot steps on what it holds of
+    each link — a link that does not count is an unseen neighbour (``valid`` False) whose estimate
+    is its own (no consensus pull). A dead robot, and every robot while the team holds, commands
+    zero with its state frozen."""
+    cprm, fail_step, edge_tag, _, seed, msgs, chan, team = links
+    n = p.shape[0]
+    for j in range(n):
+        msgs[j, 0] = state[j, R.ZETA_X]
+        msgs[j, 1] = state[j, R.ZETA_Y]
+        msgs[j, 2] = est[j, 0]
+        msgs[j, 3] = est[j, 1]
+    holding = T.exchange(step, msgs, nbr, nbr_cnt, edge_tag, fail_step, chan, team, cprm, seed)
+    held = chan[3]
+    w = team[0]
+    if int(prm[P.CENTROID]) == 0:
+        cx, cy = T.coordinator_centroid(p, dofs, team[1], cx, cy)
+    for i in range(n):
+        if T.halted(step, i, fail_step, holding):
+            u[i, 0] = 0.0
+            u[i, 1] = 0.0
+            T.hold_rows(i, state, new_state, safety[3], safety[4])
+            continue
+        for k in range(nbr_cnt[i]):
+            ok = T.link_view(step, i, k, chan, w, cprm)
+            valid[i, k] = ok
+            znb[k, 0] = held[i, k, 0]
+            znb[k, 1] = held[i, k, 1]
+            enb[k, 0] = held[i, k, 2] if ok else est[i, 0]
+            enb[k, 1] = held[i, k, 3] if ok else est[i, 1]
+        u[i, 0], u[i, 1] = R.robot_step(
+            i, p, rel, valid, away, n_away, robots, n_robots, znb, enb, cx, cy, w, nbr_cnt, desired_rel, dofs,
+            ref_path, ref_cum, c_f, state, new_state, wbuf, scratch, prm, safety,
+        )
 
 
 @njit(cache=True, inline="always", error_model="numpy")
@@ -287,7 +360,6 @@ def simulate_batch(
     p0: np.ndarray,
     dofs: np.ndarray,
     dstar0: np.ndarray,
-    n_edges: int,
     desired_rel: np.ndarray,
     nbr: np.ndarray,
     nbr_w: np.ndarray,
@@ -313,14 +385,16 @@ def simulate_batch(
     log: np.ndarray,
     log_zeta: np.ndarray,
     log_ref: np.ndarray,
+    links: tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray],
+    seeds: np.ndarray,
+    link_stats: np.ndarray,
 ) -> None:
     """Every episode of a batch, in parallel, each stepped until it ends.
 
     Args:
         p0: (B, N, 2) start positions.
         dofs: (N, 2) desired offsets p*_cen − p*_i (``control.reactive.batch.desired_offsets``).
-        dstar0: (N,) desired distances to robot 0; n_edges: graph edges
-            (``simulation.scoring.formation_constants``).
+        dstar0: (N,) desired distances to robot 0 (``simulation.scoring.formation_constants``).
         desired_rel: (N, Kmax, 2) p*_j − p*_i for each neighbour slot.
         nbr, nbr_w, nbr_cnt: neighbour table (see ``formation.graph.neighbour_table``).
         kinds, circles, segs, seg_range: the world (see ``world.world.World``).
@@ -335,15 +409,27 @@ def simulate_batch(
             (B, N, 2) output sums of the |‖p_j − p_0‖ − ‖p*_j − p*_0‖| error and its square;
             sstats: (B, N, STAT_SIZE) output safety filter counters (``control.safety.guard``).
         log: (L, T, N, 6), log_zeta: (L, T, N, 2), log_ref: (L, T, 2) outputs of the logged episodes.
+        links: (cprm, fail_step, edge_tag, score_from) of ``comms.plan.LinkPlan``; seeds: (B,) the
+            episodes' seeds; link_stats: (B, LINK_STATS) output link counters and team record.
     """
     kmax = nbr.shape[1]
     n_obs = kinds.shape[0]
+    cprm, fail_step, edge_tag, score_from = links
+    n = p0.shape[1]
+    on = cprm[CH.C_ON] > 0.5
     for b in prange(p0.shape[0]):
         slot = log_slot[b]
         s = max(slot, 0)
         work = _workspace(p0[b], kmax, n_obs, sprm)
+        chan = CH.new_channel(n if on else 1, kmax if on else 1, MSG_FIELDS, cprm)
+        team = T.new_team(nbr_w)
+        ep_links = (cprm, fail_step, edge_tag, score_from, seeds[b], np.zeros((n, MSG_FIELDS)), chan, team)
         _episode_loop(
-            work, dofs, dstar0, n_edges, desired_rel, nbr, nbr_w, nbr_cnt, kinds, circles, segs, seg_range,
+            work, ep_links, dofs, dstar0, desired_rel, nbr, nbr_w, nbr_cnt, kinds, circles, segs, seg_range,
             offsets, ref_path, ref_cum, goal_path, prm, c_f, sprm, n_steps, log_every, sc[b], path_len[b],
             dist_err[b], sstats[b], log[s], log_zeta[s], log_ref[s], slot >= 0,
         )
+        for a in range(CH.STATS_SIZE):
+            link_stats[b, a] = chan[6][a]
+        for a in range(T.TEAM_SIZE):
+            link_stats[b, CH.STATS_SIZE + a] = team[2][a]

@@ -199,7 +199,7 @@ def score_step(
     nbr_cnt: np.ndarray,
     desired_rel: np.ndarray,
     dstar0: np.ndarray,
-    n_edges: int,
+    survivors: tuple[np.ndarray, np.ndarray, np.ndarray],
     ref_min: float,
     ref_path: np.ndarray,
     ref_cum: np.ndarray,
@@ -225,17 +225,16 @@ def score_step(
         goal_path: (W, 2) the goal's waypoints, (0, 2) for a point goal (:func:`goal_waypoints`);
             ``sc`` then has ``score_size(W)`` entries.
         dstar0: (N,) desired distance of each robot to robot 0.
-        n_edges: number of graph edges.
+        survivors: (fail_step (N,), score_from (N, K), dofs (N, 2)) of ``comms.plan.LinkPlan`` and
+            the desired offsets p*_cen − p*_i: once a robot is dead (step ≥ its fail_step) the
+            episode is judged on the others — the centroid is their mean of p_i + (p*_cen − p*_i)
+            (where the whole formation's centroid would be), e_f runs over the scored edges between
+            them (a slot counts from its score_from step); a dead body still collides.
     """
-    n = p.shape[0]
     t = step * prm[P.DT]
-    cx = 0.0
-    cy = 0.0
-    for i in range(n):
-        cx += p[i, 0] / n
-        cy += p[i, 1] / n
+    cx, cy = _centroid(step, p, survivors)
     collided = _contacts(step, p, p_old, cp, pair, kinds, segs, seg_range, off, prm, sc)
-    ef = _shape_errors(p, pair, nbr, nbr_cnt, desired_rel, dstar0, n_edges, sc, dist_err)
+    ef = _shape_errors(step, p, pair, nbr, nbr_cnt, desired_rel, dstar0, survivors, sc, dist_err)
     sc[M_END_TIME] = t
     n_wp = goal_path.shape[0]
     if n_wp > 0:
@@ -304,28 +303,61 @@ def _contacts(
 
 
 @njit(cache=True, inline="always", error_model="numpy")
+def _centroid(
+    step: int, p: np.ndarray, survivors: tuple[np.ndarray, np.ndarray, np.ndarray]
+) -> tuple[float, float]:
+    """The centroid the goal is judged on: the mean of p (N, 2) while every robot lives, then the
+    survivors' mean of p_i + (p*_cen − p*_i) (``score_step``)."""
+    fail_step, _, dofs = survivors
+    n = p.shape[0]
+    cx = 0.0
+    cy = 0.0
+    dead = 0
+    for i in range(n):
+        if step >= fail_step[i]:
+            dead += 1
+    if dead == 0:
+        for i in range(n):
+            cx += p[i, 0] / n
+            cy += p[i, 1] / n
+        return cx, cy
+    for i in range(n):
+        if step < fail_step[i]:
+            cx += (p[i, 0] + dofs[i, 0]) / (n - dead)
+            cy += (p[i, 1] + dofs[i, 1]) / (n - dead)
+    return cx, cy
+
+
+@njit(cache=True, inline="always", error_model="numpy")
 def _shape_errors(
+    step: int,
     p: np.ndarray,
     pair: np.ndarray,
     nbr: np.ndarray,
     nbr_cnt: np.ndarray,
     desired_rel: np.ndarray,
     dstar0: np.ndarray,
-    n_edges: int,
+    survivors: tuple[np.ndarray, np.ndarray, np.ndarray],
     sc: np.ndarray,
     dist_err: np.ndarray,
 ) -> float:
-    """The formation error e_f (SPEC §5) of this step into the running metrics, and the Table 5.3
-    distance errors to robot 0 into ``dist_err``; returns e_f."""
+    """The formation error e_f (SPEC §5) of this step over the scored edges between live robots
+    (``score_step``) into the running metrics, and the Table 5.3 distance errors to robot 0 into
+    ``dist_err``; returns e_f."""
+    fail_step, score_from, _ = survivors
     n = p.shape[0]
     acc = 0.0
+    n_edges = 0
     for i in range(n):
+        if step >= fail_step[i]:
+            continue
         for k in range(nbr_cnt[i]):
             j = nbr[i, k]
-            if j > i:
+            if j > i and step >= score_from[i, k] and step < fail_step[j]:
                 ex_ = p[j, 0] - p[i, 0] - desired_rel[i, k, 0]
                 ey_ = p[j, 1] - p[i, 1] - desired_rel[i, k, 1]
                 acc += ex_ * ex_ + ey_ * ey_
+                n_edges += 1
     ef = math.sqrt(acc / max(n_edges, 1))
     sc[M_EF_SUMSQ] += ef * ef
     sc[M_EF_MAX] = max(sc[M_EF_MAX], ef)
@@ -417,12 +449,11 @@ def score_finish(sc: np.ndarray, p: np.ndarray, prm: np.ndarray) -> None:
         sc[M_STATUS] = ST_TRAPPED
 
 
-def formation_constants(desired: np.ndarray, nbr: np.ndarray, nbr_cnt: np.ndarray) -> tuple[np.ndarray, int]:
-    """(N,) desired distances to robot 0 and the number of undirected edges, for :func:`score_step`."""
+def formation_constants(desired: np.ndarray) -> np.ndarray:
+    """(N,) desired distances to robot 0 (desired: (N, 2) p*), for :func:`score_step`."""
     dstar0 = np.sqrt(np.sum((desired - desired[0]) ** 2, axis=1))
     dstar0[0] = 0.0
-    n_edges = int(sum(int(np.sum(nbr[i, : nbr_cnt[i]] > i)) for i in range(len(nbr_cnt))))
-    return dstar0, n_edges
+    return dstar0
 
 
 @njit(cache=True, parallel=True, error_model="numpy")
@@ -439,7 +470,7 @@ def score_batch(
     nbr_cnt: np.ndarray,
     desired_rel: np.ndarray,
     dstar0: np.ndarray,
-    n_edges: int,
+    survivors: tuple[np.ndarray, np.ndarray, np.ndarray],
     ref_min: np.ndarray,
     ref_path: np.ndarray,
     ref_cum: np.ndarray,
@@ -452,7 +483,8 @@ def score_batch(
 ) -> None:
     """:func:`observe_world` and :func:`score_step` for every running episode of a batch.
 
-    Shapes: p, p_old (B, N, 2); off (K, 2) for this step; ref_min (B,); goal_path (W, 2);
+    Shapes: p, p_old (B, N, 2); off (K, 2) for this step; survivors as :func:`score_step`;
+    ref_min (B,); goal_path (W, 2);
     sc (B, score_size(W));
     dist_err (B, N, 2); cp (B, N, K, 3) and pair (B, N, N) outputs (the ideal observation).
     """
@@ -463,5 +495,5 @@ def score_batch(
         score_step(
             step, p[b], p_old[b], cp[b], pair[b], kinds, circles, segs, seg_range, off, nbr, nbr_cnt,
             desired_rel,
-            dstar0, n_edges, ref_min[b], ref_path, ref_cum, goal_path, prm, sc[b], dist_err[b],
+            dstar0, survivors, ref_min[b], ref_path, ref_cum, goal_path, prm, sc[b], dist_err[b],
         )

@@ -26,6 +26,7 @@ import numpy as np
 from numba import njit
 
 from omniform.control import params as P  # noqa: N812
+from omniform.control.reactive.batch import desired_offsets
 from omniform.control.reference import path_point
 from omniform.core.registry import make_part
 from omniform.core.types import ST_COLLISION, ST_RUNNING, GroundTruth, Observation, Odometry, Setup
@@ -106,7 +107,8 @@ class EpisodeStepper:
         self.controller = None if controller is None else _part("controller", controller, setup)
         self.plant = _part("plant", plant, setup)
         self.dt = float(c.params[P.DT])
-        self._dstar0, self._n_edges = S.formation_constants(c.desired, c.nbr, c.nbr_cnt)
+        self._dstar0 = S.formation_constants(c.desired)
+        self._survivors = (c.links.fail_step, c.links.score_from, desired_offsets(c.desired))
         self.score = np.zeros((b, S.score_size(len(c.goal_path))))
         for e in range(b):
             S.score_init(self.score[e])
@@ -145,9 +147,12 @@ class EpisodeStepper:
         return self.step_index * self.dt
 
     def ref_min(self) -> np.ndarray:
-        """(B,) the least advanced robot reference of each episode (the scorer's path progress)."""
+        """(B,) the least advanced reference of each episode's live robots (the scorer's path progress)."""
         if self.controller is None:
             return np.zeros(self.setup.episodes)
+        alive = self.step_index < self.setup.compiled.links.fail_step
+        if not alive.all():
+            return self.controller.ref_s[:, alive].min(axis=1)
         return self.controller.ref_s.min(axis=1)
 
     def truth(self) -> GroundTruth:
@@ -274,7 +279,7 @@ class EpisodeStepper:
         pl = self.plant
         S.score_batch(
             self.step_index, pl.position, self._p_old, self._kinds, w.circles, w.segments, w.seg_range,
-            c.offsets[self.step_index], c.nbr, c.nbr_cnt, c.desired_rel, self._dstar0, self._n_edges,
+            c.offsets[self.step_index], c.nbr, c.nbr_cnt, c.desired_rel, self._dstar0, self._survivors,
             self.ref_min(), c.ref_path, c.ref_cum, c.goal_path, self._score_prm, self.score, self.dist_err,
             self._cp, self._pair,
         )

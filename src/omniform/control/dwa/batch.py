@@ -17,6 +17,9 @@ from typing import Any
 import numpy as np
 from numba import njit, prange
 
+from omniform.comms import channel as CH  # noqa: N812
+from omniform.comms import team as T  # noqa: N812
+from omniform.comms.plan import episode_summary
 from omniform.control import params as P  # noqa: N812
 from omniform.control.dwa import step as S  # noqa: N812
 from omniform.control.dwa.costmap import costmap_cells
@@ -29,6 +32,8 @@ from omniform.core.types import ST_UNREACHABLE, Observation, Odometry, Setup
 from omniform.planning.planner import PlannedPath
 from omniform.planning.scenario import goal_points, make_planner, warn_unreachable
 
+MSG_FIELDS = 2  # what a robot broadcasts each step: its last DWA velocity
+
 
 @njit(cache=True, parallel=True, error_model="numpy")
 def step_batch(
@@ -40,6 +45,8 @@ def step_batch(
     work: tuple[np.ndarray, np.ndarray, np.ndarray], dt: float, prm: np.ndarray, dwa: np.ndarray,
     u: np.ndarray, no_admissible: np.ndarray, vel: np.ndarray,
     s_tables: tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray], sprm: np.ndarray,
+    step: int, links: tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray], chan: tuple[np.ndarray, ...],
+    team: tuple[np.ndarray, np.ndarray, np.ndarray],
 ) -> None:
     """:func:`~omniform.control.dwa.step.robot_step` for every robot of every running episode.
 
@@ -62,9 +69,17 @@ def step_batch(
         s_tables: the safety filter's (robots_vel, robots_vel_known, state, new_state, stats), each
             (B, ...) (``control.safety.guard.BatchTables``; state updated in place); sprm: its
             parameters.
+        step: the control step; links: (cprm, fail_step, edge_tag, seeds (B,)) of ``comms``; chan,
+            team: the episodes' link and team tables (``comms.team.batch_tables``), used with comms
+            on only: every robot then broadcasts its DWA velocity over the links and steps on what
+            it holds of each (a link that does not count is an unseen neighbour).
     """
     rel, valid, away, n_away, robots, n_robots = obs
     nbr, nbr_w, nbr_cnt, desired_rel, offsets, c_f = graph
+    linked = links[0][CH.C_ON] > 0.5
+    if linked:
+        valid = valid.copy()
+        _exchange_batch(step, links, nbr, nbr_cnt, active, state, chan, team, valid)
     paths, cums, counts, stops, n_stops = refs
     q, normal, shift, count = memory
     field, occ, sq = work
@@ -79,8 +94,12 @@ def step_batch(
         # what robot i received: its graph neighbours' DWA velocities of their last decision
         v_nbr = np.zeros((kmax, 2))
         for k in range(nbr_cnt[i]):
-            v_nbr[k, 0] = state[b, nbr[i, k], S.V_X]
-            v_nbr[k, 1] = state[b, nbr[i, k], S.V_Y]
+            if linked:
+                v_nbr[k, 0] = chan[3][b, i, k, 0]
+                v_nbr[k, 1] = chan[3][b, i, k, 1]
+            else:
+                v_nbr[k, 0] = state[b, nbr[i, k], S.V_X]
+                v_nbr[k, 1] = state[b, nbr[i, k], S.V_Y]
         s_rows, s_poly = G.episode_work(away.shape[2], robots.shape[2], sprm)
         safety = (vel[b], s_vel[b], s_known[b], s_state[b], s_next[b], s_rows, s_poly, sprm, s_stats[b])
         u[b, i, 0], u[b, i, 1] = S.robot_step(
@@ -103,6 +122,31 @@ def step_batch(
             bad = bad or (state[b, i, S.DECIDED] > 0.5 and state[b, i, S.OK] < 0.5)
         if bad:
             no_admissible[b] += 1
+
+
+@njit(cache=True, parallel=True, error_model="numpy")
+def _exchange_batch(
+    step: int, links: tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray], nbr: np.ndarray,
+    nbr_cnt: np.ndarray, active: np.ndarray, state: np.ndarray, chan: tuple[np.ndarray, ...],
+    team: tuple[np.ndarray, np.ndarray, np.ndarray], valid: np.ndarray,
+) -> None:
+    """Every running episode's robots broadcast their last DWA velocity (state (B, N, ·)) over the
+    links (``comms.team.exchange``); ``valid`` (B, N, K) loses the links that do not count."""
+    cprm, fail_step, edge_tag, seeds = links
+    n = state.shape[1]
+    for b in prange(state.shape[0]):
+        if not active[b]:
+            continue
+        msgs = np.zeros((n, MSG_FIELDS))
+        for j in range(n):
+            msgs[j, 0] = state[b, j, S.V_X]
+            msgs[j, 1] = state[b, j, S.V_Y]
+        ch = (chan[0][b], chan[1][b], chan[2][b], chan[3][b], chan[4][b], chan[5][b], chan[6][b])
+        tm = (team[0][b], team[1][b], team[2][b])
+        T.exchange(step, msgs, nbr, nbr_cnt, edge_tag, fail_step, ch, tm, cprm, seeds[b])
+        for i in range(n):
+            for k in range(nbr_cnt[i]):
+                valid[b, i, k] = valid[b, i, k] and T.link_view(step, i, k, ch, tm[0], cprm)
 
 
 @njit(cache=True, parallel=True, error_model="numpy")
@@ -165,6 +209,9 @@ class DWAController:
         self.next_replan = np.zeros(b)
         self.replans = np.zeros(b, dtype=np.int64)
         self.refs = PathTable(self._initial_paths(setup), goal_points(s))
+        lk = c.links
+        self.links = (lk.params, lk.fail_step, lk.edge_tag, np.asarray(setup.seeds, dtype=np.int64))
+        self.chan, self.team = T.batch_tables(b, c.nbr_w, MSG_FIELDS, lk.params)
 
     def _initial_paths(self, setup: Setup) -> list[np.ndarray]:
         """Each episode's first reference from its true start centroid (planners made here)."""
@@ -232,7 +279,8 @@ class DWAController:
             self.graph, (r.paths, r.cums, r.counts, r.stops, r.n_stops), c.ref_path, c.ref_cum, active,
             self.state, self._work, (mem.q, mem.normal, mem.shift, mem.count), self.costmaps,
             float(self.prm[P.DT]), self.prm, self.dwa, self.u, self.no_admissible, odom.velocity,
-            (sf.robots_vel, sf.robots_vel_known, sf.state, sf.new_state, sf.stats), sf.prm,
+            (sf.robots_vel, sf.robots_vel_known, sf.state, sf.new_state, sf.stats), sf.prm, step, self.links,
+            self.chan, self.team,
         )
         return self.u, self.omega
 
@@ -244,6 +292,7 @@ class DWAController:
         out: dict[str, Any] = {
             "dwa_decisions_without_admissible_sample": int(self.no_admissible[b]),
             **self.safety.episode_summary(b),
+            **episode_summary(self.compiled.links, T.batch_summary(self.chan, self.team, b)),
         }
         if self.planning:
             out["planned_path_length"] = self.refs.length(b)

@@ -8,11 +8,16 @@ from typing import Any
 import numpy as np
 from numba import njit, prange
 
+from omniform.comms import channel as CH  # noqa: N812
+from omniform.comms import team as T  # noqa: N812
+from omniform.comms.plan import episode_summary
 from omniform.control import params as P  # noqa: N812
 from omniform.control.reactive import step as R  # noqa: N812
 from omniform.control.safety import guard as G  # noqa: N812
 from omniform.control.safety import params as SP  # noqa: N812
 from omniform.core.types import Observation, Odometry, Setup
+
+MSG_FIELDS = 4  # what a robot broadcasts each step: ζ (2), its centroid estimate (2)
 
 
 def desired_offsets(desired: np.ndarray) -> np.ndarray:
@@ -49,6 +54,10 @@ def step_batch(
     vel: np.ndarray,
     s_tables: tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray],
     sprm: np.ndarray,
+    step: int,
+    links: tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray],
+    chan: tuple[np.ndarray, ...],
+    team: tuple[np.ndarray, np.ndarray, np.ndarray],
 ) -> None:
     """:func:`~omniform.control.reactive.step.robot_step` for every robot of every running episode.
 
@@ -64,8 +73,12 @@ def step_batch(
         s_tables: the safety filter's (robots_vel, robots_vel_known, state, new_state, stats), each
             (B, ...) (``control.safety.guard.BatchTables``; state updated in place); sprm: its
             parameters.
+        step: the control step; links: (cprm, fail_step, edge_tag, seeds (B,)) of ``comms``;
+            chan, team: the episodes' link and team tables (``comms.team.batch_tables``), used
+            with comms on only (:func:`_linked_episode`).
     """
     n = odom.shape[1]
+    linked = links[0][CH.C_ON] > 0.5
     kmax = max(nbr.shape[1], 1)
     mode = int(prm[P.CENTROID])
     s_vel, s_known, s_state, s_next, s_stats = s_tables
@@ -86,20 +99,76 @@ def step_batch(
                 est[i, 0], est[i, 1] = R.estimate(
                     i, st, odom[b, i, 0], odom[b, i, 1], dofs[i], centroid[b, 0], centroid[b, 1], mode
                 )
-        for i in range(n):
-            cnt = nbr_cnt[i]
-            for k in range(cnt):
-                j = nbr[i, k]
-                znb[k, 0] = st[j, R.ZETA_X]
-                znb[k, 1] = st[j, R.ZETA_Y]
-                enb[k, 0] = est[j, 0]
-                enb[k, 1] = est[j, 1]
-            u[b, i, 0], u[b, i, 1] = R.robot_step(
-                i, odom[b], rel[b], rel_valid[b], away[b], away_count[b], robots[b], robots_count[b], znb,
-                enb, centroid[b, 0], centroid[b, 1], nbr_w, nbr_cnt, desired_rel, dofs, ref_path, ref_cum,
-                c_f, st, nst, wbuf, scratch, prm, safety,
+        if linked:
+            ch = (chan[0][b], chan[1][b], chan[2][b], chan[3][b], chan[4][b], chan[5][b], chan[6][b])
+            _linked_episode(
+                step, links, b, ch, (team[0][b], team[1][b], team[2][b]), odom[b], centroid[b], rel[b],
+                rel_valid[b], away[b], away_count[b], robots[b], robots_count[b], nbr, nbr_cnt, desired_rel,
+                dofs, ref_path, ref_cum, c_f, prm, st, nst, est, u[b], safety, znb, enb, wbuf, scratch,
             )
+        else:
+            for i in range(n):
+                cnt = nbr_cnt[i]
+                for k in range(cnt):
+                    j = nbr[i, k]
+                    znb[k, 0] = st[j, R.ZETA_X]
+                    znb[k, 1] = st[j, R.ZETA_Y]
+                    enb[k, 0] = est[j, 0]
+                    enb[k, 1] = est[j, 1]
+                u[b, i, 0], u[b, i, 1] = R.robot_step(
+                    i, odom[b], rel[b], rel_valid[b], away[b], away_count[b], robots[b], robots_count[b], znb,
+                    enb, centroid[b, 0], centroid[b, 1], nbr_w, nbr_cnt, desired_rel, dofs, ref_path, ref_cum,
+                    c_f, st, nst, wbuf, scratch, prm, safety,
+                )
         _commit(st, nst, s_state[b], s_next[b], sprm[SP.ENABLED] > 0.5)
+
+
+@njit(cache=True, error_model="numpy")
+def _linked_episode(
+    step: int, links: tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray], b: int,
+    chan: tuple[np.ndarray, ...], team: tuple[np.ndarray, np.ndarray, np.ndarray], odom: np.ndarray,
+    centroid: np.ndarray, rel: np.ndarray, rel_valid: np.ndarray, away: np.ndarray, away_count: np.ndarray,
+    robots: np.ndarray, robots_count: np.ndarray, nbr: np.ndarray, nbr_cnt: np.ndarray,
+    desired_rel: np.ndarray, dofs: np.ndarray, ref_path: np.ndarray, ref_cum: np.ndarray, c_f: np.ndarray,
+    prm: np.ndarray, st: np.ndarray, nst: np.ndarray, est: np.ndarray, u: np.ndarray, safety: tuple[Any, ...],
+    znb: np.ndarray, enb: np.ndarray, wbuf: np.ndarray, scratch: np.ndarray,
+) -> None:
+    """One episode's robots with ``comms`` on (the fused kernel's ``_linked_control``, on the stepped
+    engine's tables): broadcast (ζ, estimate), exchange over the links, step each robot on what it
+    holds of each link; a dead robot, and every robot while the team holds, commands zero with its
+    state frozen. Arguments: episode b's rows of :func:`step_batch`'s."""
+    cprm, fail_step, edge_tag, seeds = links
+    n = odom.shape[0]
+    msgs = np.zeros((n, MSG_FIELDS))
+    for j in range(n):
+        msgs[j, 0] = st[j, R.ZETA_X]
+        msgs[j, 1] = st[j, R.ZETA_Y]
+        msgs[j, 2] = est[j, 0]
+        msgs[j, 3] = est[j, 1]
+    holding = T.exchange(step, msgs, nbr, nbr_cnt, edge_tag, fail_step, chan, team, cprm, seeds[b])
+    held = chan[3]
+    w = team[0]
+    cx, cy = centroid[0], centroid[1]
+    if int(prm[P.CENTROID]) == 0:
+        cx, cy = T.coordinator_centroid(odom, dofs, team[1], cx, cy)
+    valid = rel_valid.copy()
+    for i in range(n):
+        if T.halted(step, i, fail_step, holding):
+            u[i, 0] = 0.0
+            u[i, 1] = 0.0
+            T.hold_rows(i, st, nst, safety[3], safety[4])
+            continue
+        for k in range(nbr_cnt[i]):
+            ok = T.link_view(step, i, k, chan, w, cprm)
+            valid[i, k] = rel_valid[i, k] and ok
+            znb[k, 0] = held[i, k, 0]
+            znb[k, 1] = held[i, k, 1]
+            enb[k, 0] = held[i, k, 2] if ok else est[i, 0]
+            enb[k, 1] = held[i, k, 3] if ok else est[i, 1]
+        u[i, 0], u[i, 1] = R.robot_step(
+            i, odom, rel, valid, away, away_count, robots, robots_count, znb, enb, cx, cy, w, nbr_cnt,
+            desired_rel, dofs, ref_path, ref_cum, c_f, st, nst, wbuf, scratch, prm, safety,
+        )
 
 
 @njit(cache=True, inline="always", error_model="numpy")
@@ -135,6 +204,9 @@ class ReactiveController:
         self.omega = np.zeros((b, n))
         self.dofs = desired_offsets(c.desired)
         self.safety = G.BatchTables(c.safety, b, n)
+        lk = c.links
+        self.links = (lk.params, lk.fail_step, lk.edge_tag, np.asarray(setup.seeds, dtype=np.int64))
+        self.chan, self.team = T.batch_tables(b, c.nbr_w, MSG_FIELDS, lk.params)
 
     def command(
         self, step: int, odom: Odometry, obs: Observation, centroid: np.ndarray, active: np.ndarray
@@ -145,9 +217,11 @@ class ReactiveController:
             odom.position, centroid, obs.rel, obs.rel_valid, obs.away, obs.away_count, obs.robots,
             obs.robots_count, c.nbr, c.nbr_w, c.nbr_cnt, c.desired_rel, self.dofs, c.ref_path, c.ref_cum,
             c.c_f, c.params, active, self.state, self._work, self.u, odom.velocity,
-            (sf.robots_vel, sf.robots_vel_known, sf.state, sf.new_state, sf.stats), sf.prm,
+            (sf.robots_vel, sf.robots_vel_known, sf.state, sf.new_state, sf.stats), sf.prm, step, self.links,
+            self.chan, self.team,
         )
         return self.u, self.omega
 
     def episode_extras(self, b: int) -> dict[str, Any]:
-        return self.safety.episode_summary(b)
+        stats = T.batch_summary(self.chan, self.team, b)
+        return {**self.safety.episode_summary(b), **episode_summary(self.compiled.links, stats)}
