@@ -16,17 +16,28 @@ def _boundary_samples(obs: dict, n: int = 2000) -> np.ndarray:
         c = np.asarray(obs["circle"]["center"])
         th = np.linspace(0, 2 * np.pi, n, endpoint=False)
         return c + obs["circle"]["radius"] * np.c_[np.cos(th), np.sin(th)]
+    t = np.linspace(0, 1, n // 4)[:, None]
+    return np.vstack([a + t * (b - a) for a, b in _edges(obs)])
+
+
+def _edges(obs: dict) -> list[tuple[np.ndarray, np.ndarray]]:
     if "polygon" in obs:
         v = np.asarray(obs["polygon"], dtype=float)
-        edges = zip(v, np.roll(v, -1, axis=0), strict=True)
-    else:
-        edges = [(np.asarray(obs["segment"]["from"], float), np.asarray(obs["segment"]["to"], float))]
-    t = np.linspace(0, 1, n // 4)[:, None]
-    return np.vstack([a + t * (b - a) for a, b in edges])
+        return list(zip(v, np.roll(v, -1, axis=0), strict=True))
+    return [(np.asarray(obs["segment"]["from"], float), np.asarray(obs["segment"]["to"], float))]
 
 
 def _on_boundary(obs: dict, q: np.ndarray) -> bool:
-    return float(np.min(np.hypot(*(_boundary_samples(obs, 20000) - q).T))) < 2e-3
+    """Whether q lies on the obstacle's boundary within 1 µm, by the exact distance to the circle
+    or to each edge (sampling a 20 m segment would leave gaps wider than the tolerance)."""
+    if "circle" in obs:
+        c = np.asarray(obs["circle"]["center"])
+        return abs(float(np.hypot(*(q - c))) - obs["circle"]["radius"]) < 1e-6
+    dist = []
+    for a, b in _edges(obs):
+        t = np.clip(np.dot(q - a, b - a) / np.dot(b - a, b - a), 0.0, 1.0)
+        dist.append(float(np.hypot(*(q - (a + t * (b - a))))))
+    return min(dist) < 1e-6
 
 
 obstacles = st.one_of(
