@@ -105,6 +105,7 @@ def test_thesis_variant_winds_up_zeta(thesis):
 def test_default_variant_success_rate_with_start_noise(thesis):
     d = thesis.model_dump(by_alias=True)
     d["robots"]["start_noise_sd"] = 1.0
+    d["sim"]["dt"] = 0.01  # the law's behaviour, not the thesis' 1 ms integration, is checked here
     out = run_batch(make(d), episodes=400, seed=1000)
     assert out.success_rate >= 0.98
     assert all(r.failure != "collision" for r in out.results)

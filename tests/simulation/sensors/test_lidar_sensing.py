@@ -55,7 +55,8 @@ def test_noise_free_neighbour_error_below_2_cm_and_default_noise_below_5_cm() ->
 
 
 def test_scan_rate_and_noise_seed() -> None:
-    batch = lidar_run("thesis-numerical", 2, "sensing.lidar.rate_hz=2")
+    # 10 ms steps (the thesis' 1 ms is not what is checked): every 0.5 s falls on a step
+    batch = lidar_run("thesis-numerical", 2, "sensing.lidar.rate_hz=2", "sim.dt=0.01")
     for r in batch.results:
         # a scan at t = 0 and then every 0.5 s while the episode runs, 4 robots each
         expected = 4 * (math.floor(r.end_time / 0.5 + 1e-9) + (0 if r.end_time % 0.5 < 1e-9 else 1))
