@@ -85,7 +85,8 @@ def test_bad_input_is_a_clear_error_not_a_traceback(tmp_path):
 
 def test_out_writes_figures_animation_and_trajectories(tmp_path: Path, capsys):
     out = tmp_path / "run"
-    argv = ["run", "thesis-numerical", "--out", str(out), "--set", "sim.t_max=12", "--set", "sim.dt=0.01"]
+    argv = ["run", "thesis-numerical", "--out", str(out), "--set", "sim.t_max=12", "--set", "sim.dt=0.01",
+            "--set", "sim.log_every=10"]
     assert main([*argv, "--quiet"]) == 0
     names = sorted(p.name for p in out.iterdir())
     assert names == sorted(

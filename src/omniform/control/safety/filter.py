@@ -8,8 +8,9 @@ For robot i with nominal command u_nom and previous safe command u_prev (its sta
         u in the K-gon inscribed in ‖u − u_prev‖ ≤ a·T      (acceleration limit over one period)
 
 exactly (``control.safety.qp``). Inscribed polygons make the problem a true QP and keep every
-answer inside the circles, so the robot can follow the commands. Without a solution it brakes at
-the acceleration limit: u_prev shortened by a·T toward zero (status ``BRAKING``).
+answer inside the circles, so the robot can follow the commands. Without a solution it takes the
+command within the limits that breaks the barriers least (:func:`least_violation`; status
+``BRAKING``, or the braking velocity u_prev shortened by a·T where that breaks them less).
 
 The acceleration limit is centred on the previous command, not on the measured velocity: the
 Nexus profile (thesis §4.2.2, ``models.actuator``) maps every command below its deadzone to 0, so
@@ -44,12 +45,17 @@ from omniform.control.safety.tracking import FIRST, UX, UY, track
 from omniform.core.jit import njit_borrowed
 
 #: safe_command's status: u_nom kept | changed by the speed or acceleration limit only | changed by
-#: a barrier | no command meets every constraint: braking at the acceleration limit
+#: a barrier | no command meets every constraint: the least-violation fallback
 UNCHANGED, LIMITED, FILTERED, BRAKING = range(4)
 STATUS_NAMES = ("unchanged", "limited", "filtered", "braking")
 
 #: a barrier row counts as active at the answer within this (m/s)
 ACTIVE_TOL = 1e-9
+
+#: the least-violation fallback's bisection: resolution of the relaxation (m/s) and the doublings
+#: tried when even the braking velocity's relaxation leaves the limits' polygon empty
+LV_TOL = 1e-6
+LV_STEPS = 8
 
 
 def work_arrays(m: int, r: int, prm: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -197,6 +203,73 @@ def _filtered(
     m = regular_polygon(poly[0], px, py, prm[S.A_MAX] * prm[S.PERIOD], prm)
     x, y, ok = solve(ux, uy, rows, n, poly, m)
     if not ok:
-        x, y = brake(px, py, prm)
+        x, y = least_violation(ux, uy, px, py, rows, nb, n, poly, prm)
         return x, y, BRAKING
     return x, y, FILTERED if _barrier_active(rows, nb, x, y) else LIMITED
+
+
+@njit(cache=True, inline="always", error_model="numpy")
+def _relaxed(rows: np.ndarray, nb: int, t: float) -> None:
+    """Move the first nb (barrier) rows' bounds by t: a·u ≤ β + t."""
+    for k in range(nb):
+        rows[k, BETA] += t
+
+
+@njit_borrowed()
+def least_violation(
+    ux: float, uy: float, px: float, py: float, rows: np.ndarray, nb: int, n: int, poly: np.ndarray,
+    prm: np.ndarray,
+) -> tuple[float, float]:
+    """The fallback when no command meets every constraint: the command within the speed and
+    acceleration limits that breaks the barriers least, nearest u_nom among those.
+
+    It solves min_u max_k (a_k·u − β_k) over the limits' polygon (the least uniform relaxation t*
+    of the barrier rows that makes the QP feasible, found by bisection to ``LV_TOL``), then the QP
+    with every barrier relaxed by t*. A robot squeezed between two obstacles thus moves to where
+    both are broken least (sideways out of the pinch) instead of braking in place; the plain
+    braking velocity is kept where it breaks them less (the K-gons are inscribed: a braking step
+    of exactly a·T may lie just outside them). Rows are restored before returning.
+    """
+    bx, by = brake(px, py, prm)
+    worst = -math.inf
+    for k in range(nb):
+        if rows[k, USED] > 0.5:
+            worst = max(worst, rows[k, AX] * bx + rows[k, AY] * by - rows[k, BETA])
+    if not math.isfinite(worst) or worst <= 0.0:
+        return bx, by
+    radius = prm[S.A_MAX] * prm[S.PERIOD]
+    lo = 0.0
+    hi = worst
+    x = bx
+    y = by
+    found = False
+    for _ in range(LV_STEPS):
+        _relaxed(rows, nb, hi)
+        m = regular_polygon(poly[0], px, py, radius, prm)
+        sx, sy, ok = solve(ux, uy, rows, n, poly, m)
+        _relaxed(rows, nb, -hi)
+        if ok:
+            x, y, found = sx, sy, True
+            break
+        lo = hi
+        hi *= 2.0  # the brake point lies (just) outside the limits' polygon: widen
+    if not found:
+        return bx, by
+    while hi - lo > LV_TOL:
+        mid = 0.5 * (lo + hi)
+        _relaxed(rows, nb, mid)
+        m = regular_polygon(poly[0], px, py, radius, prm)
+        sx, sy, ok = solve(ux, uy, rows, n, poly, m)
+        _relaxed(rows, nb, -mid)
+        if ok:
+            hi = mid
+            x, y = sx, sy
+        else:
+            lo = mid
+    got = -math.inf
+    for k in range(nb):
+        if rows[k, USED] > 0.5:
+            got = max(got, rows[k, AX] * x + rows[k, AY] * y - rows[k, BETA])
+    if got > worst:
+        return bx, by
+    return x, y
