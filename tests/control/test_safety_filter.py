@@ -125,6 +125,30 @@ def test_infeasible_when_boxed_in_brakes_at_the_acceleration_limit():
     assert _nexus(ux, uy, 0.05, 0.0, prm) == (pytest.approx(0.04, abs=1e-12), 0.0)
 
 
+def least_violation_lp(g1: np.ndarray, h1: np.ndarray, g2: np.ndarray, h2: np.ndarray) -> float:
+    """min over u with G2 u ≤ h2 of max_k (G1 u − h1)_k, by scipy's LP (variables u, t)."""
+    from scipy.optimize import linprog
+
+    a = np.vstack([np.column_stack([g1, -np.ones(len(g1))]), np.column_stack([g2, np.zeros(len(g2))])])
+    out = linprog([0.0, 0.0, 1.0], A_ub=a, b_ub=np.concatenate([h1, h2]), bounds=[(None, None)] * 3)
+    assert out.status == 0, out.message
+    return float(out.x[2])
+
+
+def test_pinned_robot_moves_sideways_out_of_the_pinch():
+    # obstacles 1 cm inside the margin ahead and behind, the robot at rest, its law asking to go
+    # sideways: no command meets both barriers, braking would keep it in place; the least-violation
+    # command breaks both barriers equally (u_x = 0) and moves it sideways at the acceleration limit
+    gap = RADIUS + MARGIN - 0.01
+    tab = _one_robot([[gap, 0.0], [-gap, 0.0]], (0.0, 0.0))
+    ux, uy, status, _ = tab.command(0, 0.0, 0.5)
+    assert status == BRAKING
+    a_t = PRM[S.A_MAX] * PRM[S.PERIOD]
+    assert ux == pytest.approx(0.0, abs=1e-6)
+    # the acceleration K-gon's edge straight ahead lies at a·T·cos(π/K)
+    assert uy == pytest.approx(a_t * math.cos(math.pi / PRM[S.SIDES]), abs=1e-9)
+
+
 def test_speed_and_acceleration_limits_alone():
     tab = _one_robot([], (0.0, 0.0))
     ux, uy, status, h = tab.command(0, 13.0, 0.0)  # a law's 13 m/s far from the goal
@@ -262,7 +286,10 @@ def test_filter_agrees_with_quadprog(
         a_t = PRM_SLOW[S.A_MAX] * PRM_SLOW[S.PERIOD]
         assert math.hypot(ux - vel[0], uy - vel[1]) <= a_t + 1e-12
         b = np.array(brake(vel[0], vel[1], PRM_SLOW))
-        assert (g1 @ [ux, uy] - h1).max(initial=-np.inf) <= (g1 @ b - h1).max(initial=-np.inf) + 1e-12
+        got = (g1 @ [ux, uy] - h1).max(initial=-np.inf)
+        assert got <= (g1 @ b - h1).max(initial=-np.inf) + 1e-12
+        # and no more than the least violation any command within the limits can reach (an LP)
+        assert got <= least_violation_lp(g1, h1, g2, h2) + 1e-5
         return
     ref = reference_qp(np.array(unom), g, h)
     assert ref is not None
