@@ -99,6 +99,9 @@ class RobotObservation:
         v_dwa_nbr: (K, 2) the neighbours' last broadcast DWA velocities (DWA only; None: zeros).
         velocity: (2,) own measured velocity (odometry, m/s), for the safety filter (None: not
             measured; the filter then takes the velocity its previous command drives).
+        robots_vel: (R, 2) the broadcast world velocities (m/s) of the robots in ``robots``, row by
+            row, NaN rows where none arrived (None: none at all); the safety filter uses them
+            instead of estimating the teammates' velocities from how ``robots`` changes.
     """
 
     position: np.ndarray
@@ -111,6 +114,7 @@ class RobotObservation:
     centroid: np.ndarray | None = None
     v_dwa_nbr: np.ndarray | None = None
     velocity: np.ndarray | None = None
+    robots_vel: np.ndarray | None = None
 
 
 @dataclass

@@ -35,7 +35,7 @@ from omniform.control.dwa.params import N_ROBOTS, dwa_params
 from omniform.control.dwa.reference import PathTable, initial_reference, remaining_goals
 from omniform.control.gains import LoopTiming, formation_gains
 from omniform.control.params import build_params
-from omniform.control.reactive.agent import pad, rows, vec
+from omniform.control.reactive.agent import mate_velocities, pad, rows, vec
 from omniform.control.reference import cumulative_length
 from omniform.control.safety.guard import RobotTables
 from omniform.control.safety.params import build_safety_params
@@ -220,7 +220,8 @@ class DWAAgent:
         if self._observed_map:
             self._replan(pos[0], away)
         vel = None if obs.velocity is None else vec(obs.velocity, (2,), "velocity")
-        return self._robot_step(pos, rel, valid, away, robots, v_nbr, dt, vel)
+        mates = mate_velocities(obs.robots_vel, len(robots))
+        return self._robot_step(pos, rel, valid, away, robots, v_nbr, dt, vel, mates)
 
     def _robot_step(
         self,
@@ -232,13 +233,14 @@ class DWAAgent:
         v_nbr: np.ndarray,
         dt: float,
         velocity: np.ndarray | None = None,
+        mates: np.ndarray | None = None,
     ) -> np.ndarray:
         """The step on the checked observation, as tables of one robot; the state rows swap."""
         mem = self._memory
         mem.fit(len(away))
         refs = self._refs
         assert refs is not None
-        t_away, n_away, t_robots, n_robots, safety = self.safety.tables(away, robots, velocity)
+        t_away, n_away, t_robots, n_robots, safety = self.safety.tables(away, robots, velocity, mates)
         if not self.safety.enabled:
             # the law alone, on the rows as given
             one = np.ones(1, dtype=np.int64)

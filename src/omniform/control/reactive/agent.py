@@ -134,7 +134,8 @@ class ReactiveAgent:
             else vec(obs.estimate_nbr, (k, 2), "estimate_nbr")
         )
         vel = None if obs.velocity is None else vec(obs.velocity, (2,), "velocity")
-        t_away, n_away, t_robots, n_robots, safety = self.safety.tables(away, robots, vel)
+        mates = mate_velocities(obs.robots_vel, len(robots))
+        t_away, n_away, t_robots, n_robots, safety = self.safety.tables(away, robots, vel, mates)
         if not self.safety.enabled:
             # the law alone, on the rows as given
             one = np.ones(1, dtype=np.int64)
@@ -166,6 +167,20 @@ def rows(x: object, name: str) -> np.ndarray:
     a = np.asarray(x, dtype=np.float64).reshape(-1, 2) if np.size(np.asarray(x)) else np.zeros((0, 2))
     if not np.all(np.isfinite(a)):
         raise ValueError(f"{name} contains NaN or inf")
+    return a
+
+
+def mate_velocities(x: object | None, n: int) -> np.ndarray | None:
+    """The teammates' broadcast velocities (``RobotObservation.robots_vel``) as (n, 2) rows for
+    the n rows of ``robots``, NaN rows (none arrived) kept; None stays None. ValueError for
+    another shape or an infinite value."""
+    if x is None:
+        return None
+    a = np.asarray(x, dtype=np.float64).reshape(-1, 2) if np.size(np.asarray(x)) else np.zeros((0, 2))
+    if a.shape != (n, 2):
+        raise ValueError(f"robots_vel must have one row per row of robots, shape ({n}, 2), got {a.shape}")
+    if np.isinf(a).any():
+        raise ValueError("robots_vel contains inf")
     return a
 
 

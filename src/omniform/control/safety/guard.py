@@ -196,20 +196,34 @@ class RobotTables:
         self.vel = np.full((1, 2), np.nan)
 
     def tables(
-        self, away: np.ndarray, robots: np.ndarray, velocity: np.ndarray | None
+        self,
+        away: np.ndarray,
+        robots: np.ndarray,
+        velocity: np.ndarray | None,
+        robots_vel: np.ndarray | None = None,
     ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, tuple[Any, ...]]:
         """(away (1, M, 2), n_away (1,), robots (1, R', 2), n_robots (1,), safety tuple) for the checked
-        rows ``away`` (M0, 2) and ``robots`` (R0, 2) and the measured own velocity (2,) or None.
+        rows ``away`` (M0, 2) and ``robots`` (R0, 2), the measured own velocity (2,) or None and
+        the teammates' broadcast velocities ``robots_vel`` (R0, 2) aligned with ``robots`` (NaN
+        rows: none arrived; None: none at all; where none arrived the filter estimates it).
 
         The rows keep their order; beyond the widths only the nearest are kept (the law's terms
         then see the same nearest rows). With the filter off, call the law with the rows as given.
         """
         a = _nearest_rows(away, self.m)
-        r = _nearest_rows(robots, self.r)
+        keep = _nearest_index(robots, self.r)
+        r = robots[keep]
         out_a = np.zeros((1, self.m, 2))
         out_a[0, : len(a)] = a
         out_r = np.zeros((1, self.r, 2))
         out_r[0, : len(r)] = r
+        self.robots_vel[0] = 0.0
+        self.robots_vel_known[0] = False
+        if robots_vel is not None:
+            w = np.asarray(robots_vel, dtype=np.float64).reshape(-1, 2)[keep]
+            known = np.isfinite(w).all(axis=1)
+            self.robots_vel[0, : len(w)] = np.where(known[:, None], w, 0.0)
+            self.robots_vel_known[0, : len(w)] = known
         self.vel[0] = np.nan if velocity is None else velocity
         safety = (
             self.vel, self.robots_vel, self.robots_vel_known, self.state, self.new_state, self.rows,
@@ -222,9 +236,13 @@ class RobotTables:
         self.state, self.new_state = self.new_state, self.state
 
 
+def _nearest_index(x: np.ndarray, cap: int) -> np.ndarray:
+    """The rows of x (M, 2) kept: all when M ≤ cap, else the cap rows of least norm, in their order."""
+    if len(x) <= cap:
+        return np.arange(len(x))
+    return np.sort(np.argsort(np.hypot(x[:, 0], x[:, 1]), kind="stable")[:cap])
+
+
 def _nearest_rows(x: np.ndarray, cap: int) -> np.ndarray:
     """x (M, 2) as it is when M ≤ cap, else its cap rows of least norm in their order."""
-    if len(x) <= cap:
-        return x
-    keep = np.sort(np.argsort(np.hypot(x[:, 0], x[:, 1]), kind="stable")[:cap])
-    return x[keep]
+    return x if len(x) <= cap else x[_nearest_index(x, cap)]

@@ -401,6 +401,7 @@ class AgentCore:
     def _observation(self, t: float, x: float, y: float) -> RobotObservation:
         """The observation at time t: the last scan moved by the odometry since it."""
         rel, away = self.scan.moved(x, y, self.relay.others_at(t))
+        seen = self.scan.valid
         # a stale or absent neighbour estimate is sent to the law as not seen
         links = self.links
         est_nbr = np.where(np.isfinite(links.centroid), links.centroid, self.agent.estimate)
@@ -409,7 +410,8 @@ class AgentCore:
             rel=rel[self._idx].reshape(-1, 2),
             rel_valid=self.scan.valid[self._idx],
             away=away,
-            robots=-rel[self.scan.valid],
+            robots=-rel[seen],
+            robots_vel=self.relay.others_velocity(t)[seen],
             zeta_nbr=links.zeta.copy(),
             estimate_nbr=est_nbr,
             v_dwa_nbr=links.v_dwa.copy() if self.is_dwa else None,

@@ -153,3 +153,13 @@ class MotionRelay:
         out = h[:, 1:3] + h[:, 4:6] * dt[:, None]
         out[~(age <= self.motion_timeout)] = np.nan  # also NaN ages: never heard
         return out
+
+    def others_velocity(self, t: float) -> np.ndarray:
+        """(T, 2) world velocities (m/s) of every other robot from their relayed odometry, NaN rows
+        where nothing recent enough was heard (as :meth:`others_at`) or the relay is not used."""
+        h = self.heard[self.others]
+        if not self.use:
+            return np.full((len(self.others), 2), np.nan)
+        out = h[:, 4:6].copy()
+        out[~(t - h[:, 0] <= self.motion_timeout)] = np.nan
+        return out
