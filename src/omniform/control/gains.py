@@ -15,6 +15,7 @@ applies one rule (:func:`formation_gain`); :func:`gains_used` is what the run su
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from typing import Any
 
@@ -83,11 +84,36 @@ def formation_gains(scenario: Scenario, timing: LoopTiming | None = None) -> np.
     return np.array([formation_gain(c_f, t.delay, float(d), kappa) for d in robot_degrees(scenario)])
 
 
+def diffusion_gain(scenario: Scenario) -> float:
+    """The diffusion gain c_ζ (1/s) the robots use: ``controller.gains.c_zeta``, bounded for the
+    delay of the messages that carry ζ (``comms.delay`` + ``comms.jitter``).
+
+    Eq. 3.9 diffuses ζ over the graph, ζ̇ = −c_ζ L ζ + ..., with the neighbours' ζ_j a delay τ old:
+    ζ̇_i = −c_ζ Σ_j w_ij (ζ_i − ζ_j(t − τ)). Like the formation term's bound
+    (:func:`formation_gain`), that consensus is stable while c_ζ λ_max τ < π/2, λ_max the largest
+    eigenvalue of the weighted Laplacian; the gain is capped at half of that,
+    c_ζ ≤ π / (4 λ_max τ), so it does not ring. The hexagon of hexagon-field (λ_max 6) at
+    τ = 0.1 s: 1.31 /s instead of 10 (which stalls a sixth of the episodes at 20 % loss). The
+    formation graph is part of every robot's configuration, so λ_max is known to each. No delay:
+    the gain as given.
+    """
+    c = float(scenario.controller.gains.c_zeta)
+    comms = scenario.comms
+    tau = float(comms.delay) + float(comms.jitter)
+    if tau <= 0.0 or c <= 0.0:
+        return c
+    lam = float(np.linalg.eigvalsh(np.asarray(scenario.formation.laplacian(), dtype=np.float64)).max())
+    if lam <= 0.0:
+        return c
+    return min(c, math.pi / (4.0 * lam * tau))
+
+
 def gains_used(scenario: Scenario, timing: LoopTiming | None = None) -> dict[str, Any]:
     """The gains the robots use, for the run summary: every ``controller.gains`` value as given,
     ``c_f`` as the list of the robots' effective formation gains, and the loop it was bounded for."""
     t = simulator_timing(scenario) if timing is None else timing
     g = scenario.controller.gains.model_dump()
     g["c_f"] = [round(float(x), 6) for x in formation_gains(scenario, t)]
+    g["c_zeta"] = round(diffusion_gain(scenario), 6)
     g["loop_period_s"] = round(t.delay, 6)
     return g

@@ -136,7 +136,10 @@ def build_params(scenario: Scenario) -> np.ndarray:
     # eq. 3.5 as printed has +c_D ρ (negative damping); see control.reactive.group_term
     p[C_D] = -g.c_d if c.variant == "thesis" else g.c_d
     p[C_ALPHA] = g.c_alpha
-    p[C_ZETA] = g.c_zeta
+    # bounded for the comms delay by the one rule of control.gains (imported here: gains imports us)
+    from omniform.control.gains import diffusion_gain
+
+    p[C_ZETA] = diffusion_gain(s)
     p[R_SAFE] = c.safe_distance
     p[T_FORMATION] = float(c.terms.formation)
     p[T_GROUP] = float(c.terms.group)
