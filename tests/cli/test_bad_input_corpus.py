@@ -493,7 +493,7 @@ def test_a_run_with_a_doubtful_scenario_warns_on_stderr_and_in_the_summary(
 def test_a_lidar_run_whose_scans_matched_nothing_says_so() -> None:
     from types import SimpleNamespace
 
-    from omniform.cli.main import scan_warnings
+    from omniform.api import scan_warnings
 
     def ep(samples: int, missed: int, false: int) -> Any:
         extras = {"neighbour_samples": samples, "missed_neighbours": missed, "false_neighbours": false}

@@ -13,7 +13,6 @@ import logging
 import sys
 from collections.abc import Sequence
 from pathlib import Path
-from typing import Any
 
 from omniform import __version__
 
@@ -33,31 +32,22 @@ def _cmd_scenarios(args: argparse.Namespace) -> int:
 def _cmd_run(args: argparse.Namespace) -> int:
     from tqdm import tqdm
 
-    from omniform.config import load_scenario
-    from omniform.config.checks import scenario_warnings
+    from omniform.api import as_scenario, check_count, run
     from omniform.config.limits import MAX_EPISODES, MAX_SEED
-    from omniform.experiments.summary import failure_warnings, summary_dict, summary_table
-    from omniform.simulation.engine import run_batch
+    from omniform.experiments.summary import failure_warnings, summary_table
 
     check_count("--episodes", args.episodes, 1, MAX_EPISODES)
     check_count("--seed", args.seed, 0, MAX_SEED)
     check_count("--log-episodes", args.log_episodes, 0, MAX_EPISODES)
-    scenario = load_scenario(args.scenario, args.set or ())
+    scenario = as_scenario(args.scenario, args.set or ())
     episodes = args.episodes if args.episodes is not None else scenario.sim.episodes
-    seed = args.seed if args.seed is not None else scenario.sim.seed
-    warnings = [f"{p}: {m}" if p else m for p, m in scenario_warnings(scenario)]
-    for line in warnings:
-        log.warning("warning: %s", line)
     show = (not args.quiet and sys.stderr.isatty()) or args.progress
     log_eps = tuple(range(min(episodes, args.log_episodes))) if args.out else ()
     with tqdm(total=episodes, desc=f"{scenario.name}", unit="ep", file=sys.stderr, disable=not show) as bar:
-        batch = run_batch(scenario, episodes=episodes, seed=seed, log_episodes=log_eps, progress=bar.update)
-    run_lines = scan_warnings(batch)
-    for line in failure_warnings(batch) + run_lines:
+        result = run(scenario, episodes, args.seed, log_episodes=log_eps, progress=bar.update)
+    batch, summary = result.batch, result.summary
+    for line in failure_warnings(batch) + result.run_warnings:
         print(f"warning: {line}", file=sys.stderr)
-    summary = summary_dict(batch)
-    if warnings or run_lines:
-        summary["warnings"] = warnings + run_lines
     if args.out:
         from omniform.experiments.outputs import write_outputs
 
@@ -103,36 +93,6 @@ def foreign_error(exc: BaseException) -> str | None:
             "(timestep, body_size, body_mass) and the obstacles' sizes"
         )
     return None
-
-
-def check_count(option: str, value: int | None, low: int, high: int) -> None:
-    """Refuse a whole-number option outside ``[low, high]`` (``None``: not given)."""
-    if value is not None and not low <= value <= high:
-        raise ValueError(f"{option} must be between {low} and {high:.3g}, got {value}")
-
-
-#: Share of (scan, robot, neighbour) samples a lidar run must match for its figures to be the
-#: lidar's; below it the neighbour estimates mostly came from the start prior and the odometry.
-MIN_MATCHED_SHARE = 0.25
-
-
-def scan_warnings(batch: Any) -> list[str]:
-    """A lidar run whose scans rarely matched a graph neighbour (a neighbour not valid, or a false
-    estimate): its neighbour estimates came from the start prior and the broadcast odometry, so its
-    figures say little about the lidar. Empty for other sensing modes."""
-    samples = sum(int(r.extras.get("neighbour_samples") or 0) for r in batch.results)
-    if not samples:
-        return []
-    missed = sum(int(r.extras.get("missed_neighbours") or 0) for r in batch.results)
-    false = sum(int(r.extras.get("false_neighbours") or 0) for r in batch.results)
-    matched = samples - missed - false
-    if matched >= MIN_MATCHED_SHARE * samples:
-        return []
-    return [
-        f"sensing.lidar: scans matched only {100 * matched / samples:.0f} % of the neighbour samples "
-        f"({missed} missed, {false} false of {samples}); the neighbour estimates came mostly from the "
-        "start prior and the broadcast odometry, not from the lidar (check beams, noise_sd_rel, max_range)"
-    ]
 
 
 def build_parser() -> argparse.ArgumentParser:

@@ -125,6 +125,7 @@ class EpisodeStepper:
         self.log_yaw = np.zeros((slots, rows, n))
         self.log_ref = np.zeros((slots, rows, 2))
         self._kinds = c.world.kinds if c.world.n_obstacles else np.zeros(0, dtype=np.int64)
+        self._ref_end = np.full(b, float(c.ref_cum[-1]))
         self._p_old = self.plant.position.copy()
         # a plant that detects collisions physically (MuJoCo contacts) is their only judge: the scorer
         # then treats the robots as points, and the plant reports the bodies' clearances itself
@@ -147,9 +148,13 @@ class EpisodeStepper:
         return self.step_index * self.dt
 
     def ref_min(self) -> np.ndarray:
-        """(B,) the least advanced reference of each episode's live robots (the scorer's path progress)."""
+        """(B,) the least advanced reference of each episode's live robots (the scorer's path progress).
+
+        Commands from outside follow no reference of the stepper's: the reference counts as at its
+        end, so the goal and the stall clock are judged from the centroid alone (the distance to
+        the final goal, the waypoints still checked)."""
         if self.controller is None:
-            return np.zeros(self.setup.episodes)
+            return self._ref_end
         alive = self.step_index < self.setup.compiled.links.fail_step
         if not alive.all():
             return self.controller.ref_s[:, alive].min(axis=1)

@@ -1,0 +1,119 @@
+"""The learning environments' cost: the single environment's ``step`` beyond the physics at B = 1,
+and the vector environment driven by the reactive baseline policy at B = 1000.
+
+    .venv/bin/python benchmarks/bench_envs.py [--scenario exp2-two-obstacles] [--steps 2000]
+
+Physics is the episode stepper alone, stepped from outside with the same commands (sensing,
+plant, scoring: ``EpisodeStepper.observe`` + ``act``); the ζ law (the reactive law run beside the
+commands for the robots' observed ζ) is timed on its own. Targets (issue 16): overhead ≤ 30 µs per
+step at B = 1, ≥ 1 M agent-steps/s at B = 1000. Figures vary with the machine's load; the script
+prints each one with its parts. The safety filter (``controller.safety``) is on in the scenarios
+by default and costs the reactive law most of its time; both settings are measured.
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+from collections.abc import Callable
+
+import numba
+import numpy as np
+
+from omniform.api import as_scenario, make_setup
+from omniform.envs import FormationEnv, FormationVectorEnv, reactive_policy
+from omniform.simulation.stepper import EpisodeStepper
+
+SAFETY_OFF = ["controller.safety.enabled=false"]
+
+
+def per_step(fn: Callable[[], object], steps: int, repeats: int = 3) -> float:
+    """Least time per call of ``fn`` over ``repeats`` runs of ``steps`` calls (s)."""
+    best = np.inf
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        for _ in range(steps):
+            fn()
+        best = min(best, (time.perf_counter() - t0) / steps)
+    return float(best)
+
+
+def physics_step(scenario: str, overrides: list[str], episodes: int, u: np.ndarray) -> Callable[[], object]:
+    """One step of the stepper driven from outside (what the environment wraps), restarted when done."""
+    setup = make_setup(as_scenario(scenario, overrides), episodes, 0)
+    state = {"st": EpisodeStepper(setup, "ideal", None, "batch")}
+    omega = np.zeros(u.shape[:2])
+
+    def step() -> None:
+        st = state["st"]
+        if st.done:
+            st.reset()
+        st.observe()
+        st.act(u, omega)
+
+    return step
+
+
+def env_step(env: FormationEnv, action: np.ndarray) -> Callable[[], object]:
+    env.reset(seed=0)
+
+    def step() -> None:
+        _, _, term, trunc, _ = env.step(action)
+        if term or trunc:
+            env.reset(seed=0)
+
+    return step
+
+
+def single(scenario: str, steps: int) -> None:
+    print(f"single environment, B = 1, {scenario}, safety filter off, one numba thread")
+    numba.set_num_threads(1)
+    env = FormationEnv(scenario, overrides=SAFETY_OFF, zeta_law=None)
+    n = env.core.robots
+    action = np.zeros((n, 2), dtype=np.float32)
+    action[:, 0] = 0.3
+    phys = per_step(physics_step(scenario, SAFETY_OFF, 1, action[None].astype(np.float64)), steps)
+    bare = per_step(env_step(env, action), steps)
+    law_env = FormationEnv(scenario, overrides=SAFETY_OFF)
+    with_law = per_step(env_step(law_env, action), steps)
+    print(f"  physics (stepper observe + act)      {phys * 1e6:8.1f} us/step")
+    print(f"  env.step, no zeta law                {bare * 1e6:8.1f} us/step")
+    print(f"  env.step, zeta law reactive          {with_law * 1e6:8.1f} us/step")
+    print(f"  overhead beyond the physics          {(bare - phys) * 1e6:8.1f} us/step  (target <= 30)")
+    print(f"  the zeta law                         {(with_law - bare) * 1e6:8.1f} us/step")
+
+
+def vector(scenario: str, episodes: int, steps: int, overrides: list[str], threads: int) -> float:
+    envs = FormationVectorEnv(episodes, scenario, overrides=overrides, threads=threads)
+    policy = reactive_policy(envs)
+    envs.reset(seed=0)
+    n = envs.core.robots
+
+    def step() -> None:
+        if envs.done:
+            envs.reset(seed=0)
+        envs.step(policy())
+
+    t = per_step(step, steps)
+    return episodes * n / t
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--scenario", default="exp2-two-obstacles")
+    parser.add_argument("--steps", type=int, default=2000, help="steps per timing at B = 1 (default 2000)")
+    parser.add_argument(
+        "--episodes", type=int, default=1000, help="B of the vector environment (default 1000)"
+    )
+    args = parser.parse_args()
+    single(args.scenario, args.steps)
+    vsteps = max(20, args.steps // 20)
+    print(f"vector environment, B = {args.episodes}, reactive baseline policy, {vsteps} steps per timing")
+    for label, overrides in (("safety filter off", SAFETY_OFF), ("safety filter on ", [])):
+        for threads in sorted({1, numba.config.NUMBA_NUM_THREADS}):
+            rate = vector(args.scenario, args.episodes, vsteps, overrides, threads)
+            print(f"  {label}, {threads} numba thread(s)   {rate / 1e6:6.2f} M agent-steps/s  (target >= 1)")
+
+
+if __name__ == "__main__":
+    main()
