@@ -40,9 +40,23 @@ def test_scenario_examples_succeed_from_the_cli(folder: str, episodes: int) -> N
     assert summary["success_rate"] == 1.0, summary["results"]
 
 
+@pytest.mark.parametrize(
+    ("folder", "says"),
+    [
+        ("06_python_api", "exp2-two-obstacles: 100% succeeded"),
+        ("07_gymnasium", "1000 episodes of random commands: 1000 ended"),
+        ("08_pettingzoo", "outcome: success"),
+    ],
+)
+def test_python_examples_run(folder: str, says: str) -> None:
+    out = _run(sys.executable, f"examples/{folder}/run.py")
+    assert out.returncode == 0, out.stderr
+    assert says in out.stdout
+
+
 def test_every_example_folder_is_tested() -> None:
     folders = sorted(p.name for p in (ROOT / "examples").iterdir() if p.is_dir())
     assert folders == [
         "01_run_a_builtin", "02_scenario_file", "03_custom_controller", "04_custom_obstacle_shape",
-        "05_custom_sensing",
+        "05_custom_sensing", "06_python_api", "07_gymnasium", "08_pettingzoo",
     ]
