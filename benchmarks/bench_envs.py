@@ -27,10 +27,12 @@ from omniform.simulation.stepper import EpisodeStepper
 SAFETY_OFF = ["controller.safety.enabled=false"]
 
 
-def per_step(fn: Callable[[], object], steps: int, repeats: int = 3) -> float:
-    """Least time per call of ``fn`` over ``repeats`` runs of ``steps`` calls (s)."""
+def per_step(fn: Callable[[], object], start: Callable[[], object], steps: int, repeats: int = 5) -> float:
+    """Least time per call of ``fn`` over ``repeats`` runs of ``steps`` calls (s), each run from a
+    fresh ``start()`` (not timed; ``steps`` stays within one episode)."""
     best = np.inf
     for _ in range(repeats):
+        start()
         t0 = time.perf_counter()
         for _ in range(steps):
             fn()
@@ -38,31 +40,26 @@ def per_step(fn: Callable[[], object], steps: int, repeats: int = 3) -> float:
     return float(best)
 
 
-def physics_step(scenario: str, overrides: list[str], episodes: int, u: np.ndarray) -> Callable[[], object]:
-    """One step of the stepper driven from outside (what the environment wraps), restarted when done."""
-    setup = make_setup(as_scenario(scenario, overrides), episodes, 0)
-    state = {"st": EpisodeStepper(setup, "ideal", None, "batch")}
+def physics(
+    scenario: str, overrides: list[str], u: np.ndarray
+) -> tuple[Callable[[], object], Callable[[], object]]:
+    """One step of the stepper driven from outside (what the environment wraps), and its restart."""
+    setup = make_setup(as_scenario(scenario, overrides), u.shape[0], 0)
+    st = EpisodeStepper(setup, "ideal", None, "batch")
     omega = np.zeros(u.shape[:2])
 
     def step() -> None:
-        st = state["st"]
-        if st.done:
-            st.reset()
         st.observe()
         st.act(u, omega)
 
-    return step
+    return step, st.reset
 
 
-def env_step(env: FormationEnv, action: np.ndarray) -> Callable[[], object]:
-    env.reset(seed=0)
-
+def env_step(env: FormationEnv, action: np.ndarray) -> tuple[Callable[[], object], Callable[[], object]]:
     def step() -> None:
-        _, _, term, trunc, _ = env.step(action)
-        if term or trunc:
-            env.reset(seed=0)
+        env.step(action)
 
-    return step
+    return step, lambda: env.reset(seed=0)
 
 
 def single(scenario: str, steps: int) -> None:
@@ -72,10 +69,10 @@ def single(scenario: str, steps: int) -> None:
     n = env.core.robots
     action = np.zeros((n, 2), dtype=np.float32)
     action[:, 0] = 0.3
-    phys = per_step(physics_step(scenario, SAFETY_OFF, 1, action[None].astype(np.float64)), steps)
-    bare = per_step(env_step(env, action), steps)
+    phys = per_step(*physics(scenario, SAFETY_OFF, action[None].astype(np.float64)), steps)
+    bare = per_step(*env_step(env, action), steps)
     law_env = FormationEnv(scenario, overrides=SAFETY_OFF)
-    with_law = per_step(env_step(law_env, action), steps)
+    with_law = per_step(*env_step(law_env, action), steps)
     print(f"  physics (stepper observe + act)      {phys * 1e6:8.1f} us/step")
     print(f"  env.step, no zeta law                {bare * 1e6:8.1f} us/step")
     print(f"  env.step, zeta law reactive          {with_law * 1e6:8.1f} us/step")
@@ -86,28 +83,27 @@ def single(scenario: str, steps: int) -> None:
 def vector(scenario: str, episodes: int, steps: int, overrides: list[str], threads: int) -> float:
     envs = FormationVectorEnv(episodes, scenario, overrides=overrides, threads=threads)
     policy = reactive_policy(envs)
-    envs.reset(seed=0)
     n = envs.core.robots
 
     def step() -> None:
-        if envs.done:
-            envs.reset(seed=0)
         envs.step(policy())
 
-    t = per_step(step, steps)
+    t = per_step(step, lambda: envs.reset(seed=0), steps, repeats=3)
     return episodes * n / t
 
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--scenario", default="exp2-two-obstacles")
-    parser.add_argument("--steps", type=int, default=2000, help="steps per timing at B = 1 (default 2000)")
+    parser.add_argument(
+        "--steps", type=int, default=1000, help="steps per timing at B = 1, within one episode (default 1000)"
+    )
     parser.add_argument(
         "--episodes", type=int, default=1000, help="B of the vector environment (default 1000)"
     )
     args = parser.parse_args()
     single(args.scenario, args.steps)
-    vsteps = max(20, args.steps // 20)
+    vsteps = max(20, args.steps // 10)
     print(f"vector environment, B = {args.episodes}, reactive baseline policy, {vsteps} steps per timing")
     for label, overrides in (("safety filter off", SAFETY_OFF), ("safety filter on ", [])):
         for threads in sorted({1, numba.config.NUMBA_NUM_THREADS}):

@@ -47,6 +47,19 @@ TERMINAL = (ST_SUCCESS, ST_COLLISION, ST_WAYPOINT)
 
 
 @njit(cache=True, error_model="numpy")
+def begin(sc: np.ndarray, stepped: np.ndarray, centroid: np.ndarray, before: np.ndarray) -> bool:
+    """Before a step: ``stepped`` (B,) the episodes still running (scores ``sc`` (B, ·)), the
+    centroids (B, 2) kept as ``before``; True if any episode runs."""
+    anyone = False
+    for b in range(sc.shape[0]):
+        stepped[b] = sc[b, S.M_STATUS] == ST_RUNNING
+        anyone = anyone or stepped[b]
+        before[b, 0] = centroid[b, 0]
+        before[b, 1] = centroid[b, 1]
+    return anyone
+
+
+@njit(cache=True, error_model="numpy")
 def ends(
     sc: np.ndarray,
     stepped: np.ndarray,
@@ -184,6 +197,7 @@ class FormationCore:
         self._cen_before = np.zeros((b, 2))
         self._cen = np.zeros((b, 2))
         self._u = np.zeros((b, n, 2))
+        self._stepped = np.zeros(b, dtype=np.bool_)
         self._term = np.zeros(b, dtype=np.bool_)
         self._trunc = np.zeros(b, dtype=np.bool_)
         self._going = np.zeros(b, dtype=np.bool_)
@@ -211,7 +225,14 @@ class FormationCore:
         self.law = None if self.zeta_law is None else make_part("controller", self.zeta_law, self.setup)
         self.generation += 1
         self.obs[:] = 0.0
-        centroids(self.stepper.plant.position, self._cen)
+        st = self.stepper
+        centroids(st.plant.position, self._cen)
+        sc = st.score
+        # one outcome object per episode set: its arrays are the stepper's and the core's buffers
+        self._outcome = StepOutcome(
+            self._cen_before, self._cen, self.goal, sc[:, S.M_EF_FINAL], sc[:, S.M_STATUS], self._stepped,
+            st.plant.position, st.plant.velocity, self._u, self.dt,
+        )  # fmt: skip
         self._observe(np.ones(self.episodes, dtype=np.bool_))
         return self.obs
 
@@ -228,31 +249,18 @@ class FormationCore:
             RuntimeError: every episode has ended already.
         """
         st = self.stepper
-        stepped = st.active
-        if not stepped.any():
+        stepped = self._stepped
+        if not begin(st.score, stepped, self._cen, self._cen_before):
             raise RuntimeError("every episode has ended; call reset() first")
         u = self.check_action(action)
-        self._cen, self._cen_before = self._cen_before, self._cen
         st.act(u, self._omega)
         sc = st.score
         terminated, truncated, going = self._term, self._trunc, self._going
         horizon = st.step_index >= self.compiled.n_steps
-        ends(
-            sc,
-            stepped,
-            horizon,
-            self.compiled.params,
-            st.plant.position,
-            terminated,
-            truncated,
-            going,
-            self._cen,
-        )
+        position = st.plant.position
+        ends(sc, stepped, horizon, self.compiled.params, position, terminated, truncated, going, self._cen)
         self._observe(going)
-        outcome = StepOutcome(
-            self._cen_before, self._cen, self.goal, sc[:, S.M_EF_FINAL], sc[:, S.M_STATUS], stepped,
-            st.plant.position, st.plant.velocity, u, self.dt,
-        )  # fmt: skip
+        outcome = self._outcome
         reward = self.reward_fn(outcome)
         if not isinstance(reward, np.ndarray) or reward.shape != (self.episodes,):
             reward = np.asarray(reward, dtype=np.float64)
