@@ -16,6 +16,7 @@ import numpy as np
 
 from .common import Problem, dist, fmt_num, fmt_point
 from .limits import MAX_PLAN_CELLS, MAX_STEPS, MAX_SUBSTEPS
+from .payload import payload_errors
 
 if TYPE_CHECKING:
     from .obstacles import ObstacleConfig
@@ -38,6 +39,7 @@ def scenario_errors(s: Scenario) -> list[Problem]:
     found += _stability_errors(s)
     found += _planning_errors(s)
     found += _goal_errors(s)
+    found += payload_errors(s)
     return found
 
 

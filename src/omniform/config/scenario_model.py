@@ -22,6 +22,7 @@ from .models import (
     SuccessConfig,
 )
 from .obstacles import ObstacleConfig, WorldConfig
+from .payload import PayloadConfig, capped_actuator
 from .planning import PlanningConfig
 from .random_obstacles import generate_circles
 
@@ -123,6 +124,9 @@ class Scenario(BaseModel):
         description="Message loss, delay and robot failures between graph neighbours (see "
         "CommsConfig); default: every message arrives at once.",
     )
+    payload: PayloadConfig | None = Field(
+        default=None, description="A payload carried on top of the robots (see PayloadConfig); default none."
+    )
 
     @model_validator(mode="before")
     @classmethod
@@ -203,4 +207,12 @@ class Scenario(BaseModel):
             found = scenario_errors(self)
         if found:
             raise problems(found)
+        return self
+
+    @model_validator(mode="after")
+    def _payload_accel_cap(self) -> Scenario:
+        actuator = capped_actuator(self)
+        if actuator is not None:
+            # the model is frozen; the capped section replaces the one read (docs/transport.md)
+            object.__setattr__(self, "actuator", actuator)
         return self

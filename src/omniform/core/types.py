@@ -163,6 +163,8 @@ class Compiled:
         n_steps, log_every: the horizon in steps and the logging period in steps.
         links: the ``comms`` section (loss, delay, failures; ``comms.plan.LinkPlan``).
         goal_path: (W', 2) the goal's waypoints the scorer checks, (0, 2) for a point goal.
+        payload: the kinematic payload check's tables (``simulation.payload.payload_tables``);
+            None = no payload.
     """
 
     world: World
@@ -182,6 +184,7 @@ class Compiled:
     log_every: int
     links: LinkPlan
     goal_path: np.ndarray = field(default_factory=lambda: np.zeros((0, 2)))
+    payload: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None
 
 
 @dataclass

@@ -77,7 +77,8 @@ def write_outputs(
     progress: bool = True,
 ) -> list[Path]:
     """Write summary.json, then per logged episode trajectories, Fig. 5.1 / 5.2-style PNGs and an
-    animation; for a ``trapped`` episode also ``<episode>_trapped.png``
+    animation; with a payload also ``<episode>_payload.png`` (:func:`omniform.viz.payload.plot_payload`);
+    for a ``trapped`` episode also ``<episode>_trapped.png``
     (:func:`omniform.viz.trap.plot_trapped`: its paths, ζ and progress, the split pair in red).
 
     Returns the paths written.
@@ -104,6 +105,10 @@ def write_outputs(
         written.append(plot_run(scene, traj, out / f"{stem}_paths.png"))
         written.append(plot_distance_errors(scene, traj, out / f"{stem}_distance_errors.png"))
         written.append(plot_clearance(scene, traj, out / f"{stem}_clearance.png", margin=margin))
+        if getattr(scenario, "payload", None) is not None:
+            from omniform.viz.payload import plot_payload
+
+            written.append(plot_payload(scenario, traj, out / f"{stem}_payload.png"))
         if e < len(batch.results) and batch.results[e].failure == "trapped":
             from omniform.viz.trap import plot_trapped
 

@@ -59,7 +59,7 @@ def summary_dict(batch: BatchResult) -> dict[str, Any]:
         # per-episode additions of the engine's parts (e.g. perception quality in lidar sensing)
         d.update({key: _round(v) for key, v in r.extras.items()})
         results.append(d)
-    return {
+    out = {
         "scenario": batch.scenario,
         "controller": batch.controller,
         "episodes": n,
@@ -68,6 +68,25 @@ def summary_dict(batch: BatchResult) -> dict[str, Any]:
         "wall_time_s": round(batch.wall_time_s, 3),
         "gains": batch.gains,
         "results": results,
+    }
+    out.update(delivery_rates(batch))
+    return out
+
+
+def delivery_rates(batch: BatchResult) -> dict[str, Any]:
+    """With a payload: ``delivered_rate`` (episodes that succeeded without dropping it), its Wilson
+    95 % ``delivered_interval`` and ``payload_drop_rate``; {} without a payload."""
+    rs = [r for r in batch.results if "payload_dropped" in r.extras]
+    if not rs:
+        return {}
+    n = len(rs)
+    k = sum(r.success and not r.extras["payload_dropped"] for r in rs)
+    lo, hi = wilson_interval(k, n)
+    drops = sum(bool(r.extras["payload_dropped"]) for r in rs)
+    return {
+        "delivered_rate": round(k / n, 6),
+        "delivered_interval": [round(lo, 4), round(hi, 4)],
+        "payload_drop_rate": round(drops / n, 6),
     }
 
 
@@ -85,6 +104,14 @@ def summary_table(batch: BatchResult) -> str:
     ]
     if causes:
         lines.append("failures   " + ", ".join(f"{c}: {m}" for c, m in causes.most_common()))
+    rates = delivery_rates(batch)
+    if rates:
+        d_lo, d_hi = rates["delivered_interval"]
+        lines.append(
+            f"delivered  {100 * rates['delivered_rate']:.1f} %  "
+            f"(95 % CI {100 * d_lo:.1f}–{100 * d_hi:.1f} %), "
+            f"payload dropped in {100 * rates['payload_drop_rate']:.1f} %"
+        )
     if n <= 10:
         lines.append("")
         lines.append(

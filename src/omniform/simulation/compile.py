@@ -14,6 +14,7 @@ from omniform.control.reference import cumulative_length
 from omniform.control.safety.params import build_safety_params
 from omniform.core.types import Compiled
 from omniform.formation.graph import neighbour_table
+from omniform.simulation.payload import payload_tables
 from omniform.simulation.scoring import goal_waypoints
 from omniform.world.world import World
 
@@ -77,4 +78,5 @@ def compile_scenario(scenario: Scenario) -> Compiled:
         log_every=int(s.sim.log_every),
         links=link_plan(s, nbr, nbr_cnt),
         goal_path=goal_waypoints(s.goal.waypoints),
+        payload=payload_tables(s) if s.payload is not None else None,
     )

@@ -29,6 +29,7 @@ from omniform.core.registry import names
 from omniform.core.types import ST_SUCCESS, ST_UNREACHABLE, STATUS_NAMES
 from omniform.models.mecanum import wheel_speeds
 from omniform.simulation import kernel as K  # noqa: N812
+from omniform.simulation import payload as PL  # noqa: N812
 from omniform.simulation import scoring as S  # noqa: N812
 from omniform.simulation.budget import check_run
 from omniform.simulation.compile import Compiled, compile_scenario, reference_path
@@ -200,8 +201,9 @@ def _run_kernel(
     progress: Callable[[int], None] | None,
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray, list[dict[str, Any]]]:
     """All episodes through the fused kernel, in chunks; returns score, path_len, dist_err, logs and
-    each episode's safety keys (``control.safety.guard.summary``) and comms keys
-    (``comms.plan.episode_summary``)."""
+    each episode's safety keys (``control.safety.guard.summary``), comms keys
+    (``comms.plan.episode_summary``) and payload keys (``simulation.payload.payload_summary``, with a
+    payload only)."""
     b_total, n = starts.shape[0], starts.shape[1]
     # nothing logged: the kernel writes no row, so one row stands in for the whole horizon
     n_rows = c.n_steps // c.log_every + 1 if logged else 1
@@ -215,6 +217,8 @@ def _run_kernel(
     path_len = np.zeros((b_total, n))
     dist_err = np.zeros((b_total, n, 2))
     sstats = np.zeros((b_total, n, G.STAT_SIZE))
+    payload = c.payload if c.payload is not None else PL.payload_tables_off()
+    pay = np.zeros((b_total, PL.STATE_SIZE))
     w = c.world
     dofs = desired_offsets(c.desired)
     dstar0 = S.formation_constants(c.desired)
@@ -251,6 +255,8 @@ def _run_kernel(
                 path_len[lo:hi],
                 dist_err[lo:hi],
                 sstats[lo:hi],
+                payload,
+                pay[lo:hi],
                 log,
                 log_zeta,
                 log_ref,
@@ -261,6 +267,9 @@ def _run_kernel(
         if progress is not None:
             progress(hi - lo)
     extras = [{**G.summary(x), **episode_summary(lk, link_stats[b])} for b, x in enumerate(sstats)]
+    if c.payload is not None:
+        dt = float(c.params[P.DT])
+        extras = [e | PL.payload_summary(pay[b], dt) for b, e in enumerate(extras)]
     return metrics, path_len, dist_err, log, log_zeta, log_ref, extras
 
 

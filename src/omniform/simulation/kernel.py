@@ -26,6 +26,7 @@ from omniform.control.safety import guard as G  # noqa: N812
 from omniform.control.safety import params as SP  # noqa: N812
 from omniform.core.jit import njit_borrowed
 from omniform.models.actuator import actuate
+from omniform.simulation import payload as PL  # noqa: N812
 from omniform.simulation.scoring import observe_world, score_finish, score_init, score_step
 
 LOG_FIELDS = 6  # px, py, vx, vy, ux, uy per robot; zeta logged separately
@@ -35,8 +36,11 @@ LINK_STATS = CH.STATS_SIZE + T.TEAM_SIZE
 
 
 @njit(cache=True, error_model="numpy")
-def _workspace(p0: np.ndarray, kmax: int, n_obs: int, sprm: np.ndarray) -> tuple[np.ndarray, ...]:
-    """The work arrays of one episode (what :func:`_episode_loop` unpacks), from its start p0 (N, 2)."""
+def _workspace(
+    p0: np.ndarray, kmax: int, n_obs: int, sprm: np.ndarray, payload: tuple, pay: np.ndarray
+) -> tuple[Any, ...]:
+    """The work arrays of one episode (what :func:`_episode_loop` unpacks), from its start p0 (N, 2);
+    the last is the payload check's tables with the episode's payload state ``pay``."""
     n = p0.shape[0]
     state = np.zeros((n, R.STATE_SIZE))
     for i in range(n):
@@ -68,6 +72,7 @@ def _workspace(p0: np.ndarray, kmax: int, n_obs: int, sprm: np.ndarray) -> tuple
         s_next,
         s_rows,
         s_poly,
+        (payload[0], payload[1], payload[2], pay),  # carry: the payload check (simulation.payload)
     )
 
 
@@ -105,7 +110,7 @@ def _log_step(
 
 @njit_borrowed()
 def _episode_loop(
-    work: tuple[np.ndarray, ...],
+    work: tuple[Any, ...],
     links: tuple[Any, ...],
     dofs: np.ndarray,
     dstar0: np.ndarray,
@@ -148,7 +153,7 @@ def _episode_loop(
     """
     (
         p, p_old, v, u, state, new_state, est, rel, znb, enb, valid, wbuf, away, n_away, robots, n_robots,
-        scratch, cp, pair, s_vel, s_known, s_state, s_next, s_rows, s_poly,
+        scratch, cp, pair, s_vel, s_known, s_state, s_next, s_rows, s_poly, carry,
     ) = work
     linked = links[0][CH.C_ON] > 0.5
     fail_step = links[1]
@@ -159,10 +164,10 @@ def _episode_loop(
     for step in range(n_steps + 1):
         observe_world(p, kinds, circles, segs, seg_range, offsets[step], cp, pair)
         ref_min = _ref_min(step, state, fail_step)
-        if not score_step(
+        if not PL.carried(step, p, carry, score_step(  # the payload check sees every scored step
             step, p, p_old, cp, pair, kinds, circles, segs, seg_range, offsets[step], nbr, nbr_cnt,
             desired_rel, dstar0, survivors, ref_min, ref_path, ref_cum, goal_path, prm, sc, dist_err,
-        ):
+        )):
             break
         if step == n_steps:
             break
@@ -382,6 +387,8 @@ def simulate_batch(
     path_len: np.ndarray,
     dist_err: np.ndarray,
     sstats: np.ndarray,
+    payload: tuple[np.ndarray, np.ndarray, np.ndarray],
+    pay: np.ndarray,
     log: np.ndarray,
     log_zeta: np.ndarray,
     log_ref: np.ndarray,
@@ -408,6 +415,8 @@ def simulate_batch(
         sc: (B, score_size(W')) output (``simulation.scoring``); path_len: (B, N) output; dist_err:
             (B, N, 2) output sums of the |‖p_j − p_0‖ − ‖p*_j − p*_0‖| error and its square;
             sstats: (B, N, STAT_SIZE) output safety filter counters (``control.safety.guard``).
+        payload: the payload check's tables (``simulation.payload.payload_tables``; off unless its
+            ENABLED entry is set); pay: (B, payload.STATE_SIZE) output, each episode's payload state.
         log: (L, T, N, 6), log_zeta: (L, T, N, 2), log_ref: (L, T, 2) outputs of the logged episodes.
         links: (cprm, fail_step, edge_tag, score_from) of ``comms.plan.LinkPlan``; seeds: (B,) the
             episodes' seeds; link_stats: (B, LINK_STATS) output link counters and team record.
@@ -420,7 +429,7 @@ def simulate_batch(
     for b in prange(p0.shape[0]):
         slot = log_slot[b]
         s = max(slot, 0)
-        work = _workspace(p0[b], kmax, n_obs, sprm)
+        work = _workspace(p0[b], kmax, n_obs, sprm, payload, pay[b])
         chan = CH.new_channel(n if on else 1, kmax if on else 1, MSG_FIELDS, cprm)
         team = T.new_team(nbr_w)
         ep_links = (cprm, fail_step, edge_tag, score_from, seeds[b], np.zeros((n, MSG_FIELDS)), chan, team)

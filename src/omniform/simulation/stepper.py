@@ -30,6 +30,7 @@ from omniform.control.reactive.batch import desired_offsets
 from omniform.control.reference import path_point
 from omniform.core.registry import make_part
 from omniform.core.types import ST_COLLISION, ST_RUNNING, GroundTruth, Observation, Odometry, Setup
+from omniform.simulation import payload as PL  # noqa: N812
 from omniform.simulation import scoring as S  # noqa: N812
 
 LOG_FIELDS = 6  # px, py, vx, vy, ux, uy per robot, as in the fused kernel
@@ -132,6 +133,9 @@ class EpisodeStepper:
         if self.plant.contact is not None:
             self._score_prm = c.params.copy()
             self._score_prm[P.RADIUS] = 0.0
+        # the kinematic payload check, unless the plant simulates the payload itself (MuJoCo)
+        self._payload = c.payload if not getattr(self.plant, "carries_payload", False) else None
+        self.payload_state = np.zeros((b, PL.STATE_SIZE))
         self.step_index = 0
         self._row = -1
         self._score()
@@ -254,6 +258,9 @@ class EpisodeStepper:
             {k: v for p in parts if p is not None for k, v in p.episode_extras(b).items()}
             for b in range(len(self.score))
         ]
+        if self._payload is not None:
+            for b, keys in enumerate(extras):
+                keys.update(PL.payload_summary(self.payload_state[b], self.dt))
         planned = {}
         ctrl = self.controller
         if ctrl is not None and hasattr(ctrl, "planned_path"):
@@ -277,12 +284,15 @@ class EpisodeStepper:
         c = self.setup.compiled
         w = c.world
         pl = self.plant
+        running = self.active.copy() if self._payload is not None else None
         S.score_batch(
             self.step_index, pl.position, self._p_old, self._kinds, w.circles, w.segments, w.seg_range,
             c.offsets[self.step_index], c.nbr, c.nbr_cnt, c.desired_rel, self._dstar0, self._survivors,
             self.ref_min(), c.ref_path, c.ref_cum, c.goal_path, self._score_prm, self.score, self.dist_err,
             self._cp, self._pair,
         )
+        if running is not None and self._payload is not None:
+            PL.payload_batch(self.step_index, pl.position, running, *self._payload, self.payload_state)
         if pl.contact is not None:
             self._end(pl.contact & self.active, ST_COLLISION)
 

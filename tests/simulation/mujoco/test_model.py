@@ -18,8 +18,10 @@ def test_every_builtin_scenario_builds(name):
     sc = build_scene(s)
     m = sc.model
     n = s.n_robots
-    # x, y, yaw joint and one velocity servo each per robot, nothing else moves
-    assert (m.nq, m.nv, m.nu) == (3 * n, 3 * n, 3 * n)
+    # x, y, yaw joint and one velocity servo each per robot; nothing else moves but a payload (a free
+    # joint: 7 qpos, 6 dof)
+    plate = s.payload is not None
+    assert (m.nq, m.nv, m.nu) == (3 * n + 7 * plate, 3 * n + 6 * plate, 3 * n)
     moving = [o.is_moving for o in s.world.obstacles]
     assert m.nmocap == sum(moving)
     assert np.count_nonzero(sc.obstacle_of_geom >= 0) == len(s.world.obstacles)

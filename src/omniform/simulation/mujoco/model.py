@@ -13,7 +13,8 @@ What is built (SPEC §2, thesis §4.2):
 * each robot a rigid box of ``mujoco.body_size`` and ``mujoco.body_mass`` on three joints (slide x,
   slide y, hinge yaw, so the slides stay world-aligned and ``qpos`` is the world pose), driven by
   force-limited velocity servos, with viscous wheel resistance (``wheel_damping``) on the slides, four
-  wheels for the picture and the lidar shroud (a cylinder of ``sensing`` shroud radius) on top.
+  wheels for the picture and the lidar shroud (a cylinder of ``sensing`` shroud radius) on top;
+* with a ``payload``, a free box resting on the supporting robots (:mod:`.payload`).
 
 Geom groups: 0 drawing only, 1 what the lidar sees (obstacles, wall planes, shrouds), 2 contact only
 (chassis, wall boxes). Contacts: robots collide with each other through the contact bits, and with
@@ -227,6 +228,13 @@ def scene_xml(scenario: Any, start: np.ndarray | None = None) -> str:
     pairs = [f'<pair geom1="robot{i}_chassis" geom2="obs{k}" margin="0" gap="{CLEARANCE_RANGE:.6g}" '
              f'condim="3" friction="{_f(fr, fr, 0.005, 0.0001, 0.0001)}"/>'
              for i in range(len(p0)) for k in range(len(scenario.world.obstacles))]
+    if getattr(scenario, "payload", None) is not None:
+        from omniform.simulation.mujoco.payload import payload_xml
+
+        body, plate_pairs, plate_q = payload_xml(scenario, p0)
+        robots.append(body)
+        pairs.append(plate_pairs)
+        qpos0.append(plate_q)
     lo, hi = scene_extent(scenario, p0)
     span = float(max(hi - lo) + 5.0)  # wider than any camera view of the scene
     return (

@@ -24,6 +24,7 @@ import numpy as np
 from numba import njit
 
 from omniform.simulation.mujoco.model import MujocoScene, build_scene
+from omniform.simulation.mujoco.payload import PlateMonitor, rest_pose
 from omniform.world.world import World
 
 __all__ = ["Collision", "MujocoPhysics"]
@@ -95,7 +96,9 @@ class MujocoPhysics:
         contact: (B,) bool, whether episode b had a collision in the last control step.
         collisions: per episode the first :class:`Collision` or ``None``.
         contact_steps: (B,) physics steps with at least one collision contact.
-        t: simulation time in s.
+        payload: the :class:`~omniform.simulation.mujoco.payload.PlateMonitor` of a scenario with a
+            payload, else None.
+        t: simulation time in s; step_index: control steps taken.
     """
 
     def __init__(self, scenario: Any, starts: np.ndarray, seeds: Any, headings: np.ndarray | None = None):
@@ -114,14 +117,23 @@ class MujocoPhysics:
         self._moving = np.flatnonzero(self.scene.mocap >= 0)
         self.datas = [mujoco.MjData(self.model) for _ in range(B)]
         yaw0 = np.zeros((B, N)) if headings is None else np.asarray(headings, dtype=np.float64)
+        self.payload: PlateMonitor | None = None
+        if getattr(scenario, "payload", None) is not None:
+            self.payload = PlateMonitor(scenario, self.model, B)
         for b, d in enumerate(self.datas):
             for i in range(N):
                 qx, qy, qw = self.scene.qpos[i]
                 d.qpos[qx], d.qpos[qy], d.qpos[qw] = p0[b, i, 0], p0[b, i, 1], yaw0[b, i]
+            if self.payload is not None:
+                self.payload.place(d, rest_pose(scenario, p0[b]))
         self.t = 0.0
         self._place_obstacles(0.0)
         for d in self.datas:
             mujoco.mj_forward(self.model, d)
+        self.step_index = 0
+        if self.payload is not None:
+            for b, d in enumerate(self.datas):
+                self.payload.update(b, 0, d, p0[b])
         self.position = p0.copy()
         self.velocity = np.zeros((B, N, 2))
         self.yaw = yaw0.copy()
@@ -139,8 +151,9 @@ class MujocoPhysics:
         self.odom_yaw = self.yaw.copy()
         self._ctrl = np.zeros(self.scene.actuators.shape)
         m, k = self.model, np.arange(3 * N)
+        # a payload's free joint comes after the robots' joints
         self._flat = bool(
-            m.nq == m.nv == m.nu == 3 * N and np.array_equal(self.scene.qpos.ravel(), k)
+            m.nu == 3 * N and np.array_equal(self.scene.qpos.ravel(), k)
             and np.array_equal(self.scene.qvel.ravel(), k) and np.array_equal(self.scene.actuators.ravel(), k)
         )
 
@@ -172,8 +185,8 @@ class MujocoPhysics:
         yaw_before = self.yaw.copy() if self._odo is not None else self.yaw
         run = range(self.episodes) if active is None else np.flatnonzero(active).tolist()
         ctrl = self._ctrl  # (N, 3): vx, vy, ω set-points of one episode
-        # the robots' joints and servos are the model's only ones, in order (x, y, yaw per robot):
-        # then qpos / qvel / ctrl are plain (N, 3) views, no fancy indexing per step
+        # the robots' joints and servos come first, in order (x, y, yaw per robot): then qpos / qvel /
+        # ctrl are plain (N, 3) views, no fancy indexing per step
         flat = self._flat
         for b in run:
             ctrl[:, :2] = v_ref[b]
@@ -197,11 +210,15 @@ class MujocoPhysics:
         n = self.position.shape[1]
         for b in run:
             d = self.datas[b]
-            q = d.qpos.reshape(n, 3) if flat else d.qpos[sc.qpos]
-            v = d.qvel.reshape(n, 3) if flat else d.qvel[sc.qvel]
+            q = d.qpos[: 3 * n].reshape(n, 3) if flat else d.qpos[sc.qpos]
+            v = d.qvel[: 3 * n].reshape(n, 3) if flat else d.qvel[sc.qvel]
             self.position[b] = q[:, :2]
             self.yaw[b] = q[:, 2]
             self.velocity[b] = v[:, :2]
+        self.step_index += 1
+        if self.payload is not None:
+            for b in run:
+                self.payload.update(b, self.step_index, self.datas[b], self.position[b])
         self._odometry(p_before, yaw_before, active)
 
     def _contacts(self, b: int, d: mujoco.MjData, t: float) -> None:

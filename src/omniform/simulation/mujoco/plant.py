@@ -77,6 +77,8 @@ class MujocoPlant:
         self.setpoint = np.zeros_like(ph.position)
         self._odom_yaw = np.zeros_like(ph.yaw)
         self._odom = Odometry(ph.odom_position, ph.velocity, self._odom_yaw)
+        #: the payload is a simulated body here: the stepper runs no kinematic check of its own
+        self.carries_payload = ph.payload is not None
 
     def step(self, step: int, u: np.ndarray, omega: np.ndarray, active: np.ndarray) -> None:
         act = np.ascontiguousarray(active, dtype=np.bool_)
@@ -98,9 +100,12 @@ class MujocoPlant:
         ph = self.physics
         c = ph.collisions[b]
         clear = float(ph.body_clearance[b])
-        return {
+        out = {
             "backend": "mujoco",
             "contact": None if c is None else c.as_dict(),
             "contact_time_s": round(float(ph.contact_steps[b]) * ph.h, 4),
             "body_clearance": round(clear, 4) if np.isfinite(clear) else None,
         }
+        if ph.payload is not None:
+            out.update(ph.payload.episode_extras(b))
+        return out

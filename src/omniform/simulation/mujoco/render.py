@@ -5,7 +5,7 @@ Rendering uses MuJoCo's offscreen :class:`mujoco.Renderer` with EGL (``MUJOCO_GL
 libraries come from ``libegl1 libegl-mesa0 libgl1-mesa-dri libopengl0`` (``make setup`` installs
 them). A video replays a logged :class:`~omniform.simulation.trajectory.Trajectory` in the model:
 robots at their logged poses, moving obstacles at their logged offsets, the goal disc and waypoint
-markers on the floor.
+markers on the floor, and a payload resting on the robots at their support pose.
 """
 
 from __future__ import annotations
@@ -18,6 +18,7 @@ import mujoco
 import numpy as np
 
 from omniform.simulation.mujoco.model import MujocoScene, build_scene, scene_extent
+from omniform.simulation.mujoco.payload import payload_qpos, rest_pose
 
 __all__ = ["SceneRenderer", "write_video"]
 
@@ -55,6 +56,10 @@ class SceneRenderer:
         half = max((hi[1] - lo[1]) / 2, (hi[0] - lo[0]) / 2 / aspect)
         self._top_distance = half / math.tan(fovy / 2)
         self.mode = str(scenario.mujoco.camera)
+        self._plate = -1
+        if getattr(scenario, "payload", None) is not None:
+            jnt = mujoco.mj_name2id(self.scene.model, mujoco.mjtObj.mjOBJ_JOINT, "payload")
+            self._plate = int(self.scene.model.jnt_qposadr[jnt])
 
     def close(self) -> None:
         self.renderer.close()
@@ -83,6 +88,10 @@ class SceneRenderer:
             qx, qy, qw = sc.qpos[i]
             d.qpos[qx], d.qpos[qy] = p[i]
             d.qpos[qw] = 0.0 if yaw is None else float(yaw[i])
+        if self._plate >= 0:
+            # the trajectory logs the robots only: the payload is drawn where it rests on them
+            # (the support pose of the 2D check), not at the simulated body's pose
+            d.qpos[self._plate : self._plate + 7] = payload_qpos(rest_pose(self.scenario, p))
         if offsets is not None:
             for k in np.flatnonzero(sc.mocap >= 0):
                 d.mocap_pos[sc.mocap[k], :2] = sc.references[k, :2] + offsets[k]
