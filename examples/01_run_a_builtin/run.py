@@ -1,5 +1,6 @@
 """Run a built-in scenario from Python: 200 Monte-Carlo episodes of the thesis' numerical example
-with scattered starts (start noise SD 1 m) at 10 ms steps, and print the success rate with its Wilson interval.
+with scattered starts (start noise SD 1 m) at 10 ms steps, and print the success rate with its
+Wilson interval.
 
     .venv/bin/python examples/01_run_a_builtin/run.py
 """

@@ -326,6 +326,17 @@ def _trajectory(
     )
 
 
+def _choose_engine(s: Scenario, engine: str) -> tuple[tuple[str, str, str], bool]:
+    """(the parts the scenario needs, whether the fused kernel runs them) for ``engine`` "auto" |
+    "kernel" | "stepper"; ValueError for another name or a kernel asked for parts it lacks."""
+    parts = engine_for(s)
+    if engine not in ("auto", "kernel", "stepper"):
+        raise ValueError(f"engine must be 'auto', 'kernel' or 'stepper', not {engine!r}")
+    if engine == "kernel" and parts != _KERNEL_PARTS:
+        raise ValueError(f"the fused kernel runs {_KERNEL_PARTS}, not {parts}")
+    return parts, parts == _KERNEL_PARTS and engine != "stepper"
+
+
 def run_batch(
     scenario: Scenario,
     episodes: int | None = None,
@@ -359,12 +370,7 @@ def run_batch(
     if b_total < 1:
         raise ValueError("the number of episodes must be at least 1")
     base = int(seed if seed is not None else s.sim.seed)
-    parts = engine_for(s)
-    if engine not in ("auto", "kernel", "stepper"):
-        raise ValueError(f"engine must be 'auto', 'kernel' or 'stepper', not {engine!r}")
-    if engine == "kernel" and parts != _KERNEL_PARTS:
-        raise ValueError(f"the fused kernel runs {_KERNEL_PARTS}, not {parts}")
-    use_kernel = parts == _KERNEL_PARTS and engine != "stepper"
+    parts, use_kernel = _choose_engine(s, engine)
     logged = sorted({e for e in log_episodes if 0 <= e < b_total})
     check_run(s, b_total, logged)
     c, unreachable = _compile_or_unreachable(s)

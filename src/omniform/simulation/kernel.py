@@ -110,35 +110,12 @@ def _log_step(
 
 @njit_borrowed()
 def _episode_loop(
-    work: tuple[Any, ...],
-    links: tuple[Any, ...],
-    dofs: np.ndarray,
-    dstar0: np.ndarray,
-    desired_rel: np.ndarray,
-    nbr: np.ndarray,
-    nbr_w: np.ndarray,
-    nbr_cnt: np.ndarray,
-    kinds: np.ndarray,
-    circles: np.ndarray,
-    segs: np.ndarray,
-    seg_range: np.ndarray,
-    offsets: np.ndarray,
-    ref_path: np.ndarray,
-    ref_cum: np.ndarray,
-    goal_path: np.ndarray,
-    prm: np.ndarray,
-    c_f: np.ndarray,
-    sprm: np.ndarray,
-    n_steps: int,
-    log_every: int,
-    sc: np.ndarray,
-    path_len: np.ndarray,
-    dist_err: np.ndarray,
-    sstats: np.ndarray,
-    log: np.ndarray,
-    log_zeta: np.ndarray,
-    log_ref: np.ndarray,
-    logging: bool,
+    work: tuple[Any, ...], links: tuple[Any, ...], dofs: np.ndarray, dstar0: np.ndarray,
+    desired_rel: np.ndarray, nbr: np.ndarray, nbr_w: np.ndarray, nbr_cnt: np.ndarray, kinds: np.ndarray,
+    circles: np.ndarray, segs: np.ndarray, seg_range: np.ndarray, offsets: np.ndarray, ref_path: np.ndarray,
+    ref_cum: np.ndarray, goal_path: np.ndarray, prm: np.ndarray, c_f: np.ndarray, sprm: np.ndarray,
+    n_steps: int, log_every: int, sc: np.ndarray, path_len: np.ndarray, dist_err: np.ndarray,
+    sstats: np.ndarray, log: np.ndarray, log_zeta: np.ndarray, log_ref: np.ndarray, logging: bool,
 ) -> None:
     """Run one episode to its end on the work arrays of :func:`_workspace`, writing its score and
     (optionally) a log. Arguments as :func:`simulate_batch` for one episode.
@@ -158,7 +135,6 @@ def _episode_loop(
     linked = links[0][CH.C_ON] > 0.5
     fail_step = links[1]
     survivors = (fail_step, links[3], dofs)
-    n = p.shape[0]
     score_init(sc)
     _reset_stats(sstats)
     for step in range(n_steps + 1):
@@ -183,17 +159,10 @@ def _episode_loop(
                 prm, safety,
             )
         else:
-            for i in range(n):
-                for k in range(nbr_cnt[i]):
-                    j = nbr[i, k]
-                    znb[k, 0] = state[j, R.ZETA_X]
-                    znb[k, 1] = state[j, R.ZETA_Y]
-                    enb[k, 0] = est[j, 0]
-                    enb[k, 1] = est[j, 1]
-                u[i, 0], u[i, 1] = R.robot_step(
-                    i, p, rel, valid, away, n_away, robots, n_robots, znb, enb, cx, cy, nbr_w, nbr_cnt,
-                    desired_rel, dofs, ref_path, ref_cum, c_f, state, new_state, wbuf, scratch, prm, safety,
-                )
+            R.team_step(
+                p, rel, valid, away, n_away, robots, n_robots, cx, cy, nbr, nbr_w, nbr_cnt, desired_rel, dofs,
+                ref_path, ref_cum, c_f, prm, state, new_state, est, u, safety, znb, enb, wbuf, scratch,
+            )
         row = step // log_every if logging and step % log_every == 0 else -1
         if row >= 0:
             _log_step(row, p, u, state, ref_path, ref_cum, ref_min, log, log_zeta, log_ref)
@@ -362,39 +331,14 @@ def _integrate(
 
 @njit(cache=True, parallel=True, error_model="numpy")
 def simulate_batch(
-    p0: np.ndarray,
-    dofs: np.ndarray,
-    dstar0: np.ndarray,
-    desired_rel: np.ndarray,
-    nbr: np.ndarray,
-    nbr_w: np.ndarray,
-    nbr_cnt: np.ndarray,
-    kinds: np.ndarray,
-    circles: np.ndarray,
-    segs: np.ndarray,
-    seg_range: np.ndarray,
-    offsets: np.ndarray,
-    ref_path: np.ndarray,
-    ref_cum: np.ndarray,
-    goal_path: np.ndarray,
-    prm: np.ndarray,
-    c_f: np.ndarray,
-    sprm: np.ndarray,
-    n_steps: int,
-    log_every: int,
-    log_slot: np.ndarray,
-    sc: np.ndarray,
-    path_len: np.ndarray,
-    dist_err: np.ndarray,
-    sstats: np.ndarray,
-    payload: tuple[np.ndarray, np.ndarray, np.ndarray],
-    pay: np.ndarray,
-    log: np.ndarray,
-    log_zeta: np.ndarray,
-    log_ref: np.ndarray,
-    links: tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray],
-    seeds: np.ndarray,
-    link_stats: np.ndarray,
+    p0: np.ndarray, dofs: np.ndarray, dstar0: np.ndarray, desired_rel: np.ndarray, nbr: np.ndarray,
+    nbr_w: np.ndarray, nbr_cnt: np.ndarray, kinds: np.ndarray, circles: np.ndarray, segs: np.ndarray,
+    seg_range: np.ndarray, offsets: np.ndarray, ref_path: np.ndarray, ref_cum: np.ndarray,
+    goal_path: np.ndarray, prm: np.ndarray, c_f: np.ndarray, sprm: np.ndarray, n_steps: int, log_every: int,
+    log_slot: np.ndarray, sc: np.ndarray, path_len: np.ndarray, dist_err: np.ndarray, sstats: np.ndarray,
+    payload: tuple[np.ndarray, np.ndarray, np.ndarray], pay: np.ndarray, log: np.ndarray,
+    log_zeta: np.ndarray, log_ref: np.ndarray, links: tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray],
+    seeds: np.ndarray, link_stats: np.ndarray,
 ) -> None:
     """Every episode of a batch, in parallel, each stepped until it ends.
 

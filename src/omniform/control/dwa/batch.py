@@ -109,11 +109,22 @@ def step_batch(
             (field[b], occ[b], sq[b]), np.empty(kmax), np.empty((max(robots.shape[2], 1), 2)), dt, prm, dwa,
             safety,
         )
-    for b in prange(b_n):
+    _commit_batch(active, state, new_state, s_state, s_next, sprm, no_admissible)
+
+
+@njit(cache=True, parallel=True, error_model="numpy")
+def _commit_batch(
+    active: np.ndarray, state: np.ndarray, new_state: np.ndarray, s_state: np.ndarray, s_next: np.ndarray,
+    sprm: np.ndarray, no_admissible: np.ndarray,
+) -> None:
+    """After every robot stepped: the new state rows (the law's and, with the filter on, the
+    filter's) become the current ones; an episode where some robot decided with no admissible
+    sample counts one more in ``no_admissible`` (B,)."""
+    for b in prange(state.shape[0]):
         if not active[b]:
             continue
         bad = False
-        for i in range(n):
+        for i in range(state.shape[1]):
             for a in range(S.STATE_SIZE):
                 state[b, i, a] = new_state[b, i, a]
             if sprm[SP.ENABLED] > 0.5:  # the filter ran: its new rows become the current ones

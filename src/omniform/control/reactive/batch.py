@@ -30,33 +30,13 @@ def desired_offsets(desired: np.ndarray) -> np.ndarray:
 
 @njit(cache=True, parallel=True, error_model="numpy")
 def step_batch(
-    odom: np.ndarray,
-    centroid: np.ndarray,
-    rel: np.ndarray,
-    rel_valid: np.ndarray,
-    away: np.ndarray,
-    away_count: np.ndarray,
-    robots: np.ndarray,
-    robots_count: np.ndarray,
-    nbr: np.ndarray,
-    nbr_w: np.ndarray,
-    nbr_cnt: np.ndarray,
-    desired_rel: np.ndarray,
-    dofs: np.ndarray,
-    ref_path: np.ndarray,
-    ref_cum: np.ndarray,
-    c_f: np.ndarray,
-    prm: np.ndarray,
-    active: np.ndarray,
-    state: np.ndarray,
-    new_state: np.ndarray,
-    u: np.ndarray,
-    vel: np.ndarray,
-    s_tables: tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray],
-    sprm: np.ndarray,
-    step: int,
-    links: tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray],
-    chan: tuple[np.ndarray, ...],
+    odom: np.ndarray, centroid: np.ndarray, rel: np.ndarray, rel_valid: np.ndarray, away: np.ndarray,
+    away_count: np.ndarray, robots: np.ndarray, robots_count: np.ndarray, nbr: np.ndarray,
+    nbr_w: np.ndarray, nbr_cnt: np.ndarray, desired_rel: np.ndarray, dofs: np.ndarray, ref_path: np.ndarray,
+    ref_cum: np.ndarray, c_f: np.ndarray, prm: np.ndarray, active: np.ndarray, state: np.ndarray,
+    new_state: np.ndarray, u: np.ndarray, vel: np.ndarray,
+    s_tables: tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray], sprm: np.ndarray,
+    step: int, links: tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray], chan: tuple[np.ndarray, ...],
     team: tuple[np.ndarray, np.ndarray, np.ndarray],
 ) -> None:
     """:func:`~omniform.control.reactive.step.robot_step` for every robot of every running episode.
@@ -107,20 +87,13 @@ def step_batch(
                 dofs, ref_path, ref_cum, c_f, prm, st, nst, est, u[b], safety, znb, enb, wbuf, scratch,
             )
         else:
-            for i in range(n):
-                cnt = nbr_cnt[i]
-                for k in range(cnt):
-                    j = nbr[i, k]
-                    znb[k, 0] = st[j, R.ZETA_X]
-                    znb[k, 1] = st[j, R.ZETA_Y]
-                    enb[k, 0] = est[j, 0]
-                    enb[k, 1] = est[j, 1]
-                u[b, i, 0], u[b, i, 1] = R.robot_step(
-                    i, odom[b], rel[b], rel_valid[b], away[b], away_count[b], robots[b], robots_count[b], znb,
-                    enb, centroid[b, 0], centroid[b, 1], nbr_w, nbr_cnt, desired_rel, dofs, ref_path, ref_cum,
-                    c_f, st, nst, wbuf, scratch, prm, safety,
-                )
+            R.team_step(
+                odom[b], rel[b], rel_valid[b], away[b], away_count[b], robots[b], robots_count[b],
+                centroid[b, 0], centroid[b, 1], nbr, nbr_w, nbr_cnt, desired_rel, dofs, ref_path, ref_cum,
+                c_f, prm, st, nst, est, u[b], safety, znb, enb, wbuf, scratch,
+            )
         _commit(st, nst, s_state[b], s_next[b], sprm[SP.ENABLED] > 0.5)
+
 
 
 @njit(cache=True, error_model="numpy")

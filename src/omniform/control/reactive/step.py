@@ -174,6 +174,32 @@ def robot_step(
 
 
 @njit(cache=True, inline="always", error_model="numpy")
+def team_step(
+    odom: np.ndarray, rel: np.ndarray, valid: np.ndarray, away: np.ndarray, n_away: np.ndarray,
+    robots: np.ndarray, n_robots: np.ndarray, cx: float, cy: float, nbr: np.ndarray, nbr_w: np.ndarray,
+    nbr_cnt: np.ndarray, desired_rel: np.ndarray, dofs: np.ndarray, ref_path: np.ndarray,
+    ref_cum: np.ndarray, c_f: np.ndarray, prm: np.ndarray, state: np.ndarray, new_state: np.ndarray,
+    est: np.ndarray, u: np.ndarray, safety: tuple[Any, ...], znb: np.ndarray, enb: np.ndarray,
+    wbuf: np.ndarray, scratch: np.ndarray,
+) -> None:
+    """:func:`robot_step` for every robot of one episode when every message arrives as sent (no
+    ``comms``): each robot reads its graph neighbours' ζ and centroid estimates ``est`` (N, 2) as
+    they are now. Tables as :func:`robot_step`'s; u (N, 2) written; znb, enb (K, 2), wbuf, scratch
+    work space. The fused kernel and the stepped engine's batch part both call it."""
+    for i in range(odom.shape[0]):
+        for k in range(nbr_cnt[i]):
+            j = nbr[i, k]
+            znb[k, 0] = state[j, ZETA_X]
+            znb[k, 1] = state[j, ZETA_Y]
+            enb[k, 0] = est[j, 0]
+            enb[k, 1] = est[j, 1]
+        u[i, 0], u[i, 1] = robot_step(
+            i, odom, rel, valid, away, n_away, robots, n_robots, znb, enb, cx, cy, nbr_w, nbr_cnt,
+            desired_rel, dofs, ref_path, ref_cum, c_f, state, new_state, wbuf, scratch, prm, safety,
+        )
+
+
+@njit(cache=True, inline="always", error_model="numpy")
 def _command(
     i: int,
     rel: np.ndarray,
