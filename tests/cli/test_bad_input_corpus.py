@@ -447,12 +447,12 @@ def test_a_foreign_exception_is_an_input_error(
     capsys: pytest.CaptureFixture[str], monkeypatch: pytest.MonkeyPatch, index: int
 ) -> None:
     exc, needle = _foreign()[index]
-    monkeypatch.setattr("omniform.simulation.engine.run_batch", _raise(exc))
+    monkeypatch.setattr("omniform.api.run_batch", _raise(exc))  # where the CLI's run calls it
     refused(capsys, ["run", "thesis-numerical", "-q"], needle)
 
 
 def test_a_bug_keeps_its_traceback(monkeypatch: pytest.MonkeyPatch) -> None:
-    monkeypatch.setattr("omniform.simulation.engine.run_batch", _raise(ZeroDivisionError("bug")))
+    monkeypatch.setattr("omniform.api.run_batch", _raise(ZeroDivisionError("bug")))
     with pytest.raises(ZeroDivisionError):
         main(["run", "thesis-numerical", "-q"])
 
