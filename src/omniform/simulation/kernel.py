@@ -40,7 +40,8 @@ def _workspace(
     p0: np.ndarray, kmax: int, n_obs: int, sprm: np.ndarray, payload: tuple, pay: np.ndarray
 ) -> tuple[Any, ...]:
     """The work arrays of one episode (what :func:`_episode_loop` unpacks), from its start p0 (N, 2);
-    the last is the payload check's tables with the episode's payload state ``pay``."""
+    the payload check's tables with the episode's payload state ``pay``, then the neighbours
+    ideal sensing sees (all)."""
     n = p0.shape[0]
     state = np.zeros((n, R.STATE_SIZE))
     for i in range(n):
@@ -73,6 +74,7 @@ def _workspace(
         s_rows,
         s_poly,
         (payload[0], payload[1], payload[2], pay),  # carry: the payload check (simulation.payload)
+        np.ones((n, kmax), dtype=np.bool_),  # sees: ideal sensing sees every neighbour (comms' input)
     )
 
 
@@ -130,7 +132,7 @@ def _episode_loop(
     """
     (
         p, p_old, v, u, state, new_state, est, rel, znb, enb, valid, wbuf, away, n_away, robots, n_robots,
-        scratch, cp, pair, s_vel, s_known, s_state, s_next, s_rows, s_poly, carry,
+        scratch, cp, pair, s_vel, s_known, s_state, s_next, s_rows, s_poly, carry, sees,
     ) = work
     linked = links[0][CH.C_ON] > 0.5
     fail_step = links[1]
@@ -153,10 +155,11 @@ def _episode_loop(
         # applied velocity v is the robots' measured own velocity
         safety = (v, s_vel, s_known, s_state, s_next, s_rows, s_poly, sprm, sstats)
         if linked:
-            _linked_control(
-                step, links, p, u, state, new_state, est, rel, znb, enb, valid, wbuf, away, n_away,
-                robots, n_robots, scratch, cx, cy, nbr, nbr_cnt, desired_rel, dofs, ref_path, ref_cum, c_f,
-                prm, safety,
+            cprm, fail_step, edge_tag, _, seed, msgs, chan, team = links
+            R.linked_team_step(
+                step, (cprm, fail_step, edge_tag, seed, msgs, chan, team), p, rel, sees, valid, away, n_away,
+                robots, n_robots, cx, cy, nbr, nbr_cnt, desired_rel, dofs, ref_path, ref_cum, c_f, prm, state,
+                new_state, est, u, safety, znb, enb, wbuf, scratch,
             )
         else:
             R.team_step(
@@ -181,50 +184,6 @@ def _ref_min(step: int, state: np.ndarray, fail_step: np.ndarray) -> float:
         if step < fail_step[i]:
             ref_min = min(ref_min, state[i, R.REF_S])
     return ref_min
-
-
-@njit_borrowed(inline="always")
-def _linked_control(
-    step: int, links: tuple[Any, ...], p: np.ndarray, u: np.ndarray, state: np.ndarray, new_state: np.ndarray,
-    est: np.ndarray, rel: np.ndarray, znb: np.ndarray, enb: np.ndarray, valid: np.ndarray, wbuf: np.ndarray,
-    away: np.ndarray, n_away: np.ndarray, robots: np.ndarray, n_robots: np.ndarray, scratch: np.ndarray,
-    cx: float, cy: float, nbr: np.ndarray, nbr_cnt: np.ndarray, desired_rel: np.ndarray, dofs: np.ndarray,
-    ref_path: np.ndarray, ref_cum: np.ndarray, c_f: np.ndarray, prm: np.ndarray, safety: tuple[Any, ...],
-) -> None:
-    """The control loop of :func:`_episode_loop` with ``comms`` on: every robot broadcasts (ζ, its
-    estimate), the links deliver (``comms.team.exchange``), and each robot steps on what it holds of
-    each link — a link that does not count is an unseen neighbour (``valid`` False) whose estimate
-    is its own (no consensus pull). A dead robot, and every robot while the team holds, commands
-    zero with its state frozen."""
-    cprm, fail_step, edge_tag, _, seed, msgs, chan, team = links
-    n = p.shape[0]
-    for j in range(n):
-        msgs[j, 0] = state[j, R.ZETA_X]
-        msgs[j, 1] = state[j, R.ZETA_Y]
-        msgs[j, 2] = est[j, 0]
-        msgs[j, 3] = est[j, 1]
-    holding = T.exchange(step, msgs, nbr, nbr_cnt, edge_tag, fail_step, chan, team, cprm, seed)
-    held = chan[3]
-    w = team[0]
-    if int(prm[P.CENTROID]) == 0:
-        cx, cy = T.coordinator_centroid(p, dofs, team[1], cx, cy)
-    for i in range(n):
-        if T.halted(step, i, fail_step, holding):
-            u[i, 0] = 0.0
-            u[i, 1] = 0.0
-            T.hold_rows(i, state, new_state, safety[3], safety[4])
-            continue
-        for k in range(nbr_cnt[i]):
-            ok = T.link_view(step, i, k, chan, w, cprm)
-            valid[i, k] = ok
-            znb[k, 0] = held[i, k, 0]
-            znb[k, 1] = held[i, k, 1]
-            enb[k, 0] = held[i, k, 2] if ok else est[i, 0]
-            enb[k, 1] = held[i, k, 3] if ok else est[i, 1]
-        u[i, 0], u[i, 1] = R.robot_step(
-            i, p, rel, valid, away, n_away, robots, n_robots, znb, enb, cx, cy, w, nbr_cnt, desired_rel, dofs,
-            ref_path, ref_cum, c_f, state, new_state, wbuf, scratch, prm, safety,
-        )
 
 
 @njit(cache=True, inline="always", error_model="numpy")

@@ -55,7 +55,7 @@ def step_batch(
             parameters.
         step: the control step; links: (cprm, fail_step, edge_tag, seeds (B,)) of ``comms``;
             chan, team: the episodes' link and team tables (``comms.team.batch_tables``), used
-            with comms on only (:func:`_linked_episode`).
+            with comms on only (``control.reactive.step.linked_team_step``).
     """
     n = odom.shape[1]
     linked = links[0][CH.C_ON] > 0.5
@@ -81,10 +81,12 @@ def step_batch(
                 )
         if linked:
             ch = (chan[0][b], chan[1][b], chan[2][b], chan[3][b], chan[4][b], chan[5][b], chan[6][b])
-            _linked_episode(
-                step, links, b, ch, (team[0][b], team[1][b], team[2][b]), odom[b], centroid[b], rel[b],
-                rel_valid[b], away[b], away_count[b], robots[b], robots_count[b], nbr, nbr_cnt, desired_rel,
-                dofs, ref_path, ref_cum, c_f, prm, st, nst, est, u[b], safety, znb, enb, wbuf, scratch,
+            comms = (links[0], links[1], links[2], links[3][b], np.zeros((n, MSG_FIELDS)), ch,
+                     (team[0][b], team[1][b], team[2][b]))  # fmt: skip
+            R.linked_team_step(
+                step, comms, odom[b], rel[b], rel_valid[b], rel_valid[b].copy(), away[b], away_count[b],
+                robots[b], robots_count[b], centroid[b, 0], centroid[b, 1], nbr, nbr_cnt, desired_rel, dofs,
+                ref_path, ref_cum, c_f, prm, st, nst, est, u[b], safety, znb, enb, wbuf, scratch,
             )
         else:
             R.team_step(
@@ -94,54 +96,6 @@ def step_batch(
             )
         _commit(st, nst, s_state[b], s_next[b], sprm[SP.ENABLED] > 0.5)
 
-
-
-@njit(cache=True, error_model="numpy")
-def _linked_episode(
-    step: int, links: tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray], b: int,
-    chan: tuple[np.ndarray, ...], team: tuple[np.ndarray, np.ndarray, np.ndarray], odom: np.ndarray,
-    centroid: np.ndarray, rel: np.ndarray, rel_valid: np.ndarray, away: np.ndarray, away_count: np.ndarray,
-    robots: np.ndarray, robots_count: np.ndarray, nbr: np.ndarray, nbr_cnt: np.ndarray,
-    desired_rel: np.ndarray, dofs: np.ndarray, ref_path: np.ndarray, ref_cum: np.ndarray, c_f: np.ndarray,
-    prm: np.ndarray, st: np.ndarray, nst: np.ndarray, est: np.ndarray, u: np.ndarray, safety: tuple[Any, ...],
-    znb: np.ndarray, enb: np.ndarray, wbuf: np.ndarray, scratch: np.ndarray,
-) -> None:
-    """One episode's robots with ``comms`` on (the fused kernel's ``_linked_control``, on the stepped
-    engine's tables): broadcast (ζ, estimate), exchange over the links, step each robot on what it
-    holds of each link; a dead robot, and every robot while the team holds, commands zero with its
-    state frozen. Arguments: episode b's rows of :func:`step_batch`'s."""
-    cprm, fail_step, edge_tag, seeds = links
-    n = odom.shape[0]
-    msgs = np.zeros((n, MSG_FIELDS))
-    for j in range(n):
-        msgs[j, 0] = st[j, R.ZETA_X]
-        msgs[j, 1] = st[j, R.ZETA_Y]
-        msgs[j, 2] = est[j, 0]
-        msgs[j, 3] = est[j, 1]
-    holding = T.exchange(step, msgs, nbr, nbr_cnt, edge_tag, fail_step, chan, team, cprm, seeds[b])
-    held = chan[3]
-    w = team[0]
-    cx, cy = centroid[0], centroid[1]
-    if int(prm[P.CENTROID]) == 0:
-        cx, cy = T.coordinator_centroid(odom, dofs, team[1], cx, cy)
-    valid = rel_valid.copy()
-    for i in range(n):
-        if T.halted(step, i, fail_step, holding):
-            u[i, 0] = 0.0
-            u[i, 1] = 0.0
-            T.hold_rows(i, st, nst, safety[3], safety[4])
-            continue
-        for k in range(nbr_cnt[i]):
-            ok = T.link_view(step, i, k, chan, w, cprm)
-            valid[i, k] = rel_valid[i, k] and ok
-            znb[k, 0] = held[i, k, 0]
-            znb[k, 1] = held[i, k, 1]
-            enb[k, 0] = held[i, k, 2] if ok else est[i, 0]
-            enb[k, 1] = held[i, k, 3] if ok else est[i, 1]
-        u[i, 0], u[i, 1] = R.robot_step(
-            i, odom, rel, valid, away, away_count, robots, robots_count, znb, enb, cx, cy, w, nbr_cnt,
-            desired_rel, dofs, ref_path, ref_cum, c_f, st, nst, wbuf, scratch, prm, safety,
-        )
 
 
 @njit(cache=True, inline="always", error_model="numpy")

@@ -20,6 +20,7 @@ from typing import Any
 import numpy as np
 from numba import njit
 
+from omniform.comms import team as T  # noqa: N812
 from omniform.control import params as P  # noqa: N812
 from omniform.control.reactive.terms import (
     avoidance_input,
@@ -196,6 +197,55 @@ def team_step(
         u[i, 0], u[i, 1] = robot_step(
             i, odom, rel, valid, away, n_away, robots, n_robots, znb, enb, cx, cy, nbr_w, nbr_cnt,
             desired_rel, dofs, ref_path, ref_cum, c_f, state, new_state, wbuf, scratch, prm, safety,
+        )
+
+
+@njit(cache=True, inline="always", error_model="numpy")
+def linked_team_step(
+    step: int, comms: tuple[Any, ...], odom: np.ndarray, rel: np.ndarray, sees: np.ndarray, valid: np.ndarray,
+    away: np.ndarray, n_away: np.ndarray, robots: np.ndarray, n_robots: np.ndarray, cx: float, cy: float,
+    nbr: np.ndarray, nbr_cnt: np.ndarray, desired_rel: np.ndarray, dofs: np.ndarray, ref_path: np.ndarray,
+    ref_cum: np.ndarray, c_f: np.ndarray, prm: np.ndarray, state: np.ndarray, new_state: np.ndarray,
+    est: np.ndarray, u: np.ndarray, safety: tuple[Any, ...], znb: np.ndarray, enb: np.ndarray,
+    wbuf: np.ndarray, scratch: np.ndarray,
+) -> None:
+    """:func:`team_step` with ``comms`` on: every robot broadcasts (ζ, its estimate), the links
+    deliver (``comms.team.exchange``), and each robot steps on what it holds of each link — a link
+    that does not count is an unseen neighbour whose estimate is its own (no consensus pull). A
+    dead robot, and every robot while the team holds, commands zero with its state frozen.
+
+    ``comms``: (cprm, fail_step, edge_tag, seed, msgs (N, 4), chan, team) of one episode
+    (``comms.team``); ``sees`` (N, K) the neighbours the sensing sees, ``valid`` (N, K) work space
+    written with sees ∧ link fresh (what the law is given). Other tables as :func:`team_step`'s.
+    The fused kernel and the stepped engine's batch part both call it."""
+    cprm, fail_step, edge_tag, seed, msgs, chan, team = comms
+    n = odom.shape[0]
+    for j in range(n):
+        msgs[j, 0] = state[j, ZETA_X]
+        msgs[j, 1] = state[j, ZETA_Y]
+        msgs[j, 2] = est[j, 0]
+        msgs[j, 3] = est[j, 1]
+    holding = T.exchange(step, msgs, nbr, nbr_cnt, edge_tag, fail_step, chan, team, cprm, seed)
+    held = chan[3]
+    w = team[0]
+    if int(prm[P.CENTROID]) == 0:
+        cx, cy = T.coordinator_centroid(odom, dofs, team[1], cx, cy)
+    for i in range(n):
+        if T.halted(step, i, fail_step, holding):
+            u[i, 0] = 0.0
+            u[i, 1] = 0.0
+            T.hold_rows(i, state, new_state, safety[3], safety[4])
+            continue
+        for k in range(nbr_cnt[i]):
+            ok = T.link_view(step, i, k, chan, w, cprm)
+            valid[i, k] = sees[i, k] and ok
+            znb[k, 0] = held[i, k, 0]
+            znb[k, 1] = held[i, k, 1]
+            enb[k, 0] = held[i, k, 2] if ok else est[i, 0]
+            enb[k, 1] = held[i, k, 3] if ok else est[i, 1]
+        u[i, 0], u[i, 1] = robot_step(
+            i, odom, rel, valid, away, n_away, robots, n_robots, znb, enb, cx, cy, w, nbr_cnt, desired_rel,
+            dofs, ref_path, ref_cum, c_f, state, new_state, wbuf, scratch, prm, safety,
         )
 
 
