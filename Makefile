@@ -9,7 +9,7 @@ TF2_BUILD := src/omniform/deploy/ros2/tf2_msgs_build.py
 $(STAMP): pyproject.toml
 	test -x $(BIN)/python || $(PY) -m venv $(VENV)
 	$(BIN)/python -m pip install -q --upgrade "pip==26.3"
-	$(BIN)/python -m pip install -q -e ".[test,ros2,envs]"
+	$(BIN)/python -m pip install -q -e ".[test,ros2,envs,live]"
 	touch $(STAMP)
 
 # tf2_msgs (the /tf message type; no PyPI wheel) generated and compiled into .venv from the ROS

@@ -93,6 +93,7 @@ def run(
     log_episodes: Sequence[int] = (),
     progress: Callable[[int], None] | None = None,
     engine: str = "auto",
+    on_step: Callable[[Any], None] | None = None,
 ) -> RunResult:
     """Run a scenario's Monte-Carlo batch (what ``omniform run`` does).
 
@@ -104,6 +105,8 @@ def run(
         log_episodes: episode indices whose trajectories are logged (``result.trajectories``).
         progress: called with the number of episodes that finished since the last call.
         engine: ``"auto"``, ``"kernel"`` or ``"stepper"`` (``simulation.engine.run_batch``).
+        on_step: called with the :class:`~omniform.simulation.stepper.EpisodeStepper` at the start
+            and after every step, e.g. ``omniform.viz.live.LiveView.on_step``; runs the stepped engine.
 
     Returns:
         A :class:`RunResult`; its scenario warnings were also logged (logger ``omniform``).
@@ -123,8 +126,9 @@ def run(
     for line in warnings:
         log.warning("warning: %s", line)
     batch = run_batch(
-        s, episodes=episodes, seed=seed, log_episodes=log_episodes, progress=progress, engine=engine
-    )
+        s, episodes=episodes, seed=seed, log_episodes=log_episodes, progress=progress, engine=engine,
+        on_step=on_step,
+    )  # fmt: skip
     found = scan_warnings(batch)
     summary = summary_dict(batch)
     if warnings or found:

@@ -10,9 +10,11 @@ from __future__ import annotations
 import argparse
 import json
 import logging
+import math
 import sys
 from collections.abc import Sequence
 from pathlib import Path
+from typing import Any
 
 from omniform import __version__
 
@@ -40,11 +42,24 @@ def _cmd_run(args: argparse.Namespace) -> int:
     check_count("--seed", args.seed, 0, MAX_SEED)
     check_count("--log-episodes", args.log_episodes, 0, MAX_EPISODES)
     scenario = as_scenario(args.scenario, args.set or ())
+    view = _live_view(args, scenario)
     episodes = args.episodes if args.episodes is not None else scenario.sim.episodes
+    episodes = 1 if view is not None else episodes
     show = (not args.quiet and sys.stderr.isatty()) or args.progress
     log_eps = tuple(range(min(episodes, args.log_episodes))) if args.out else ()
-    with tqdm(total=episodes, desc=f"{scenario.name}", unit="ep", file=sys.stderr, disable=not show) as bar:
-        result = run(scenario, episodes, args.seed, log_episodes=log_eps, progress=bar.update)
+    hold = 0.0  # the live view serves on after the episode, not after an error
+    try:
+        with tqdm(
+            total=episodes, desc=f"{scenario.name}", unit="ep", file=sys.stderr, disable=not show
+        ) as bar:
+            watch = view.on_step if view is not None else None
+            result = run(
+                scenario, episodes, args.seed, log_episodes=log_eps, progress=bar.update, on_step=watch
+            )
+        hold = args.live_hold
+    finally:
+        if view is not None:
+            view.close(hold)
     batch, summary = result.batch, result.summary
     for line in failure_warnings(batch) + result.run_warnings:
         print(f"warning: {line}", file=sys.stderr)
@@ -64,6 +79,30 @@ def _cmd_run(args: argparse.Namespace) -> int:
         if args.out:
             print(f"outputs    {args.out}/ ({len(paths)} files)")
     return 0
+
+
+def _live_view(args: argparse.Namespace, scenario: Any) -> Any:
+    """The live view of ``--live`` (a started :class:`omniform.viz.live.LiveView`), or None."""
+    if not args.live:
+        return None
+    from omniform.api import check_count
+    from omniform.experiments.outputs import scene_from_scenario
+    from omniform.viz.live import DEFAULT_PORT, LiveView
+
+    if args.episodes not in (None, 1):
+        raise ValueError("--live runs one episode (episode 0 of --seed): drop --episodes or give -n 1")
+    port = DEFAULT_PORT if args.live_port is None else args.live_port
+    check_count("--live-port", port, 0, 65535)
+    for opt in ("live_speed", "live_wait", "live_hold"):
+        value = getattr(args, opt)
+        if not (math.isfinite(value) and value >= 0):
+            raise ValueError(f"--{opt.replace('_', '-')} must be a number >= 0, got {value}")
+    view = LiveView(
+        scene_from_scenario(scenario), port=port, host=args.live_host, speed=args.live_speed,
+        wait=args.live_wait,
+    )  # fmt: skip
+    log.info("live view: %s (in Foxglove: Open connection, Foxglove WebSocket)", view.url)
+    return view
 
 
 def foreign_error(exc: BaseException) -> str | None:
@@ -133,6 +172,7 @@ def build_parser() -> argparse.ArgumentParser:
         "--progress", action="store_true", help="show the progress bar even when stderr is not a terminal"
     )
     p.add_argument("--quiet", "-q", action="store_true", help="no progress bar")
+    _live_options(p)
     p.set_defaults(func=_cmd_run)
 
     from omniform.experiments.sweep_cli import add_subcommands
@@ -147,6 +187,41 @@ def build_parser() -> argparse.ArgumentParser:
 
     add_ros_subcommands(sub)
     return parser
+
+
+def _live_options(p: argparse.ArgumentParser) -> None:
+    """``--live`` and its options on ``omniform run`` (docs/live.md)."""
+    g = p.add_argument_group("live view (Foxglove WebSocket, needs the foxglove-sdk package)")
+    g.add_argument(
+        "--live", action="store_true", help="run one episode in real time and stream it to Foxglove"
+    )
+    g.add_argument(
+        "--live-port",
+        type=int,
+        help="WebSocket port (default 8765, Foxglove's; 0: any free one)",
+    )
+    g.add_argument("--live-host", default="127.0.0.1", help="address to listen on (default 127.0.0.1)")
+    g.add_argument(
+        "--live-speed",
+        type=float,
+        default=1.0,
+        metavar="X",
+        help="sim seconds per wall second (default 1; 0: no pacing)",
+    )
+    g.add_argument(
+        "--live-wait",
+        type=float,
+        default=0.0,
+        metavar="S",
+        help="wait up to S s for a client before starting (default 0)",
+    )
+    g.add_argument(
+        "--live-hold",
+        type=float,
+        default=0.0,
+        metavar="S",
+        help="keep serving S s after the episode ends (default 0)",
+    )
 
 
 def main(argv: Sequence[str] | None = None) -> int:

@@ -326,15 +326,18 @@ def _trajectory(
     )
 
 
-def _choose_engine(s: Scenario, engine: str) -> tuple[tuple[str, str, str], bool]:
+def _choose_engine(s: Scenario, engine: str, watched: bool = False) -> tuple[tuple[str, str, str], bool]:
     """(the parts the scenario needs, whether the fused kernel runs them) for ``engine`` "auto" |
-    "kernel" | "stepper"; ValueError for another name or a kernel asked for parts it lacks."""
+    "kernel" | "stepper"; ValueError for another name or a kernel asked for parts it lacks.
+    ``watched``: every step is watched (``on_step``), which only the stepped engine can give."""
     parts = engine_for(s)
     if engine not in ("auto", "kernel", "stepper"):
         raise ValueError(f"engine must be 'auto', 'kernel' or 'stepper', not {engine!r}")
     if engine == "kernel" and parts != _KERNEL_PARTS:
         raise ValueError(f"the fused kernel runs {_KERNEL_PARTS}, not {parts}")
-    return parts, parts == _KERNEL_PARTS and engine != "stepper"
+    if engine == "kernel" and watched:
+        raise ValueError("on_step needs the stepped engine; the fused kernel has no steps to watch")
+    return parts, parts == _KERNEL_PARTS and engine != "stepper" and not watched
 
 
 def run_batch(
@@ -345,8 +348,9 @@ def run_batch(
     chunk: int = 512,
     progress: Callable[[int], None] | None = None,
     engine: str = "auto",
+    on_step: Callable[[Any], None] | None = None,
 ) -> BatchResult:
-    """Run a scenario's episodes.
+    """Run a scenario's episodes: a :class:`BatchResult` with one :class:`EpisodeResult` per episode.
 
     Args:
         scenario: a validated :class:`omniform.config.Scenario`.
@@ -357,9 +361,8 @@ def run_batch(
         progress: called with the number of episodes finished (after each chunk, or as they end).
         engine: "auto" (the fused kernel where it applies, else the stepped engine), "kernel" or
             "stepper" (to force one; the kernel covers ideal sensing + reactive + 2D only).
-
-    Returns:
-        A :class:`BatchResult` with one :class:`EpisodeResult` per episode.
+        on_step: called with the ``EpisodeStepper`` at the start and after every step (a live
+            view); the episodes then run in the stepped engine, in this process.
 
     Raises:
         MemoryBudgetError: the run's arrays would not fit in the memory available
@@ -370,7 +373,7 @@ def run_batch(
     if b_total < 1:
         raise ValueError("the number of episodes must be at least 1")
     base = int(seed if seed is not None else s.sim.seed)
-    parts, use_kernel = _choose_engine(s, engine)
+    parts, use_kernel = _choose_engine(s, engine, watched=on_step is not None)
     logged = sorted({e for e in log_episodes if 0 <= e < b_total})
     check_run(s, b_total, logged)
     c, unreachable = _compile_or_unreachable(s)
@@ -394,7 +397,8 @@ def run_batch(
         from omniform.core.types import Setup
         from omniform.simulation.runner import run_stepped
 
-        out = run_stepped(Setup(s, c, starts, seeds), *parts, logged=logged, progress=progress)
+        setup = Setup(s, c, starts, seeds)
+        out = run_stepped(setup, *parts, logged=logged, progress=progress, on_step=on_step)
         metrics, path_len, dist_err = out.score, out.path_len, out.dist_err
         log, log_zeta, log_ref, extras = out.log, out.log_zeta, out.log_ref, out.extras
         log_yaw = out.log_yaw

@@ -30,6 +30,7 @@ def run_stepped(
     logged: Sequence[int] = (),
     progress: Callable[[int], None] | None = None,
     workers: int | None = None,
+    on_step: Callable[[EpisodeStepper], None] | None = None,
 ) -> SteppedRun:
     """Step every episode of ``setup`` to its end with the named parts.
 
@@ -43,16 +44,17 @@ def run_stepped(
         logged: episode indices whose trajectories are logged (every ``sim.log_every`` steps).
         progress: called with the number of episodes that finished since the last call.
         workers: processes to use; default one per CPU for B ≥ ``PARALLEL_MIN_EPISODES``, else 1.
+        on_step: called with the stepper at the start and after every step (then one process).
     """
     b_total = setup.episodes
     if workers is None:
         workers = (os.cpu_count() or 1) if b_total >= PARALLEL_MIN_EPISODES else 1
-    workers = max(1, min(int(workers), b_total))
+    workers = 1 if on_step is not None else max(1, min(int(workers), b_total))
     if workers == 1:
         threads = numba.get_num_threads()
         numba.set_num_threads(1)
         try:
-            return EpisodeStepper(setup, sensing, controller, plant, logged).run(progress)
+            return EpisodeStepper(setup, sensing, controller, plant, logged).run(progress, on_step)
         finally:
             numba.set_num_threads(threads)
     bounds = np.linspace(0, b_total, workers + 1).round().astype(int)

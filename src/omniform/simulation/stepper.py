@@ -237,15 +237,26 @@ class EpisodeStepper:
         self.act(u, omega, ctrl.abort)
         return before - int(self.active.sum())
 
-    def run(self, progress: Callable[[int], None] | None = None) -> SteppedRun:
-        """Step to the end (calling ``progress`` with the episodes that finished) and :meth:`result`."""
+    def run(
+        self,
+        progress: Callable[[int], None] | None = None,
+        on_step: Callable[[EpisodeStepper], None] | None = None,
+    ) -> SteppedRun:
+        """Step to the end (calling ``progress`` with the episodes that finished) and :meth:`result`.
+
+        ``on_step`` is called with the stepper at the start and after every step (a live view).
+        """
         running = int(self.active.sum())
         if progress is not None and running < self.setup.episodes:
             progress(self.setup.episodes - running)
+        if on_step is not None:
+            on_step(self)
         while not self.done:
             ended = self.step()
             if progress is not None and ended:
                 progress(ended)
+            if on_step is not None:
+                on_step(self)
         left = int(self.active.sum())
         out = self.result()
         if progress is not None and left:

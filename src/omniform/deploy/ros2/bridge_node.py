@@ -79,8 +79,10 @@ class BridgeOptions:
             (0 = start at once).
         subscribers: how many subscribers each robot's ``scan`` and ``odom`` must have before the run
             starts (the agent; 2 when a bag recorder listens too), so no message goes unheard.
-        marker_period: sim seconds between MarkerArray messages.
+        marker_period: sim seconds between MarkerArray messages (and live view frames).
         status_period: sim seconds between ``/sim/status`` messages.
+        live_port: with a port, the bridge also streams its world to Foxglove's WebSocket protocol
+            there (:class:`omniform.viz.live.LiveView`, docs/live.md; 0 picks a free port).
     """
 
     prefix: str = "robot"
@@ -92,6 +94,7 @@ class BridgeOptions:
     subscribers: int = 1
     marker_period: float = 0.5
     status_period: float = 1.0
+    live_port: int | None = None
 
 
 class BridgeNode:
@@ -130,6 +133,13 @@ class BridgeNode:
                 String, f"{s}/status", lambda m, i=i: self._on_status(i, m), self.reliable
             )
         self.spinner = Spinner(self.node)
+        self.live = None
+        if opts.live_port is not None:
+            from omniform.experiments.outputs import scene_from_scenario
+            from omniform.viz.live import LiveView
+
+            self.live = LiveView(scene_from_scenario(sim.scenario), port=opts.live_port, speed=0)
+            log.info("live view: %s", self.live.url)
 
     def _publishers(self) -> None:
         node = self.node
@@ -250,6 +260,8 @@ class BridgeNode:
                 scans = sim.scans.ranges if scanned_once else None
                 self.pub_markers.publish(world_markers(sim, scans, lifetime=2 * opts.marker_period))
                 stats.count("/markers")
+                if self.live is not None:
+                    self.live.publish(sim.stepper)
             if t >= next_status - 1e-9:
                 next_status += opts.status_period
                 self.publish_status()
@@ -276,6 +288,8 @@ class BridgeNode:
         return summary
 
     def close(self) -> None:
+        if self.live is not None:
+            self.live.close()
         self.spinner.close()
         self.node.destroy_node()
 

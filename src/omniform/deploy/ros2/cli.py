@@ -102,9 +102,11 @@ def _cmd_sim(args: argparse.Namespace) -> int:
         raise ValueError(
             f"--odom-rate {args.odom_rate} Hz is faster than the physics step sim.dt = {s.sim.dt} s"
         )
+    if args.live_port is not None and not 0 <= args.live_port <= 65535:
+        raise ValueError(f"--live-port must be between 0 and 65535, got {args.live_port}")
     opts = BridgeOptions(
         prefix=args.prefix, rate=args.rate, odom_rate=args.odom_rate, wait_agents=args.wait,
-        subscribers=args.subscribers,
+        subscribers=args.subscribers, live_port=args.live_port,
     )
     summary = run_bridge(BridgeSim(s), opts, summary_path=args.summary)
     if args.json:
@@ -237,6 +239,10 @@ def add_subcommands(sub: Any) -> None:
     )
     p.add_argument("--summary", metavar="PATH", help="write the run summary JSON here")
     p.add_argument("--json", action="store_true", help="print the run summary JSON on stdout")
+    p.add_argument(
+        "--live-port", type=int, metavar="PORT",
+        help="also stream the world to Foxglove's WebSocket protocol on this port (docs/live.md)",
+    )  # fmt: skip
     common(p)
     p.set_defaults(func=_guard(_cmd_sim))
 
