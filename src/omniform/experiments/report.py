@@ -15,7 +15,10 @@ Per sweep in the store:
 * for a built-in sweep that reproduces a thesis table (``thesis-table-5-1``, ``thesis-table-5-2``):
   the thesis' counts next to each variant's with Wilson intervals, the cells' χ² spread, the
   failure causes and a bar chart per column (:mod:`omniform.experiments.thesis_tables`),
-  ``<sweep>_vs_thesis.md/.csv/.png``.
+  ``<sweep>_vs_thesis.md/.csv/.png``;
+* for a sweep over ``comms.loss``: the degradation table and figure, success and formation RMSE
+  against the loss rate, one line per delay (:mod:`omniform.experiments.degradation`),
+  ``<sweep>_degradation.md/.csv/.png``.
 
 ``report.md`` in the output directory holds all tables of all sweeps.
 """
@@ -34,6 +37,7 @@ from pathlib import Path
 from typing import Any
 
 from omniform.core.types import STATUS_NAMES
+from omniform.experiments.degradation import write_degradation
 from omniform.experiments.store import CellRecord, ResultStore, SweepRecord
 from omniform.experiments.sweep import fmt_value, short_key
 from omniform.experiments.thesis_tables import comparison
@@ -419,6 +423,7 @@ def write_report(
                     heatmap(t, p)
                     paths.append(p)
             paths += _thesis_comparison(rec.name, tables, out, parts, plots)
+            paths += write_degradation(rec, stats, out, parts, plots)
             p = out / f"{slugify(rec.name)}_cells.csv"
             p.write_text(cells_csv(rec, stats), encoding="utf-8")
             paths.append(p)
