@@ -177,7 +177,7 @@ def test_run_live_streams_the_episode_to_a_websocket_client() -> None:
     # one message per topic and frame, at speed / rate = 10 / 30 sim s = 33 steps of 10 ms apart
     assert len(robots) == len(formation) == len(got[TOPICS["paths"]]) > 50
     t = np.array([f["t"] for f in formation])
-    assert t[0] == 0.0 and np.all(np.diff(t[:-1]) == pytest.approx(0.33))
+    assert t[0] == 0.0 and np.diff(t[:-1]) == pytest.approx(np.full(len(t) - 2, 0.33))
     for frame in robots:
         assert sorted(k for k in frame if k.startswith("robot/")) == [f"robot/{i}" for i in range(n)]
     # body discs of the scenario's radius, and the positions give the formation error the scorer sent
@@ -242,6 +242,33 @@ def test_bridge_stepper_is_shown_as_it_moves() -> None:
     np.testing.assert_allclose(p, sim.position, atol=1e-12)
     assert p[1, 1] > 0.2  # robot 1 drove sideways
     assert json.loads(got[TOPICS["formation"]][0])["t"] == pytest.approx(1.0)
+
+
+def test_ros_bridge_streams_its_world() -> None:
+    """``omniform ros sim --live-port``: the bridge node (no agents: the robots stay at their starts)
+    sends a frame every ``/markers`` period (0.5 sim s), in its own ROS_DOMAIN_ID."""
+    from omniform.deploy.ros2.env import dds_environment
+
+    cmd = [
+        sys.executable, "-m", "omniform.cli.main", "ros", "sim", SCENARIO, "--rate", "1", "--wait", "0",
+        "--live-port", "0", "--set", "sim.t_max=4", "--json",
+    ]  # fmt: skip
+    env = dds_environment(domain_id=20 + (os.getpid() * 3 + 13) % 80)
+    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env)
+    assert proc.stderr is not None
+    try:
+        port = next(int(ln.rsplit(":", 1)[1]) for ln in proc.stderr if "live view: ws://" in ln)
+        _, got = asyncio.run(collect(port))
+        out, _ = proc.communicate(timeout=120)
+    finally:
+        proc.kill()
+    assert proc.returncode == 0
+    final = np.asarray(json.loads(out)["ros"]["final_position"])
+    t = [json.loads(m)["t"] for m in got[TOPICS["formation"]]]
+    assert len(t) >= 4 and np.diff(t) == pytest.approx(np.full(len(t) - 1, 0.5))
+    frame = entities(got[TOPICS["robots"]][-1])
+    p = np.array([cylinders(frame[f"robot/{i}"])[0][0][:2] for i in range(len(final))])
+    np.testing.assert_allclose(p, final, atol=1e-4)  # the summary rounds to 0.1 mm
 
 
 def test_taken_port_and_missing_package_are_clear_errors(
