@@ -8,10 +8,11 @@ fixed, so the test is deterministic; it fails when a change of the law, the inte
 scenario moves the rate out of the thesis' range (the old scenario gave 0 of N).
 
 Table 5.2 (SD 2 m) is pinned to the rate the sweep measured, 644/1200 (docs/experiments.md): the
-thesis' 524/1200 is 10 points lower, which one set of start draws reused in every cell explains
-(z ≈ 1.8), so three of its four columns lie outside the thesis' interval. Seeds 200–239 are not
+thesis' 524/1200 is 10 points lower, about what one set of start draws reused in every cell can
+carry (z ≈ 1.8–2.0), and three of our four columns lie outside the thesis' interval. Seeds 200–239 are not
 the sweep's (0–99), and a batch of new draws is binomial around the table's rate; they were fixed
-before their outcome was known.
+before their outcome was known. With the old 1 m/s² rate limit they give 0 successes, at 10 ms
+steps 29: both outside.
 """
 
 from __future__ import annotations
