@@ -40,7 +40,10 @@ lint: $(STAMP)
 	$(BIN)/mypy src
 
 # one worker per core, a test file per worker (module fixtures such as a recorded ROS run are shared)
+# the kernels compiled first, each family once and the families in parallel (omniform warmup),
+# so the test workers do not compile the same kernels side by side
 test: $(TF2_MSGS) gl lint
+	$(BIN)/omniform warmup
 	MPLBACKEND=Agg $(BIN)/python -m pytest -q -n auto --dist loadfile
 
 bench: $(STAMP)

@@ -186,6 +186,10 @@ def build_parser() -> argparse.ArgumentParser:
     from omniform.deploy.ros2.cli import add_subcommands as add_ros_subcommands
 
     add_ros_subcommands(sub)
+
+    from omniform.cli.warmup import add_subcommand as add_warmup
+
+    add_warmup(sub)
     return parser
 
 
