@@ -188,7 +188,10 @@ def test_planning_bounds_must_hold_start_and_goal() -> None:
     (path, msg), *_ = _problems(_with("planning.bounds", [[-1, -1], [9, 2]], plan))
     assert path == "planning.bounds" and "goal point 0 (10, 0) lies outside" in msg
     scenario_from_dict(_with("planning.bounds", [[-1, -1], [11, 2]], plan))
-    scenario_from_dict(_with("planning.bounds", [[-1, -1], [9, 2]]))  # not planning: unused
+    off = {"planning.enabled": False}
+    scenario_from_dict(_with("planning.bounds", [[-1, -1], [9, 2]], off))  # not planning: unused
+    # auto (the default) may plan: the bounds are checked
+    assert _problems(_with("planning.bounds", [[-1, -1], [9, 2]]))[0][0] == "planning.bounds"
 
 
 def test_lidar_warnings_say_why() -> None:

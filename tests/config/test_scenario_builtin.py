@@ -22,6 +22,7 @@ EXPECTED = [
     "hexagon-field",
     "maze",
     "moving-crossing",
+    "narrow-gate",
     "thesis-numerical",
     "u-trap",
     "wall-gap",

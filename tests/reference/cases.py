@@ -34,8 +34,16 @@ SAFETY_OFF = "controller.safety.enabled=false"
 
 #: Built-ins changed on purpose since the capture, with the overrides that load them as they were
 #: then: thesis-numerical became the thesis' numerical example as the thesis ran it (issue 18: goal
-#: at the origin, no acceleration limit, deadzone or minimum speed, 1 ms steps, no stall stop).
+#: at the origin, no acceleration limit, deadzone or minimum speed, 1 ms steps, no stall stop);
+#: planning became ``auto`` by default (issue 14), which engages the planner where the straight line
+#: is blocked for the formation footprint: these four ran without it at the capture (the planned
+#: reference of auto equals ``enabled: true``'s, tests/planning/test_engage.py).
+NO_PLANNER = ("planning.enabled=false",)
 PINNED: dict[str, tuple[str, ...]] = {
+    "doorway": NO_PLANNER,
+    "hexagon-field": NO_PLANNER,
+    "u-trap": NO_PLANNER,
+    "maze": NO_PLANNER,
     "thesis-numerical": (
         "goal.position=[-1, -1]",
         "actuator.max_accel=1.0",

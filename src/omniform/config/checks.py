@@ -326,7 +326,7 @@ def _goal_warnings(s: Scenario) -> list[Problem]:
 
 def _planning_errors(s: Scenario) -> list[Problem]:
     p = s.planning
-    if not p.enabled:
+    if p.enabled is False:
         return []
     found: list[Problem] = []
     if p.bounds is not None:
@@ -345,6 +345,8 @@ def _planning_errors(s: Scenario) -> list[Problem]:
                         "(or remove them to derive the grid from the world)",
                     )
                 )
+        return found
+    if p.enabled != True:  # noqa: E712 (auto: a grid too large is declined when deciding)
         return found
     # the derived grid: the box around starts, goal points and obstacles, padded; noisy starts
     # widen it by a few SDs at run time

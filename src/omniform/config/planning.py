@@ -10,9 +10,10 @@ thesis' 0.8 m square with 0.29 m bodies gives 0.86 m; the thesis used 0.9 m).
 
 from __future__ import annotations
 
-from pydantic import BaseModel, Field, model_validator
+from pydantic import BaseModel, Field, field_validator, model_validator
+from pydantic_core import PydanticCustomError
 
-from .common import MODEL_CONFIG, Bool, Int, Num, Point, fmt_num, problem
+from .common import MODEL_CONFIG, Bool, Int, Num, Point, fmt_num, problem, short_repr
 from .limits import MAX_COSTMAP_SIDE, MAX_DWA_MEMORY_FRAMES, MAX_DWA_SAMPLES, MAX_DWA_WORK, MAX_PLAN_CELLS
 
 #: What the derived footprint adds around the outermost robot body (m).
@@ -265,10 +266,13 @@ class PlanningConfig(BaseModel):
 
     model_config = MODEL_CONFIG
 
-    enabled: Bool = Field(
-        default=False,
-        description="Plan a path; default false (DWA then uses the straight line to the goal and the "
-        "reactive group term tracks the goal or waypoints directly).",
+    enabled: bool | str = Field(
+        default="auto",
+        description="true | false | auto. true: always plan; false: never (DWA then uses the straight "
+        "line to the goal and the reactive group term tracks the goal or waypoints directly); auto "
+        "(default): plan only when the straight line from the start centroid through the goal points "
+        'is blocked for the formation footprint (planning.engage, docs/scenarios.md "Planning that '
+        'engages by itself").',
     )
     algorithm: str = Field(
         default="dijkstra",
@@ -304,6 +308,15 @@ class PlanningConfig(BaseModel):
         gt=0,
         description="How often a changed map (lidar mode) triggers re-planning (s); default 1.",
     )
+
+    @field_validator("enabled", mode="before")
+    @classmethod
+    def _enabled(cls, value: object) -> bool | str:
+        if isinstance(value, bool) or value == "auto":
+            return value
+        raise PydanticCustomError(
+            "planning_enabled", "must be true, false or auto, not {got}", {"got": short_repr(value)}
+        )
 
     @model_validator(mode="after")
     def _check(self) -> PlanningConfig:

@@ -103,7 +103,7 @@ class Scenario(BaseModel):
     sim: SimConfig = Field(default_factory=SimConfig, description="Simulation settings.")
     success: SuccessConfig = Field(default_factory=SuccessConfig, description="Success criteria.")
     planning: PlanningConfig = Field(
-        default_factory=PlanningConfig, description="Global planning (see PlanningConfig); default off."
+        default_factory=PlanningConfig, description="Global planning (see PlanningConfig); default auto."
     )
     backend: Backend = Field(
         default="batch",

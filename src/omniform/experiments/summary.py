@@ -47,7 +47,8 @@ def _round(x: Any, nd: int = 4) -> Any:
 def summary_dict(batch: BatchResult) -> dict[str, Any]:
     """The SPEC §4 object: the contract keys, plus ``success_interval`` (Wilson 95 %), ``gains``
     (the gains the robots used, ``control.gains.gains_used``: ``c_f`` per robot after the
-    sampled-data bound) and, per episode, where and when a failure happened."""
+    sampled-data bound), ``planning`` (whether the global planner engaged and why,
+    ``planning.engage``) and, per episode, where and when a failure happened."""
     n = len(batch.results)
     k = sum(r.success for r in batch.results)
     lo, hi = wilson_interval(k, n)
@@ -67,6 +68,7 @@ def summary_dict(batch: BatchResult) -> dict[str, Any]:
         "success_interval": [round(lo, 4), round(hi, 4)],
         "wall_time_s": round(batch.wall_time_s, 3),
         "gains": batch.gains,
+        "planning": batch.planning,
         "results": results,
     }
     out.update(delivery_rates(batch))
@@ -104,6 +106,8 @@ def summary_table(batch: BatchResult) -> str:
     ]
     if causes:
         lines.append("failures   " + ", ".join(f"{c}: {m}" for c, m in causes.most_common()))
+    if batch.planning:
+        lines.append(planning_line(batch.planning))
     rates = delivery_rates(batch)
     if rates:
         d_lo, d_hi = rates["delivered_interval"]
@@ -136,6 +140,20 @@ def summary_table(batch: BatchResult) -> str:
             lines.append(f"clearance  min {min(clear):.3f} m, median {float(np.median(clear)):.3f} m")
         lines.append(f"e_f rmse   median {float(np.median([r.formation_rmse for r in rs])):.4f} m")
     return "\n".join(lines)
+
+
+def planning_line(p: dict[str, Any]) -> str:
+    """The table's line on the planner, e.g. ``planning   auto: engaged (line blocked: the straight
+    line comes 0.70 m from an obstacle, footprint 0.86 m)``."""
+    setting = {True: "true", False: "false"}.get(p["enabled"], str(p["enabled"]))
+    text = f"planning   {setting}: {'engaged' if p['engaged'] else 'not engaged'} ({p['reason']}"
+    if p.get("footprint") is not None:
+        clear = p.get("line_clearance")
+        near = "no static obstacle"
+        if clear is not None:
+            near = f"the straight line comes {clear:.2f} m from an obstacle"
+        text += f": {near}, footprint {p['footprint']:.2f} m"
+    return text + ")"
 
 
 def _when_where(t: float | None, pos: Any) -> str:

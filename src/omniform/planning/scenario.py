@@ -1,8 +1,8 @@
 """Planning for a scenario: the formation footprint, the grid, and the centroid reference path.
 
-Both controllers use this: DWA for its path and goal terms, the reactive controller (with
-``planning.enabled``) as the moving reference its group term tracks, so the formation follows the
-path around concave obstacles and through mazes instead of stalling in front of them.
+Both controllers use this: DWA for its path and goal terms, the reactive controller (when the
+planner engages, ``planning.engage``) as the moving reference its group term tracks, so the
+formation follows the path around concave obstacles and through mazes instead of stalling in front of them.
 """
 
 from __future__ import annotations
@@ -57,13 +57,16 @@ def planning_frame(scenario: Scenario, world: World, starts: np.ndarray) -> Grid
     return GridFrame.covering(lo, hi, float(p.resolution))
 
 
-def make_planner(scenario: Scenario, world: World, starts: np.ndarray, observed: bool) -> GlobalPlanner:
-    """A planner on the world's static obstacles, or (``observed``) on the points robots report."""
+def make_planner(
+    scenario: Scenario, world: World, starts: np.ndarray, observed: bool, inflation: float | None = None
+) -> GlobalPlanner:
+    """A planner on the world's static obstacles, or (``observed``) on the points robots report; its
+    C-space inflation is ``inflation`` (m) or :func:`inflation_radius`."""
     p = scenario.planning
     frame = planning_frame(scenario, world, starts)
     return GlobalPlanner(
         frame,
-        inflation_radius(scenario),
+        inflation_radius(scenario) if inflation is None else float(inflation),
         algorithm=p.algorithm,
         smooth=bool(p.smooth),
         world=None if observed else world,
@@ -92,10 +95,13 @@ def warn_unreachable(scenario: Scenario, start: np.ndarray, episode: int | None 
     )
 
 
-def plan_reference(scenario: Scenario, world: World, start: np.ndarray) -> PlannedPath | None:
+def plan_reference(
+    scenario: Scenario, world: World, start: np.ndarray, inflation: float | None = None
+) -> PlannedPath | None:
     """The planned centroid reference from ``start`` (2,) on the world's static obstacles, or None
-    when the goal cannot be reached."""
-    planner = make_planner(scenario, world, np.asarray(start).reshape(1, 2), observed=False)
+    when the goal cannot be reached (for a footprint of radius ``inflation``, default the formation's)."""
+    starts = np.asarray(start).reshape(1, 2)
+    planner = make_planner(scenario, world, starts, observed=False, inflation=inflation)
     return planner.plan(np.asarray(start, dtype=float), goal_points(scenario))
 
 

@@ -14,6 +14,7 @@ from omniform.control.reference import cumulative_length
 from omniform.control.safety.params import build_safety_params
 from omniform.core.types import Compiled
 from omniform.formation.graph import neighbour_table
+from omniform.planning.engage import planning_engaged
 from omniform.simulation.payload import payload_tables
 from omniform.simulation.scoring import goal_waypoints
 from omniform.world.world import World
@@ -21,10 +22,11 @@ from omniform.world.world import World
 
 def reference_path(scenario: Scenario, start_centroid: np.ndarray, world: World | None = None) -> np.ndarray:
     """(W, 2) the centroid reference: the goal point, or the waypoints in order; for the reactive
-    controller with ``planning.enabled`` (and a ``world``), the planned path from the start centroid
-    (``planning.scenario.planned_reference``, which raises ``UnreachableGoalError`` when there is none)."""
+    controller when the planner engages (``planning.engage.planning_engaged``, and a ``world``), the
+    planned path from the start centroid (``planning.scenario.planned_reference``, which raises
+    ``UnreachableGoalError`` when there is none)."""
     g = scenario.goal
-    if world is not None and scenario.planning.enabled and scenario.controller.type == "reactive":
+    if world is not None and scenario.controller.type == "reactive" and planning_engaged(scenario, world):
         from omniform.planning.scenario import planned_reference
 
         return planned_reference(scenario, world, start_centroid)

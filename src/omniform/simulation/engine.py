@@ -28,6 +28,7 @@ from omniform.control.safety import guard as G  # noqa: N812
 from omniform.core.registry import names
 from omniform.core.types import ST_SUCCESS, ST_UNREACHABLE, STATUS_NAMES
 from omniform.models.mecanum import wheel_speeds
+from omniform.planning.engage import resolve_planning
 from omniform.simulation import kernel as K  # noqa: N812
 from omniform.simulation import payload as PL  # noqa: N812
 from omniform.simulation import scoring as S  # noqa: N812
@@ -92,6 +93,8 @@ class BatchResult:
     trajectories: dict[int, Trajectory] = field(default_factory=dict)
     #: the gains the robots used (``control.gains.gains_used``): c_f per robot after the bound
     gains: dict[str, Any] = field(default_factory=dict)
+    #: whether the global planner engaged, and why (``planning.engage.PlanningDecision.summary``)
+    planning: dict[str, Any] = field(default_factory=dict)
 
     @property
     def success_rate(self) -> float:
@@ -365,7 +368,8 @@ def run_batch(
         MemoryBudgetError: the run's arrays would not fit in the memory available
             (``simulation.budget``), found before any is allocated.
     """
-    s = scenario
+    setting = scenario.planning.enabled
+    s, decision = resolve_planning(scenario)
     b_total = int(episodes if episodes is not None else s.sim.episodes)
     if b_total < 1:
         raise ValueError("the number of episodes must be at least 1")
@@ -383,7 +387,10 @@ def run_batch(
     w = c.world
     if unreachable is not None:
         results = [_unreachable_result(b, seeds[b], starts[b], c, s, int(redraws[b])) for b in range(b_total)]
-        return BatchResult(str(s.name), str(s.controller.type), results, time.perf_counter() - t0)
+        wall = time.perf_counter() - t0
+        return BatchResult(
+            str(s.name), str(s.controller.type), results, wall, planning=decision.summary(setting)
+        )
     log_yaw: np.ndarray | None = None
     planned: dict[int, np.ndarray] = {}
     if use_kernel:
@@ -402,8 +409,16 @@ def run_batch(
     wall = time.perf_counter() - t0
     results = [
         _episode_result(
-            b, seeds[b], metrics[b], path_len[b], dist_err[b], int(redraws[b]), w.n_obstacles > 0, extras[b],
-            len(c.goal_path), float(c.params[P.WAYPOINT_RADIUS]),
+            b,
+            seeds[b],
+            metrics[b],
+            path_len[b],
+            dist_err[b],
+            int(redraws[b]),
+            w.n_obstacles > 0,
+            extras[b],
+            len(c.goal_path),
+            float(c.params[P.WAYPOINT_RADIUS]),
         )
         for b in range(b_total)
     ]
@@ -414,7 +429,15 @@ def run_batch(
         e: _trajectory(s, c, metrics[e], k, log, log_zeta, log_ref, log_yaw, planned.get(e), e, seeds[e])
         for k, e in enumerate(logged)
     }
-    return BatchResult(str(s.name), str(s.controller.type), results, wall, trajectories, gains_used(s))
+    return BatchResult(
+        str(s.name),
+        str(s.controller.type),
+        results,
+        wall,
+        trajectories,
+        gains_used(s),
+        decision.summary(setting),
+    )
 
 
 def formation_error(positions: np.ndarray, desired: np.ndarray, edges: np.ndarray) -> np.ndarray:

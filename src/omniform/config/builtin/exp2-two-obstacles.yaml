@@ -30,3 +30,6 @@ controller:
 actuator: {max_speed: 0.7, max_accel: 1.0, deadzone: 0.03, min_speed: 0.1}
 sim: {t_max: 120}
 success: {formation_tolerance: 0.05}
+# as the thesis ran it: the reactive law alone (its straight line is blocked for the formation
+# footprint, so the default planning.enabled: auto would plan)
+planning: {enabled: false}

@@ -36,3 +36,6 @@ sim: {dt: 0.001, t_max: 300, seed: 0, episodes: 1, log_every: 100}
 success: {formation_tolerance: 0.1, settle_time: 1.0, stall_time: null}
 # with backend: mujoco, one physics step per 1 ms step (the default 5 ms would not divide it)
 mujoco: {timestep: 0.001}
+# as the thesis ran it: the reactive law alone (its straight line is blocked for the formation
+# footprint, so the default planning.enabled: auto would plan)
+planning: {enabled: false}

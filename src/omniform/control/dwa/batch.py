@@ -29,6 +29,7 @@ from omniform.control.dwa.reference import PathTable, initial_reference, remaini
 from omniform.control.safety import guard as G  # noqa: N812
 from omniform.control.safety import params as SP  # noqa: N812
 from omniform.core.types import ST_UNREACHABLE, Observation, Odometry, Setup
+from omniform.planning.engage import planning_engaged
 from omniform.planning.planner import PlannedPath
 from omniform.planning.scenario import goal_points, make_planner, warn_unreachable
 
@@ -212,7 +213,7 @@ class DWAController:
         self.memory = ObstacleMemory((b, n), memory_frames(d))
         self.offsets = S.offset_sums(c.desired)
         self.graph = (c.nbr, c.nbr_w, c.nbr_cnt, c.desired_rel, self.offsets, c.c_f)
-        self.planning = bool(s.planning.enabled)
+        self.planning = planning_engaged(s)
         self.observed_map = self.planning and s.sensing.mode != "ideal"
         self.prm = c.params
         self.dwa = dwa_params(s, self.planning)

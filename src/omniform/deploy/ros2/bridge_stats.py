@@ -9,6 +9,7 @@ import numpy as np
 
 from omniform.deploy.ros2.bridge_sim import BridgeSim
 from omniform.experiments.summary import summary_dict
+from omniform.planning.engage import decide
 from omniform.simulation.engine import BatchResult
 
 __all__ = ["BridgeStats", "agent_gains", "run_summary"]
@@ -101,6 +102,7 @@ def run_summary(
         [res],
         stats.wall_end - stats.wall_start,
         gains=agent_gains(sim, stats),
+        planning=decide(s).summary(s.planning.enabled),
     )
     out = summary_dict(batch)
     out["backend"] = "ros2"
