@@ -73,6 +73,18 @@ def test_u_trap_and_maze_engage_and_open_worlds_do_not() -> None:
     assert (d.engaged, d.reason, d.line_clearance) == (False, "line free", math.inf)
 
 
+def test_the_path_keeps_out_of_the_avoidance_zone_where_there_is_room() -> None:
+    # a 12 m wall across the line: the path around its end has room for footprint + safe_distance
+    # (2.2 + 0.5 m: the planning grid reaches 3 m past the wall's end)
+    wall = [_seg([6, -6], [6, 6])]
+    d = decide(_line_world(wall))
+    assert (d.engaged, d.margin) == (True, 0.5)
+    # bounds 2.5 m past the wall's end: room for the footprint (2.2 + the grid's 0.07 m), not more
+    tight = _line_world(wall, bounds=[[-3, -8.5], [15, 8.5]])
+    d = decide(tight)
+    assert (d.engaged, d.reason, d.margin) == (True, "line blocked", 0.0)
+
+
 def test_a_gap_only_a_deforming_formation_passes_runs_without_the_planner() -> None:
     box = [_seg([-3, -6], [15, -6]), _seg([15, -6], [15, 6]), _seg([15, 6], [-3, 6]), _seg([-3, 6], [-3, -6])]
     gate = [_seg([6, -6], [6, -1.25]), _seg([6, 1.25], [6, 6])]
@@ -96,14 +108,15 @@ def _positions(name: str, overrides: list[str]) -> tuple[list[np.ndarray], dict[
 def test_auto_runs_exactly_as_false_on_a_free_line_and_as_true_on_a_blocked_one() -> None:
     free, info = _positions("wall-gap", SHORT)
     assert info == {"enabled": "auto", "engaged": False, "reason": "line free", "line_clearance": 1.5,
-                    "footprint": round(math.sqrt(0.5) + 0.15, 4)}  # fmt: skip
+                    "footprint": round(math.sqrt(0.5) + 0.15, 4), "margin": 0.0}  # fmt: skip
     off, info_off = _positions("wall-gap", [*SHORT, "planning.enabled=false"])
     assert info_off["reason"] == "disabled"
     for a, b in zip(free, off, strict=True):
         np.testing.assert_array_equal(a, b)
     auto, info = _positions("u-trap", SHORT)
-    assert info["engaged"] and info["reason"] == "line blocked"
-    on, _ = _positions("u-trap", [*SHORT, "planning.enabled=true"])
+    # planned with the avoidance radius (safe_distance 0.3 m) added: the U's arms leave room for it
+    assert info["engaged"] and info["reason"] == "line blocked" and info["margin"] == 0.3
+    on, _ = _positions("u-trap", [*SHORT, "planning.enabled=true", "planning.margin=0.3"])
     straight, _ = _positions("u-trap", [*SHORT, "planning.enabled=false"])
     for a, b, c in zip(auto, on, straight, strict=True):
         np.testing.assert_array_equal(a, b)

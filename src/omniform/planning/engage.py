@@ -12,6 +12,9 @@ map the planner of ``enabled: true`` plans on):
    planner, Fig. 4.4, measured exactly along the polyline rather than on its grid): the reactive
    controller runs alone, exactly as with ``enabled: false`` (same arrays, same trajectories);
 2. the line is **blocked** and the planner (the footprint C-space) finds a path: planning engages;
+   where a path also keeps ``controller.safe_distance`` more clearance it is planned with that
+   margin (added to ``planning.margin``), so the reactive avoidance term is not pushing the
+   formation all along a path that grazes the obstacles;
 3. blocked and no path for the footprint disc, but one for a single robot body: the formation can
    only pass by deforming (a field of posts between the robots, a gap it squeezes through), which
    the reactive controller does and a disc planner cannot; it runs alone, with a warning;
@@ -49,12 +52,15 @@ class PlanningDecision:
         line_clearance: least distance (m) of the straight reference to a static obstacle, inf
             without one; None when not measured (``enabled`` true or false).
         footprint: the C-space inflation the line was measured against (m); None when not measured.
+        margin: what auto adds to ``planning.margin`` for the path (m): ``controller.safe_distance``
+            when a path keeps that much more clearance, else 0.
     """
 
     engaged: bool
     reason: str
     line_clearance: float | None = None
     footprint: float | None = None
+    margin: float = 0.0
 
     def summary(self, setting: bool | str) -> dict[str, object]:
         """The run summary's ``planning`` object."""
@@ -65,6 +71,7 @@ class PlanningDecision:
             "reason": self.reason,
             "line_clearance": None if clear is None or math.isinf(clear) else round(clear, 4),
             "footprint": None if self.footprint is None else round(self.footprint, 4),
+            "margin": round(self.margin, 4),
         }
 
 
@@ -114,6 +121,11 @@ def decide(scenario: Scenario, world: World | None = None) -> PlanningDecision:
             scenario.name, h * wd, MAX_PLAN_CELLS,
         )  # fmt: skip
         return PlanningDecision(False, "grid too large", clear, foot)
+    # the path keeps the robots out of the avoidance zone where it can (a path that hugs the
+    # footprint lets the avoidance term push the formation all along it); else the footprint alone
+    avoid = float(scenario.controller.safe_distance)
+    if avoid > 0 and plan_reference(scenario, w, start, inflation=foot + avoid) is not None:
+        return PlanningDecision(True, "line blocked", clear, foot, avoid)
     if plan_reference(scenario, w, start) is not None:
         return PlanningDecision(True, "line blocked", clear, foot)
     body = max(float(scenario.robots.radius), 0.5 * res)
@@ -136,9 +148,11 @@ def planning_engaged(scenario: Scenario, world: World | None = None) -> bool:
 
 
 def resolve_planning(scenario: Scenario, world: World | None = None) -> tuple[Scenario, PlanningDecision]:
-    """``scenario`` with ``planning.enabled`` replaced by the decision (a bool), and the decision."""
+    """``scenario`` with ``planning.enabled`` replaced by the decision (a bool) and the decision's
+    margin added to ``planning.margin``, and the decision. A resolved scenario resolves to itself."""
     d = decide(scenario, world)
-    if scenario.planning.enabled is d.engaged:
+    if scenario.planning.enabled is d.engaged and d.margin == 0.0:
         return scenario, d
-    p = scenario.planning.model_copy(update={"enabled": d.engaged})
+    p = scenario.planning
+    p = p.model_copy(update={"enabled": d.engaged, "margin": float(p.margin) + d.margin})
     return scenario.model_copy(update={"planning": p}), d

@@ -14,7 +14,7 @@ from omniform.control.reference import cumulative_length
 from omniform.control.safety.params import build_safety_params
 from omniform.core.types import Compiled
 from omniform.formation.graph import neighbour_table
-from omniform.planning.engage import planning_engaged
+from omniform.planning.engage import planning_engaged, resolve_planning
 from omniform.simulation.payload import payload_tables
 from omniform.simulation.scoring import goal_waypoints
 from omniform.world.world import World
@@ -36,8 +36,9 @@ def reference_path(scenario: Scenario, start_centroid: np.ndarray, world: World 
 
 
 def compile_scenario(scenario: Scenario) -> Compiled:
-    """Arrays for :func:`omniform.simulation.kernel.simulate_batch` from a validated scenario."""
-    s = scenario
+    """Arrays for :func:`omniform.simulation.kernel.simulate_batch` from a validated scenario (its
+    ``planning.enabled: auto`` resolved first, ``planning.engage``)."""
+    s, _ = resolve_planning(scenario)
     f = s.formation
     start = np.asarray(s.robots.start, dtype=np.float64)
     desired = np.asarray(f.positions, dtype=np.float64)

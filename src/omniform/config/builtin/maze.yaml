@@ -1,10 +1,11 @@
 name: maze
 description: |
-  A walled 16 m x 8 m maze: two staggered inner walls with 2.5 m openings at opposite ends (needs planning).
+  A walled 16 m x 8 m maze: two staggered inner walls with 2.5 m openings at opposite ends (the planner engages by itself).
   The 0.8 m square Nexus formation of exp1-exp4 (4 robots, body radius 0.29 m, cycle graph 0-1-2-3-0, same gains).
   Outer walls bound x = -2 .. 14, y = -4 .. 4; an inner wall at x = 4 leaves an opening at the top
   (y = 1.5 .. 4), one at x = 8 an opening at the bottom (y = -4 .. -1.5). Start centroid (0, 0),
-  goal (11.5, 0), reference moving straight at 0.3 m/s; the reactive controller stalls at the first wall.
+  goal (11.5, 0), reference moving straight at 0.3 m/s; the reactive controller alone (planning.enabled: false)
+  stalls at the first wall; auto plans (the straight line is blocked).
 robots:
   start: [[0.4, -0.4], [0.4, 0.4], [-0.4, 0.4], [-0.4, -0.4]]
   start_noise_sd: 0.03

@@ -1,10 +1,11 @@
 name: u-trap
 description: |
-  A concave U-shaped obstacle opens towards the formation right on the straight way to the goal (needs planning).
+  A concave U-shaped obstacle opens towards the formation right on the straight way to the goal (the planner engages by itself).
   The 0.8 m square Nexus formation of exp1-exp4 (4 robots, body radius 0.29 m, cycle graph 0-1-2-3-0, same gains).
   The U is 3 walls: the back from (7, -2) to (7, 2) and two 3 m arms back to x = 4; start centroid
-  (0, 0), goal (11, 0), reference moving straight at 0.3 m/s. A purely reactive controller drives
-  into the U and stalls there; with planning the path goes around an arm.
+  (0, 0), goal (11, 0), reference moving straight at 0.3 m/s. A purely reactive controller
+  (planning.enabled: false) drives into the U and stalls there; the straight line is blocked, so the
+  default planning.enabled: auto plans, and the path goes around an arm.
 robots:
   start: [[0.4, -0.4], [0.4, 0.4], [-0.4, 0.4], [-0.4, -0.4]]
   start_noise_sd: 0.03

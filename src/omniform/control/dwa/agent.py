@@ -41,7 +41,7 @@ from omniform.control.safety.guard import RobotTables
 from omniform.control.safety.params import build_safety_params
 from omniform.core.types import RobotObservation
 from omniform.formation.graph import neighbour_table
-from omniform.planning.engage import planning_engaged
+from omniform.planning.engage import resolve_planning
 from omniform.planning.planner import GlobalPlanner
 from omniform.planning.scenario import goal_points, make_planner, warn_unreachable
 from omniform.world.world import World
@@ -73,7 +73,7 @@ class DWAAgent:
         start: np.ndarray | None = None,
         timing: LoopTiming | None = None,
     ) -> None:
-        s = scenario
+        s, _ = resolve_planning(scenario)
         n = s.n_robots
         if not 0 <= robot < n:
             raise ValueError(f"robot index {robot} is out of range for {n} robots (0..{n - 1})")
@@ -98,7 +98,7 @@ class DWAAgent:
         self._c_f = np.array([self.c_f])
         self._prm = build_params(s)
         self.safety = RobotTables(build_safety_params(s, timing), n - 1)
-        self.planning = planning_engaged(s)
+        self.planning = bool(s.planning.enabled)
         self._observed_map = self.planning and s.sensing.mode != "ideal"
         self._dwa = dwa_params(s, self.planning)
         self._world = World.from_obstacles([o.model_dump(by_alias=True) for o in s.world.obstacles])

@@ -29,7 +29,7 @@ from omniform.control.dwa.reference import PathTable, initial_reference, remaini
 from omniform.control.safety import guard as G  # noqa: N812
 from omniform.control.safety import params as SP  # noqa: N812
 from omniform.core.types import ST_UNREACHABLE, Observation, Odometry, Setup
-from omniform.planning.engage import planning_engaged
+from omniform.planning.engage import resolve_planning
 from omniform.planning.planner import PlannedPath
 from omniform.planning.scenario import goal_points, make_planner, warn_unreachable
 
@@ -186,7 +186,7 @@ class DWAController:
     """
 
     def __init__(self, setup: Setup) -> None:
-        s = setup.scenario
+        s, _ = resolve_planning(setup.scenario)
         c = setup.compiled
         b, n = setup.episodes, setup.robots
         d = s.controller.dwa
@@ -213,7 +213,7 @@ class DWAController:
         self.memory = ObstacleMemory((b, n), memory_frames(d))
         self.offsets = S.offset_sums(c.desired)
         self.graph = (c.nbr, c.nbr_w, c.nbr_cnt, c.desired_rel, self.offsets, c.c_f)
-        self.planning = planning_engaged(s)
+        self.planning = bool(s.planning.enabled)
         self.observed_map = self.planning and s.sensing.mode != "ideal"
         self.prm = c.params
         self.dwa = dwa_params(s, self.planning)
