@@ -14,7 +14,9 @@ import pytest
 from omniform.config import ScenarioError, load_scenario, scenario_from_dict
 from omniform.experiments.summary import summary_dict
 from omniform.planning.engage import decide, planning_engaged
+from omniform.planning.scenario import plan_reference
 from omniform.simulation.engine import run_batch
+from omniform.world.world import World
 
 SHORT = ["sim.t_max=8", "controller.safety.enabled=false"]
 
@@ -83,6 +85,22 @@ def test_the_path_keeps_out_of_the_avoidance_zone_where_there_is_room() -> None:
     tight = _line_world(wall, bounds=[[-3, -8.5], [15, 8.5]])
     d = decide(tight)
     assert (d.engaged, d.reason, d.margin) == (True, "line blocked", 0.0)
+
+
+def test_a_doorway_is_taken_rather_than_a_long_detour() -> None:
+    # doorway: a 2 m door (y = -0.7 .. 1.3 at x = 5); footprint 0.86 m fits (1.71 m + the grid's
+    # 0.14 m), footprint + safe_distance (2.31 m) does not, and the way around the wall is long
+    s = load_scenario("doorway")
+    d = decide(s)
+    assert (d.engaged, d.margin) == (True, 0.0)
+    path = plan_reference(s, World.from_obstacles([o.model_dump(by_alias=True) for o in s.world.obstacles]),
+                          np.asarray(s.robots.start, dtype=float).mean(axis=0))  # fmt: skip
+    assert path is not None
+    # where the path crosses x = 5 it is inside the door
+    k = int(np.argmax(path.points[:, 0] >= 5.0))
+    a, b = path.points[k - 1], path.points[k]
+    y = a[1] + (5.0 - a[0]) * (b[1] - a[1]) / (b[0] - a[0])
+    assert -0.7 + d.footprint < y < 1.3 - d.footprint
 
 
 def test_a_gap_only_a_deforming_formation_passes_runs_without_the_planner() -> None:

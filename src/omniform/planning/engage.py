@@ -12,9 +12,10 @@ map the planner of ``enabled: true`` plans on):
    planner, Fig. 4.4, measured exactly along the polyline rather than on its grid): the reactive
    controller runs alone, exactly as with ``enabled: false`` (same arrays, same trajectories);
 2. the line is **blocked** and the planner (the footprint C-space) finds a path: planning engages;
-   where a path also keeps ``controller.safe_distance`` more clearance it is planned with that
-   margin (added to ``planning.margin``), so the reactive avoidance term is not pushing the
-   formation all along a path that grazes the obstacles;
+   where a path that also keeps ``controller.safe_distance`` more clearance is at most
+   :data:`DETOUR` times as long, it is planned with that margin (added to ``planning.margin``), so
+   the reactive avoidance term is not pushing the formation all along a path that grazes the
+   obstacles; else the footprint's path (through a doorway rather than around its wall);
 3. blocked and no path for the footprint disc, but one for a single robot body: the formation can
    only pass by deforming (a field of posts between the robots, a gap it squeezes through), which
    the reactive controller does and a disc planner cannot; it runs alone, with a warning;
@@ -37,6 +38,10 @@ from omniform.world.geometry import signed_distances
 from omniform.world.world import World
 
 log = logging.getLogger("omniform.planning")
+
+#: the longest path, as a multiple of the footprint's own, that auto accepts to keep the avoidance
+#: radius clear as well
+DETOUR = 1.25
 
 #: why the planner engaged or not (the run summary's ``planning.reason``)
 REASONS = ("enabled", "disabled", "line free", "line blocked", "deform", "unreachable", "grid too large")
@@ -121,12 +126,15 @@ def decide(scenario: Scenario, world: World | None = None) -> PlanningDecision:
             scenario.name, h * wd, MAX_PLAN_CELLS,
         )  # fmt: skip
         return PlanningDecision(False, "grid too large", clear, foot)
-    # the path keeps the robots out of the avoidance zone where it can (a path that hugs the
-    # footprint lets the avoidance term push the formation all along it); else the footprint alone
-    avoid = float(scenario.controller.safe_distance)
-    if avoid > 0 and plan_reference(scenario, w, start, inflation=foot + avoid) is not None:
-        return PlanningDecision(True, "line blocked", clear, foot, avoid)
-    if plan_reference(scenario, w, start) is not None:
+    # the path keeps the robots out of the avoidance zone where that costs little (a path that
+    # grazes the footprint lets the avoidance term push the formation all along it); else the
+    # footprint's path (through a door rather than around the wall)
+    tight = plan_reference(scenario, w, start)
+    if tight is not None:
+        avoid = float(scenario.controller.safe_distance)
+        roomy = plan_reference(scenario, w, start, inflation=foot + avoid) if avoid > 0 else None
+        if roomy is not None and roomy.length <= DETOUR * tight.length:
+            return PlanningDecision(True, "line blocked", clear, foot, avoid)
         return PlanningDecision(True, "line blocked", clear, foot)
     body = max(float(scenario.robots.radius), 0.5 * res)
     if plan_reference(scenario, w, start, inflation=body) is not None:
