@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 
 from omniform.config.scenario import load_scenario
+from omniform.planning.engage import planning_engaged
 from omniform.simulation.engine import run_batch
 
 # thesis Table 5.3: RMSE of the distance of robots 2..4 to robot 1
@@ -40,7 +41,7 @@ def test_dwa_in_lidar_mode_without_planner_reaches_the_goal(name: str) -> None:
     neighbours. Before the agreement term had its dead band, both stalled in every episode (ideal
     sensing too: the formation drove on past the goal)."""
     s = load_scenario(name, ["controller.type=dwa", "sensing.mode=lidar"])
-    assert not s.planning.enabled
+    assert not planning_engaged(s)
     for e in run_batch(s, episodes=2).results:
         assert e.success, (e.failure, e.failure_position)
         assert e.min_obstacle_clearance is None or e.min_obstacle_clearance > 0.0
@@ -113,7 +114,7 @@ def test_dwa_drives_every_corner_of_exp1() -> None:
     the speed it braked to (measured in docs/experiments.md). It cannot be back sooner than the
     path length over its speed limit."""
     s = load_scenario("exp1-square", ["controller.type=dwa"])
-    assert not s.planning.enabled
+    assert not planning_engaged(s)
     v_max = float(s.actuator.max_speed)
     for e in run_batch(s, episodes=4, seed=2, log_episodes=()).results:
         assert e.success, (e.failure, e.failure_position)

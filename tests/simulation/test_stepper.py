@@ -128,7 +128,7 @@ def test_split_over_processes_gives_the_same_episodes(mode):
 def test_the_global_plan_reaches_the_trajectory(controller):
     """exp3 plans around the corridor: the logged trajectory carries that path, ending at the goal."""
     s = load_scenario("exp3-corridor", ["sim.t_max=2", f"controller.type={controller}"])
-    assert s.planning.enabled
+    assert s.planning.enabled is True
     traj = run_batch(s, log_episodes=(0,)).trajectories[0]
     path = traj.planned_path
     assert path is not None and len(path) >= 3  # a detour, not the straight line

@@ -368,8 +368,8 @@ def run_batch(
         MemoryBudgetError: the run's arrays would not fit in the memory available
             (``simulation.budget``), found before any is allocated.
     """
-    setting = scenario.planning.enabled
     s, decision = resolve_planning(scenario)
+    used = decision.summary(scenario.planning.enabled)
     b_total = int(episodes if episodes is not None else s.sim.episodes)
     if b_total < 1:
         raise ValueError("the number of episodes must be at least 1")
@@ -388,9 +388,7 @@ def run_batch(
     if unreachable is not None:
         results = [_unreachable_result(b, seeds[b], starts[b], c, s, int(redraws[b])) for b in range(b_total)]
         wall = time.perf_counter() - t0
-        return BatchResult(
-            str(s.name), str(s.controller.type), results, wall, planning=decision.summary(setting)
-        )
+        return BatchResult(str(s.name), str(s.controller.type), results, wall, planning=used)
     log_yaw: np.ndarray | None = None
     planned: dict[int, np.ndarray] = {}
     if use_kernel:
@@ -409,16 +407,8 @@ def run_batch(
     wall = time.perf_counter() - t0
     results = [
         _episode_result(
-            b,
-            seeds[b],
-            metrics[b],
-            path_len[b],
-            dist_err[b],
-            int(redraws[b]),
-            w.n_obstacles > 0,
-            extras[b],
-            len(c.goal_path),
-            float(c.params[P.WAYPOINT_RADIUS]),
+            b, seeds[b], metrics[b], path_len[b], dist_err[b], int(redraws[b]), w.n_obstacles > 0, extras[b],
+            len(c.goal_path), float(c.params[P.WAYPOINT_RADIUS]),
         )
         for b in range(b_total)
     ]
@@ -429,15 +419,7 @@ def run_batch(
         e: _trajectory(s, c, metrics[e], k, log, log_zeta, log_ref, log_yaw, planned.get(e), e, seeds[e])
         for k, e in enumerate(logged)
     }
-    return BatchResult(
-        str(s.name),
-        str(s.controller.type),
-        results,
-        wall,
-        trajectories,
-        gains_used(s),
-        decision.summary(setting),
-    )
+    return BatchResult(str(s.name), str(s.controller.type), results, wall, trajectories, gains_used(s), used)
 
 
 def formation_error(positions: np.ndarray, desired: np.ndarray, edges: np.ndarray) -> np.ndarray:
