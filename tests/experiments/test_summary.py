@@ -28,6 +28,7 @@ world:
     - segment: {from: [3, -30], to: [3, 30]}
 sim: {t_max: 60, log_every: 1}
 success: {stall_time: 5, stall_progress: 0.1}
+planning: {enabled: false}  # auto would plan around the wall's end
 """
 
 
