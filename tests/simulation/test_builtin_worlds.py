@@ -1,6 +1,7 @@
 """The built-in experiment worlds behave as documented with the reactive controller (ideal sensing):
 the thesis' experiments succeed at or below the thesis Table 5.3 distance RMSE, the doorway and the
-moving obstacles are passed, and the concave trap and the maze stall where the geometry says."""
+moving obstacles are passed, and the concave trap and the maze stall where the geometry says without
+the planner, and are passed with the default ``planning.enabled: auto``, which plans for them."""
 
 from __future__ import annotations
 
@@ -34,8 +35,11 @@ def test_reactive_passes_the_doorway_and_the_moving_obstacles(name: str) -> None
     assert all(r.min_obstacle_clearance is not None and r.min_obstacle_clearance > 0 for r in batch.results)
 
 
+NO_PLANNER = ["planning.enabled=false"]
+
+
 def test_u_trap_stalls_inside_the_u() -> None:
-    batch = run_batch(load_scenario("u-trap"), episodes=EPISODES, seed=100)
+    batch = run_batch(load_scenario("u-trap", NO_PLANNER), episodes=EPISODES, seed=100)
     for r in batch.results:
         assert r.failure == "stalled"
         assert r.failure_position is not None and r.failure_time is not None
@@ -46,10 +50,17 @@ def test_u_trap_stalls_inside_the_u() -> None:
 
 
 def test_maze_stalls_at_the_first_wall() -> None:
-    batch = run_batch(load_scenario("maze"), episodes=EPISODES, seed=100)
+    batch = run_batch(load_scenario("maze", NO_PLANNER), episodes=EPISODES, seed=100)
     for r in batch.results:
         assert r.failure == "stalled"
         assert r.failure_position is not None
         x, y = r.failure_position
         # in front of the inner wall at x = 4 (closed for y < 1.5), not through its opening
         assert 2.0 < x < 4.0 and y < 1.5
+
+
+@pytest.mark.parametrize("name", ["u-trap", "maze", "narrow-gate"])
+def test_the_default_plans_past_the_trap_the_maze_and_the_gate(name: str) -> None:
+    batch = run_batch(load_scenario(name), episodes=EPISODES, seed=100)
+    assert batch.planning["engaged"] and batch.planning["reason"] == "line blocked"
+    assert all(r.success for r in batch.results), [(r.failure, r.failure_position) for r in batch.results]
