@@ -118,6 +118,7 @@ def test_collision_reported_when_avoidance_off():
     # slightly off the centre line: a perfectly symmetric head-on approach splits the formation
     # around a wide obstacle and stalls (see docs/controller.md)
     d["world"] = {"obstacles": [{"circle": {"center": [0.5, 0.2], "radius": 0.8}}]}
+    d["planning"] = {"enabled": False}  # the reactive law alone (auto would plan around it)
     d["controller"] = {"terms": {"avoidance": False}, "safety": {"enabled": False}}
     d["sim"] = {"t_max": 60}
     r = run_batch(make(d)).results[0]
@@ -137,6 +138,7 @@ def test_point_robot_cannot_jump_a_wall():
     d["robots"]["start"] = [[-2, 0], [-2, 1], [-1, 0], [-1, 1]]
     d["goal"] = {"position": [3.5, 0.5]}
     d["world"] = {"obstacles": [{"segment": {"from": [1.0, -5], "to": [1.0, 5]}}]}
+    d["planning"] = {"enabled": False}  # the reactive law alone (auto would plan around it)
     d["controller"] = {"terms": {"avoidance": False}, "safety": {"enabled": False}}
     d["sim"] = {"t_max": 30}
     r = run_batch(make(d)).results[0]
@@ -154,6 +156,7 @@ def test_stall_when_goal_is_straight_behind_an_obstacle():
     d["robots"]["start"] = [[-4, 0], [-4, 1], [-3, 0], [-3, 1]]
     d["goal"] = {"position": [5.5, 0.5]}
     d["world"] = {"obstacles": [{"polygon": [[0, -3], [1, -3], [1, 4], [0, 4]]}]}
+    d["planning"] = {"enabled": False}  # the reactive law alone (auto would plan around it)
     d["controller"] = {"fixes": {"tangential": 0.0}}
     d["success"] = {"stall_time": 10}
     d["sim"] = {"t_max": 100}
