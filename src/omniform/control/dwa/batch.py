@@ -29,6 +29,7 @@ from omniform.control.dwa.reference import PathTable, initial_reference, remaini
 from omniform.control.safety import guard as G  # noqa: N812
 from omniform.control.safety import params as SP  # noqa: N812
 from omniform.core.types import ST_UNREACHABLE, Observation, Odometry, Setup
+from omniform.planning.engage import resolve_planning
 from omniform.planning.planner import PlannedPath
 from omniform.planning.scenario import goal_points, make_planner, warn_unreachable
 
@@ -185,7 +186,7 @@ class DWAController:
     """
 
     def __init__(self, setup: Setup) -> None:
-        s = setup.scenario
+        s, _ = resolve_planning(setup.scenario)
         c = setup.compiled
         b, n = setup.episodes, setup.robots
         d = s.controller.dwa
