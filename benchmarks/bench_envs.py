@@ -6,16 +6,19 @@ and the vector environment driven by the reactive baseline policy at B = 1000.
 Physics is the episode stepper alone, stepped from outside with the same commands (sensing,
 plant, scoring: ``EpisodeStepper.observe`` + ``act``); the ζ law (the reactive law run beside the
 commands for the robots' observed ζ) is timed on its own. Targets (issue 16): overhead ≤ 30 µs per
-step at B = 1, ≥ 1 M agent-steps/s at B = 1000. Figures vary with the machine's load; the script
-prints each one with its parts. The safety filter (``controller.safety``) is on in the scenarios
-by default and costs the reactive law most of its time; both settings are measured.
+step at B = 1, ≥ 1 M agent-steps/s at B = 1000. The physics and the environments are stepped in
+turn and every call is timed alone (``per_step``: a step's least time over a few runs, averaged
+over the steps), so a loaded machine's time slices stay out of the figures and the physics and
+the environments share the load; the script prints each figure with its parts. The safety filter
+(``controller.safety``) is on in the scenarios by default and costs the reactive law most of its
+time; both settings are measured.
 """
 
 from __future__ import annotations
 
 import argparse
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 
 import numba
 import numpy as np
@@ -27,17 +30,30 @@ from omniform.simulation.stepper import EpisodeStepper
 SAFETY_OFF = ["controller.safety.enabled=false"]
 
 
-def per_step(fn: Callable[[], object], start: Callable[[], object], steps: int, repeats: int = 5) -> float:
-    """Least time per call of ``fn`` over ``repeats`` runs of ``steps`` calls (s), each run from a
-    fresh ``start()`` (not timed; ``steps`` stays within one episode)."""
-    best = np.inf
-    for _ in range(repeats):
-        start()
-        t0 = time.perf_counter()
-        for _ in range(steps):
-            fn()
-        best = min(best, (time.perf_counter() - t0) / steps)
-    return float(best)
+def per_step(
+    fns: Sequence[Callable[[], object]], starts: Sequence[Callable[[], object]], steps: int, repeats: int = 5
+) -> list[float]:
+    """Time of one call of each of ``fns`` (s), called in turn at every step (a step of each,
+    then the next) for ``repeats`` runs of ``steps`` steps, each run from fresh ``starts`` (not
+    timed; ``steps`` stays within one episode, and every run does the same work at step k).
+
+    Each call is timed alone; a step's time is its least over the runs and a call's the mean of
+    those over the steps. On a shared machine a run of many calls includes the time slices other
+    processes take, the least of one step over a few runs does not, and the mean keeps the steps
+    that cost more than most (those that log the state); taking the functions in turn gives
+    them the same load and caches, so their difference is the overhead.
+    """
+    times = np.zeros((len(fns), repeats, steps))
+    clock = time.perf_counter
+    for r in range(repeats):
+        for start in starts:
+            start()
+        for k in range(steps):
+            for j, fn in enumerate(fns):
+                t0 = clock()
+                fn()
+                times[j, r, k] = clock() - t0
+    return [float(x) for x in times.min(axis=1).mean(axis=1)]
 
 
 def physics(
@@ -69,10 +85,10 @@ def single(scenario: str, steps: int) -> None:
     n = env.core.robots
     action = np.zeros((n, 2), dtype=np.float32)
     action[:, 0] = 0.3
-    phys = per_step(*physics(scenario, SAFETY_OFF, action[None].astype(np.float64)), steps)
-    bare = per_step(*env_step(env, action), steps)
     law_env = FormationEnv(scenario, overrides=SAFETY_OFF)
-    with_law = per_step(*env_step(law_env, action), steps)
+    parts = [physics(scenario, SAFETY_OFF, action[None].astype(np.float64)), env_step(env, action)]
+    parts.append(env_step(law_env, action))
+    phys, bare, with_law = per_step([p[0] for p in parts], [p[1] for p in parts], steps)
     print(f"  physics (stepper observe + act)      {phys * 1e6:8.1f} us/step")
     print(f"  env.step, no zeta law                {bare * 1e6:8.1f} us/step")
     print(f"  env.step, zeta law reactive          {with_law * 1e6:8.1f} us/step")
@@ -88,7 +104,7 @@ def vector(scenario: str, episodes: int, steps: int, overrides: list[str], threa
     def step() -> None:
         envs.step(policy())
 
-    t = per_step(step, lambda: envs.reset(seed=0), steps, repeats=3)
+    (t,) = per_step([step], [lambda: envs.reset(seed=0)], steps, repeats=3)
     return episodes * n / t
 
 

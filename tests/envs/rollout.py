@@ -2,9 +2,10 @@
 compared bit for bit by ``test_rollout_reference.py``: a speed-up of the environments' Python
 layer must leave every observation, reward, ending and ``info`` as it was.
 
-Cases: the single environment driven by random commands (some beyond the speed limit) until its
-episode ends (at most 300 steps), the single environment under the reactive baseline with the ζ law and the safety
-filter on (300 steps), and the vector environment (B = 3) under the reactive baseline to the end."""
+Cases: the single environment driven by random commands (some beyond the speed limit) for 300
+steps or to its end, the single environment under the reactive baseline with the ζ law and the
+safety filter on (300 steps), and the vector environment (B = 3) under the reactive baseline to
+the end (its observations every ``EVERY``-th step)."""
 
 from __future__ import annotations
 

@@ -11,9 +11,13 @@ from gymnasium import spaces
 
 from omniform.config import Scenario
 from omniform.config.limits import MAX_SEED
+from omniform.core.types import STATUS_NAMES
 from omniform.envs.core import FormationCore, outcome_name
 from omniform.envs.reward import RewardFn
 from omniform.simulation import scoring as S  # noqa: N812
+
+#: ``info["outcome"]`` of each status code (``core.types.ST_*``), looked up once
+OUTCOME_NAMES = tuple(outcome_name(code) for code in range(len(STATUS_NAMES)))
 
 
 class FormationEnv(gym.Env[np.ndarray, np.ndarray]):
@@ -65,6 +69,7 @@ class FormationEnv(gym.Env[np.ndarray, np.ndarray]):
         self.action_space = spaces.Box(-core.max_speed, core.max_speed, shape=(n, 2), dtype=np.float32)
         self.render_mode = None
         self._started = False
+        self._row = core.obs[0]  # (N, F) view of the core's buffer, written in place at every step
 
     def reset(
         self, *, seed: int | None = None, options: dict[str, Any] | None = None
@@ -80,8 +85,9 @@ class FormationEnv(gym.Env[np.ndarray, np.ndarray]):
     def step(self, action: np.ndarray) -> tuple[np.ndarray, float, bool, bool, dict[str, Any]]:
         if not self._started:
             raise RuntimeError("call reset() before step()")
-        obs, reward, terminated, truncated = self.core.step(action)
-        return obs[0].copy(), float(reward[0]), bool(terminated[0]), bool(truncated[0]), self._info()
+        _, reward, terminated, truncated = self.core.step(action)
+        # .item() gives the Python bool of the core's bool buffers without a NumPy scalar between
+        return self._row.copy(), float(reward[0]), terminated.item(0), truncated.item(0), self._info()
 
     def action_from_batch(self, u: np.ndarray) -> np.ndarray:
         """This environment's action for a batch command (1, N, 2): the (N, 2) row, float64 as the
@@ -89,10 +95,15 @@ class FormationEnv(gym.Env[np.ndarray, np.ndarray]):
         return u[0].copy()
 
     def _info(self) -> dict[str, Any]:
-        st = self.core.stepper
-        sc = st.score[0]
-        return {
-            "outcome": outcome_name(sc[S.M_STATUS]),
-            "t": st.t,
-            "formation_error": float(sc[S.M_EF_FINAL]),
-        }
+        return episode_info(self.core)
+
+
+def episode_info(core: FormationCore) -> dict[str, Any]:
+    """The ``info`` of a B = 1 environment's current step: ``outcome``, ``t`` (s), ``formation_error`` (m)."""
+    st = core.stepper
+    sc = st.score  # (1, ·); .item() reads a Python float directly
+    return {
+        "outcome": OUTCOME_NAMES[int(sc.item(0, S.M_STATUS))],
+        "t": st.t,
+        "formation_error": sc.item(0, S.M_EF_FINAL),
+    }

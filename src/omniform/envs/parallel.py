@@ -13,9 +13,9 @@ from pettingzoo import ParallelEnv
 
 from omniform.config import Scenario
 from omniform.config.limits import MAX_SEED
-from omniform.envs.core import FormationCore, outcome_name
+from omniform.envs.core import FormationCore
+from omniform.envs.formation import episode_info
 from omniform.envs.reward import RewardFn
-from omniform.simulation import scoring as S  # noqa: N812
 
 
 class FormationParallelEnv(ParallelEnv[str, np.ndarray, np.ndarray]):
@@ -119,11 +119,5 @@ class FormationParallelEnv(ParallelEnv[str, np.ndarray, np.ndarray]):
         return {a: obs[0, i].copy() for i, a in enumerate(self.possible_agents) if a in self.agents}
 
     def _infos(self) -> dict[str, dict[str, Any]]:
-        st = self.core.stepper
-        sc = st.score[0]
-        info = {
-            "outcome": outcome_name(sc[S.M_STATUS]),
-            "t": st.t,
-            "formation_error": float(sc[S.M_EF_FINAL]),
-        }
+        info = episode_info(self.core)
         return {a: dict(info) for a in self.agents}
