@@ -343,6 +343,24 @@ def _choose_engine(s: Scenario, engine: str, watched: bool = False) -> tuple[tup
     return parts, parts == _KERNEL_PARTS and engine != "stepper" and not watched
 
 
+def _run_stepper(
+    s: Scenario,
+    c: Any,
+    starts: np.ndarray,
+    seeds: list[int],
+    parts: tuple[str, str, str],
+    logged: list[int],
+    progress: Callable[[int], None] | None,
+    on_step: Callable[[Any], None] | None,
+) -> Any:
+    """The batch in the stepped engine (``run_stepped``'s outcome) with the engine's parts."""
+    from omniform.core.types import Setup
+    from omniform.simulation.runner import run_stepped
+
+    setup = Setup(s, c, starts, seeds)
+    return run_stepped(setup, *parts, logged=logged, progress=progress, on_step=on_step)
+
+
 def run_batch(
     scenario: Scenario,
     episodes: int | None = None,
@@ -399,15 +417,11 @@ def run_batch(
             c, starts, seeds, logged, chunk, progress
         )
     else:
-        from omniform.core.types import Setup
-        from omniform.simulation.runner import run_stepped
-
-        setup = Setup(s, c, starts, seeds)
-        out = run_stepped(setup, *parts, logged=logged, progress=progress, on_step=on_step)
+        out = _run_stepper(s, c, starts, seeds, parts, logged, progress, on_step)
         metrics, path_len, dist_err = out.score, out.path_len, out.dist_err
-        log, log_zeta, log_ref, extras = out.log, out.log_zeta, out.log_ref, out.extras
-        log_yaw = out.log_yaw
-        planned = out.planned
+        log, log_zeta, log_ref, extras, log_yaw, planned = (
+            out.log, out.log_zeta, out.log_ref, out.extras, out.log_yaw, out.planned
+        )
     wall = time.perf_counter() - t0
     results = [
         _episode_result(
