@@ -102,10 +102,24 @@ class PerceptionConfig(BaseModel):
         le=MAX_STEPS,
         description="Scans without a match before a neighbour counts as lost; default 3.",
     )
-    start_prior: Literal["start", "formation"] = Field(
+    start_prior: Literal["start", "formation", "none"] = Field(
         default="start",
         description="Where neighbours are expected at the first scan: start (the nominal robots.start "
-        "offsets) | formation (the desired offsets); default start.",
+        "offsets) | formation (the desired offsets) | none (identified by motion only); not used when "
+        "3*sqrt(2)*robots.start_noise_sd exceeds acquire_gate; default start.",
+    )
+    identify_gate: Num = Field(
+        default=0.2,
+        ge=0,
+        description="Identification by motion of a teammate not seen yet: largest distance of a cluster "
+        "from where the teammate's broadcast odometry says it went (m), also the identity check of "
+        "identified teammates; 0 = off; default 0.2.",
+    )
+    identify_distance: Num = Field(
+        default=0.5,
+        gt=0,
+        description="A teammate is identified with the cluster that moved like its broadcast odometry "
+        "for this distance (m) more than any other cluster; default 0.5.",
     )
     max_obstacles: Int = Field(
         default=16,

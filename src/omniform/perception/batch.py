@@ -12,6 +12,7 @@ from collections.abc import Sequence
 
 import numpy as np
 
+from omniform.perception.identify import HYP_SLOTS, ambiguous, clear_hypotheses
 from omniform.perception.lidar import LidarConfig, beam_angles
 from omniform.perception.params import (
     ClusterParams,
@@ -113,6 +114,8 @@ class FastPerception:
         self.cluster = -np.ones((B, N, T), dtype=np.int64)
         self.closest = np.zeros((B, N, self.max_obstacles, 2))
         self.n_obstacles = np.zeros((B, N), dtype=np.int64)
+        self.hyp = np.zeros((B, N, T, HYP_SLOTS, 4))
+        clear_hypotheses(self.hyp)
 
     def update(
         self, ranges: np.ndarray, own_motion: np.ndarray | None = None, active: np.ndarray | None = None,
@@ -156,7 +159,7 @@ class FastPerception:
         perceive_batch(
             r, self._cos, self._sin, mx, my, self._cp, self._tp, self._op, self.n_tracks,
             self.prior, self.est, self.vel, self.states, self.misses, self.seen, self.yaw, motion,
-            has_motion, nm, has_nm, act, self.cluster, self.closest, self.n_obstacles,
+            has_motion, nm, has_nm, act, self.cluster, self.closest, self.n_obstacles, self.hyp,
         )
         K = self.max_neighbours
         count = np.minimum(self.n_obstacles, self.max_obstacles)
@@ -166,3 +169,15 @@ class FastPerception:
         valid = (self.states[..., :K] != LOST) & slot[None]
         rel = np.where(slot[None, ..., None], self.est[:, :, :K], 0.0)
         return rel, valid, away, count
+
+    def ambiguous(self) -> np.ndarray:
+        """(B, N, K) bool: teammates whose identity is ambiguous (two or more clusters moved like
+        them for ``identify_distance``); they are held LOST (not valid) until their motions differ
+        (:mod:`omniform.perception.identify`)."""
+        K = self.max_neighbours
+        d = float(self.tracker_params.identify_distance)
+        out = np.zeros((self.episodes, self.n_robots, K), dtype=np.bool_)
+        for b, i, k in np.ndindex(out.shape):
+            if k < self.n_tracks[i] and not self.seen[b, i, k]:
+                out[b, i, k] = ambiguous(self.hyp[b, i, k], d)
+        return out

@@ -75,6 +75,11 @@ class TrackerParams:
             measurement). The dead-reckoned position is as good as the last estimate, so this
             averages the range noise of several scans: the error variance becomes g/(2−g) of one
             scan's (1/3 at 0.5). Without the odometry the raw measurement is taken.
+        identify_gate: identification by motion (:mod:`omniform.perception.identify`): largest
+            distance of a hypothesis' dead-reckoned point to its cluster; 0 = off (only the start
+            prediction and the formation prior acquire a neighbour never seen).
+        identify_distance: a teammate is identified with a cluster once that cluster has moved
+            with the teammate's broadcast odometry for this distance (m) more than any other.
     """
 
     shroud_radius: float = 0.1
@@ -86,6 +91,8 @@ class TrackerParams:
     velocity_gain: float = 0.5
     max_step: float = 0.3
     odometry_gain: float = 0.5
+    identify_gate: float = 0.2
+    identify_distance: float = 0.5
 
 
 @dataclass(frozen=True)
@@ -117,7 +124,7 @@ class ObstacleParams:
 (CP_JUMP_MIN, CP_JUMP_FACTOR, CP_NOISE_REL, CP_MAX_GAP, CP_MIN_POINTS, CP_FULL, CP_INC, CP_MIN_R, CP_MAX_R,
  N_CP) = range(10)
 (TP_SHROUD, TP_MARGIN, TP_GATE, TP_RECOVER, TP_ACQUIRE, TP_LOST_AFTER, TP_VGAIN, TP_MAX_STEP, TP_ODO_GAIN,
- N_TP) = range(10)
+ TP_ID_GATE, TP_ID_DIST, N_TP) = range(12)
 OP_CIRCLE_RATIO, OP_MAX_R, OP_TOL_MIN, OP_TOL_REL, OP_MIN_CIRCLE_POINTS, OP_FIT_RANGE, N_OP = range(7)
 
 
@@ -138,6 +145,7 @@ def tracker_param_vector(p: TrackerParams) -> np.ndarray:
     v[TP_ACQUIRE] = p.recover_gate if p.acquire_gate is None else p.acquire_gate
     v[TP_LOST_AFTER], v[TP_VGAIN], v[TP_MAX_STEP] = p.lost_after, p.velocity_gain, p.max_step
     v[TP_ODO_GAIN] = p.odometry_gain
+    v[TP_ID_GATE], v[TP_ID_DIST] = p.identify_gate, p.identify_distance
     return v
 
 

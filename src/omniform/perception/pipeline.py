@@ -31,6 +31,7 @@ def perceive_one(
     prior: np.ndarray, est: np.ndarray, vel: np.ndarray, states: np.ndarray, misses: np.ndarray,
     seen: np.ndarray, yaw: np.ndarray, motion: np.ndarray, has_motion: bool,
     nbr_motion: np.ndarray, has_nbr_motion: bool, cluster_of: np.ndarray, closest: np.ndarray,
+    hyp: np.ndarray,
 ) -> int:
     """One robot's scan: updates its track arrays in place, writes the obstacles' closest points.
 
@@ -45,6 +46,7 @@ def perceive_one(
         motion, has_motion, nbr_motion, has_nbr_motion: the own and the neighbours' broadcast
             motion since the previous scan (:func:`~omniform.perception.tracking.track_neighbours`).
         closest: (M, 2) output, the closest points of the obstacle outlines, nearest first.
+        hyp: (T, HYP_SLOTS, 4) the identification hypotheses (:mod:`omniform.perception.identify`).
 
     Returns:
         The number of obstacle clusters (the first min(M, ·) are in ``closest``).
@@ -60,7 +62,7 @@ def perceive_one(
     is_robot = track_neighbours(
         pts, start, nc, tp, prior[:n_tracks], est[:n_tracks], vel[:n_tracks], states[:n_tracks],
         misses[:n_tracks], seen[:n_tracks], yaw, motion, has_motion, nbr_motion[:n_tracks], has_nbr_motion,
-        cluster_of[:n_tracks],
+        cluster_of[:n_tracks], hyp[:n_tracks],
     )
     return closest_obstacles(pts, rr, start, nc, is_robot, op, closest)
 
@@ -72,14 +74,15 @@ def perceive_batch(
     prior: np.ndarray, est: np.ndarray, vel: np.ndarray, states: np.ndarray, misses: np.ndarray,
     seen: np.ndarray, yaw: np.ndarray, motion: np.ndarray, has_motion: bool,
     nbr_motion: np.ndarray, has_nbr_motion: bool, active: np.ndarray,
-    cluster_of: np.ndarray, closest: np.ndarray, n_obstacles: np.ndarray,
+    cluster_of: np.ndarray, closest: np.ndarray, n_obstacles: np.ndarray, hyp: np.ndarray,
 ) -> None:
     """Every active episode's robots, in parallel over episodes × robots.
 
     Shapes: ranges (B, N, beams); n_tracks (N,); prior/est/vel (B, N, T, 2); states/misses/seen/
     cluster_of (B, N, T); yaw (B, N, 1); motion (B, N, 3); nbr_motion (B, N, T, 2) (the tracked
     robots' broadcast displacements, previous robot frame); active (B,); closest (B, N, M, 2);
-    n_obstacles (B, N) (all obstacle clusters, of which the first min(M, ·) are in ``closest``).
+    hyp (B, N, T, HYP_SLOTS, 4) the identification hypotheses; n_obstacles (B, N) (all obstacle
+    clusters, of which the first min(M, ·) are in ``closest``).
     """
     B = ranges.shape[0]
     N = ranges.shape[1]
@@ -92,4 +95,5 @@ def perceive_batch(
             ranges[b, i], cos_b, sin_b, mount_x, mount_y, cp, tp, op, n_tracks[i],
             prior[b, i], est[b, i], vel[b, i], states[b, i], misses[b, i], seen[b, i], yaw[b, i],
             motion[b, i], has_motion, nbr_motion[b, i], has_nbr_motion, cluster_of[b, i], closest[b, i],
+            hyp[b, i],
         )

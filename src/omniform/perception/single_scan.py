@@ -23,6 +23,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from omniform.perception.clustering import read_scan
+from omniform.perception.identify import HYP_SLOTS, clear_hypotheses
 from omniform.perception.lidar import LidarConfig, beam_angles
 from omniform.perception.obstacles import slot_blocked
 from omniform.perception.params import (
@@ -135,6 +136,8 @@ class ScanPerception:
         self.seen = np.zeros(k, dtype=np.bool_)
         self.yaw = np.zeros(1)  # accumulated own rotation since the start (rotates the prior)
         self.cluster = -np.ones(k, dtype=np.int64)
+        self.hyp = np.zeros((k, HYP_SLOTS, 4))
+        clear_hypotheses(self.hyp)
 
     def update(
         self,
@@ -173,7 +176,7 @@ class ScanPerception:
         n = perceive_one(
             r, self._cos, self._sin, mx, my, self._cp, self._tp, self._op, self.size,
             self.prior, self.est, self.vel, self.states, self.misses, self.seen, self.yaw,
-            self._motion, has_motion, self._nbr_motion, has_nm, self.cluster, self._closest,
+            self._motion, has_motion, self._nbr_motion, has_nm, self.cluster, self._closest, self.hyp,
         )
         blocked = None
         if slot is not None:

@@ -12,7 +12,8 @@ A neighbour is seen as an arc of its lidar shroud (a cylinder of known radius). 
    by minimum total distance (:func:`assign`) inside ``gate``; LOST tracks are re-acquired
    afterwards from the remaining candidates near their stale estimate or their formation prior,
    inside ``recover_gate`` (a neighbour never seen yet uses ``acquire_gate``, around its start
-   prediction).
+   prediction); a teammate never seen that broadcasts its odometry is identified by its motion
+   (:mod:`omniform.perception.identify`).
 4. *State* (:func:`_update_tracks`): a neighbour unmatched for fewer than ``lost_after`` scans is
    COASTING (its prediction is reported, still valid), then LOST (its last estimate is kept as a
    stale value, not valid), and RECOVERED on the scan it is matched again.
@@ -28,9 +29,11 @@ import math
 import numpy as np
 from numba import njit
 
+from omniform.perception.identify import identify, verify
 from omniform.perception.params import (
     TP_ACQUIRE,
     TP_GATE,
+    TP_ID_GATE,
     TP_LOST_AFTER,
     TP_MARGIN,
     TP_MAX_STEP,
@@ -297,29 +300,35 @@ def _candidates(pts: np.ndarray, start: np.ndarray, nc: int, tp: np.ndarray) -> 
 @njit(cache=True, error_model="numpy")
 def _associate(
     tp: np.ndarray, prior: np.ndarray, states: np.ndarray, seen: np.ndarray, yaw: np.ndarray,
-    moved: np.ndarray, pred: np.ndarray, told: np.ndarray, centres: np.ndarray,
+    moved: np.ndarray, pred: np.ndarray, told: np.ndarray, centres: np.ndarray, hyp: np.ndarray,
+    motion: np.ndarray, has_motion: bool, nbr_motion: np.ndarray,
 ) -> np.ndarray:
     """Stage 3: (T,) the candidate matched to each track, −1 for none: the active tracks first
     (near their prediction), then the LOST ones from what is left (near the dead-reckoned
-    estimate, or the formation prior rotated by the accumulated yaw)."""
+    estimate, or the formation prior rotated by the accumulated yaw; a track never seen only with
+    ``acquire_gate`` > 0), then the never-seen teammates that told their motion are identified by
+    it (:func:`omniform.perception.identify.identify`, with ``identify_gate`` > 0)."""
     T = states.shape[0]
     matched = -np.ones(T, dtype=np.int64)
     taken = np.zeros(centres.shape[0], dtype=np.bool_)
     n_act = 0
+    n_lost = 0
     for t in range(T):
         if states[t] != LOST:
             n_act += 1
+        elif seen[t] or tp[TP_ACQUIRE] > 0.0:
+            n_lost += 1
     act = np.empty(n_act, dtype=np.int64)
-    lost = np.empty(T - n_act, dtype=np.int64)
+    lost = np.empty(n_lost, dtype=np.int64)
     gate_act = np.full(n_act, tp[TP_GATE])
-    gate_lost = np.empty(T - n_act)
+    gate_lost = np.empty(n_lost)
     a = 0
     b = 0
     for t in range(T):
         if states[t] != LOST:
             act[a] = t
             a += 1
-        else:
+        elif seen[t] or tp[TP_ACQUIRE] > 0.0:
             lost[b] = t
             gate_lost[b] = tp[TP_RECOVER] if seen[t] else tp[TP_ACQUIRE]
             b += 1
@@ -341,6 +350,14 @@ def _associate(
             refs[1, t, 0] = prior[t, 0] * cy + prior[t, 1] * sy
             refs[1, t, 1] = -prior[t, 0] * sy + prior[t, 1] * cy
     _match(lost, refs, 2, gate_lost, centres, taken, matched)
+    if tp[TP_ID_GATE] > 0.0:
+        n_id = 0
+        unknown = np.empty(T, dtype=np.int64)
+        for t in range(T):
+            if states[t] == LOST and not seen[t] and told[t] and matched[t] < 0:
+                unknown[n_id] = t
+                n_id += 1
+        identify(tp, unknown[:n_id], hyp, motion, has_motion, nbr_motion, centres, taken, matched)
     return matched
 
 
@@ -398,7 +415,7 @@ def track_neighbours(
     pts: np.ndarray, start: np.ndarray, nc: int, tp: np.ndarray,
     prior: np.ndarray, est: np.ndarray, vel: np.ndarray, states: np.ndarray, misses: np.ndarray,
     seen: np.ndarray, yaw: np.ndarray, motion: np.ndarray, has_motion: bool,
-    nbr_motion: np.ndarray, has_nbr_motion: bool, cluster_of: np.ndarray,
+    nbr_motion: np.ndarray, has_nbr_motion: bool, cluster_of: np.ndarray, hyp: np.ndarray,
 ) -> np.ndarray:
     """One scan's neighbour tracking (the module's four stages); returns (nc,) bool, the clusters
     matched to a neighbour (robots, not obstacles).
@@ -412,10 +429,14 @@ def track_neighbours(
         nbr_motion: (T, 2) the tracked robots' broadcast displacements since the previous scan,
             previous robot frame, a NaN row = told nothing (if has_nbr_motion).
         cluster_of: (T,) output, the matched cluster per track, −1 if none.
+        hyp: (T, HYP_SLOTS, 4) the identification hypotheses of the never-seen tracks
+            (:mod:`omniform.perception.identify`), updated in place.
     """
     moved, pred, told = _predict(tp, est, vel, yaw, motion, has_motion, nbr_motion, has_nbr_motion)
     cand, centres = _candidates(pts, start, nc, tp)
-    matched = _associate(tp, prior, states, seen, yaw, moved, pred, told, centres)
+    matched = _associate(tp, prior, states, seen, yaw, moved, pred, told, centres, hyp, motion, has_motion,
+                         nbr_motion)
+    verify(tp, hyp, states, seen, misses, told, motion, has_motion, nbr_motion, centres, matched)
     is_robot = np.zeros(nc, dtype=np.bool_)
     _update_tracks(tp, matched, cand, centres, moved, pred, told, est, vel, states, misses, seen,
                    cluster_of, is_robot)

@@ -26,6 +26,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.optimize import linear_sum_assignment
 from tests.perception.reference.clustering import Cluster
+from tests.perception.reference.identity import empty_table, identify, verify
 
 from omniform.perception.params import NeighbourState, TrackerParams
 
@@ -176,6 +177,7 @@ class NeighbourTracker:
         self.misses = np.full(k, self.params.lost_after, dtype=np.int64)
         self.seen = np.zeros(k, dtype=bool)
         self.yaw = 0.0  # accumulated own rotation since the start (rotates the prior)
+        self.hyp = empty_table(k)  # identification hypotheses / anchors (reference.identity)
 
     def _move(
         self, own_motion: Sequence[float] | np.ndarray | None, neighbour_motion: np.ndarray | None = None
@@ -248,8 +250,9 @@ class NeighbourTracker:
         taken = np.zeros(len(cand), dtype=bool)
 
         active = np.flatnonzero(self.states != NeighbourState.LOST)
-        lost = np.flatnonzero(self.states == NeighbourState.LOST)
         acquire = p.recover_gate if p.acquire_gate is None else p.acquire_gate
+        # a track never seen is looked for near its start prediction only with a positive gate
+        lost = np.flatnonzero((self.states == NeighbourState.LOST) & (self.seen | (acquire > 0.0)))
         lost_gate = np.where(self.seen[lost], p.recover_gate, acquire)
         for rows, refs, gate in (
             (active, [pred], np.full(active.size, p.gate)),
@@ -270,6 +273,12 @@ class NeighbourTracker:
                 if feasible[a, b]:
                     matched[rows[a]] = free[b]
                     taken[free[b]] = True
+        own = None if own_motion is None else np.asarray(own_motion, dtype=np.float64).reshape(3)
+        nm_rows = np.zeros((k, 2)) if nm is None else nm
+        if p.identify_gate > 0.0:
+            unknown = np.flatnonzero((self.states == NeighbourState.LOST) & ~self.seen & told & (matched < 0))
+            identify(p, unknown, self.hyp, own, nm_rows, centres, taken, matched)
+        verify(p, self.hyp, self.states, self.seen, self.misses, told, own, nm_rows, centres, matched)
 
         new_states = np.empty(k, dtype=np.int64)
         cluster_of = np.full(k, -1, dtype=np.int64)

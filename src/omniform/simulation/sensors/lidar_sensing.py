@@ -88,10 +88,15 @@ class LidarSensing:
         B, N = self.B, self.N
         self.others = [[j for j in range(N) if j != i] for i in range(N)]
         self.others_idx = np.array(self.others, dtype=np.int64).reshape(N, max(N - 1, 0))
+        # the start prediction is trusted only if the placement error (3 sd of a relative offset)
+        # stays inside its gate; otherwise a teammate not seen yet is identified by its motion only
+        spread = 3.0 * np.sqrt(2.0) * float(s.robots.start_noise_sd)
+        use_prior = pc.start_prior != "none" and spread <= float(pc.acquire_gate)
         self.tracker_params = TrackerParams(
             shroud_radius=self.cfg.shroud_radius, gate=float(pc.gate), recover_gate=float(pc.recover_gate),
-            acquire_gate=float(pc.acquire_gate), lost_after=int(pc.lost_after),
-            odometry_gain=float(pc.odometry_gain),
+            acquire_gate=float(pc.acquire_gate) if use_prior else 0.0, lost_after=int(pc.lost_after),
+            odometry_gain=float(pc.odometry_gain), identify_gate=float(pc.identify_gate),
+            identify_distance=float(pc.identify_distance),
         )
         self.obstacle_params = ObstacleParams(fit_range=float(pc.fit_range))
         self.max_obstacles = int(pc.max_obstacles)
