@@ -112,3 +112,22 @@ def test_robots_occlude_and_are_not_obstacles() -> None:
     # no teammate shows up as an obstacle point (the walls are 6 m away)
     away = obs.away[0, :, :, :][np.arange(obs.away.shape[2])[None] < obs.away_count[0][:, None]]
     assert (np.hypot(away[:, 0], away[:, 1]) > 4.0).all()
+
+
+def test_scattered_start_neighbours_identified_by_motion_and_the_batch_succeeds() -> None:
+    # the thesis' Monte-Carlo start (SD 1 m around the nominal starts): 3·√2·1 m > acquire_gate, so
+    # the start prediction is not used at all and every teammate is identified by its motion; the
+    # robots placed in formation (SD 0.03 m) keep the start prediction
+    for noise, gate in (("1", 0.0), ("0.03", 1.0)):
+        s = load_scenario("thesis-numerical", ["sensing.mode=lidar", f"robots.start_noise_sd={noise}"])
+        c = compile_scenario(s)
+        sens = LidarSensing(Setup(s, c, c.start[None].copy(), [0]))
+        assert sens.tracker_params.acquire_gate == gate
+    # before identification by motion 5 of these 40 episodes succeeded (issue 15), teammates
+    # missed in 50–99.9 % of the samples and up to 3,250 false ones per episode
+    batch = lidar_run("thesis-numerical", 4, "robots.start_noise_sd=1")
+    assert [r.failure for r in batch.results] == [None] * 4
+    for r in batch.results:
+        x = r.extras
+        assert x["false_neighbours"] <= 0.01 * x["neighbour_samples"]
+        assert x["missed_neighbours"] <= 0.5 * x["neighbour_samples"]  # the first seconds: not yet identified
