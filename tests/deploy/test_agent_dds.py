@@ -81,7 +81,25 @@ for name, secs, beams, inc, x in plan:
         end = time.monotonic() + 0.02
         while time.monotonic() < end:
             rclpy.spin_once(n, timeout_sec=0.005)
-print(json.dumps({"matched": connected, "cmds": cmds, "status": status}))
+
+# the read-only parameters the agent reports (wall-gap carries no payload: -1), and a refused set
+from rcl_interfaces.msg import Parameter, ParameterType, ParameterValue
+from rcl_interfaces.srv import GetParameters, SetParameters
+def call(srv, name, req):
+    c = n.create_client(srv, "/robot0/omniform_agent/" + name)
+    c.wait_for_service(timeout_sec=10)
+    f = c.call_async(req)
+    rclpy.spin_until_future_complete(n, f, timeout_sec=10)
+    return f.result()
+names = ["payload_formation_bound", "payload_max_accel"]
+got = call(GetParameters, "get_parameters", GetParameters.Request(names=names))
+value = ParameterValue(type=ParameterType.PARAMETER_DOUBLE, double_value=1.0)
+one = Parameter(name="payload_formation_bound", value=value)
+put = call(SetParameters, "set_parameters", SetParameters.Request(parameters=[one]))
+reported = [v.double_value for v in got.values] if got else None
+refused = (not put.results[0].successful) if put else None
+out = {"matched": connected, "cmds": cmds, "status": status, "reported": reported, "refused": refused}
+print(json.dumps(out))
 """
 
 
@@ -122,3 +140,6 @@ def test_agent_connects_to_best_effort_drivers_and_survives_bad_input() -> None:
     speeds = [(vx * vx + vy * vy) ** 0.5 for vx, vy, _ in d["cmds"]]
     assert max(speeds) <= 0.7 + 1e-9 and max(speeds) > 0.1
     assert all(wz == 0.0 for _, _, wz in d["cmds"])
+    # the payload's bounds are read-only parameters of the node (-1: no payload in wall-gap)
+    assert d["reported"] == [-1.0, -1.0] and d["refused"] is True
+    assert all(s["payload"] is None for s in by_phase["good"])

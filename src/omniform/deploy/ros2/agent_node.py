@@ -93,6 +93,8 @@ class AgentNode:
         any_type = ParameterDescriptor(dynamic_typing=True)
         for k, v in agent_params.defaults(scenario).items():
             node.declare_parameter(k, v, any_type)
+        for k, v in agent_params.reported(scenario).items():  # what the payload asks, read-only
+            node.declare_parameter(k, v, ParameterDescriptor(read_only=True))
         self.settings, self.params = agent_params.parse(robot, lambda k: node.get_parameter(k).value)
         self.core = AgentCore(scenario, self.settings)
         w0 = time.perf_counter()

@@ -15,7 +15,7 @@ from typing import Any
 from omniform.config import Scenario
 from omniform.deploy.ros2.agent_settings import AgentSettings
 
-__all__ = ["NAMES", "NodeParams", "defaults", "parse", "unknown"]
+__all__ = ["NAMES", "REPORTED", "NodeParams", "defaults", "parse", "reported", "unknown"]
 
 #: parameters that are numbers (s or Hz), with their meaning for the error messages
 NUMBERS = {
@@ -32,7 +32,11 @@ NUMBERS = {
 }
 TEXTS = ("centroid", "prior", "broadcast_motion")
 POSES = ("odom_origin", "lidar_mount")
-NAMES = (*NUMBERS, *TEXTS, *POSES)
+#: read-only parameters the agent reports from the scenario's payload (docs/transport.md): the
+#: formation error bound the payload's geometry allows (m) and the acceleration limit its commands
+#: keep (m/s², μ g with ``payload.limit_accel``); -1 without a payload / without a limit
+REPORTED = ("payload_formation_bound", "payload_max_accel")
+NAMES = (*NUMBERS, *TEXTS, *POSES, *REPORTED)
 #: parameters ROS itself declares on every node
 ROS_OWN = ("use_sim_time",)
 
@@ -73,6 +77,19 @@ def defaults(scenario: Scenario) -> dict[str, Any]:
         "watchdog_rate": 10.0,
         "status_rate": 2.0,
     }
+
+
+def reported(scenario: Scenario) -> dict[str, float]:
+    """The read-only :data:`REPORTED` parameters' values: with a payload, the formation error bound
+    δ·sqrt(λ₂/E) of ``config.payload.formation_error_bound`` (m) and the commands' acceleration limit
+    (``actuator.max_accel`` after the μ g cap, m/s²; -1 for none); both -1 without a payload."""
+    if scenario.payload is None:
+        return dict.fromkeys(REPORTED, -1.0)
+    from omniform.config.payload import formation_error_bound
+
+    accel = scenario.actuator.max_accel
+    limit = -1.0 if accel is None or not math.isfinite(accel) else float(accel)
+    return {"payload_formation_bound": float(formation_error_bound(scenario)), "payload_max_accel": limit}
 
 
 def unknown(names: list[str]) -> list[str]:

@@ -47,7 +47,7 @@ def _ros_args(params: list[str] | None) -> list[str]:
     Raises:
         ValueError: an option that is not NAME:=VALUE, or a name that is no parameter of the agent.
     """
-    from omniform.deploy.ros2.agent_params import NAMES, unknown
+    from omniform.deploy.ros2.agent_params import NAMES, REPORTED, unknown
 
     out: list[str] = []
     for p in params or []:
@@ -56,6 +56,8 @@ def _ros_args(params: list[str] | None) -> list[str]:
             raise ValueError(f"--param expects NAME:=VALUE (e.g. neighbour_timeout:=2.0), got {p!r}")
         if unknown([name]):
             raise ValueError(f"--param {name}: no such parameter of the agent; available: {', '.join(NAMES)}")
+        if name in REPORTED:
+            raise ValueError(f"--param {name}: read-only, the scenario's payload section decides it")
         out += ["-p", p]
     return ["--ros-args", *out] if out else []
 

@@ -41,6 +41,7 @@ from omniform.core.parts import RobotLaw
 from omniform.core.registry import make_robot_law
 from omniform.core.types import RobotObservation
 from omniform.deploy.ros2 import watchdog
+from omniform.deploy.ros2.agent_params import reported
 from omniform.deploy.ros2.agent_settings import AgentSettings, Warning_, centroid_source
 from omniform.deploy.ros2.command_limit import CommandLimit
 from omniform.deploy.ros2.control_loop import ControlLoop
@@ -112,6 +113,12 @@ class AgentCore:
         )
         act = s.actuator
         self.limit = CommandLimit(float(act.max_speed), act.max_accel, self.control_period or lidar.period)
+        # with a payload, the bounds it sets (status "payload", the read-only parameters; None without)
+        rep = reported(s)
+        self.payload_bounds: dict[str, float | None] | None = None if s.payload is None else {
+            "formation_bound": round(rep["payload_formation_bound"], 6),
+            "max_accel": None if rep["payload_max_accel"] < 0 else rep["payload_max_accel"],
+        }
         # the fault of each input's latest message ("scan", "odom", "neighbour j"), until a good one
         self.faults: dict[str, Warning_] = {}
         self.scan_heard = -np.inf  # stamp of the latest scan message, usable or not (s)

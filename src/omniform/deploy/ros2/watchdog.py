@@ -148,6 +148,9 @@ def status(core: AgentCore, t: float) -> dict[str, Any]:
         # the formation gain this robot uses (control.gains), and the loop period it is bounded for
         "c_f": round(float(core.agent.c_f), 6),
         "loop_period_s": round(core.loop_period, 6),
+        # with a payload: the formation error bound its geometry allows (m) and the commands'
+        # acceleration limit (m/s², None: none) (docs/transport.md); None without a payload
+        "payload": core.payload_bounds,
         "zeta": [round(float(x), 4) for x in core.zeta],
         "v_dwa": None if v is None else [round(float(x), 4) for x in v],
         "centroid_estimate": None if est is None else [round(float(x), 4) for x in est],
