@@ -28,3 +28,45 @@ def test_delay_caps_the_gain_at_half_the_delayed_consensus_bound() -> None:
     # a gain already below the cap is kept
     low = load_scenario("hexagon-field", ["comms.delay=0.1", "controller.gains.c_zeta=1"])
     assert diffusion_gain(low) == 1.0
+
+
+def test_mujoco_servo_lag_caps_the_formation_gain() -> None:
+    # by hand: τ = 20 kg / 1000 N·s/m = 0.02 s; the thesis square (4-cycle, d_i = 2) gets
+    # 1 / (8 · 0.02 · 2) = 3.125 /s instead of 15; the hexagon (d_i = 3) 1 / (8 · 0.02 · 3)
+    from omniform.control.gains import formation_gains
+
+    s = load_scenario("exp1-square", ["backend=mujoco"])
+    assert formation_gains(s) == pytest.approx([3.125] * 4, rel=1e-12)
+    g = gains_used(s)
+    assert g["c_f"] == [3.125] * 4 and g["plant_lag_s"] == 0.02
+    hexagon = load_scenario("hexagon-field", ["backend=mujoco"])
+    assert formation_gains(hexagon) == pytest.approx([1 / (8 * 0.02 * 3)] * 6, rel=1e-12)
+    # a stiffer servo (servo_gain 4000: τ = 5 ms) allows 12.5 /s
+    stiff = load_scenario("exp1-square", ["backend=mujoco", "mujoco.servo_gain=4000"])
+    assert formation_gains(stiff) == pytest.approx([12.5] * 4, rel=1e-12)
+
+
+def test_no_lag_bound_in_2d_off_or_in_the_thesis_variant() -> None:
+    from omniform.control.gains import formation_gains
+
+    assert gains_used(load_scenario("exp1-square"))["plant_lag_s"] == 0.0
+    assert list(formation_gains(load_scenario("exp1-square"))) == [15.0] * 4
+    off = load_scenario("exp1-square", ["backend=mujoco", "controller.fixes.lag_gain=0"])
+    assert list(formation_gains(off)) == [15.0] * 4
+    thesis = load_scenario("exp1-square", ["backend=mujoco", "controller.variant=thesis"])
+    assert list(formation_gains(thesis)) == [15.0] * 4
+
+
+def test_the_lag_bound_damps_the_fastest_mode_critically() -> None:
+    # second method: the modes of c L through the lag, τ s² + s + c λ = 0, for the square's λ_max = 4
+    # (Gershgorin's 2 d_i is exact for the 4-cycle): at the bound the roots are real and equal, at
+    # twice the gain they are complex (the formation rings)
+    import numpy as np
+
+    from omniform.control.gains import lag_gain
+
+    tau = 0.02
+    c = lag_gain(15.0, tau, 2.0, 1.0)
+    roots = np.roots([tau, 1.0, c * 4.0])
+    assert np.allclose(roots.imag, 0.0) and roots.real[0] == pytest.approx(roots.real[1], rel=1e-6)
+    assert np.abs(np.roots([tau, 1.0, 2 * c * 4.0]).imag).max() > 0

@@ -31,6 +31,8 @@ SEED = 7
 #: laws without it, so they still prove every law unchanged bit for bit; the filter's own effect is
 #: measured in docs/safety.md
 SAFETY_OFF = "controller.safety.enabled=false"
+#: MuJoCo cases: the formation gain as given, without the plant-lag bound (control.gains.lag_gain)
+NO_LAG = "controller.fixes.lag_gain=0"
 
 #: Built-ins changed on purpose since the capture, with the overrides that load them as they were
 #: then: thesis-numerical became the thesis' numerical example as the thesis ran it (issue 18: goal
@@ -89,12 +91,14 @@ def _cases() -> list[Case]:
         Case("thesis-numerical-lidar-noise", "thesis-numerical", (HORIZON, "robots.start_noise_sd=0.3",
              "sensing.mode=lidar"), "stepper", 2)
     )
+    # MuJoCo with the gain as given (controller.fixes.lag_gain 0): the stored trajectories predate the
+    # plant-lag bound of control.gains, and so keep guarding the engine
     for sc in ("exp1-square", "exp2-two-obstacles"):
-        out.append(Case(f"{sc}-mujoco", sc, ("sim.t_max=6", "backend=mujoco"), "stepper", 1))
-        out.append(Case(f"{sc}-mujoco-dwa", sc, ("sim.t_max=6", "backend=mujoco", "controller.type=dwa"),
+        out.append(Case(f"{sc}-mujoco", sc, ("sim.t_max=6", "backend=mujoco", NO_LAG), "stepper", 1))
+        out.append(Case(f"{sc}-mujoco-dwa", sc, ("sim.t_max=6", "backend=mujoco", "controller.type=dwa", NO_LAG),
                         "stepper", 1))
     out.append(Case("exp2-two-obstacles-mujoco-lidar", "exp2-two-obstacles",
-                    ("sim.t_max=6", "backend=mujoco", "sensing.mode=lidar"), "stepper", 1))
+                    ("sim.t_max=6", "backend=mujoco", "sensing.mode=lidar", NO_LAG), "stepper", 1))
     return [Case(c.name, c.scenario, (*c.overrides, SAFETY_OFF), c.engine, c.episodes) for c in out]
 
 

@@ -187,6 +187,14 @@ class FixesConfig(BaseModel):
         "c_f <= kappa / (2 T d_i) for scan period T and own weighted degree d_i (0 = no limit); "
         "default null.",
     )
+    lag_gain: Num | None = Field(
+        default=None,
+        ge=0,
+        description="kappa of the plant-lag limit on the formation gain, c_f <= kappa / (8 tau d_i) for "
+        "the plant's velocity response time tau (MuJoCo: mujoco.body_mass / mujoco.servo_gain; 0 in "
+        "the 2D engines) and own weighted degree d_i: kappa 1 damps the fastest formation mode "
+        "critically (0 = no limit); default null (1 in the default variant, 0 in thesis).",
+    )
 
 
 class ControllerConfig(BaseModel):

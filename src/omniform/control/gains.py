@@ -10,7 +10,9 @@ depends on how often its neighbours' positions reach its formation term and how 
   or every scan period without the motion broadcast.
 
 Every backend describes that with a :class:`LoopTiming` and asks :func:`formation_gains`, which
-applies one rule (:func:`formation_gain`); :func:`gains_used` is what the run summary reports.
+applies one rule (:func:`formation_gain`), and, where the plant follows the command with a lag
+(MuJoCo's velocity servo, :func:`plant_lag`), a second (:func:`lag_gain`); :func:`gains_used` is
+what the run summary reports.
 """
 
 from __future__ import annotations
@@ -69,19 +71,49 @@ def simulator_timing(scenario: Scenario) -> LoopTiming:
     return LoopTiming(float(s.sim.dt))
 
 
+def plant_lag(scenario: Scenario) -> float:
+    """The plant's velocity response time τ (s): how long the body takes to follow a commanded
+    velocity. MuJoCo's chassis follows it through a velocity servo, m v̇ = k (u − v), so
+    τ = ``mujoco.body_mass`` / ``mujoco.servo_gain`` (0.02 s for the Nexus); the 2D engines apply the
+    command within the step (τ = 0)."""
+    if str(scenario.backend) != "mujoco":
+        return 0.0
+    m = scenario.mujoco
+    return float(m.body_mass) / float(m.servo_gain)
+
+
+def lag_gain(c_f: float, lag: float, degree: float, kappa: float) -> float:
+    """The formation gain a robot may use through a plant that follows the command with a first-order
+    lag τ: min(c_f, κ / (8 τ d_i)).
+
+    Each mode λ of c L through the lag, τ s² + s + c λ = 0, is critically damped at c λ = 1/(4 τ);
+    by Gershgorin λ ≤ 2 d_i, so c_i ≤ κ / (8 τ d_i) keeps every mode's damping ratio at or above
+    1/√κ (κ 1: no mode rings). The thesis square in MuJoCo (d_i = 2, τ = 0.02 s): 3.125 /s instead
+    of 15, where the formation rang (docs/mujoco.md). ``kappa`` 0 or no lag keeps c_f.
+    """
+    if kappa <= 0 or degree <= 0 or lag <= 0:
+        return c_f
+    return min(c_f, kappa / (8.0 * lag * degree))
+
+
 def robot_degrees(scenario: Scenario) -> np.ndarray:
     """(N,) each robot's weighted degree d_i = Σ_j w_ij (the diagonal of the Laplacian)."""
     return np.diag(scenario.formation.laplacian()).astype(np.float64)
 
 
 def formation_gains(scenario: Scenario, timing: LoopTiming | None = None) -> np.ndarray:
-    """(N,) the formation gain each robot uses: :func:`formation_gain` of ``controller.gains.c_f``
-    with κ = ``controller.fixes.sampled_gain`` (``params.resolve_fixes``) for ``timing`` (default
-    :func:`simulator_timing`)."""
+    """(N,) the formation gain each robot uses: ``controller.gains.c_f`` bounded by
+    :func:`formation_gain` with κ = ``controller.fixes.sampled_gain`` for ``timing`` (default
+    :func:`simulator_timing`) and by :func:`lag_gain` with κ = ``controller.fixes.lag_gain`` for
+    the plant's lag (:func:`plant_lag`); the fixes as ``params.resolve_fixes`` resolves them."""
     t = simulator_timing(scenario) if timing is None else timing
-    kappa = resolve_fixes(scenario.controller).sampled_gain
+    fixes = resolve_fixes(scenario.controller)
+    lag = plant_lag(scenario)
     c_f = float(scenario.controller.gains.c_f)
-    return np.array([formation_gain(c_f, t.delay, float(d), kappa) for d in robot_degrees(scenario)])
+    return np.array([
+        lag_gain(formation_gain(c_f, t.delay, float(d), fixes.sampled_gain), lag, float(d), fixes.lag_gain)
+        for d in robot_degrees(scenario)
+    ])
 
 
 def diffusion_gain(scenario: Scenario) -> float:
@@ -116,4 +148,5 @@ def gains_used(scenario: Scenario, timing: LoopTiming | None = None) -> dict[str
     g["c_f"] = [round(float(x), 6) for x in formation_gains(scenario, t)]
     g["c_zeta"] = round(diffusion_gain(scenario), 6)
     g["loop_period_s"] = round(t.delay, 6)
+    g["plant_lag_s"] = round(plant_lag(scenario), 6)
     return g

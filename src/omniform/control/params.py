@@ -76,6 +76,7 @@ class Fixes:
     robot_avoidance: bool
     group_priority: bool
     sampled_gain: float
+    lag_gain: float
 
 
 THESIS_FIXES = Fixes(
@@ -88,6 +89,7 @@ THESIS_FIXES = Fixes(
     robot_avoidance=False,
     group_priority=False,
     sampled_gain=0.0,
+    lag_gain=0.0,
 )
 DEFAULT_FIXES = Fixes(
     alpha_continuous=True,
@@ -102,6 +104,9 @@ DEFAULT_FIXES = Fixes(
     # formation term every sim.dt (c_f <= 1/(2 dt d_i) = 25/s for the thesis square), active for a
     # scan-rate loop and for the ROS agent's control period plus link latency
     sampled_gain=1.0,
+    # the plant-lag bound of control.gains: inactive in the 2D engines (no lag), c_f <= 1/(8 tau d_i)
+    # = 3.125/s for the square in MuJoCo (tau = 20 kg / 1000 N s/m = 0.02 s)
+    lag_gain=1.0,
 )
 
 
@@ -119,6 +124,7 @@ def resolve_fixes(controller: ControllerConfig) -> Fixes:
         robot_avoidance=base.robot_avoidance if f.robot_avoidance is None else bool(f.robot_avoidance),
         group_priority=base.group_priority if f.group_priority is None else bool(f.group_priority),
         sampled_gain=base.sampled_gain if f.sampled_gain is None else float(f.sampled_gain),
+        lag_gain=base.lag_gain if f.lag_gain is None else float(f.lag_gain),
     )
 
 
