@@ -95,8 +95,8 @@ def _cases() -> list[Case]:
     # plant-lag bound of control.gains, and so keep guarding the engine
     for sc in ("exp1-square", "exp2-two-obstacles"):
         out.append(Case(f"{sc}-mujoco", sc, ("sim.t_max=6", "backend=mujoco", NO_LAG), "stepper", 1))
-        out.append(Case(f"{sc}-mujoco-dwa", sc, ("sim.t_max=6", "backend=mujoco", "controller.type=dwa", NO_LAG),
-                        "stepper", 1))
+        dwa = ("sim.t_max=6", "backend=mujoco", "controller.type=dwa", NO_LAG)
+        out.append(Case(f"{sc}-mujoco-dwa", sc, dwa, "stepper", 1))
     out.append(Case("exp2-two-obstacles-mujoco-lidar", "exp2-two-obstacles",
                     ("sim.t_max=6", "backend=mujoco", "sensing.mode=lidar", NO_LAG), "stepper", 1))
     return [Case(c.name, c.scenario, (*c.overrides, SAFETY_OFF), c.engine, c.episodes) for c in out]
