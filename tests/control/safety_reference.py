@@ -129,6 +129,7 @@ class Tables:
         self.n_robots = np.zeros(robots, dtype=np.int64)
         self.robots_vel = np.zeros((robots, r, 2))
         self.robots_vel_known = np.zeros((robots, r), dtype=np.bool_)
+        self.away_static = np.zeros((robots, m), dtype=np.bool_)
         self.state = initial_state(robots, m, r)
         self.new_state = self.state.copy()
         self.rows, self.poly = work_arrays(m, r, prm)
@@ -137,8 +138,8 @@ class Tables:
         """Robot i's safe command (u_x, u_y, status, h_min); its new state row goes to new_state."""
         return safe_command(
             i, ux, uy, self.odom, self.vel, self.away, self.n_away, self.robots, self.n_robots,
-            self.robots_vel, self.robots_vel_known, self.state, self.new_state, self.rows, self.poly,
-            self.prm,
+            self.robots_vel, self.robots_vel_known, self.away_static, self.state, self.new_state, self.rows,
+            self.poly, self.prm,
         )
 
     def swap(self) -> None:

@@ -42,7 +42,7 @@ def test_guard_off_returns_the_nominal_command_and_touches_nothing() -> None:
     prm = build_safety_params(load_scenario("exp1-square", ["controller.safety.enabled=false"]))
     rv, known, state, nxt, rows, poly, stats = G.new_tables(2, 3, 1, prm)
     before = nxt.copy()
-    safety = (np.zeros((2, 2)), rv, known, state, nxt, rows, poly, prm, stats)
+    safety = (np.zeros((2, 2)), rv, known, state, nxt, rows, poly, prm, stats, np.zeros((2, 3), dtype=bool))
     away = np.zeros((2, 3, 2))
     away[0, 0] = (0.21, 0.0)  # touching: the filter would act
     u = G.guard(0, -5.0, 0.0, np.zeros((2, 2)), away, np.array([1, 0]), np.zeros((2, 1, 2)),
@@ -56,7 +56,7 @@ def test_guard_on_stops_a_robot_driving_into_a_wall_and_counts_it() -> None:
     prm = build_safety_params(load_scenario("exp1-square"))
     rv, known, state, nxt, rows, poly, stats = G.new_tables(1, 1, 1, prm)
     away = np.array([[[0.2 + 0.05, 0.0]]])  # wall point 5 cm beyond the body, at -x
-    safety = (np.zeros((1, 2)), rv, known, state, nxt, rows, poly, prm, stats)
+    safety = (np.zeros((1, 2)), rv, known, state, nxt, rows, poly, prm, stats, np.zeros((1, 1), dtype=bool))
     ux, _ = G.guard(0, -0.7, 0.0, np.zeros((1, 2)), away, np.array([1]), np.zeros((1, 1, 2)),
                     np.zeros(1, dtype=np.int64), safety)
     # 1.2 mm inside the margin (+ profile allowance): the command leads out, never toward the wall
@@ -77,3 +77,36 @@ def test_agent_tables_keep_the_nearest_rows_in_order() -> None:
     assert tuple(away[0, 3]) == (0.5, 0.0) and tuple(away[0, G.AGENT_POINTS - 1]) == (0.4, 0.0)
     assert robots.shape == (1, 3, 2) and n_robots[0] == 1
     assert np.isnan(safety[0]).all()  # no velocity measured
+
+
+def _slide(static: bool) -> float:
+    """A static wall's visible end on the wall x = 1 slides 1 cm per 10 ms step toward the robot's
+    side (a teammate's occlusion edge moving), from (1, 0.5) to (1, 0.01): the approach speed n·w
+    the filter then estimates for it (m/s; n from the point to the robot)."""
+    from omniform.control.safety.tracking import HEADER, WX, WY
+
+    prm = build_safety_params(load_scenario("exp1-square"))
+    t = G.RobotTables(prm, 1)
+    q = np.zeros(2)
+    for k in range(50):
+        q = np.array([1.0, 0.5 - 0.01 * k])
+        away, n_away, robots, n_robots, safety = t.tables(-q[None], np.zeros((0, 2)), np.zeros(2), None,
+                                                          np.array([static]))
+        G.guard(0, 0.0, 0.0, np.zeros((1, 2)), away, n_away, robots, n_robots, safety)
+        t.swap()
+    w = t.state[0, HEADER + WX : HEADER + WY + 1]
+    return float(-q @ w / np.linalg.norm(q))
+
+
+def test_a_cluster_edge_is_taken_as_static() -> None:
+    # by (E2) the slide along the wall reads, along the oblique normal, as the wall approaching
+    # (about 0.5 · sin of the angle between n and the wall, growing as the point nears the robot's
+    # side); marked as an edge (E3) the point stays static: exactly 0
+    assert _slide(static=False) > 0.05
+    assert _slide(static=True) == 0.0
+
+
+def test_agent_tables_refuse_edge_flags_of_the_wrong_length() -> None:
+    t = G.RobotTables(build_safety_params(load_scenario("exp1-square")), 1)
+    with pytest.raises(ValueError, match="one flag per away row"):
+        t.tables(np.ones((3, 2)), np.zeros((0, 2)), None, None, np.zeros(2, dtype=bool))

@@ -61,6 +61,9 @@ class Observation:
         away_count: (B, N) valid rows of ``away``.
         robots: (B, N, R, 2) p_i − p_j for the other robots the robot senses (any robot, centres).
         robots_count: (B, N) valid rows of ``robots``.
+        away_static: (B, N, M) bool or None: rows of ``away`` whose motion is no measure of the
+            obstacle's (a scan's cluster edge, ``perception.obstacles.closest_obstacles``); the
+            safety filter takes them as static. None: every row is a closest point (ideal sensing).
     """
 
     rel: np.ndarray
@@ -69,6 +72,7 @@ class Observation:
     away_count: np.ndarray
     robots: np.ndarray
     robots_count: np.ndarray
+    away_static: np.ndarray | None = None
 
     @classmethod
     def empty(cls, b: int, n: int, k: int, m: int, r: int) -> Observation:
@@ -102,6 +106,8 @@ class RobotObservation:
         robots_vel: (R, 2) the broadcast world velocities (m/s) of the robots in ``robots``, row by
             row, NaN rows where none arrived (None: none at all); the safety filter uses them
             instead of estimating the teammates' velocities from how ``robots`` changes.
+        away_static: (M,) bool, rows of ``away`` the safety filter takes as static (a scan's
+            cluster edges, ``Observation.away_static``); None: none.
     """
 
     position: np.ndarray
@@ -115,6 +121,7 @@ class RobotObservation:
     v_dwa_nbr: np.ndarray | None = None
     velocity: np.ndarray | None = None
     robots_vel: np.ndarray | None = None
+    away_static: np.ndarray | None = None
 
 
 @dataclass

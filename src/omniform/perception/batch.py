@@ -112,7 +112,9 @@ class FastPerception:
         self.seen = np.zeros((B, N, T), dtype=np.bool_)
         self.yaw = np.zeros((B, N, 1))
         self.cluster = -np.ones((B, N, T), dtype=np.int64)
-        self.closest = np.zeros((B, N, self.max_obstacles, 2))
+        # (x, y) of each obstacle's closest point and its edge flag (perception.obstacles.closest_obstacles)
+        self.closest = np.zeros((B, N, self.max_obstacles, 3))
+        self.away_edge = np.zeros((B, N, self.max_obstacles), dtype=np.bool_)
         self.n_obstacles = np.zeros((B, N), dtype=np.int64)
         self.hyp = np.zeros((B, N, T, HYP_SLOTS, 4))
         clear_hypotheses(self.hyp)
@@ -134,7 +136,8 @@ class FastPerception:
         Returns:
             ``rel`` (B, N, K, 2), ``valid`` (B, N, K) bool, ``away`` (B, N, M, 2) = −closest point,
             ``count`` (B, N) valid obstacle rows. Track states are in ``self.states``, matched
-            clusters in ``self.cluster``.
+            clusters in ``self.cluster``; ``self.away_edge`` (B, N, M) bool marks the rows of
+            ``away`` that are the edge of what the scan shows (``closest_obstacles``).
         """
         B, N = self.episodes, self.n_robots
         r = np.ascontiguousarray(ranges, dtype=np.float64)
@@ -164,7 +167,8 @@ class FastPerception:
         K = self.max_neighbours
         count = np.minimum(self.n_obstacles, self.max_obstacles)
         rows = np.arange(self.max_obstacles)[None, None, :] < count[..., None]
-        away = np.where(rows[..., None], -self.closest, 0.0)
+        away = np.where(rows[..., None], -self.closest[..., :2], 0.0)
+        self.away_edge = rows & (self.closest[..., 2] > 0.5)
         slot = np.arange(K)[None, :] < self.n_tracks[:, None]  # (N, K)
         valid = (self.states[..., :K] != LOST) & slot[None]
         rel = np.where(slot[None, ..., None], self.est[:, :, :K], 0.0)

@@ -384,39 +384,58 @@ def closest_obstacles(
 ) -> int:
     """The closest point of every obstacle cluster's outline, nearest first (ties in cluster order).
 
+    A cluster whose nearest return is its first or last one in scan order is seen only up to an
+    edge — an occluder, a wall end, returns too sparse at a grazing angle to join the next ones —
+    so its closest point is the edge of what the scan shows, not the obstacle's closest point, and
+    it slides along the obstacle as the robot moves: its third column (where ``closest`` has one)
+    is 1 for such an *edge* point, whose motion says nothing about the obstacle's velocity (the
+    safety filter takes it as static, docs/safety.md), 0 otherwise.
+
     Args:
         pts: (f, 2) the clustered returns in scan order (robot frame, m), rr (f,) their ranges;
             cluster k is pts[start[k]:start[k + 1]], nc clusters.
         is_robot: (nc,) clusters that are tracked robots, not obstacles.
         op: outline fitting parameters (``OP_*`` positions).
-        closest: (M, 2) output: the first min(M, count) closest points.
+        closest: (M, 2) or (M, 3) output: the first min(M, count) closest points (x, y), and with
+            three columns the edge flag.
 
     Returns:
         The number of obstacle clusters (all of them, also those beyond M).
     """
     m_max = closest.shape[0]
+    flags = closest.shape[1] > 2
     qx = np.empty(nc)
     qy = np.empty(nc)
     qd = np.empty(nc)
+    qe = np.empty(nc)
     n_obs = 0
     for k in range(nc):
         if is_robot[k]:
             continue
         x, y = obstacle_closest(pts[start[k] : start[k + 1]], rr[start[k] : start[k + 1]], op)
         d = math.hypot(x, y)
+        near = start[k]
+        for j in range(start[k] + 1, start[k + 1]):
+            if rr[j] < rr[near]:
+                near = j
+        e = 1.0 if near == start[k] or near == start[k + 1] - 1 else 0.0
         pos = n_obs
         while pos > 0 and qd[pos - 1] > d:  # insertion sort keeps ties in cluster order
             qx[pos] = qx[pos - 1]
             qy[pos] = qy[pos - 1]
             qd[pos] = qd[pos - 1]
+            qe[pos] = qe[pos - 1]
             pos -= 1
         qx[pos] = x
         qy[pos] = y
         qd[pos] = d
+        qe[pos] = e
         n_obs += 1
     for m in range(min(m_max, n_obs)):
         closest[m, 0] = qx[m]
         closest[m, 1] = qy[m]
+        if flags:
+            closest[m, 2] = qe[m]
     return n_obs
 
 

@@ -52,6 +52,8 @@ class ScanResult:
         states: (K,) :class:`~omniform.perception.params.NeighbourState` values.
         cluster: (K,) matched cluster index in this scan, −1 if none.
         closest: (M, 2) closest point of every obstacle outline, nearest first.
+        edge: (M,) bool, the closest points that are the edge of what the scan shows (their motion
+            is no measure of the obstacle's; ``perception.obstacles.closest_obstacles``); None: none.
         blocked: whether the ``slot`` given to :meth:`ScanPerception.update` is inside an obstacle
             (None when no slot was given).
     """
@@ -62,6 +64,7 @@ class ScanResult:
     cluster: np.ndarray
     closest: np.ndarray
     blocked: bool | None = None
+    edge: np.ndarray | None = None
 
     @property
     def away(self) -> np.ndarray:
@@ -117,7 +120,7 @@ class ScanPerception:
         self._sin = np.ascontiguousarray(np.sin(ang))
         self._mount = (float(cfg.mount_offset[0]), float(cfg.mount_offset[1]))
         # a scan has at most one cluster per beam: room for every obstacle it sees
-        self._closest = np.zeros((cfg.beams, 2))
+        self._closest = np.zeros((cfg.beams, 3))  # x, y and the edge flag
         self._motion = np.zeros(3)
         self._nbr_motion = np.zeros((k, 2))
         self.reset()
@@ -191,8 +194,9 @@ class ScanPerception:
             valid=self.states != LOST,
             states=self.states.copy(),
             cluster=self.cluster.copy(),
-            closest=self._closest[:n].copy(),
+            closest=self._closest[:n, :2].copy(),
             blocked=blocked,
+            edge=self._closest[:n, 2] > 0.5,
         )
 
 

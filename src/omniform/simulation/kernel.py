@@ -75,6 +75,7 @@ def _workspace(
         s_poly,
         (payload[0], payload[1], payload[2], pay),  # carry: the payload check (simulation.payload)
         np.ones((n, kmax), dtype=np.bool_),  # sees: ideal sensing sees every neighbour (comms' input)
+        np.zeros((n, max(n_obs, 1)), dtype=np.bool_),  # s_static: ideal sensing gives closest points only
     )
 
 
@@ -132,7 +133,7 @@ def _episode_loop(
     """
     (
         p, p_old, v, u, state, new_state, est, rel, znb, enb, valid, wbuf, away, n_away, robots, n_robots,
-        scratch, cp, pair, s_vel, s_known, s_state, s_next, s_rows, s_poly, carry, sees,
+        scratch, cp, pair, s_vel, s_known, s_state, s_next, s_rows, s_poly, carry, sees, s_static,
     ) = work
     linked = links[0][CH.C_ON] > 0.5
     fail_step = links[1]
@@ -153,7 +154,7 @@ def _episode_loop(
         _observe(p, kinds.shape[0], cp, pair, nbr, nbr_cnt, prm, sprm, rel, away, n_away, robots, n_robots)
         # --- control, robot by robot, from local information (the law's one per-robot step); the
         # applied velocity v is the robots' measured own velocity
-        safety = (v, s_vel, s_known, s_state, s_next, s_rows, s_poly, sprm, sstats)
+        safety = (v, s_vel, s_known, s_state, s_next, s_rows, s_poly, sprm, sstats, s_static)
         if linked:
             cprm, fail_step, edge_tag, _, seed, msgs, chan, team = links
             R.linked_team_step(

@@ -222,7 +222,7 @@ class DWAAgent:
             self._replan(pos[0], away)
         vel = None if obs.velocity is None else vec(obs.velocity, (2,), "velocity")
         mates = mate_velocities(obs.robots_vel, len(robots))
-        return self._robot_step(pos, rel, valid, away, robots, v_nbr, dt, vel, mates)
+        return self._robot_step(pos, rel, valid, away, robots, v_nbr, dt, vel, mates, obs.away_static)
 
     def _robot_step(
         self,
@@ -235,13 +235,14 @@ class DWAAgent:
         dt: float,
         velocity: np.ndarray | None = None,
         mates: np.ndarray | None = None,
+        static: np.ndarray | None = None,
     ) -> np.ndarray:
         """The step on the checked observation, as tables of one robot; the state rows swap."""
         mem = self._memory
         mem.fit(len(away))
         refs = self._refs
         assert refs is not None
-        t_away, n_away, t_robots, n_robots, safety = self.safety.tables(away, robots, velocity, mates)
+        t_away, n_away, t_robots, n_robots, safety = self.safety.tables(away, robots, velocity, mates, static)
         if not self.safety.enabled:
             # the law alone, on the rows as given
             one = np.ones(1, dtype=np.int64)

@@ -45,7 +45,7 @@ def step_batch(
     memory: tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray],
     work: tuple[np.ndarray, np.ndarray, np.ndarray], dt: float, prm: np.ndarray, dwa: np.ndarray,
     u: np.ndarray, no_admissible: np.ndarray, vel: np.ndarray,
-    s_tables: tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray], sprm: np.ndarray,
+    s_tables: tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray], sprm: np.ndarray,
     step: int, links: tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray], chan: tuple[np.ndarray, ...],
     team: tuple[np.ndarray, np.ndarray, np.ndarray],
 ) -> None:
@@ -67,7 +67,8 @@ def step_batch(
         dt: the step (s); prm, dwa: the parameter vectors; u: (B, N, 2) output commands;
         no_admissible: (B,) decisions at which some robot had no admissible sample, counted on.
         vel: (B, N, 2) the robots' measured own velocities (odometry, m/s).
-        s_tables: the safety filter's (robots_vel, robots_vel_known, state, new_state, stats), each
+        s_tables: the safety filter's (robots_vel, robots_vel_known, state, new_state, stats,
+            away_static), each
             (B, ...) (``control.safety.guard.BatchTables``; state updated in place); sprm: its
             parameters.
         step: the control step; links: (cprm, fail_step, edge_tag, seeds (B,)) of ``comms``; chan,
@@ -84,7 +85,7 @@ def step_batch(
     paths, cums, counts, stops, n_stops = refs
     q, normal, shift, count = memory
     field, occ, sq = work
-    s_vel, s_known, s_state, s_next, s_stats = s_tables
+    s_vel, s_known, s_state, s_next, s_stats, s_static = s_tables
     b_n, n = odom.shape[0], odom.shape[1]
     kmax = max(nbr.shape[1], 1)
     for r in prange(b_n * n):
@@ -102,7 +103,8 @@ def step_batch(
                 v_nbr[k, 0] = state[b, nbr[i, k], S.V_X]
                 v_nbr[k, 1] = state[b, nbr[i, k], S.V_Y]
         s_rows, s_poly = G.episode_work(away.shape[2], robots.shape[2], sprm)
-        safety = (vel[b], s_vel[b], s_known[b], s_state[b], s_next[b], s_rows, s_poly, sprm, s_stats[b])
+        safety = (vel[b], s_vel[b], s_known[b], s_state[b], s_next[b], s_rows, s_poly, sprm, s_stats[b],
+                  s_static[b])
         u[b, i, 0], u[b, i, 1] = S.robot_step(
             i, odom[b], rel[b], valid[b], away[b], n_away[b], robots[b], n_robots[b], v_nbr, nbr_w, nbr_cnt,
             desired_rel, offsets, c_f, (paths[b], cums[b], counts[b], stops[b], n_stops[b]), goal_path,
@@ -284,15 +286,15 @@ class DWAController:
             self._replan(step, odom, obs, active)
         mem = self.memory
         mem.fit(obs.away.shape[2])
-        sf = self.safety.for_widths(obs.away.shape[2], obs.robots.shape[2])
+        sf = self.safety.for_widths(obs.away.shape[2], obs.robots.shape[2]).static_from(obs.away_static)
         r = self.refs
         step_batch(
             odom.position, (obs.rel, obs.rel_valid, obs.away, obs.away_count, obs.robots, obs.robots_count),
             self.graph, (r.paths, r.cums, r.counts, r.stops, r.n_stops), c.ref_path, c.ref_cum, active,
             self.state, self._work, (mem.q, mem.normal, mem.shift, mem.count), self.costmaps,
             float(self.prm[P.DT]), self.prm, self.dwa, self.u, self.no_admissible, odom.velocity,
-            (sf.robots_vel, sf.robots_vel_known, sf.state, sf.new_state, sf.stats), sf.prm, step, self.links,
-            self.chan, self.team,
+            (sf.robots_vel, sf.robots_vel_known, sf.state, sf.new_state, sf.stats, sf.away_static), sf.prm,
+            step, self.links, self.chan, self.team,
         )
         return self.u, self.omega
 

@@ -135,7 +135,8 @@ class ReactiveAgent:
         )
         vel = None if obs.velocity is None else vec(obs.velocity, (2,), "velocity")
         mates = mate_velocities(obs.robots_vel, len(robots))
-        t_away, n_away, t_robots, n_robots, safety = self.safety.tables(away, robots, vel, mates)
+        static = obs.away_static
+        t_away, n_away, t_robots, n_robots, safety = self.safety.tables(away, robots, vel, mates, static)
         if not self.safety.enabled:
             # the law alone, on the rows as given
             one = np.ones(1, dtype=np.int64)

@@ -35,7 +35,7 @@ def step_batch(
     nbr_w: np.ndarray, nbr_cnt: np.ndarray, desired_rel: np.ndarray, dofs: np.ndarray, ref_path: np.ndarray,
     ref_cum: np.ndarray, c_f: np.ndarray, prm: np.ndarray, active: np.ndarray, state: np.ndarray,
     new_state: np.ndarray, u: np.ndarray, vel: np.ndarray,
-    s_tables: tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray], sprm: np.ndarray,
+    s_tables: tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray], sprm: np.ndarray,
     step: int, links: tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray], chan: tuple[np.ndarray, ...],
     team: tuple[np.ndarray, np.ndarray, np.ndarray],
 ) -> None:
@@ -50,7 +50,8 @@ def step_batch(
         state: (B, N, STATE_SIZE) updated in place (``new_state`` is work space of the same shape).
         u: (B, N, 2) output commands.
         vel: (B, N, 2) the robots' measured own velocities (odometry, m/s).
-        s_tables: the safety filter's (robots_vel, robots_vel_known, state, new_state, stats), each
+        s_tables: the safety filter's (robots_vel, robots_vel_known, state, new_state, stats,
+            away_static), each
             (B, ...) (``control.safety.guard.BatchTables``; state updated in place); sprm: its
             parameters.
         step: the control step; links: (cprm, fail_step, edge_tag, seeds (B,)) of ``comms``;
@@ -61,7 +62,7 @@ def step_batch(
     linked = links[0][CH.C_ON] > 0.5
     kmax = max(nbr.shape[1], 1)
     mode = int(prm[P.CENTROID])
-    s_vel, s_known, s_state, s_next, s_stats = s_tables
+    s_vel, s_known, s_state, s_next, s_stats, s_static = s_tables
     for b in prange(odom.shape[0]):
         if not active[b]:
             continue
@@ -73,7 +74,8 @@ def step_batch(
         st = state[b]
         nst = new_state[b]
         s_rows, s_poly = G.episode_work(away.shape[2], robots.shape[2], sprm)
-        safety = (vel[b], s_vel[b], s_known[b], s_state[b], s_next[b], s_rows, s_poly, sprm, s_stats[b])
+        safety = (vel[b], s_vel[b], s_known[b], s_state[b], s_next[b], s_rows, s_poly, sprm, s_stats[b],
+                  s_static[b])
         if mode == 2:
             for i in range(n):
                 est[i, 0], est[i, 1] = R.estimate(
@@ -139,13 +141,13 @@ class ReactiveController:
         self, step: int, odom: Odometry, obs: Observation, centroid: np.ndarray, active: np.ndarray
     ) -> tuple[np.ndarray, np.ndarray]:
         c = self.compiled
-        sf = self.safety.for_widths(obs.away.shape[2], obs.robots.shape[2])
+        sf = self.safety.for_widths(obs.away.shape[2], obs.robots.shape[2]).static_from(obs.away_static)
         step_batch(
             odom.position, centroid, obs.rel, obs.rel_valid, obs.away, obs.away_count, obs.robots,
             obs.robots_count, c.nbr, c.nbr_w, c.nbr_cnt, c.desired_rel, self.dofs, c.ref_path, c.ref_cum,
             c.c_f, c.params, active, self.state, self._work, self.u, odom.velocity,
-            (sf.robots_vel, sf.robots_vel_known, sf.state, sf.new_state, sf.stats), sf.prm, step, self.links,
-            self.chan, self.team,
+            (sf.robots_vel, sf.robots_vel_known, sf.state, sf.new_state, sf.stats, sf.away_static), sf.prm,
+            step, self.links, self.chan, self.team,
         )
         return self.u, self.omega
 

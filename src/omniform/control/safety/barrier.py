@@ -125,18 +125,23 @@ def barrier_rows(
         prm: safety parameter vector (``control.safety.params``).
 
     Returns:
-        The number of rows written. A point at the robot's centre (no direction) gives no row.
+        The number of rows written. A point at the robot's centre (no direction) gives no row, nor
+        one whose gap to the body is beyond ``controller.safety.range`` (the fused kernel's ideal
+        sensing does not pass those; a scan does, and the velocity estimated for a far point seen at a
+        grazing angle — the closest point of its cluster jumping between two faces of a corner — is
+        no measurement worth braking for: it is beyond every braking distance the range covers).
     """
     a, t, _ = effective_limits(prm)
     v_max = prm[S.V_MAX]
     r = prm[S.RADIUS]
     margin = prm[S.MARGIN] + prm[S.ALLOWANCE]
     share = prm[S.SHARE]
+    reach = prm[S.RANGE]
     m = away.shape[1]
     c = 0
     for k in range(min(n_away[i], m)):
         dist = math.sqrt(away[i, k, 0] ** 2 + away[i, k, 1] ** 2)
-        if dist <= 1e-12:
+        if dist <= 1e-12 or dist - r > reach:
             continue
         nx = away[i, k, 0] / dist
         ny = away[i, k, 1] / dist
@@ -147,7 +152,7 @@ def barrier_rows(
         c += 1
     for k in range(min(n_robots[i], robots.shape[1])):
         dist = math.sqrt(robots[i, k, 0] ** 2 + robots[i, k, 1] ** 2)
-        if dist <= 1e-12:
+        if dist <= 1e-12 or dist - 2.0 * r > reach:
             continue
         nx = robots[i, k, 0] / dist
         ny = robots[i, k, 1] / dist

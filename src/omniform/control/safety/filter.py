@@ -26,8 +26,8 @@ table over the robots of one episode, row i read, row i of ``new_state`` written
 
     ux, uy = robot_step(i, ...)                       # the law's nominal command
     ux, uy, status, h = safe_command(i, ux, uy, odom, vel, away, n_away, robots, n_robots,
-                                     robots_vel, robots_vel_known, sstate, new_sstate,
-                                     rows, poly, sprm)
+                                     robots_vel, robots_vel_known, away_static, sstate,
+                                     new_sstate, rows, poly, sprm)
 """
 
 from __future__ import annotations
@@ -132,6 +132,7 @@ def safe_command(
     n_robots: np.ndarray,
     robots_vel: np.ndarray,
     robots_vel_known: np.ndarray,
+    away_static: np.ndarray,
     state: np.ndarray,
     new_state: np.ndarray,
     rows: np.ndarray,
@@ -151,6 +152,7 @@ def safe_command(
         robots: (R, R', 2) p_i − p_j for the teammates it senses (centres); n_robots: (R,).
         robots_vel: (R, R', 2) their broadcast velocities (m/s), aligned with ``robots``;
             robots_vel_known: (R, R') bool, False where none arrived (then estimated).
+        away_static: (R, M) bool, rows of ``away`` to take as static (a scan's cluster edges).
         state, new_state: (R, ``tracking.state_size(M, R')``) safety state tables (read row i,
             write row i; ``tracking.initial_state``).
         rows, poly: work space (``work_arrays``).
@@ -173,7 +175,10 @@ def safe_command(
     if state[i, FIRST] > 0.5:
         px = vel[i, 0] if math.isfinite(vel[i, 0]) and math.isfinite(vel[i, 1]) else 0.0
         py = vel[i, 1] if math.isfinite(vel[i, 0]) and math.isfinite(vel[i, 1]) else 0.0
-    track(i, odom, away, n_away, robots, n_robots, robots_vel, robots_vel_known, state, new_state, prm)
+    track(
+        i, odom, away, n_away, robots, n_robots, robots_vel, robots_vel_known, away_static, state, new_state,
+        prm,
+    )
     nb = barrier_rows(i, away, n_away, robots, n_robots, new_state, rows, prm)
     x, y, status = _filtered(ux, uy, px, py, rows, nb, poly, prm)
     vx = vel[i, 0]

@@ -5,7 +5,7 @@ A law's step computes its nominal command, then ``ux, uy = guard(i, ux, uy, odom
 robots, n_robots, safety)`` with ``safety`` the tuple of one episode's tables (:func:`new_tables`
 gives the arrays; the tuple order is ``SAFETY_TUPLE``)::
 
-    (vel, robots_vel, robots_vel_known, state, new_state, rows, poly, prm, stats)
+    (vel, robots_vel, robots_vel_known, state, new_state, rows, poly, prm, stats, away_static)
 
 ``vel`` (R, 2) the robots' own measured velocities (m/s; NaN where none is measured),
 ``robots_vel`` (R, R', 2) / ``robots_vel_known`` (R, R') teammates' broadcast velocities where a
@@ -13,7 +13,9 @@ backend has them (the simulators pass none: every velocity is estimated from wha
 senses), ``state``/``new_state`` the filter's state tables (read row i, write row i; the driver
 swaps them after every robot's step, like the law's own), ``rows``/``poly`` work space, ``prm``
 the filter's parameters (:func:`~omniform.control.safety.params.build_safety_params`) and
-``stats`` (R, STAT_SIZE) the per-robot counters of the run summary (:func:`summary`).
+``stats`` (R, STAT_SIZE) the per-robot counters of the run summary (:func:`summary`) and
+``away_static`` (R, M) bool the ``away`` rows to take as static (a scan's cluster edges: the
+sensing's ``Observation.away_static``; all False for ideal sensing).
 
 With the filter off (``prm[ENABLED]`` 0) :func:`guard` returns the nominal command and touches
 nothing, so a law with the filter off computes exactly what it did without one.
@@ -32,7 +34,10 @@ from omniform.control.safety.barrier import ROW_SIZE
 from omniform.control.safety.filter import BRAKING, FILTERED, LIMITED, safe_command
 from omniform.control.safety.tracking import FIRST, HEADER, MATE_SLOT, OBS_SLOT
 
-SAFETY_TUPLE = ("vel", "robots_vel", "robots_vel_known", "state", "new_state", "rows", "poly", "prm", "stats")
+SAFETY_TUPLE = (
+    "vel", "robots_vel", "robots_vel_known", "state", "new_state", "rows", "poly", "prm", "stats",
+    "away_static",
+)
 
 #: per-robot counters: filter calls, commands changed by the speed/acceleration limits only, by a
 #: barrier, brakings (no command met every constraint), least barrier value h (m)
@@ -83,12 +88,12 @@ def guard(
             p_i − p_j, n_robots: (R,) — the law's own observation tables.
         safety: the episode's tables (module docstring).
     """
-    vel, robots_vel, robots_vel_known, state, new_state, rows, poly, prm, stats = safety
+    vel, robots_vel, robots_vel_known, state, new_state, rows, poly, prm, stats, away_static = safety
     if prm[S.ENABLED] < 0.5:
         return ux, uy
     x, y, status, h = safe_command(
-        i, ux, uy, odom, vel, away, n_away, robots, n_robots, robots_vel, robots_vel_known, state, new_state,
-        rows, poly, prm,
+        i, ux, uy, odom, vel, away, n_away, robots, n_robots, robots_vel, robots_vel_known, away_static,
+        state, new_state, rows, poly, prm,
     )
     stats[i, CALLS] += 1.0
     if status == LIMITED:
@@ -134,6 +139,7 @@ class BatchTables:
         prm: the parameter vector; enabled: whether the filter runs.
         robots_vel, robots_vel_known, state, new_state, stats: (B, ...) stacks of
             :func:`new_tables`' (the simulators broadcast no velocities: all estimated).
+        away_static: (B, N, M) bool, the observation's ``away_static`` (:meth:`static_from`).
     """
 
     def __init__(self, prm: np.ndarray, episodes: int, robots: int):
@@ -153,7 +159,16 @@ class BatchTables:
             self.state = np.repeat(one[2][None], b, axis=0)
             self.new_state = self.state.copy()
             self.stats = np.repeat(one[6][None], b, axis=0)
+            self.away_static = np.zeros((b, self.robots, max(m, 1)), dtype=np.bool_)
             self.widths = (m, r)
+        return self
+
+    def static_from(self, away_static: np.ndarray | None) -> BatchTables:
+        """Take the observation's ``away_static`` (B, N, M) for this step (None: none static)."""
+        if away_static is None:
+            self.away_static[:] = False
+        else:
+            self.away_static[:] = away_static
         return self
 
     def episode_summary(self, b: int) -> dict[str, Any]:
@@ -194,6 +209,7 @@ class RobotTables:
         (self.robots_vel, self.robots_vel_known, self.state, self.new_state, self.rows, self.poly,
          self.stats) = new_tables(1, self.m, self.r, self.prm)
         self.vel = np.full((1, 2), np.nan)
+        self.away_static = np.zeros((1, self.m), dtype=np.bool_)
 
     def tables(
         self,
@@ -201,16 +217,26 @@ class RobotTables:
         robots: np.ndarray,
         velocity: np.ndarray | None,
         robots_vel: np.ndarray | None = None,
+        away_static: np.ndarray | None = None,
     ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, tuple[Any, ...]]:
         """(away (1, M, 2), n_away (1,), robots (1, R', 2), n_robots (1,), safety tuple) for the checked
         rows ``away`` (M0, 2) and ``robots`` (R0, 2), the measured own velocity (2,) or None and
         the teammates' broadcast velocities ``robots_vel`` (R0, 2) aligned with ``robots`` (NaN
-        rows: none arrived; None: none at all; where none arrived the filter estimates it).
+        rows: none arrived; None: none at all; where none arrived the filter estimates it);
+        ``away_static`` (M0,) bool marks the rows of ``away`` to take as static (a scan's cluster
+        edges; None: none).
 
         The rows keep their order; beyond the widths only the nearest are kept (the law's terms
         then see the same nearest rows). With the filter off, call the law with the rows as given.
         """
         a = _nearest_rows(away, self.m)
+        self.away_static[0] = False
+        if away_static is not None:
+            st = np.asarray(away_static, dtype=np.bool_).reshape(-1)
+            if len(st) != len(away):
+                raise ValueError(f"away_static must have one flag per away row ({len(away)}), got {len(st)}")
+            st = st if len(away) <= self.m else st[_nearest_index(away, self.m)]
+            self.away_static[0, : len(st)] = st
         keep = _nearest_index(robots, self.r)
         r = robots[keep]
         out_a = np.zeros((1, self.m, 2))
@@ -227,7 +253,7 @@ class RobotTables:
         self.vel[0] = np.nan if velocity is None else velocity
         safety = (
             self.vel, self.robots_vel, self.robots_vel_known, self.state, self.new_state, self.rows,
-            self.poly, self.prm, self.stats,
+            self.poly, self.prm, self.stats, self.away_static,
         )
         return out_a, np.array([len(a)], dtype=np.int64), out_r, np.array([len(r)], dtype=np.int64), safety
 

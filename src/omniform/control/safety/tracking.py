@@ -26,6 +26,13 @@ with the gain g = min(0.9, velocity_gain·T); a point without a match starts at 
 
 A teammate's broadcast velocity, where the caller has it, replaces its estimate.
 
+* (E3) A scan shows an obstacle only up to an edge (an occluder, a wall's end, returns too sparse
+  at a grazing angle to join the next ones); where a cluster's nearest return is such an edge its
+  "closest point" is the edge, which slides along the obstacle as the robot moves with the normal
+  n oblique to the surface, so (E2) would read the slide as an approach (static walls seen at
+  1–7 m/s, braking a formation apart in a corridor, docs/mujoco.md). The caller marks those rows
+  (``away_static``, from ``perception.obstacles.closest_obstacles``) and they count as static: w = 0.
+
 State row layout (one row per robot, a table (R, state_size(M, R'))): ``FIRST`` (1 until the first
 step), ``N_OBS`` and ``N_ROB`` (points of the previous step), ``UX``, ``UY`` (the velocity the
 previous command drives, m/s: the centre of the acceleration limit, written by
@@ -124,10 +131,11 @@ def _least_squares(
 
 @njit(cache=True, inline="always", error_model="numpy")
 def _track_obstacles(
-    i: int, away: np.ndarray, n: int, px: float, py: float, state: np.ndarray, new_state: np.ndarray,
-    n_prev: int, g: float, match2: float, dt: float,
+    i: int, away: np.ndarray, n: int, static: np.ndarray, px: float, py: float, state: np.ndarray,
+    new_state: np.ndarray, n_prev: int, g: float, match2: float, dt: float,
 ) -> None:
-    """(E2) for robot i's first n obstacle points (rows p_i − q of away[i])."""
+    """(E2) for robot i's first n obstacle points (rows p_i − q of away[i]); a row marked in
+    ``static`` (R, M) starts afresh at w = 0 every step."""
     base = slot(away.shape[1], 0, False)
     for k in range(n):
         rx = away[i, k, 0]
@@ -135,7 +143,8 @@ def _track_obstacles(
         qx = px - rx
         qy = py - ry
         o = base + OBS_SLOT * k
-        jb = _nearest(i, state, base, OBS_SLOT, n_prev, qx, qy, match2) if g > 0.0 else -1
+        fresh = g <= 0.0 or static[i, k]  # a cluster edge (E3) starts afresh every step
+        jb = -1 if fresh else _nearest(i, state, base, OBS_SLOT, n_prev, qx, qy, match2)
         dist = math.sqrt(rx * rx + ry * ry)
         if jb >= 0 and dist > 0.0:
             op = base + OBS_SLOT * jb
@@ -189,6 +198,7 @@ def track(
     n_robots: np.ndarray,
     robots_vel: np.ndarray,
     robots_vel_known: np.ndarray,
+    away_static: np.ndarray,
     state: np.ndarray,
     new_state: np.ndarray,
     prm: np.ndarray,
@@ -202,6 +212,8 @@ def track(
         robots: (R, R', 2) p_i − p_j; n_robots: (R,) valid rows.
         robots_vel: (R, R', 2) the teammates' broadcast velocities (m/s), aligned with ``robots``;
             robots_vel_known: (R, R') bool, where a broadcast is available (else estimated).
+        away_static: (R, M) bool, obstacle rows taken as static (w = 0): a scan's cluster edges,
+            whose motion along the obstacle is no measurement of its velocity (E3).
         state, new_state: (R, state_size(M, R')) state tables (read row i, write row i).
         prm: safety parameter vector.
     """
@@ -216,7 +228,7 @@ def track(
     prev_rob = 0 if first else int(state[i, N_ROB])
     px = odom[i, 0]
     py = odom[i, 1]
-    _track_obstacles(i, away, n_obs, px, py, state, new_state, prev_obs, g, match2, dt)
+    _track_obstacles(i, away, n_obs, away_static, px, py, state, new_state, prev_obs, g, match2, dt)
     _track_teammates(i, robots, n_rob, m, px, py, state, new_state, prev_rob, g, match2, dt)
     for k in range(n_rob):
         if robots_vel_known[i, k]:

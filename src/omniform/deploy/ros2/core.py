@@ -419,6 +419,7 @@ class AgentCore:
             away=away,
             robots=-rel[seen],
             robots_vel=self.relay.others_velocity(t)[seen],
+            away_static=self.scan.away_static,
             zeta_nbr=links.zeta.copy(),
             estimate_nbr=est_nbr,
             v_dwa_nbr=links.v_dwa.copy() if self.is_dwa else None,

@@ -65,6 +65,7 @@ class ScanView:
         self.rel = np.zeros((t, 2))
         self.valid = np.zeros(t, dtype=bool)
         self.away = np.zeros((0, 2))
+        self.away_static = np.zeros(0, dtype=bool)  # the scan's cluster-edge rows of away
         self.xy = np.zeros(2)
         self.others_xy = np.full((t, 2), np.nan)
         self.states = np.full(t, int(NeighbourState.LOST))
@@ -118,6 +119,7 @@ class ScanView:
         self.rel = f.rel @ r.T  # robot frame → world axes
         self.valid = np.asarray(f.valid, dtype=bool)
         self.away = f.away @ r.T
+        self.away_static = np.zeros(len(self.away), dtype=bool) if f.edge is None else f.edge.copy()
         self.xy = np.array([x, y])
         self.others_xy = others_xy
         self.blocked_scans = self.blocked_scans + 1 if f.blocked else 0

@@ -121,6 +121,9 @@ class LidarSensing:
                 self.slot_track[i, k] = j if j < i else j - 1
         self.slot_ok = np.arange(nbr.shape[1])[None, :] < cnt[:, None]  # (N, K)
         self.obs = Observation.empty(B, N, nbr.shape[1], self.max_obstacles, N - 1)
+        # the scan's cluster-edge rows of away (the filter takes them as static); held between scans
+        self.away_static = np.zeros(self.obs.away.shape[:3], dtype=np.bool_)
+        self.obs.away_static = self.away_static
         self.perception: FastPerception | None = None
         self.n_scans = 0
         self.next_scan = 0.0
@@ -204,6 +207,7 @@ class LidarSensing:
         self.scan_valid[act, :, :T] = valid[act]
         self.scan_away[act] = _rotate(away, c, s)[act]
         self.scan_count[act] = count[act]
+        self.away_static[act] = self.perception.away_edge[act]
         self.scan_pos[act] = pos[act]
         self.scan_yaw[act] = yaw[act]
         self.scan_t[act] = truth.t
