@@ -46,6 +46,7 @@ from omniform.deploy.ros2.agent_settings import AgentSettings, Warning_, centroi
 from omniform.deploy.ros2.command_limit import CommandLimit
 from omniform.deploy.ros2.control_loop import ControlLoop
 from omniform.deploy.ros2.input_check import MAX_COORD, jump_bound, odom_problem, scan_problem, zeta_problem
+from omniform.deploy.ros2.link_faults import LinkFaults
 from omniform.deploy.ros2.motion import MOTION_FIELDS, MotionRelay, OwnOdometry
 from omniform.deploy.ros2.neighbour_links import NeighbourLinks
 from omniform.deploy.ros2.sampled import graph_diameter
@@ -124,6 +125,9 @@ class AgentCore:
         self.scan_heard = -np.inf  # stamp of the latest scan message, usable or not (s)
         self.odom_heard = -np.inf  # the same for odometry
         self.ignored = {"motion_rows": 0, "centroids": 0}
+        # the scenario's comms loss and delay on what this agent hears (rehearsals on a clean network)
+        self.link_faults = LinkFaults(s.comms, i, int(s.sim.seed))
+        self._now = -math.inf  # the latest time any callback told
         self.goal: list[tuple[float, float]] | None = None  # None: the scenario's goal
         self.set_lidar(lidar)  # builds the law
         self.neighbours = list(self.agent.neighbours)
@@ -180,10 +184,13 @@ class AgentCore:
         (λ_max ≤ 2 d_i by Gershgorin); the bound c ≤ κ / (2 (T + τ_allowed) d_i) keeps that true
         for real delays up to about (π/2) (T + τ_allowed) / κ — 63 ms at 50 Hz with 20 ms allowed,
         κ = 1. At the full gain the real-time bridge on a loaded 2-core machine (odometry up to
-        70 ms late) made exp2's formation ring (RMSE 0.075 m against 0.012 m; docs/ros2.md)."""
+        70 ms late) made exp2's formation ring (RMSE 0.075 m against 0.012 m; docs/ros2.md). With
+        the scenario's ``comms`` delay applied to what the agent hears (``link_faults``) the bound
+        allows for it too (delay + jitter on top)."""
+        late = float(self.scenario.comms.delay + self.scenario.comms.jitter) if self.link_faults.on else 0.0
         if self.control_period > 0 and self.broadcast:
-            return self.control_period + float(self.settings.link_latency)
-        return self.lidar.period
+            return self.control_period + float(self.settings.link_latency) + late
+        return self.lidar.period + late
 
     @property
     def timing(self) -> LoopTiming:
@@ -242,6 +249,7 @@ class AgentCore:
         A message with a non-finite value, a stamp older than the last, or a pose the robot cannot
         have reached since the last accepted one (``input_check.jump_bound``) is not used: the
         ``odom_invalid`` / ``odom_jump`` fault stops the robot until a usable message arrives."""
+        self._pump(t)
         values = tuple(float(v) for v in (x, y, yaw, vx, vy, wz))
         if math.isfinite(t):
             self.odom_heard = max(self.odom_heard, t)
@@ -275,10 +283,29 @@ class AgentCore:
             "reset its odometry, restart the agent with the right odom_origin",
         )
 
+    def _pump(self, t: float) -> None:
+        """The agent's clock reached t: held teammate messages that are due are handed over."""
+        if math.isfinite(t):
+            self._now = max(self._now, t)
+        if self.link_faults.on:
+            self.link_faults.release(self._now)
+
+    def _heard(self, kind: str, j: int, t: float | None, deliver: Any) -> None:
+        """A teammate's message, through the scenario's ``comms`` loss and delay when it has any."""
+        if not self.link_faults.on:
+            deliver()
+            return
+        now = self._now if t is None or not math.isfinite(t) else max(self._now, float(t))
+        self.link_faults.offer((kind, j), now, deliver)
+
     def on_neighbour_zeta(self, j: int, zx: float, zy: float, t: float, halt: float = 0.0) -> None:
         """Neighbour j's broadcast ζ_j, heard at time t, with its halt level (0 = moving). An
         invalid one (``input_check.zeta_problem``) is the ``neighbour_invalid`` fault until j's next
-        valid one; a robot that is no graph neighbour is ignored."""
+        valid one; a robot that is no graph neighbour is ignored. With a scenario ``comms`` loss or
+        delay the message goes through it first (``link_faults.LinkFaults``)."""
+        self._heard("zeta", j, t, lambda: self._zeta(j, zx, zy, t, halt))
+
+    def _zeta(self, j: int, zx: float, zy: float, t: float, halt: float) -> None:
         if j not in self.neighbours:
             return
         w = zeta_problem(j, float(zx), float(zy), float(t), float(halt))
@@ -291,11 +318,14 @@ class AgentCore:
     def on_neighbour_dwa(self, j: int, vx: float, vy: float) -> None:
         """Neighbour j's broadcast DWA velocity v_j^dwa (world frame, m/s; DWA's agreement term)."""
         if j in self.neighbours:
-            self.links.on_dwa(j, vx, vy)
+            self._heard("dwa", j, None, lambda: self.links.on_dwa(j, vx, vy))
 
     def on_neighbour_centroid(self, j: int, cx: float, cy: float) -> None:
         """Neighbour j's centroid estimate x_j (consensus source); one that is not finite or beyond
         ``input_check.MAX_COORD`` counts as none (the law then uses its own)."""
+        self._heard("centroid", j, None, lambda: self._centroid(j, cx, cy))
+
+    def _centroid(self, j: int, cx: float, cy: float) -> None:
         if j not in self.neighbours:
             return
         ok = math.isfinite(cx) and math.isfinite(cy) and max(abs(cx), abs(cy)) <= MAX_COORD
@@ -305,6 +335,17 @@ class AgentCore:
     def on_motion(self, rows: np.ndarray, t: float | None = None) -> None:
         """A graph neighbour's motion broadcast heard at time t (``motion.MotionRelay.on_motion``);
         a message that is not rows of 7 numbers is ignored (counted in the status)."""
+        self._heard("motion", self._sender(rows), t, lambda: self._motion(rows, t))
+
+    @staticmethod
+    def _sender(rows: Any) -> int:
+        """The robot that sent a motion message (its first row's robot field), −1 if unreadable."""
+        try:
+            return int(np.asarray(rows, dtype=np.float64).reshape(-1)[0])
+        except (TypeError, ValueError, IndexError, OverflowError):
+            return -1
+
+    def _motion(self, rows: np.ndarray, t: float | None) -> None:
         try:
             a = np.asarray(rows, dtype=np.float64)
         except (TypeError, ValueError):
@@ -334,6 +375,7 @@ class AgentCore:
         is not perceived: it is the ``scan_invalid`` or ``blind`` fault until a usable one arrives.
         """
         now = t if now is None else now
+        self._pump(now)
         try:
             a = np.asarray(ranges, dtype=np.float64)
         except (TypeError, ValueError):
@@ -386,6 +428,7 @@ class AgentCore:
         while the robot is stopped and its last command was not zero, the next braking command;
         None when there is nothing new to send (ticks are off, no scan yet, a stopped robot already
         at zero — the watchdog sends the zeros — or the controller is already integrated past t)."""
+        self._pump(t)
         if self.odom.pose is None or self.halt_level(t) > 0 or t - self.odom.t > self.settings.odom_timeout:
             return self.limit.brake(t) if self.limit.moving else None
         # a held observation exists only after a scan's command (and is dropped when the robot stops)

@@ -151,6 +151,8 @@ def status(core: AgentCore, t: float) -> dict[str, Any]:
         # with a payload: the formation error bound its geometry allows (m) and the commands'
         # acceleration limit (m/s², None: none) (docs/transport.md); None without a payload
         "payload": core.payload_bounds,
+        # with a scenario comms loss or delay: messages heard, lost, waiting (link_faults); else None
+        "comms": core.link_faults.status(),
         "zeta": [round(float(x), 4) for x in core.zeta],
         "v_dwa": None if v is None else [round(float(x), 4) for x in v],
         "centroid_estimate": None if est is None else [round(float(x), 4) for x in est],
