@@ -35,6 +35,20 @@ def reference_path(scenario: Scenario, start_centroid: np.ndarray, world: World 
     return np.asarray(g.position, dtype=np.float64).reshape(1, 2)
 
 
+def planned_reference_path(scenario: Scenario) -> np.ndarray | None:
+    """(P, 2) the planned centroid reference the simulators give the reactive law when the planner
+    engages (``planning.enabled`` true, or ``auto`` with the straight line blocked: from the nominal
+    start centroid, on the static obstacles, :func:`reference_path`); None when it does not or for
+    another controller. The ROS 2 agents follow it too: the map is every robot's configuration."""
+    s, _ = resolve_planning(scenario)
+    if s.controller.type != "reactive":
+        return None
+    world = World.from_obstacles([o.model_dump(by_alias=True) for o in s.world.obstacles])
+    if not planning_engaged(s, world):
+        return None
+    return reference_path(s, np.asarray(s.robots.start, dtype=np.float64).mean(axis=0), world)
+
+
 def compile_scenario(scenario: Scenario) -> Compiled:
     """Arrays for :func:`omniform.simulation.kernel.simulate_batch` from a validated scenario (its
     ``planning.enabled: auto`` resolved first, ``planning.engage``)."""

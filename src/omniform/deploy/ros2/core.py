@@ -53,6 +53,7 @@ from omniform.deploy.ros2.sampled import graph_diameter
 from omniform.deploy.ros2.scan_view import ScanView
 from omniform.formation.graph import neighbour_table
 from omniform.perception import LidarConfig, compile_scan_perception
+from omniform.simulation.compile import planned_reference_path
 from omniform.simulation.sensors.lidar_sensing import lidar_config
 
 __all__ = ["AgentCore"]
@@ -150,6 +151,8 @@ class AgentCore:
         update: dict[str, Any] = {"controller": c.model_copy(update=ctrl)}
         if self.goal is not None:
             update["goal"] = s.goal.model_copy(update={"position": self.goal[0], "waypoints": None})
+        elif (planned := planned_reference_path(s)) is not None:  # the simulators' planned path
+            update["goal"] = s.goal.model_copy(update={"position": None, "waypoints": planned.tolist()})
         self.control_scenario = s.model_copy(update=update)
         self.path = np.asarray(self.control_scenario.goal.points, dtype=np.float64).reshape(-1, 2)
         law = make_robot_law(self.control_scenario, self.robot, timing=self.timing)
