@@ -9,9 +9,10 @@ with ``dense-plate``'s gains, planner and plate rules:
 - ``hexagon``: six robots on a hexagon of circumradius 0.8 m (ring + three diameters) under a
   1.8 m × 1.6 m × 2 cm plate of 8 kg, μ 0.5 (every centre 0.1 m inside the plate's edge).
 
-Three arms on the same worlds and seeds: ``plate`` (the payload, ``planning.margin`` 0.3 as in
-``dense-plate``), ``bare`` (the same scenario without the payload) and ``dense`` (no payload,
-``dense``'s own planning margin 0: how one would run the team without a plate). Prints one JSON line
+Four arms on the same worlds and seeds: ``plate`` (the payload, ``planning.margin`` 0.3 as in
+``dense-plate``), ``plate-tight`` (the payload on ``dense``'s plan, margin 0), ``bare`` (the same
+scenario as ``plate`` without the payload) and ``dense`` (no payload, ``dense``'s own planning
+margin 0: how one would run the team without a plate). Prints one JSON line
 per arm: episodes, delivered (success and not dropped) with its Wilson 95 % interval, drops and
 their causes, failures, median time to goal. Field seeds 0..99 are for trying things; the
 acceptance runs in docs/transport.md use fields from 4000 on (``--first-field 4000``), never used
@@ -34,7 +35,7 @@ from omniform.config.loader import _builtin_text, parse_yaml, scenario_from_dict
 from omniform.metrics.stats import wilson_interval
 from omniform.simulation.engine import run_batch
 
-ARMS = ("plate", "bare", "dense")
+ARMS = ("plate", "plate-tight", "bare", "dense")
 
 
 def _formation(kind: str) -> tuple[list[list[float]], list[list[int]], dict[str, Any]]:
@@ -61,11 +62,11 @@ def scenario(kind: str, field: int, arm: str, backend: str) -> Any:
     data["formation"] = {"positions": pos, "edges": edges}
     data["world"]["random_obstacles"]["seed"] = field
     data["backend"] = backend
-    if arm == "plate":
+    if arm.startswith("plate"):
         data["payload"] = payload
     else:
         data.pop("payload", None)
-    if arm == "dense":
+    if arm in ("dense", "plate-tight"):
         data["planning"] = {"enabled": True}
     return scenario_from_dict(data)
 

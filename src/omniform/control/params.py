@@ -156,7 +156,9 @@ def build_params(scenario: Scenario) -> np.ndarray:
     p[TANGENTIAL] = fx.tangential
     p[ANTI_WINDUP] = fx.anti_windup
     p[ZETA_MAX] = fx.zeta_max
-    p[DIRECT] = fx.direct
+    # with a payload the robots' own avoidance acts through the diffused ζ only (direct 0 unless the
+    # scenario sets it): the team shares each push and avoids as one body (docs/transport.md)
+    p[DIRECT] = 0.0 if s.payload is not None and c.fixes.direct is None else fx.direct
     p[GROUP_PRIORITY] = float(fx.group_priority)
     p[ROBOT_SAFE] = c.robot_safe_distance if fx.robot_avoidance else 0.0
     p[D_TAU] = c.derivative_filter
