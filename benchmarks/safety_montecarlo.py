@@ -24,7 +24,7 @@ from typing import Any
 
 import numpy as np
 
-from omniform.config.loader import scenario_from_dict
+from omniform.config.loader import apply_override, scenario_from_dict
 from omniform.simulation.engine import run_batch
 
 SPEED = 0.7  # actuator.max_speed (m/s), the default
@@ -46,8 +46,11 @@ def _formation(kind: str) -> tuple[list[list[float]], list[list[int]], float]:
     raise SystemExit(f"unknown formation {kind!r}: square | hexagon | grid")
 
 
-def scenario(kind: str, field: int, sensing: str, walker: float, off: bool) -> Any:
-    """The scenario of one batch: formation ``kind`` through random field ``field``."""
+def scenario(
+    kind: str, field: int, sensing: str, walker: float, off: bool, sets: list[str] | None = None
+) -> Any:
+    """The scenario of one batch: formation ``kind`` through random field ``field``, then the
+    ``--set`` overrides."""
     pos, edges, goal_x = _formation(kind)
     p = np.asarray(pos)
     start = (p - p.mean(axis=0)).round(6).tolist()
@@ -79,6 +82,8 @@ def scenario(kind: str, field: int, sensing: str, walker: float, off: bool) -> A
         "controller": {"safety": {"enabled": not off}},
         "sim": {"t_max": 150.0 if grid else 90.0},
     }
+    for raw in sets or []:
+        apply_override(data, raw)
     return scenario_from_dict(data)
 
 
@@ -91,10 +96,11 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--sensing", default="ideal")
     ap.add_argument("--walker", type=float, default=0.5, help="walkers' top speed / robots' speed")
     ap.add_argument("--off", action="store_true", help="filter off (controller.safety.enabled=false)")
+    ap.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="scenario override")
     a = ap.parse_args(argv)
     res = []
     for f in range(a.first_field, a.first_field + a.fields):
-        s = scenario(a.formation, f, a.sensing, a.walker, a.off)
+        s = scenario(a.formation, f, a.sensing, a.walker, a.off, a.set)
         res += [(f, r) for r in run_batch(s, episodes=a.episodes, seed=f * 1000, log_episodes=()).results]
     coll = [(f, r.episode, r.failure_position) for f, r in res if r.failure == "collision"]
     times = [r.time_to_goal for _, r in res if r.time_to_goal is not None]
