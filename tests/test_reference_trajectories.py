@@ -20,9 +20,11 @@ from tests.reference.cases import CASES, Case, with_horizon
 DATA = Path(__file__).resolve().parent / "reference" / "data"
 CHANGED: dict[str, tuple[float, str]] = {
     # issue 15: start noise 0.3 m, 3·√2·0.3 > acquire_gate, so the teammates are identified by their
-    # broadcast motion instead of the start prediction (a law change on purpose); data regenerated
-    # with tests/reference/capture.run_case at that change, compared exactly
-    "thesis-numerical-lidar-noise": (0.0, "issue 15: identification by motion from scattered starts"),
+    # broadcast motion instead of the start prediction (a law change on purpose), and since
+    # 2026-12-24 the robots that see no neighbour yet drift along their formation rays (the
+    # identification manoeuvre, sensing.perception.identify_speed); data regenerated with
+    # tests/reference/capture.py at each change, compared exactly
+    "thesis-numerical-lidar-noise": (0.0, "issue 15: identification by motion and manoeuvre"),
 }
 PREFIX = 6.0  # s of the stepped-engine cases that are compared
 

@@ -121,6 +121,14 @@ class PerceptionConfig(BaseModel):
         description="A teammate is identified with the cluster that moved like its broadcast odometry "
         "for this distance (m) more than any other cluster; default 0.5.",
     )
+    identify_speed: Num = Field(
+        default=0.1,
+        ge=0,
+        description="Identification manoeuvre (m/s): while a robot has identified none of its graph "
+        "neighbours it drifts along its own ray of the formation (p*_i − p*_cen), the robot farthest "
+        "from the centre at this speed, so teammates that would otherwise all move alike become "
+        "tellable apart; 0 = off; default 0.1.",
+    )
     max_obstacles: Int = Field(
         default=16,
         ge=1,

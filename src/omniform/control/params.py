@@ -57,8 +57,9 @@ from omniform.config import ControllerConfig, Scenario
     REF_SPEED,
     LOOKAHEAD,
     WAYPOINT_RADIUS,
+    IDENT_GAIN,
     N_PARAMS,
-) = range(39)
+) = range(40)
 
 CENTROID_SOURCES = {"coordinator": 0, "local": 1, "consensus": 2}
 
@@ -180,7 +181,23 @@ def build_params(scenario: Scenario) -> np.ndarray:
     p[REF_SPEED] = s.goal.speed
     p[LOOKAHEAD] = 1.0
     p[WAYPOINT_RADIUS] = waypoint_radius(float(s.goal.tolerance))
+    p[IDENT_GAIN] = identify_gain(s)
     return p
+
+
+def identify_gain(scenario: Scenario) -> float:
+    """The identification manoeuvre's gain (1/s; ``control.reactive.step``): with scan-based
+    sensing a robot that has identified none of its graph neighbours adds k·(p*_i − p*_cen) to its
+    command, k = ``sensing.perception.identify_speed`` / max_j ‖p*_j − p*_cen‖ (the formation's
+    configuration, known to every robot), so the teammates drift apart each along its own ray and
+    their motions differ; 0 with ideal sensing, a one-robot team or ``identify_speed`` 0."""
+    s = scenario
+    speed = float(s.sensing.perception.identify_speed)
+    if s.sensing.mode != "lidar" or speed <= 0.0 or s.n_robots < 2:
+        return 0.0
+    d = np.asarray(s.formation.positions, dtype=np.float64)
+    reach = float(np.max(np.hypot(*(d - d.mean(axis=0)).T)))
+    return speed / reach if reach > 0.0 else 0.0
 
 
 def waypoint_radius(tolerance: float) -> float:

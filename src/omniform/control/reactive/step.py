@@ -99,6 +99,17 @@ def advance_state(
     return zx, zy, gx, gy, rx, ry
 
 
+@njit(cache=True, inline="always", error_model="numpy")
+def _none_seen(i: int, valid: np.ndarray, nbr_cnt: np.ndarray) -> bool:
+    """Whether robot i has graph neighbours and sees none of them (scan sensing: none identified)."""
+    if nbr_cnt[i] == 0:
+        return False
+    for k in range(nbr_cnt[i]):  # noqa: SIM110 (a loop compiles; a generator in all() does not)
+        if valid[i, k]:
+            return False
+    return True
+
+
 @njit_borrowed(inline="always")
 def robot_step(
     i: int,
@@ -170,6 +181,10 @@ def robot_step(
         i, rel, valid, away, n_away, robots, n_robots, znb, nbr_w, nbr_cnt, desired_rel, c_f, state, ex, ey,
         wbuf, scratch, prm,
     )
+    if prm[P.IDENT_GAIN] > 0.0 and _none_seen(i, valid, nbr_cnt):
+        # identification manoeuvre: along the robot's own formation ray, so its motion differs
+        ux -= prm[P.IDENT_GAIN] * dofs[i, 0]
+        uy -= prm[P.IDENT_GAIN] * dofs[i, 1]
     _next_state(i, state, new_state, dzx, dzy, ex, ey, est_x, est_y, est_nbr, nbr_w, nbr_cnt, ref_cum, prm)
     return guard(i, ux, uy, odom, away, n_away, robots, n_robots, safety)
 
