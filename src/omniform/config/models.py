@@ -183,9 +183,11 @@ class FixesConfig(BaseModel):
     sampled_gain: Num | None = Field(
         default=None,
         ge=0,
-        description="kappa of the sampled-data limit on the formation gain with scan-based sensing, "
-        "c_f <= kappa / (2 T d_i) for scan period T and own weighted degree d_i (0 = no limit); "
-        "default null.",
+        description="kappa of the sampled-data limit on the formation gain, c_f <= kappa / (2 T d_i) "
+        "for the period T at which the neighbours' positions reach the formation term (sim.dt, the "
+        "scan period with scan sensing and no motion broadcast, the ROS agent's control period plus "
+        "latency) and own weighted degree d_i (0 = no limit); default null (1 in the default "
+        "variant, 0 in thesis).",
     )
     lag_gain: Num | None = Field(
         default=None,
