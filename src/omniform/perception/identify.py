@@ -47,6 +47,15 @@ HX, HY, HEV, HMISS = range(4)
 LOST = int(NeighbourState.LOST)
 
 
+@njit(cache=True, inline="always", error_model="numpy")
+def own_motion(motion: np.ndarray, has_motion: bool) -> tuple[float, float, float, float]:
+    """(cos, sin, dx, dy) of the robot's own motion (dx, dy, dyaw) since the previous scan; the
+    identity (1, 0, 0, 0) without one."""
+    if not has_motion:
+        return 1.0, 0.0, 0.0, 0.0
+    return math.cos(motion[2]), math.sin(motion[2]), motion[0], motion[1]
+
+
 @njit(cache=True, error_model="numpy")
 def clear_hypotheses(hyp: np.ndarray) -> None:
     """Empty every hypothesis slot of ``hyp`` (..., 4) (in place)."""
@@ -153,15 +162,7 @@ def identify(
         centres: (C, 2) this scan's robot-candidate centres (robot frame); taken: (C,) bool, those
             already matched (updated); matched: (T,) the candidate of each track (updated).
     """
-    c = 1.0
-    s = 0.0
-    ox = 0.0
-    oy = 0.0
-    if has_motion:
-        c = math.cos(motion[2])
-        s = math.sin(motion[2])
-        ox = motion[0]
-        oy = motion[1]
+    c, s, ox, oy = own_motion(motion, has_motion)
     R = rows.shape[0]
     at = np.empty((R, HYP_SLOTS), dtype=np.int64)
     for a in range(R):
@@ -225,15 +226,7 @@ def verify(
     """
     if tp[TP_ID_GATE] <= 0.0:
         return
-    c = 1.0
-    s = 0.0
-    ox = 0.0
-    oy = 0.0
-    if has_motion:
-        c = math.cos(motion[2])
-        s = math.sin(motion[2])
-        ox = motion[0]
-        oy = motion[1]
+    c, s, ox, oy = own_motion(motion, has_motion)
     for t in range(states.shape[0]):
         q = matched[t]
         # (re)acquired this scan, or matched with no anchor yet: the anchor starts at the fit

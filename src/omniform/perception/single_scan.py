@@ -9,7 +9,7 @@ batch simulator.
 Besides the controller's inputs it answers the one question the agent asks about the fitted
 shapes: whether a point (the robot's own goal slot) lies inside an obstacle it sees — inside a
 fitted circle, or within a margin of the returns of any other outline
-(:func:`omniform.perception.obstacles.slot_blocked`).
+(:func:`omniform.perception.slots.slot_blocked`).
 
 Everything is compiled with ``cache=True``; :func:`compile_scan_perception` builds (or loads) it
 once, so a node can do that before it takes its first scan.
@@ -25,7 +25,6 @@ import numpy as np
 from omniform.perception.clustering import read_scan
 from omniform.perception.identify import HYP_SLOTS, clear_hypotheses
 from omniform.perception.lidar import LidarConfig, beam_angles
-from omniform.perception.obstacles import slot_blocked
 from omniform.perception.params import (
     ClusterParams,
     NeighbourState,
@@ -36,6 +35,7 @@ from omniform.perception.params import (
     tracker_param_vector,
 )
 from omniform.perception.pipeline import perceive_one
+from omniform.perception.slots import slot_blocked
 
 __all__ = ["ScanPerception", "ScanResult", "compile_scan_perception"]
 
