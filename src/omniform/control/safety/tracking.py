@@ -29,8 +29,8 @@ A teammate's broadcast velocity, where the caller has it, replaces its estimate.
 * (E3) A scan shows an obstacle only up to an edge (an occluder, a wall's end, returns too sparse
   at a grazing angle to join the next ones); where a cluster's nearest return is such an edge its
   "closest point" is the edge, which slides along the obstacle as the robot moves with the normal
-  n oblique to the surface, so (E2) would read the slide as an approach (static walls seen at
-  1–7 m/s, braking a formation apart in a corridor, docs/mujoco.md). The caller marks those rows
+  n oblique to the surface, so (E2) would read the slide as an approach (static walls estimated
+  at up to 5–7 m/s, braking a formation apart in a corridor, docs/mujoco.md). The caller marks those rows
   (``away_static``, from ``perception.obstacles.closest_obstacles``) and they count as static: w = 0.
 
 State row layout (one row per robot, a table (R, state_size(M, R'))): ``FIRST`` (1 until the first
