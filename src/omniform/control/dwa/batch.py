@@ -286,14 +286,15 @@ class DWAController:
             self._replan(step, odom, obs, active)
         mem = self.memory
         mem.fit(obs.away.shape[2])
-        sf = self.safety.for_widths(obs.away.shape[2], obs.robots.shape[2]).static_from(obs.away_static)
+        sf = self.safety.for_widths(obs.away.shape[2], obs.robots.shape[2])
         r = self.refs
         step_batch(
             odom.position, (obs.rel, obs.rel_valid, obs.away, obs.away_count, obs.robots, obs.robots_count),
             self.graph, (r.paths, r.cums, r.counts, r.stops, r.n_stops), c.ref_path, c.ref_cum, active,
             self.state, self._work, (mem.q, mem.normal, mem.shift, mem.count), self.costmaps,
             float(self.prm[P.DT]), self.prm, self.dwa, self.u, self.no_admissible, odom.velocity,
-            (sf.robots_vel, sf.robots_vel_known, sf.state, sf.new_state, sf.stats, sf.away_static), sf.prm,
+            (sf.robots_vel, sf.robots_vel_known, sf.state, sf.new_state, sf.stats,
+             sf.static_rows(obs.away_static)), sf.prm,
             step, self.links, self.chan, self.team,
         )
         return self.u, self.omega

@@ -141,12 +141,13 @@ class ReactiveController:
         self, step: int, odom: Odometry, obs: Observation, centroid: np.ndarray, active: np.ndarray
     ) -> tuple[np.ndarray, np.ndarray]:
         c = self.compiled
-        sf = self.safety.for_widths(obs.away.shape[2], obs.robots.shape[2]).static_from(obs.away_static)
+        sf = self.safety.for_widths(obs.away.shape[2], obs.robots.shape[2])
         step_batch(
             odom.position, centroid, obs.rel, obs.rel_valid, obs.away, obs.away_count, obs.robots,
             obs.robots_count, c.nbr, c.nbr_w, c.nbr_cnt, c.desired_rel, self.dofs, c.ref_path, c.ref_cum,
             c.c_f, c.params, active, self.state, self._work, self.u, odom.velocity,
-            (sf.robots_vel, sf.robots_vel_known, sf.state, sf.new_state, sf.stats, sf.away_static), sf.prm,
+            (sf.robots_vel, sf.robots_vel_known, sf.state, sf.new_state, sf.stats,
+             sf.static_rows(obs.away_static)), sf.prm,
             step, self.links, self.chan, self.team,
         )
         return self.u, self.omega

@@ -139,7 +139,8 @@ class BatchTables:
         prm: the parameter vector; enabled: whether the filter runs.
         robots_vel, robots_vel_known, state, new_state, stats: (B, ...) stacks of
             :func:`new_tables`' (the simulators broadcast no velocities: all estimated).
-        away_static: (B, N, M) bool, the observation's ``away_static`` (:meth:`static_from`).
+        away_static: (B, N, M) bool, all False: the rows taken as static when the observation
+            marks none (:meth:`static_rows`).
     """
 
     def __init__(self, prm: np.ndarray, episodes: int, robots: int):
@@ -163,13 +164,10 @@ class BatchTables:
             self.widths = (m, r)
         return self
 
-    def static_from(self, away_static: np.ndarray | None) -> BatchTables:
-        """Take the observation's ``away_static`` (B, N, M) for this step (None: none static)."""
-        if away_static is None:
-            self.away_static[:] = False
-        else:
-            self.away_static[:] = away_static
-        return self
+    def static_rows(self, away_static: np.ndarray | None) -> np.ndarray:
+        """(B, N, M) bool: the observation's ``away_static`` as it is, or the all-False table when
+        it has none (ideal sensing)."""
+        return self.away_static if away_static is None else away_static
 
     def episode_summary(self, b: int) -> dict[str, Any]:
         """:func:`summary` of episode b ({} before the first step or with the filter off)."""

@@ -338,6 +338,9 @@ class AgentCore:
     def on_motion(self, rows: np.ndarray, t: float | None = None) -> None:
         """A graph neighbour's motion broadcast heard at time t (``motion.MotionRelay.on_motion``);
         a message that is not rows of 7 numbers is ignored (counted in the status)."""
+        if not self.link_faults.on:  # the sender's link is looked up only when faults apply
+            self._motion(rows, t)
+            return
         self._heard("motion", self._sender(rows), t, lambda: self._motion(rows, t))
 
     @staticmethod
