@@ -106,9 +106,12 @@ def test_a_doorway_is_taken_rather_than_a_long_detour() -> None:
 def test_a_gap_only_a_deforming_formation_passes_runs_without_the_planner() -> None:
     box = [_seg([-3, -6], [15, -6]), _seg([15, -6], [15, 6]), _seg([15, 6], [-3, 6]), _seg([-3, 6], [-3, -6])]
     gate = [_seg([6, -6], [6, -1.25]), _seg([6, 1.25], [6, 6])]
-    d = decide(_line_world(box + gate))
+    d = decide(_line_world(box + gate, squeeze=False))
     # 2.5 m gate: closed for the 4.4 m footprint disc, open for one 0.2 m body
     assert (d.engaged, d.reason) == (False, "deform")
+    # ... and for the line turned along the way (planning.squeeze, the default)
+    d = decide(_line_world(box + gate))
+    assert (d.engaged, d.reason) == (True, "squeeze") and d.squeeze is not None
     closed = _line_world([*box, _seg([6, -6], [6, 6])])
     d = decide(closed)
     assert (d.engaged, d.reason) == (True, "unreachable")
@@ -126,7 +129,7 @@ def _positions(name: str, overrides: list[str]) -> tuple[list[np.ndarray], dict[
 def test_auto_runs_exactly_as_false_on_a_free_line_and_as_true_on_a_blocked_one() -> None:
     free, info = _positions("wall-gap", SHORT)
     assert info == {"enabled": "auto", "engaged": False, "reason": "line free", "line_clearance": 1.5,
-                    "footprint": round(math.sqrt(0.5) + 0.15, 4), "margin": 0.0}  # fmt: skip
+                    "footprint": round(math.sqrt(0.5) + 0.15, 4), "margin": 0.0, "squeeze": None}  # fmt: skip
     off, info_off = _positions("wall-gap", [*SHORT, "planning.enabled=false"])
     assert info_off["reason"] == "disabled"
     for a, b in zip(free, off, strict=True):

@@ -62,5 +62,7 @@ def test_maze_stalls_at_the_first_wall() -> None:
 @pytest.mark.parametrize("name", ["u-trap", "maze", "narrow-gate"])
 def test_the_default_plans_past_the_trap_the_maze_and_the_gate(name: str) -> None:
     batch = run_batch(load_scenario(name), episodes=EPISODES, seed=100)
-    assert batch.planning["engaged"] and batch.planning["reason"] == "line blocked"
+    # narrow-gate: the line turns to pass the gate (planning.squeeze) rather than go round the wall
+    want = "squeeze" if name == "narrow-gate" else "line blocked"
+    assert batch.planning["engaged"] and batch.planning["reason"] == want
     assert all(r.success for r in batch.results), [(r.failure, r.failure_position) for r in batch.results]

@@ -308,6 +308,20 @@ class PlanningConfig(BaseModel):
         gt=0,
         description="How often a changed map (lidar mode) triggers re-planning (s); default 1.",
     )
+    squeeze: Bool = Field(
+        default=True,
+        description="Let the reactive formation rotate and scale down (to min_scale) to pass an opening "
+        "narrower than itself, and re-form behind it, when that path is shorter than the way around "
+        "for the whole footprint (planning.squeeze, docs/scenarios.md \"Formations that squeeze "
+        'through"); not with a payload or DWA; default true.',
+    )
+    min_scale: Num = Field(
+        default=0.5,
+        gt=0,
+        le=1,
+        description="Smallest scale of the formation's desired offsets a squeeze may use (it never "
+        "brings two robot bodies closer than controller.robot_safe_distance); default 0.5.",
+    )
 
     @field_validator("enabled", mode="before")
     @classmethod

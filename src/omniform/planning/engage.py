@@ -16,6 +16,9 @@ map the planner of ``enabled: true`` plans on):
    :data:`DETOUR` times as long, it is planned with that margin (added to ``planning.margin``), so
    the reactive avoidance term is not pushing the formation all along a path that grazes the
    obstacles; else the footprint's path (through a doorway rather than around its wall);
+   — unless the formation can **squeeze** through an opening on a path at most 1/:data:`DETOUR`
+   as long as the footprint's (or when the footprint has none): rotating and scaling down along
+   the way (``planning.squeeze``); planning engages with that schedule (reason ``squeeze``);
 3. blocked and no path for the footprint disc, but one for a single robot body: the formation can
    only pass by deforming (a field of posts between the robots, a gap it squeezes through), which
    the reactive controller does and a disc planner cannot; it runs alone, with a warning;
@@ -44,7 +47,9 @@ log = logging.getLogger("omniform.planning")
 DETOUR = 1.25
 
 #: why the planner engaged or not (the run summary's ``planning.reason``)
-REASONS = ("enabled", "disabled", "line free", "line blocked", "deform", "unreachable", "grid too large")
+REASONS = (
+    "enabled", "disabled", "line free", "line blocked", "squeeze", "deform", "unreachable", "grid too large"
+)
 
 
 @dataclass(frozen=True)
@@ -59,6 +64,8 @@ class PlanningDecision:
         footprint: the C-space inflation the line was measured against (m); None when not measured.
         margin: what auto adds to ``planning.margin`` for the path (m): ``controller.safe_distance``
             when a path keeps that much more clearance, else 0.
+        squeeze: the planned squeeze (``planning.squeeze.Squeeze.summary``) when the formation
+            rotates and scales down through an opening (reason ``squeeze``), else None.
     """
 
     engaged: bool
@@ -66,6 +73,7 @@ class PlanningDecision:
     line_clearance: float | None = None
     footprint: float | None = None
     margin: float = 0.0
+    squeeze: dict[str, object] | None = None
 
     def summary(self, setting: bool | str) -> dict[str, object]:
         """The run summary's ``planning`` object."""
@@ -77,6 +85,7 @@ class PlanningDecision:
             "line_clearance": None if clear is None or math.isinf(clear) else round(clear, 4),
             "footprint": None if self.footprint is None else round(self.footprint, 4),
             "margin": round(self.margin, 4),
+            "squeeze": self.squeeze,
         }
 
 
@@ -130,6 +139,12 @@ def decide(scenario: Scenario, world: World | None = None) -> PlanningDecision:
     # grazes the footprint lets the avoidance term push the formation all along it); else the
     # footprint's path (through a door rather than around the wall)
     tight = plan_reference(scenario, w, start)
+    from omniform.planning.squeeze import prefer, squeeze_path
+
+    sq = squeeze_path(scenario, w, start)
+    if prefer(sq, None if tight is None else tight.length):
+        assert sq is not None
+        return PlanningDecision(True, "squeeze", clear, foot, squeeze=sq.summary())
     if tight is not None:
         avoid = float(scenario.controller.safe_distance)
         roomy = plan_reference(scenario, w, start, inflation=foot + avoid) if avoid > 0 else None

@@ -23,13 +23,14 @@ from omniform.world.world import World
 def reference_path(scenario: Scenario, start_centroid: np.ndarray, world: World | None = None) -> np.ndarray:
     """(W, 2) the centroid reference: the goal point, or the waypoints in order; for the reactive
     controller when the planner engages (``planning.engage.planning_engaged``, and a ``world``), the
-    planned path from the start centroid (``planning.scenario.planned_reference``, which raises
-    ``UnreachableGoalError`` when there is none)."""
+    planned path from the start centroid (``planning.squeeze.reactive_reference``: (W, 4) with the
+    formation's scale and rotation when it squeezes through an opening; raises
+    ``UnreachableGoalError`` when there is no path)."""
     g = scenario.goal
     if world is not None and scenario.controller.type == "reactive" and planning_engaged(scenario, world):
-        from omniform.planning.scenario import planned_reference
+        from omniform.planning.squeeze import reactive_reference
 
-        return planned_reference(scenario, world, start_centroid)
+        return reactive_reference(scenario, world, start_centroid)
     if g.waypoints is not None:
         return np.asarray(g.waypoints, dtype=np.float64).reshape(-1, 2)
     return np.asarray(g.position, dtype=np.float64).reshape(1, 2)

@@ -150,7 +150,7 @@ def _episode_loop(
             break
         if step == n_steps:
             break
-        cx, cy = _broadcasts(p, state, dofs, prm, est)
+        cx, cy = _broadcasts(p, state, dofs, prm, est, ref_path, ref_cum)
         _observe(p, kinds.shape[0], cp, pair, nbr, nbr_cnt, prm, sprm, rel, away, n_away, robots, n_robots)
         # --- control, robot by robot, from local information (the law's one per-robot step); the
         # applied velocity v is the robots' measured own velocity
@@ -189,7 +189,8 @@ def _ref_min(step: int, state: np.ndarray, fail_step: np.ndarray) -> float:
 
 @njit(cache=True, inline="always", error_model="numpy")
 def _broadcasts(
-    p: np.ndarray, state: np.ndarray, dofs: np.ndarray, prm: np.ndarray, est: np.ndarray
+    p: np.ndarray, state: np.ndarray, dofs: np.ndarray, prm: np.ndarray, est: np.ndarray,
+    ref_path: np.ndarray, ref_cum: np.ndarray,
 ) -> tuple[float, float]:
     """The coordinator's centroid (``centroid: coordinator``, the thesis' eq. 3.5; zeros for the
     other sources) and, in ``consensus`` mode, every robot's broadcast centroid estimate into
@@ -204,7 +205,9 @@ def _broadcasts(
             cy += p[i, 1] / n
     if mode == 2:
         for i in range(n):
-            est[i, 0], est[i, 1] = R.estimate(i, state, p[i, 0], p[i, 1], dofs[i], cx, cy, mode)
+            est[i, 0], est[i, 1] = R.estimate(
+                i, state, p[i, 0], p[i, 1], dofs[i], cx, cy, mode, ref_path, ref_cum
+            )
     return cx, cy
 
 

@@ -68,9 +68,17 @@ class ReactiveAgent:
         self._mode = CENTROID_SOURCES[scenario.controller.centroid]
         g = scenario.goal
         path = g.waypoints if g.waypoints is not None else [g.position]
-        self._path = np.ascontiguousarray(np.asarray(path, dtype=np.float64).reshape(-1, 2))
-        self._cum = cumulative_length(self._path)
+        self.follow(np.asarray(path, dtype=np.float64).reshape(-1, 2))
         self.reset()
+
+    def follow(self, path: np.ndarray) -> None:
+        """Steer along ``path``: (W, 2) centroid reference points, or (W, 4) with the formation's
+        scale and rotation at each (``planning.squeeze``, the simulators' planned reference)."""
+        a = np.asarray(path, dtype=np.float64)
+        if a.ndim != 2 or a.shape[1] not in (2, 4) or len(a) == 0 or not np.all(np.isfinite(a)):
+            raise ValueError(f"a reference path must be a finite (W, 2) or (W, 4) array, got shape {a.shape}")
+        self._path = np.ascontiguousarray(a)
+        self._cum = cumulative_length(self._path)
 
     def reset(self) -> None:
         """Forget all controller state (ζ, γ, ρ, reference progress, consensus correction)."""
@@ -126,7 +134,9 @@ class ReactiveAgent:
             if obs.centroid is None:
                 raise ValueError("centroid source 'coordinator' needs obs.centroid (the coordinator's value)")
             cen = vec(obs.centroid, (2,), "centroid")
-        est = R.estimate(0, self._state, pos[0], pos[1], self._dofs[0], cen[0], cen[1], self._mode)
+        est = R.estimate(
+            0, self._state, pos[0], pos[1], self._dofs[0], cen[0], cen[1], self._mode, self._path, self._cum
+        )
         self.estimate = np.array(est)
         est_nbr = (
             np.tile(self.estimate, (k, 1))

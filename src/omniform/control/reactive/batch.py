@@ -79,7 +79,8 @@ def step_batch(
         if mode == 2:
             for i in range(n):
                 est[i, 0], est[i, 1] = R.estimate(
-                    i, st, odom[b, i, 0], odom[b, i, 1], dofs[i], centroid[b, 0], centroid[b, 1], mode
+                    i, st, odom[b, i, 0], odom[b, i, 1], dofs[i], centroid[b, 0], centroid[b, 1], mode,
+                    ref_path, ref_cum,
                 )
         if linked:
             ch = (chan[0][b], chan[1][b], chan[2][b], chan[3][b], chan[4][b], chan[5][b], chan[6][b])

@@ -30,7 +30,7 @@ from omniform.control.reactive.terms import (
     combine_command,
     zeta_rate,
 )
-from omniform.control.reference import advance_reference, path_point
+from omniform.control.reference import advance_reference, path_point, path_shape
 from omniform.control.safety.guard import guard
 from omniform.core.jit import njit_borrowed
 
@@ -49,18 +49,32 @@ def initial_state(rows: int | tuple[int, ...]) -> np.ndarray:
 
 @njit(cache=True, inline="always", error_model="numpy")
 def estimate(
-    i: int, state: np.ndarray, px: float, py: float, dofs: np.ndarray, cx: float, cy: float, mode: int
+    i: int,
+    state: np.ndarray,
+    px: float,
+    py: float,
+    dofs: np.ndarray,
+    cx: float,
+    cy: float,
+    mode: int,
+    ref_path: np.ndarray,
+    ref_cum: np.ndarray,
 ) -> tuple[float, float]:
     """Robot i's centroid estimate (what it broadcasts in ``consensus`` mode), from its state row.
 
     Args:
         i: the robot's row of ``state`` (R, STATE_SIZE).
         px, py: own position (odometry).
-        dofs: (2,) desired offset p*_cen − p*_i.
+        dofs: (2,) desired offset p*_cen − p*_i (transformed by the reference's formation scale
+            and rotation at the robot's own progress, ``control.reference.path_shape``).
         cx, cy: the coordinator's centroid (mode 0 only).
         mode: ``params.CENTROID_SOURCES`` (0 coordinator, 1 local, 2 consensus).
+        ref_path, ref_cum: the centroid reference (W, 2 or 4) and its arc lengths.
     """
-    return centroid_estimate(mode, px, py, dofs[0], dofs[1], state[i, Q_X], state[i, Q_Y], cx, cy)
+    a, b = path_shape(ref_path, ref_cum, state[i, REF_S])
+    dx = a * dofs[0] - b * dofs[1]
+    dy = b * dofs[0] + a * dofs[1]
+    return centroid_estimate(mode, px, py, dx, dy, state[i, Q_X], state[i, Q_Y], cx, cy)
 
 
 @njit(cache=True, inline="always", error_model="numpy")
@@ -160,7 +174,8 @@ def robot_step(
         cx, cy: the coordinator's centroid (``coordinator`` mode only).
         nbr_w: (R, K) edge weights w_ij; nbr_cnt: (R,) neighbour slots in use.
         desired_rel: (R, K, 2) desired p*_j − p*_i; dofs: (R, 2) desired offsets p*_cen − p*_i.
-        ref_path, ref_cum: (W, 2) the centroid reference and its arc lengths.
+        ref_path, ref_cum: (W, 2) the centroid reference and its arc lengths; (W, 4) when the
+            formation squeezes (scale and rotation per vertex, ``control.reference.path_shape``).
         c_f: (R,) effective formation gains (``control.gains``).
         state, new_state: (R, STATE_SIZE) state tables (read row i, write row i).
         wbuf: (K,) work space; scratch: (max(M, R', 1), 2) work space.
@@ -171,15 +186,18 @@ def robot_step(
         (u_x, u_y) in m/s, world axes.
     """
     mode = int(prm[P.CENTROID])
+    # the formation as the reference shapes it here: A = σ R(θ) (identity unless it squeezes)
+    a, b = path_shape(ref_path, ref_cum, state[i, REF_S])
     est_x, est_y = centroid_estimate(
-        mode, odom[i, 0], odom[i, 1], dofs[i, 0], dofs[i, 1], state[i, Q_X], state[i, Q_Y], cx, cy
-    )
+        mode, odom[i, 0], odom[i, 1], a * dofs[i, 0] - b * dofs[i, 1], b * dofs[i, 0] + a * dofs[i, 1],
+        state[i, Q_X], state[i, Q_Y], cx, cy,
+    )  # fmt: skip
     rx, ry = path_point(ref_path, ref_cum, state[i, REF_S])
     ex = est_x - rx
     ey = est_y - ry
     ux, uy, dzx, dzy = _command(
-        i, rel, valid, away, n_away, robots, n_robots, znb, nbr_w, nbr_cnt, desired_rel, c_f, state, ex, ey,
-        wbuf, scratch, prm,
+        i, rel, valid, away, n_away, robots, n_robots, znb, nbr_w, nbr_cnt, desired_rel, a, b, c_f, state,
+        ex, ey, wbuf, scratch, prm,
     )
     if prm[P.IDENT_GAIN] > 0.0 and _none_seen(i, valid, nbr_cnt):
         # identification manoeuvre: along the robot's own formation ray, so its motion differs
@@ -277,6 +295,8 @@ def _command(
     nbr_w: np.ndarray,
     nbr_cnt: np.ndarray,
     desired_rel: np.ndarray,
+    a: float,
+    b: float,
     c_f: np.ndarray,
     state: np.ndarray,
     ex: float,
@@ -286,16 +306,19 @@ def _command(
     prm: np.ndarray,
 ) -> tuple[float, float, float, float]:
     """Robot i's command u_i = u^f + u^g + u^o (eq. 3.2) and its ζ_i' (eq. 3.9), for the centroid
-    error (ex, ey); arguments as :func:`robot_step`. Leaves the formation weights (0 for an unseen
-    neighbour) in ``wbuf``."""
+    error (ex, ey), with the desired offsets transformed by A = [[a, −b], [b, a]] (the reference's
+    scale and rotation); other arguments as :func:`robot_step`. Leaves the formation weights (0 for
+    an unseen neighbour) in ``wbuf``."""
     cnt = nbr_cnt[i]
     ufx = 0.0
     ufy = 0.0
     for k in range(cnt):
         wk = nbr_w[i, k] if valid[i, k] else 0.0
         wbuf[k] = wk
-        ufx += wk * (rel[i, k, 0] - desired_rel[i, k, 0])
-        ufy += wk * (rel[i, k, 1] - desired_rel[i, k, 1])
+        dx = desired_rel[i, k, 0]
+        dy = desired_rel[i, k, 1]
+        ufx += wk * (rel[i, k, 0] - (a * dx - b * dy))
+        ufy += wk * (rel[i, k, 1] - (b * dx + a * dy))
     ufx *= c_f[i]
     ufy *= c_f[i]
     radius = prm[P.RADIUS]

@@ -149,13 +149,17 @@ class AgentCore:
         if self.settings.sample_gain is not None:
             ctrl["fixes"] = c.fixes.model_copy(update={"sampled_gain": float(self.settings.sample_gain)})
         update: dict[str, Any] = {"controller": c.model_copy(update=ctrl)}
+        planned = None if self.goal is not None else planned_reference_path(s)  # the simulators' plan
         if self.goal is not None:
             update["goal"] = s.goal.model_copy(update={"position": self.goal[0], "waypoints": None})
-        elif (planned := planned_reference_path(s)) is not None:  # the simulators' planned path
-            update["goal"] = s.goal.model_copy(update={"position": None, "waypoints": planned.tolist()})
+        elif planned is not None:
+            way = planned[:, :2].tolist()
+            update["goal"] = s.goal.model_copy(update={"position": None, "waypoints": way})
         self.control_scenario = s.model_copy(update=update)
         self.path = np.asarray(self.control_scenario.goal.points, dtype=np.float64).reshape(-1, 2)
         law = make_robot_law(self.control_scenario, self.robot, timing=self.timing)
+        if planned is not None and planned.shape[1] > 2 and hasattr(law, "follow"):
+            law.follow(planned)  # with the formation's scale and rotation along it (planning.squeeze)
         self.loop.set_law(law, float(cumulative_length(self.path)[-1]))
 
     @property
@@ -163,9 +167,7 @@ class AgentCore:
         """The robot's law (``core.parts.RobotLaw``)."""
         return self.loop.law
 
-    @property
-    def lidar(self) -> LidarConfig:
-        return self.scan.lidar
+    lidar = property(lambda self: self.scan.lidar, doc="The lidar's geometry and rate (LidarConfig).")
 
     @property
     def zeta(self) -> np.ndarray:
@@ -227,14 +229,9 @@ class AgentCore:
         compile_scan_perception(self.lidar)
         k = len(self.agent.neighbours)
         throwaway = make_robot_law(self.control_scenario, self.robot, timing=self.timing)
-        obs = RobotObservation(
-            position=np.zeros(2),
-            rel=np.zeros((k, 2)),
-            away=np.ones((1, 2)),
-            robots=np.ones((1, 2)),
-            estimate_nbr=np.zeros((k, 2)),
-            v_dwa_nbr=np.zeros((k, 2)),
-        )
+        z = np.zeros((k, 2))
+        one = np.ones((1, 2))
+        obs = RobotObservation(np.zeros(2), z, away=one, robots=one, estimate_nbr=z, v_dwa_nbr=z)
         throwaway.step(obs, self.dt)
 
     # --- inputs --------------------------------------------------------------------------------
