@@ -97,9 +97,13 @@ def test_the_decision_takes_the_squeeze_only_when_it_is_clearly_shorter() -> Non
 
 
 @pytest.mark.parametrize(
-    "override", ["controller.type=dwa", "planning.squeeze=false", "goal.position=[6, 0]"]
+    "override",
+    ["controller.type=dwa", "planning.squeeze=false", "goal.position=[6, 0]", "sensing.mode=lidar"],
 )
-def test_no_squeeze_for_dwa_switched_off_or_with_the_goal_in_the_opening(override: str) -> None:
+def test_no_squeeze_for_dwa_switched_off_with_the_goal_in_the_opening_or_lidar_rotation(
+    override: str,
+) -> None:
+    # lidar: scales only, and no scale of the line fits the gate (σ ≥ 0.7 needs 2 σ ≤ 0.55)
     s = load_scenario("narrow-gate", [override])
     start = np.asarray(s.robots.start, dtype=float).mean(axis=0)
     assert squeeze_path(s, _world(s), start) is None
@@ -151,3 +155,61 @@ def test_hexagon_field_squeezes_to_half_size_through_the_field() -> None:
     got = np.linalg.norm(p[mid, 1:] - p[mid, :1], axis=-1)
     want = 0.5 * np.linalg.norm(nominal[1:] - nominal[:1], axis=-1)
     np.testing.assert_allclose(got, want, atol=0.1)
+
+
+def test_the_law_settles_on_the_scaled_and_rotated_shape() -> None:
+    """Three robots, no obstacles, a reference that holds A = 0.5 R(90°) at the goal: the team
+    settles with p_j − p_i = A (p*_j − p*_i) (hand-computed targets) around the goal."""
+    from omniform.config import scenario_from_dict
+    from omniform.control.reactive.agent import ReactiveAgent
+    from omniform.core.types import RobotObservation
+
+    data = {
+        "robots": {"start": [[0, 0], [2, 0], [0, 2]], "radius": 0.1},
+        "formation": {"positions": [[0, 0], [2, 0], [0, 2]], "edges": [[0, 1], [1, 2], [2, 0]]},
+        "goal": {"position": [1, 1]},
+        "controller": {"safety": {"enabled": False}},
+        "planning": {"enabled": False},
+    }
+    s = scenario_from_dict(data)
+    agents = [ReactiveAgent(s, i) for i in range(3)]
+    held = np.array([[1.0, 1.0, 0.5, math.pi / 2], [1.0 + 1e-6, 1.0, 0.5, math.pi / 2]])
+    for a in agents:
+        a.follow(held)
+    p = np.array([[0.0, 0.0], [2.0, 0.0], [0.0, 2.0]])
+    dt = float(s.sim.dt)
+    for _ in range(int(40.0 / dt)):
+        c = p.mean(axis=0)
+        u = np.zeros_like(p)
+        for i, a in enumerate(agents):
+            rel = np.array([p[j] - p[i] for j in a.neighbours])
+            obs = RobotObservation(
+                p[i].copy(), rel, away=np.zeros((0, 2)), robots=np.zeros((0, 2)), centroid=c
+            )
+            u[i] = a.step(obs, dt)
+        p = p + dt * u
+    # A (x, y) = 0.5 (−y, x): robot 1's offset (2, 0) from robot 0 becomes (0, 1), robot 2's
+    # (0, 2) becomes (−1, 0)
+    np.testing.assert_allclose(p[1] - p[0], [0.0, 1.0], atol=0.01)
+    np.testing.assert_allclose(p[2] - p[0], [-1.0, 0.0], atol=0.01)
+    np.testing.assert_allclose(p.mean(axis=0), [1.0, 1.0], atol=0.02)
+
+
+def test_a_hold_that_ends_near_the_goal_re_forms_by_the_goal() -> None:
+    """Six robots 1.49 m apart in a line (7.5 m long) turn into a column for a 2.02 m gate 4 m
+    before the goal: the ramp back is cut at the goal, and the formation is the designed one there."""
+    from omniform.config import scenario_from_dict
+
+    data = {
+        "robots": {"start_centroid": [0, 0], "radius": 0.2},
+        "formation": {"shape": {"type": "line", "n": 6, "spacing": 1.49}, "graph": "knn(3)"},
+        "goal": {"position": [14, 0]},
+        "world": {"obstacles": [
+            {"segment": {"from": [6, 1.21], "to": [6, 13.21]}},
+            {"segment": {"from": [6, -0.81], "to": [6, -12.81]}},
+        ]},
+    }  # fmt: skip
+    s = scenario_from_dict(data)
+    sq = squeeze_path(s, _world(s), np.zeros(2))
+    assert sq is not None and sq.rotation == pytest.approx(math.pi / 2)
+    assert tuple(sq.path[-1, 2:]) == (1.0, 0.0) and sq.holds[0, 1] < sq.length

@@ -12,18 +12,21 @@ reference path itself — and evaluates it at its own progress s_i, so the law s
 Planned once at compile time on the static obstacles (the map every robot is configured with):
 
 1. the centroid path for the narrowest the formation can get: the planner's disc inflation is the
-   least half-width of the formation at σ_min (over every direction) plus the body radius;
+   least half-width of the formation at σ_min (over every direction) plus the clearance of step 2;
 2. along that path, every ``planning.resolution`` m, the designed formation placed rigidly at the
-   path point (robot i at c + p*_i − mean p*): where a body would come within the clearance of an
-   obstacle — ``controller.safe_distance``, out of the avoidance term's reach, or where no
-   schedule keeps that, :data:`SQUEEZE_MARGIN` — the path is *blocked* for the designed shape; a
-   blocked goal, or no blocked sample at all, is no squeeze;
+   path point (robot i at c + p*_i − mean p*): where a body would come within
+   ``controller.safe_distance`` (at least :data:`SQUEEZE_MARGIN`) of an obstacle, in the avoidance
+   term's reach, the path is *blocked* for the designed shape; a blocked goal is no squeeze; no
+   blocked sample at all is the path with nothing to squeeze (scale 1, rotation 0, no holds: the
+   designed shape passes where the disc around it does not);
 3. each blocked stretch gets the one transform that clears all of it and ``pad`` m either side
    (its hold) with the least displacement of the outermost robot, ρ_max (|θ| + 1 − σ), among
-   rotations 0, ±10°, …, ±90° and scales 1 … σ_min;
+   rotations 0, ±10°, …, ±90° and scales 1 … σ_min (scales alone with ``sensing.mode: lidar``:
+   a formation turned edge-on hides teammates behind each other in the scans);
 4. the transform is reached over a ramp of ρ_max · max(|θ|, 1 − σ) m of path (the outermost robot
    moves no farther than the centroid), starting ``pad`` before the stretch, and undone over the
-   same after it; stretches whose ramps meet are joined into one hold;
+   same after it, or by the goal where that comes first (a hold that reaches the goal is no
+   squeeze); stretches whose ramps meet are joined into one hold;
 5. the whole schedule is checked: every body of the scheduled shape at every sample clears the
    obstacles. Where it does not, ``pad`` grows in 0.5 m steps (up to :data:`MAX_PAD`); then no squeeze.
 
@@ -50,7 +53,7 @@ from omniform.world.world import World
 #: rotations tried (deg) and how many scales between 1 and σ_min
 ROTATIONS_DEG = tuple(range(-90, 91, 10))
 N_SCALES = 6
-#: clearance (m) a squeezed body keeps beyond its radius, for the formation's tracking error
+#: the least clearance (m) a squeezed body keeps beyond its radius (when controller.safe_distance is less)
 SQUEEZE_MARGIN = 0.15
 #: how far (m) the hold may extend beyond a blocked stretch before the squeeze is given up
 MAX_PAD = 4.0
@@ -138,10 +141,11 @@ class _Clearance:
         return signed_distances(self.world, points)[..., self.static].min(axis=-1)
 
 
-def _candidates(sigma_min: float) -> list[tuple[float, float]]:
-    """(σ, θ) pairs ordered by the outermost robot's displacement |θ| + 1 − σ (then |θ|)."""
+def _candidates(sigma_min: float, rotate: bool) -> list[tuple[float, float]]:
+    """(σ, θ) pairs ordered by the outermost robot's displacement |θ| + 1 − σ (then |θ|); scales
+    alone unless ``rotate``."""
     scales = np.unique(np.round(np.linspace(1.0, sigma_min, N_SCALES), 6))
-    pairs = [(float(s), math.radians(t)) for s in scales for t in ROTATIONS_DEG]
+    pairs = [(float(s), math.radians(t)) for s in scales for t in (ROTATIONS_DEG if rotate else (0,))]
     pairs = [p for p in pairs if not (p[0] == 1.0 and p[1] == 0.0)]
     return sorted(pairs, key=lambda p: (abs(p[1]) + 1.0 - p[0], abs(p[1]), -p[1]))
 
@@ -233,12 +237,10 @@ def squeeze_path(scenario: Scenario, world: World, start: np.ndarray) -> Squeeze
     offsets = desired - desired.mean(axis=0)
     body = float(s.robots.radius) + FOOTPRINT_MARGIN + float(s.planning.margin)
     sigma_min = smallest_scale(s, offsets)
-    # out of the avoidance term's reach where the opening allows, else the squeeze margin
-    for extra in (max(float(s.controller.safe_distance), SQUEEZE_MARGIN), SQUEEZE_MARGIN):
-        found = _plan(s, world, start, offsets, sigma_min, body + extra)
-        if found is not None:
-            return found
-    return None
+    # out of the avoidance term's reach: a squeeze that leaves less had the formation swing in
+    # front of the gap (randomized gates, tuning worlds 0-19: 55/60 with 0.15 m, stalled)
+    clear = body + max(float(s.controller.safe_distance), SQUEEZE_MARGIN)
+    return _plan(s, world, start, offsets, sigma_min, clear)
 
 
 def _plan(
@@ -257,16 +259,22 @@ def _plan(
     centres = _along(planned.points, planned.cum, arc)
     fn = _Clearance(world)
     blocked = fn(centres[:, None, :] + offsets[None]).min(axis=1) < clear
-    if not blocked.any() or blocked[-1]:
+    if blocked[-1]:
         return None
-    cands = _candidates(sigma_min)
+    if not blocked.any():  # the designed shape passes where its disc does not: nothing to squeeze
+        return _build(planned.points, planned.cum, np.zeros((0, 3)))
+    # lidar: no rotation (a line turned into a column hides teammates behind each other in the
+    # scan, and a lost track re-acquired near a wall's end took it for a robot: narrow-gate 9/10)
+    cands = _candidates(sigma_min, s.sensing.mode != "lidar")
     runs = _runs(blocked)
     pad = PAD_STEP
     while pad <= MAX_PAD + 1e-9:
         knots = _schedule(runs, arc, centres, offsets, cands, clear, fn, rho, pad)
         if knots is None:
             return None
-        if knots[-1, 0] <= total:
+        # the last ramp out ends at the goal at the latest (faster there; the check below decides)
+        knots[-1, 0] = min(knots[-1, 0], total)
+        if knots[-2, 0] < knots[-1, 0]:
             sig = np.interp(arc, knots[:, 0], knots[:, 1])
             th = np.interp(arc, knots[:, 0], knots[:, 2])
             if fn(centres[:, None, :] + _transformed(offsets, sig, th)).min() >= clear:
@@ -281,6 +289,9 @@ def _build(points: np.ndarray, cum: np.ndarray, knots: np.ndarray) -> Squeeze:
     inner = knots[:, 0][(knots[:, 0] > 0.0) & (knots[:, 0] < total)]
     arc = np.unique(np.concatenate([cum, inner]))
     xy = _along(points, cum, arc)
+    if len(knots) == 0:
+        return Squeeze(np.ascontiguousarray(np.column_stack([xy, np.ones(len(arc)), np.zeros(len(arc))])),
+                       total, 1.0, 0.0, np.zeros((0, 2)))  # fmt: skip
     sig = np.interp(arc, knots[:, 0], knots[:, 1])
     th = np.interp(arc, knots[:, 0], knots[:, 2])
     path = np.ascontiguousarray(np.column_stack([xy, sig, th]))
