@@ -31,7 +31,6 @@ from typing import Any
 import numpy as np
 
 from omniform.config.loader import apply_override, scenario_from_dict
-from omniform.formation.shapes import shape_positions
 from omniform.metrics.stats import wilson_interval
 from omniform.planning.squeeze import smallest_scale
 from omniform.simulation.engine import run_batch

@@ -31,6 +31,9 @@ OFF = "controller.safety.enabled=false"
         ("hexagon-field", ["sim.t_max=30", OFF]),
         ("moving-crossing", [OFF]),
         ("wall-gap", [OFF]),
+        # 100 robots: the kernel senses teammates from its cell-grid lists (simulation.near), the
+        # stepper hands the law every robot; the law must see the same rows in the same order
+        ("grid-100", ["sim.t_max=12", OFF]),
     ],
 )
 def test_stepper_reproduces_fused_kernel(name, overrides):

@@ -16,6 +16,7 @@ from omniform.core.types import ST_SUCCESS, ST_WAYPOINT, STATUS_NAMES
 from omniform.simulation import scoring as S  # noqa: N812
 from omniform.simulation.compile import compile_scenario
 from omniform.simulation.engine import run_batch
+from omniform.simulation.near import new_near, robot_pairs
 
 
 def _score_centroid_path(name: str, centroids: np.ndarray, ref_done: bool) -> np.ndarray:
@@ -30,6 +31,7 @@ def _score_centroid_path(name: str, centroids: np.ndarray, ref_done: bool) -> np
     dist_err = np.zeros((n, 2))
     cp = np.zeros((n, max(w.n_obstacles, 1), 3))
     pair = np.zeros((n, n))
+    near = new_near(n)
     dstar0 = S.formation_constants(c.desired)
     survivors = (c.links.fail_step, c.links.score_from, desired_offsets(c.desired))
     kinds = w.kinds if w.n_obstacles else np.zeros(0, dtype=np.int64)
@@ -38,8 +40,9 @@ def _score_centroid_path(name: str, centroids: np.ndarray, ref_done: bool) -> np
     for step, cen in enumerate(centroids):
         p = np.ascontiguousarray(cen + shape)
         S.observe_world(p, kinds, w.circles, w.segments, w.seg_range, c.offsets[0], cp, pair)
+        robot_pairs(p, 1.0, near)
         going = S.score_step(
-            step, p, p_old, cp, pair, kinds, w.circles, w.segments, w.seg_range, c.offsets[0], c.nbr,
+            step, p, p_old, cp, near, kinds, w.circles, w.segments, w.seg_range, c.offsets[0], c.nbr,
             c.nbr_cnt,
             c.desired_rel, dstar0, survivors, total if ref_done else 0.0, c.ref_path, c.ref_cum,
             c.goal_path, c.params, sc, dist_err,

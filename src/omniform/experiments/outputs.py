@@ -53,7 +53,7 @@ def final_split(scenario: Any, traj: Any) -> tuple[int, int] | None:
     """The two robots either side of an obstacle at the last logged state of ``traj``
     (:func:`omniform.simulation.trap.split_pair`), or None when the formation is not split."""
     from omniform.simulation.compile import compile_scenario
-    from omniform.simulation.scoring import observe_world
+    from omniform.simulation.near import observe_world
     from omniform.simulation.trap import split_pair
 
     c = compile_scenario(scenario)

@@ -27,7 +27,8 @@ from omniform.control.safety import params as SP  # noqa: N812
 from omniform.core.jit import njit_borrowed
 from omniform.models.actuator import actuate
 from omniform.simulation import payload as PL  # noqa: N812
-from omniform.simulation.scoring import observe_world, score_finish, score_init, score_step
+from omniform.simulation.near import new_near, observe_obstacles, pair_cutoff, robot_pairs
+from omniform.simulation.scoring import score_finish, score_init, score_step
 
 LOG_FIELDS = 6  # px, py, vx, vy, ux, uy per robot; zeta logged separately
 MSG_FIELDS = 4  # what a robot broadcasts each step: ζ (2), its centroid estimate (2)
@@ -66,7 +67,7 @@ def _workspace(
         np.zeros(n, dtype=np.int64),  # n_robots
         np.zeros((max(n_obs, n, 1), 2)),  # scratch
         np.zeros((n, max(n_obs, 1), 3)),  # cp: closest obstacle points
-        np.zeros((n, n)),  # pair: robot distances
+        new_near(n),  # near: the robots near each robot (simulation.near)
         s_vel,  # the safety filter's tables (control.safety.guard)
         s_known,
         s_state,
@@ -133,25 +134,27 @@ def _episode_loop(
     """
     (
         p, p_old, v, u, state, new_state, est, rel, znb, enb, valid, wbuf, away, n_away, robots, n_robots,
-        scratch, cp, pair, s_vel, s_known, s_state, s_next, s_rows, s_poly, carry, sees, s_static,
+        scratch, cp, near, s_vel, s_known, s_state, s_next, s_rows, s_poly, carry, sees, s_static,
     ) = work
     linked = links[0][CH.C_ON] > 0.5
     fail_step = links[1]
     survivors = (fail_step, links[3], dofs)
+    cut = pair_cutoff(prm, sprm)
     score_init(sc)
     _reset_stats(sstats)
     for step in range(n_steps + 1):
-        observe_world(p, kinds, circles, segs, seg_range, offsets[step], cp, pair)
+        observe_obstacles(p, kinds, circles, segs, seg_range, offsets[step], cp)
+        robot_pairs(p, cut, near)
         ref_min = _ref_min(step, state, fail_step)
         if not PL.carried(step, p, carry, score_step(  # the payload check sees every scored step
-            step, p, p_old, cp, pair, kinds, circles, segs, seg_range, offsets[step], nbr, nbr_cnt,
+            step, p, p_old, cp, near, kinds, circles, segs, seg_range, offsets[step], nbr, nbr_cnt,
             desired_rel, dstar0, survivors, ref_min, ref_path, ref_cum, goal_path, prm, sc, dist_err,
         )):
             break
         if step == n_steps:
             break
         cx, cy = _broadcasts(p, state, dofs, prm, est, ref_path, ref_cum)
-        _observe(p, kinds.shape[0], cp, pair, nbr, nbr_cnt, prm, sprm, rel, away, n_away, robots, n_robots)
+        _observe(p, kinds.shape[0], cp, near, nbr, nbr_cnt, prm, sprm, rel, away, n_away, robots, n_robots)
         # --- control, robot by robot, from local information (the law's one per-robot step); the
         # applied velocity v is the robots' measured own velocity
         safety = (v, s_vel, s_known, s_state, s_next, s_rows, s_poly, sprm, sstats, s_static)
@@ -216,7 +219,7 @@ def _observe(
     p: np.ndarray,
     n_obs: int,
     cp: np.ndarray,
-    pair: np.ndarray,
+    near: tuple[Any, ...],
     nbr: np.ndarray,
     nbr_cnt: np.ndarray,
     prm: np.ndarray,
@@ -231,7 +234,8 @@ def _observe(
     (N, K, 2), away (N, M, 2), robots (N, N, 2) and their counts: only the obstacles and robots
     within reach of the avoidance law (the step's own filter gives the same rows; this one is
     cheaper), or, with the safety filter on, within its ``range`` (the law's terms ignore the
-    farther rows, in the same order)."""
+    farther rows, in the same order); the robots from the ``near`` lists (``simulation.near``,
+    made with :func:`~omniform.simulation.near.pair_cutoff`)."""
     n = p.shape[0]
     radius = prm[P.RADIUS]
     r_safe = prm[P.R_SAFE]
@@ -253,8 +257,9 @@ def _observe(
         n_away[i] = m
         mr = 0
         if r_robot > 0.0:
-            for j in range(n):
-                if j != i and pair[i, j] - 2.0 * radius <= r_robot:
+            for a in range(near[2][i]):  # ascending j, as the all-pairs loop
+                j = near[0][i, a]
+                if near[1][i, a] - 2.0 * radius <= r_robot:
                     robots[i, mr, 0] = p[i, 0] - p[j, 0]
                     robots[i, mr, 1] = p[i, 1] - p[j, 1]
                     mr += 1

@@ -19,6 +19,7 @@ the experiment asked for the whole path, not only its end.
 from __future__ import annotations
 
 import math
+from typing import Any
 
 import numpy as np
 from numba import njit, prange
@@ -35,8 +36,9 @@ from omniform.core.types import (
     ST_TRAPPED,
     ST_WAYPOINT,
 )
+from omniform.simulation.near import observe_world, robot_pairs
 from omniform.simulation.trap import TRAP_SHARE, TRAP_STILL, split_around_obstacle
-from omniform.world.geometry import KIND_SEGMENT, closest_on_obstacle, segments_cross
+from omniform.world.geometry import KIND_SEGMENT, segments_cross
 
 (
     M_STATUS,
@@ -147,49 +149,12 @@ def score_init(sc: np.ndarray) -> None:
 
 
 @njit(cache=True, inline="always", error_model="numpy")
-def observe_world(
-    p: np.ndarray,
-    kinds: np.ndarray,
-    circles: np.ndarray,
-    segs: np.ndarray,
-    seg_range: np.ndarray,
-    off: np.ndarray,
-    cp: np.ndarray,
-    pair: np.ndarray,
-) -> None:
-    """Closest boundary point of every obstacle to every robot, and robot–robot distances.
-
-    Args:
-        p: (N, 2) positions.
-        kinds, circles, segs, seg_range: the world (``world.world.World``).
-        off: (K, 2) obstacle displacements at this step.
-        cp: (N, K, 3) output: closest point (x, y) and distance (negative inside a polygon).
-        pair: (N, N) output: centre distances.
-    """
-    n = p.shape[0]
-    for i in range(n):
-        for k in range(kinds.shape[0]):
-            qx, qy, d = closest_on_obstacle(
-                p[i, 0], p[i, 1], kinds[k], circles[k], segs, seg_range[k, 0], seg_range[k, 1],
-                off[k, 0], off[k, 1],
-            )
-            cp[i, k, 0] = qx
-            cp[i, k, 1] = qy
-            cp[i, k, 2] = d
-        pair[i, i] = 0.0
-        for j in range(i + 1, n):
-            sep = math.sqrt((p[i, 0] - p[j, 0]) ** 2 + (p[i, 1] - p[j, 1]) ** 2)
-            pair[i, j] = sep
-            pair[j, i] = sep
-
-
-@njit(cache=True, inline="always", error_model="numpy")
 def score_step(
     step: int,
     p: np.ndarray,
     p_old: np.ndarray,
     cp: np.ndarray,
-    pair: np.ndarray,
+    near: tuple[Any, ...],
     kinds: np.ndarray,
     circles: np.ndarray,
     segs: np.ndarray,
@@ -221,6 +186,8 @@ def score_step(
     (:func:`omniform.simulation.trap.split_around_obstacle`).
 
     Args:
+        near: the robots near each robot (``simulation.near.robot_pairs`` with a cutoff of at
+            least two body radii).
         ref_min: the least advanced robot reference arc length (a path is done when all are).
         goal_path: (W, 2) the goal's waypoints, (0, 2) for a point goal (:func:`goal_waypoints`);
             ``sc`` then has ``score_size(W)`` entries.
@@ -233,8 +200,8 @@ def score_step(
     """
     t = step * prm[P.DT]
     cx, cy = _centroid(step, p, survivors)
-    collided = _contacts(step, p, p_old, cp, pair, kinds, segs, seg_range, off, prm, sc)
-    ef = _shape_errors(step, p, pair, nbr, nbr_cnt, desired_rel, dstar0, survivors, sc, dist_err)
+    collided = _contacts(step, p, p_old, cp, near, kinds, segs, seg_range, off, prm, sc)
+    ef = _shape_errors(step, p, nbr, nbr_cnt, desired_rel, dstar0, survivors, sc, dist_err)
     sc[M_END_TIME] = t
     n_wp = goal_path.shape[0]
     if n_wp > 0:
@@ -259,7 +226,7 @@ def _contacts(
     p: np.ndarray,
     p_old: np.ndarray,
     cp: np.ndarray,
-    pair: np.ndarray,
+    near: tuple[Any, ...],
     kinds: np.ndarray,
     segs: np.ndarray,
     seg_range: np.ndarray,
@@ -268,7 +235,9 @@ def _contacts(
     sc: np.ndarray,
 ) -> bool:
     """Clearance and separation minima into ``sc``; True on a collision: a body disc of ``RADIUS``
-    overlapping an obstacle boundary, a wall crossed between steps, or two bodies overlapping."""
+    overlapping an obstacle boundary, a wall crossed between steps, or two bodies overlapping.
+    Pairs from the ``near`` lists; where they hold none and no closer pair was seen before, the
+    least separation of all pairs (exact either way)."""
     n = p.shape[0]
     radius = prm[P.RADIUS]
     min_clear = sc[M_MIN_CLEARANCE]
@@ -291,12 +260,21 @@ def _contacts(
                 ):
                     collided = True
                     min_clear = min(min_clear, -radius)
-        for j in range(i + 1, n):
-            sep = pair[i, j]
-            if sep < min_sep:
-                min_sep = sep
-            if radius > 0.0 and sep < 2.0 * radius:
-                collided = True
+    idx, dist, cnt = near[0], near[1], near[2]
+    listed = 0
+    for i in range(n):
+        for k in range(cnt[i]):
+            if idx[i, k] > i:
+                listed += 1
+                sep = dist[i, k]
+                if sep < min_sep:
+                    min_sep = sep
+                if radius > 0.0 and sep < 2.0 * radius:
+                    collided = True
+    if listed == 0 and n > 1 and min_sep > near[6][0]:  # every pair farther than the lists' cutoff
+        for i in range(n):
+            for j in range(i + 1, n):
+                min_sep = min(min_sep, math.sqrt((p[i, 0] - p[j, 0]) ** 2 + (p[i, 1] - p[j, 1]) ** 2))
     sc[M_MIN_CLEARANCE] = min_clear
     sc[M_MIN_SEPARATION] = min_sep
     return collided
@@ -332,7 +310,6 @@ def _centroid(
 def _shape_errors(
     step: int,
     p: np.ndarray,
-    pair: np.ndarray,
     nbr: np.ndarray,
     nbr_cnt: np.ndarray,
     desired_rel: np.ndarray,
@@ -364,7 +341,7 @@ def _shape_errors(
     sc[M_EF_FINAL] = ef
     sc[M_SAMPLES] += 1
     for j in range(1, n):
-        err = abs(pair[0, j] - dstar0[j])
+        err = abs(math.sqrt((p[0, 0] - p[j, 0]) ** 2 + (p[0, 1] - p[j, 1]) ** 2) - dstar0[j])
         dist_err[j, 0] += err
         dist_err[j, 1] += err * err
     return ef
@@ -480,20 +457,24 @@ def score_batch(
     dist_err: np.ndarray,
     cp: np.ndarray,
     pair: np.ndarray,
+    near: tuple[Any, ...],
 ) -> None:
     """:func:`observe_world` and :func:`score_step` for every running episode of a batch.
 
     Shapes: p, p_old (B, N, 2); off (K, 2) for this step; survivors as :func:`score_step`;
     ref_min (B,); goal_path (W, 2);
     sc (B, score_size(W));
-    dist_err (B, N, 2); cp (B, N, K, 3) and pair (B, N, N) outputs (the ideal observation).
+    dist_err (B, N, 2); cp (B, N, K, 3) and pair (B, N, N) outputs (the ideal observation);
+    near: the tables of ``simulation.near.new_near`` with a leading B axis (work space).
     """
     for b in prange(p.shape[0]):
         if sc[b, M_STATUS] != ST_RUNNING:
             continue
         observe_world(p[b], kinds, circles, segs, seg_range, off, cp[b], pair[b])
+        nb = (near[0][b], near[1][b], near[2][b], near[3][b], near[4][b], near[5][b], near[6][b])
+        robot_pairs(p[b], 2.0 * prm[P.RADIUS] + prm[P.ROBOT_SAFE], nb)
         score_step(
-            step, p[b], p_old[b], cp[b], pair[b], kinds, circles, segs, seg_range, off, nbr, nbr_cnt,
+            step, p[b], p_old[b], cp[b], nb, kinds, circles, segs, seg_range, off, nbr, nbr_cnt,
             desired_rel,
             dstar0, survivors, ref_min[b], ref_path, ref_cum, goal_path, prm, sc[b], dist_err[b],
         )

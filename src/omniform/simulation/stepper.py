@@ -32,6 +32,7 @@ from omniform.core.registry import make_part
 from omniform.core.types import ST_COLLISION, ST_RUNNING, GroundTruth, Observation, Odometry, Setup
 from omniform.simulation import payload as PL  # noqa: N812
 from omniform.simulation import scoring as S  # noqa: N812
+from omniform.simulation.near import new_near
 
 LOG_FIELDS = 6  # px, py, vx, vy, ux, uy per robot, as in the fused kernel
 
@@ -117,6 +118,7 @@ class EpisodeStepper:
         self.path_len = np.zeros((b, n))
         self._cp = np.zeros((b, n, max(c.world.n_obstacles, 1), 3))
         self._pair = np.zeros((b, n, n))
+        self._near = tuple(np.stack([a] * b) for a in new_near(n))  # the scorer's pair lists
         self._cen = np.zeros((b, 2))
         rows = c.n_steps // c.log_every + 1
         slots = max(len(self.logged), 1)
@@ -305,7 +307,7 @@ class EpisodeStepper:
             self.step_index, pl.position, self._p_old, self._kinds, w.circles, w.segments, w.seg_range,
             c.offsets[self.step_index], c.nbr, c.nbr_cnt, c.desired_rel, self._dstar0, self._survivors,
             self.ref_min(), c.ref_path, c.ref_cum, c.goal_path, self._score_prm, self.score, self.dist_err,
-            self._cp, self._pair,
+            self._cp, self._pair, self._near,
         )
         if running is not None and self._payload is not None:
             PL.payload_batch(self.step_index, pl.position, running, *self._payload, self.payload_state)

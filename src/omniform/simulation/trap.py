@@ -69,7 +69,7 @@ def split_pair(
 
     Args:
         p: (N, 2) positions; cp: (N, K, 3) their closest obstacle points and distances
-            (``scoring.observe_world`` of the same state); kinds, circles, segs, seg_range: the
+            (``near.observe_world`` of the same state); kinds, circles, segs, seg_range: the
             world; off: (K, 2) the obstacles' displacements at that state; prm: parameter vector.
     """
     n = p.shape[0]
