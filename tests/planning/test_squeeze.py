@@ -109,10 +109,31 @@ def test_no_squeeze_for_dwa_switched_off_with_the_goal_in_the_opening_or_lidar_r
     assert squeeze_path(s, _world(s), start) is None
 
 
-def test_a_payload_keeps_its_formation_rigid() -> None:
+def test_a_payload_turns_but_never_scales_and_its_plate_clears_the_door() -> None:
+    s = load_scenario("gate-plate")
+    sq = squeeze_path(s, _world(s), np.zeros(2))
+    # by hand: across the way the plate is 2.4 m long (1.2 + 0.3 m clearance > the door's 1.15 m
+    # half-width) and the bodies 0.8 + 0.29 + 0.3 m from the centre: blocked; turned 90° the plate
+    # needs 0.6 + 0.3 and the bodies 0.4 + 0.29 + 0.3 = 0.99 m: the first rotation step that fits
+    assert sq is not None and sq.scale == 1.0
+    assert sq.rotation == pytest.approx(math.pi / 2)
+    # a plate that fits the door as it is (doorway-plate's 1 m plate, 2 m door): nothing to turn
     s = load_scenario("doorway-plate")
     start = np.asarray(s.robots.start, dtype=float).mean(axis=0)
     assert squeeze_path(s, _world(s), start) is None
+
+
+def test_gate_plate_is_delivered_turned_through_the_door() -> None:
+    s = load_scenario("gate-plate")
+    r = run_batch(s, episodes=2, seed=0, log_episodes=(0,), engine="kernel")
+    assert r.planning["reason"] == "squeeze"
+    for e in r.results:
+        assert e.success and not e.extras["payload_dropped"]
+        assert e.time_to_goal < 45.0  # round the wall (planning.squeeze=false) 66.0 s
+    p = r.trajectories[0].positions
+    k = int(np.argmin(np.abs(p.mean(axis=1)[:, 0] - 5.0)))
+    v = p[k, 0] - p[k, 3]  # desired (0.8, 0): along the way; turned 90°: across it
+    assert abs(v[0]) < 0.1 and abs(abs(v[1]) - 0.8) < 0.1
 
 
 @pytest.mark.parametrize("value", [0, 1.5, -0.2, "small"])

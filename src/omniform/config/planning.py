@@ -313,7 +313,7 @@ class PlanningConfig(BaseModel):
         description="Let the reactive formation rotate and scale down (to min_scale) to pass an opening "
         "narrower than itself, and re-form behind it, when that path is shorter than the way around "
         "for the whole footprint (planning.squeeze, docs/scenarios.md \"Formations that squeeze "
-        'through"); not with a payload or DWA; default true.',
+        'through"); with a payload it turns only; not with DWA; default true.',
     )
     min_scale: Num = Field(
         default=0.5,

@@ -7,7 +7,10 @@ rotation θ that depend only on the reference progress s: the scale-and-rotate s
 formation maneuver control (Zhao, "Affine formation maneuver control of multiagent systems",
 IEEE TAC 2018). Every robot holds the same schedule — it is part of the shared plan, like the
 reference path itself — and evaluates it at its own progress s_i, so the law stays local
-(SPEC §1): robot i's formation term compares p_j − p_i with A(s_i)(p*_j − p*_i).
+(SPEC §1): robot i's formation term compares p_j − p_i with A(s_i)(p*_j − p*_i). With a payload
+the formation turns but never scales (σ = 1: the plate is rigid), and the plate's outline (points
+every ``planning.resolution`` m round its footprint) must keep ``controller.safe_distance`` from
+the obstacles as the bodies must keep it beyond their radius.
 
 Planned once at compile time on the static obstacles (the map every robot is configured with):
 
@@ -107,11 +110,25 @@ def smallest_scale(scenario: Scenario, offsets: np.ndarray) -> float:
     return float(min(1.0, max(float(scenario.planning.min_scale), need)))
 
 
-def _half_width(offsets: np.ndarray, scale: float) -> float:
-    """The least half-width (m) of the points ``scale`` · offsets over every direction."""
+def _half_width(points: np.ndarray, scale: float, need: np.ndarray) -> float:
+    """The least half-width (m) over every direction of the points ``scale`` · points (P, 2), each
+    widened by its clearance ``need`` (P,)."""
     ang = np.radians(np.arange(0.0, 180.0, 2.0))
     normals = np.stack([np.cos(ang), np.sin(ang)], axis=1)
-    return float(scale * np.abs(offsets @ normals.T).max(axis=0).min())
+    return float((scale * np.abs(points @ normals.T) + need[:, None]).max(axis=0).min())
+
+
+def plate_outline(s: Scenario, step: float) -> np.ndarray:
+    """(P, 2) points every ``step`` m round the payload's footprint, relative to the centre of the
+    desired positions (its corners included)."""
+    assert s.payload is not None
+    hx, hy = float(s.payload.size[0]) / 2, float(s.payload.size[1]) / 2
+    ox, oy = (float(v) for v in s.payload.offset)
+    xs = np.linspace(-hx, hx, max(2, math.ceil(2 * hx / step) + 1))
+    ys = np.linspace(-hy, hy, max(2, math.ceil(2 * hy / step) + 1))
+    edge = [np.column_stack([xs, np.full_like(xs, y)]) for y in (-hy, hy)]
+    edge += [np.column_stack([np.full_like(ys, x), ys]) for x in (-hx, hx)]
+    return np.concatenate(edge) + np.array([ox, oy])
 
 
 def _along(points: np.ndarray, cum: np.ndarray, s: np.ndarray) -> np.ndarray:
@@ -170,7 +187,7 @@ def _choose(
     centres: np.ndarray,
     offsets: np.ndarray,
     cands: list,
-    clear: float,
+    need: np.ndarray,
     fn: _Clearance,
     pad: float,
 ) -> bool:
@@ -179,7 +196,7 @@ def _choose(
     c = centres[(arc >= arc[st.k0] - pad) & (arc <= arc[st.k1] + pad)]
     for sig, th in cands:
         place = c[:, None, :] + _transformed(offsets, np.array([sig]), np.array([th]))
-        if fn(place).min() >= clear:
+        if (fn(place) - need).min() >= 0.0:
             st.sigma, st.theta = sig, th
             return True
     return False
@@ -201,7 +218,7 @@ def _schedule(
     centres: np.ndarray,
     offsets: np.ndarray,
     cands: list,
-    clear: float,
+    need: np.ndarray,
     fn: _Clearance,
     rho: float,
     pad: float,
@@ -211,7 +228,7 @@ def _schedule(
     stretches = [_Stretch(r.k0, r.k1) for r in runs]
     while True:
         for st in stretches:
-            if not _choose(st, s, centres, offsets, cands, clear, fn, pad):
+            if not _choose(st, s, centres, offsets, cands, need, fn, pad):
                 return None
         knots = _knots(stretches, s, rho, pad)
         merged: list[_Stretch] = []
@@ -227,30 +244,35 @@ def _schedule(
 
 def squeeze_path(scenario: Scenario, world: World, start: np.ndarray) -> Squeeze | None:
     """The squeeze for ``scenario`` from the start centroid ``start`` (2,), or None: switched off
-    (``planning.squeeze``), not the reactive controller, a payload on board, no path even for the
-    squeezed formation, the designed shape never blocked along it, the goal blocked, or no
+    (``planning.squeeze``), not the reactive controller, no path even for the squeezed formation, the designed shape never blocked along it, the goal blocked, or no
     schedule that checks (module docstring)."""
     s = scenario
-    if not s.planning.squeeze or s.controller.type != "reactive" or s.payload is not None or s.n_robots < 2:
+    if not s.planning.squeeze or s.controller.type != "reactive" or s.n_robots < 2:
         return None
     desired = np.asarray(s.formation.positions, dtype=float)
     offsets = desired - desired.mean(axis=0)
-    body = float(s.robots.radius) + FOOTPRINT_MARGIN + float(s.planning.margin)
-    sigma_min = smallest_scale(s, offsets)
     # out of the avoidance term's reach: a squeeze that leaves less had the formation swing in
     # front of the gap (randomized gates, tuning worlds 0-19: 55/60 with 0.15 m, stalled)
-    clear = body + max(float(s.controller.safe_distance), SQUEEZE_MARGIN)
-    return _plan(s, world, start, offsets, sigma_min, clear)
+    extra = max(float(s.controller.safe_distance), SQUEEZE_MARGIN) + float(s.planning.margin)
+    need = np.full(len(offsets), float(s.robots.radius) + FOOTPRINT_MARGIN + extra)
+    sigma_min = smallest_scale(s, offsets)
+    if s.payload is not None:  # a rigid body on top: turns only, its outline clears the obstacles too
+        outline = plate_outline(s, float(s.planning.resolution))
+        offsets = np.concatenate([offsets, outline])
+        need = np.concatenate([need, np.full(len(outline), extra)])
+        sigma_min = 1.0
+    return _plan(s, world, start, offsets, need, sigma_min)
 
 
 def _plan(
-    s: Scenario, world: World, start: np.ndarray, offsets: np.ndarray, sigma_min: float, clear: float
+    s: Scenario, world: World, start: np.ndarray, offsets: np.ndarray, need: np.ndarray, sigma_min: float
 ) -> Squeeze | None:
-    """:func:`squeeze_path` for bodies that keep ``clear`` (m) from the obstacles' boundaries."""
+    """:func:`squeeze_path` for the points ``offsets`` (P, 2) around the formation's centre that
+    keep ``need`` (P,) m from the obstacles' boundaries."""
     from omniform.planning.scenario import plan_reference
 
     rho = float(np.hypot(offsets[:, 0], offsets[:, 1]).max())
-    planned = plan_reference(s, world, start, inflation=_half_width(offsets, sigma_min) + clear)
+    planned = plan_reference(s, world, start, inflation=_half_width(offsets, sigma_min, need))
     if planned is None:
         return None
     total = planned.length
@@ -258,7 +280,7 @@ def _plan(
     arc = np.unique(np.concatenate([np.arange(0.0, total, step), [total]]))
     centres = _along(planned.points, planned.cum, arc)
     fn = _Clearance(world)
-    blocked = fn(centres[:, None, :] + offsets[None]).min(axis=1) < clear
+    blocked = (fn(centres[:, None, :] + offsets[None]) - need).min(axis=1) < 0.0
     if blocked[-1]:
         return None
     if not blocked.any():  # the designed shape passes where its disc does not: nothing to squeeze
@@ -269,7 +291,7 @@ def _plan(
     runs = _runs(blocked)
     pad = PAD_STEP
     while pad <= MAX_PAD + 1e-9:
-        knots = _schedule(runs, arc, centres, offsets, cands, clear, fn, rho, pad)
+        knots = _schedule(runs, arc, centres, offsets, cands, need, fn, rho, pad)
         if knots is None:
             return None
         # the last ramp out ends at the goal at the latest (faster there; the check below decides)
@@ -277,7 +299,7 @@ def _plan(
         if knots[-2, 0] < knots[-1, 0]:
             sig = np.interp(arc, knots[:, 0], knots[:, 1])
             th = np.interp(arc, knots[:, 0], knots[:, 2])
-            if fn(centres[:, None, :] + _transformed(offsets, sig, th)).min() >= clear:
+            if (fn(centres[:, None, :] + _transformed(offsets, sig, th)) - need).min() >= 0.0:
                 return _build(planned.points, planned.cum, knots)
         pad += PAD_STEP
     return None
