@@ -244,8 +244,9 @@ def _schedule(
 
 def squeeze_path(scenario: Scenario, world: World, start: np.ndarray) -> Squeeze | None:
     """The squeeze for ``scenario`` from the start centroid ``start`` (2,), or None: switched off
-    (``planning.squeeze``), not the reactive controller, no path even for the squeezed formation, the designed shape never blocked along it, the goal blocked, or no
-    schedule that checks (module docstring)."""
+    (``planning.squeeze``), not the reactive controller, no path even for the squeezed formation,
+    the designed shape never blocked along it, the goal blocked, or no schedule that checks
+    (module docstring)."""
     s = scenario
     if not s.planning.squeeze or s.controller.type != "reactive" or s.n_robots < 2:
         return None
