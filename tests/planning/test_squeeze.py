@@ -234,3 +234,11 @@ def test_a_hold_that_ends_near_the_goal_re_forms_by_the_goal() -> None:
     sq = squeeze_path(s, _world(s), np.zeros(2))
     assert sq is not None and sq.rotation == pytest.approx(math.pi / 2)
     assert tuple(sq.path[-1, 2:]) == (1.0, 0.0) and sq.holds[0, 1] < sq.length
+
+
+def test_the_run_table_says_what_the_formation_does() -> None:
+    from omniform.experiments.summary import planning_line
+
+    line = planning_line(decide(load_scenario("narrow-gate")).summary("auto"))
+    assert line.startswith("planning   auto: engaged (squeeze:")
+    assert line.endswith("; the formation turns 80° and scales to 1)")

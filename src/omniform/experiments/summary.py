@@ -144,7 +144,8 @@ def summary_table(batch: BatchResult) -> str:
 
 def planning_line(p: dict[str, Any]) -> str:
     """The table's line on the planner, e.g. ``planning   auto: engaged (line blocked: the straight
-    line comes 0.70 m from an obstacle, footprint 0.86 m)``."""
+    line comes 0.70 m from an obstacle, footprint 0.86 m)``, with a squeeze ``...; the formation
+    turns 80° and scales to 1)``."""
     setting = {True: "true", False: "false"}.get(p["enabled"], str(p["enabled"]))
     text = f"planning   {setting}: {'engaged' if p['engaged'] else 'not engaged'} ({p['reason']}"
     if p.get("footprint") is not None:
@@ -153,6 +154,9 @@ def planning_line(p: dict[str, Any]) -> str:
         if clear is not None:
             near = f"the straight line comes {clear:.2f} m from an obstacle"
         text += f": {near}, footprint {p['footprint']:.2f} m"
+    sq = p.get("squeeze")
+    if sq:  # planning.squeeze: what the formation does on the way
+        text += f"; the formation turns {sq['rotation_deg']:g}° and scales to {sq['scale']:g}"
     return text + ")"
 
 
