@@ -242,3 +242,15 @@ def test_the_run_table_says_what_the_formation_does() -> None:
     line = planning_line(decide(load_scenario("narrow-gate")).summary("auto"))
     assert line.startswith("planning   auto: engaged (squeeze:")
     assert line.endswith("; the formation turns 80° and scales to 1)")
+
+
+def test_a_squeezed_reference_reaches_the_envs_and_the_logs_as_points() -> None:
+    from omniform.envs.formation import FormationEnv
+
+    env = FormationEnv("narrow-gate")
+    obs, _ = env.reset(seed=0)
+    assert np.all(np.isfinite(obs))
+    obs, *_ = env.step(np.zeros(env.action_space.shape, dtype=env.action_space.dtype))
+    assert np.all(np.isfinite(obs))
+    r = run_batch(load_scenario("narrow-gate", ["sim.t_max=5"]), episodes=1, seed=0, log_episodes=(0,))
+    assert r.trajectories[0].planned_path.shape[1] == 2  # (x, y); the schedule is in the summary

@@ -186,7 +186,7 @@ class FormationCore:
         self.layout = ObservationLayout(int(c.nbr.shape[1]), int(nearest_obstacles))
         self.max_speed = float(s.actuator.max_speed)
         self.dt = float(c.params[P.DT])
-        self.goal = np.ascontiguousarray(c.ref_path[-1], dtype=np.float64)
+        self.goal = np.ascontiguousarray(c.ref_path[-1, :2], dtype=np.float64)  # (x, y[, σ, θ])
         cen = c.desired.mean(axis=0)
         self.slot_goal = np.ascontiguousarray(self.goal[None] + c.desired - cen[None])
         b, n = self.episodes, self.robots

@@ -310,6 +310,7 @@ def _trajectory(
     end_step = round(metrics[S.M_END_TIME] / dt)
     rows = max(1, -(-end_step // c.log_every))
     steps = np.arange(rows) * c.log_every
+    ref_xy = c.ref_path[:, :2]
     vel = log[k, :rows, :, 2:4]
     return Trajectory(
         t=steps * dt,
@@ -322,8 +323,8 @@ def _trajectory(
         obstacle_offsets=c.offsets[steps].copy(),
         formation_error=formation_error(log[k, :rows, :, 0:2], c.desired, s.formation.edge_array()),
         yaw=np.zeros((rows, log.shape[2])) if log_yaw is None else log_yaw[k, :rows].copy(),
-        # the global plan: the DWA's last one, or the reactive reference when it was planned
-        planned_path=planned if planned is not None else (c.ref_path.copy() if s.planning.enabled else None),
+        # the global plan: the DWA's last one, or the reactive reference (x, y) when it was planned
+        planned_path=planned if planned is not None else (ref_xy.copy() if s.planning.enabled else None),
         episode=episode,
         seed=seed,
     )

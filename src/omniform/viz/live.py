@@ -283,7 +283,7 @@ class LiveView:
             self._entity(f"path/{i}", stamp, lines=[self._strip(np.asarray(t), (0.3, 0.6, 1.0, 0.8), 0.02)])
             for i, t in enumerate(self.trails)
         ]
-        ref = np.asarray(c.ref_path, dtype=float)
+        ref = np.asarray(c.ref_path, dtype=float)[:, :2]  # a squeeze's scale and rotation not drawn
         now = path_point(c.ref_path, c.ref_cum, float(stepper.ref_min()[episode]))
         m = self._fx.messages
         dot = m.SpherePrimitive(pose=_pose(m, now[0], now[1], 0.05), size=m.Vector3(x=0.1, y=0.1, z=0.1),
