@@ -85,3 +85,10 @@ def path_shape(path: np.ndarray, cum: np.ndarray, s: float) -> tuple[float, floa
         sig = path[k, 2] + f * (path[k + 1, 2] - path[k, 2])
         th = path[k, 3] + f * (path[k + 1, 3] - path[k, 3])
     return sig * math.cos(th), sig * math.sin(th)
+
+
+def squeezes(path: np.ndarray) -> bool:
+    """Whether the reference ``path`` (W, 2 or 4) ever asks the formation for another scale or
+    rotation than the designed one (``planning.squeeze``)."""
+    a = np.asarray(path)
+    return bool(a.ndim == 2 and a.shape[1] >= 4 and (np.any(a[:, 2] != 1.0) or np.any(a[:, 3] != 0.0)))

@@ -34,6 +34,7 @@ from typing import Any
 import numpy as np
 
 from omniform.config.sensing import SensingConfig
+from omniform.control.reference import squeezes
 from omniform.core.types import Observation
 from omniform.perception import FastPerception, LidarConfig, NeighbourState, ObstacleParams, TrackerParams
 from omniform.simulation.sensors.between_scans import observe_between_scans
@@ -92,6 +93,11 @@ class LidarSensing:
         # stays inside its gate; otherwise a teammate not seen yet is identified by its motion only
         spread = 3.0 * np.sqrt(2.0) * float(s.robots.start_noise_sd)
         use_prior = pc.start_prior != "none" and spread <= float(pc.acquire_gate)
+        # a formation that squeezes (planning.squeeze) does not keep the designed shape the prior
+        # predicts: a teammate never seen (hidden behind another in a line) would be looked for
+        # where it is not — narrow-gate turned 80° with the prior: 9/10, false neighbours 31-153
+        # per episode; without: 10/10, 0-9
+        use_prior = use_prior and not squeezes(c.ref_path)
         self.tracker_params = TrackerParams(
             shroud_radius=self.cfg.shroud_radius, gate=float(pc.gate), recover_gate=float(pc.recover_gate),
             acquire_gate=float(pc.acquire_gate) if use_prior else 0.0, lost_after=int(pc.lost_after),
