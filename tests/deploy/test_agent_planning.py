@@ -24,6 +24,10 @@ def test_agents_use_the_engines_planned_path() -> None:
     core = AgentCore(s, AgentSettings(robot=3))
     np.testing.assert_array_equal(core.path, planned[:, :2])
     np.testing.assert_array_equal(core.agent._path, planned)  # the law follows the squeeze too
+    # ... and its scan tracker no longer looks for unseen teammates where the designed shape has them
+    assert core.scan.acquire is False
+    rigid = load_scenario("hexagon-field", ["planning.squeeze=false"])
+    assert AgentCore(rigid, AgentSettings(robot=3)).scan.acquire
     # a scenario whose straight line is free plans nothing: the goal points as given
     assert planned_reference_path(load_scenario("exp1-square")) is None
     assert planned_reference_path(load_scenario("hexagon-field", ["controller.type=dwa"])) is None

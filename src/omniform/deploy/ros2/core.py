@@ -36,7 +36,7 @@ import numpy as np
 
 from omniform.config import Scenario
 from omniform.control.gains import LoopTiming
-from omniform.control.reference import cumulative_length
+from omniform.control.reference import cumulative_length, squeezes
 from omniform.core.parts import RobotLaw
 from omniform.core.registry import make_robot_law
 from omniform.core.types import RobotObservation
@@ -160,6 +160,7 @@ class AgentCore:
         law = make_robot_law(self.control_scenario, self.robot, timing=self.timing)
         if planned is not None and planned.shape[1] > 2 and hasattr(law, "follow"):
             law.follow(planned)  # with the formation's scale and rotation along it (planning.squeeze)
+        self.scan.acquire = planned is None or not squeezes(planned)
         self.loop.set_law(law, float(cumulative_length(self.path)[-1]))
 
     @property

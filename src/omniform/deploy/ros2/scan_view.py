@@ -14,7 +14,7 @@ import math
 
 import numpy as np
 
-from omniform.perception import LidarConfig, NeighbourState, ScanPerception
+from omniform.perception import LidarConfig, NeighbourState, ScanPerception, TrackerParams
 
 __all__ = ["ScanView", "rot"]
 
@@ -77,6 +77,9 @@ class ScanView:
         the next scan."""
         self.lidar = cfg
         self.tracker: ScanPerception | None = None
+        #: look for a teammate never seen yet near the prior (off while the formation squeezes:
+        #: the prior is the designed shape, as in the simulators' lidar sensing)
+        self.acquire = getattr(self, "acquire", True)
 
     def take(
         self,
@@ -112,7 +115,9 @@ class ScanView:
         in_range = math.hypot(*local) <= 0.9 * self.lidar.max_range
         if self.tracker is None:
             prior = self.prior_world @ rot(yaw)  # row form of R(−yaw)·v: world → robot frame
-            self.tracker = ScanPerception(self.others, prior, self.lidar)
+            off = TrackerParams(shroud_radius=self.lidar.shroud_radius, acquire_gate=0.0)
+            params = None if self.acquire else off
+            self.tracker = ScanPerception(self.others, prior, self.lidar, params=params)
         f = self.tracker.update(ranges, motion, local if in_range else None, margin, nbr_motion)
         self.states = f.states
         r = rot(yaw)
