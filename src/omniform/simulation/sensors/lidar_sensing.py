@@ -93,10 +93,8 @@ class LidarSensing:
         # stays inside its gate; otherwise a teammate not seen yet is identified by its motion only
         spread = 3.0 * np.sqrt(2.0) * float(s.robots.start_noise_sd)
         use_prior = pc.start_prior != "none" and spread <= float(pc.acquire_gate)
-        # a formation that squeezes (planning.squeeze) does not keep the designed shape the prior
-        # predicts: a teammate never seen (hidden behind another in a line) would be looked for
-        # where it is not — narrow-gate turned 80° with the prior: 9/10, false neighbours 31-153
-        # per episode; without: 10/10, 0-9
+        # a squeezing formation (planning.squeeze) leaves the designed shape the prior predicts
+        # (narrow-gate turned with it: 9/10, 31-153 false neighbours per episode; without: 10/10, 0-9)
         use_prior = use_prior and not squeezes(c.ref_path)
         self.tracker_params = TrackerParams(
             shroud_radius=self.cfg.shroud_radius, gate=float(pc.gate), recover_gate=float(pc.recover_gate),
