@@ -97,9 +97,11 @@ def test_the_decision_takes_the_squeeze_only_when_it_is_clearly_shorter() -> Non
 
 
 @pytest.mark.parametrize(
-    "override", ["controller.type=dwa", "planning.squeeze=false", "goal.position=[6, 0]"]
+    "override",
+    ["controller.type=dwa", "planning.squeeze=false", "goal.position=[6, 0]", "sensing.mode=lidar"],
 )
-def test_no_squeeze_for_dwa_when_switched_off_or_with_the_goal_in_the_opening(override: str) -> None:
+def test_no_squeeze_for_dwa_switched_off_with_the_goal_in_the_opening_or_a_lidar_turn(override: str) -> None:
+    # lidar: scales only, and no scale of the line fits the gate (σ ≥ 0.7 needs 2 σ ≤ 0.55)
     s = load_scenario("narrow-gate", [override])
     start = np.asarray(s.robots.start, dtype=float).mean(axis=0)
     assert squeeze_path(s, _world(s), start) is None
@@ -117,10 +119,10 @@ def test_with_lidar_the_scan_tracker_drops_the_designed_shape_when_the_formation
         setup = Setup(s, c, c.start[None].copy(), [0])
         return float(LidarSensing(setup).tracker_params.acquire_gate)
 
-    s = load_scenario("narrow-gate", ["sensing.mode=lidar"])
-    assert squeezes(compile_scenario(s).ref_path)  # the line turns in lidar mode too
-    assert gate("narrow-gate", []) == 0.0  # the designed line is not where the teammates will be
-    assert gate("narrow-gate", ["planning.squeeze=false"]) > 0.0  # round the wall: the prior as before
+    s = load_scenario("hexagon-field", ["sensing.mode=lidar"])
+    assert squeezes(compile_scenario(s).ref_path)  # halved through the field in lidar mode too
+    assert gate("hexagon-field", []) == 0.0  # the designed hexagon is not where the teammates will be
+    assert gate("hexagon-field", ["planning.squeeze=false"]) > 0.0  # round the field: the prior as before
 
 
 def test_a_payload_turns_but_never_scales_and_its_plate_clears_the_door() -> None:

@@ -24,9 +24,10 @@ Planned once at compile time on the static obstacles (the map every robot is con
    designed shape passes where the disc around it does not);
 3. each blocked stretch gets the one transform that clears all of it and ``pad`` m either side
    (its hold) with the least displacement of the outermost robot, ρ_max (|θ| + 1 − σ), among
-   rotations 0, ±10°, …, ±90° and scales 1 … σ_min (with ``sensing.mode: lidar`` the scan
-   tracker then drops its formation prior, which predicts the designed shape:
-   ``simulation.sensors.lidar_sensing``);
+   rotations 0, ±10°, …, ±90° and scales 1 … σ_min (scales alone with ``sensing.mode: lidar``:
+   a formation turned edge-on hides teammates behind each other in the scans; and while the
+   formation squeezes the scan tracker drops its formation prior, which predicts the designed
+   shape: ``simulation.sensors.lidar_sensing``);
 4. the transform is reached over a ramp of ρ_max · max(|θ|, 1 − σ) m of path (the outermost robot
    moves no farther than the centroid), starting ``pad`` before the stretch, and undone over the
    same after it, or by the goal where that comes first (a hold that reaches the goal is no
@@ -159,10 +160,11 @@ class _Clearance:
         return signed_distances(self.world, points)[..., self.static].min(axis=-1)
 
 
-def _candidates(sigma_min: float) -> list[tuple[float, float]]:
-    """(σ, θ) pairs ordered by the outermost robot's displacement |θ| + 1 − σ (then |θ|)."""
+def _candidates(sigma_min: float, rotate: bool) -> list[tuple[float, float]]:
+    """(σ, θ) pairs ordered by the outermost robot's displacement |θ| + 1 − σ (then |θ|); scales
+    alone unless ``rotate``."""
     scales = np.unique(np.round(np.linspace(1.0, sigma_min, N_SCALES), 6))
-    pairs = [(float(s), math.radians(t)) for s in scales for t in ROTATIONS_DEG]
+    pairs = [(float(s), math.radians(t)) for s in scales for t in (ROTATIONS_DEG if rotate else (0,))]
     pairs = [p for p in pairs if not (p[0] == 1.0 and p[1] == 0.0)]
     return sorted(pairs, key=lambda p: (abs(p[1]) + 1.0 - p[0], abs(p[1]), -p[1]))
 
@@ -286,7 +288,10 @@ def _plan(
         return None
     if not blocked.any():  # the designed shape passes where its disc does not: nothing to squeeze
         return _build(planned.points, planned.cum, np.zeros((0, 3)))
-    cands = _candidates(sigma_min)
+    # lidar: scales only — a formation turned edge-on hides teammates behind each other in the
+    # scans (narrow-gate turned 80°, lidar: 2D 197/200, MuJoCo 10/12 with one collision, 10–34 false
+    # neighbours per episode; round the wall 200/200 and 8/8, none)
+    cands = _candidates(sigma_min, s.sensing.mode != "lidar")
     runs = _runs(blocked)
     pad = PAD_STEP
     while pad <= MAX_PAD + 1e-9:

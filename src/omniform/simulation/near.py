@@ -93,6 +93,7 @@ def robot_pairs(p: np.ndarray, cut: float, near: tuple[Any, ...]) -> None:
         y0 = min(y0, p[i, 1])
         x1 = max(x1, p[i, 0])
         y1 = max(y1, p[i, 1])
+    cut2 = cut * cut
     size = max(cut, 1e-6)
     cap = start.shape[0] - 2
     nx = int((x1 - x0) / size) + 1
@@ -127,8 +128,9 @@ def robot_pairs(p: np.ndarray, cut: float, near: tuple[Any, ...]) -> None:
                     j = order[t]
                     if j == i:
                         continue
-                    d = math.sqrt((p[i, 0] - p[j, 0]) ** 2 + (p[i, 1] - p[j, 1]) ** 2)
-                    if d <= cut:
+                    d2 = (p[i, 0] - p[j, 0]) ** 2 + (p[i, 1] - p[j, 1]) ** 2
+                    if d2 <= cut2:  # the root only for the pairs kept (cut carries a hair of slack)
+                        d = math.sqrt(d2)
                         # insertion in ascending j
                         a = m
                         while a > 0 and idx[i, a - 1] > j:

@@ -8,7 +8,7 @@ description: |
   is blocked for the formation footprint (2.2 m), so `planning.enabled: auto` (the default)
   engages the planner; the squeeze (`planning.squeeze: true`, the default) turns the line 80°
   through the gate in 47 s, where the footprint's path round the end of the wall takes 73 s
-  (`--set planning.squeeze=false`).
+  (`--set planning.squeeze=false`; with sensing.mode lidar the team goes round: no turns there).
 robots:
   start_centroid: [0, 0]
   radius: 0.2
