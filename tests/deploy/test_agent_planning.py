@@ -28,6 +28,11 @@ def test_agents_use_the_engines_planned_path() -> None:
     assert core.scan.acquire is False
     rigid = load_scenario("hexagon-field", ["planning.squeeze=false"])
     assert AgentCore(rigid, AgentSettings(robot=3)).scan.acquire
+    # an agent senses by lidar: its plan is the lidar team's, which does not turn (narrow-gate's line
+    # goes round the wall there, where the ideal-sensing simulators turn it through the gate)
+    gate = load_scenario("narrow-gate")
+    assert compile_scenario(gate).ref_path.shape[1] == 4
+    assert AgentCore(gate, AgentSettings(robot=1)).agent._path.shape[1] == 2
     # a scenario whose straight line is free plans nothing: the goal points as given
     assert planned_reference_path(load_scenario("exp1-square")) is None
     assert planned_reference_path(load_scenario("hexagon-field", ["controller.type=dwa"])) is None

@@ -149,7 +149,9 @@ class AgentCore:
         if self.settings.sample_gain is not None:
             ctrl["fixes"] = c.fixes.model_copy(update={"sampled_gain": float(self.settings.sample_gain)})
         update: dict[str, Any] = {"controller": c.model_copy(update=ctrl)}
-        planned = None if self.goal is not None else planned_reference_path(s)  # the simulators' plan
+        # the simulators' plan for a team that senses by lidar, as an agent does (no squeeze turns)
+        lidar_s = s.model_copy(update={"sensing": s.sensing.model_copy(update={"mode": "lidar"})})
+        planned = None if self.goal is not None else planned_reference_path(lidar_s)
         if self.goal is not None:
             update["goal"] = s.goal.model_copy(update={"position": self.goal[0], "waypoints": None})
         elif planned is not None:
