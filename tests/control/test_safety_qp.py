@@ -94,3 +94,36 @@ def test_regular_polygon_vertices_lie_on_its_edges():
     on = np.abs(slack) < 1e-12
     assert on.sum(axis=0).tolist() == [2] * K
     assert np.allclose(np.hypot(poly[:, 0] - 0.3, poly[:, 1] + 0.2), 0.5)
+
+
+@settings(max_examples=300, deadline=None)
+@given(
+    ux=st.floats(-3.0, 3.0),
+    uy=st.floats(-3.0, 3.0),
+    px=st.floats(-0.8, 0.8),
+    py=st.floats(-0.8, 0.8),
+    planes=st.lists(st.tuples(st.floats(0.0, 2 * math.pi), st.floats(-0.5, 1.0)), max_size=6),
+)
+def test_the_filters_one_polygon_shortcut_gives_the_solvers_answer(
+    ux: float, uy: float, px: float, py: float, planes: list[tuple[float, float]]
+) -> None:
+    """Where the filter takes its O(K) shortcut (u projected onto the acceleration or the speed
+    K-gon alone), the answer is the full clipping solver's (itself checked against quadprog above)."""
+    from omniform.control.safety.filter import _projected, limit_rows
+
+    nb = len(planes)
+    rows = np.zeros((nb + 2 * K, ROW_SIZE))
+    for k, (theta, beta) in enumerate(planes):
+        rows[k, :3] = (math.cos(theta), math.sin(theta), beta)
+        rows[k, 6] = 1.0
+    n = limit_rows(rows, nb, px, py, PRM)
+    poly = np.zeros((2, n + 1, 2))
+    m = regular_polygon(poly[0], px, py, PRM[S.A_MAX] * PRM[S.PERIOD], PRM)
+    x, y, ok = _projected(ux, uy, rows, n, poly, m, PRM)
+    event("shortcut" if ok else "solver")
+    if ok:
+        m = regular_polygon(poly[0], px, py, PRM[S.A_MAX] * PRM[S.PERIOD], PRM)
+        sx, sy, feasible = solve(ux, uy, rows, n, poly, m)
+        assert feasible
+        assert x == pytest.approx(sx, abs=1e-9)
+        assert y == pytest.approx(sy, abs=1e-9)

@@ -40,7 +40,7 @@ from numba import njit
 from omniform.control.safety import params as S  # noqa: N812
 from omniform.control.safety.barrier import AX, AY, BETA, ROW_SIZE, USED, barrier_rows, least_barrier
 from omniform.control.safety.profile import realise
-from omniform.control.safety.qp import EPS, regular_polygon, satisfies, solve
+from omniform.control.safety.qp import EPS, inside, nearest_on_boundary, regular_polygon, satisfies, solve
 from omniform.control.safety.tracking import FIRST, UX, UY, track
 from omniform.core.jit import njit_borrowed
 
@@ -206,11 +206,45 @@ def _filtered(
     if satisfies(rows, n, ux, uy, EPS):
         return ux, uy, UNCHANGED
     m = regular_polygon(poly[0], px, py, prm[S.A_MAX] * prm[S.PERIOD], prm)
+    x, y, ok = _projected(ux, uy, rows, n, poly, m, prm)
+    if ok:
+        return x, y, FILTERED if _barrier_active(rows, nb, x, y) else LIMITED
     x, y, ok = solve(ux, uy, rows, n, poly, m)
     if not ok:
         x, y = least_violation(ux, uy, px, py, rows, nb, n, poly, prm)
         return x, y, BRAKING
     return x, y, FILTERED if _barrier_active(rows, nb, x, y) else LIMITED
+
+
+@njit(cache=True, inline="always", error_model="numpy")
+def _keeps_used(rows: np.ndarray, n: int, x: float, y: float) -> bool:
+    """Whether (x, y) keeps every row the QP uses (USED) of rows[:n] within EPS."""
+    for k in range(n):
+        if rows[k, USED] > 0.5 and rows[k, AX] * x + rows[k, AY] * y > rows[k, BETA] + EPS:
+            return False
+    return True
+
+
+@njit(cache=True, inline="always", error_model="numpy")
+def _projected(
+    ux: float, uy: float, rows: np.ndarray, n: int, poly: np.ndarray, m: int, prm: np.ndarray
+) -> tuple[float, float, bool]:
+    """The QP's answer when one polygon alone decides it: u projected onto the acceleration K-gon
+    poly[0, :m], or onto the speed K-gon (its circumradius ``V_MAX`` round 0, built in poly[1]).
+    Each contains the QP's feasible set (the speed K-gon also where its rows are not used: then the
+    acceleration K-gon lies inside it), so a projection that meets every used row and lies in the
+    acceleration K-gon is the QP's minimiser — in O(K) instead of the clipping's O(K²); else
+    (0, 0, False) and :func:`qp.solve` decides."""
+    x, y = (ux, uy) if inside(poly[0], m, ux, uy) else nearest_on_boundary(ux, uy, poly[0], m)
+    if _keeps_used(rows, n, x, y):
+        return x, y, True
+    k = regular_polygon(poly[1], 0.0, 0.0, prm[S.V_MAX], prm)
+    if inside(poly[1], k, ux, uy):
+        return 0.0, 0.0, False
+    x, y = nearest_on_boundary(ux, uy, poly[1], k)
+    if inside(poly[0], m, x, y) and _keeps_used(rows, n, x, y):
+        return x, y, True
+    return 0.0, 0.0, False
 
 
 @njit(cache=True, inline="always", error_model="numpy")

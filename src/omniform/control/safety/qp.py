@@ -100,7 +100,7 @@ def satisfies(rows: np.ndarray, n: int, x: float, y: float, tol: float) -> bool:
 
 
 @njit(cache=True, inline="always", error_model="numpy")
-def _inside(poly: np.ndarray, m: int, x: float, y: float) -> bool:
+def inside(poly: np.ndarray, m: int, x: float, y: float) -> bool:
     """Whether (x, y) is inside the counter-clockwise convex polygon poly[:m] (m ≥ 3)."""
     if m < 3:
         return False
@@ -137,7 +137,7 @@ def solve(
         cur = 1 - cur
         if m == 0:
             return 0.0, 0.0, False
-    if _inside(poly[cur], m, ux, uy):
+    if inside(poly[cur], m, ux, uy):
         return ux, uy, True
     x, y = nearest_on_boundary(ux, uy, poly[cur], m)
     return x, y, True
