@@ -5,7 +5,11 @@ layer must leave every observation, reward, ending and ``info`` as it was.
 Cases: the single environment driven by random commands (some beyond the speed limit) for 300
 steps or to its end, the single environment under the reactive baseline with the ζ law and the
 safety filter on (300 steps), and the vector environment (B = 3) under the reactive baseline to
-the end (its observations every ``EVERY``-th step)."""
+the end (its observations every ``EVERY``-th step).
+
+Regenerated 2026-12-24 after the safety filter's one-polygon shortcut (the QP's minimiser computed
+in O(K) where one polygon decides it): the reactive case's ``info`` moved by at most 8e-14 and its
+``reward`` by 6e-15, every other array unchanged."""
 
 from __future__ import annotations
 
