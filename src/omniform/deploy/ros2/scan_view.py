@@ -60,6 +60,9 @@ class ScanView:
         self.prior_world = prior_world
         self.broadcast = broadcast
         self.compensate = compensate
+        #: look for a teammate never seen yet near the prior (off while the formation squeezes:
+        #: the prior is the designed shape, as in the simulators' lidar sensing)
+        self.acquire = True
         self.set_lidar(lidar)
         self.last_pose: tuple[float, float, float] | None = None
         self.rel = np.zeros((t, 2))
@@ -77,9 +80,6 @@ class ScanView:
         the next scan."""
         self.lidar = cfg
         self.tracker: ScanPerception | None = None
-        #: look for a teammate never seen yet near the prior (off while the formation squeezes:
-        #: the prior is the designed shape, as in the simulators' lidar sensing)
-        self.acquire = getattr(self, "acquire", True)
 
     def take(
         self,
