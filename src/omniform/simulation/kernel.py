@@ -27,7 +27,8 @@ from omniform.control.safety import params as SP  # noqa: N812
 from omniform.core.jit import njit_borrowed
 from omniform.models.actuator import actuate
 from omniform.simulation import payload as PL  # noqa: N812
-from omniform.simulation.near import new_near, observe_obstacles, pair_cutoff, robot_pairs
+from omniform.simulation import scoring as S  # noqa: N812
+from omniform.simulation.near import new_near, observe_obstacles, pair_cutoff, robot_pairs, scoring_cutoff
 from omniform.simulation.scoring import score_finish, score_init, score_step
 
 LOG_FIELDS = 6  # px, py, vx, vy, ux, uy per robot; zeta logged separately
@@ -144,7 +145,7 @@ def _episode_loop(
     _reset_stats(sstats)
     for step in range(n_steps + 1):
         observe_obstacles(p, kinds, circles, segs, seg_range, offsets[step], cp)
-        robot_pairs(p, cut, near)
+        robot_pairs(p, scoring_cutoff(cut, sc[S.M_MIN_SEPARATION]), near)
         ref_min = _ref_min(step, state, fail_step)
         if not PL.carried(step, p, carry, score_step(  # the payload check sees every scored step
             step, p, p_old, cp, near, kinds, circles, segs, seg_range, offsets[step], nbr, nbr_cnt,

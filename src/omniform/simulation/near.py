@@ -42,6 +42,14 @@ def pair_cutoff(prm: np.ndarray, sprm: np.ndarray) -> float:
     return cut * (1.0 + 1e-12) + 1e-12
 
 
+@njit(cache=True, inline="always", error_model="numpy")
+def scoring_cutoff(cut: float, least: float) -> float:
+    """The cutoff for a step's lists given the least separation seen so far (m): no less than
+    that, so every pair that could lower it is listed and the scorer never needs all pairs
+    (:func:`~omniform.simulation.scoring.score_step`) after the first step (``least`` still inf)."""
+    return max(cut, least) if least < math.inf else cut
+
+
 @njit(cache=True, error_model="numpy")
 def new_near(n: int) -> tuple[Any, ...]:
     """The ``near`` tables for a team of ``n`` robots (module docstring)."""

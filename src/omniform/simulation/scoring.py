@@ -36,7 +36,7 @@ from omniform.core.types import (
     ST_TRAPPED,
     ST_WAYPOINT,
 )
-from omniform.simulation.near import observe_world, robot_pairs
+from omniform.simulation.near import observe_world, robot_pairs, scoring_cutoff
 from omniform.simulation.trap import TRAP_SHARE, TRAP_STILL, split_around_obstacle
 from omniform.world.geometry import KIND_SEGMENT, segments_cross
 
@@ -472,7 +472,8 @@ def score_batch(
             continue
         observe_world(p[b], kinds, circles, segs, seg_range, off, cp[b], pair[b])
         nb = (near[0][b], near[1][b], near[2][b], near[3][b], near[4][b], near[5][b], near[6][b])
-        robot_pairs(p[b], 2.0 * prm[P.RADIUS] + prm[P.ROBOT_SAFE], nb)
+        cut = scoring_cutoff(2.0 * prm[P.RADIUS] + prm[P.ROBOT_SAFE], sc[b, M_MIN_SEPARATION])
+        robot_pairs(p[b], cut, nb)
         score_step(
             step, p[b], p_old[b], cp[b], nb, kinds, circles, segs, seg_range, off, nbr, nbr_cnt,
             desired_rel,
