@@ -87,6 +87,12 @@ def path_shape(path: np.ndarray, cum: np.ndarray, s: float) -> tuple[float, floa
     return sig * math.cos(th), sig * math.sin(th)
 
 
+@njit(cache=True, inline="always", error_model="numpy")
+def shaped(a: float, b: float, x: float, y: float) -> tuple[float, float]:
+    """A (x, y) for the transform A = [[a, −b], [b, a]] of :func:`path_shape`."""
+    return a * x - b * y, b * x + a * y
+
+
 def squeezes(path: np.ndarray) -> bool:
     """Whether the reference ``path`` (W, 2 or 4) ever asks the formation for another scale or
     rotation than the designed one (``planning.squeeze``)."""

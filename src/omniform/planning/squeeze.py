@@ -289,8 +289,8 @@ def _plan(
     if not blocked.any():  # the designed shape passes where its disc does not: nothing to squeeze
         return _build(planned.points, planned.cum, np.zeros((0, 3)))
     # lidar: scales only — a formation turned edge-on hides teammates behind each other in the
-    # scans (narrow-gate turned 80°, lidar: 2D 197/200, MuJoCo 10/12 with one collision, 10–34 false
-    # neighbours per episode; round the wall 200/200 and 8/8, none)
+    # scans (narrow-gate turned 80°, lidar: 2D 197/200, MuJoCo 10/12 with one collision, up to 34
+    # false neighbours per episode; round the wall 200/200 and 8/8, none)
     cands = _candidates(sigma_min, s.sensing.mode != "lidar")
     runs = _runs(blocked)
     pad = PAD_STEP

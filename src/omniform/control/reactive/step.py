@@ -30,7 +30,7 @@ from omniform.control.reactive.terms import (
     combine_command,
     zeta_rate,
 )
-from omniform.control.reference import advance_reference, path_point, path_shape
+from omniform.control.reference import advance_reference, path_point, path_shape, shaped
 from omniform.control.safety.guard import guard
 from omniform.core.jit import njit_borrowed
 
@@ -72,8 +72,7 @@ def estimate(
         ref_path, ref_cum: the centroid reference (W, 2 or 4) and its arc lengths.
     """
     a, b = path_shape(ref_path, ref_cum, state[i, REF_S])
-    dx = a * dofs[0] - b * dofs[1]
-    dy = b * dofs[0] + a * dofs[1]
+    dx, dy = shaped(a, b, dofs[0], dofs[1])
     return centroid_estimate(mode, px, py, dx, dy, state[i, Q_X], state[i, Q_Y], cx, cy)
 
 
@@ -188,10 +187,10 @@ def robot_step(
     mode = int(prm[P.CENTROID])
     # the formation as the reference shapes it here: A = σ R(θ) (identity unless it squeezes)
     a, b = path_shape(ref_path, ref_cum, state[i, REF_S])
+    dx, dy = shaped(a, b, dofs[i, 0], dofs[i, 1])
     est_x, est_y = centroid_estimate(
-        mode, odom[i, 0], odom[i, 1], a * dofs[i, 0] - b * dofs[i, 1], b * dofs[i, 0] + a * dofs[i, 1],
-        state[i, Q_X], state[i, Q_Y], cx, cy,
-    )  # fmt: skip
+        mode, odom[i, 0], odom[i, 1], dx, dy, state[i, Q_X], state[i, Q_Y], cx, cy
+    )
     rx, ry = path_point(ref_path, ref_cum, state[i, REF_S])
     ex = est_x - rx
     ey = est_y - ry
@@ -315,10 +314,9 @@ def _command(
     for k in range(cnt):
         wk = nbr_w[i, k] if valid[i, k] else 0.0
         wbuf[k] = wk
-        dx = desired_rel[i, k, 0]
-        dy = desired_rel[i, k, 1]
-        ufx += wk * (rel[i, k, 0] - (a * dx - b * dy))
-        ufy += wk * (rel[i, k, 1] - (b * dx + a * dy))
+        dx, dy = shaped(a, b, desired_rel[i, k, 0], desired_rel[i, k, 1])
+        ufx += wk * (rel[i, k, 0] - dx)
+        ufy += wk * (rel[i, k, 1] - dy)
     ufx *= c_f[i]
     ufy *= c_f[i]
     radius = prm[P.RADIUS]
