@@ -22,7 +22,7 @@ from tests.control.safety_reference import allowed_speed as allowed_speed_ref
 from omniform.control.safety import params as S  # noqa: N812
 from omniform.control.safety.barrier import allowed_speed, braking_distance
 from omniform.control.safety.filter import BRAKING, FILTERED, LIMITED, UNCHANGED, brake
-from omniform.control.safety.tracking import UX, WX, WY, slot
+from omniform.control.safety.tracking import FIRST, N_OBS, P11, P22, QX, QY, UX, UY, WX, WY, slot
 from omniform.models.actuator import actuate
 
 RADIUS = 0.2
@@ -147,6 +147,42 @@ def test_pinned_robot_moves_sideways_out_of_the_pinch():
     assert ux == pytest.approx(0.0, abs=1e-6)
     # the acceleration K-gon's edge straight ahead lies at a·T·cos(π/K)
     assert uy == pytest.approx(a_t * math.cos(math.pi / PRM[S.SIDES]), abs=1e-9)
+
+
+def test_a_static_obstacle_is_kept_before_an_approaching_one():
+    # an obstacle point ahead at the braking gap for 0.305 m/s, the robot driving at 0.3 m/s
+    # toward it, and one 0.6 m behind coming at 0.8 m/s: no command keeps both barriers; the
+    # fallback keeps the static one (its barrier exactly active) and breaks the approaching one
+    # least, where a uniform relaxation of both would drive into the static obstacle
+    s_ahead = 0.305
+    d_ahead = s_ahead * T + s_ahead**2 / (2 * A_EFF)
+    ahead = [-(d_ahead + RADIUS + MARGIN), 0.0]
+    behind, w_behind = [0.6, 0.0], [0.8, 0.0]
+    tab = _one_robot([ahead, behind], (0.3, 0.0))
+    # the tracker's state: both points seen last step where they are, the one behind at 0.8 m/s
+    # (P = 0: the estimate is held as it is this step)
+    tab.state[0, FIRST] = 0.0
+    tab.state[0, N_OBS] = 2
+    tab.state[0, UX : UY + 1] = [0.3, 0.0]
+    for k, (row, w) in enumerate([(ahead, [0.0, 0.0]), (behind, w_behind)]):
+        o = slot(2, k, False)
+        tab.state[0, o + QX : o + QY + 1] = -np.asarray(row)
+        tab.state[0, o + WX : o + WY + 1] = w
+        tab.state[0, o + P11 : o + P22 + 1] = 0.0
+    ux, uy, status, _ = tab.command(0, 0.7, 0.0)
+    assert status == BRAKING
+    g1, h1 = barrier_halfplanes(
+        PRM, np.array([ahead, behind]), np.zeros((0, 2)), np.array([[0.0, 0.0], w_behind]), np.zeros((0, 2))
+    )
+    g2, h2 = limit_halfplanes(PRM, 0.3, 0.0)
+    assert g1[0] @ [ux, uy] == pytest.approx(h1[0], abs=1e-6)  # at the static barrier, not beyond
+    assert ux == pytest.approx(s_ahead, abs=1e-6)
+    # the approaching obstacle's barrier broken no more than any command keeping the rest can (LP)
+    got = g1[1] @ [ux, uy] - h1[1]
+    best = least_violation_lp(g1[1:], h1[1:], np.vstack([g1[:1], g2]), np.concatenate([h1[:1], h2]))
+    assert got == pytest.approx(best, abs=1e-5)
+    # the uniform relaxation of both rows would have broken the static one
+    assert least_violation_lp(g1, h1, g2, h2) > 0.0
 
 
 def test_speed_and_acceleration_limits_alone():

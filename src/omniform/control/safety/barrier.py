@@ -53,8 +53,14 @@ from omniform.control.safety import params as S  # noqa: N812
 from omniform.control.safety.tracking import WX, WY, slot
 
 # columns of one barrier row of the constraint table (C, ROW_SIZE)
-AX, AY, BETA, GAP, CLOSING, INV_SHARE, USED = range(7)
-ROW_SIZE = 7
+# (MOVING: 1 for an obstacle point seen approaching, ĉ > ``MOVING_SPEED``: the rows the
+# least-violation fallback relaxes first, ``filter.least_violation``)
+AX, AY, BETA, GAP, CLOSING, INV_SHARE, USED, MOVING = range(8)
+ROW_SIZE = 8
+#: an obstacle point counts as approaching above this ĉ (m/s): above the estimate's noise for a
+#: static obstacle in a scan (≤ 0.01 m/s measured), below the slowest walker of the safety
+#: Monte-Carlo (0.1 m/s)
+MOVING_SPEED = 0.05
 
 
 @njit(cache=True, inline="always", error_model="numpy")
@@ -88,7 +94,7 @@ def effective_limits(prm: np.ndarray) -> tuple[float, float, float]:
 @njit(cache=True, inline="always", error_model="numpy")
 def _put_row(
     rows: np.ndarray, c: int, nx: float, ny: float, beta: float, d: float, chat: float, inv_share: float,
-    v_max: float,
+    v_max: float, moving: bool,
 ) -> None:
     rows[c, AX] = -nx
     rows[c, AY] = -ny
@@ -96,6 +102,7 @@ def _put_row(
     rows[c, GAP] = d
     rows[c, CLOSING] = chat
     rows[c, INV_SHARE] = inv_share
+    rows[c, MOVING] = 1.0 if moving else 0.0
     # a bound at or above the speed limit cannot cut the speed polygon (|n·u| ≤ ‖u‖ ≤ V): leave it out
     # of the QP, keep it for the least barrier value
     rows[c, USED] = 1.0 if beta < v_max else 0.0
@@ -120,8 +127,9 @@ def barrier_rows(
         robots: (R, R', 2) p_i − p_j (m); n_robots: (R,) valid rows.
         tracked: (R, state_size(M, R')) the state table :func:`control.safety.tracking.track` has
             written row i of this step into: the velocities of the points (m/s, world axes).
-        rows: (≥ M + R', ROW_SIZE) output: −n, the bound β, the gap d, ĉ, 1/σ (1 for obstacles) and
-            whether the row can cut the speed polygon.
+        rows: (≥ M + R', ROW_SIZE) output: −n, the bound β, the gap d, ĉ, 1/σ (1 for obstacles),
+            whether the row can cut the speed polygon, and whether it is an obstacle point seen
+            approaching (ĉ > ``MOVING_SPEED``).
         prm: safety parameter vector (``control.safety.params``).
 
     Returns:
@@ -148,7 +156,7 @@ def barrier_rows(
         o = slot(m, k, False)
         chat = max(nx * tracked[i, o + WX] + ny * tracked[i, o + WY], 0.0)
         d = dist - r - margin - prm[S.ESCAPE] * chat
-        _put_row(rows, c, nx, ny, allowed_speed(d, t, a) - chat, d, chat, 1.0, v_max)
+        _put_row(rows, c, nx, ny, allowed_speed(d, t, a) - chat, d, chat, 1.0, v_max, chat > MOVING_SPEED)
         c += 1
     for k in range(min(n_robots[i], robots.shape[1])):
         dist = math.sqrt(robots[i, k, 0] ** 2 + robots[i, k, 1] ** 2)
@@ -160,7 +168,9 @@ def barrier_rows(
         o = slot(m, k, True)
         chat = nx * tracked[i, o + WX] + ny * tracked[i, o + WY]
         s = allowed_speed(d, t, a)
-        _put_row(rows, c, nx, ny, min(share * s + max(-chat, 0.0), s - chat), d, chat, 1.0 / share, v_max)
+        _put_row(
+            rows, c, nx, ny, min(share * s + max(-chat, 0.0), s - chat), d, chat, 1.0 / share, v_max, False
+        )
         c += 1
     return c
 

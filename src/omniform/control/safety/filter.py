@@ -38,7 +38,7 @@ import numpy as np
 from numba import njit
 
 from omniform.control.safety import params as S  # noqa: N812
-from omniform.control.safety.barrier import AX, AY, BETA, ROW_SIZE, USED, barrier_rows, least_barrier
+from omniform.control.safety.barrier import AX, AY, BETA, MOVING, ROW_SIZE, USED, barrier_rows, least_barrier
 from omniform.control.safety.profile import realise
 from omniform.control.safety.qp import EPS, inside, nearest_on_boundary, regular_polygon, satisfies, solve
 from omniform.control.safety.tracking import FIRST, UX, UY, track
@@ -248,10 +248,72 @@ def _projected(
 
 
 @njit(cache=True, inline="always", error_model="numpy")
-def _relaxed(rows: np.ndarray, nb: int, t: float) -> None:
-    """Move the first nb (barrier) rows' bounds by t: a·u ≤ β + t."""
+def _relaxed(rows: np.ndarray, nb: int, t: float, moving_only: bool) -> None:
+    """Move the first nb (barrier) rows' bounds by t: a·u ≤ β + t (``moving_only``: only the rows
+    of obstacle points seen approaching, ``barrier.MOVING``)."""
     for k in range(nb):
-        rows[k, BETA] += t
+        if not moving_only or rows[k, MOVING] > 0.5:
+            rows[k, BETA] += t
+
+
+@njit(cache=True, inline="always", error_model="numpy")
+def _violation(rows: np.ndarray, nb: int, x: float, y: float, moving_only: bool) -> float:
+    """The largest a·(x, y) − β over the used barrier rows (``moving_only``: over the approaching
+    obstacles' rows); −inf without any."""
+    worst = -math.inf
+    for k in range(nb):
+        if rows[k, USED] > 0.5 and (not moving_only or rows[k, MOVING] > 0.5):
+            worst = max(worst, rows[k, AX] * x + rows[k, AY] * y - rows[k, BETA])
+    return worst
+
+
+@njit(cache=True, inline="always", error_model="numpy")
+def _least_relaxed(
+    ux: float, uy: float, px: float, py: float, rows: np.ndarray, nb: int, n: int, poly: np.ndarray,
+    prm: np.ndarray, lo: float, hi: float, moving_only: bool, x: float, y: float,
+) -> tuple[float, float]:
+    """Bisection to ``LV_TOL`` of the least relaxation t in (lo, hi] that makes the QP feasible
+    (at hi it is, with the answer (x, y)); returns the QP's answer at it. Rows are restored."""
+    radius = prm[S.A_MAX] * prm[S.PERIOD]
+    while hi - lo > LV_TOL:
+        mid = 0.5 * (lo + hi)
+        _relaxed(rows, nb, mid, moving_only)
+        m = regular_polygon(poly[0], px, py, radius, prm)
+        sx, sy, ok = solve(ux, uy, rows, n, poly, m)
+        _relaxed(rows, nb, -mid, moving_only)
+        if ok:
+            hi = mid
+            x, y = sx, sy
+        else:
+            lo = mid
+    return x, y
+
+
+@njit(cache=True, inline="always", error_model="numpy")
+def _keeping_the_rest(
+    ux: float, uy: float, px: float, py: float, rows: np.ndarray, nb: int, n: int, poly: np.ndarray,
+    prm: np.ndarray,
+) -> tuple[float, float, bool]:
+    """The fallback's first try: every barrier kept but those of the obstacles seen approaching,
+    which are relaxed least (uniformly); (0, 0, False) when there are none or the rest alone
+    leave no command within the limits."""
+    if _violation(rows, nb, 0.0, 0.0, True) == -math.inf:
+        return 0.0, 0.0, False
+    # the QP without the approaching obstacles' rows (USED lowered below 0.5, then restored)
+    for k in range(nb):
+        if rows[k, MOVING] > 0.5:
+            rows[k, USED] -= 2.0
+    m = regular_polygon(poly[0], px, py, prm[S.A_MAX] * prm[S.PERIOD], prm)
+    x, y, ok = solve(ux, uy, rows, n, poly, m)
+    for k in range(nb):
+        if rows[k, MOVING] > 0.5:
+            rows[k, USED] += 2.0
+    if not ok:
+        return 0.0, 0.0, False
+    hi = _violation(rows, nb, x, y, True)
+    if hi > 0.0:
+        x, y = _least_relaxed(ux, uy, px, py, rows, nb, n, poly, prm, 0.0, hi, True, x, y)
+    return x, y, True
 
 
 @njit_borrowed()
@@ -268,14 +330,21 @@ def least_violation(
     both are broken least (sideways out of the pinch) instead of braking in place; the plain
     braking velocity is kept where it breaks them less (the K-gons are inscribed: a braking step
     of exactly a·T may lie just outside them). Rows are restored before returning.
+
+    The barriers of obstacles seen approaching (``barrier.MOVING``) give way first: where the others (static
+    obstacles, teammates) alone leave a command within the limits, only the approaching ones are
+    relaxed. Getting out of a moving obstacle's way is a prediction (its estimated velocity, the
+    escape time); not running into a static one is within the robot's power. Fleeing a teammate
+    taken for an obstacle (not yet identified in a scan, its speed over-estimated) once drove a
+    robot into a static circle (hexagon lidar, field 1047 of ``benchmarks/safety_montecarlo.py``).
     """
     bx, by = brake(px, py, prm)
-    worst = -math.inf
-    for k in range(nb):
-        if rows[k, USED] > 0.5:
-            worst = max(worst, rows[k, AX] * bx + rows[k, AY] * by - rows[k, BETA])
+    worst = _violation(rows, nb, bx, by, False)
     if not math.isfinite(worst) or worst <= 0.0:
         return bx, by
+    x, y, ok = _keeping_the_rest(ux, uy, px, py, rows, nb, n, poly, prm)
+    if ok:
+        return x, y
     radius = prm[S.A_MAX] * prm[S.PERIOD]
     lo = 0.0
     hi = worst
@@ -283,10 +352,10 @@ def least_violation(
     y = by
     found = False
     for _ in range(LV_STEPS):
-        _relaxed(rows, nb, hi)
+        _relaxed(rows, nb, hi, False)
         m = regular_polygon(poly[0], px, py, radius, prm)
         sx, sy, ok = solve(ux, uy, rows, n, poly, m)
-        _relaxed(rows, nb, -hi)
+        _relaxed(rows, nb, -hi, False)
         if ok:
             x, y, found = sx, sy, True
             break
@@ -294,21 +363,7 @@ def least_violation(
         hi *= 2.0  # the brake point lies (just) outside the limits' polygon: widen
     if not found:
         return bx, by
-    while hi - lo > LV_TOL:
-        mid = 0.5 * (lo + hi)
-        _relaxed(rows, nb, mid)
-        m = regular_polygon(poly[0], px, py, radius, prm)
-        sx, sy, ok = solve(ux, uy, rows, n, poly, m)
-        _relaxed(rows, nb, -mid)
-        if ok:
-            hi = mid
-            x, y = sx, sy
-        else:
-            lo = mid
-    got = -math.inf
-    for k in range(nb):
-        if rows[k, USED] > 0.5:
-            got = max(got, rows[k, AX] * x + rows[k, AY] * y - rows[k, BETA])
-    if got > worst:
+    x, y = _least_relaxed(ux, uy, px, py, rows, nb, n, poly, prm, lo, hi, False, x, y)
+    if _violation(rows, nb, x, y, False) > worst:
         return bx, by
     return x, y

@@ -18,11 +18,14 @@ import numpy as np
 from numba import njit
 
 from omniform.control.safety import params as S  # noqa: N812
-from omniform.control.safety.barrier import AX, AY, BETA
+from omniform.control.safety.barrier import AX, AY, BETA, MOVING
 from omniform.models.actuator import actuate
 
 #: a driven velocity counts as keeping a barrier row within this (m/s)
 KEEP_TOL = 1e-9
+#: :func:`violation`'s offset for a velocity that breaks a barrier other than an approaching
+#: obstacle's (m/s; above any closing speed a barrier can see)
+STATIC_BROKEN = 1.0e3
 
 
 @njit(cache=True, inline="always", error_model="numpy")
@@ -56,15 +59,27 @@ def command_for(x: float, y: float, prm: np.ndarray) -> tuple[float, float]:
 
 @njit(cache=True, inline="always", error_model="numpy")
 def violation(rows: np.ndarray, nb: int, x: float, y: float) -> tuple[float, int]:
-    """(max over the first nb barrier rows of a·x − β, the row): > 0 where (x, y) closes faster
-    than a barrier allows (m/s); (−inf, −1) without rows."""
+    """How far (x, y) breaks the first nb barrier rows, ranked, and the row it breaks most.
+
+    The barriers of obstacles seen approaching (``barrier.MOVING``) rank below the rest, as in
+    ``filter.least_violation``: while (x, y) keeps every other row (within ``KEEP_TOL``) the value
+    is the largest a·x − β over all rows (m/s, > 0 where it closes faster than a barrier allows);
+    where it breaks another row it is ``STATIC_BROKEN`` plus that row's a·x − β. The row is the
+    one that sets the value; (−inf, −1) without rows."""
     worst = -math.inf
     row = -1
+    fixed = -math.inf
+    fixed_row = -1
     for k in range(nb):
         e = rows[k, AX] * x + rows[k, AY] * y - rows[k, BETA]
         if e > worst:
             worst = e
             row = k
+        if rows[k, MOVING] < 0.5 and e > fixed:
+            fixed = e
+            fixed_row = k
+    if fixed > KEEP_TOL:
+        return STATIC_BROKEN + fixed, fixed_row
     return worst, row
 
 
