@@ -40,6 +40,10 @@ def _run_all(
 ) -> None:
     """safe_command on every problem k (each a first step from the state table state0)."""
     known = np.ones((1, robots.shape[1]), dtype=np.bool_)
+    static = np.zeros((1, away.shape[1]), dtype=np.bool_)
+    # no graph neighbours (no payload edge rows)
+    table = np.zeros((1, 1, 2))
+    form = (table, np.zeros((1, 1), dtype=np.bool_), table, np.zeros(1, dtype=np.int64), 1.0, 0.0)
     st = state0.copy()
     nst = state0.copy()
     odom = np.zeros((1, 2))
@@ -48,7 +52,8 @@ def _run_all(
             st[0, a] = state0[0, a]
         x, y, status, h = safe_command(
             0, unom[k, 0], unom[k, 1], odom, vel[k : k + 1], away[k : k + 1], n_away[k : k + 1],
-            robots[k : k + 1], n_rob[k : k + 1], mate_vel[k : k + 1], known, st, nst, rows, poly, prm,
+            robots[k : k + 1], n_rob[k : k + 1], mate_vel[k : k + 1], known, static, st, nst, rows, poly, prm,
+            form,
         )
         out[k, 0] = x
         out[k, 1] = y

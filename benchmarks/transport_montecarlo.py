@@ -19,6 +19,7 @@ acceptance runs in docs/transport.md use fields from 4000 on (``--first-field 40
 to choose a setting. A seed whose 14 circles do not fit is skipped (the JSON lists the fields run).
 
     PYTHONPATH=src python benchmarks/transport_montecarlo.py square --fields 10 -n 100 [--backend mujoco]
+        [--set payload.hold_formation=false]
 """
 
 from __future__ import annotations
@@ -31,7 +32,7 @@ import sys
 from typing import Any
 
 from omniform.config.errors import ScenarioError
-from omniform.config.loader import _builtin_text, parse_yaml, scenario_from_dict
+from omniform.config.loader import _builtin_text, apply_override, parse_yaml, scenario_from_dict
 from omniform.metrics.stats import wilson_interval
 from omniform.simulation.engine import run_batch
 
@@ -53,8 +54,9 @@ def _formation(kind: str) -> tuple[list[list[float]], list[list[int]], dict[str,
     raise SystemExit(f"unknown formation {kind!r}: square | hexagon")
 
 
-def scenario(kind: str, field: int, arm: str, backend: str) -> Any:
-    """The scenario of one batch: formation ``kind`` through random field ``field``, arm ``arm``."""
+def scenario(kind: str, field: int, arm: str, backend: str, sets: list[str] | None = None) -> Any:
+    """The scenario of one batch: formation ``kind`` through random field ``field``, arm ``arm``,
+    then the ``--set`` overrides (those under ``payload.`` only on the arms with a payload)."""
     data = parse_yaml(_builtin_text("dense-plate"), "dense-plate")
     pos, edges, payload = _formation(kind)
     data["name"] = f"transport-mc-{kind}-{field}-{arm}"
@@ -68,6 +70,9 @@ def scenario(kind: str, field: int, arm: str, backend: str) -> Any:
         data.pop("payload", None)
     if arm in ("dense", "plate-tight"):
         data["planning"] = {"enabled": True}
+    for raw in sets or []:
+        if arm.startswith("plate") or not raw.startswith("payload."):
+            apply_override(data, raw)
     return scenario_from_dict(data)
 
 
@@ -119,12 +124,13 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("-n", "--episodes", type=int, default=100, help="episodes per field")
     ap.add_argument("--arms", nargs="+", default=list(ARMS), choices=ARMS)
     ap.add_argument("--backend", default="batch", help="batch (the 2D engines) | mujoco")
+    ap.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="scenario override")
     a = ap.parse_args(argv)
     fields = _fields(a.formation, a.first_field, a.fields)
     for arm in a.arms:
         res: list[tuple[int, Any]] = []
         for f in fields:
-            s = scenario(a.formation, f, arm, a.backend)
+            s = scenario(a.formation, f, arm, a.backend, a.set)
             out = run_batch(s, episodes=a.episodes, seed=f * 1000, log_episodes=())
             res += [(f, r) for r in out.results]
         print(json.dumps({**_arm_summary(a.formation, arm, res), "fields": fields}), flush=True)

@@ -16,6 +16,7 @@ import qpsolvers
 from omniform.config import load_scenario
 from omniform.control.safety import params as S  # noqa: N812
 from omniform.control.safety.filter import safe_command, work_arrays
+from omniform.control.safety.guard import no_edges
 from omniform.control.safety.params import build_safety_params
 from omniform.control.safety.tracking import initial_state
 
@@ -133,13 +134,15 @@ class Tables:
         self.state = initial_state(robots, m, r)
         self.new_state = self.state.copy()
         self.rows, self.poly = work_arrays(m, r, prm)
+        # the graph neighbours a payload's edge rows bound (none unless a test sets them)
+        self.form = no_edges(robots)
 
     def command(self, i: int, ux: float, uy: float) -> tuple[float, float, int, float]:
         """Robot i's safe command (u_x, u_y, status, h_min); its new state row goes to new_state."""
         return safe_command(
             i, ux, uy, self.odom, self.vel, self.away, self.n_away, self.robots, self.n_robots,
             self.robots_vel, self.robots_vel_known, self.away_static, self.state, self.new_state, self.rows,
-            self.poly, self.prm,
+            self.poly, self.prm, self.form,
         )
 
     def swap(self) -> None:

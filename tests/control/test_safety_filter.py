@@ -275,6 +275,40 @@ def test_moving_point_velocity_enters_the_barrier():
     assert tab.rows[0, 2] == pytest.approx(allowed_speed(d, T, A_EFF) - g * w)
 
 
+def test_payload_edge_row_keeps_the_edge_error_within_its_bound():
+    # robot 0 and its graph neighbour, designed 1 m apart along x, now 1.03 m: edge error 3 cm
+    # against a bound of 5 cm; both drive at 0.3 m/s along +x, robot 0's law asks it to stop. The
+    # error grows at u_1 − u_0: the robot keeps its half, ê·(u − m) ≤ σ·s(b − ‖e‖), ê = (−1, 0),
+    # m = the pair's mean velocity, so it may slow by σ·s(0.02 m) only
+    prm = PRM_SLOW.copy()
+    prm[S.EDGE_BOUND] = 0.05
+    tab = Tables(prm, 1, 1, 1)
+    tab.vel[0] = [0.3, 0.0]
+    tab.robots[0, 0] = [-1.03, 0.0]
+    tab.n_robots[0] = 1
+    tab.robots_vel[0, 0] = [0.3, 0.0]
+    tab.robots_vel_known[0, 0] = True
+    rel = np.array([[[1.03, 0.0]]])
+    desired = np.array([[[1.0, 0.0]]])
+    tab.form = (rel, np.ones((1, 1), dtype=bool), desired, np.ones(1, dtype=np.int64), 1.0, 0.0)
+    ux, uy, status, _ = tab.command(0, 0.0, 0.0)
+    slowest = 0.3 - PRM_SLOW[S.SHARE] * allowed_speed_ref(0.05 - 0.03, PRM_SLOW)
+    assert status == FILTERED
+    assert (ux, uy) == (pytest.approx(slowest, abs=1e-9), pytest.approx(0.0, abs=1e-9))
+    # without the payload bound the robot slows by the whole acceleration step
+    tab.prm = PRM_SLOW
+    ux, _, status, _ = tab.command(0, 0.0, 0.0)
+    assert ux < slowest - 0.04 and status == LIMITED
+    # the same formation turned by 90° (the shape A of a squeeze): the designed offset is along +y,
+    # so the 1.03 m along x is an error of √(1² + 1.03²) ≫ 5 cm and the row asks for the way back
+    tab.prm = prm
+    tab.form = (rel, np.ones((1, 1), dtype=bool), desired, np.ones(1, dtype=np.int64), 0.0, 1.0)
+    ux, uy, _, _ = tab.command(0, 0.0, 0.0)
+    e = np.array([0.0, 1.0]) - rel[0, 0]
+    assert (np.array([ux, uy]) - 0.3 * np.array([1.0, 0.0])) @ (e / np.linalg.norm(e)) < 0
+
+
+
 #: a 0.1 s period (the ROS agent's): an acceleration polygon of 0.1 m/s that barriers cut in all ways
 PRM_SLOW = safety_params(profile=False, radius=RADIUS, period=0.1)
 point = st.tuples(st.floats(0.22, 0.8), st.floats(0.0, 2 * math.pi)).map(

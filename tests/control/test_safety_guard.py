@@ -46,7 +46,7 @@ def test_guard_off_returns_the_nominal_command_and_touches_nothing() -> None:
     away = np.zeros((2, 3, 2))
     away[0, 0] = (0.21, 0.0)  # touching: the filter would act
     u = G.guard(0, -5.0, 0.0, np.zeros((2, 2)), away, np.array([1, 0]), np.zeros((2, 1, 2)),
-                np.zeros(2, dtype=np.int64), safety)
+                np.zeros(2, dtype=np.int64), safety, G.no_edges(2))
     assert u == (-5.0, 0.0)
     assert np.array_equal(nxt, before)
     assert stats[0, G.CALLS] == 0.0
@@ -58,7 +58,7 @@ def test_guard_on_stops_a_robot_driving_into_a_wall_and_counts_it() -> None:
     away = np.array([[[0.2 + 0.05, 0.0]]])  # wall point 5 cm beyond the body, at -x
     safety = (np.zeros((1, 2)), rv, known, state, nxt, rows, poly, prm, stats, np.zeros((1, 1), dtype=bool))
     ux, _ = G.guard(0, -0.7, 0.0, np.zeros((1, 2)), away, np.array([1]), np.zeros((1, 1, 2)),
-                    np.zeros(1, dtype=np.int64), safety)
+                    np.zeros(1, dtype=np.int64), safety, G.no_edges(1))
     # 1.2 mm inside the margin (+ profile allowance): the command leads out, never toward the wall
     # (a command through the profile's deadzone, so it is larger than the velocity it drives)
     assert ux > 0.0
@@ -92,7 +92,7 @@ def _slide(static: bool) -> float:
         q = np.array([1.0, 0.5 - 0.01 * k])
         away, n_away, robots, n_robots, safety = t.tables(-q[None], np.zeros((0, 2)), np.zeros(2), None,
                                                           np.array([static]))
-        G.guard(0, 0.0, 0.0, np.zeros((1, 2)), away, n_away, robots, n_robots, safety)
+        G.guard(0, 0.0, 0.0, np.zeros((1, 2)), away, n_away, robots, n_robots, safety, G.no_edges(1))
         t.swap()
     w = t.state[0, HEADER + WX : HEADER + WY + 1]
     return float(-q @ w / np.linalg.norm(q))

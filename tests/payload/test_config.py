@@ -6,10 +6,17 @@ import copy
 import math
 from typing import Any
 
+import numpy as np
 import pytest
 
 from omniform.config import ScenarioError, load_scenario, scenario_from_dict
-from omniform.config.payload import formation_error_bound, hull_depth, plate_frame, support_margin
+from omniform.config.payload import (
+    edge_error_bound,
+    formation_error_bound,
+    hull_depth,
+    plate_frame,
+    support_margin,
+)
 
 SQUARE: dict[str, Any] = {
     "robots": {"start": [[0.4, -0.4], [0.4, 0.4], [-0.4, 0.4], [-0.4, -0.4]], "radius": 0.29},
@@ -135,6 +142,39 @@ def test_margin_and_formation_error_bound_of_the_plate_on_the_square() -> None:
     assert support_margin(s) == pytest.approx(0.1)
     # the 4-cycle: lambda_2 = 2, E = 4 -> e_f < 0.1 * sqrt(2 / 4)
     assert formation_error_bound(s) == pytest.approx(0.1 / math.sqrt(2))
+
+
+def test_edge_error_bound_keeps_every_robot_within_the_margin_under_the_rigid_fit() -> None:
+    s = scenario_from_dict(with_payload(size=[1, 1, 0.02]))
+    # the 4-cycle: hop distances 1 (4 pairs) and 2 (2 pairs): W = 12, |S| = 4 -> b = 0.1 sqrt(4/12)
+    b = edge_error_bound(s)
+    assert b == pytest.approx(0.1 / math.sqrt(3))
+    # Claim 4 checked on random deformations whose largest edge error is just below b: the
+    # residuals of the best rigid fit (Kabsch, by SVD here) stay below delta = 0.1 m
+    rng = np.random.default_rng(7)
+    q = np.array(SQUARE["formation"]["positions"], dtype=float)
+    edges = np.array(SQUARE["formation"]["edges"])
+    worst = 0.0
+    for _ in range(2000):
+        e = rng.normal(size=(4, 2)) * rng.uniform(0.1, 3.0, size=(4, 1))
+        e *= 0.999 * b / np.linalg.norm(e[edges[:, 0]] - e[edges[:, 1]], axis=1).max()
+        p = q + e
+        pc, qc = p - p.mean(axis=0), q - q.mean(axis=0)
+        u, _, vt = np.linalg.svd(qc.T @ pc)
+        d = np.sign(np.linalg.det(u @ vt))
+        rot = u @ np.diag([1.0, d]) @ vt  # qc @ rot best matches pc
+        worst = max(worst, float(np.linalg.norm(pc - qc @ rot, axis=1).max()))
+    assert worst < support_margin(s)
+    # not slack: some deformation within the bound moves a robot by more than half the margin
+    assert worst > 0.5 * support_margin(s)
+    # a hexagon on its ring and three diameters: W = 6 + 3 + 6 * 4 = 33 over 6 robots
+    ring = [[math.cos(k * math.pi / 3), math.sin(k * math.pi / 3)] for k in range(6)]
+    hexa = copy.deepcopy(with_payload(size=[2.4, 2.2, 0.02]))
+    hexa["robots"] = {"start": ring, "radius": 0.2}
+    ring_edges = [[k, (k + 1) % 6] for k in range(6)] + [[0, 3], [1, 4], [2, 5]]
+    hexa["formation"] = {"positions": ring, "edges": ring_edges}
+    h = scenario_from_dict(hexa)
+    assert edge_error_bound(h) == pytest.approx(support_margin(h) * math.sqrt(6 / 33))
 
 
 def test_acceleration_capped_at_the_friction_limit() -> None:

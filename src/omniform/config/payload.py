@@ -69,6 +69,12 @@ class PayloadConfig(BaseModel):
         "velocities never change faster than friction can follow; false keeps actuator.max_accel (the "
         "payload may slide); default true.",
     )
+    hold_formation: Bool = Field(
+        default=True,
+        description="The safety filter keeps every formation edge's error within the bound under which "
+        "the payload cannot drop (barrier B5, docs/transport.md), as far as the collision barriers let "
+        "it; false leaves the formation to the control law; default true.",
+    )
 
     @model_validator(mode="after")
     def _check(self) -> PayloadConfig:
@@ -204,3 +210,26 @@ def formation_error_bound(s: Scenario) -> float:
     if lam2 <= 1e-12 or len(edges) == 0:
         return 0.0
     return support_margin(s) * math.sqrt(lam2 / len(edges))
+
+
+def edge_error_bound(s: Scenario) -> float:
+    """b (m): the bound on every graph edge's error ‖(p_i − p_j) − (p*_i − p*_j)‖ under which no
+    supporting robot is farther than :func:`support_margin` δ from its place under the best rigid
+    fit: δ · sqrt(|S| / W_S), W_S = Σ over pairs i < j of supporting robots of d_G(i, j)², d_G the
+    hop distance in the formation graph (docs/transport.md, Claim 4); 0 for a disconnected graph.
+    The safety filter keeps it with the barrier (B5) of ``control.safety.barrier.edge_rows``."""
+    from scipy.sparse import csr_matrix
+    from scipy.sparse.csgraph import shortest_path
+
+    n = s.n_robots
+    edges = s.formation.edge_array()
+    if len(edges) == 0:
+        return 0.0
+    adj = csr_matrix((np.ones(len(edges)), (edges[:, 0], edges[:, 1])), shape=(n, n))
+    hops = shortest_path(adj, directed=False, unweighted=True)
+    sup = support_robots(s)
+    sub = hops[np.ix_(sup, sup)]
+    if not np.isfinite(sub).all():
+        return 0.0
+    w = float(np.sum(np.triu(sub, 1) ** 2))
+    return support_margin(s) * math.sqrt(len(sup) / w) if w > 0 else 0.0

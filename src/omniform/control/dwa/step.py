@@ -266,4 +266,7 @@ def robot_step(
     vx = new_state[i, V_X]
     vy = new_state[i, V_Y]
     sc = group_scale(ufx, ufy, vx, vy, prm[P.MAX_SPEED])
-    return guard(i, ufx + sc * vx, ufy + sc * vy, odom, away, n_away, robots, n_robots, safety)
+    return guard(
+        i, ufx + sc * vx, ufy + sc * vy, odom, away, n_away, robots, n_robots, safety,
+        (rel, valid, desired_rel, nbr_cnt, 1.0, 0.0),
+    )

@@ -203,7 +203,8 @@ def robot_step(
         ux -= prm[P.IDENT_GAIN] * dofs[i, 0]
         uy -= prm[P.IDENT_GAIN] * dofs[i, 1]
     _next_state(i, state, new_state, dzx, dzy, ex, ey, est_x, est_y, est_nbr, nbr_w, nbr_cnt, ref_cum, prm)
-    return guard(i, ux, uy, odom, away, n_away, robots, n_robots, safety)
+    form = (rel, valid, desired_rel, nbr_cnt, a, b)  # the payload's edge bound (B5) reads them
+    return guard(i, ux, uy, odom, away, n_away, robots, n_robots, safety, form)
 
 
 @njit(cache=True, inline="always", error_model="numpy")

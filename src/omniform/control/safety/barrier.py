@@ -40,22 +40,29 @@ teammate in formation is not slowed while the two do not close (the teammate's o
 the follower's approach as its ĉ and keeps its part to s(d) minus it). The second term makes a
 robot take the rest when a teammate is seen to take more than its share (one that does not run
 the filter, or brakes), as far as its estimate of ĉ_j goes.
+
+* payload edge (with a payload only): ê·u ≤ σ·s(b − ‖e_ij‖) + ê·(v_i + v_j)/2           (B5)
+
+for every graph neighbour j, e_ij the edge's error from the formation's shape and b the bound
+under which the payload cannot drop (:func:`edge_rows`).
 """
 
 from __future__ import annotations
 
 import math
+from typing import Any
 
 import numpy as np
 from numba import njit
 
 from omniform.control.safety import params as S  # noqa: N812
-from omniform.control.safety.tracking import WX, WY, slot
+from omniform.control.safety.tracking import QX, QY, WX, WY, slot
 
 # columns of one barrier row of the constraint table (C, ROW_SIZE)
-# (MOVING: 1 for an obstacle point seen approaching, ĉ > ``MOVING_SPEED``: the rows the
-# least-violation fallback relaxes first, ``filter.least_violation``)
-AX, AY, BETA, GAP, CLOSING, INV_SHARE, USED, MOVING = range(8)
+# (SOFT: 1 for the rows the least-violation fallback relaxes first, ``filter.least_violation``:
+# an obstacle point seen approaching, ĉ > ``MOVING_SPEED``, and the payload's edge bound (B5);
+# INV_SHARE 0 marks a (B5) row, which is no collision barrier: ``least_barrier`` leaves it out)
+AX, AY, BETA, GAP, CLOSING, INV_SHARE, USED, SOFT = range(8)
 ROW_SIZE = 8
 #: an obstacle point counts as approaching above this ĉ (m/s): above the estimate's noise for a
 #: static obstacle in a scan (≤ 0.01 m/s measured), below the slowest walker of the safety
@@ -94,7 +101,7 @@ def effective_limits(prm: np.ndarray) -> tuple[float, float, float]:
 @njit(cache=True, inline="always", error_model="numpy")
 def _put_row(
     rows: np.ndarray, c: int, nx: float, ny: float, beta: float, d: float, chat: float, inv_share: float,
-    v_max: float, moving: bool,
+    v_max: float, soft: bool,
 ) -> None:
     rows[c, AX] = -nx
     rows[c, AY] = -ny
@@ -102,7 +109,7 @@ def _put_row(
     rows[c, GAP] = d
     rows[c, CLOSING] = chat
     rows[c, INV_SHARE] = inv_share
-    rows[c, MOVING] = 1.0 if moving else 0.0
+    rows[c, SOFT] = 1.0 if soft else 0.0
     # a bound at or above the speed limit cannot cut the speed polygon (|n·u| ≤ ‖u‖ ≤ V): leave it out
     # of the QP, keep it for the least barrier value
     rows[c, USED] = 1.0 if beta < v_max else 0.0
@@ -186,9 +193,90 @@ def least_barrier(rows: np.ndarray, n: int, ux: float, uy: float, prm: np.ndarra
     a, t, _ = effective_limits(prm)
     h = math.inf
     for k in range(n):
+        if rows[k, INV_SHARE] == 0.0:
+            continue  # a payload edge row (B5)
         own = rows[k, AX] * ux + rows[k, AY] * uy
         # an obstacle row has 1/σ = 1 and ĉ ≥ 0: the second term
         recede = max(-rows[k, CLOSING], 0.0)
         ceff = max((own - recede) * rows[k, INV_SHARE], own + rows[k, CLOSING])
         h = min(h, rows[k, GAP] - braking_distance(ceff, t, a))
     return h
+
+
+@njit(cache=True, inline="always", error_model="numpy")
+def edge_rows(
+    i: int,
+    odom: np.ndarray,
+    vx: float,
+    vy: float,
+    form: tuple[Any, ...],
+    m: int,
+    n_robots: np.ndarray,
+    tracked: np.ndarray,
+    rows: np.ndarray,
+    c: int,
+    prm: np.ndarray,
+) -> int:
+    """Robot i's payload edge rows (B5) after row c, one per graph neighbour j it sees; the new row
+    count (c itself without a payload: ``EDGE_BOUND`` 0).
+
+    With the edge error e_ij = (p_i − p_j) − A(p*_i − p*_j) (A the formation's shape along the
+    reference, ``control.reference.path_shape``) kept within b = ``EDGE_BOUND``
+    (``config.payload.edge_error_bound``) on every edge, no supporting robot is farther than the
+    support margin δ from its place under the payload's rigid fit (docs/transport.md). e_ij changes
+    at u_i − u_j; with m = (v_i + v_j)/2 and ê = e_ij/‖e_ij‖ the row is
+
+        ê·u ≤ σ·s(b − ‖e_ij‖) + ê·m                                                       (B5)
+
+    so two robots that both keep it (ê_ji = −ê_ij, the same m) keep ê·(u_i − u_j) ≤ s(b − ‖e_ij‖):
+    the braking-distance barrier (B2) of the error. v_j is the tracked (or broadcast) velocity of
+    the teammate row at p_i + (p_j − p_i); an edge whose neighbour is not among them gets no row.
+
+    Args:
+        i: the robot; odom: (R, 2) own positions (m); (vx, vy): its measured velocity (m/s).
+        form: (rel (R, K, 2) p_j − p_i of the neighbour slots, valid (R, K) bool, desired_rel
+            (R, K, 2) p*_j − p*_i, nbr_cnt (R,), (a, b) the shape A = [[a, −b], [b, a]]).
+        m: width of the ``away`` table (the teammate slots' offset in ``tracked``).
+        n_robots: (R,) teammate rows this step; tracked: the state table ``tracking.track`` wrote.
+        rows, c: the constraint table and the rows written so far; prm: the parameter vector.
+    """
+    bound = prm[S.EDGE_BOUND]
+    if bound <= 0.0:
+        return c
+    rel, valid, desired_rel, nbr_cnt, sa, sb = form
+    a, t, _ = effective_limits(prm)
+    cap = rows.shape[0] - 2 * int(prm[S.SIDES])
+    match2 = prm[S.MATCH_DIST] * prm[S.MATCH_DIST]
+    px = odom[i, 0]
+    py = odom[i, 1]
+    for k in range(nbr_cnt[i]):
+        if c >= cap:
+            break
+        if not valid[i, k]:
+            continue
+        rx = rel[i, k, 0]
+        ry = rel[i, k, 1]
+        ex = sa * desired_rel[i, k, 0] - sb * desired_rel[i, k, 1] - rx
+        ey = sb * desired_rel[i, k, 0] + sa * desired_rel[i, k, 1] - ry
+        norm = math.sqrt(ex * ex + ey * ey)
+        if norm <= 1e-12:
+            continue  # no direction to bound: the error grows by at most a·T² within the step
+        jb = -1
+        best = match2
+        for r in range(n_robots[i]):
+            o = slot(m, r, True)
+            e2 = (tracked[i, o + QX] - px - rx) ** 2 + (tracked[i, o + QY] - py - ry) ** 2
+            if e2 <= best:
+                best = e2
+                jb = r
+        if jb < 0:
+            continue
+        o = slot(m, jb, True)
+        hx = ex / norm
+        hy = ey / norm
+        mean = hx * 0.5 * (vx + tracked[i, o + WX]) + hy * 0.5 * (vy + tracked[i, o + WY])
+        d = bound - norm
+        beta = prm[S.SHARE] * allowed_speed(d, t, a) + mean
+        _put_row(rows, c, -hx, -hy, beta, d, 0.0, 0.0, prm[S.V_MAX], True)
+        c += 1
+    return c

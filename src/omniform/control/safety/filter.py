@@ -27,18 +27,29 @@ table over the robots of one episode, row i read, row i of ``new_state`` written
     ux, uy = robot_step(i, ...)                       # the law's nominal command
     ux, uy, status, h = safe_command(i, ux, uy, odom, vel, away, n_away, robots, n_robots,
                                      robots_vel, robots_vel_known, away_static, sstate,
-                                     new_sstate, rows, poly, sprm)
+                                     new_sstate, rows, poly, sprm, form)
 """
 
 from __future__ import annotations
 
 import math
+from typing import Any
 
 import numpy as np
 from numba import njit
 
 from omniform.control.safety import params as S  # noqa: N812
-from omniform.control.safety.barrier import AX, AY, BETA, MOVING, ROW_SIZE, USED, barrier_rows, least_barrier
+from omniform.control.safety.barrier import (
+    AX,
+    AY,
+    BETA,
+    ROW_SIZE,
+    SOFT,
+    USED,
+    barrier_rows,
+    edge_rows,
+    least_barrier,
+)
 from omniform.control.safety.profile import realise
 from omniform.control.safety.qp import EPS, inside, nearest_on_boundary, regular_polygon, satisfies, solve
 from omniform.control.safety.tracking import FIRST, UX, UY, track
@@ -66,9 +77,16 @@ def work_arrays(m: int, r: int, prm: np.ndarray) -> tuple[np.ndarray, np.ndarray
             barrier half-planes, then the speed K-gon, then the acceleration K-gon.
         poly: (2, M + R' + 2K + 1, 2) polygon buffers.
     """
-    k = int(prm[S.SIDES])
-    c = int(m) + int(r) + 2 * k
+    c = row_count(m, r, prm)
     return np.zeros((c, ROW_SIZE)), np.zeros((2, c + 1, 2))
+
+
+@njit(cache=True, inline="always", error_model="numpy")
+def row_count(m: int, r: int, prm: np.ndarray) -> int:
+    """Rows of the constraint table for ``away`` width M and ``robots`` width R': the barriers of
+    every point and teammate, a payload's edge rows (at most one per teammate), the two K-gons."""
+    edges = r if prm[S.EDGE_BOUND] > 0.0 else 0
+    return m + r + edges + 2 * int(prm[S.SIDES])
 
 
 @njit(cache=True, inline="always", error_model="numpy")
@@ -138,6 +156,7 @@ def safe_command(
     rows: np.ndarray,
     poly: np.ndarray,
     prm: np.ndarray,
+    form: tuple[Any, ...],
 ) -> tuple[float, float, int, float]:
     """Robot i's safe command for its nominal command (ux, uy), and its next safety state row.
 
@@ -157,6 +176,8 @@ def safe_command(
             write row i; ``tracking.initial_state``).
         rows, poly: work space (``work_arrays``).
         prm: safety parameter vector (``control.safety.params.build_safety_params``).
+        form: the graph neighbours for a payload's edge bound (``barrier.edge_rows``: rel, valid,
+            desired_rel, nbr_cnt and the shape (a, b)); read only with a payload.
 
     Returns:
         (u_x, u_y, status, h_min): the safe command (m/s), ``UNCHANGED`` | ``LIMITED`` |
@@ -179,13 +200,14 @@ def safe_command(
         i, odom, away, n_away, robots, n_robots, robots_vel, robots_vel_known, away_static, state, new_state,
         prm,
     )
-    nb = barrier_rows(i, away, n_away, robots, n_robots, new_state, rows, prm)
-    x, y, status = _filtered(ux, uy, px, py, rows, nb, poly, prm)
     vx = vel[i, 0]
     vy = vel[i, 1]
     if not (math.isfinite(vx) and math.isfinite(vy)):
         vx = px
         vy = py
+    nb = barrier_rows(i, away, n_away, robots, n_robots, new_state, rows, prm)
+    nb = edge_rows(i, odom, vx, vy, form, away.shape[1], n_robots, new_state, rows, nb, prm)
+    x, y, status = _filtered(ux, uy, px, py, rows, nb, poly, prm)
     cx, cy, dx, dy, replaced = realise(x, y, vx, vy, status == UNCHANGED, status == BRAKING, rows, nb, prm)
     if replaced and status != BRAKING:
         status = FILTERED
@@ -248,21 +270,21 @@ def _projected(
 
 
 @njit(cache=True, inline="always", error_model="numpy")
-def _relaxed(rows: np.ndarray, nb: int, t: float, moving_only: bool) -> None:
-    """Move the first nb (barrier) rows' bounds by t: a·u ≤ β + t (``moving_only``: only the rows
-    of obstacle points seen approaching, ``barrier.MOVING``)."""
+def _relaxed(rows: np.ndarray, nb: int, t: float, soft_only: bool) -> None:
+    """Move the first nb (barrier) rows' bounds by t: a·u ≤ β + t (``soft_only``: only the rows
+    of obstacle points seen approaching, ``barrier.SOFT``)."""
     for k in range(nb):
-        if not moving_only or rows[k, MOVING] > 0.5:
+        if not soft_only or rows[k, SOFT] > 0.5:
             rows[k, BETA] += t
 
 
 @njit(cache=True, inline="always", error_model="numpy")
-def _violation(rows: np.ndarray, nb: int, x: float, y: float, moving_only: bool) -> float:
-    """The largest a·(x, y) − β over the used barrier rows (``moving_only``: over the approaching
+def _violation(rows: np.ndarray, nb: int, x: float, y: float, soft_only: bool) -> float:
+    """The largest a·(x, y) − β over the used barrier rows (``soft_only``: over the approaching
     obstacles' rows); −inf without any."""
     worst = -math.inf
     for k in range(nb):
-        if rows[k, USED] > 0.5 and (not moving_only or rows[k, MOVING] > 0.5):
+        if rows[k, USED] > 0.5 and (not soft_only or rows[k, SOFT] > 0.5):
             worst = max(worst, rows[k, AX] * x + rows[k, AY] * y - rows[k, BETA])
     return worst
 
@@ -270,17 +292,17 @@ def _violation(rows: np.ndarray, nb: int, x: float, y: float, moving_only: bool)
 @njit(cache=True, inline="always", error_model="numpy")
 def _least_relaxed(
     ux: float, uy: float, px: float, py: float, rows: np.ndarray, nb: int, n: int, poly: np.ndarray,
-    prm: np.ndarray, lo: float, hi: float, moving_only: bool, x: float, y: float,
+    prm: np.ndarray, lo: float, hi: float, soft_only: bool, x: float, y: float,
 ) -> tuple[float, float]:
     """Bisection to ``LV_TOL`` of the least relaxation t in (lo, hi] that makes the QP feasible
     (at hi it is, with the answer (x, y)); returns the QP's answer at it. Rows are restored."""
     radius = prm[S.A_MAX] * prm[S.PERIOD]
     while hi - lo > LV_TOL:
         mid = 0.5 * (lo + hi)
-        _relaxed(rows, nb, mid, moving_only)
+        _relaxed(rows, nb, mid, soft_only)
         m = regular_polygon(poly[0], px, py, radius, prm)
         sx, sy, ok = solve(ux, uy, rows, n, poly, m)
-        _relaxed(rows, nb, -mid, moving_only)
+        _relaxed(rows, nb, -mid, soft_only)
         if ok:
             hi = mid
             x, y = sx, sy
@@ -301,12 +323,12 @@ def _keeping_the_rest(
         return 0.0, 0.0, False
     # the QP without the approaching obstacles' rows (USED lowered below 0.5, then restored)
     for k in range(nb):
-        if rows[k, MOVING] > 0.5:
+        if rows[k, SOFT] > 0.5:
             rows[k, USED] -= 2.0
     m = regular_polygon(poly[0], px, py, prm[S.A_MAX] * prm[S.PERIOD], prm)
     x, y, ok = solve(ux, uy, rows, n, poly, m)
     for k in range(nb):
-        if rows[k, MOVING] > 0.5:
+        if rows[k, SOFT] > 0.5:
             rows[k, USED] += 2.0
     if not ok:
         return 0.0, 0.0, False
@@ -331,7 +353,7 @@ def least_violation(
     braking velocity is kept where it breaks them less (the K-gons are inscribed: a braking step
     of exactly a·T may lie just outside them). Rows are restored before returning.
 
-    The barriers of obstacles seen approaching (``barrier.MOVING``) give way first: where the others (static
+    The barriers of obstacles seen approaching (``barrier.SOFT``) give way first: where the others (static
     obstacles, teammates) alone leave a command within the limits, only the approaching ones are
     relaxed. Getting out of a moving obstacle's way is a prediction (its estimated velocity, the
     escape time); not running into a static one is within the robot's power. Fleeing a teammate

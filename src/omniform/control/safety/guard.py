@@ -2,7 +2,7 @@
 summary's per-episode keys.
 
 A law's step computes its nominal command, then ``ux, uy = guard(i, ux, uy, odom, away, n_away,
-robots, n_robots, safety)`` with ``safety`` the tuple of one episode's tables (:func:`new_tables`
+robots, n_robots, safety, form)`` with ``safety`` the tuple of one episode's tables (:func:`new_tables`
 gives the arrays; the tuple order is ``SAFETY_TUPLE``)::
 
     (vel, robots_vel, robots_vel_known, state, new_state, rows, poly, prm, stats, away_static)
@@ -31,7 +31,7 @@ from numba import njit
 
 from omniform.control.safety import params as S  # noqa: N812
 from omniform.control.safety.barrier import ROW_SIZE
-from omniform.control.safety.filter import BRAKING, FILTERED, LIMITED, safe_command
+from omniform.control.safety.filter import BRAKING, FILTERED, LIMITED, row_count, safe_command
 from omniform.control.safety.tracking import FIRST, HEADER, MATE_SLOT, OBS_SLOT
 
 SAFETY_TUPLE = (
@@ -58,7 +58,7 @@ def new_tables(
     state = np.zeros((n, width))
     for i in range(n):
         state[i, FIRST] = 1.0
-    c = m + r + 2 * int(prm[S.SIDES])
+    c = row_count(m, r, prm)
     stats = np.zeros((n, STAT_SIZE))
     for i in range(n):
         stats[i, H_MIN] = math.inf
@@ -66,6 +66,14 @@ def new_tables(
         np.zeros((n, r, 2)), np.zeros((n, r), dtype=np.bool_), state, state.copy(), np.zeros((c, ROW_SIZE)),
         np.zeros((2, c + 1, 2)), stats,
     )
+
+
+def no_edges(robots: int) -> tuple[Any, ...]:
+    """The ``form`` argument of :func:`guard` for a caller with no graph neighbours to bound
+    (every count 0): a payload's edge rows (``barrier.edge_rows``) are then left out."""
+    n = max(int(robots), 1)
+    table = np.zeros((n, 1, 2))
+    return (table, np.zeros((n, 1), dtype=np.bool_), table, np.zeros(n, dtype=np.int64), 1.0, 0.0)
 
 
 @njit(cache=True, inline="always", error_model="numpy")
@@ -79,6 +87,7 @@ def guard(
     robots: np.ndarray,
     n_robots: np.ndarray,
     safety: tuple[Any, ...],
+    form: tuple[Any, ...],
 ) -> tuple[float, float]:
     """Robot i's command after the safety filter (m/s), its filter state row and counters updated.
 
@@ -87,13 +96,15 @@ def guard(
         odom: (R, 2) own positions (m); away: (R, M, 2) p_i − q, n_away: (R,); robots: (R, R', 2)
             p_i − p_j, n_robots: (R,) — the law's own observation tables.
         safety: the episode's tables (module docstring).
+        form: (rel, valid, desired_rel, nbr_cnt, a, b): the law's graph-neighbour tables and the
+            formation's shape, for a payload's edge bound (``barrier.edge_rows``).
     """
     vel, robots_vel, robots_vel_known, state, new_state, rows, poly, prm, stats, away_static = safety
     if prm[S.ENABLED] < 0.5:
         return ux, uy
     x, y, status, h = safe_command(
         i, ux, uy, odom, vel, away, n_away, robots, n_robots, robots_vel, robots_vel_known, away_static,
-        state, new_state, rows, poly, prm,
+        state, new_state, rows, poly, prm, form,
     )
     stats[i, CALLS] += 1.0
     if status == LIMITED:
@@ -177,7 +188,7 @@ class BatchTables:
 @njit(cache=True, error_model="numpy")
 def episode_work(m: int, r: int, prm: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """One episode's work space (rows, poly) of :func:`guard` for table widths m and r (≥ 1)."""
-    c = max(m, 1) + max(r, 1) + 2 * int(prm[S.SIDES])
+    c = row_count(max(m, 1), max(r, 1), prm)
     return np.zeros((c, ROW_SIZE)), np.zeros((2, c + 1, 2))
 
 

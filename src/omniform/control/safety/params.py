@@ -15,6 +15,7 @@ import math
 import numpy as np
 
 from omniform.config import ControllerConfig, Scenario
+from omniform.config.payload import edge_error_bound
 from omniform.control.gains import LoopTiming
 
 (
@@ -37,8 +38,9 @@ from omniform.control.gains import LoopTiming
     ALLOWANCE,
     RANGE,
     ESCAPE,
+    EDGE_BOUND,
     NORMALS,
-) = range(20)
+) = range(21)
 
 
 def safety_enabled(controller: ControllerConfig) -> bool:
@@ -90,6 +92,9 @@ def build_safety_params(scenario: Scenario, timing: LoopTiming | None = None) ->
     p[ALLOWANCE] = profile_allowance(scenario, period, latency)
     p[RANGE] = cfg.range
     p[ESCAPE] = cfg.escape_time
+    # a payload's bound on every graph edge's error (barrier (B5)); 0: none
+    pl = scenario.payload
+    p[EDGE_BOUND] = edge_error_bound(scenario) if pl is not None and pl.hold_formation else 0.0
     phi = 2.0 * np.pi * np.arange(k) / k
     p[NORMALS : NORMALS + 2 * k] = np.column_stack([np.cos(phi), np.sin(phi)]).ravel()
     p[NORMALS + 2 * k :] = np.column_stack([np.cos(phi + np.pi / k), np.sin(phi + np.pi / k)]).ravel()

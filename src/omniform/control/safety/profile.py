@@ -18,7 +18,7 @@ import numpy as np
 from numba import njit
 
 from omniform.control.safety import params as S  # noqa: N812
-from omniform.control.safety.barrier import AX, AY, BETA, MOVING
+from omniform.control.safety.barrier import AX, AY, BETA, SOFT
 from omniform.models.actuator import actuate
 
 #: a driven velocity counts as keeping a barrier row within this (m/s)
@@ -61,7 +61,7 @@ def command_for(x: float, y: float, prm: np.ndarray) -> tuple[float, float]:
 def violation(rows: np.ndarray, nb: int, x: float, y: float) -> tuple[float, int]:
     """How far (x, y) breaks the first nb barrier rows, ranked, and the row it breaks most.
 
-    The barriers of obstacles seen approaching (``barrier.MOVING``) rank below the rest, as in
+    The barriers of obstacles seen approaching (``barrier.SOFT``) rank below the rest, as in
     ``filter.least_violation``: while (x, y) keeps every other row (within ``KEEP_TOL``) the value
     is the largest a·x − β over all rows (m/s, > 0 where it closes faster than a barrier allows);
     where it breaks another row it is ``STATIC_BROKEN`` plus that row's a·x − β. The row is the
@@ -75,7 +75,7 @@ def violation(rows: np.ndarray, nb: int, x: float, y: float) -> tuple[float, int
         if e > worst:
             worst = e
             row = k
-        if rows[k, MOVING] < 0.5 and e > fixed:
+        if rows[k, SOFT] < 0.5 and e > fixed:
             fixed = e
             fixed_row = k
     if fixed > KEEP_TOL:
