@@ -22,6 +22,7 @@ from tests.control.safety_reference import allowed_speed as allowed_speed_ref
 from omniform.control.safety import params as S  # noqa: N812
 from omniform.control.safety.barrier import allowed_speed, braking_distance
 from omniform.control.safety.filter import BRAKING, FILTERED, LIMITED, UNCHANGED, brake
+from omniform.control.safety.guard import NO_INDEX
 from omniform.control.safety.tracking import FIRST, N_OBS, P11, P22, QX, QY, UX, UY, WX, WY, slot
 from omniform.models.actuator import actuate
 
@@ -290,7 +291,7 @@ def test_payload_edge_row_keeps_the_edge_error_within_its_bound():
     tab.robots_vel_known[0, 0] = True
     rel = np.array([[[1.03, 0.0]]])
     desired = np.array([[[1.0, 0.0]]])
-    tab.form = (rel, np.ones((1, 1), dtype=bool), desired, np.ones(1, dtype=np.int64), 1.0, 0.0)
+    tab.form = (rel, np.ones((1, 1), dtype=bool), desired, np.ones(1, dtype=np.int64), 1.0, 0.0, NO_INDEX)
     ux, uy, status, _ = tab.command(0, 0.0, 0.0)
     slowest = 0.3 - PRM_SLOW[S.SHARE] * allowed_speed_ref(0.05 - 0.03, PRM_SLOW)
     assert status == FILTERED
@@ -302,7 +303,7 @@ def test_payload_edge_row_keeps_the_edge_error_within_its_bound():
     # the same formation turned by 90° (the shape A of a squeeze): the designed offset is along +y,
     # so the 1.03 m along x is an error of √(1² + 1.03²) ≫ 5 cm and the row asks for the way back
     tab.prm = prm
-    tab.form = (rel, np.ones((1, 1), dtype=bool), desired, np.ones(1, dtype=np.int64), 0.0, 1.0)
+    tab.form = (rel, np.ones((1, 1), dtype=bool), desired, np.ones(1, dtype=np.int64), 0.0, 1.0, NO_INDEX)
     ux, uy, _, _ = tab.command(0, 0.0, 0.0)
     e = np.array([0.0, 1.0]) - rel[0, 0]
     assert (np.array([ux, uy]) - 0.3 * np.array([1.0, 0.0])) @ (e / np.linalg.norm(e)) < 0

@@ -42,7 +42,8 @@ def test_guard_off_returns_the_nominal_command_and_touches_nothing() -> None:
     prm = build_safety_params(load_scenario("exp1-square", ["controller.safety.enabled=false"]))
     rv, known, state, nxt, rows, poly, stats = G.new_tables(2, 3, 1, prm)
     before = nxt.copy()
-    safety = (np.zeros((2, 2)), rv, known, state, nxt, rows, poly, prm, stats, np.zeros((2, 3), dtype=bool))
+    safety = (np.zeros((2, 2)), rv, known, state, nxt, rows, poly, prm, stats, np.zeros((2, 3), dtype=bool),
+              G.NO_INDEX)
     away = np.zeros((2, 3, 2))
     away[0, 0] = (0.21, 0.0)  # touching: the filter would act
     u = G.guard(0, -5.0, 0.0, np.zeros((2, 2)), away, np.array([1, 0]), np.zeros((2, 1, 2)),
@@ -56,7 +57,8 @@ def test_guard_on_stops_a_robot_driving_into_a_wall_and_counts_it() -> None:
     prm = build_safety_params(load_scenario("exp1-square"))
     rv, known, state, nxt, rows, poly, stats = G.new_tables(1, 1, 1, prm)
     away = np.array([[[0.2 + 0.05, 0.0]]])  # wall point 5 cm beyond the body, at -x
-    safety = (np.zeros((1, 2)), rv, known, state, nxt, rows, poly, prm, stats, np.zeros((1, 1), dtype=bool))
+    safety = (np.zeros((1, 2)), rv, known, state, nxt, rows, poly, prm, stats, np.zeros((1, 1), dtype=bool),
+              G.NO_INDEX)
     ux, _ = G.guard(0, -0.7, 0.0, np.zeros((1, 2)), away, np.array([1]), np.zeros((1, 1, 2)),
                     np.zeros(1, dtype=np.int64), safety, G.no_edges(1))
     # 1.2 mm inside the margin (+ profile allowance): the command leads out, never toward the wall

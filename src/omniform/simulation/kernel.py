@@ -158,7 +158,7 @@ def _episode_loop(
         _observe(p, kinds.shape[0], cp, near, nbr, nbr_cnt, prm, sprm, rel, away, n_away, robots, n_robots)
         # --- control, robot by robot, from local information (the law's one per-robot step); the
         # applied velocity v is the robots' measured own velocity
-        safety = (v, s_vel, s_known, s_state, s_next, s_rows, s_poly, sprm, sstats, s_static)
+        safety = (v, s_vel, s_known, s_state, s_next, s_rows, s_poly, sprm, sstats, s_static, nbr)
         if linked:
             cprm, fail_step, edge_tag, _, seed, msgs, chan, team = links
             R.linked_team_step(

@@ -104,7 +104,7 @@ def step_batch(
                 v_nbr[k, 1] = state[b, nbr[i, k], S.V_Y]
         s_rows, s_poly = G.episode_work(away.shape[2], robots.shape[2], sprm)
         safety = (vel[b], s_vel[b], s_known[b], s_state[b], s_next[b], s_rows, s_poly, sprm, s_stats[b],
-                  s_static[b])
+                  s_static[b], nbr)
         u[b, i, 0], u[b, i, 1] = S.robot_step(
             i, odom[b], rel[b], valid[b], away[b], n_away[b], robots[b], n_robots[b], v_nbr, nbr_w, nbr_cnt,
             desired_rel, offsets, c_f, (paths[b], cums[b], counts[b], stops[b], n_stops[b]), goal_path,

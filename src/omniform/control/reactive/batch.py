@@ -75,7 +75,7 @@ def step_batch(
         nst = new_state[b]
         s_rows, s_poly = G.episode_work(away.shape[2], robots.shape[2], sprm)
         safety = (vel[b], s_vel[b], s_known[b], s_state[b], s_next[b], s_rows, s_poly, sprm, s_stats[b],
-                  s_static[b])
+                  s_static[b], nbr)
         if mode == 2:
             for i in range(n):
                 est[i, 0], est[i, 1] = R.estimate(

@@ -204,9 +204,36 @@ def least_barrier(rows: np.ndarray, n: int, ux: float, uy: float, prm: np.ndarra
 
 
 @njit(cache=True, inline="always", error_model="numpy")
+def _neighbour_velocity(
+    i: int, k: int, qx: float, qy: float, vel: np.ndarray, nbr: np.ndarray, m: int, n_robots: np.ndarray,
+    tracked: np.ndarray, match2: float,
+) -> tuple[float, float, bool]:
+    """Robot i's graph neighbour k's velocity (m/s): its own measured one as it broadcasts it
+    (``vel[nbr[i, k]]``) where the table has it, else that of the teammate row the filter tracks at
+    (qx, qy) (its relayed velocity, or the estimate); (0, 0, False) when neither has it."""
+    if k < nbr.shape[1]:
+        j = nbr[i, k]
+        if 0 <= j < vel.shape[0] and math.isfinite(vel[j, 0]) and math.isfinite(vel[j, 1]):
+            return vel[j, 0], vel[j, 1], True
+    jb = -1
+    best = match2
+    for r in range(n_robots[i]):
+        o = slot(m, r, True)
+        e2 = (tracked[i, o + QX] - qx) ** 2 + (tracked[i, o + QY] - qy) ** 2
+        if e2 <= best:
+            best = e2
+            jb = r
+    if jb < 0:
+        return 0.0, 0.0, False
+    o = slot(m, jb, True)
+    return tracked[i, o + WX], tracked[i, o + WY], True
+
+
+@njit(cache=True, inline="always", error_model="numpy")
 def edge_rows(
     i: int,
     odom: np.ndarray,
+    vel: np.ndarray,
     vx: float,
     vy: float,
     form: tuple[Any, ...],
@@ -229,13 +256,19 @@ def edge_rows(
         ê·u ≤ σ·s(b − ‖e_ij‖) + ê·m                                                       (B5)
 
     so two robots that both keep it (ê_ji = −ê_ij, the same m) keep ê·(u_i − u_j) ≤ s(b − ‖e_ij‖):
-    the braking-distance barrier (B2) of the error. v_j is the tracked (or broadcast) velocity of
-    the teammate row at p_i + (p_j − p_i); an edge whose neighbour is not among them gets no row.
+    the braking-distance barrier (B2) of the error; beyond b, s(0) = 0: the error must not grow.
+    v_j is the neighbour's own measured velocity as it broadcasts it (``vel[nbr[i, k]]``), else
+    that of the teammate row the filter tracks at p_i + (p_j − p_i) (relayed, or estimated); an
+    edge with neither gets no row. (The estimate lags by 1/``velocity_gain``: with it the 0.8 m
+    square oscillated at the start, its pairs braking against each other, and 14 of 4,000
+    randomized episodes stalled or timed out.)
 
     Args:
-        i: the robot; odom: (R, 2) own positions (m); (vx, vy): its measured velocity (m/s).
+        i: the robot; odom: (R, 2) own positions (m); vel: (R, 2) the robots' measured velocities
+            (``guard``'s safety tuple); (vx, vy): robot i's (m/s).
         form: (rel (R, K, 2) p_j − p_i of the neighbour slots, valid (R, K) bool, desired_rel
-            (R, K, 2) p*_j − p*_i, nbr_cnt (R,), (a, b) the shape A = [[a, −b], [b, a]]).
+            (R, K, 2) p*_j − p*_i, nbr_cnt (R,), (a, b) the shape A = [[a, −b], [b, a]], nbr (R, K)
+            the neighbours' rows of ``vel`` or a (1, 0) table where it has none).
         m: width of the ``away`` table (the teammate slots' offset in ``tracked``).
         n_robots: (R,) teammate rows this step; tracked: the state table ``tracking.track`` wrote.
         rows, c: the constraint table and the rows written so far; prm: the parameter vector.
@@ -243,7 +276,7 @@ def edge_rows(
     bound = prm[S.EDGE_BOUND]
     if bound <= 0.0:
         return c
-    rel, valid, desired_rel, nbr_cnt, sa, sb = form
+    rel, valid, desired_rel, nbr_cnt, sa, sb, nbr = form
     a, t, _ = effective_limits(prm)
     cap = rows.shape[0] - 2 * int(prm[S.SIDES])
     match2 = prm[S.MATCH_DIST] * prm[S.MATCH_DIST]
@@ -261,22 +294,17 @@ def edge_rows(
         norm = math.sqrt(ex * ex + ey * ey)
         if norm <= 1e-12:
             continue  # no direction to bound: the error grows by at most a·T² within the step
-        jb = -1
-        best = match2
-        for r in range(n_robots[i]):
-            o = slot(m, r, True)
-            e2 = (tracked[i, o + QX] - px - rx) ** 2 + (tracked[i, o + QY] - py - ry) ** 2
-            if e2 <= best:
-                best = e2
-                jb = r
-        if jb < 0:
+        wx, wy, ok = _neighbour_velocity(i, k, px + rx, py + ry, vel, nbr, m, n_robots, tracked, match2)
+        if not ok:
             continue
-        o = slot(m, jb, True)
         hx = ex / norm
         hy = ey / norm
-        mean = hx * 0.5 * (vx + tracked[i, o + WX]) + hy * 0.5 * (vy + tracked[i, o + WY])
+        mean = hx * 0.5 * (vx + wx) + hy * 0.5 * (vy + wy)
+        # beyond the bound (the start noise) the row asks only that the error not grow: the law
+        # itself closes it, and a demand to close it faster than the Nexus profile can follow with
+        # small corrections (0 below its deadzone) left the start-noise square braking in place
         d = bound - norm
-        beta = prm[S.SHARE] * allowed_speed(d, t, a) + mean
+        beta = prm[S.SHARE] * allowed_speed(max(d, 0.0), t, a) + mean
         _put_row(rows, c, -hx, -hy, beta, d, 0.0, 0.0, prm[S.V_MAX], True)
         c += 1
     return c

@@ -177,7 +177,8 @@ def safe_command(
         rows, poly: work space (``work_arrays``).
         prm: safety parameter vector (``control.safety.params.build_safety_params``).
         form: the graph neighbours for a payload's edge bound (``barrier.edge_rows``: rel, valid,
-            desired_rel, nbr_cnt and the shape (a, b)); read only with a payload.
+            desired_rel, nbr_cnt, the shape (a, b) and the neighbours' rows of ``vel``); read only
+            with a payload.
 
     Returns:
         (u_x, u_y, status, h_min): the safe command (m/s), ``UNCHANGED`` | ``LIMITED`` |
@@ -206,7 +207,7 @@ def safe_command(
         vx = px
         vy = py
     nb = barrier_rows(i, away, n_away, robots, n_robots, new_state, rows, prm)
-    nb = edge_rows(i, odom, vx, vy, form, away.shape[1], n_robots, new_state, rows, nb, prm)
+    nb = edge_rows(i, odom, vel, vx, vy, form, away.shape[1], n_robots, new_state, rows, nb, prm)
     x, y, status = _filtered(ux, uy, px, py, rows, nb, poly, prm)
     cx, cy, dx, dy, replaced = realise(x, y, vx, vy, status == UNCHANGED, status == BRAKING, rows, nb, prm)
     if replaced and status != BRAKING:

@@ -5,7 +5,7 @@ A law's step computes its nominal command, then ``ux, uy = guard(i, ux, uy, odom
 robots, n_robots, safety, form)`` with ``safety`` the tuple of one episode's tables (:func:`new_tables`
 gives the arrays; the tuple order is ``SAFETY_TUPLE``)::
 
-    (vel, robots_vel, robots_vel_known, state, new_state, rows, poly, prm, stats, away_static)
+    (vel, robots_vel, robots_vel_known, state, new_state, rows, poly, prm, stats, away_static, nbr)
 
 ``vel`` (R, 2) the robots' own measured velocities (m/s; NaN where none is measured),
 ``robots_vel`` (R, R', 2) / ``robots_vel_known`` (R, R') teammates' broadcast velocities where a
@@ -15,7 +15,10 @@ swaps them after every robot's step, like the law's own), ``rows``/``poly`` work
 the filter's parameters (:func:`~omniform.control.safety.params.build_safety_params`) and
 ``stats`` (R, STAT_SIZE) the per-robot counters of the run summary (:func:`summary`) and
 ``away_static`` (R, M) bool the ``away`` rows to take as static (a scan's cluster edges: the
-sensing's ``Observation.away_static``; all False for ideal sensing).
+sensing's ``Observation.away_static``; all False for ideal sensing), ``nbr`` (R, K) int the graph
+neighbours' rows of ``vel`` (their own measured velocities, as they broadcast them: a payload's
+edge rows (B5) read them), or a (1, 0) table (:data:`NO_INDEX`) where ``vel`` has the robot's own
+row only (the agents; B5 then takes the velocity the filter tracks, or the relayed one).
 
 With the filter off (``prm[ENABLED]`` 0) :func:`guard` returns the nominal command and touches
 nothing, so a law with the filter off computes exactly what it did without one.
@@ -36,8 +39,10 @@ from omniform.control.safety.tracking import FIRST, HEADER, MATE_SLOT, OBS_SLOT
 
 SAFETY_TUPLE = (
     "vel", "robots_vel", "robots_vel_known", "state", "new_state", "rows", "poly", "prm", "stats",
-    "away_static",
+    "away_static", "nbr",
 )
+#: the ``nbr`` entry of a safety tuple whose ``vel`` has no teammates' rows
+NO_INDEX = np.zeros((1, 0), dtype=np.int64)
 
 #: per-robot counters: filter calls, commands changed by the speed/acceleration limits only, by a
 #: barrier, brakings (no command met every constraint), least barrier value h (m)
@@ -76,6 +81,11 @@ def no_edges(robots: int) -> tuple[Any, ...]:
     return (table, np.zeros((n, 1), dtype=np.bool_), table, np.zeros(n, dtype=np.int64), 1.0, 0.0)
 
 
+def no_edges_filter(robots: int) -> tuple[Any, ...]:
+    """:func:`no_edges` with the ``nbr`` table :func:`filter.safe_command` reads after it."""
+    return (*no_edges(robots), NO_INDEX)
+
+
 @njit(cache=True, inline="always", error_model="numpy")
 def guard(
     i: int,
@@ -99,12 +109,13 @@ def guard(
         form: (rel, valid, desired_rel, nbr_cnt, a, b): the law's graph-neighbour tables and the
             formation's shape, for a payload's edge bound (``barrier.edge_rows``).
     """
-    vel, robots_vel, robots_vel_known, state, new_state, rows, poly, prm, stats, away_static = safety
+    vel, robots_vel, robots_vel_known, state, new_state, rows, poly, prm, stats, away_static, nbr = safety
     if prm[S.ENABLED] < 0.5:
         return ux, uy
+    rel, valid, desired_rel, nbr_cnt, sa, sb = form
     x, y, status, h = safe_command(
         i, ux, uy, odom, vel, away, n_away, robots, n_robots, robots_vel, robots_vel_known, away_static,
-        state, new_state, rows, poly, prm, form,
+        state, new_state, rows, poly, prm, (rel, valid, desired_rel, nbr_cnt, sa, sb, nbr),
     )
     stats[i, CALLS] += 1.0
     if status == LIMITED:
@@ -262,7 +273,7 @@ class RobotTables:
         self.vel[0] = np.nan if velocity is None else velocity
         safety = (
             self.vel, self.robots_vel, self.robots_vel_known, self.state, self.new_state, self.rows,
-            self.poly, self.prm, self.stats, self.away_static,
+            self.poly, self.prm, self.stats, self.away_static, NO_INDEX,
         )
         return out_a, np.array([len(a)], dtype=np.int64), out_r, np.array([len(r)], dtype=np.int64), safety
 
