@@ -9,9 +9,10 @@ with ``dense-plate``'s gains, planner and plate rules:
 - ``hexagon``: six robots on a hexagon of circumradius 0.8 m (ring + three diameters) under a
   1.8 m × 1.6 m × 2 cm plate of 8 kg, μ 0.5 (every centre 0.1 m inside the plate's edge).
 
-Four arms on the same worlds and seeds: ``plate`` (the payload, ``planning.margin`` 0.3 as in
-``dense-plate``), ``plate-tight`` (the payload on ``dense``'s plan, margin 0), ``bare`` (the same
-scenario as ``plate`` without the payload) and ``dense`` (no payload, ``dense``'s own planning
+Four arms on the same worlds and seeds: ``plate`` (the payload on a path ``planning.margin`` 0.3 m
+farther from the circles, as ``dense-plate`` shipped before the filter's edge bound),
+``plate-tight`` (the payload on ``dense``'s plan, margin 0, as ``dense-plate`` ships now), ``bare``
+(the same scenario as ``plate`` without the payload) and ``dense`` (no payload, ``dense``'s own planning
 margin 0: how one would run the team without a plate). Prints one JSON line
 per arm: episodes, delivered (success and not dropped) with its Wilson 95 % interval, drops and
 their causes, failures, median time to goal. Field seeds 0..99 are for trying things; the
@@ -68,8 +69,8 @@ def scenario(kind: str, field: int, arm: str, backend: str, sets: list[str] | No
         data["payload"] = payload
     else:
         data.pop("payload", None)
-    if arm in ("dense", "plate-tight"):
-        data["planning"] = {"enabled": True}
+    tight = arm in ("dense", "plate-tight")
+    data["planning"] = {"enabled": True} if tight else {"enabled": True, "margin": 0.3}
     for raw in sets or []:
         if arm.startswith("plate") or not raw.startswith("payload."):
             apply_override(data, raw)

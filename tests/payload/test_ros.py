@@ -24,10 +24,17 @@ def test_agent_reports_the_payload_bounds() -> None:
     s = load_scenario("exp2-plate")
     # by hand: support margin δ = 0.5 − 0.4 = 0.1 m; the 4-cycle has λ₂ = 2 and E = 4 edges, so the
     # bound is 0.1 · sqrt(2 / 4); the acceleration limit 1 m/s² is under μ g = 4.9 m/s²
-    want = {"payload_formation_bound": 0.1 * math.sqrt(0.5), "payload_max_accel": 1.0}
+    # the edge bound its filter keeps (B5): 0.1 · sqrt(4 / 12), hop distances 1, 1, 1, 1, 2, 2
+    want = {
+        "payload_formation_bound": 0.1 * math.sqrt(0.5), "payload_edge_bound": 0.1 / math.sqrt(3),
+        "payload_max_accel": 1.0,
+    }
     assert reported(s) == pytest.approx(want)
     st = AgentCore(s, AgentSettings(robot=2)).status(0.0)
-    assert st["payload"] == pytest.approx({"formation_bound": 0.070711, "max_accel": 1.0})
+    bounds = {"formation_bound": 0.070711, "edge_bound": 0.057735, "max_accel": 1.0}
+    assert st["payload"] == pytest.approx(bounds)
+    loose = load_scenario("exp2-plate", ["payload.hold_formation=false"])
+    assert reported(loose)["payload_edge_bound"] == -1.0
     # a slippery plate (μ 0.05): the commands' limit is μ g, which the status reports
     slippery = load_scenario("exp2-plate", ["payload.friction=0.05"])
     assert reported(slippery)["payload_max_accel"] == pytest.approx(0.05 * G)

@@ -33,10 +33,10 @@ controller:
   robot_safe_distance: 0.2
   fixes: {zeta_leak: 5.0}
 actuator: {max_speed: 0.7, max_accel: 1.0, deadzone: 0.03, min_speed: 0.1}
-# the plate needs the formation rigid: a planned path 0.3 m (the avoidance range, controller.safe_distance)
-# farther from the circles keeps the avoidance law quiet; with dense's margin 0 the formation squeezes
-# between circles and the plate drops in every episode (docs/transport.md)
-planning: {enabled: true, margin: 0.3}
+# dense's own plan (margin 0): the plate needs the formation rigid, which the safety filter's edge bound
+# (payload.hold_formation, barrier B5) keeps; without it the formation squeezed between circles and the
+# plate needed a path 0.3 m farther from them (77.4 s against dense's 58.8 s, docs/transport.md)
+planning: {enabled: true}
 sim: {t_max: 150}
 success: {formation_tolerance: 0.05}
 payload:

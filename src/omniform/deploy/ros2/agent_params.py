@@ -35,7 +35,7 @@ POSES = ("odom_origin", "lidar_mount")
 #: read-only parameters the agent reports from the scenario's payload (docs/transport.md): the
 #: formation error bound the payload's geometry allows (m) and the acceleration limit its commands
 #: keep (m/s², μ g with ``payload.limit_accel``); -1 without a payload / without a limit
-REPORTED = ("payload_formation_bound", "payload_max_accel")
+REPORTED = ("payload_formation_bound", "payload_edge_bound", "payload_max_accel")
 NAMES = (*NUMBERS, *TEXTS, *POSES, *REPORTED)
 #: parameters ROS itself declares on every node
 ROS_OWN = ("use_sim_time",)
@@ -81,15 +81,23 @@ def defaults(scenario: Scenario) -> dict[str, Any]:
 
 def reported(scenario: Scenario) -> dict[str, float]:
     """The read-only :data:`REPORTED` parameters' values: with a payload, the formation error bound
-    δ·sqrt(λ₂/E) of ``config.payload.formation_error_bound`` (m) and the commands' acceleration limit
-    (``actuator.max_accel`` after the μ g cap, m/s²; -1 for none); both -1 without a payload."""
+    δ·sqrt(λ₂/E) of ``config.payload.formation_error_bound`` (m), the bound on every graph edge's
+    error the agent's safety filter keeps (``config.payload.edge_error_bound``, barrier B5; -1 with
+    ``payload.hold_formation`` false or the filter off) and the commands' acceleration limit
+    (``actuator.max_accel`` after the μ g cap, m/s²; -1 for none); all -1 without a payload."""
     if scenario.payload is None:
         return dict.fromkeys(REPORTED, -1.0)
-    from omniform.config.payload import formation_error_bound
+    from omniform.config.payload import edge_error_bound, formation_error_bound
+    from omniform.control.safety.params import safety_enabled
 
     accel = scenario.actuator.max_accel
     limit = -1.0 if accel is None or not math.isfinite(accel) else float(accel)
-    return {"payload_formation_bound": float(formation_error_bound(scenario)), "payload_max_accel": limit}
+    held = scenario.payload.hold_formation and safety_enabled(scenario.controller)
+    return {
+        "payload_formation_bound": float(formation_error_bound(scenario)),
+        "payload_edge_bound": float(edge_error_bound(scenario)) if held else -1.0,
+        "payload_max_accel": limit,
+    }
 
 
 def unknown(names: list[str]) -> list[str]:

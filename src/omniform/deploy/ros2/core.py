@@ -119,6 +119,7 @@ class AgentCore:
         rep = reported(s)
         self.payload_bounds: dict[str, float | None] | None = None if s.payload is None else {
             "formation_bound": round(rep["payload_formation_bound"], 6),
+            "edge_bound": None if rep["payload_edge_bound"] < 0 else round(rep["payload_edge_bound"], 6),
             "max_accel": None if rep["payload_max_accel"] < 0 else rep["payload_max_accel"],
         }
         # the fault of each input's latest message ("scan", "odom", "neighbour j"), until a good one
