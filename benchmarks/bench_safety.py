@@ -62,6 +62,20 @@ def _run_all(
         out[k, 3] = h
 
 
+def _timed(prm: np.ndarray, tab: Tables, unom: np.ndarray, vel: np.ndarray, away: np.ndarray,
+           robots: np.ndarray, mate_vel: np.ndarray, n_away: np.ndarray, n_rob: np.ndarray,
+           sel: np.ndarray) -> float:
+    """Best of 5 of the compiled filter per problem (s) over the problems ``sel`` only."""
+    part = [np.ascontiguousarray(x[sel]) for x in (unom, vel, away, robots, mate_vel, n_away, n_rob)]
+    out = np.zeros((int(sel.sum()), 4))
+    best = math.inf
+    for _ in range(5):
+        t0 = time.perf_counter()
+        _run_all(*part, tab.state, tab.rows, tab.poly, prm, out)
+        best = min(best, time.perf_counter() - t0)
+    return best / len(out)
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--problems", type=int, default=2000)
@@ -118,10 +132,14 @@ def main() -> None:
             assert e <= 1e-6, f"problem {j}: filter {out[j, :2]} vs quadprog {ref} ({e:.2e})"
             agree += 1
     t_ref = (time.perf_counter() - t0) / k
+    feasible = np.array([out[j, 2] != BRAKING for j in range(k)])
+    split = {name: _timed(prm, tab, unom, vel, away, robots, mate_vel, n_away, n_rob, sel)
+             for name, sel in (("feasible", feasible), ("infeasible", ~feasible)) if sel.any()}
     print(f"problems {k} (M <= {m} obstacle points, R' <= {r} teammates): {agree} agree with quadprog "
           f"(largest difference {worst:.1e} m/s), {infeasible} infeasible and braking, "
           f"{degenerate} degenerate")
-    print(f"compiled filter: {t_filter * 1e6:.2f} us per robot-step")
+    print(f"compiled filter: {t_filter * 1e6:.2f} us per robot-step (" + ", ".join(
+        f"{name} {t * 1e6:.2f} us" for name, t in split.items()) + ")")
     print(f"numpy half-planes + quadprog (qpsolvers): {t_ref * 1e6:.1f} us per robot-step")
     print(f"ratio: {t_ref / t_filter:.0f}x")
 

@@ -339,6 +339,39 @@ def _keeping_the_rest(
     return x, y, True
 
 
+@njit(cache=True, inline="always", error_model="numpy")
+def _bracket(
+    rows: np.ndarray, nb: int, n: int, poly: np.ndarray, px: float, py: float, radius: float, prm: np.ndarray,
+    worst: float,
+) -> tuple[float, float]:
+    """(lo, hi) around the least uniform relaxation t* of the barrier rows, from the acceleration
+    K-gon's vertices v (in the limits' polygon where they keep the speed rows): t* ≥ the largest
+    over the rows of min_v a·v − β (each row on its own; the polygon's minimum of a linear function
+    is at a vertex) and t* ≤ min_v max_rows a·v − β, or ``worst`` (the braking velocity's) if less.
+    A narrow bracket saves the bisection's steps."""
+    m = regular_polygon(poly[0], px, py, radius, prm)
+    lo = 0.0
+    for k in range(nb):
+        if rows[k, USED] < 0.5:
+            continue
+        least = math.inf
+        for j in range(m):
+            least = min(least, rows[k, AX] * poly[0, j, 0] + rows[k, AY] * poly[0, j, 1] - rows[k, BETA])
+        lo = max(lo, least)
+    hi = worst
+    for j in range(m):
+        x = poly[0, j, 0]
+        y = poly[0, j, 1]
+        keeps = True
+        for k in range(nb, n):  # the speed rows (the acceleration rows are not used)
+            if rows[k, USED] > 0.5 and rows[k, AX] * x + rows[k, AY] * y > rows[k, BETA] + EPS:
+                keeps = False
+                break
+        if keeps:
+            hi = min(hi, _violation(rows, nb, x, y, False))
+    return min(lo, hi), hi
+
+
 @njit_borrowed()
 def least_violation(
     ux: float, uy: float, px: float, py: float, rows: np.ndarray, nb: int, n: int, poly: np.ndarray,
@@ -369,8 +402,7 @@ def least_violation(
     if ok:
         return x, y
     radius = prm[S.A_MAX] * prm[S.PERIOD]
-    lo = 0.0
-    hi = worst
+    lo, hi = _bracket(rows, nb, n, poly, px, py, radius, prm, worst)
     x = bx
     y = by
     found = False
