@@ -16,7 +16,7 @@ import qpsolvers
 from omniform.config import load_scenario
 from omniform.control.safety import params as S  # noqa: N812
 from omniform.control.safety.filter import safe_command, work_arrays
-from omniform.control.safety.guard import no_edges_filter
+from omniform.control.safety.guard import NO_INDEX, no_edges
 from omniform.control.safety.params import build_safety_params
 from omniform.control.safety.tracking import initial_state
 
@@ -135,7 +135,7 @@ class Tables:
         self.new_state = self.state.copy()
         self.rows, self.poly = work_arrays(m, r, prm)
         # the graph neighbours a payload's edge rows bound (none unless a test sets them)
-        self.form = no_edges_filter(robots)
+        self.form = (*no_edges(robots), NO_INDEX)
 
     def command(self, i: int, ux: float, uy: float) -> tuple[float, float, int, float]:
         """Robot i's safe command (u_x, u_y, status, h_min); its new state row goes to new_state."""

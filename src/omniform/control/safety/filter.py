@@ -273,7 +273,7 @@ def _projected(
 @njit(cache=True, inline="always", error_model="numpy")
 def _relaxed(rows: np.ndarray, nb: int, t: float, soft_only: bool) -> None:
     """Move the first nb (barrier) rows' bounds by t: a·u ≤ β + t (``soft_only``: only the rows
-    of obstacle points seen approaching, ``barrier.SOFT``)."""
+    that give way first, ``barrier.SOFT``: approaching obstacles, a payload's edges)."""
     for k in range(nb):
         if not soft_only or rows[k, SOFT] > 0.5:
             rows[k, BETA] += t
@@ -281,8 +281,8 @@ def _relaxed(rows: np.ndarray, nb: int, t: float, soft_only: bool) -> None:
 
 @njit(cache=True, inline="always", error_model="numpy")
 def _violation(rows: np.ndarray, nb: int, x: float, y: float, soft_only: bool) -> float:
-    """The largest a·(x, y) − β over the used barrier rows (``soft_only``: over the approaching
-    obstacles' rows); −inf without any."""
+    """The largest a·(x, y) − β over the used barrier rows (``soft_only``: over the ``SOFT`` ones);
+    −inf without any."""
     worst = -math.inf
     for k in range(nb):
         if rows[k, USED] > 0.5 and (not soft_only or rows[k, SOFT] > 0.5):
@@ -317,12 +317,12 @@ def _keeping_the_rest(
     ux: float, uy: float, px: float, py: float, rows: np.ndarray, nb: int, n: int, poly: np.ndarray,
     prm: np.ndarray,
 ) -> tuple[float, float, bool]:
-    """The fallback's first try: every barrier kept but those of the obstacles seen approaching,
-    which are relaxed least (uniformly); (0, 0, False) when there are none or the rest alone
-    leave no command within the limits."""
+    """The fallback's first try: every barrier kept but the ``SOFT`` ones (approaching obstacles, a
+    payload's edges), which are relaxed least (uniformly); (0, 0, False) when there are none or
+    the rest alone leave no command within the limits."""
     if _violation(rows, nb, 0.0, 0.0, True) == -math.inf:
         return 0.0, 0.0, False
-    # the QP without the approaching obstacles' rows (USED lowered below 0.5, then restored)
+    # the QP without the SOFT rows (USED lowered below 0.5, then restored)
     for k in range(nb):
         if rows[k, SOFT] > 0.5:
             rows[k, USED] -= 2.0
@@ -387,10 +387,11 @@ def least_violation(
     braking velocity is kept where it breaks them less (the K-gons are inscribed: a braking step
     of exactly a·T may lie just outside them). Rows are restored before returning.
 
-    The barriers of obstacles seen approaching (``barrier.SOFT``) give way first: where the others (static
-    obstacles, teammates) alone leave a command within the limits, only the approaching ones are
-    relaxed. Getting out of a moving obstacle's way is a prediction (its estimated velocity, the
-    escape time); not running into a static one is within the robot's power. Fleeing a teammate
+    The barriers of obstacles seen approaching and a payload's edge rows (``barrier.SOFT``) give
+    way first: where the others (static obstacles, teammates) alone leave a command within the
+    limits, only those are relaxed. Getting out of a moving obstacle's way is a prediction (its
+    estimated velocity, the escape time); not running into a static one is within the robot's
+    power. Fleeing a teammate
     taken for an obstacle (not yet identified in a scan, its speed over-estimated) once drove a
     robot into a static circle (hexagon lidar, field 1047 of ``benchmarks/safety_montecarlo.py``).
     """

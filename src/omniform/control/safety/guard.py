@@ -81,11 +81,6 @@ def no_edges(robots: int) -> tuple[Any, ...]:
     return (table, np.zeros((n, 1), dtype=np.bool_), table, np.zeros(n, dtype=np.int64), 1.0, 0.0)
 
 
-def no_edges_filter(robots: int) -> tuple[Any, ...]:
-    """:func:`no_edges` with the ``nbr`` table :func:`filter.safe_command` reads after it."""
-    return (*no_edges(robots), NO_INDEX)
-
-
 @njit(cache=True, inline="always", error_model="numpy")
 def guard(
     i: int,

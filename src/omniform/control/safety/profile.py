@@ -61,11 +61,11 @@ def command_for(x: float, y: float, prm: np.ndarray) -> tuple[float, float]:
 def violation(rows: np.ndarray, nb: int, x: float, y: float) -> tuple[float, int]:
     """How far (x, y) breaks the first nb barrier rows, ranked, and the row it breaks most.
 
-    The barriers of obstacles seen approaching (``barrier.SOFT``) rank below the rest, as in
-    ``filter.least_violation``: while (x, y) keeps every other row (within ``KEEP_TOL``) the value
-    is the largest a·x − β over all rows (m/s, > 0 where it closes faster than a barrier allows);
-    where it breaks another row it is ``STATIC_BROKEN`` plus that row's a·x − β. The row is the
-    one that sets the value; (−inf, −1) without rows."""
+    The rows that give way first (``barrier.SOFT``: approaching obstacles, a payload's edges) rank
+    below the rest, as in ``filter.least_violation``: while (x, y) keeps every other row (within
+    ``KEEP_TOL``) the value is the largest a·x − β over all rows (m/s, > 0 where it closes faster
+    than a barrier allows); where it breaks another row it is ``STATIC_BROKEN`` plus that row's
+    a·x − β. The row is the one that sets the value; (−inf, −1) without rows."""
     worst = -math.inf
     row = -1
     fixed = -math.inf
