@@ -300,9 +300,8 @@ def edge_rows(
         hx = ex / norm
         hy = ey / norm
         mean = hx * 0.5 * (vx + wx) + hy * 0.5 * (vy + wy)
-        # beyond the bound (the start noise) the row asks only that the error not grow: the law
-        # itself closes it, and a demand to close it faster than the Nexus profile can follow with
-        # small corrections (0 below its deadzone) left the start-noise square braking in place
+        # beyond the bound (the start noise) the row asks only that the error not grow: the
+        # formation law itself closes it
         d = bound - norm
         beta = prm[S.SHARE] * allowed_speed(max(d, 0.0), t, a) + mean
         _put_row(rows, c, -hx, -hy, beta, d, 0.0, 0.0, prm[S.V_MAX], True)
