@@ -17,16 +17,18 @@ from omniform.experiments.store import ResultStore
 from omniform.experiments.sweep import load_sweep
 from omniform.experiments.sweep_run import run_sweep
 
-# Slow enough (small dt) that the store can be caught part-filled: 2 cells x 20 episodes, chunks of 2.
+# Slow enough (small dt) that the store can be caught part-filled: 2 cells x 50 episodes, chunks of 2
+# (with 20 per cell a loaded machine once saw the sweep finish before Ctrl-C reached it: rc 0).
 KILL_SWEEP = """\
 name: killtest
 base: thesis-numerical
 set: {robots.start_noise_sd: 1.0, sim.dt: 0.001, sim.t_max: 300, controller.variant: thesis}
 grid:
   controller.gains.c_f: [8, 10]
-episodes: 20
+episodes: 50
 chunk: 2
 """
+TOTAL = 100  # episodes of KILL_SWEEP
 
 
 def _count(db: Path) -> int:
@@ -76,7 +78,7 @@ def test_kill_9_and_resume(tmp_path: Path) -> None:
     sweep_file = tmp_path / "kill.yaml"
     sweep_file.write_text(KILL_SWEEP, encoding="utf-8")
     db = tmp_path / "results.db"
-    total = 40
+    total = TOTAL
     proc = _start(sweep_file, db, workers=1)
     _wait_part_filled(proc, db, 4, total)
     proc.send_signal(signal.SIGKILL)
@@ -113,10 +115,10 @@ def test_ctrl_c_stops_cleanly(tmp_path: Path) -> None:
     sweep_file.write_text(KILL_SWEEP, encoding="utf-8")
     db = tmp_path / "results.db"
     proc = _start(sweep_file, db, workers=2)
-    _wait_part_filled(proc, db, 2, 40)
+    _wait_part_filled(proc, db, 2, TOTAL)
     proc.send_signal(signal.SIGINT)
     _, err = proc.communicate(timeout=60)
     assert proc.returncode == 130, err
     assert "interrupted:" in err and "resume with: omniform sweep" in err
     n = _count(db)
-    assert 0 < n < 40 and n % 2 == 0
+    assert 0 < n < TOTAL and n % 2 == 0
