@@ -17,18 +17,17 @@ from omniform.experiments.store import ResultStore
 from omniform.experiments.sweep import load_sweep
 from omniform.experiments.sweep_run import run_sweep
 
-# Slow enough (small dt) that the store can be caught part-filled: 2 cells x 50 episodes, chunks of 2
-# (with 20 per cell a loaded machine once saw the sweep finish before Ctrl-C reached it: rc 0).
+# Slow enough (small dt) that the store can be caught part-filled: 2 cells x 20 episodes, chunks of 2.
 KILL_SWEEP = """\
 name: killtest
 base: thesis-numerical
 set: {robots.start_noise_sd: 1.0, sim.dt: 0.001, sim.t_max: 300, controller.variant: thesis}
 grid:
   controller.gains.c_f: [8, 10]
-episodes: 50
+episodes: 20
 chunk: 2
 """
-TOTAL = 100  # episodes of KILL_SWEEP
+TOTAL = 40  # episodes of KILL_SWEEP
 
 
 def _count(db: Path) -> int:
@@ -55,7 +54,15 @@ def _start(sweep: Path, db: Path, workers: int) -> subprocess.Popen[str]:
         "--workers",
         str(workers),
     ]
-    return subprocess.Popen(cmd, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    # Ctrl-C as a terminal would deliver it, even when the suite runs with SIGINT ignored (a
+    # background job of a non-interactive shell inherits SIG_IGN, and so would the sweep)
+    return subprocess.Popen(
+        cmd, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, preexec_fn=_default_sigint
+    )
+
+
+def _default_sigint() -> None:
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
 
 
 def _wait_part_filled(proc: subprocess.Popen[str], db: Path, low: int, total: int) -> int:
