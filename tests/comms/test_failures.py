@@ -102,3 +102,21 @@ def test_comms_that_change_nothing_leave_every_trajectory_bit_identical() -> Non
         for e in (0, 1):
             np.testing.assert_array_equal(a.trajectories[e].positions, b.trajectories[e].positions)
             np.testing.assert_array_equal(a.trajectories[e].zeta, b.trajectories[e].zeta)
+
+
+def test_a_payloads_edge_rows_read_the_velocities_the_links_hold() -> None:
+    # the safety filter's edge bound (a payload on top) uses each neighbour's velocity as it
+    # broadcasts it: with links that change nothing that is the velocity it has, so the run is the
+    # run without comms, to the bit; with 100 ms of delay it is an older one and the run differs,
+    # yet the plate stays on
+    base = ["sim.t_max=20"]
+    off = load_scenario("exp2-plate", base)
+    same = load_scenario("exp2-plate", [*base, "comms.failures=[{robot: 0, at: 500}]"])
+    late = load_scenario("exp2-plate", [*base, "comms.delay=0.1"])
+    for engine in ("kernel", "stepper"):
+        a = run_batch(off, episodes=1, engine=engine, log_episodes=(0,))
+        b = run_batch(same, episodes=1, engine=engine, log_episodes=(0,))
+        np.testing.assert_array_equal(a.trajectories[0].positions, b.trajectories[0].positions)
+    c = run_batch(late, episodes=1, engine="kernel", log_episodes=(0,))
+    assert not np.array_equal(a.trajectories[0].positions, c.trajectories[0].positions)
+    assert c.results[0].extras["payload_dropped"] is False

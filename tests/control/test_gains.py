@@ -70,3 +70,23 @@ def test_the_lag_bound_damps_the_fastest_mode_critically() -> None:
     roots = np.roots([tau, 1.0, c * 4.0])
     assert np.allclose(roots.imag, 0.0) and roots.real[0] == pytest.approx(roots.real[1], rel=1e-6)
     assert np.abs(np.roots([tau, 1.0, 2 * c * 4.0]).imag).max() > 0
+
+
+def test_lidar_broadcast_under_comms_bounds_the_formation_gain_for_its_delay() -> None:
+    # lidar mode with the broadcast odometry: the teammates' motion between scans reaches the
+    # formation term through those messages, so the sampled-data bound runs on dt + delay + jitter;
+    # hexagon-field's K_{3,3} gives d_i = 3: κ / (2 · (0.01 + 0.08 + 0.02) · 3) with κ as resolved
+    from omniform.control.gains import formation_gains
+    from omniform.control.params import resolve_fixes
+
+    base = ["sensing.mode=lidar", "sensing.perception.broadcast_motion=true"]
+    s = load_scenario("hexagon-field", [*base, "comms.delay=0.08", "comms.jitter=0.02"])
+    kappa = resolve_fixes(s.controller).sampled_gain
+    c_f = float(s.controller.gains.c_f)
+    want = min(c_f, kappa / (2 * 0.11 * 3))
+    assert want < c_f
+    assert formation_gains(s) == pytest.approx([want] * 6, rel=1e-12)
+    assert gains_used(s)["c_f"] == pytest.approx([want] * 6, abs=1e-6)
+    # ideal sensing measures the neighbours itself: no messages in that loop, no bound from them
+    ideal = load_scenario("hexagon-field", ["comms.delay=0.08", "comms.jitter=0.02"])
+    assert formation_gains(ideal) == pytest.approx(formation_gains(load_scenario("hexagon-field")), rel=1e-12)

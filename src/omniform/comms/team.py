@@ -161,6 +161,18 @@ def hold_rows(
         s_next[i, a] = s_state[i, a]
 
 
+@njit(cache=True)
+def velocity_tables(n: int, kmax: int) -> tuple[np.ndarray, np.ndarray]:
+    """Work tables for the velocities a receiver holds of its neighbours (the safety filter's edge
+    rows read ``vel[nbr[i, k]]``): (vel (N + N·K, 2): rows 0..N−1 the robots' own, row
+    N + i·K + k what robot i holds of its slot k; nbr (N, K) those row numbers)."""
+    nbr = np.empty((n, kmax), dtype=np.int64)
+    for i in range(n):
+        for k in range(kmax):
+            nbr[i, k] = n + i * kmax + k
+    return np.zeros((n + n * kmax, 2)), nbr
+
+
 def batch_tables(
     episodes: int, nbr_w: np.ndarray, fields: int, cprm: np.ndarray
 ) -> tuple[tuple[np.ndarray, ...], tuple[np.ndarray, np.ndarray, np.ndarray]]:

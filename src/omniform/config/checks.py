@@ -162,7 +162,7 @@ def _stability_errors(s: Scenario) -> list[Problem]:
     from omniform.control.gains import formation_gains, robot_degrees, simulator_timing
 
     timing = simulator_timing(s)
-    period = timing.delay
+    period = timing.period  # Euler's step; a message delay on top is the gains' bound's business
     c_f = formation_gains(s, timing)
     # Gershgorin: every eigenvalue of C L is at most max_i 2 c_i d_i, so most scenarios skip the eig
     if period * float(np.max(2.0 * c_f * robot_degrees(s))) < 2.0:

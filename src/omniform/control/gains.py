@@ -5,7 +5,8 @@ depends on how often its neighbours' positions reach its formation term and how 
 
 * the simulators (fused kernel, stepped engine, MuJoCo): every ``sim.dt`` (ideal sensing, and lidar
   sensing with the teammates' broadcast odometry between scans), or every scan period (lidar without
-  ``sensing.perception.broadcast_motion``), with no delay;
+  ``sensing.perception.broadcast_motion``), with no delay — but for the broadcast odometry under a
+  ``comms`` section, which arrives ``delay`` + ``jitter`` late at the most;
 * the ROS 2 agent: every control period (``control_rate``) with ``link_latency`` of delay on top,
   or every scan period without the motion broadcast.
 
@@ -64,10 +65,14 @@ def formation_gain(c_f: float, period: float, degree: float, kappa: float) -> fl
 
 
 def simulator_timing(scenario: Scenario) -> LoopTiming:
-    """The simulators' loop: the scan period in lidar mode without the motion broadcast, else sim.dt."""
+    """The simulators' loop: the scan period in lidar mode without the motion broadcast, else sim.dt;
+    in lidar mode with the broadcast under ``comms``, its ``delay`` + ``jitter`` as latency (the
+    teammates' motion between scans reaches the formation term through those messages)."""
     s = scenario
     if s.sensing.mode == "lidar" and not s.sensing.perception.broadcast_motion:
         return LoopTiming(1.0 / float(s.sensing.lidar.rate_hz))
+    if s.sensing.mode == "lidar" and s.comms.enabled:
+        return LoopTiming(float(s.sim.dt), float(s.comms.delay) + float(s.comms.jitter))
     return LoopTiming(float(s.sim.dt))
 
 

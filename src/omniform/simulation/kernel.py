@@ -32,7 +32,7 @@ from omniform.simulation.near import new_near, observe_obstacles, pair_cutoff, r
 from omniform.simulation.scoring import score_finish, score_init, score_step
 
 LOG_FIELDS = 6  # px, py, vx, vy, ux, uy per robot; zeta logged separately
-MSG_FIELDS = 4  # what a robot broadcasts each step: ζ (2), its centroid estimate (2)
+MSG_FIELDS = 6  # what a robot broadcasts each step: ζ (2), its centroid estimate (2), its velocity (2)
 #: an episode's link counters (``comms.channel.STATS_SIZE``) then its team record (``comms.team``)
 LINK_STATS = CH.STATS_SIZE + T.TEAM_SIZE
 
@@ -129,9 +129,10 @@ def _episode_loop(
     atomic reference-count updates of every array handed to a function or sliced cost as much as
     the arithmetic (BENCHMARKS.md, "the per-robot step and reference counting").
 
-    ``links``: (cprm, fail_step, edge_tag, score_from, seed, msgs, chan, team) — the episode's
-    ``comms`` (``comms.plan.LinkPlan``, its seed, its message table (N, MSG_FIELDS), link tables
-    and team tables; ``comms.team``). With comms off (cprm[C_ON] = 0) none of it is touched.
+    ``links``: (cprm, fail_step, edge_tag, score_from, seed, msgs, chan, team, tvel, tnbr) — the
+    episode's ``comms`` (``comms.plan.LinkPlan``, its seed, its message table (N, MSG_FIELDS), link
+    tables, team tables and held-velocity tables; ``comms.team``). With comms off (cprm[C_ON] = 0)
+    none of it is touched.
     """
     (
         p, p_old, v, u, state, new_state, est, rel, znb, enb, valid, wbuf, away, n_away, robots, n_robots,
@@ -160,11 +161,11 @@ def _episode_loop(
         # applied velocity v is the robots' measured own velocity
         safety = (v, s_vel, s_known, s_state, s_next, s_rows, s_poly, sprm, sstats, s_static, nbr)
         if linked:
-            cprm, fail_step, edge_tag, _, seed, msgs, chan, team = links
+            cprm, fail_step, edge_tag, _, seed, msgs, chan, team, tvel, tnbr = links
             R.linked_team_step(
-                step, (cprm, fail_step, edge_tag, seed, msgs, chan, team), p, rel, sees, valid, away, n_away,
-                robots, n_robots, cx, cy, nbr, nbr_cnt, desired_rel, dofs, ref_path, ref_cum, c_f, prm, state,
-                new_state, est, u, safety, znb, enb, wbuf, scratch,
+                step, (cprm, fail_step, edge_tag, seed, msgs, chan, team, tvel, tnbr), p, rel, sees, valid,
+                away, n_away, robots, n_robots, cx, cy, nbr, nbr_cnt, desired_rel, dofs, ref_path, ref_cum,
+                c_f, prm, state, new_state, est, u, safety, znb, enb, wbuf, scratch,
             )
         else:
             R.team_step(
@@ -345,7 +346,10 @@ def simulate_batch(
         work = _workspace(p0[b], kmax, n_obs, sprm, payload, pay[b])
         chan = CH.new_channel(n if on else 1, kmax if on else 1, MSG_FIELDS, cprm)
         team = T.new_team(nbr_w)
-        ep_links = (cprm, fail_step, edge_tag, score_from, seeds[b], np.zeros((n, MSG_FIELDS)), chan, team)
+        tvel, tnbr = T.velocity_tables(n if on else 1, kmax if on else 1)
+        ep_links = (
+            cprm, fail_step, edge_tag, score_from, seeds[b], np.zeros((n, MSG_FIELDS)), chan, team, tvel, tnbr
+        )
         _episode_loop(
             work, ep_links, dofs, dstar0, desired_rel, nbr, nbr_w, nbr_cnt, kinds, circles, segs, seg_range,
             offsets, ref_path, ref_cum, goal_path, prm, c_f, sprm, n_steps, log_every, sc[b], path_len[b],

@@ -75,7 +75,8 @@ def test_kernel_matches_numpy(compensate: bool, broadcast: bool, vel: bool) -> N
     order = np.ascontiguousarray(np.argsort(~scan_valid, axis=2, kind="stable"))
     count = scan_valid.sum(axis=2).astype(np.int64)
     observe_between_scans(t, pos, act, scan_rel, scan_vel, scan_pos, scan_t, scan_away, scan_count, others,
-                          slot_track, slot_valid, order, count, compensate, broadcast, *(got[k] for k in ref))
+                          slot_track, slot_valid, order, count, compensate, broadcast, False,
+                          np.zeros((1, 1, 1, 2)), *(got[k] for k in ref))
     for k in ref:
         np.testing.assert_array_equal(got[k], ref[k], err_msg=k)
     for k in ref:  # inactive episodes keep their previous observation; active ones are rewritten

@@ -17,7 +17,7 @@ from omniform.control.safety import guard as G  # noqa: N812
 from omniform.control.safety import params as SP  # noqa: N812
 from omniform.core.types import Observation, Odometry, Setup
 
-MSG_FIELDS = 4  # what a robot broadcasts each step: ζ (2), its centroid estimate (2)
+MSG_FIELDS = 6  # what a robot broadcasts each step: ζ (2), its centroid estimate (2), its velocity (2)
 
 
 def desired_offsets(desired: np.ndarray) -> np.ndarray:
@@ -84,8 +84,9 @@ def step_batch(
                 )
         if linked:
             ch = (chan[0][b], chan[1][b], chan[2][b], chan[3][b], chan[4][b], chan[5][b], chan[6][b])
+            tvel, tnbr = T.velocity_tables(n, kmax)
             comms = (links[0], links[1], links[2], links[3][b], np.zeros((n, MSG_FIELDS)), ch,
-                     (team[0][b], team[1][b], team[2][b]))  # fmt: skip
+                     (team[0][b], team[1][b], team[2][b]), tvel, tnbr)  # fmt: skip
             R.linked_team_step(
                 step, comms, odom[b], rel[b], rel_valid[b], rel_valid[b].copy(), away[b], away_count[b],
                 robots[b], robots_count[b], centroid[b, 0], centroid[b, 1], nbr, nbr_cnt, desired_rel, dofs,

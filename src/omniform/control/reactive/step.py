@@ -15,6 +15,7 @@ thesis' central coordinator (``centroid: coordinator``) — the coordinator's ce
 
 from __future__ import annotations
 
+import math
 from typing import Any
 
 import numpy as np
@@ -247,20 +248,30 @@ def linked_team_step(
     that does not count is an unseen neighbour whose estimate is its own (no consensus pull). A
     dead robot, and every robot while the team holds, commands zero with its state frozen.
 
-    ``comms``: (cprm, fail_step, edge_tag, seed, msgs (N, 4), chan, team) of one episode
-    (``comms.team``); ``sees`` (N, K) the neighbours the sensing sees, ``valid`` (N, K) work space
-    written with sees ∧ link fresh (what the law is given). Other tables as :func:`team_step`'s.
-    The fused kernel and the stepped engine's batch part both call it."""
-    cprm, fail_step, edge_tag, seed, msgs, chan, team = comms
+    ``comms``: (cprm, fail_step, edge_tag, seed, msgs (N, 6), chan, team, tvel, tnbr) of one
+    episode (``comms.team``; tvel, tnbr: ``comms.team.velocity_tables``); ``sees`` (N, K) the
+    neighbours the sensing sees, ``valid`` (N, K) work space written with sees ∧ link fresh (what
+    the law is given). A robot broadcasts its measured velocity too: the safety filter's edge rows
+    (a payload's bound) use the one held of each neighbour, NaN (not known) on a link that does not
+    count. Other tables as :func:`team_step`'s. The fused kernel and the stepped engine's batch part
+    both call it."""
+    cprm, fail_step, edge_tag, seed, msgs, chan, team, tvel, tnbr = comms
     n = odom.shape[0]
+    vel = safety[0]
     for j in range(n):
         msgs[j, 0] = state[j, ZETA_X]
         msgs[j, 1] = state[j, ZETA_Y]
         msgs[j, 2] = est[j, 0]
         msgs[j, 3] = est[j, 1]
+        msgs[j, 4] = vel[j, 0]
+        msgs[j, 5] = vel[j, 1]
+        tvel[j, 0] = vel[j, 0]
+        tvel[j, 1] = vel[j, 1]
     holding = T.exchange(step, msgs, nbr, nbr_cnt, edge_tag, fail_step, chan, team, cprm, seed)
     held = chan[3]
     w = team[0]
+    told = (tvel, safety[1], safety[2], safety[3], safety[4], safety[5], safety[6], safety[7], safety[8],
+            safety[9], tnbr)  # fmt: skip
     if int(prm[P.CENTROID]) == 0:
         cx, cy = T.coordinator_centroid(odom, dofs, team[1], cx, cy)
     for i in range(n):
@@ -276,9 +287,12 @@ def linked_team_step(
             znb[k, 1] = held[i, k, 1]
             enb[k, 0] = held[i, k, 2] if ok else est[i, 0]
             enb[k, 1] = held[i, k, 3] if ok else est[i, 1]
+            r = tnbr[i, k]
+            tvel[r, 0] = held[i, k, 4] if ok else math.nan
+            tvel[r, 1] = held[i, k, 5] if ok else math.nan
         u[i, 0], u[i, 1] = robot_step(
             i, odom, rel, valid, away, n_away, robots, n_robots, znb, enb, cx, cy, w, nbr_cnt, desired_rel,
-            dofs, ref_path, ref_cum, c_f, state, new_state, wbuf, scratch, prm, safety,
+            dofs, ref_path, ref_cum, c_f, state, new_state, wbuf, scratch, prm, told,
         )
 
 

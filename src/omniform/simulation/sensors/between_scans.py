@@ -21,9 +21,9 @@ def observe_between_scans(
     t: float, pos: np.ndarray, act: np.ndarray, scan_rel: np.ndarray, scan_vel: np.ndarray,
     scan_pos: np.ndarray, scan_t: np.ndarray, scan_away: np.ndarray, scan_count: np.ndarray,
     others_idx: np.ndarray, slot_track: np.ndarray, slot_valid: np.ndarray, order: np.ndarray,
-    robots_count: np.ndarray, compensate: bool, broadcast: bool, o_rel: np.ndarray,
-    o_rel_valid: np.ndarray, o_away: np.ndarray, o_away_count: np.ndarray, o_robots: np.ndarray,
-    o_robots_count: np.ndarray,
+    robots_count: np.ndarray, compensate: bool, broadcast: bool, relayed: bool, told: np.ndarray,
+    o_rel: np.ndarray, o_rel_valid: np.ndarray, o_away: np.ndarray, o_away_count: np.ndarray,
+    o_robots: np.ndarray, o_robots_count: np.ndarray,
 ) -> None:
     """Fill the observation arrays ``o_*`` of the active episodes in place.
 
@@ -36,6 +36,8 @@ def observe_between_scans(
         slot_track: (N, K) track row of graph-neighbour slot k; slot_valid: (B, N, K) its validity.
         order: (B, N, R) track rows, valid first (robot–robot avoidance list); robots_count (B, N).
         compensate / broadcast: ``perception.compensate_motion`` / ``broadcast_motion``.
+        relayed: the broadcast displacements are ``told`` (B, N, T, 2) (``sensors.relay``: the
+            odometry messages under ``comms``) instead of the exact p_j − p_j(scan).
         o_rel (B, N, K, 2), o_rel_valid (B, N, K), o_away (B, N, M, 2), o_away_count (B, N),
         o_robots (B, N, R, 2), o_robots_count (B, N): the :class:`Observation` arrays written.
     """
@@ -56,7 +58,10 @@ def observe_between_scans(
                 if compensate:  # + tracked velocity · τ (zero unless neighbour_velocity_gain > 0)
                     x = scan_rel[b, i, r, 0] + scan_vel[b, i, r, 0] * tau - mx
                     y = scan_rel[b, i, r, 1] + scan_vel[b, i, r, 1] * tau - my
-                    if broadcast and N > 1:
+                    if broadcast and N > 1 and relayed:
+                        x = x + told[b, i, r, 0]
+                        y = y + told[b, i, r, 1]
+                    elif broadcast and N > 1:
                         j = others_idx[i, r]
                         x = x + (pos[b, j, 0] - scan_pos[b, j, 0])
                         y = y + (pos[b, j, 1] - scan_pos[b, j, 1])

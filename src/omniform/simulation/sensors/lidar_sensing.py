@@ -39,6 +39,7 @@ from omniform.core.types import Observation
 from omniform.perception import FastPerception, LidarConfig, NeighbourState, ObstacleParams, TrackerParams
 from omniform.simulation.sensors.between_scans import observe_between_scans
 from omniform.simulation.sensors.lidar import scan
+from omniform.simulation.sensors.relay import OdometryRelay
 
 __all__ = ["FALSE_NEIGHBOUR_ERROR", "LidarSensing", "lidar_config"]
 
@@ -48,6 +49,7 @@ FALSE_NEIGHBOUR_ERROR = 0.25
 SCORE_RANGE_FACTOR = 2.0
 _MATCHED = (int(NeighbourState.TRACKED), int(NeighbourState.RECOVERED))  # track states seen this scan
 _SEED_TAG = 0x6C69646172  # keeps the lidar noise stream apart from the start draws of the same seed
+_NO_TOLD = np.zeros((1, 1, 1, 2))
 
 
 def lidar_config(sensing: SensingConfig) -> LidarConfig:
@@ -109,6 +111,10 @@ class LidarSensing:
         self.start_prior = c.start if pc.start_prior == "start" else c.desired
         self.compensate = bool(pc.compensate_motion)
         self.broadcast = bool(pc.broadcast_motion)
+        # with a comms section the broadcast odometry is a lossy, late message like the others
+        self.relay: OdometryRelay | None = None
+        if self.broadcast and N > 1 and c.links.enabled:
+            self.relay = OdometryRelay(B, self.others_idx, c.links.params, c.links.fail_step, setup.seeds)
         self.vel_gain = float(pc.neighbour_velocity_gain)
         base = s.sensing.lidar.noise_seed
         seeds = (
@@ -160,7 +166,7 @@ class LidarSensing:
 
     # --- scanning ------------------------------------------------------------------------------
 
-    def _scan(self, truth: Any) -> None:
+    def _scan(self, truth: Any, told: np.ndarray | None) -> None:
         act = np.asarray(truth.active, dtype=bool)
         pos = np.asarray(truth.position, dtype=np.float64)
         yaw = np.asarray(truth.yaw, dtype=np.float64)
@@ -183,7 +189,8 @@ class LidarSensing:
                 # stale estimates of occluded (LOST) teammates; without it an occluded teammate is
                 # looked for where it was, and re-acquired on whatever small cluster lies there —
                 # in hexagon-field the partly hidden arc of the obstacle inside the hexagon
-                dj = d[:, self.others_idx]  # (B, N, N-1, 2) world
+                # (B, N, N-1, 2) world: exact, or as the relay heard it (comms)
+                dj = d[:, self.others_idx] if told is None else told
                 cj, sj = c[..., None], s[..., None]
                 theirs = np.stack(
                     [cj * dj[..., 0] + sj * dj[..., 1], -sj * dj[..., 0] + cj * dj[..., 1]], axis=-1
@@ -281,8 +288,14 @@ class LidarSensing:
     # --- the Sensing protocol -------------------------------------------------------------------
 
     def observe(self, truth: Any) -> Any:
-        if truth.t >= self.next_scan - 1e-9:
-            self._scan(truth)
+        at_scan = truth.t >= self.next_scan - 1e-9
+        told = None
+        if self.relay is not None:
+            told = self.relay.step(truth.step, truth.position, truth.active, at_scan)
+        if at_scan:
+            self._scan(truth, told)
+            if told is not None:
+                told[...] = 0.0  # nothing moved since the scan just taken
             while self.next_scan <= truth.t + 1e-9:
                 self.next_scan += self.cfg.period
         o = self.obs
@@ -295,15 +308,23 @@ class LidarSensing:
             np.ascontiguousarray(truth.active, dtype=np.bool_), self.scan_rel, self.scan_vel,
             self.scan_pos, self.scan_t, self.scan_away, self.scan_count, self.others_idx,
             self.slot_track, self.slot_valid, self.robot_order, self.robot_count, self.compensate,
-            self.broadcast, o.rel, o.rel_valid, o.away, o.away_count, o.robots, o.robots_count,
+            self.broadcast, self.relay is not None, self._told(), o.rel, o.rel_valid, o.away, o.away_count,
+            o.robots, o.robots_count,
         )
         return o
 
+    def _told(self) -> np.ndarray:
+        """The relay's told displacements (B, N, T, 2), or an empty table without a relay."""
+        return self.relay.told if self.relay is not None else _NO_TOLD
+
     def episode_extras(self, b: int) -> dict[str, Any]:
-        """Perception quality of episode b (lengths in m, counts in robot-neighbour scan samples)."""
+        """Perception quality of episode b (lengths in m, counts in robot-neighbour scan samples)
+        and, with the broadcast odometry under ``comms``, its message counters."""
         n_nb = int(self.q_nb_n[b])
         n_ob = int(self.q_ob_n[b])
+        relay = {} if self.relay is None else self.relay.episode_extras(b)
         return {
+            **relay,
             "lidar_scans": int(self.q_scans[b]),
             "neighbour_error_mean": float(self.q_nb_sum[b] / n_nb) if n_nb else None,
             "neighbour_error_max": float(self.q_nb_max[b]) if n_nb else None,
