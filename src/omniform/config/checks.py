@@ -58,7 +58,32 @@ def scenario_warnings(s: Scenario) -> list[Problem]:
         )
     if s.sensing.mode == "lidar":
         found += _lidar_warnings(s)
+    found += _robot_safe_warnings(s)
     return found
+
+
+def _robot_safe_warnings(s: Scenario) -> list[Problem]:
+    """A ``controller.robot_safe_distance`` the desired formation itself breaks: the robots push
+    each other off in the formation they are asked to hold (the default avoids it)."""
+    from omniform.control.params import formation_body_gap, resolve_fixes
+
+    given = s.controller.robot_safe_distance
+    if given is None or s.controller.type not in FORMATION_LAWS:
+        return []
+    if not resolve_fixes(s.controller).robot_avoidance:
+        return []
+    gap = formation_body_gap(s)
+    if float(given) < gap:
+        return []
+    return [
+        (
+            "controller.robot_safe_distance",
+            f"{fmt_num(float(given))} m is not less than the least gap between two robot bodies in the "
+            f"desired formation ({fmt_num(gap)} m): the robots push each other off in the formation "
+            "itself, which usually ends in a limit cycle (stalled); leave it out for the default "
+            "min(0.3, 0.9 x that gap)",
+        )
+    ]
 
 
 # --------------------------------------------------------------------------------------------

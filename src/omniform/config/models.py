@@ -213,11 +213,13 @@ class ControllerConfig(BaseModel):
     )
     gains: GainsConfig = Field(default_factory=GainsConfig, description="Gains (see GainsConfig).")
     safe_distance: Num = Field(default=0.5, gt=0, description="Avoidance radius R_safe (m); default 0.5.")
-    robot_safe_distance: Num = Field(
-        default=0.3,
+    robot_safe_distance: Num | None = Field(
+        default=None,
         gt=0,
         description="Distance between robot bodies (m) below which robots avoid each other "
-        "(with fixes.robot_avoidance); default 0.3.",
+        "(with fixes.robot_avoidance); default null = min(0.3, 0.9 x the least gap between two "
+        "robot bodies in the desired formation), so the push is zero in the formation itself "
+        "(control.params.robot_safe_distance).",
     )
     centroid: Literal["coordinator", "local", "consensus"] = Field(
         default="coordinator",

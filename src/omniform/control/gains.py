@@ -25,7 +25,7 @@ from typing import Any
 import numpy as np
 
 from omniform.config import Scenario
-from omniform.control.params import resolve_fixes
+from omniform.control.params import resolve_fixes, robot_safe_distance
 
 
 @dataclass(frozen=True)
@@ -154,4 +154,5 @@ def gains_used(scenario: Scenario, timing: LoopTiming | None = None) -> dict[str
     g["c_zeta"] = round(diffusion_gain(scenario), 6)
     g["loop_period_s"] = round(t.delay, 6)
     g["plant_lag_s"] = round(plant_lag(scenario), 6)
+    g["robot_safe_distance"] = round(robot_safe_distance(scenario), 6)
     return g

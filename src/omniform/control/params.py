@@ -18,6 +18,37 @@ import numpy as np
 
 from omniform.config import ControllerConfig, Scenario
 
+#: ``controller.robot_safe_distance`` by default: at most this (m) ...
+ROBOT_SAFE_MAX = 0.3
+#: ... and at most this share of the least gap between two robot bodies in the desired formation
+ROBOT_SAFE_SHARE = 0.9
+
+
+def formation_body_gap(s: Scenario) -> float:
+    """The least distance (m) between two robot bodies in the desired formation: min over pairs
+    of ‖p*_i − p*_j‖ − 2 r (inf for one robot)."""
+    p = s.formation.position_array()
+    if len(p) < 2:
+        return float("inf")
+    d = np.hypot(*(p[:, None, :] - p[None, :, :]).transpose(2, 0, 1))
+    return float(d[np.triu_indices(len(p), 1)].min()) - 2.0 * float(s.robots.radius)
+
+
+def robot_safe_distance(s: Scenario) -> float:
+    """The body distance (m) below which robots push each other off (eq. 3.7 on teammates): the
+    scenario's ``controller.robot_safe_distance``, or by default min(:data:`ROBOT_SAFE_MAX`,
+    :data:`ROBOT_SAFE_SHARE` × :func:`formation_body_gap`).
+
+    A push that acts in the desired formation itself fights the formation term for ever: the
+    thesis' 0.8 m Nexus square (bodies 0.22 m apart) with the former fixed default 0.3 m limit-cycled
+    and stalled in every episode of five tight formations through random fields (0/250), with the
+    rule 250/250 (docs/controller.md, "Robot–robot avoidance")."""
+    given = s.controller.robot_safe_distance
+    if given is not None:
+        return float(given)
+    gap = formation_body_gap(s)
+    return float(min(ROBOT_SAFE_MAX, ROBOT_SAFE_SHARE * gap)) if gap > 0 else ROBOT_SAFE_MAX
+
 (
     C_F,
     C_P,
@@ -161,7 +192,7 @@ def build_params(scenario: Scenario) -> np.ndarray:
     # scenario sets it): the team shares each push and avoids as one body (docs/transport.md)
     p[DIRECT] = 0.0 if s.payload is not None and c.fixes.direct is None else fx.direct
     p[GROUP_PRIORITY] = float(fx.group_priority)
-    p[ROBOT_SAFE] = c.robot_safe_distance if fx.robot_avoidance else 0.0
+    p[ROBOT_SAFE] = robot_safe_distance(s) if fx.robot_avoidance else 0.0
     p[D_TAU] = c.derivative_filter
     p[CENTROID] = CENTROID_SOURCES[c.centroid]
     p[K_CONSENSUS] = c.consensus_gain

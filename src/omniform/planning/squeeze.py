@@ -35,8 +35,9 @@ Planned once at compile time on the static obstacles (the map every robot is con
 5. the whole schedule is checked: every body of the scheduled shape at every sample clears the
    obstacles. Where it does not, ``pad`` grows in 0.5 m steps (up to :data:`MAX_PAD`); then no squeeze.
 
-σ_min = max(``planning.min_scale``, (2 r + ``controller.robot_safe_distance``) / d_min), d_min the
-least distance between two desired positions, so a squeeze never asks two bodies to come within
+σ_min = max(``planning.min_scale``, (2 r + ``controller.robot_safe_distance``) / d_min) (the
+distance as ``control.params.robot_safe_distance`` resolves it), d_min the least distance between
+two desired positions, so a squeeze never asks two bodies to come within
 the robot-robot avoidance distance. The engines take the schedule as two more columns of the
 reference path (``control.reference.path_shape``); whether it is used is decided with the
 planner's engagement (``planning.engage``: reason ``squeeze``).
@@ -51,6 +52,7 @@ import numpy as np
 
 from omniform.config import Scenario
 from omniform.config.planning import FOOTPRINT_MARGIN
+from omniform.control.params import robot_safe_distance
 from omniform.planning.engage import DETOUR
 from omniform.world.geometry import signed_distances
 from omniform.world.world import World
@@ -108,7 +110,7 @@ def smallest_scale(scenario: Scenario, offsets: np.ndarray) -> float:
     dist = np.hypot(diff[..., 0], diff[..., 1])
     d_min = float(dist[np.triu_indices(len(offsets), 1)].min())
     r = float(scenario.robots.radius)
-    need = (2.0 * r + float(scenario.controller.robot_safe_distance)) / max(d_min, 1e-9)
+    need = (2.0 * r + robot_safe_distance(scenario)) / max(d_min, 1e-9)
     return float(min(1.0, max(float(scenario.planning.min_scale), need)))
 
 
