@@ -12,9 +12,10 @@ import numpy as np
 from std_msgs.msg import Float64MultiArray, MultiArrayDimension
 
 from omniform.deploy.ros2.motion import MOTION_FIELDS
+from omniform.deploy.ros2.team_view import DEAD_FIELDS
 from omniform.perception import LidarConfig
 
-__all__ = ["ScanTimer", "lidar_from_scan", "motion_message", "summary_ms"]
+__all__ = ["ScanTimer", "dead_message", "lidar_from_scan", "motion_message", "rows_message", "summary_ms"]
 
 #: per-scan figures kept for the statistics (the newest ones)
 KEEP = 2000
@@ -47,10 +48,20 @@ def lidar_from_scan(m: Any, shroud_radius: float, mount: tuple[float, float, flo
 
 def motion_message(rows: np.ndarray) -> Float64MultiArray:
     """The ``motion`` broadcast of rows (R, 7) (``motion.MOTION_FIELDS``), dims ``robot`` × ``field``."""
+    return rows_message(rows, len(MOTION_FIELDS))
+
+
+def dead_message(rows: np.ndarray) -> Float64MultiArray:
+    """The ``dead`` broadcast of rows (D, 3) (``team_view.DEAD_FIELDS``), dims ``robot`` × ``field``."""
+    return rows_message(rows, len(DEAD_FIELDS))
+
+
+def rows_message(rows: np.ndarray, width: int) -> Float64MultiArray:
+    """Rows (R, width) as a Float64MultiArray with dims ``robot`` × ``field``."""
     m = Float64MultiArray()
     m.layout.dim = [
         MultiArrayDimension(label="robot", size=rows.shape[0], stride=rows.size),
-        MultiArrayDimension(label="field", size=len(MOTION_FIELDS), stride=len(MOTION_FIELDS)),
+        MultiArrayDimension(label="field", size=width, stride=width),
     ]
     m.data = rows.ravel().tolist()
     return m

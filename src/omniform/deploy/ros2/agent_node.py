@@ -5,8 +5,12 @@ Subscribes ``scan`` (sensor_msgs/LaserScan), ``odom`` (nav_msgs/Odometry), ``goa
 neighbour j's ``/<prefix><j>/zeta`` (geometry_msgs/Vector3Stamped: x, y = ζ_j, z = its halt
 level; with the consensus centroid also ``/<prefix><j>/centroid``, geometry_msgs/PointStamped) and
 ``/<prefix><j>/motion`` (std_msgs/Float64MultiArray, rows ``robot, t, x, y, yaw, vx, vy``: j's
-odometry pose and world velocity, and the newest rows j heard of the other robots).
-Publishes ``cmd_vel`` (geometry_msgs/Twist, body frame), ``zeta``, ``motion``, ``centroid``
+odometry pose and world velocity, and the newest rows j heard of the other robots) and
+``/<prefix><j>/dead`` (std_msgs/Float64MultiArray, rows ``robot, t, by``: the robots j knows dead,
+:mod:`~omniform.deploy.ros2.team_view`). After a teammate's death the graph neighbours change
+(:mod:`~omniform.deploy.ros2.rewire`): the node then subscribes the new neighbours' topics too.
+Publishes ``cmd_vel`` (geometry_msgs/Twist, body frame), ``zeta``, ``motion``, ``dead`` (when it
+knows of a death: at once on news, then at the watchdog rate), ``centroid``
 (consensus), ``dwa_velocity`` (``controller.type: dwa``: geometry_msgs/Vector3Stamped, its DWA
 velocity for the neighbours' agreement term, which it subscribes from its graph neighbours) and
 ``status`` (std_msgs/String, JSON: state, warnings, latency).
@@ -27,6 +31,9 @@ subscribed best effort (the sensor-data QoS of drivers), the rest reliable. ROS 
 ``broadcast_motion`` (``""``: the scenario's ``sensing.perception.broadcast_motion``, or ``true`` /
 ``false``), ``motion_timeout`` (s), ``link_latency`` (s, the delay the formation gain bound allows
 for), ``watchdog_rate`` (Hz), ``status_rate`` (Hz).
+
+A robot whose scenario fails it (``comms.failures``, a rehearsal on the bridge) publishes nothing
+from its ``at`` on, as a computer that died (:meth:`AgentCore.silent`).
 
 Before it subscribes to anything the node compiles (or loads from numba's cache) every compiled
 function a scan runs (:meth:`AgentCore.warm_up`), so the first scans are answered in the same time as
@@ -60,7 +67,7 @@ from std_msgs.msg import Float64MultiArray, String
 
 from omniform.config import Scenario
 from omniform.deploy.ros2 import agent_params, msgs
-from omniform.deploy.ros2.agent_io import ScanTimer, lidar_from_scan, motion_message
+from omniform.deploy.ros2.agent_io import ScanTimer, dead_message, lidar_from_scan, motion_message
 from omniform.deploy.ros2.core import AgentCore
 from omniform.deploy.ros2.motion import MOTION_FIELDS
 
@@ -112,6 +119,7 @@ class AgentNode:
                 "zero_commands",
                 "zeta_sent",
                 "motion_sent",
+                "dead_sent",
                 "waited_for_odom",
             ),
             0,
@@ -151,6 +159,9 @@ class AgentNode:
         self.pub_status = node.create_publisher(String, "status", self.qos)
         # the motion broadcast: only the newest rows matter, a lagging subscriber loses nothing by skipping
         self.pub_motion = node.create_publisher(Float64MultiArray, "motion", self.qos_odom)
+        # the robots this one knows dead (team_view): sent on news and at the watchdog rate
+        self.pub_dead = node.create_publisher(Float64MultiArray, "dead", self.qos)
+        self.dead_version = 0
         consensus = self.core.centroid == "consensus"
         self.pub_centroid = node.create_publisher(PointStamped, "centroid", self.qos) if consensus else None
         # controller.type dwa: the DWA velocity for the neighbours' agreement term
@@ -159,16 +170,29 @@ class AgentNode:
         )
 
     def _subscriptions(self) -> None:
-        node, qos, core, p = self.node, self.qos, self.core, self.prefix
+        node, qos = self.node, self.qos
         # odometry first: the executor serves ready subscriptions in creation order, so an odometry
         # message queued with a scan is taken first and the scan need not wait for it
         node.create_subscription(Odometry, "odom", self._on_odom, self.qos_odom_in)
         node.create_subscription(LaserScan, "scan", self._on_scan, self.qos_scan)
         node.create_subscription(PoseStamped, "goal", self._on_goal, qos)
+        self.subscribed: set[int] = set()
+        self._follow_neighbours()
+
+    def _follow_neighbours(self) -> None:
+        """Subscribe every graph neighbour's broadcasts not subscribed yet (at start, and after a
+        rewiring added neighbours; ``lock`` held or no callbacks yet)."""
+        node, qos, core, p = self.node, self.qos, self.core, self.prefix
         for j in core.neighbours:
+            if j in self.subscribed:
+                continue
+            self.subscribed.add(j)
             node.create_subscription(Vector3Stamped, f"/{p}{j}/zeta", lambda m, j=j: self._on_zeta(j, m), qos)
             node.create_subscription(
                 Float64MultiArray, f"/{p}{j}/motion", lambda m, j=j: self._on_motion(j, m), self.qos_odom
+            )
+            node.create_subscription(
+                Float64MultiArray, f"/{p}{j}/dead", lambda m, j=j: self._on_dead(j, m), qos
             )
             if core.is_dwa:
                 node.create_subscription(
@@ -219,6 +243,17 @@ class AgentNode:
             self.pub_dwa.publish(msgs.vector_stamped(float(v[0]), float(v[1]), t, "world"))
         return level
 
+    def publish_dead(self, again: bool = False) -> None:
+        """The robots this one knows dead, when that changed (or ``again``: the periodic repeat that
+        reaches a late or lossy listener); nothing while it knows of none. Then subscribe the
+        neighbours a rewiring added (``lock`` held)."""
+        team = self.core.team
+        if team.dead and (again or team.version != self.dead_version):
+            self.dead_version = team.version
+            self.pub_dead.publish(dead_message(team.rows()))
+            self.counts["dead_sent"] += 1
+        self._follow_neighbours()
+
     def publish_centroid(self, t: float) -> None:
         est = self.core.centroid_estimate()
         if self.pub_centroid is not None and est is not None:
@@ -252,6 +287,8 @@ class AgentNode:
         c0 = time.process_time()
         with self.lock:
             core = self.core
+            if core.silent(self.now()):
+                return
             if not self.lidar_set:
                 try:
                     lidar = lidar_from_scan(m, self.params.shroud_radius, self.params.lidar_mount)
@@ -318,11 +355,19 @@ class AgentNode:
         with self.lock:  # the core ignores (and counts) what it cannot use
             self.core.on_motion(data, self.now())
 
+    def _on_dead(self, j: int, m: Float64MultiArray) -> None:
+        with self.lock:  # the core ignores (and counts) rows it cannot use
+            self.core.on_neighbour_dead(j, np.asarray(m.data, dtype=np.float64), self.now())
+            if not self.core.silent(self.now()):
+                self.publish_dead()  # news goes on at once
+
     # --- timers --------------------------------------------------------------------------------
 
     def _tick(self) -> None:
         t = self.now()
         with self.lock:
+            if self.core.silent(t):
+                return  # comms.failures: this robot is dead, it sends nothing
             if not self.pending:  # a scan waiting for its odometry is answered by _on_odom
                 u = self.core.on_tick(t)
                 if u is not None:
@@ -333,10 +378,14 @@ class AgentNode:
             if rows.shape[0]:
                 self.pub_motion.publish(motion_message(rows))
                 self.counts["motion_sent"] += 1
+            self.publish_dead()
 
     def _watchdog(self) -> None:
         t = self.now()
         with self.lock:
+            if self.core.silent(t):
+                return
+            self.publish_dead(again=True)
             if self.pending and time.perf_counter() - self.pending[-1][2] > MAX_ODOM_WAIT:
                 self._process()  # its odometry did not come: answer with what there is (may be a stop)
             safe, _ = self.core.check(t)
@@ -360,7 +409,8 @@ class AgentNode:
 
     def _status_tick(self) -> None:
         with self.lock:
-            self.publish_status(self.now())
+            if not self.core.silent(self.now()):
+                self.publish_status(self.now())
 
     # --- the run -------------------------------------------------------------------------------
 
@@ -375,10 +425,11 @@ class AgentNode:
         while not stop.is_set() and rclpy.ok():
             rclpy.spin_once(self.node, timeout_sec=0.05)
         with self.lock:
-            self._brake_to_zero()
-            self.pub_cmd.publish(msgs.twist(0.0, 0.0))  # never leave a moving command behind
-            self.counts["zero_commands"] += 1
-            self.publish_status(self.now())
+            if not core.silent(self.now()):  # a robot that failed (comms.failures) stays silent
+                self._brake_to_zero()
+                self.pub_cmd.publish(msgs.twist(0.0, 0.0))  # never leave a moving command behind
+                self.counts["zero_commands"] += 1
+                self.publish_status(self.now())
         time.sleep(0.05)
         return {
             "robot": core.robot,

@@ -40,17 +40,19 @@ from omniform.control.reference import cumulative_length, squeezes
 from omniform.core.parts import RobotLaw
 from omniform.core.registry import make_robot_law
 from omniform.core.types import RobotObservation
-from omniform.deploy.ros2 import watchdog
+from omniform.deploy.ros2 import rewire, watchdog
 from omniform.deploy.ros2.agent_params import reported
 from omniform.deploy.ros2.agent_settings import AgentSettings, Warning_, centroid_source
 from omniform.deploy.ros2.command_limit import CommandLimit
 from omniform.deploy.ros2.control_loop import ControlLoop
-from omniform.deploy.ros2.input_check import MAX_COORD, jump_bound, odom_problem, scan_problem, zeta_problem
+from omniform.deploy.ros2.input_check import MAX_COORD, odom_jump, odom_problem, scan_problem
 from omniform.deploy.ros2.link_faults import LinkFaults
-from omniform.deploy.ros2.motion import MOTION_FIELDS, MotionRelay, OwnOdometry
+from omniform.deploy.ros2.motion import MotionRelay, OwnOdometry
 from omniform.deploy.ros2.neighbour_links import NeighbourLinks
 from omniform.deploy.ros2.sampled import graph_diameter
 from omniform.deploy.ros2.scan_view import ScanView
+from omniform.deploy.ros2.team_view import TeamView
+from omniform.deploy.ros2.teammate_inputs import TeammateInputs
 from omniform.formation.graph import neighbour_table
 from omniform.perception import LidarConfig, compile_scan_perception
 from omniform.simulation.compile import planned_reference_path
@@ -59,7 +61,7 @@ from omniform.simulation.sensors.lidar_sensing import lidar_config
 __all__ = ["AgentCore"]
 
 
-class AgentCore:
+class AgentCore(TeammateInputs):
     """Robot ``settings.robot``'s perception, controller and watchdog.
 
     Args:
@@ -126,24 +128,28 @@ class AgentCore:
         self.faults: dict[str, Warning_] = {}
         self.scan_heard = -np.inf  # stamp of the latest scan message, usable or not (s)
         self.odom_heard = -np.inf  # the same for odometry
-        self.ignored = {"motion_rows": 0, "centroids": 0}
+        self.ignored = {"motion_rows": 0, "centroids": 0, "dead_rows": 0}
         # the scenario's comms loss and delay on what this agent hears (rehearsals on a clean network)
         self.link_faults = LinkFaults(s.comms, i, int(s.sim.seed))
+        # who of the team is dead, and the graph (edges, weights) the survivors run on (rewire)
+        self.team = TeamView(s, i, enabled=not self.is_dwa)
+        self.graph = self.team.graph()
         self._now = -math.inf  # the latest time any callback told
         self.goal: list[tuple[float, float]] | None = None  # None: the scenario's goal
         self.set_lidar(lidar)  # builds the law
         self.neighbours = list(self.agent.neighbours)
         self.links = NeighbourLinks(self.neighbours)
-        self._idx = [self.others.index(j) for j in self.neighbours]
+        self.relink()
         self.scan_t = -np.inf
         self.start_t: float | None = None
 
     # --- the law -------------------------------------------------------------------------------
 
-    def _build_agent(self) -> None:
+    def build_law(self) -> None:
         """The registered per-robot law for this robot (``core.registry.make_robot_law``), with the
-        agent's centroid source, the current goal and the formation gain ``control.gains`` decides
-        for this agent's loop (:attr:`loop_period`). Its state starts from zero."""
+        agent's centroid source, the current goal, the graph the team runs on (:attr:`graph`) and the
+        formation gain ``control.gains`` decides for this agent's loop (:attr:`loop_period`). Its
+        state starts from zero."""
         s = self.scenario
         c = s.controller
         ctrl: dict[str, Any] = {"centroid": self.centroid}
@@ -158,6 +164,9 @@ class AgentCore:
         elif planned is not None:
             way = planned[:, :2].tolist()
             update["goal"] = s.goal.model_copy(update={"position": None, "waypoints": way})
+        if self.team.dead:  # the survivors' graph (rewire.apply); the desired positions stay
+            edges = [list(e) for e in self.graph[0]]
+            update["formation"] = s.formation.model_copy(update={"edges": edges, "weights": self.graph[1]})
         self.control_scenario = s.model_copy(update=update)
         self.path = np.asarray(self.control_scenario.goal.points, dtype=np.float64).reshape(-1, 2)
         law = make_robot_law(self.control_scenario, self.robot, timing=self.timing)
@@ -212,7 +221,7 @@ class AgentCore:
         self.scan.set_lidar(cfg)
         if self.control_period <= 0:
             self.limit.period = cfg.period
-        self._build_agent()
+        self.build_law()
 
     def set_goal(self, points: list[tuple[float, float]]) -> None:
         """A new centroid goal point (world frame): the law restarts from zero state.
@@ -224,7 +233,7 @@ class AgentCore:
         if not (math.isfinite(gx) and math.isfinite(gy) and max(abs(gx), abs(gy)) <= MAX_COORD):
             raise ValueError(f"goal ({gx}, {gy}) must be finite and within {MAX_COORD:.0e} m")
         self.goal = [(float(points[-1][0]), float(points[-1][1]))]
-        self._build_agent()
+        self.build_law()
         self.loop.restart_progress(self.scan_t if self.scan_t > -np.inf else 0.0)
 
     def warm_up(self) -> None:
@@ -269,101 +278,33 @@ class AgentCore:
     def _jump(self, pose: tuple[float, float, float], t: float) -> Warning_ | None:
         """``odom_jump`` if the world pose at t is farther from the last accepted one than the robot moves."""
         assert self.odom.pose is not None
-        px, py, pyaw = self.odom.pose
+        s = self.scenario
         dt = t - self.odom.t
-        act = self.scenario.actuator
-        accel = math.inf if act.max_accel is None else float(act.max_accel)
-        d_max, yaw_max = jump_bound(
-            dt, float(act.max_speed), accel, float(self.scenario.robot.wheel_base), self.settings.odom_timeout
-        )
-        d = math.hypot(pose[0] - px, pose[1] - py)
-        dyaw = abs(math.remainder(pose[2] - pyaw, 2 * math.pi))
-        if d <= d_max and dyaw <= yaw_max:
-            return None
-        return Warning_(
-            "odom_jump",
-            f"odometry jumped {d:.2f} m and {math.degrees(dyaw):.0f} deg in {dt:.3f} s (at most "
-            f"{d_max:.2f} m, {math.degrees(yaw_max):.0f} deg possible): stopped; if the base driver "
-            "reset its odometry, restart the agent with the right odom_origin",
-        )
+        timeout = self.settings.odom_timeout
+        return odom_jump(self.odom.pose, pose, dt, s.actuator, float(s.robot.wheel_base), timeout)
+
+    def relink(self) -> None:
+        """The rows of :attr:`neighbours` among :attr:`others` (after the neighbours changed)."""
+        self._idx = [self.others.index(j) for j in self.neighbours]
+
+    @property
+    def now(self) -> float:
+        """The latest time any input told (s)."""
+        return self._now
+
+    def silent(self, t: float) -> bool:
+        """Whether this robot has failed by time t (``comms.failures``): its node publishes nothing."""
+        return self.link_faults.dead(self.robot, t)
 
     def _pump(self, t: float) -> None:
-        """The agent's clock reached t: held teammate messages that are due are handed over."""
+        """The agent's clock reached t: held teammate messages that are due are handed over, and
+        neighbours silent for ``neighbour_timeout`` are declared dead (``rewire.detect``)."""
         if math.isfinite(t):
             self._now = max(self._now, t)
         if self.link_faults.on:
             self.link_faults.release(self._now)
-
-    def _heard(self, kind: str, j: int, t: float | None, deliver: Any) -> None:
-        """A teammate's message, through the scenario's ``comms`` loss and delay when it has any."""
-        if not self.link_faults.on:
-            deliver()
-            return
-        now = self._now if t is None or not math.isfinite(t) else max(self._now, float(t))
-        self.link_faults.offer((kind, j), now, deliver)
-
-    def on_neighbour_zeta(self, j: int, zx: float, zy: float, t: float, halt: float = 0.0) -> None:
-        """Neighbour j's broadcast ζ_j, heard at time t, with its halt level (0 = moving). An
-        invalid one (``input_check.zeta_problem``) is the ``neighbour_invalid`` fault until j's next
-        valid one; a robot that is no graph neighbour is ignored. With a scenario ``comms`` loss or
-        delay the message goes through it first (``link_faults.LinkFaults``)."""
-        self._heard("zeta", j, t, lambda: self._zeta(j, zx, zy, t, halt))
-
-    def _zeta(self, j: int, zx: float, zy: float, t: float, halt: float) -> None:
-        if j not in self.neighbours:
-            return
-        w = zeta_problem(j, float(zx), float(zy), float(t), float(halt))
-        if w is not None:
-            self.faults[f"neighbour {j}"] = w
-            return
-        self.faults.pop(f"neighbour {j}", None)
-        self.links.on_zeta(j, zx, zy, t, halt)
-
-    def on_neighbour_dwa(self, j: int, vx: float, vy: float) -> None:
-        """Neighbour j's broadcast DWA velocity v_j^dwa (world frame, m/s; DWA's agreement term)."""
-        if j in self.neighbours:
-            self._heard("dwa", j, None, lambda: self.links.on_dwa(j, vx, vy))
-
-    def on_neighbour_centroid(self, j: int, cx: float, cy: float) -> None:
-        """Neighbour j's centroid estimate x_j (consensus source); one that is not finite or beyond
-        ``input_check.MAX_COORD`` counts as none (the law then uses its own)."""
-        self._heard("centroid", j, None, lambda: self._centroid(j, cx, cy))
-
-    def _centroid(self, j: int, cx: float, cy: float) -> None:
-        if j not in self.neighbours:
-            return
-        ok = math.isfinite(cx) and math.isfinite(cy) and max(abs(cx), abs(cy)) <= MAX_COORD
-        self.ignored["centroids"] += int(not ok)
-        self.links.on_centroid(j, cx if ok else math.nan, cy if ok else math.nan)
-
-    def on_motion(self, rows: np.ndarray, t: float | None = None) -> None:
-        """A graph neighbour's motion broadcast heard at time t (``motion.MotionRelay.on_motion``);
-        a message that is not rows of 7 numbers is ignored (counted in the status)."""
-        if not self.link_faults.on:  # the sender's link is looked up only when faults apply
-            self._motion(rows, t)
-            return
-        self._heard("motion", self._sender(rows), t, lambda: self._motion(rows, t))
-
-    @staticmethod
-    def _sender(rows: Any) -> int:
-        """The robot that sent a motion message (its first row's robot field), −1 if unreadable."""
-        try:
-            return int(np.asarray(rows, dtype=np.float64).reshape(-1)[0])
-        except (TypeError, ValueError, IndexError, OverflowError):
-            return -1
-
-    def _motion(self, rows: np.ndarray, t: float | None) -> None:
-        try:
-            a = np.asarray(rows, dtype=np.float64)
-        except (TypeError, ValueError):
-            a = np.zeros((0, 1))
-        width = len(MOTION_FIELDS)
-        if a.ndim == 1 and a.size % width == 0:
-            a = a.reshape(-1, width)
-        if a.ndim != 2 or a.shape[1] != width:
-            self.ignored["motion_rows"] += max(a.size // width, 1)
-            return
-        self.ignored["motion_rows"] += self.relay.on_motion(a, t)
+        if math.isfinite(self._now):
+            rewire.detect(self, self._now)
 
     def motion_rows(self, t: float) -> np.ndarray:
         """(R, 7) the motion broadcast of this robot at time t (``motion.MotionRelay.rows``)."""
@@ -485,6 +426,7 @@ class AgentCore:
 
     def fault(self, t: float) -> str | None:
         """Why this robot stops on its own at time t, or None (``watchdog.fault``)."""
+        self._pump(t)
         return watchdog.fault(self, t)
 
     def halt_level(self, t: float) -> int:
@@ -493,8 +435,10 @@ class AgentCore:
 
     def check(self, t: float) -> tuple[bool, list[Warning_]]:
         """(safe to move, active warnings) at time t (``watchdog.check``)."""
+        self._pump(t)
         return watchdog.check(self, t)
 
     def status(self, t: float) -> dict[str, Any]:
         """The status object published as JSON on ``<ns>/status`` (``watchdog.status``)."""
+        self._pump(t)
         return watchdog.status(self, t)

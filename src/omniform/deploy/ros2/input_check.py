@@ -13,7 +13,7 @@ that input arrives, and stops (braking at the acceleration limit) while one is a
 * ``odom_invalid``: odometry with a NaN or infinite value, a coordinate beyond :data:`MAX_COORD`, or
   a stamp older than the last one;
 * ``odom_jump``: a pose farther from the last accepted one than the robot can move in the time
-  between them (:func:`jump_bound`);
+  between them (:func:`odom_jump`, :func:`jump_bound`);
 * ``neighbour_invalid``: a graph neighbour's ζ that is not finite or beyond :data:`MAX_COORD`, or
   a halt level that is not a whole number ≥ 0.
 """
@@ -21,6 +21,7 @@ that input arrives, and stops (braking at the acceleration limit) while one is a
 from __future__ import annotations
 
 import math
+from typing import Any
 
 import numpy as np
 
@@ -77,6 +78,31 @@ def jump_bound(
     brake = 0.0 if not math.isfinite(max_accel) else max_speed / (2.0 * max_accel)
     t = min(max(dt, 0.0), timeout + brake)
     return JUMP_SLACK + 2.0 * max_speed * t, JUMP_SLACK + 2.0 * (max_speed / wheel_base) * t
+
+
+def odom_jump(
+    old: tuple[float, float, float],
+    pose: tuple[float, float, float],
+    dt: float,
+    actuator: Any,
+    wheel_base: float,
+    timeout: float,
+) -> Warning_ | None:
+    """``odom_jump`` if the world pose (x, y, yaw) is farther from the last accepted one ``old``,
+    dt s before, than the robot can move (:func:`jump_bound`, with the scenario's ``actuator``
+    limits); else None."""
+    accel = math.inf if actuator.max_accel is None else float(actuator.max_accel)
+    d_max, yaw_max = jump_bound(dt, float(actuator.max_speed), accel, float(wheel_base), timeout)
+    d = math.hypot(pose[0] - old[0], pose[1] - old[1])
+    dyaw = abs(math.remainder(pose[2] - old[2], 2 * math.pi))
+    if d <= d_max and dyaw <= yaw_max:
+        return None
+    return Warning_(
+        "odom_jump",
+        f"odometry jumped {d:.2f} m and {math.degrees(dyaw):.0f} deg in {dt:.3f} s (at most "
+        f"{d_max:.2f} m, {math.degrees(yaw_max):.0f} deg possible): stopped; if the base driver "
+        "reset its odometry, restart the agent with the right odom_origin",
+    )
 
 
 def odom_problem(values: tuple[float, ...], t: float, last_t: float) -> Warning_ | None:

@@ -55,11 +55,27 @@ class NeighbourLinks:
         """The neighbours not heard for more than ``timeout`` s at time t."""
         return [j for j, h in zip(self.neighbours, self.heard, strict=True) if t - h > timeout]
 
-    def halted(self) -> list[int]:
-        """The neighbours that report a halt."""
-        return [j for j, h in zip(self.neighbours, self.halt, strict=True) if h > 0]
+    def halted(self, since: float = -math.inf) -> list[int]:
+        """The neighbours that report a halt, in a message heard at ``since`` or later (s)."""
+        rows = zip(self.neighbours, self.halt, self.heard, strict=True)
+        return [j for j, h, t in rows if h > 0 and t >= since]
 
-    def nearest_halt(self) -> int:
-        """The least halt level a neighbour reports (0: none halted)."""
-        levels = [h for h in self.halt if h > 0]
+    def nearest_halt(self, since: float = -math.inf) -> int:
+        """The least halt level a neighbour reports in a message heard at ``since`` or later (0:
+        none halted)."""
+        levels = [h for h, t in zip(self.halt, self.heard, strict=True) if h > 0 and t >= since]
         return int(min(levels)) if levels else 0
+
+    def carried(self, neighbours: list[int], grace_until: float) -> NeighbourLinks:
+        """The links to a new set of graph neighbours (after a rewiring): the rows of the
+        neighbours that stay are kept; a new neighbour starts unheard, with ``grace_until`` (s) as
+        its time last heard, so it counts as lost only ``neighbour_timeout`` after that."""
+        out = NeighbourLinks(neighbours)
+        for k, j in enumerate(neighbours):
+            if j in self.neighbours:
+                a = self.neighbours.index(j)
+                out.zeta[k], out.halt[k], out.centroid[k] = self.zeta[a], self.halt[a], self.centroid[a]
+                out.v_dwa[k], out.heard[k], out.ever[k] = self.v_dwa[a], self.heard[a], self.ever[a]
+            else:
+                out.heard[k] = grace_until
+        return out

@@ -3,14 +3,18 @@
 The command brakes to zero (at ``actuator.max_accel``), with a warning, when the last scan or
 odometry is older than its timeout, when the latest message of an input was unusable
 (:mod:`~omniform.deploy.ros2.input_check`: ``scan_invalid``, ``blind``, ``odom_invalid``,
-``odom_jump``, ``neighbour_invalid``), or when a graph neighbour's broadcast has not been heard for
-``neighbour_timeout`` (``neighbour_lost``: the neighbour's process or link died; a formation that
-goes on without it is not the formation that was planned). A stopped robot says so in its
-broadcast (its halt level), and every robot that hears a halted neighbour stops too
-(``neighbour_halted``), so the whole formation stands still rather than driving into its stopped
-members. ``stalled`` (no progress toward the goal for
-``success.stall_time``) and ``unreachable`` (the robot's goal slot lies inside an obstacle its lidar
-sees) are warnings only; a law that knows it cannot reach the goal (the DWA's planner) stops it.
+``odom_jump``, ``neighbour_invalid``), or when a graph neighbour has never been heard for
+``neighbour_timeout`` (``neighbour_lost``). A neighbour heard before and then silent for
+``neighbour_timeout`` is declared dead (:mod:`~omniform.deploy.ros2.rewire`): the robot holds still
+for ``comms.rewire_hold`` (``rewiring``), then goes on in the reduced formation; a robot the team
+declared dead stops for good (``declared_dead``), and so does one left without a live neighbour
+(``neighbour_lost``). With the DWA, which has no reduced formation, a silent neighbour is
+``neighbour_lost`` until it is heard again. A stopped robot says so in its broadcast (its halt
+level), and every robot that hears a halted neighbour stops too (``neighbour_halted``), so the whole
+formation stands still rather than driving into its stopped members. ``stalled`` (no progress
+toward the goal for ``success.stall_time``) and ``unreachable`` (the robot's goal slot lies inside
+an obstacle its lidar sees) are warnings only; a law that knows it cannot reach the goal (the DWA's
+planner) stops it.
 """
 
 from __future__ import annotations
@@ -20,6 +24,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from omniform.deploy.ros2 import rewire
 from omniform.deploy.ros2.agent_settings import Warning_
 from omniform.perception import NeighbourState
 
@@ -54,8 +59,16 @@ def halt_level(core: AgentCore, t: float) -> int:
         return 0
     if fault(core, t):
         return 1
-    m = core.links.nearest_halt()
+    m = core.links.nearest_halt(_halts_since(core, t))
     return m + 1 if 0 < m <= core.diameter else 0
+
+
+def _halts_since(core: AgentCore, t: float) -> float:
+    """From when the neighbours' halt levels count at t: once a rewiring hold is over, the levels
+    they sent during it were the hold's (every robot holds to the same end), not a fault; −inf
+    otherwise."""
+    end = core.team.hold_until
+    return end if t >= end else -math.inf
 
 
 def _stops(core: AgentCore, t: float) -> list[Warning_]:
@@ -78,6 +91,7 @@ def _stops(core: AgentCore, t: float) -> list[Warning_]:
     # the latest message of an input was unusable (input_check): the last usable one is as old as
     # the fault, so the stale warnings above are for inputs that stopped arriving altogether
     ws.extend(core.faults.values())
+    ws.extend(rewire.warnings(core, t))  # the hold after a death, or a robot left alone
     lost = core.links.lost(t, st.neighbour_timeout)
     if lost:
         who = ", ".join(map(str, lost))
@@ -103,7 +117,7 @@ def check(core: AgentCore, t: float) -> tuple[bool, list[Warning_]]:
     safe = not ws
     if not ws and halt_level(core, t) > 1:
         safe = False
-        halted = ", ".join(map(str, core.links.halted()))
+        halted = ", ".join(map(str, core.links.halted(_halts_since(core, t))))
         ws.append(Warning_("neighbour_halted", f"stopped because robot {halted} stopped for safety"))
     law = core.agent
     at_goal = (
@@ -153,6 +167,8 @@ def status(core: AgentCore, t: float) -> dict[str, Any]:
         "payload": core.payload_bounds,
         # with a scenario comms loss or delay: messages heard, lost, waiting (link_faults); else None
         "comms": core.link_faults.status(),
+        # the robots known dead (when, by whom), the hold, when this robot rewired, the edges added
+        "team": core.team.report(),
         "zeta": [round(float(x), 4) for x in core.zeta],
         "v_dwa": None if v is None else [round(float(x), 4) for x in v],
         "centroid_estimate": None if est is None else [round(float(x), 4) for x in est],
