@@ -11,6 +11,7 @@ import numpy as np
 import pytest
 
 from omniform.config import load_scenario, scenario_from_dict
+from omniform.config.comms import CommsConfig
 from omniform.control.gains import formation_gain
 from omniform.deploy.ros2.agent_settings import AgentSettings
 from omniform.deploy.ros2.bridge_sim import BridgeSim
@@ -39,11 +40,21 @@ def _loop(
     kill_t: float = 0.0,
     settings: dict | None = None,
     on_scan: Callable[[BridgeSim, list[AgentCore]], None] | None = None,
+    on_step: Callable[[BridgeSim, list[AgentCore]], None] | None = None,
 ) -> tuple[BridgeSim, list[AgentCore]]:
-    """The agents on the bridge's simulation without DDS: odometry every step, motion broadcasts and
-    between-scan commands at 50 Hz (graph neighbours only), scans at the lidar rate; ``on_scan`` is
-    called after the agents answered each scan."""
-    sim = BridgeSim(scenario)
+    """The agents on the bridge's simulation without DDS: odometry every step, motion and ``dead``
+    broadcasts and between-scan commands at 50 Hz (graph neighbours only, as they are at the
+    time), scans at the lidar rate; ``on_scan`` is called after the agents answered each scan,
+    ``on_step`` after every step. ``kill`` stops robot ``kill``'s agent at ``kill_t`` (a process
+    death: nothing more from it) and the bridge judges the run on the survivors from then
+    (``comms.failures`` of the bridge's scenario only); an agent whose own scenario fails it
+    (``comms.failures``) falls silent by itself (``AgentCore.silent``)."""
+    bridge_s = scenario
+    if kill is not None:
+        bridge_s = scenario.model_copy(  # type: ignore[attr-defined]
+            update={"comms": CommsConfig(failures=[{"robot": kill, "at": kill_t}])}
+        )
+    sim = BridgeSim(bridge_s)
     agents = [AgentCore(scenario, AgentSettings(robot=i, **(settings or {}))) for i in range(sim.n)]
     tick = 0.0
     alive = [True] * sim.n
@@ -51,6 +62,7 @@ def _loop(
         t = sim.t
         if kill is not None and t >= kill_t:
             alive[kill] = False
+        alive = [alive[i] and not a.silent(t) for i, a in enumerate(agents)]
         scanned = sim.observe()
         p, v, yaw, wz = sim.odometry()
         for i, a in enumerate(agents):
@@ -60,10 +72,13 @@ def _loop(
         if t >= tick - 1e-9:
             tick += 0.02
             rows = [a.motion_rows(t) for a in agents]
+            dead = [a.dead_rows() for a in agents]
             for a in agents:
-                for j in a.neighbours:
+                for j in list(a.neighbours):
                     if alive[j]:
                         a.on_motion(rows[j])
+                        if len(dead[j]):
+                            a.on_neighbour_dead(j, dead[j], t)
         if scanned:
             for i, a in enumerate(agents):
                 if alive[i]:
@@ -78,13 +93,15 @@ def _loop(
                 if u is not None:
                     sim.set_command(i, u[0], u[1], 0.0)
         for a in agents:
-            for j in a.neighbours:
+            for j in list(a.neighbours):
                 if alive[j]:
                     a.on_neighbour_zeta(j, *agents[j].zeta, t, agents[j].halt_level(t))
                     v_dwa = agents[j].v_dwa
                     if v_dwa is not None:
                         a.on_neighbour_dwa(j, *v_dwa)
         sim.act()
+        if on_step is not None:
+            on_step(sim, agents)
     return sim, agents
 
 
@@ -102,21 +119,66 @@ def test_lidar_agents_reach_the_goal_without_collision() -> None:
     assert st["c_f"] == pytest.approx(6.25) and st["loop_period_s"] == pytest.approx(0.04)
 
 
-def test_killed_agent_makes_its_neighbours_stop() -> None:
-    s = load_scenario("wall-gap", ["sim.t_max=8"])
-    sim, agents = _loop(s, kill=0, kill_t=3.0)
-    # robots 1 and 2 are robot 0's graph neighbours (edges 0-1, 0-2, 1-3, 2-3)
-    for i in (1, 2):
-        safe, ws = agents[i].check(sim.t)
-        assert not safe
-        lost = [w for w in ws if w.code == "neighbour_lost"]
-        assert lost and "robot 0" in lost[0].message
-        assert np.hypot(*sim.velocity[i]) < 1e-9
-    # robot 3 hears its halted neighbours and stops as well, instead of driving into them
-    safe3, ws3 = agents[3].check(sim.t)
-    assert not safe3 and [w.code for w in ws3] == ["neighbour_halted"]
-    assert np.hypot(*sim.velocity[3]) < 1e-9
-    assert sim.result().failure != "collision"
+def test_killed_agent_the_team_stops_holds_and_carries_on_to_the_goal() -> None:
+    # wall-gap's cycle 0-1, 0-2, 1-3, 2-3 without robot 0 is the path 1-3-2: still connected, so
+    # the rule adds no edge; robots 1 and 2 keep one neighbour each
+    s = load_scenario("wall-gap", ["sim.t_max=40"])
+    seen: dict[str, float] = {}
+
+    def watch(sim: BridgeSim, agents: list[AgentCore]) -> None:
+        t = sim.t
+        codes = {w.code for a in agents[1:] for w in a.check(t)[1]}
+        speed = np.hypot(sim.velocity[1:, 0], sim.velocity[1:, 1])
+        if "rewiring" in codes:
+            seen.setdefault("hold_from", t)
+            seen["hold_to"] = t
+            assert speed.max() < 0.75  # braking, never faster
+        if "hold_to" in seen and speed.max() < 1e-3:
+            seen.setdefault("still", t)
+        if "still" in seen and speed.max() > 0.02:
+            seen.setdefault("moving", t)
+        # the hold is the only stop: nobody waits for the dead robot, nobody for a neighbour's hold
+        assert not codes & {"neighbour_lost", "neighbour_halted"}, (t, codes)
+
+    sim, agents = _loop(s, kill=0, kill_t=3.0, on_step=watch)
+    res = sim.result()
+    # the survivors reach the goal in the reduced formation (the bridge scores them, as the simulators)
+    assert res.success, res
+    assert res.final_formation_error < 0.05 and res.extras["collided_robots"] == []
+    for i in (1, 2, 3):
+        team = agents[i].team
+        t_dead, by = team.dead[0]
+        # robot 0's last ζ came at 2.99 s: its neighbours 1 and 2 declare it 1 s (neighbour_timeout) later
+        assert 3.99 <= t_dead <= 4.05 and by in (1, 2)
+        assert team.rewired_at is not None and abs(team.rewired_at - t_dead) < 0.05
+        assert 0 not in agents[i].neighbours
+    assert agents[1].neighbours == [3] and agents[2].neighbours == [3] and agents[3].neighbours == [1, 2]
+    assert agents[1].team.added() == []
+    # the team stood still for the hold (comms.rewire_hold = 1 s) and moved again after it
+    assert 3.99 <= seen["hold_from"] <= 4.1 and 4.95 <= seen["hold_to"] <= 5.1
+    # moving again with the first scan after the hold (5.5 Hz) and the actuator's deadzone
+    assert seen["still"] < seen["moving"] and 5.0 <= seen["moving"] < 5.5
+    assert all(w.code != "rewiring" for w in agents[3].check(sim.t)[1])
+
+
+def test_dwa_agent_keeps_waiting_for_a_silent_neighbour() -> None:
+    # the DWA has no reduced formation: a silent neighbour stops the robot until it is heard again
+    s = load_scenario("wall-gap", ["controller.type=dwa"])
+    a = AgentCore(s, AgentSettings(robot=1))
+    scan = np.full(360, 2.0)
+    a.on_odom(0.5, 0.5, 0.0, 0.0)
+    a.on_neighbour_zeta(0, 0.0, 0.0, 0.1)
+    a.on_neighbour_zeta(3, 0.0, 0.0, 0.1)
+    a.on_scan(scan, 0.1)
+    a.on_neighbour_zeta(3, 0.0, 0.0, 1.5)
+    a.on_odom(0.5, 0.5, 0.0, 1.5)
+    a.on_scan(scan, 1.5)
+    safe, ws = a.check(1.5)
+    assert not safe and [w.code for w in ws] == ["neighbour_lost"] and not a.team.dead
+    a.on_neighbour_zeta(0, 0.0, 0.0, 1.6)
+    a.on_odom(0.5, 0.5, 0.0, 1.6)
+    a.on_scan(scan, 1.6)
+    assert a.check(1.6) == (True, [])
 
 
 def test_stale_odometry_stops_the_robot() -> None:

@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import math
 
+import numpy as np
 import pytest
 
 from omniform.config import load_scenario
@@ -69,3 +70,39 @@ def test_agents_on_the_bridge_carry_on_with_loss_and_delay() -> None:
     heard = sum(c["heard"] for c in st)
     lost = sum(c["lost"] for c in st)
     assert heard > 1000 and abs(lost / heard - 0.2) < 4 * math.sqrt(0.2 * 0.8 / heard)
+
+
+def test_a_failed_robot_falls_silent_from_its_time_even_for_messages_on_their_way() -> None:
+    f = LinkFaults(CommsConfig(delay=0.1, failures=[{"robot": 2, "at": 5.0}]), 0, 0)
+    got: list[str] = []
+    f.offer(("zeta", 2), 4.95, lambda: got.append("sent before, due after"))
+    f.offer(("zeta", 1), 4.95, lambda: got.append("robot 1"))
+    f.offer(("zeta", 2), 5.0, lambda: got.append("sent after"))
+    f.release(5.1)
+    assert got == ["robot 1"] and f.dead(2, 5.0) and not f.dead(2, 4.99) and not f.dead(1, 99.0)
+    assert f.status() == {"heard": 2, "lost": 0, "held": 0, "silenced": 2}
+
+
+def test_agents_on_the_bridge_rewire_after_a_comms_failure() -> None:
+    # the path 0-1-3-2 loses robot 1 at 3 s: robot 0 would be cut off, the rule adds 0-3
+    from tests.deploy.test_agent_core import _loop
+
+    s = load_scenario(
+        "wall-gap",
+        ["sim.t_max=40", "formation.edges=[[0,1],[1,3],[3,2]]", "comms.failures=[{robot: 1, at: 3.0}]"],
+    )
+    sim, agents = _loop(s)
+    res = sim.result()
+    assert res.success, res  # judged on the survivors (edges 3-2 and, from 3 s, 0-3)
+    assert res.final_formation_error < 0.05 and res.extras["collided_robots"] == []
+    assert agents[1].silent(3.0) and not agents[1].silent(2.99)
+    assert agents[0].neighbours == [3] and sorted(agents[3].neighbours) == [0, 2]
+    for i in (0, 2, 3):
+        t, by = agents[i].team.dead[1]
+        assert 3.99 <= t <= 4.05 and by in (0, 3)  # robot 1's neighbours, 1 s after its last ζ
+        assert agents[i].team.added() == [(0, 3, 1)]
+    # robot 0 and 3 hold the diagonal 0-3 at its desired offset p*_3 − p*_0 = (−1, 1)
+    d = sim.position[3] - sim.position[0]
+    assert np.hypot(*(d - (-1.0, 1.0))) < 0.05
+    # robot 1's body stayed where it braked: a static obstacle
+    assert np.hypot(*sim.velocity[1]) == 0.0 and sim.position[1][0] < 4.0

@@ -42,6 +42,7 @@ import time
 from dataclasses import dataclass
 from typing import Any
 
+import numpy as np
 import rclpy
 from geometry_msgs.msg import Twist, Vector3Stamped
 from nav_msgs.msg import Odometry
@@ -56,6 +57,7 @@ from visualization_msgs.msg import MarkerArray
 from omniform.deploy.ros2 import msgs
 from omniform.deploy.ros2.bridge_sim import BridgeSim
 from omniform.deploy.ros2.bridge_stats import BridgeStats, run_summary
+from omniform.deploy.ros2.bridge_team import TeamReport
 from omniform.deploy.ros2.env import Spinner
 from omniform.deploy.ros2.lockstep import Lockstep
 from omniform.deploy.ros2.markers import world_markers
@@ -115,6 +117,7 @@ class BridgeNode:
         self.ns = [f"/{opts.prefix}{i}" for i in range(n)]
         self.stats = BridgeStats.for_robots(n)
         self.lock = Lockstep(n, self.stats)
+        self.team = TeamReport(sim)  # robots that die: comms.failures, the agents' declarations
         self.seen_codes: set[tuple[int, str]] = set()
         self._publishers()
         for i, s in enumerate(self.ns):
@@ -180,6 +183,8 @@ class BridgeNode:
             return
         if isinstance(d.get("c_f"), float | int) and isinstance(d.get("loop_period_s"), float | int):
             self.stats.gains[i] = (float(d["c_f"]), float(d["loop_period_s"]))
+        with self.lock.cond:
+            self.team.on_status(i, d.get("team"))
         for w in d.get("warnings", []):
             key = (i, str(w.get("code")))
             if key not in self.seen_codes:
@@ -265,8 +270,11 @@ class BridgeNode:
             if t >= next_status - 1e-9:
                 next_status += opts.status_period
                 self.publish_status()
+            for i in self.team.due(t):  # a robot dies: its commands are ignored, no lockstep waits
+                self.lock.retire(i)
             with self.lock.cond:
                 sim.act()
+                self.team.on_step(sim.t, np.hypot(sim.velocity[:, 0], sim.velocity[:, 1]))
             if opts.rate > 0:
                 ahead = stats.wall_start + sim.t / opts.rate - time.perf_counter()
                 if ahead > 0:
@@ -278,7 +286,9 @@ class BridgeNode:
         stats.wall_end = time.perf_counter()
         stats.sim_end = sim.t
         self.publish_odom(sim.t)
-        summary = run_summary(sim, stats, self.opts.rate, self.opts.odom_rate, interrupted=self.stop.is_set())
+        summary = run_summary(
+            sim, stats, self.opts.rate, self.opts.odom_rate, interrupted=self.stop.is_set(), team=self.team
+        )
         self.publish_status(summary)
         # every reliable message acknowledged by its subscribers before the node dies
         tf = [self.pub_tf] if self.pub_tf is not None else []

@@ -11,8 +11,10 @@ The ROS 2 bridge node (:mod:`omniform.deploy.ros2.bridge_node`) owns one :class:
 * **controller** — :class:`HeldCommands`: no control law, but the robots' base drivers. Each
   robot's latest ``cmd_vel`` (body frame) counts as zero once older than ``cmd_timeout`` (a base
   driver's safety timeout when its controller dies) and is turned into the world frame by the
-  body's true heading. It also keeps the progress along the centroid reference that the scorer
-  needs for a waypoint goal (the agents keep their own references);
+  body's true heading; from a robot's ``comms.failures`` time on its commands are ignored (it is
+  dead: zero, so its plant brakes it and it stays, an obstacle). It also keeps the progress along
+  the centroid reference that the scorer needs for a waypoint goal (the agents keep their own
+  references);
 * **plant** — the registry's plant of the scenario's ``backend`` (``batch``: the 2D kinematic
   model with the actuator profile of thesis §4.2.2; ``mujoco``: rigid bodies).
 
@@ -79,6 +81,8 @@ class HeldCommands:
     Attributes:
         cmd: (N, 3) each robot's latest body-frame command (vx, vy in m/s, wz in rad/s).
         cmd_time: (N,) sim time (s) each was received; −inf: never.
+        fail_step: (N,) the step from which each robot is dead (``comms.failures``; its commands
+            are ignored from then on).
         u: (1, N, 2) the world-frame velocity commands of the last step (m/s).
         omega: (1, N) the yaw rates applied in the last step (rad/s).
         ref_s: (1, N) the scorer's progress along the centroid reference (m), the same for every
@@ -100,6 +104,7 @@ class HeldCommands:
         self.tolerance = float(setup.scenario.goal.tolerance)
         self.cmd = np.zeros((n, 3))
         self.cmd_time = np.full(n, -np.inf)
+        self.fail_step = self.compiled.links.fail_step
         self.u = np.zeros((1, n, 2))
         self.omega = np.zeros((1, n))
         self.ref_s = np.zeros((1, n))
@@ -118,7 +123,7 @@ class HeldCommands:
         body frame by ``odom.yaw`` (the bridge passes the true pose: a base driver turns its command
         by the body's real heading); ``centroid`` (1, 2) is the true centroid, for the reference."""
         t = step * self.dt
-        fresh = t - self.cmd_time <= self.cmd_timeout
+        fresh = (t - self.cmd_time <= self.cmd_timeout) & (step < self.fail_step)
         body = np.where(fresh[:, None], self.cmd, 0.0)
         c, s = np.cos(odom.yaw[0]), np.sin(odom.yaw[0])
         self.u[0, :, 0] = c * body[:, 0] - s * body[:, 1]

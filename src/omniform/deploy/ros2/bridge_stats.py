@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -11,6 +11,9 @@ from omniform.deploy.ros2.bridge_sim import BridgeSim
 from omniform.experiments.summary import summary_dict
 from omniform.planning.engage import decide
 from omniform.simulation.engine import BatchResult
+
+if TYPE_CHECKING:
+    from omniform.deploy.ros2.bridge_team import TeamReport
 
 __all__ = ["BridgeStats", "agent_gains", "run_summary"]
 
@@ -89,13 +92,23 @@ def agent_gains(sim: BridgeSim, stats: BridgeStats) -> dict[str, Any]:
 
 
 def run_summary(
-    sim: BridgeSim, stats: BridgeStats, rate: float, odom_rate: float, interrupted: bool = False
+    sim: BridgeSim,
+    stats: BridgeStats,
+    rate: float,
+    odom_rate: float,
+    interrupted: bool = False,
+    team: TeamReport | None = None,
 ) -> dict[str, Any]:
     """The run summary: ``experiments.summary.summary_dict`` of the episode (the keys ``omniform run
-    --json`` prints, ``collided_robots`` among the result's entries), ``backend: ros2``, and ``ros``:
-    the bridge's measurements (:meth:`BridgeStats.summary`), the robots' final speeds and positions."""
+    --json`` prints, ``collided_robots`` among the result's entries, and with robots that died the
+    simulators' ``robots_failed``, ``robots_declared_dead``, ``rewired_at``), ``backend: ros2``, and
+    ``ros``: the bridge's measurements (:meth:`BridgeStats.summary`), the robots' final speeds and
+    positions, and ``team`` (:meth:`bridge_team.TeamReport.summary`; None without a team report).
+    The result is the engines' scorer's: with ``comms.failures`` judged on the survivors."""
     s = sim.scenario
     res = sim.result(interrupted)
+    if team is not None:
+        res.extras.update(team.result_keys(res.end_time))
     batch = BatchResult(
         str(s.name),
         str(s.controller.type),
@@ -110,5 +123,6 @@ def run_summary(
         **stats.summary(rate, 1.0 / odom_rate),
         "final_speed": [round(float(v), 4) for v in np.hypot(sim.velocity[:, 0], sim.velocity[:, 1])],
         "final_position": [[round(float(x), 4) for x in p] for p in sim.position],
+        "team": None if team is None else team.summary(),
     }
     return out

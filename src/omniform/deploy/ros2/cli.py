@@ -141,7 +141,7 @@ def _cmd_launch(args: argparse.Namespace) -> int:
     from omniform.deploy.ros2.env import require_ros
 
     require_ros()
-    from omniform.deploy.ros2.launch import LaunchOptions, launch
+    from omniform.deploy.ros2.launch import LaunchOptions, kill_overrides, launch
 
     if args.rate < 0:
         raise ValueError(f"--rate must be >= 0 (0 = lockstep), got {args.rate}")
@@ -151,6 +151,10 @@ def _cmd_launch(args: argparse.Namespace) -> int:
 
     check_scenario(s)
     _ros_args(args.param)  # the parameter names, before any process starts
+    kills = _parse_kill(args.kill)
+    for robot, _ in kills:
+        if not 0 <= robot < s.n_robots:
+            raise ValueError(f"cannot kill robot {robot}: the scenario has robots 0..{s.n_robots - 1}")
     # compile the agents' numba code once, into the on-disk cache, instead of in every agent process
     # at once (minutes on a fresh install with 4 agents on 2 cores); a second or so when cached
     AgentCore(s, AgentSettings(robot=0)).warm_up()
@@ -162,8 +166,9 @@ def _cmd_launch(args: argparse.Namespace) -> int:
         rate=args.rate,
         prefix=args.prefix,
         bag=args.bag,
-        kill=_parse_kill(args.kill),
+        kill=kills,
         agent_args=[a for p in args.param or [] for a in ("--param", p)],
+        bridge_overrides=kill_overrides(args.scenario, list(args.set or []), kills),
     )
     summary = launch(opts, s.n_robots)
     if args.json:

@@ -9,7 +9,11 @@ closes the bag and prints the summary: the SPEC §4 keys plus ``ros`` (bridge me
 ``agents`` (each agent's scan-to-command latency and counts) and ``bag`` (messages per topic).
 
 Fault injection for tests and demonstrations: ``kill=[(robot, t)]`` SIGKILLs that robot's agent
-when the simulation clock passes t, as if its computer died.
+when the simulation clock passes t, as if its computer died. The agents are not told: their
+teammates find out by the silence (docs/ros2.md, "A robot that dies"). The bridge is (its scenario
+gets the kills as ``comms.failures``, :func:`kill_overrides`): from t it ignores the robot's
+commands and brakes its body, waits for it no more in lockstep, and scores the run on the
+survivors, as the simulators do.
 """
 
 from __future__ import annotations
@@ -52,6 +56,8 @@ class LaunchOptions:
         ready_timeout: wall seconds to wait for every agent to come up.
         grace: wall seconds a process gets to exit after SIGINT before SIGKILL.
         agent_args: extra arguments for every agent (e.g. ``--ros-args -p neighbour_timeout:=2``).
+        bridge_overrides: the bridge's scenario overrides (None: ``overrides``; with kills,
+            :func:`kill_overrides` adds them as ``comms.failures``).
     """
 
     scenario: str
@@ -65,6 +71,29 @@ class LaunchOptions:
     ready_timeout: float = 60.0
     grace: float = 5.0
     agent_args: list[str] = field(default_factory=list)
+    bridge_overrides: list[str] | None = None
+
+
+def kill_overrides(ref: str, overrides: list[str], kill: list[tuple[int, float]]) -> list[str]:
+    """The bridge's overrides for a run of scenario ``ref`` (a name or a path) with ``kill``
+    (robot, t): ``overrides`` plus the kills as ``comms.failures`` (after the scenario's own), so
+    the bridge treats a killed robot as dead from t. A controller without a reduced formation (the
+    DWA) gets no failures: its team stops.
+
+    Raises:
+        ValueError: the failures are not a valid ``comms.failures`` (a robot that fails twice,
+            fewer than two survivors), with the scenario's message.
+    """
+    from omniform.config import load_scenario
+
+    scenario = load_scenario(ref, overrides)
+    if not kill or scenario.controller.type != "reactive":
+        return list(overrides)
+    fails = [{"robot": int(f.robot), "at": float(f.at)} for f in scenario.comms.failures]
+    fails += [{"robot": int(r), "at": float(t)} for r, t in kill]
+    out = [*overrides, "comms.failures=" + json.dumps(fails)]
+    load_scenario(ref, out)  # a robot that fails twice, fewer than two survivors: the scenario's error
+    return out
 
 
 def _cli(*args: str) -> list[str]:
@@ -98,6 +127,8 @@ class _Run:
         self.stop = stop
         self.env = dds_environment(opts.domain_id, opts.localhost)
         self.sets = [a for s in opts.overrides for a in ("--set", s)]
+        bridge = opts.overrides if opts.bridge_overrides is None else opts.bridge_overrides
+        self.bridge_sets = [a for s in bridge for a in ("--set", s)]
         self.node = rclpy.create_node("omniform_launch")
         self.recorder = None
         if opts.bag:
@@ -155,7 +186,7 @@ class _Run:
         cmd = _cli(
             "ros", "sim", o.scenario, "--rate", str(o.rate), "--prefix", o.prefix,
             "--summary", str(self.tmp / "summary.json"),
-            "--subscribers", "2" if self.recorder is not None else "1", *self.sets,
+            "--subscribers", "2" if self.recorder is not None else "1", *self.bridge_sets,
         )  # fmt: skip
         self.bridge = subprocess.Popen(cmd, env=self.env, start_new_session=True, stdout=subprocess.DEVNULL)
         pending = sorted(o.kill, key=lambda k: k[1])

@@ -4,7 +4,8 @@ Free of ROS (the node's callbacks call it), so the rules are plain: after a scan
 every *live* agent to answer it (its ``zeta`` stamped with the scan's time, or its next ``cmd_vel``
 from an agent that publishes no ``zeta``); after an odometry tick for every agent that answered
 the previous tick with its ``motion`` broadcast of that time. An agent that does not answer within
-the timeout is dropped from the wait and rejoins with its next answer.
+the timeout is dropped from the wait and rejoins with its next answer; a robot that died
+(``comms.failures``, :meth:`Lockstep.retire`) is dropped for good.
 """
 
 from __future__ import annotations
@@ -40,8 +41,19 @@ class Lockstep:
         self.tick_pending: set[int] = set()
         self.tick_live: set[int] = set()  # agents that answer ticks with their motion broadcast
         self.tick_stamp = 0.0
+        self.retired: set[int] = set()  # robots that died: never waited for again
+
+    def retire(self, i: int) -> None:
+        """Robot i died (``comms.failures``): no scan or tick waits for it from now on."""
+        with self.cond:
+            self.retired.add(i)
+            for waiting in (self.pending, self.live, self.tick_pending, self.tick_live):
+                waiting.discard(i)
+            self.cond.notify_all()
 
     def _answered(self, i: int, now: float) -> None:
+        if i in self.retired:
+            return
         if i in self.pending:
             self.stats.scan_latency[i].append(now - self.sent_wall[i])
             self.pending.discard(i)
@@ -64,7 +76,7 @@ class Lockstep:
     def on_motion(self, i: int, t: float) -> None:
         """Robot i's ``motion`` broadcast of its time t (s) arrived."""
         with self.cond:
-            if t >= self.tick_stamp - 1e-6:
+            if t >= self.tick_stamp - 1e-6 and i not in self.retired:
                 self.tick_pending.discard(i)
                 self.tick_live.add(i)
                 self.cond.notify_all()
