@@ -100,26 +100,56 @@ def test_four_agents_reach_the_goal_and_the_bag_holds_every_topic(
     assert len(msg.ranges) == 360 and msg.header.frame_id == "robot0/laser"
 
 
-def test_killed_agent_makes_the_formation_stop_safely() -> None:
-    d = _launch("wall-gap", "--domain-id", str(_domain(1)), "--set", "sim.t_max=9", "--kill", "0@3.0")
+def test_killed_agent_the_survivors_stop_hold_and_reach_the_goal() -> None:
+    # wall-gap's cycle 0-1, 0-2, 1-3, 2-3 without robot 0 is the path 1-3-2 (connected: no edge added)
+    d = _launch("wall-gap", "--domain-id", str(_domain(1)), "--kill", "0@3.0")
     assert d["killed"] == [0]
     # the launcher kills when it sees the clock pass 3 s; in lockstep the simulation runs faster than
     # real time, so a busy machine can delay that in sim time: the detection is timed from the kill
     t_kill = d["killed_at"]["0"]
-    assert 3.0 <= t_kill < 9.0 - 2.0
+    assert 3.0 <= t_kill < 5.0
     r = d["results"][0]
-    assert r["failure"] in ("timeout", "stalled") and r["collided_robots"] == []
-    events = d["ros"]["events"]
-    by_robot = {(e["robot"], e["code"]): e for e in events}
-    for i in (1, 2):  # robot 0's graph neighbours (edges 0-1, 0-2, 1-3, 2-3)
-        e = by_robot[(i, "neighbour_lost")]
-        assert "robot 0" in e["message"]
-        assert t_kill < e["t"] < t_kill + 1.0 + 1.0  # within the 1 s timeout (+ one status period)
-    assert (3, "neighbour_halted") in by_robot  # robot 3 stops because its neighbours did
-    assert all(v < 0.02 for v in d["ros"]["final_speed"][1:]), d["ros"]["final_speed"]
+    # the survivors reach the goal in the reduced formation, scored as the simulators score them
+    assert r["success"], d
+    assert r["collided_robots"] == [] and r["final_formation_error"] <= 0.1
+    assert r["robots_failed"] == [0] and r["robots_declared_dead"] == 1
+    team = d["ros"]["team"]
+    assert team["failures"] == [{"robot": 0, "at": 3.0}]
+    (dec,) = team["declared_dead"]
+    # robot 0's neighbours (1, 2) declare it 1 s (neighbour_timeout) after its last message
+    assert dec["robot"] == 0 and dec["by"] in (1, 2) and t_kill + 0.9 < dec["t"] < t_kill + 1.0 + 0.5
+    assert set(team["rewired_at"]) == {"1", "2", "3"} and r["rewired_at"] == dec["t"]
+    # the team stands still during the hold (comms.rewire_hold = 1 s), then moves on
+    assert dec["t"] < team["stopped_at"] < dec["t"] + 1.0 < team["moving_again_at"] < dec["t"] + 2.0
+    codes = {(e["robot"], e["code"]) for e in d["ros"]["events"]}
+    assert {(1, "rewiring"), (2, "rewiring"), (3, "rewiring")} <= codes
+    assert not {c for _, c in codes} & {"neighbour_lost", "declared_dead"}, d["ros"]["events"]
+    assert d["ros"]["final_speed"][0] == 0.0  # the dead robot's body stays where it braked
     # the survivors ended cleanly (SIGINT → last zero command, exit 0), no crash
     assert [d["exit_codes"][f"agent{i}"] for i in (1, 2, 3)] == [0, 0, 0]
     assert d["exit_codes"]["bridge"] == 0
+
+
+def test_bridge_comms_failure_the_team_rewires_and_reaches_the_goal() -> None:
+    # the path 0-1-3-2 loses robot 1 at 3 s: robot 0 would be cut off, the rule adds the edge 0-3;
+    # robot 1's agent falls silent by itself, the bridge brakes its body and stops waiting for it
+    d = _launch(
+        "wall-gap", "--domain-id", str(_domain(4)), "--set", "formation.edges=[[0,1],[1,3],[3,2]]",
+        "--set", "comms.failures=[{robot: 1, at: 3.0}]",
+    )  # fmt: skip
+    r = d["results"][0]
+    assert r["success"], d
+    assert r["collided_robots"] == [] and r["final_formation_error"] <= 0.1
+    assert r["robots_failed"] == [1] and r["robots_declared_dead"] == 1
+    team = d["ros"]["team"]
+    (dec,) = team["declared_dead"]
+    assert dec["robot"] == 1 and dec["by"] in (0, 3) and 3.9 < dec["t"] < 4.5
+    assert dec["t"] + 1.0 < team["moving_again_at"] < dec["t"] + 2.0
+    assert d["ros"]["lockstep_missed"][1] == 0  # the bridge stopped waiting for the dead robot at once
+    a1 = d["agents"][1]["counts"]
+    assert a1["scans"] <= math.floor(3.0 * 5.5) + 1  # it answered no scan from 3 s on
+    assert d["ros"]["final_speed"][1] == 0.0
+    assert all(code == 0 for code in d["exit_codes"].values()), d["exit_codes"]
 
 
 def test_bridge_paced_at_the_wall_clock_with_four_robots() -> None:
