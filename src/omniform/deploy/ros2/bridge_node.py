@@ -14,7 +14,9 @@ at the odometry rate), ``/tf_static`` (latched: ``world`` → ``<ns>/odom``, ide
 run summary at the end). ``tf2_msgs`` has no PyPI wheel: ``make`` builds it into the environment
 (``tf2_msgs_build.py``); without it the bridge runs without ``/tf`` and says so. Subscribes
 ``<ns>/cmd_vel`` (geometry_msgs/Twist, body frame) and ``<ns>/status`` (the agents' warnings,
-collected into the summary).
+collected into the summary, and their ``team`` entries: :mod:`~omniform.deploy.ros2.bridge_team`).
+A robot of the scenario's ``comms.failures`` is dead from its ``at``: its commands are ignored
+(its plant brakes it) and the lockstep waits for it no more.
 
 Pacing: ``rate > 0`` runs the simulation at ``rate`` × real time; ``rate == 0`` is *lockstep*:
 after each scan the bridge waits (in wall time, at most ``lockstep_timeout``) until every agent that

@@ -11,8 +11,12 @@ on its topics and publishes what it returns; tests drive it directly. It is put 
 * :mod:`~omniform.deploy.ros2.control_loop`: the registered per-robot law
   (``core.registry.make_robot_law``: the reactive law of eq. 3.2–3.11 or the DWA, the same compiled
   code as the batch engines), integrated in ``sim.dt`` sub-steps between commands;
-* :mod:`~omniform.deploy.ros2.neighbour_links` and :mod:`~omniform.deploy.ros2.watchdog`: the graph
-  neighbours' broadcasts, the stop rules and the status.
+* :mod:`~omniform.deploy.ros2.teammate_inputs`, :mod:`~omniform.deploy.ros2.neighbour_links` and
+  :mod:`~omniform.deploy.ros2.watchdog`: the graph neighbours' broadcasts, the stop rules and the
+  status;
+* :mod:`~omniform.deploy.ros2.team_view` and :mod:`~omniform.deploy.ros2.rewire`: teammates that
+  die (declared on a neighbour's silence or a neighbour's ``dead`` broadcast), the hold, and the
+  law on the reduced graph.
 
 Everything is local information: the robot's own odometry, its scan, and its graph neighbours'
 broadcasts (ζ_j, the relayed odometry and, with the ``consensus`` centroid, their centroid
