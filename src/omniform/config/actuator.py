@@ -5,15 +5,13 @@ from __future__ import annotations
 
 import math
 
-from pydantic import BaseModel, Field, model_validator
+from pydantic import Field, model_validator
 
-from .common import MODEL_CONFIG, Bool, Num, fmt_num, problem
+from .common import Bool, Num, StrictModel, fmt_num, problem
 
 
-class ActuatorConfig(BaseModel):
+class ActuatorConfig(StrictModel):
     """Velocity profile of the robots (scenario key ``actuator``, thesis §4.2.2)."""
-
-    model_config = MODEL_CONFIG
 
     enabled: Bool = Field(default=True, description="Apply the profile (false = ideal p' = u); default true.")
     max_speed: Num = Field(default=0.7, gt=0, description="Maximum speed (m/s); default 0.7.")
@@ -55,10 +53,8 @@ class ActuatorConfig(BaseModel):
         return self
 
 
-class RobotModelConfig(BaseModel):
+class RobotModelConfig(StrictModel):
     """Mecanum base geometry (scenario key ``robot``), Nexus robot values."""
-
-    model_config = MODEL_CONFIG
 
     wheel_base: Num = Field(default=0.30, gt=0, description="Wheel span l_x + l_y (m); default 0.30.")
     wheel_radius: Num = Field(default=0.05, gt=0, description="Wheel radius (m); default 0.05.")

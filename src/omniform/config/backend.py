@@ -10,9 +10,9 @@ from __future__ import annotations
 
 from typing import Annotated, Literal
 
-from pydantic import BaseModel, BeforeValidator, Field, model_validator
+from pydantic import BeforeValidator, Field, model_validator
 
-from .common import MODEL_CONFIG, Int, Num, fmt_num, problem, short_repr
+from .common import Int, Num, StrictModel, fmt_num, problem, short_repr
 from .limits import MAX_VIDEO_SIDE
 from .registered import BackendName
 
@@ -31,15 +31,13 @@ def _size_before(value: object) -> object:
 Size3 = Annotated[tuple[Num, Num, Num], BeforeValidator(_size_before)]
 
 
-class OdometryConfig(BaseModel):
+class OdometryConfig(StrictModel):
     """Drift of the odometry the controllers read (``mujoco.odometry``); zero = the true body pose.
 
     The error is a random walk, like wheel odometry: over a distance D travelled the position error
     has SD ``position_sd`` · √D per axis, and the heading error SD ``yaw_sd`` · √(angle turned) plus
     ``yaw_sd_per_m`` · √D; the robot integrates its motion with its drifted heading.
     """
-
-    model_config = MODEL_CONFIG
 
     position_sd: Num = Field(
         default=0.0, ge=0, description="Position drift (m per √m travelled, per axis); default 0."
@@ -55,10 +53,8 @@ class OdometryConfig(BaseModel):
         return self.position_sd > 0 or self.yaw_sd > 0 or self.yaw_sd_per_m > 0
 
 
-class MujocoConfig(BaseModel):
+class MujocoConfig(StrictModel):
     """MuJoCo physics settings (scenario key ``mujoco``, used with ``backend: mujoco``)."""
-
-    model_config = MODEL_CONFIG
 
     timestep: Num = Field(
         default=0.005,

@@ -1,8 +1,8 @@
 """Shared building blocks of the scenario models: number and point types, problem reporting.
 
-All scenario models use :data:`MODEL_CONFIG`: unknown keys are an error, instances are immutable
-and every float must be finite. Numbers are *strict*: YAML ``yes``/``"1.0"`` is not a number, but
-an integer is accepted wherever a float is expected.
+All scenario models derive from :class:`StrictModel`, whose config is :data:`MODEL_CONFIG`: unknown
+keys are an error, instances are immutable and every float must be finite. Numbers are *strict*:
+YAML ``yes``/``"1.0"`` is not a number, but an integer is accepted wherever a float is expected.
 
 Validators that find a semantic problem raise :func:`problems` — a pydantic custom error that
 carries a list of ``(relative path, message)`` pairs, which the loader turns into path-named lines
@@ -15,10 +15,17 @@ import math
 from collections.abc import Sequence
 from typing import Annotated, Any
 
-from pydantic import BeforeValidator, ConfigDict, Strict
+from pydantic import BaseModel, BeforeValidator, ConfigDict, Strict
 from pydantic_core import PydanticCustomError
 
 MODEL_CONFIG = ConfigDict(extra="forbid", frozen=True, allow_inf_nan=False)
+
+
+class StrictModel(BaseModel):
+    """Base of the scenario models (and the sweep's): their pydantic config is :data:`MODEL_CONFIG`."""
+
+    model_config = MODEL_CONFIG
+
 
 #: A finite real number; integers are accepted, booleans and strings are not.
 Num = Annotated[float, Strict()]

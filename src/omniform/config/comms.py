@@ -8,18 +8,16 @@ every message at once, as before. Units: seconds, messages.
 
 from __future__ import annotations
 
-from pydantic import BaseModel, Field, model_validator
+from pydantic import Field, model_validator
 
-from .common import MODEL_CONFIG, Int, Num, fmt_num, problems
+from .common import Int, Num, StrictModel, fmt_num, problems
 
 #: ``max_age`` when the scenario does not set it (s)
 DEFAULT_MAX_AGE = 0.5
 
 
-class FailureConfig(BaseModel):
+class FailureConfig(StrictModel):
     """One robot that dies (an item of ``comms.failures``)."""
-
-    model_config = MODEL_CONFIG
 
     robot: Int = Field(ge=0, description="The robot's index (from 0). Required.")
     at: Num = Field(
@@ -29,10 +27,8 @@ class FailureConfig(BaseModel):
     )
 
 
-class CommsConfig(BaseModel):
+class CommsConfig(StrictModel):
     """Loss, delay and robot failures on the links between graph neighbours (scenario key ``comms``)."""
-
-    model_config = MODEL_CONFIG
 
     loss: Num = Field(
         default=0.0,

@@ -27,7 +27,6 @@ from typing import Annotated, Any, Literal
 import numpy as np
 from pydantic import (
     AfterValidator,
-    BaseModel,
     BeforeValidator,
     Field,
     Strict,
@@ -39,7 +38,7 @@ from pydantic_core import PydanticCustomError
 from omniform.formation.graph import laplacian
 from omniform.formation.shapes import graph_edges, is_rigid, parse_graph_rule, rigidity_rank, shape_positions
 
-from .common import MODEL_CONFIG, Bool, Int, Num, Point, Problem, fmt_point, problem, problems, short_repr
+from .common import Bool, Int, Num, Point, Problem, StrictModel, fmt_point, problem, problems, short_repr
 from .limits import MAX_ROBOTS
 
 __all__ = [
@@ -61,10 +60,8 @@ def _rule(v: str) -> str:
 GraphRule = Annotated[str, Strict(), AfterValidator(_rule)]
 
 
-class ShapeConfig(BaseModel):
+class ShapeConfig(StrictModel):
     """A formation from a shape (scenario key ``formation.shape``); positions centred on their mean."""
-
-    model_config = MODEL_CONFIG
 
     type: Literal["grid", "circle", "polygon", "line", "wedge", "v"] = Field(
         description="grid | circle | polygon | line (across the direction of travel) | wedge | v. Required."
@@ -237,10 +234,8 @@ def connected_components(n: int, edges: Sequence[tuple[int, int]]) -> list[list[
     return sorted(groups.values())
 
 
-class FormationConfig(BaseModel):
+class FormationConfig(StrictModel):
     """Desired formation and communication graph (scenario key ``formation``)."""
-
-    model_config = MODEL_CONFIG
 
     positions: list[Point] = Field(
         min_length=2,

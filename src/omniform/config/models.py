@@ -9,17 +9,9 @@ from __future__ import annotations
 import math
 from typing import Any, Literal
 
-from pydantic import BaseModel, Field, model_serializer, model_validator
+from pydantic import Field, model_serializer, model_validator
 
-from .common import (
-    MODEL_CONFIG,
-    Bool,
-    Int,
-    Num,
-    Point,
-    fmt_num,
-    problem,
-)
+from .common import Bool, Int, Num, Point, StrictModel, fmt_num, problem
 from .formation import FormationConfig as FormationConfig  # the formation section lives in formation.py
 from .limits import MAX_EPISODES, MAX_ROBOTS, MAX_SEED, MAX_START_REDRAWS, MAX_STEPS
 from .planning import DWAConfig
@@ -28,10 +20,8 @@ from .safety import SafetyConfig
 from .sensing import SensingConfig as SensingConfig  # the sensing section lives in sensing.py
 
 
-class RobotsConfig(BaseModel):
+class RobotsConfig(StrictModel):
     """The robots (scenario key ``robots``); robot i starts at ``start[i]``, indices from 0."""
-
-    model_config = MODEL_CONFIG
 
     start: list[Point] = Field(
         min_length=2,
@@ -66,10 +56,8 @@ class RobotsConfig(BaseModel):
         return len(self.start)
 
 
-class GoalConfig(BaseModel):
+class GoalConfig(StrictModel):
     """Centroid goal (scenario key ``goal``): exactly one of ``position`` or ``waypoints``."""
-
-    model_config = MODEL_CONFIG
 
     position: Point | None = Field(default=None, description="Centroid target [x, y] (m).")
     waypoints: list[Point] | None = Field(
@@ -113,10 +101,8 @@ class GoalConfig(BaseModel):
         return [self.position] if self.position is not None else list(self.waypoints or [])
 
 
-class GainsConfig(BaseModel):
+class GainsConfig(StrictModel):
     """Controller gains (``controller.gains``), all >= 0."""
-
-    model_config = MODEL_CONFIG
 
     c_f: Num = Field(default=10.0, ge=0, description="Formation gain c_f (1/s); default 10.")
     c_p: Num = Field(default=1.0, ge=0, description="Centroid proportional gain c_P (1/s); default 1.")
@@ -128,10 +114,8 @@ class GainsConfig(BaseModel):
     c_zeta: Num = Field(default=10.0, ge=0, description="Diffusion gain c_zeta (1/s); default 10.")
 
 
-class TermsConfig(BaseModel):
+class TermsConfig(StrictModel):
     """Switches for the terms of u_i = u^f + u^g + u^o (``controller.terms``); all default true."""
-
-    model_config = MODEL_CONFIG
 
     formation: Bool = Field(default=True, description="Formation term u^f; default true.")
     group: Bool = Field(default=True, description="Group (centroid PID) term u^g; default true.")
@@ -141,10 +125,8 @@ class TermsConfig(BaseModel):
     )
 
 
-class FixesConfig(BaseModel):
+class FixesConfig(StrictModel):
     """Improvements over the thesis equations (``controller.fixes``); null = the variant's choice."""
-
-    model_config = MODEL_CONFIG
 
     alpha_continuous: Bool | None = Field(
         default=None, description="Make alpha continuous (zero) at the safe distance; default null."
@@ -199,10 +181,8 @@ class FixesConfig(BaseModel):
     )
 
 
-class ControllerConfig(BaseModel):
+class ControllerConfig(StrictModel):
     """The controller (scenario key ``controller``)."""
-
-    model_config = MODEL_CONFIG
 
     type: ControllerName = Field(
         default="reactive",
@@ -243,10 +223,8 @@ class ControllerConfig(BaseModel):
 DEFAULT_DT = 0.01
 
 
-class SimConfig(BaseModel):
+class SimConfig(StrictModel):
     """Simulation settings (scenario key ``sim``)."""
-
-    model_config = MODEL_CONFIG
 
     dt: Num = Field(
         default=DEFAULT_DT, gt=0, description="Time step (s); t_max / dt is at most 10^7 steps; default 0.01."
@@ -281,10 +259,8 @@ class SimConfig(BaseModel):
         return max(1, math.ceil(self.t_max / self.dt - 1e-9))
 
 
-class SuccessConfig(BaseModel):
+class SuccessConfig(StrictModel):
     """Success criteria (scenario key ``success``, SPEC §5)."""
-
-    model_config = MODEL_CONFIG
 
     formation_tolerance: Num = Field(
         default=0.1, gt=0, description="Maximum formation error at the goal (m); default 0.1."

@@ -33,14 +33,12 @@ from pydantic import (
 
 from omniform.core import registry
 
-from .common import MODEL_CONFIG, Bool, Num, Point, fmt_point, problem, problems
+from .common import Bool, Num, Point, StrictModel, fmt_point, problem, problems
 from .random_obstacles import RandomObstaclesConfig
 
 
-class CircleShape(BaseModel):
+class CircleShape(StrictModel):
     """A disc obstacle."""
-
-    model_config = MODEL_CONFIG
 
     center: Point = Field(description="Centre [x, y] at t = 0 (m). Required.")
     radius: Num = Field(gt=0, description="Radius (m), > 0. Required.")
@@ -70,10 +68,8 @@ class SegmentShape(BaseModel):
         return self
 
 
-class MotionConfig(BaseModel):
+class MotionConfig(StrictModel):
     """Motion of an obstacle: either constant ``velocity`` or ``waypoints`` + ``speed`` (+ ``loop``)."""
-
-    model_config = MODEL_CONFIG
 
     velocity: Point | None = Field(
         default=None, description="Constant velocity [vx, vy] (m/s). Default: none."
@@ -170,10 +166,8 @@ def _segment_distance(p: Sequence[float], a: Sequence[float], b: Sequence[float]
     return math.hypot(p[0] - (a[0] + t * dx), p[1] - (a[1] + t * dy))
 
 
-class ObstacleConfig(BaseModel):
+class ObstacleConfig(StrictModel):
     """One obstacle: exactly one of ``circle``, ``polygon``, ``segment``; optional ``motion``."""
-
-    model_config = MODEL_CONFIG
 
     circle: CircleShape | None = Field(default=None, description="A disc (see CircleShape).")
     polygon: list[Point] | None = Field(
@@ -254,15 +248,13 @@ class ObstacleConfig(BaseModel):
         return -d if inside else d
 
 
-class WorldConfig(BaseModel):
+class WorldConfig(StrictModel):
     """The world: a list of obstacles (scenario key ``world``), optionally plus a random field.
 
     With ``random_obstacles`` the validated scenario's ``obstacles`` holds the explicit obstacles
     followed by the generated circles (see ``random_obstacles.py``); dumping drops the generated
     ones again, since the ``random_obstacles`` key reproduces them.
     """
-
-    model_config = MODEL_CONFIG
 
     obstacles: list[ObstacleConfig] = Field(
         default_factory=list, description="Obstacles (see ObstacleConfig). Default: none."

@@ -16,9 +16,9 @@ import math
 from typing import TYPE_CHECKING, Annotated
 
 import numpy as np
-from pydantic import BaseModel, BeforeValidator, Field, model_validator
+from pydantic import BeforeValidator, Field, model_validator
 
-from .common import MODEL_CONFIG, Bool, Int, Num, Point, Problem, fmt_num, fmt_point, problem, short_repr
+from .common import Bool, Int, Num, Point, Problem, StrictModel, fmt_num, fmt_point, problem, short_repr
 
 if TYPE_CHECKING:
     from .scenario_model import Scenario
@@ -37,10 +37,8 @@ def _size_before(value: object) -> object:
 Size3 = Annotated[tuple[Num, Num, Num], BeforeValidator(_size_before)]
 
 
-class PayloadConfig(BaseModel):
+class PayloadConfig(StrictModel):
     """A rigid payload resting on the robots (scenario key ``payload``; absent = none)."""
-
-    model_config = MODEL_CONFIG
 
     size: Size3 = Field(
         description="Extents [length along x, width along y, height] (m) in the frame of "

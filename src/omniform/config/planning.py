@@ -10,25 +10,23 @@ thesis' 0.8 m square with 0.29 m bodies gives 0.86 m; the thesis used 0.9 m).
 
 from __future__ import annotations
 
-from pydantic import BaseModel, Field, field_validator, model_validator
+from pydantic import Field, field_validator, model_validator
 from pydantic_core import PydanticCustomError
 
-from .common import MODEL_CONFIG, Bool, Int, Num, Point, fmt_num, problem, short_repr
+from .common import Bool, Int, Num, Point, StrictModel, fmt_num, problem, short_repr
 from .limits import MAX_COSTMAP_SIDE, MAX_DWA_MEMORY_FRAMES, MAX_DWA_SAMPLES, MAX_DWA_WORK, MAX_PLAN_CELLS
 
 #: What the derived footprint adds around the outermost robot body (m).
 FOOTPRINT_MARGIN = 0.0
 
 
-class DWAWeightsConfig(BaseModel):
+class DWAWeightsConfig(StrictModel):
     """Weights of the DWA objective (``controller.dwa.weights``), all >= 0 (dimensionless).
 
     Every term is normalised to about [0, 1] before weighting (docs/controller.md), so the weights
     compare directly. The first four are eq. 3.13, G = c_σ (c_κ heading + c_β clearance + c_λ
     velocity), written as a cost to minimise; the rest are the cost terms of thesis §3.2.
     """
-
-    model_config = MODEL_CONFIG
 
     sigma: Num = Field(default=1.0, ge=0, description="c_sigma, scale of the eq. 3.13 sum; default 1.")
     heading: Num = Field(
@@ -98,14 +96,12 @@ class DWAWeightsConfig(BaseModel):
     )
 
 
-class DWAConfig(BaseModel):
+class DWAConfig(StrictModel):
     """The Dynamic Window Approach (``controller.dwa``, used when ``controller.type: dwa``).
 
     Every robot runs it for the formation *centroid* with the formation's footprint, from its own
     observations only, and adds its own formation term: u_i = u_i^f + u_i^dwa (eq. 3.14).
     """
-
-    model_config = MODEL_CONFIG
 
     samples: tuple[Int, Int, Int] = Field(
         default=(10, 10, 10),
@@ -253,7 +249,7 @@ class DWAConfig(BaseModel):
         return self.samples[0] * self.samples[1] * self.samples[2]
 
 
-class PlanningConfig(BaseModel):
+class PlanningConfig(StrictModel):
     """Global planning (scenario key ``planning``, thesis §4.2.4 and §6.1).
 
     An occupancy grid of the world (with ``sensing.mode: lidar``: of the obstacle points the robots
@@ -263,8 +259,6 @@ class PlanningConfig(BaseModel):
     moving reference of the reactive controller's group term. No path: the episode ends with
     ``failure: "unreachable"``.
     """
-
-    model_config = MODEL_CONFIG
 
     enabled: bool | str = Field(
         default="auto",

@@ -26,9 +26,9 @@ from collections.abc import Callable, Sequence
 from typing import Annotated, Any
 
 import numpy as np
-from pydantic import BaseModel, BeforeValidator, Field, model_validator
+from pydantic import BeforeValidator, Field, model_validator
 
-from .common import MODEL_CONFIG, Int, Num, Point, fmt_num, problem, short_repr
+from .common import Int, Num, Point, StrictModel, fmt_num, problem, short_repr
 from .limits import MAX_RANDOM_ATTEMPTS, MAX_RANDOM_COUNT, MAX_SEED
 
 
@@ -41,10 +41,8 @@ def _radius_before(value: Any) -> Any:
     raise problem("", f"expected a radius > 0 or a range [min, max], got {short_repr(value)}")
 
 
-class RandomObstaclesConfig(BaseModel):
+class RandomObstaclesConfig(StrictModel):
     """A seeded field of random circles (``world.random_obstacles``)."""
-
-    model_config = MODEL_CONFIG
 
     count: Int = Field(
         ge=1, le=MAX_RANDOM_COUNT, description="Number of circles to place, 1..10000. Required."

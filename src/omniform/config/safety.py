@@ -8,15 +8,13 @@ seconds.
 
 from __future__ import annotations
 
-from pydantic import BaseModel, Field
+from pydantic import Field
 
-from .common import MODEL_CONFIG, Bool, Int, Num
+from .common import Bool, Int, Num, StrictModel
 
 
-class SafetyConfig(BaseModel):
+class SafetyConfig(StrictModel):
     """The safety filter on every command (scenario key ``controller.safety``)."""
-
-    model_config = MODEL_CONFIG
 
     enabled: Bool | None = Field(
         default=None,

@@ -4,12 +4,12 @@ from __future__ import annotations
 
 from typing import Annotated, Any
 
-from pydantic import BaseModel, Field, Strict, model_validator
+from pydantic import Field, Strict, model_validator
 
 from .actuator import ActuatorConfig, RobotModelConfig
 from .backend import Backend, MujocoConfig
 from .checks import scenario_errors
-from .common import MODEL_CONFIG, Problem, dist, fmt_num, fmt_point, problems
+from .common import Problem, StrictModel, dist, fmt_num, fmt_point, problems
 from .comms import CommsConfig
 from .formation import start_from_centroid
 from .models import (
@@ -78,7 +78,7 @@ def _comms_problems(s: Scenario) -> list[Problem]:
     return found
 
 
-class Scenario(BaseModel):
+class Scenario(StrictModel):
     """A complete scenario. Only ``robots``, ``formation`` and ``goal`` are required.
 
     Cross-field rules: ``formation.positions`` has one entry per robot; no two desired positions
@@ -87,8 +87,6 @@ class Scenario(BaseModel):
     physics checks of :func:`~omniform.config.checks.scenario_errors` (rates, the formation loop's
     stability, the goal, the planning grid; the DWA needs a finite acceleration limit).
     """
-
-    model_config = MODEL_CONFIG
 
     name: Str = Field(default="unnamed", description="Scenario name; default the file or built-in name.")
     description: Str = Field(default="", description="Free text; the first line is a summary.")

@@ -11,19 +11,17 @@ from __future__ import annotations
 import math
 from typing import Literal
 
-from pydantic import BaseModel, Field, model_validator
+from pydantic import Field, model_validator
 
-from .common import MODEL_CONFIG, Bool, Int, Num, Point, fmt_num, problem
+from .common import Bool, Int, Num, Point, StrictModel, fmt_num, problem
 from .limits import MAX_SEED, MAX_STEPS
 from .registered import SensingName
 
 __all__ = ["LidarSensingConfig", "PerceptionConfig", "SensingConfig"]
 
 
-class LidarSensingConfig(BaseModel):
+class LidarSensingConfig(StrictModel):
     """The simulated lidar of every robot (``sensing.lidar``), RPLidar A1 defaults."""
-
-    model_config = MODEL_CONFIG
 
     beams: Int = Field(default=360, ge=1, le=100_000, description="Beams per scan; default 360 (1°).")
     fov: Num = Field(
@@ -78,10 +76,8 @@ class LidarSensingConfig(BaseModel):
         return self
 
 
-class PerceptionConfig(BaseModel):
+class PerceptionConfig(StrictModel):
     """Perception of the scans (``sensing.perception``), see docs/perception.md."""
-
-    model_config = MODEL_CONFIG
 
     gate: Num = Field(
         default=0.5,
@@ -169,10 +165,8 @@ class PerceptionConfig(BaseModel):
     )
 
 
-class SensingConfig(BaseModel):
+class SensingConfig(StrictModel):
     """Sensing (scenario key ``sensing``)."""
-
-    model_config = MODEL_CONFIG
 
     mode: SensingName = Field(
         default="ideal", description="A registered sensing mode: ideal | lidar | a plugin's; default ideal."

@@ -19,10 +19,10 @@ from importlib import resources
 from pathlib import Path
 from typing import Annotated, Any, Literal
 
-from pydantic import BaseModel, Field, ValidationError
+from pydantic import Field, ValidationError
 
 from omniform.config import Scenario, ScenarioError, builtin_names, load_scenario, parse_yaml, scenario_hash
-from omniform.config.common import MODEL_CONFIG, Int, Problem, short_repr
+from omniform.config.common import Int, Problem, StrictModel, short_repr
 from omniform.config.errors import problems_from_validation_error
 from omniform.config.limits import MAX_EPISODES, MAX_SEED, MAX_SWEEP_CELLS
 
@@ -52,11 +52,9 @@ class SweepError(ValueError):
 # The file model
 
 
-class SeedPolicy(BaseModel):
+class SeedPolicy(StrictModel):
     """Seeds of a sweep (``seed:``). ``same``: every cell uses seeds base .. base+episodes-1
     (common random numbers); ``offset``: cell c uses base + c*episodes onwards."""
-
-    model_config = MODEL_CONFIG
 
     base: Int = Field(default=0, ge=0, le=MAX_SEED, description="First seed, 0..2^62; default 0.")
     per_cell: Literal["same", "offset"] = Field(default="same", description="same | offset; default same.")
@@ -65,10 +63,8 @@ class SeedPolicy(BaseModel):
 GridValues = Annotated[list[Any], Field(min_length=1)]
 
 
-class SweepFile(BaseModel):
+class SweepFile(StrictModel):
     """A sweep file, validated (unknown keys are an error)."""
-
-    model_config = MODEL_CONFIG
 
     name: str = Field(default="", description="Sweep name; default the file or built-in name.")
     description: str = Field(default="", description="Free text; the first line is a summary.")
