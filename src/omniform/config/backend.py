@@ -14,9 +14,7 @@ from pydantic import BeforeValidator, Field, model_validator
 
 from .common import Int, Num, StrictModel, fmt_num, problem, short_repr
 from .limits import MAX_VIDEO_SIDE
-from .registered import BackendName
 
-BACKENDS = ("batch", "mujoco")
 #: Height of the chassis bottom above the floor (m): the wheel radius of the Nexus.
 GROUND_CLEARANCE = 0.05
 
@@ -134,5 +132,3 @@ class MujocoConfig(StrictModel):
             )
         return self
 
-
-Backend = BackendName

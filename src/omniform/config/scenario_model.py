@@ -7,7 +7,7 @@ from typing import Annotated, Any
 from pydantic import Field, Strict, model_validator
 
 from .actuator import ActuatorConfig, RobotModelConfig
-from .backend import Backend, MujocoConfig
+from .backend import MujocoConfig
 from .checks import scenario_errors
 from .common import Problem, StrictModel, dist, fmt_num, fmt_point, problems
 from .comms import CommsConfig
@@ -25,6 +25,7 @@ from .obstacles import ObstacleConfig, WorldConfig
 from .payload import PayloadConfig, capped_actuator
 from .planning import PlanningConfig
 from .random_obstacles import generate_circles
+from .registered import BackendName
 
 Str = Annotated[str, Strict()]
 
@@ -103,7 +104,7 @@ class Scenario(StrictModel):
     planning: PlanningConfig = Field(
         default_factory=PlanningConfig, description="Global planning (see PlanningConfig); default auto."
     )
-    backend: Backend = Field(
+    backend: BackendName = Field(
         default="batch",
         description="Simulation backend, a registered plant: batch (2D engine) | mujoco (physics) | a "
         "plugin's; default batch.",

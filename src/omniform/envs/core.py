@@ -291,10 +291,6 @@ class FormationCore:
     def action_shape(self) -> tuple[int, int, int]:
         return (self.episodes, self.robots, 2)
 
-    def status_names(self) -> list[str]:
-        """Each episode's outcome so far: ``running``, ``success``, or the failure's name."""
-        return [outcome_name(x) for x in self.stepper.score[:, S.M_STATUS]]
-
     # --- observations ----------------------------------------------------------------------------
 
     def _observe(self, running: np.ndarray) -> None:

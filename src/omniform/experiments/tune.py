@@ -113,6 +113,12 @@ class Evaluation:
     def objective(self) -> float:
         return self.rate - RMSE_WEIGHT * self.median_formation_rmse
 
+    @classmethod
+    def of_trial(cls, trial: Any, seed: int) -> Evaluation:
+        """The evaluation an Optuna trial stored in its user attributes."""
+        a = trial.user_attrs
+        return cls(int(a["successes"]), int(a["episodes"]), float(a["median_formation_rmse"]), seed)
+
 
 @dataclass
 class TuneResult:
@@ -247,21 +253,11 @@ def _run_study(
         ) as bar:
             study.optimize(objective, n_trials=remaining, callbacks=[lambda _s, _t: bar.update(1)])
     best = study.best_trial
-    ev = Evaluation(
-        int(best.user_attrs["successes"]),
-        int(best.user_attrs["episodes"]),
-        float(best.user_attrs["median_formation_rmse"]),
-        seed,
-    )
+    ev = Evaluation.of_trial(best, seed)
     baseline = None
     for t in study.trials:
         if t.user_attrs.get("baseline") and t.state == optuna.trial.TrialState.COMPLETE:
-            baseline = Evaluation(
-                int(t.user_attrs["successes"]),
-                int(t.user_attrs["episodes"]),
-                float(t.user_attrs["median_formation_rmse"]),
-                seed,
-            )
+            baseline = Evaluation.of_trial(t, seed)
     validation = None
     best_params = {p.name: float(best.params[p.name]) for p in space}
     if validate:

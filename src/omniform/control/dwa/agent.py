@@ -135,11 +135,6 @@ class DWAAgent:
         return self._state[0, S.V_X : S.V_Y + 1].copy()
 
     @property
-    def omega_dwa(self) -> float:
-        """The last DWA turn rate of the virtual centroid heading (rad/s)."""
-        return self._get(S.OMEGA)
-
-    @property
     def theta(self) -> float:
         """The virtual centroid heading (rad)."""
         return self._get(S.THETA)
