@@ -4,6 +4,10 @@ Viz draws from a plain :class:`~omniform.viz.scene.SceneDrawing` plus a
 :class:`~omniform.simulation.trajectory.Trajectory`; it does not read scenario files.
 """
 
+import matplotlib
+
+matplotlib.use("Agg")  # before the figure modules: they draw headless
+
 from omniform.viz.animation import write_animation
 from omniform.viz.figures import plot_distance_errors, plot_run
 from omniform.viz.scene import ObstacleDrawing, SceneDrawing, safe_outline

@@ -2,10 +2,6 @@
 
 from __future__ import annotations
 
-import matplotlib
-
-matplotlib.use("Agg")
-
 import logging
 from collections.abc import Iterator
 from pathlib import Path

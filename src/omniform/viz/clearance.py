@@ -8,10 +8,6 @@ keeps every gap above that line while its QP is feasible, and a gap below 0 is a
 
 from __future__ import annotations
 
-import matplotlib
-
-matplotlib.use("Agg")
-
 from pathlib import Path
 
 import numpy as np

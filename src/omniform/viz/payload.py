@@ -10,10 +10,6 @@ own check runs every step, and a MuJoCo run's keys come from the simulated body,
 
 from __future__ import annotations
 
-import matplotlib
-
-matplotlib.use("Agg")
-
 from pathlib import Path
 from typing import Any
 
