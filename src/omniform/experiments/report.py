@@ -128,20 +128,9 @@ class SuccessTable:
                 line.append(str(k) if n == self.expected else f"{k}/{n}")
             line.append(_frac(self.row_total(r)))
             out.append(line)
-        out.append(
-            [
-                "total",
-                *(_frac(self.column_total(c)) for c in range(len(self.col_values))),
-                _frac(self.total()),
-            ]
-        )
-        out.append(
-            [
-                "rate [Wilson 95 %]",
-                *(_rate(self.column_total(c)) for c in range(len(self.col_values))),
-                _rate(self.total()),
-            ]
-        )
+        for name, fmt in (("total", _frac), ("rate [Wilson 95 %]", _rate)):
+            columns = (fmt(self.column_total(c)) for c in range(len(self.col_values)))
+            out.append([name, *columns, fmt(self.total())])
         return out
 
     def markdown(self) -> str:
