@@ -24,10 +24,14 @@ from numba import njit
 
 from omniform.control import params as P  # noqa: N812
 from omniform.control.safety import params as SP  # noqa: N812
-from omniform.world.geometry import closest_on_obstacle
+from omniform.world.geometry import closest_on_obstacles
 
 #: teams up to this size list every pair
 ALL_PAIRS_UP_TO = 32
+
+#: Closest boundary point of every obstacle to every robot p (N, 2) into ``cp`` (N, K, 3): x, y and
+#: the distance (negative inside a polygon); arguments as :func:`observe_world`.
+observe_obstacles = closest_on_obstacles
 
 
 @njit(cache=True, inline="always", error_model="numpy")
@@ -149,36 +153,6 @@ def robot_pairs(p: np.ndarray, cut: float, near: tuple[Any, ...]) -> None:
                         dist[i, a] = d
                         m += 1
         cnt[i] = m
-
-
-@njit(cache=True, inline="always", error_model="numpy")
-def observe_obstacles(
-    p: np.ndarray,
-    kinds: np.ndarray,
-    circles: np.ndarray,
-    segs: np.ndarray,
-    seg_range: np.ndarray,
-    off: np.ndarray,
-    cp: np.ndarray,
-) -> None:
-    """Closest boundary point of every obstacle to every robot into ``cp`` (N, K, 3): x, y and
-    the distance (negative inside a polygon); arguments as :func:`observe_world`."""
-    for i in range(p.shape[0]):
-        for k in range(kinds.shape[0]):
-            qx, qy, d = closest_on_obstacle(
-                p[i, 0],
-                p[i, 1],
-                kinds[k],
-                circles[k],
-                segs,
-                seg_range[k, 0],
-                seg_range[k, 1],
-                off[k, 0],
-                off[k, 1],
-            )
-            cp[i, k, 0] = qx
-            cp[i, k, 1] = qy
-            cp[i, k, 2] = d
 
 
 @njit(cache=True, inline="always", error_model="numpy")

@@ -183,33 +183,35 @@ def segment_obstacle_distance(
     return best
 
 
-@njit(cache=True, error_model="numpy")
-def _closest_many(
-    pts: np.ndarray,
+@njit(cache=True, inline="always", error_model="numpy")
+def closest_on_obstacles(
+    p: np.ndarray,
     kinds: np.ndarray,
     circles: np.ndarray,
     segs: np.ndarray,
     seg_range: np.ndarray,
-    offsets: np.ndarray,
-    out_pts: np.ndarray,
-    out_d: np.ndarray,
+    off: np.ndarray,
+    cp: np.ndarray,
 ) -> None:
-    for q in range(pts.shape[0]):
+    """Closest boundary point of every obstacle to every point p (Q, 2) into ``cp`` (Q, K, 3): x, y
+    and the signed distance; ``off`` (K, 2) the obstacles' displacements (arguments as
+    :func:`closest_on_obstacle`)."""
+    for i in range(p.shape[0]):
         for k in range(kinds.shape[0]):
-            x, y, d = closest_on_obstacle(
-                pts[q, 0],
-                pts[q, 1],
+            qx, qy, d = closest_on_obstacle(
+                p[i, 0],
+                p[i, 1],
                 kinds[k],
                 circles[k],
                 segs,
                 seg_range[k, 0],
                 seg_range[k, 1],
-                offsets[k, 0],
-                offsets[k, 1],
+                off[k, 0],
+                off[k, 1],
             )
-            out_pts[q, k, 0] = x
-            out_pts[q, k, 1] = y
-            out_d[q, k] = d
+            cp[i, k, 0] = qx
+            cp[i, k, 1] = qy
+            cp[i, k, 2] = d
 
 
 def closest_points(
@@ -232,20 +234,19 @@ def closest_points(
     flat = np.ascontiguousarray(pts.reshape(-1, 2))
     k = world.n_obstacles  # type: ignore[attr-defined]
     off = np.zeros((k, 2)) if offsets is None else np.ascontiguousarray(offsets, dtype=np.float64)
-    out_pts = np.empty((flat.shape[0], k, 2))
-    out_d = np.empty((flat.shape[0], k))
+    cp = np.empty((flat.shape[0], k, 3))
     if k:
-        _closest_many(
+        closest_on_obstacles(
             flat,
             world.kinds,  # type: ignore[attr-defined]
             world.circles,  # type: ignore[attr-defined]
             world.segments,  # type: ignore[attr-defined]
             world.seg_range,  # type: ignore[attr-defined]
             off,
-            out_pts,
-            out_d,
+            cp,
         )
-    return out_pts.reshape(*lead, k, 2), out_d.reshape(*lead, k)
+    closest = np.ascontiguousarray(cp[..., :2]).reshape(*lead, k, 2)
+    return closest, np.ascontiguousarray(cp[..., 2]).reshape(*lead, k)
 
 
 def signed_distances(world: object, points: np.ndarray, offsets: np.ndarray | None = None) -> np.ndarray:
