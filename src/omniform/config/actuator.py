@@ -42,14 +42,10 @@ class ActuatorConfig(StrictModel):
 
     @model_validator(mode="after")
     def _ordered(self) -> ActuatorConfig:
-        if self.deadzone > self.min_speed:
-            raise problem(
-                "deadzone", f"must be <= min_speed ({fmt_num(self.deadzone)} > {fmt_num(self.min_speed)})"
-            )
-        if self.min_speed > self.max_speed:
-            raise problem(
-                "min_speed", f"must be <= max_speed ({fmt_num(self.min_speed)} > {fmt_num(self.max_speed)})"
-            )
+        for low, high in (("deadzone", "min_speed"), ("min_speed", "max_speed")):
+            a, b = getattr(self, low), getattr(self, high)
+            if a > b:
+                raise problem(low, f"must be <= {high} ({fmt_num(a)} > {fmt_num(b)})")
         return self
 
 
