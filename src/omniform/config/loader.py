@@ -255,6 +255,11 @@ def parse_override(raw: str) -> tuple[list[str | int], Any]:
     return parts, value
 
 
+def _at(path: Sequence[str | int], message: str) -> ScenarioError:
+    """The error of one problem at ``path`` (key parts) of a ``--set`` override."""
+    return ScenarioError([(format_path(path), message)])
+
+
 def apply_override(data: MutableMapping[str, Any], raw: str) -> None:
     """Apply one ``dotted.key=value`` override to a raw scenario mapping, in place.
 
@@ -270,25 +275,17 @@ def apply_override(data: MutableMapping[str, Any], raw: str) -> None:
         if isinstance(part, str):
             model = model_of(tp)
             if model is None:
-                parent = format_path(parts[:depth])
-                raise ScenarioError([(format_path(here), f"unknown key ({parent} is not a mapping)")])
+                raise _at(here, f"unknown key ({format_path(parts[:depth])} is not a mapping)")
             keys = model_keys(model)
             if part not in keys:
-                raise ScenarioError([(format_path(here), unknown_key_message(part, list(keys)))])
+                raise _at(here, unknown_key_message(part, list(keys)))
             tp = keys[part]
         else:
             if item_type(tp, 0) is None or not isinstance(node, list):
-                raise ScenarioError([(format_path(here), f"{format_path(parts[:depth])} is not a list")])
+                raise _at(here, f"{format_path(parts[:depth])} is not a list")
             sub = item_type(tp, part)
             if sub is None or part >= len(node):
-                raise ScenarioError(
-                    [
-                        (
-                            format_path(here),
-                            f"index out of range ({format_path(parts[:depth])} has {len(node)} items)",
-                        )
-                    ]
-                )
+                raise _at(here, f"index out of range ({format_path(parts[:depth])} has {len(node)} items)")
             tp = sub
         if last:
             node[part] = value
@@ -296,17 +293,13 @@ def apply_override(data: MutableMapping[str, Any], raw: str) -> None:
         child = node[part] if isinstance(part, int) else node.get(part)
         if isinstance(parts[depth + 1], str):
             if model_of(tp) is None:
-                raise ScenarioError(
-                    [(format_path(parts[: depth + 2]), f"unknown key ({format_path(here)} is not a mapping)")]
-                )
+                raise _at(parts[: depth + 2], f"unknown key ({format_path(here)} is not a mapping)")
             if child is None:
                 child = {}
             elif isinstance(child, Mapping):
                 child = dict(child)
             else:
-                raise ScenarioError(
-                    [(format_path(here), f"cannot set a key inside {short_repr(child)} (not a mapping)")]
-                )
+                raise _at(here, f"cannot set a key inside {short_repr(child)} (not a mapping)")
         elif isinstance(child, (list, tuple)):
             child = list(child)
         node[part] = child
