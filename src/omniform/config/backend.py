@@ -8,25 +8,15 @@ SPEC §2 (0.425 × 0.375 × 0.1 m, 20 kg).
 
 from __future__ import annotations
 
-from typing import Annotated, Literal
+from typing import Literal
 
-from pydantic import BeforeValidator, Field, model_validator
+from pydantic import Field, model_validator
 
-from .common import Int, Num, StrictModel, fmt_num, problem, short_repr
+from .common import Int, Num, Size3, StrictModel, fmt_num, problem
 from .limits import MAX_VIDEO_SIDE
 
 #: Height of the chassis bottom above the floor (m): the wheel radius of the Nexus.
 GROUND_CLEARANCE = 0.05
-
-
-def _size_before(value: object) -> object:
-    if isinstance(value, (str, bytes)) or not isinstance(value, (list, tuple)) or len(value) != 3:
-        raise problem("", f"expected [length, width, height] in m, got {short_repr(value)}")
-    return tuple(value)
-
-
-#: Box extents (length along x, width along y, height) in m.
-Size3 = Annotated[tuple[Num, Num, Num], BeforeValidator(_size_before)]
 
 
 class OdometryConfig(StrictModel):

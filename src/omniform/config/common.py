@@ -91,6 +91,16 @@ def _point_before(value: Any) -> Any:
 Point = Annotated[tuple[Num, Num], BeforeValidator(_point_before)]
 
 
+def _size_before(value: object) -> object:
+    if isinstance(value, (str, bytes)) or not isinstance(value, (list, tuple)) or len(value) != 3:
+        raise problem("", f"expected [length, width, height] in m, got {short_repr(value)}")
+    return tuple(value)
+
+
+#: Box extents (length along x, width along y, height) in m.
+Size3 = Annotated[tuple[Num, Num, Num], BeforeValidator(_size_before)]
+
+
 def short_repr(value: Any, limit: int = 60) -> str:
     """``repr`` of a user value, shortened to ``limit`` characters for error messages.
 

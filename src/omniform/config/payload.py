@@ -13,28 +13,18 @@ their convex support polygon, so that a formation holding its desired shape carr
 from __future__ import annotations
 
 import math
-from typing import TYPE_CHECKING, Annotated
+from typing import TYPE_CHECKING
 
 import numpy as np
-from pydantic import BeforeValidator, Field, model_validator
+from pydantic import Field, model_validator
 
-from .common import Bool, Int, Num, Point, Problem, StrictModel, fmt_num, fmt_point, problem, short_repr
+from .common import Bool, Int, Num, Point, Problem, Size3, StrictModel, fmt_num, fmt_point, problem
 
 if TYPE_CHECKING:
     from .scenario_model import Scenario
 
 #: Standard gravity (m/s^2), for the friction limit μ g.
 GRAVITY = 9.81
-
-
-def _size_before(value: object) -> object:
-    if isinstance(value, (str, bytes)) or not isinstance(value, (list, tuple)) or len(value) != 3:
-        raise problem("", f"expected [length, width, height] in m, got {short_repr(value)}")
-    return tuple(value)
-
-
-#: Box extents (length along x, width along y, height) in m.
-Size3 = Annotated[tuple[Num, Num, Num], BeforeValidator(_size_before)]
 
 
 class PayloadConfig(StrictModel):
