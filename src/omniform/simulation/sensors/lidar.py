@@ -24,20 +24,16 @@ import numpy as np
 from numba import njit, prange
 from scipy.special import ndtri
 
+from omniform.comms.channel import _mix
 from omniform.perception.lidar import TWO_PI, LidarConfig, beam_angles
 from omniform.world.geometry import KIND_CIRCLE, KIND_POLYGON
 
 __all__ = ["NORMAL_TABLE", "episode_seeds", "measure_row", "scan", "scan_world"]
 
 
-# --- counter-based random numbers (splitmix64 finalizer) -------------------------------------------
+# --- counter-based random numbers (splitmix64 finalizer: the message channel's ``_mix``) ---------
 
-_M1 = np.uint64(0xBF58476D1CE4E5B9)
-_M2 = np.uint64(0x94D049BB133111EB)
 _GOLDEN = np.uint64(0x9E3779B97F4A7C15)
-_S30 = np.uint64(30)
-_S27 = np.uint64(27)
-_S31 = np.uint64(31)
 _S32 = np.uint64(32)
 _LO32 = np.uint64(0xFFFFFFFF)
 _INV32 = 1.0 / 4294967296.0
@@ -47,13 +43,6 @@ _INV32 = 1.0 / 4294967296.0
 _NORMAL_CELLS = 4096
 NORMAL_TABLE = ndtri(np.clip(np.arange(_NORMAL_CELLS + 1) / _NORMAL_CELLS, 0.25 / _NORMAL_CELLS,
                              1.0 - 0.25 / _NORMAL_CELLS))
-
-
-@njit(cache=True, inline="always", error_model="numpy")
-def _mix64(z: np.uint64) -> np.uint64:
-    z = (z ^ (z >> _S30)) * _M1
-    z = (z ^ (z >> _S27)) * _M2
-    return z ^ (z >> _S31)
 
 
 @njit(cache=True, inline="always", error_model="numpy")
@@ -229,7 +218,7 @@ def beam_range(
     """
     if t > max_range:
         return np.inf
-    h = _mix64(base + beam * _GOLDEN)
+    h = _mix(base + beam * _GOLDEN)
     if _unit32(h >> _S32) < dropout:
         return np.inf
     if noise_sd_rel > 0.0:
@@ -265,7 +254,7 @@ def measure_row(
             if t < min_range or t > max_range:
                 row[j] = np.inf
         return
-    base = _mix64(seed ^ _mix64(step * _GOLDEN + _GOLDEN))
+    base = _mix(seed ^ _mix(step * _GOLDEN + _GOLDEN))
     row0 = np.uint64(robot * beams + 1)
     for j in range(beams):
         row[j] = beam_range(
