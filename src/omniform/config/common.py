@@ -1,8 +1,8 @@
 """Shared building blocks of the scenario models: number and point types, problem reporting.
 
-All scenario models use :data:`MODEL_CONFIG`: unknown keys are an error, instances are immutable
-and every float must be finite. Numbers are *strict*: YAML ``yes``/``"1.0"`` is not a number, but
-an integer is accepted wherever a float is expected.
+All scenario models derive from :class:`StrictModel`, whose config is :data:`MODEL_CONFIG`: unknown
+keys are an error, instances are immutable and every float must be finite. Numbers are *strict*:
+YAML ``yes``/``"1.0"`` is not a number, but an integer is accepted wherever a float is expected.
 
 Validators that find a semantic problem raise :func:`problems` — a pydantic custom error that
 carries a list of ``(relative path, message)`` pairs, which the loader turns into path-named lines
@@ -15,10 +15,17 @@ import math
 from collections.abc import Sequence
 from typing import Annotated, Any
 
-from pydantic import BeforeValidator, ConfigDict, Strict
+from pydantic import BaseModel, BeforeValidator, ConfigDict, Strict
 from pydantic_core import PydanticCustomError
 
 MODEL_CONFIG = ConfigDict(extra="forbid", frozen=True, allow_inf_nan=False)
+
+
+class StrictModel(BaseModel):
+    """Base of the scenario models (and the sweep's): their pydantic config is :data:`MODEL_CONFIG`."""
+
+    model_config = MODEL_CONFIG
+
 
 #: A finite real number; integers are accepted, booleans and strings are not.
 Num = Annotated[float, Strict()]
@@ -82,6 +89,16 @@ def _point_before(value: Any) -> Any:
 
 #: A 2D point ``[x, y]`` in metres (stored as a tuple of two finite floats).
 Point = Annotated[tuple[Num, Num], BeforeValidator(_point_before)]
+
+
+def _size_before(value: object) -> object:
+    if isinstance(value, (str, bytes)) or not isinstance(value, (list, tuple)) or len(value) != 3:
+        raise problem("", f"expected [length, width, height] in m, got {short_repr(value)}")
+    return tuple(value)
+
+
+#: Box extents (length along x, width along y, height) in m.
+Size3 = Annotated[tuple[Num, Num, Num], BeforeValidator(_size_before)]
 
 
 def short_repr(value: Any, limit: int = 60) -> str:

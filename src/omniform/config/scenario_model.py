@@ -4,12 +4,12 @@ from __future__ import annotations
 
 from typing import Annotated, Any
 
-from pydantic import BaseModel, Field, Strict, model_validator
+from pydantic import Field, Strict, model_validator
 
 from .actuator import ActuatorConfig, RobotModelConfig
-from .backend import Backend, MujocoConfig
+from .backend import MujocoConfig
 from .checks import scenario_errors
-from .common import MODEL_CONFIG, Problem, dist, fmt_num, fmt_point, problems
+from .common import Problem, StrictModel, dist, fmt_num, fmt_point, problems
 from .comms import CommsConfig
 from .formation import start_from_centroid
 from .models import (
@@ -25,6 +25,7 @@ from .obstacles import ObstacleConfig, WorldConfig
 from .payload import PayloadConfig, capped_actuator
 from .planning import PlanningConfig
 from .random_obstacles import generate_circles
+from .registered import BackendName
 
 Str = Annotated[str, Strict()]
 
@@ -78,7 +79,7 @@ def _comms_problems(s: Scenario) -> list[Problem]:
     return found
 
 
-class Scenario(BaseModel):
+class Scenario(StrictModel):
     """A complete scenario. Only ``robots``, ``formation`` and ``goal`` are required.
 
     Cross-field rules: ``formation.positions`` has one entry per robot; no two desired positions
@@ -87,8 +88,6 @@ class Scenario(BaseModel):
     physics checks of :func:`~omniform.config.checks.scenario_errors` (rates, the formation loop's
     stability, the goal, the planning grid; the DWA needs a finite acceleration limit).
     """
-
-    model_config = MODEL_CONFIG
 
     name: Str = Field(default="unnamed", description="Scenario name; default the file or built-in name.")
     description: Str = Field(default="", description="Free text; the first line is a summary.")
@@ -105,7 +104,7 @@ class Scenario(BaseModel):
     planning: PlanningConfig = Field(
         default_factory=PlanningConfig, description="Global planning (see PlanningConfig); default auto."
     )
-    backend: Backend = Field(
+    backend: BackendName = Field(
         default="batch",
         description="Simulation backend, a registered plant: batch (2D engine) | mujoco (physics) | a "
         "plugin's; default batch.",
