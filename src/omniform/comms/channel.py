@@ -46,7 +46,7 @@ _LOSS, _JITTER = 1, 2
 
 
 @njit(cache=True, inline="always")
-def _mix(z: np.uint64) -> np.uint64:
+def mix64(z: np.uint64) -> np.uint64:
     """splitmix64's finaliser (a bijection of 64-bit words with good avalanche)."""
     z = (z ^ (z >> _S30)) * _M1
     z = (z ^ (z >> _S27)) * _M2
@@ -56,11 +56,11 @@ def _mix(z: np.uint64) -> np.uint64:
 @njit(cache=True, inline="always")
 def uniform(seed: int, step: int, i: int, k: int, stream: int) -> float:
     """A uniform number in [0, 1) from the counter (seed, step, i, k, stream)."""
-    z = _mix(np.uint64(seed) ^ _TAG)
-    z = _mix(z + np.uint64(step) * _GOLD)
-    z = _mix(z + np.uint64(i) * _GOLD)
-    z = _mix(z + np.uint64(k) * _GOLD)
-    z = _mix(z + np.uint64(stream) * _GOLD)
+    z = mix64(np.uint64(seed) ^ _TAG)
+    z = mix64(z + np.uint64(step) * _GOLD)
+    z = mix64(z + np.uint64(i) * _GOLD)
+    z = mix64(z + np.uint64(k) * _GOLD)
+    z = mix64(z + np.uint64(stream) * _GOLD)
     return float(z >> _S11) * (1.0 / 9007199254740992.0)
 
 

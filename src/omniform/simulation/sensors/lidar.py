@@ -24,14 +24,14 @@ import numpy as np
 from numba import njit, prange
 from scipy.special import ndtri
 
-from omniform.comms.channel import _mix
+from omniform.comms.channel import mix64
 from omniform.perception.lidar import TWO_PI, LidarConfig, beam_angles
 from omniform.world.geometry import KIND_CIRCLE, KIND_POLYGON
 
 __all__ = ["NORMAL_TABLE", "episode_seeds", "measure_row", "scan", "scan_world"]
 
 
-# --- counter-based random numbers (splitmix64 finalizer: the message channel's ``_mix``) ---------
+# --- counter-based random numbers (splitmix64 finalizer: ``comms.channel.mix64``) ---------
 
 _GOLDEN = np.uint64(0x9E3779B97F4A7C15)
 _S32 = np.uint64(32)
@@ -218,7 +218,7 @@ def beam_range(
     """
     if t > max_range:
         return np.inf
-    h = _mix(base + beam * _GOLDEN)
+    h = mix64(base + beam * _GOLDEN)
     if _unit32(h >> _S32) < dropout:
         return np.inf
     if noise_sd_rel > 0.0:
@@ -254,7 +254,7 @@ def measure_row(
             if t < min_range or t > max_range:
                 row[j] = np.inf
         return
-    base = _mix(seed ^ _mix(step * _GOLDEN + _GOLDEN))
+    base = mix64(seed ^ mix64(step * _GOLDEN + _GOLDEN))
     row0 = np.uint64(robot * beams + 1)
     for j in range(beams):
         row[j] = beam_range(
