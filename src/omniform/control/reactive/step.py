@@ -126,31 +126,11 @@ def _none_seen(i: int, valid: np.ndarray, nbr_cnt: np.ndarray) -> bool:
 
 @njit_borrowed(inline="always")
 def robot_step(
-    i: int,
-    odom: np.ndarray,
-    rel: np.ndarray,
-    valid: np.ndarray,
-    away: np.ndarray,
-    n_away: np.ndarray,
-    robots: np.ndarray,
-    n_robots: np.ndarray,
-    znb: np.ndarray,
-    est_nbr: np.ndarray,
-    cx: float,
-    cy: float,
-    nbr_w: np.ndarray,
-    nbr_cnt: np.ndarray,
-    desired_rel: np.ndarray,
-    dofs: np.ndarray,
-    ref_path: np.ndarray,
-    ref_cum: np.ndarray,
-    c_f: np.ndarray,
-    state: np.ndarray,
-    new_state: np.ndarray,
-    wbuf: np.ndarray,
-    scratch: np.ndarray,
-    prm: np.ndarray,
-    safety: tuple[Any, ...],
+    i: int, odom: np.ndarray, rel: np.ndarray, valid: np.ndarray, away: np.ndarray, n_away: np.ndarray,
+    robots: np.ndarray, n_robots: np.ndarray, znb: np.ndarray, est_nbr: np.ndarray, cx: float, cy: float,
+    nbr_w: np.ndarray, nbr_cnt: np.ndarray, desired_rel: np.ndarray, dofs: np.ndarray, ref_path: np.ndarray,
+    ref_cum: np.ndarray, c_f: np.ndarray, state: np.ndarray, new_state: np.ndarray, wbuf: np.ndarray,
+    scratch: np.ndarray, prm: np.ndarray, safety: tuple[Any, ...],
 ) -> tuple[float, float]:
     """Robot i's command u_i (eq. 3.2) from its local observation, through the safety filter, and
     its next state row.

@@ -111,10 +111,7 @@ class LidarSensing:
         self.start_prior = c.start if pc.start_prior == "start" else c.desired
         self.compensate = bool(pc.compensate_motion)
         self.broadcast = bool(pc.broadcast_motion)
-        # with a comms section the broadcast odometry is a lossy, late message like the others
-        self.relay: OdometryRelay | None = None
-        if self.broadcast and N > 1 and c.links.enabled:
-            self.relay = OdometryRelay(B, self.others_idx, c.links.params, c.links.fail_step, setup.seeds)
+        self.relay = self._relay(setup)
         self.vel_gain = float(pc.neighbour_velocity_gain)
         base = s.sensing.lidar.noise_seed
         seeds = (
@@ -163,6 +160,14 @@ class LidarSensing:
         self.q_ob_max = np.zeros(B)
         self.q_ob_n = np.zeros(B, dtype=np.int64)
         self.q_scans = np.zeros(B, dtype=np.int64)
+
+    def _relay(self, setup: Any) -> OdometryRelay | None:
+        """With a ``comms`` section the broadcast odometry is a lossy, late message like the others
+        (``sensors.relay``); None without one (or without the broadcast)."""
+        lk = setup.compiled.links
+        if not (self.broadcast and self.N > 1 and lk.enabled):
+            return None
+        return OdometryRelay(self.B, self.others_idx, lk.params, lk.fail_step, setup.seeds)
 
     # --- scanning ------------------------------------------------------------------------------
 
