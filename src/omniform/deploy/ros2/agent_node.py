@@ -48,7 +48,6 @@ from __future__ import annotations
 
 import json
 import logging
-import signal
 import threading
 import time
 from collections import deque
@@ -61,7 +60,6 @@ from nav_msgs.msg import Odometry
 from rcl_interfaces.msg import ParameterDescriptor
 from rclpy.parameter import Parameter
 from rclpy.qos import QoSProfile, ReliabilityPolicy, qos_profile_sensor_data
-from rclpy.signals import SignalHandlerOptions
 from sensor_msgs.msg import LaserScan
 from std_msgs.msg import Float64MultiArray, String
 
@@ -69,6 +67,7 @@ from omniform.config import Scenario
 from omniform.deploy.ros2 import agent_params, msgs
 from omniform.deploy.ros2.agent_io import ScanTimer, dead_message, lidar_from_scan, motion_message
 from omniform.deploy.ros2.core import AgentCore
+from omniform.deploy.ros2.env import ros_session
 from omniform.deploy.ros2.motion import MOTION_FIELDS
 
 log = logging.getLogger("omniform.ros.agent")
@@ -458,24 +457,15 @@ def run_agent(
         raise ValueError(
             f"--robot {robot} does not exist: the scenario has robots 0..{scenario.n_robots - 1}"
         )
-    rclpy.init(args=["omniform", *(ros_args or [])], signal_handler_options=SignalHandlerOptions.NO)
-    stop = threading.Event()
-
-    def _on_signal(signum: int, frame: object) -> None:
-        stop.set()
-
-    old = {s: signal.signal(s, _on_signal) for s in (signal.SIGINT, signal.SIGTERM)}
-    agent: AgentNode | None = None
-    try:
-        agent = AgentNode(scenario, robot, prefix, sim_time)
-        stats = agent.spin(stop)
-        if stats_path:
-            with open(stats_path, "w") as f:
-                json.dump(stats, f)
-        return stats
-    finally:
-        if agent is not None:
-            agent.node.destroy_node()
-        rclpy.try_shutdown()
-        for sig, handler in old.items():
-            signal.signal(sig, handler)
+    with ros_session(["omniform", *(ros_args or [])]) as stop:
+        agent: AgentNode | None = None
+        try:
+            agent = AgentNode(scenario, robot, prefix, sim_time)
+            stats = agent.spin(stop)
+            if stats_path:
+                with open(stats_path, "w") as f:
+                    json.dump(stats, f)
+            return stats
+        finally:
+            if agent is not None:
+                agent.node.destroy_node()

@@ -38,7 +38,6 @@ from __future__ import annotations
 
 import json
 import logging
-import signal
 import threading
 import time
 from dataclasses import dataclass
@@ -50,7 +49,6 @@ from geometry_msgs.msg import Twist, Vector3Stamped
 from nav_msgs.msg import Odometry
 from rclpy.duration import Duration
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
-from rclpy.signals import SignalHandlerOptions
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import LaserScan
 from std_msgs.msg import Float64MultiArray, String
@@ -60,7 +58,7 @@ from omniform.deploy.ros2 import msgs
 from omniform.deploy.ros2.bridge_sim import BridgeSim
 from omniform.deploy.ros2.bridge_stats import BridgeStats, run_summary
 from omniform.deploy.ros2.bridge_team import TeamReport
-from omniform.deploy.ros2.env import Spinner
+from omniform.deploy.ros2.env import Spinner, ros_session
 from omniform.deploy.ros2.lockstep import Lockstep
 from omniform.deploy.ros2.markers import world_markers
 
@@ -311,27 +309,18 @@ def run_bridge(sim: BridgeSim, opts: BridgeOptions, summary_path: str | None = N
 
     The summary has the SPEC §4 keys (one episode) plus ``ros``: the bridge's measurements.
     """
-    rclpy.init(signal_handler_options=SignalHandlerOptions.NO)
-    stop = threading.Event()
-
-    def _on_signal(signum: int, frame: object) -> None:
-        stop.set()
-
-    old = {s: signal.signal(s, _on_signal) for s in (signal.SIGINT, signal.SIGTERM)}
-    bridge: BridgeNode | None = None
-    try:
-        bridge = BridgeNode(sim, opts, stop)
-        summary = bridge.run()
-        if summary_path:
-            with open(summary_path, "w") as f:
-                json.dump(summary, f)
-        return summary
-    finally:
-        if bridge is not None:
-            bridge.close()
-        rclpy.try_shutdown()
-        for sig, handler in old.items():
-            signal.signal(sig, handler)
+    with ros_session() as stop:
+        bridge: BridgeNode | None = None
+        try:
+            bridge = BridgeNode(sim, opts, stop)
+            summary = bridge.run()
+            if summary_path:
+                with open(summary_path, "w") as f:
+                    json.dump(summary, f)
+            return summary
+        finally:
+            if bridge is not None:
+                bridge.close()
 
 
 def _tf_publishers(

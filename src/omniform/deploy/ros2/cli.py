@@ -18,12 +18,14 @@ __all__ = ["add_subcommands"]
 
 
 def _guard(fn: Any) -> Any:
-    """Report a missing ROS install or a failed launch as an error message (exit 2 / 1)."""
+    """Run the subcommand once rclpy and the message packages import; report a missing ROS install
+    or a failed launch as an error message (exit 2 / 1)."""
 
     def run(args: argparse.Namespace) -> int:
-        from omniform.deploy.ros2.env import RosUnavailableError
+        from omniform.deploy.ros2.env import RosUnavailableError, require_ros
 
         try:
+            require_ros()
             return int(fn(args))
         except RosUnavailableError as exc:
             print(f"error: {exc}", file=sys.stderr)
@@ -63,9 +65,6 @@ def _ros_args(params: list[str] | None) -> list[str]:
 
 
 def _cmd_agent(args: argparse.Namespace) -> int:
-    from omniform.deploy.ros2.env import require_ros
-
-    require_ros()
     from omniform.deploy.ros2.agent_node import run_agent
 
     s = _scenario(args.scenario, args.set)
@@ -89,9 +88,6 @@ def _sim_overrides(args: argparse.Namespace) -> list[str]:
 
 
 def _cmd_sim(args: argparse.Namespace) -> int:
-    from omniform.deploy.ros2.env import require_ros
-
-    require_ros()
     from omniform.deploy.ros2.bridge_node import BridgeOptions, run_bridge
     from omniform.deploy.ros2.bridge_sim import BridgeSim
 
@@ -138,9 +134,6 @@ def _parse_kill(items: list[str] | None) -> list[tuple[int, float]]:
 
 
 def _cmd_launch(args: argparse.Namespace) -> int:
-    from omniform.deploy.ros2.env import require_ros
-
-    require_ros()
     from omniform.deploy.ros2.launch import LaunchOptions, kill_overrides, launch
 
     if args.rate < 0:

@@ -14,10 +14,13 @@ Environment variables (ROS 2 Kilted, the distribution of the PyPI wheels pinned 
 
 from __future__ import annotations
 
+import contextlib
 import os
-from collections.abc import Mapping
+import signal
+import threading
+from collections.abc import Iterator, Mapping
 
-__all__ = ["RMW", "RosUnavailableError", "dds_environment", "require_ros"]
+__all__ = ["RMW", "RosUnavailableError", "dds_environment", "require_ros", "ros_session"]
 
 RMW = "rmw_fastrtps_cpp"
 MAX_DOMAIN_ID = 101
@@ -73,13 +76,34 @@ def apply_environment(domain_id: int | None = None, localhost: bool = True) -> N
     os.environ.update(dds_environment(domain_id, localhost))
 
 
+@contextlib.contextmanager
+def ros_session(args: list[str] | None = None) -> Iterator[threading.Event]:
+    """rclpy initialised with ``args`` (its own signal handlers off) for the block, which gets an
+    event that SIGINT or SIGTERM sets to end the run; after it rclpy is shut down and the process's
+    previous signal handlers come back."""
+    import rclpy
+    from rclpy.signals import SignalHandlerOptions
+
+    stop = threading.Event()
+
+    def _on_signal(signum: int, frame: object) -> None:
+        stop.set()
+
+    old = {s: signal.signal(s, _on_signal) for s in (signal.SIGINT, signal.SIGTERM)}
+    try:
+        rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
+        yield stop
+    finally:
+        rclpy.try_shutdown()
+        for sig, handler in old.items():
+            signal.signal(sig, handler)
+
+
 class Spinner:
     """Spins an rclpy node in a background thread until :meth:`close` (which joins the thread
     before the node is destroyed, so no callback runs into a dead node at exit)."""
 
     def __init__(self, node: object):
-        import threading
-
         from rclpy.executors import SingleThreadedExecutor
 
         self.executor = SingleThreadedExecutor()

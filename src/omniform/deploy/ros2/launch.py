@@ -33,7 +33,7 @@ from typing import Any
 
 import rclpy
 
-from omniform.deploy.ros2.env import Spinner, apply_environment, dds_environment
+from omniform.deploy.ros2.env import Spinner, apply_environment, dds_environment, ros_session
 
 log = logging.getLogger("omniform.ros.launch")
 
@@ -238,8 +238,6 @@ class _Run:
 
 def launch(opts: LaunchOptions, n_robots: int) -> dict[str, Any]:
     """Run the scenario with ``n_robots`` agent processes; returns the summary object."""
-    from rclpy.signals import SignalHandlerOptions
-
     if opts.bag and Path(opts.bag).exists():
         raise ValueError(f"bag {opts.bag} exists already; choose a new path")
     for robot, _ in opts.kill:
@@ -247,26 +245,17 @@ def launch(opts: LaunchOptions, n_robots: int) -> dict[str, Any]:
             raise ValueError(f"cannot kill robot {robot}: the scenario has robots 0..{n_robots - 1}")
     apply_environment(opts.domain_id, opts.localhost)
     tmp = Path(tempfile.mkdtemp(prefix="omniform_ros_"))
-    stop = threading.Event()
-
-    def _on_signal(signum: int, frame: object) -> None:
-        stop.set()
-
-    old = {s: signal.signal(s, _on_signal) for s in (signal.SIGINT, signal.SIGTERM)}
-    rclpy.init(signal_handler_options=SignalHandlerOptions.NO)
     run: _Run | None = None
     bag = None
-    try:
-        run = _Run(opts, n_robots, tmp, stop)
-        run.start_agents()
-        if not stop.is_set():
-            run.run_bridge()
-    finally:
-        if run is not None:
-            bag = run.close()
-        rclpy.try_shutdown()
-        for sig, handler in old.items():
-            signal.signal(sig, handler)
+    with ros_session() as stop:
+        try:
+            run = _Run(opts, n_robots, tmp, stop)
+            run.start_agents()
+            if not stop.is_set():
+                run.run_bridge()
+        finally:
+            if run is not None:
+                bag = run.close()
     try:
         return run.summary(bag)
     finally:
