@@ -78,15 +78,8 @@ def ends(
     episode: ``score_finish``); ``going`` (B,): still running. ``sc`` (B, ·) scores, ``stepped``
     (B,) the episodes the step advanced, ``position`` (B, N, 2).
     """
-    n = position.shape[1]
+    centroids(position, centroid)
     for b in range(sc.shape[0]):
-        cx = 0.0
-        cy = 0.0
-        for i in range(n):
-            cx += position[b, i, 0] / n
-            cy += position[b, i, 1] / n
-        centroid[b, 0] = cx
-        centroid[b, 1] = cy
         terminated[b] = False
         truncated[b] = False
         going[b] = False
