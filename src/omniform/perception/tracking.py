@@ -43,6 +43,7 @@ from omniform.perception.params import (
     TP_VGAIN,
     NeighbourState,
 )
+from omniform.perception.registration import prior_shift
 
 __all__ = ["assign", "known_circle", "track_neighbours"]
 
@@ -298,6 +299,32 @@ def _candidates(pts: np.ndarray, start: np.ndarray, nc: int, tp: np.ndarray) -> 
 
 
 @njit(cache=True, error_model="numpy")
+def _prior_offset(
+    tp: np.ndarray, prior: np.ndarray, states: np.ndarray, seen: np.ndarray, yaw: np.ndarray,
+    moved: np.ndarray, pred: np.ndarray, centres: np.ndarray,
+) -> tuple[float, float]:
+    """The robot's own placement error as it shifts every start prediction (robot frame; zero when
+    no track uses the prior, ``acquire_gate`` 0): :func:`omniform.perception.registration.prior_shift`."""
+    T = states.shape[0]
+    unseen = np.zeros(T, dtype=np.bool_)
+    for t in range(T):
+        unseen[t] = states[t] == LOST and not seen[t]
+    if tp[TP_ACQUIRE] <= 0.0 or not unseen.any():
+        return 0.0, 0.0
+    c = math.cos(yaw[0])
+    s = math.sin(yaw[0])
+    rot = np.empty((T, 2))
+    now = np.empty((T, 2))
+    for t in range(T):
+        rot[t, 0] = prior[t, 0] * c + prior[t, 1] * s
+        rot[t, 1] = -prior[t, 0] * s + prior[t, 1] * c
+        src = pred if states[t] != LOST else moved
+        now[t, 0] = src[t, 0]
+        now[t, 1] = src[t, 1]
+    return prior_shift(rot, unseen, seen, now, centres, 0.5 * tp[TP_ACQUIRE])
+
+
+@njit(cache=True, error_model="numpy")
 def _associate(
     tp: np.ndarray, prior: np.ndarray, states: np.ndarray, seen: np.ndarray, yaw: np.ndarray,
     moved: np.ndarray, pred: np.ndarray, told: np.ndarray, centres: np.ndarray, hyp: np.ndarray,
@@ -335,6 +362,7 @@ def _associate(
     refs = np.empty((2, T, 2))  # [pred] for active tracks, [moved, prior_now] for lost ones
     refs[0] = pred
     _match(act, refs, 1, gate_act, centres, taken, matched)
+    sx, sy_ = _prior_offset(tp, prior, states, seen, yaw, moved, pred, centres)
     cy = math.cos(yaw[0])
     sy = math.sin(yaw[0])
     for t in range(T):
@@ -347,8 +375,8 @@ def _associate(
             refs[1, t, 0] = moved[t, 0]
             refs[1, t, 1] = moved[t, 1]
         else:
-            refs[1, t, 0] = prior[t, 0] * cy + prior[t, 1] * sy
-            refs[1, t, 1] = -prior[t, 0] * sy + prior[t, 1] * cy
+            refs[1, t, 0] = prior[t, 0] * cy + prior[t, 1] * sy + sx
+            refs[1, t, 1] = -prior[t, 0] * sy + prior[t, 1] * cy + sy_
     _match(lost, refs, 2, gate_lost, centres, taken, matched)
     if tp[TP_ID_GATE] > 0.0:
         n_id = 0
