@@ -106,8 +106,10 @@ def test_compare_matches_run_on_the_same_seeds(tmp_path: Path, capsys: pytest.Ca
     assert got["formation_rmse_median"] == pytest.approx(np.median([r.formation_rmse for r in ref.results]))
     want = np.mean([r.distance_rmse_to_robot0 for r in ref.results], axis=0)
     assert [row[0] for row in got["distance_rmse_sd_to_robot0"]] == pytest.approx(list(want))
-    # the markdown has the row, the verdict and Table 5.3 with the thesis' values
+    # the markdown has the row and Table 5.3 with the thesis' values; one approach alone gets no
+    # verdict (it was printed as "neither — " with no reason)
     assert "| exp1-square | reactive" in text and "0.0138 / 0.0062" in text
+    assert "Verdicts" not in text and "neither" not in text
     assert (out / "compare.md").read_text() == text
     img = mpimg.imread(out / "exp1-square_reactive.png")
     assert img.shape[0] > 500 and img.shape[1] > 500 and float(np.std(img)) > 0.01

@@ -297,8 +297,10 @@ def markdown_report(comparisons: Sequence[ScenarioComparison], episodes: int, se
                 f"| {_fmt(r.max_path_deviation, '.3f', ' m')} | {_fmt(r.waypoints_missed, 'd')} "
                 f"| {_fmt_us(r.ms_per_robot_step)} | {_failure_cell(r)} |"
             )
-    lines += ["", "Verdicts:", ""]
-    for comp in comparisons:
+    judged = [comp for comp in comparisons if len(comp.results) >= 2]
+    if judged:  # one approach alone has nothing to be compared with
+        lines += ["", "Verdicts:", ""]
+    for comp in judged:
         who = comp.better if comp.better is not None else "neither"
         lines.append(f"- **{comp.name}**: {who} — {comp.reason}")
     table = table_5_3(comparisons)
