@@ -59,7 +59,28 @@ def scenario_warnings(s: Scenario) -> list[Problem]:
     if s.sensing.mode == "lidar":
         found += _lidar_warnings(s)
     found += _robot_safe_warnings(s)
+    found += _mujoco_body_warnings(s)
     return found
+
+
+def _mujoco_body_warnings(s: Scenario) -> list[Problem]:
+    """MuJoCo's chassis larger than the body disc the controllers keep apart (``robots.radius``
+    given smaller than the chassis' circumradius; not given, it is that circumradius)."""
+    if s.backend != "mujoco":
+        return []
+    ln, w = float(s.mujoco.body_size[0]), float(s.mujoco.body_size[1])
+    need = 0.5 * math.hypot(ln, w)
+    if float(s.robots.radius) >= need - 0.01:
+        return []
+    return [
+        (
+            "robots.radius",
+            f"{fmt_num(float(s.robots.radius))} m is smaller than the MuJoCo chassis' circumradius "
+            f"({fmt_num(round(need, 3))} m for mujoco.body_size {fmt_num(ln)} x {fmt_num(w)} m): the "
+            "controllers keep smaller discs apart than the bodies that collide; leave robots.radius "
+            "out for the chassis' own",
+        )
+    ]
 
 
 def _robot_safe_warnings(s: Scenario) -> list[Problem]:

@@ -41,7 +41,10 @@ class RobotsConfig(StrictModel):
         "A draw that puts a body inside an obstacle or on another robot is redrawn.",
     )
     radius: Num = Field(
-        default=0.0, ge=0, description="Body radius for collision checks (m); default 0 = point robots."
+        default=0.0,
+        ge=0,
+        description="Body radius for collision checks (m); default 0 = point robots, and in MuJoCo "
+        "(backend: mujoco) the circumradius of mujoco.body_size (docs/mujoco.md).",
     )
     max_start_redraws: Int = Field(
         default=1000,

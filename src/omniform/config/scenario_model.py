@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 from typing import Annotated, Any
 
 from pydantic import Field, Strict, model_validator
@@ -141,6 +142,20 @@ class Scenario(StrictModel):
     def summary(self) -> str:
         """First line of the description (or the empty string)."""
         return self.description.strip().splitlines()[0].strip() if self.description.strip() else ""
+
+    @model_validator(mode="after")
+    def _mujoco_body_radius(self) -> Scenario:
+        """In MuJoCo the robots are chassis of ``mujoco.body_size``: a scenario that gives no
+        ``robots.radius`` gets the chassis' circumradius (the controllers' body discs must cover
+        the bodies that collide; with point robots 3 of 4 episodes of an 8-robot circle and a
+        16-robot grid collided)."""
+        if self.backend != "mujoco" or "radius" in self.robots.model_fields_set:
+            return self
+        ln, w = float(self.mujoco.body_size[0]), float(self.mujoco.body_size[1])
+        robots = self.robots.model_copy(update={"radius": round(0.5 * math.hypot(ln, w), 6)})
+        # the model is frozen; the section with the body's radius replaces the one read
+        object.__setattr__(self, "robots", robots)
+        return self
 
     @model_validator(mode="after")
     def _expand_random_obstacles(self) -> Scenario:
