@@ -304,3 +304,28 @@ def test_bad_live_options(args: list[str], message: str, capsys: pytest.CaptureF
 def test_docs_name_the_topics() -> None:
     text = (Path(__file__).parents[2] / "docs" / "live.md").read_text(encoding="utf-8")
     assert all(f"`{t}`" in text for t in TOPICS.values())
+
+
+def test_closing_gives_a_connected_client_time_for_the_last_frame(monkeypatch: pytest.MonkeyPatch) -> None:
+    # the final frame (the episode's outcome) was lost once on a loaded machine when the server
+    # stopped at once: with a client subscribed, close waits at least DRAIN wall seconds
+    import omniform.viz.live as live
+
+    slept: list[float] = []
+    monkeypatch.setattr(live.time, "sleep", slept.append)
+
+    class Sinks:
+        def __init__(self, on: bool) -> None:
+            self.on = on
+
+        def has_sinks(self) -> bool:
+            return self.on
+
+    for subscribed, published, hold, want in ((True, 5, 0.0, [live.DRAIN]), (True, 5, 3.0, [3.0]),
+                                               (False, 5, 0.0, []), (True, 0, 0.0, [])):
+        view = LiveView(scene_from_scenario(omniform.load_scenario(SCENARIO)), port=0, speed=0)
+        view.channels = {**view.channels, "robots": Sinks(subscribed)}
+        view.published = published
+        view.close(hold)
+        assert slept == want, (subscribed, published, hold)
+        slept.clear()

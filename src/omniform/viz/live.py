@@ -36,6 +36,8 @@ from omniform.core.types import STATUS_NAMES
 from omniform.viz.scene import ObstacleDrawing, SceneDrawing, safe_outline
 
 log = logging.getLogger("omniform.live")
+#: wall seconds a connected client gets to receive the queued frames before the server stops
+DRAIN = 1.0
 
 __all__ = ["DEFAULT_PORT", "FORMATION_SCHEMA", "TOPICS", "LiveView", "LiveViewError"]
 
@@ -181,7 +183,12 @@ class LiveView:
             time.sleep(0.05)
 
     def close(self, hold: float = 0.0) -> None:
-        """Keep serving the last scene for ``hold`` wall seconds, then stop the server."""
+        """Keep serving the last scene for ``hold`` wall seconds, then stop the server; with a client
+        connected at least :data:`DRAIN` s, so the frames queued for it (the final one with the
+        episode's outcome) leave before the server stops (on a loaded machine the last frame was
+        lost when the server stopped at once)."""
+        if self.published and self.channels["robots"].has_sinks():
+            hold = max(hold, DRAIN)
         if hold > 0:
             time.sleep(hold)
         self.server.stop()
