@@ -164,3 +164,18 @@ def test_bad_values_are_refused_by_name(value: Any) -> None:
     (path, msg), *_ = err.value.problems
     assert path == "planning.enabled"
     assert msg.startswith("must be true, false or auto, not ")
+
+
+def test_the_deform_warning_says_what_the_chosen_controller_does(caplog: pytest.LogCaptureFixture) -> None:
+    # the reactive law deforms through; the DWA keeps the shape (grid-100 with the DWA: 10 of 10
+    # trapped), and the warning said "the reactive controller runs" for both
+    from omniform.config import load_scenario
+
+    with caplog.at_level("WARNING", logger="omniform.planning"):
+        assert decide(load_scenario("grid-100")).reason == "deform"
+    assert "the reactive controller runs without the planner" in caplog.text
+    caplog.clear()
+    with caplog.at_level("WARNING", logger="omniform.planning"):
+        assert decide(load_scenario("grid-100", ["controller.type=dwa"])).reason == "deform"
+    assert "the DWA keeps the formation's shape and will not pass" in caplog.text
+    assert "reactive controller runs" not in caplog.text

@@ -153,10 +153,15 @@ def decide(scenario: Scenario, world: World | None = None) -> PlanningDecision:
         return PlanningDecision(True, "line blocked", clear, foot)
     body = max(float(scenario.robots.radius), 0.5 * res)
     if plan_reference(scenario, w, start, inflation=body) is not None:
+        # the reactive law deforms; the DWA moves every robot to its slot of the footprint's plan
+        what = (
+            "the reactive controller runs without the planner" if scenario.controller.type != "dwa"
+            else "the DWA keeps the formation's shape and will not pass (controller.type: reactive deforms)"
+        )
         log.warning(
             "%s: no path for the formation footprint (%.2f m) from (%.2f, %.2f), but one for a single "
-            "robot: the formation must deform to pass; the reactive controller runs without the planner",
-            scenario.name, foot, float(start[0]), float(start[1]),
+            "robot: the formation must deform to pass; %s",
+            scenario.name, foot, float(start[0]), float(start[1]), what,
         )  # fmt: skip
         return PlanningDecision(False, "deform", clear, foot)
     return PlanningDecision(True, "unreachable", clear, foot)
