@@ -8,6 +8,7 @@ SPEC §2 (0.425 × 0.375 × 0.1 m, 20 kg).
 
 from __future__ import annotations
 
+import math
 from typing import Literal
 
 from pydantic import Field, model_validator
@@ -100,6 +101,11 @@ class MujocoConfig(StrictModel):
         description="Video width and height in pixels (multiples of 16, at most 4096); default 640x480.",
     )
     video_fps: Num = Field(default=20.0, gt=0, description="Video frames per second of sim time; default 20.")
+
+    @property
+    def body_circumradius(self) -> float:
+        """Half the diagonal of the chassis footprint (m): the disc that covers the body."""
+        return 0.5 * math.hypot(float(self.body_size[0]), float(self.body_size[1]))
 
     @model_validator(mode="after")
     def _check(self) -> MujocoConfig:

@@ -69,7 +69,7 @@ def _mujoco_body_warnings(s: Scenario) -> list[Problem]:
     if s.backend != "mujoco":
         return []
     ln, w = float(s.mujoco.body_size[0]), float(s.mujoco.body_size[1])
-    need = 0.5 * math.hypot(ln, w)
+    need = s.mujoco.body_circumradius
     if float(s.robots.radius) >= need - 0.01:
         return []
     return [

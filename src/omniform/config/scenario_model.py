@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import math
 from typing import Annotated, Any
 
 from pydantic import Field, Strict, model_validator
@@ -151,8 +150,7 @@ class Scenario(StrictModel):
         16-robot grid collided)."""
         if self.backend != "mujoco" or "radius" in self.robots.model_fields_set:
             return self
-        ln, w = float(self.mujoco.body_size[0]), float(self.mujoco.body_size[1])
-        robots = self.robots.model_copy(update={"radius": round(0.5 * math.hypot(ln, w), 6)})
+        robots = self.robots.model_copy(update={"radius": round(self.mujoco.body_circumradius, 6)})
         # the model is frozen; the section with the body's radius replaces the one read
         object.__setattr__(self, "robots", robots)
         return self

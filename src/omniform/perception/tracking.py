@@ -300,24 +300,20 @@ def _candidates(pts: np.ndarray, start: np.ndarray, nc: int, tp: np.ndarray) -> 
 
 @njit(cache=True, error_model="numpy")
 def _prior_offset(
-    tp: np.ndarray, prior: np.ndarray, states: np.ndarray, seen: np.ndarray, yaw: np.ndarray,
-    moved: np.ndarray, pred: np.ndarray, centres: np.ndarray,
+    tp: np.ndarray, rot: np.ndarray, states: np.ndarray, seen: np.ndarray, moved: np.ndarray,
+    pred: np.ndarray, centres: np.ndarray,
 ) -> tuple[float, float]:
-    """The robot's own placement error as it shifts every start prediction (robot frame; zero when
-    no track uses the prior, ``acquire_gate`` 0): :func:`omniform.perception.registration.prior_shift`."""
+    """The robot's own placement error as it shifts every start prediction ``rot`` (T, 2) (robot
+    frame; zero when no track uses the prior, ``acquire_gate`` 0):
+    :func:`omniform.perception.registration.prior_shift`."""
     T = states.shape[0]
     unseen = np.zeros(T, dtype=np.bool_)
     for t in range(T):
         unseen[t] = states[t] == LOST and not seen[t]
     if tp[TP_ACQUIRE] <= 0.0 or not unseen.any():
         return 0.0, 0.0
-    c = math.cos(yaw[0])
-    s = math.sin(yaw[0])
-    rot = np.empty((T, 2))
     now = np.empty((T, 2))
     for t in range(T):
-        rot[t, 0] = prior[t, 0] * c + prior[t, 1] * s
-        rot[t, 1] = -prior[t, 0] * s + prior[t, 1] * c
         src = pred if states[t] != LOST else moved
         now[t, 0] = src[t, 0]
         now[t, 1] = src[t, 1]
@@ -362,9 +358,14 @@ def _associate(
     refs = np.empty((2, T, 2))  # [pred] for active tracks, [moved, prior_now] for lost ones
     refs[0] = pred
     _match(act, refs, 1, gate_act, centres, taken, matched)
-    sx, sy_ = _prior_offset(tp, prior, states, seen, yaw, moved, pred, centres)
+    # the start predictions in the current robot frame, shifted by the robot's own placement error
     cy = math.cos(yaw[0])
     sy = math.sin(yaw[0])
+    rot = np.empty((T, 2))
+    for t in range(T):
+        rot[t, 0] = prior[t, 0] * cy + prior[t, 1] * sy
+        rot[t, 1] = -prior[t, 0] * sy + prior[t, 1] * cy
+    dx, dy = _prior_offset(tp, rot, states, seen, moved, pred, centres)
     for t in range(T):
         refs[0, t, 0] = moved[t, 0]
         refs[0, t, 1] = moved[t, 1]
@@ -375,8 +376,8 @@ def _associate(
             refs[1, t, 0] = moved[t, 0]
             refs[1, t, 1] = moved[t, 1]
         else:
-            refs[1, t, 0] = prior[t, 0] * cy + prior[t, 1] * sy + sx
-            refs[1, t, 1] = -prior[t, 0] * sy + prior[t, 1] * cy + sy_
+            refs[1, t, 0] = rot[t, 0] + dx
+            refs[1, t, 1] = rot[t, 1] + dy
     _match(lost, refs, 2, gate_lost, centres, taken, matched)
     if tp[TP_ID_GATE] > 0.0:
         n_id = 0
