@@ -102,7 +102,7 @@ def write_degradation(
 ) -> list[Path]:
     """For a sweep over ``comms.loss``: its degradation table appended to ``parts`` and written as
     ``<sweep>_degradation.md/.csv`` (and ``.png`` with ``plots``); returns the files written."""
-    from omniform.experiments.report import markdown_table, slugify, to_csv
+    from omniform.experiments.report import markdown_table, slugify, to_csv, write_texts
 
     lines = degradation_lines(record.grid_keys, stats)
     if not lines:
@@ -115,11 +115,7 @@ def write_degradation(
     )
     parts.append(md)
     stem = out / f"{slugify(record.name)}_degradation"
-    written = []
-    for suffix, text in ((".md", md), (".csv", to_csv(rows))):
-        p = stem.with_suffix(suffix)
-        p.write_text(text, encoding="utf-8")
-        written.append(p)
+    written = write_texts({stem.with_suffix(".md"): md, stem.with_suffix(".csv"): to_csv(rows)})
     if plots:
         written.append(plot_degradation(record.name, lines, stem.with_suffix(".png")))
     return written

@@ -19,22 +19,13 @@ def scene_from_scenario(scenario: Any) -> SceneDrawing:
     """What the figures draw, from a validated scenario."""
     obstacles = []
     for o in scenario.world.obstacles:
-        d = o.model_dump(by_alias=True)
-        moving = bool(d.get("motion"))
-        if d.get("circle") is not None:
-            obstacles.append(
-                ObstacleDrawing(
-                    "circle", np.asarray([d["circle"]["center"]]), float(d["circle"]["radius"]), moving
-                )
-            )
-        elif d.get("polygon") is not None:
-            obstacles.append(ObstacleDrawing("polygon", np.asarray(d["polygon"]), 0.0, moving))
+        if o.circle is not None:
+            points, radius = [o.circle.center], float(o.circle.radius)
+        elif o.polygon is not None:
+            points, radius = o.polygon, 0.0
         else:
-            obstacles.append(
-                ObstacleDrawing(
-                    "segment", np.asarray([d["segment"]["from"], d["segment"]["to"]]), 0.0, moving
-                )
-            )
+            points, radius = [o.segment.from_, o.segment.to], 0.0
+        obstacles.append(ObstacleDrawing(o.kind, np.asarray(points), radius, o.is_moving))
     g = scenario.goal
     return SceneDrawing(
         obstacles=tuple(obstacles),

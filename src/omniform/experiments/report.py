@@ -175,6 +175,13 @@ def to_csv(rows: Sequence[Sequence[Any]]) -> str:
     return buf.getvalue()
 
 
+def write_texts(files: dict[Path, str]) -> list[Path]:
+    """Write each text to its path (UTF-8); returns the paths, in order."""
+    for p, text in files.items():
+        p.write_text(text, encoding="utf-8")
+    return list(files)
+
+
 # --------------------------------------------------------------------------------------------
 # Aggregation
 
@@ -303,8 +310,8 @@ def robustness_grid(stats: Sequence[CellStats]) -> list[list[str]] | None:
     return rows
 
 
-def heatmap(table: SuccessTable, path: Path) -> None:
-    """Success-rate heatmap of one table (matplotlib Agg), annotated with the counts."""
+def heatmap(table: SuccessTable, path: Path) -> Path:
+    """Success-rate heatmap of one table (matplotlib Agg), annotated with the counts; returns ``path``."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -330,16 +337,11 @@ def heatmap(table: SuccessTable, path: Path) -> None:
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)
+    return path
 
 
 # --------------------------------------------------------------------------------------------
 # The report
-
-
-def sweep_report(store: ResultStore, record: SweepRecord) -> tuple[list[SuccessTable], list[CellStats]]:
-    """Success tables and per-cell stats of one stored sweep."""
-    stats = [cell_stats(store, c) for c in store.cells(record.id)]
-    return success_tables(record, stats), stats
 
 
 def _thesis_comparison(
@@ -363,11 +365,8 @@ def _thesis_comparison(
     )
     parts.append(md)
     stem = f"{slugify(name)}_vs_thesis"
-    written = []
-    for suffix, text in ((".md", md), (".csv", to_csv(cmp.totals_grid()) + "\n" + to_csv(cmp.cells_grid()))):
-        p = out / f"{stem}{suffix}"
-        p.write_text(text, encoding="utf-8")
-        written.append(p)
+    csv_text = to_csv(cmp.totals_grid()) + "\n" + to_csv(cmp.cells_grid())
+    written = write_texts({out / f"{stem}.md": md, out / f"{stem}.csv": csv_text})
     if plots:
         written.append(cmp.plot(out / f"{stem}.png"))
     return written
@@ -390,7 +389,8 @@ def write_report(
             records = [r for r in records if r.name in sweeps]
         out.mkdir(parents=True, exist_ok=True)
         for rec in records:
-            tables, stats = sweep_report(store, rec)
+            stats = [cell_stats(store, c) for c in store.cells(rec.id)]
+            tables = success_tables(rec, stats)
             n = sum(s.n for s in stats)
             expected = rec.episodes * len(stats)
             versions = store.code_versions(store.cells(rec.id))
@@ -403,19 +403,13 @@ def write_report(
             for t in tables:
                 md = t.markdown()
                 parts.append(md)
-                for suffix, text in ((".md", md), (".csv", t.csv())):
-                    p = out / f"{t.slug}{suffix}"
-                    p.write_text(text, encoding="utf-8")
-                    paths.append(p)
+                paths += write_texts({out / f"{t.slug}.md": md, out / f"{t.slug}.csv": t.csv()})
                 if plots:
-                    p = out / f"{t.slug}.png"
-                    heatmap(t, p)
-                    paths.append(p)
+                    paths.append(heatmap(t, out / f"{t.slug}.png"))
             paths += _thesis_comparison(rec.name, tables, out, parts, plots)
             paths += write_degradation(rec, stats, out, parts, plots)
-            p = out / f"{slugify(rec.name)}_cells.csv"
-            p.write_text(cells_csv(rec, stats), encoding="utf-8")
-            paths.append(p)
+            stem = slugify(rec.name)
+            paths += write_texts({out / f"{stem}_cells.csv": cells_csv(rec, stats)})
             rob = robustness_grid(stats)
             if rob is not None:
                 md = (
@@ -426,14 +420,10 @@ def write_report(
                     + "\n"
                 )
                 parts.append(md)
-                for suffix, text in ((".md", md), (".csv", to_csv(rob))):
-                    p = out / f"{slugify(rec.name)}_robustness{suffix}"
-                    p.write_text(text, encoding="utf-8")
-                    paths.append(p)
+                robust = f"{stem}_robustness"
+                paths += write_texts({out / f"{robust}.md": md, out / f"{robust}.csv": to_csv(rob)})
         if not records:
             parts.append("No sweeps in this store.\n")
     text = "\n".join(parts)
-    p = out / "report.md"
-    p.write_text(text, encoding="utf-8")
-    paths.append(p)
+    paths += write_texts({out / "report.md": text})
     return text, paths

@@ -173,15 +173,10 @@ class Comparison:
         stat, df, p = cell_spread(t.cells(), t.episodes)
         out.append(f"thesis: χ² = {stat:.1f} on {df} df (p = {p:.2f})")
         for label, table in self.variants:
-            ks = []
-            ns = set()
-            for r in range(len(t.rows)):
-                for c in range(len(t.cols)):
-                    k, n = table.counts(r, c)
-                    ks.append(k)
-                    ns.add(n)
+            kn = [table.counts(r, c) for r in range(len(t.rows)) for c in range(len(t.cols))]
+            ns = {n for _, n in kn}
             if len(ns) == 1 and 0 not in ns:
-                stat, df, p = cell_spread(ks, ns.pop())
+                stat, df, p = cell_spread([k for k, _ in kn], ns.pop())
                 out.append(f"{label}: χ² = {stat:.1f} on {df} df (p = {p:.2f})")
         return out
 
