@@ -239,12 +239,6 @@ def _stability_errors(s: Scenario) -> list[Problem]:
 # Goal, waypoints and planning bounds
 
 
-def _spots(s: Scenario, goal: Sequence[float]) -> np.ndarray:
-    """(N, 2) where the robots stand in the desired formation with its centroid at ``goal``."""
-    d = s.formation.position_array()
-    return np.asarray(goal, dtype=float) + d - d.mean(axis=0)
-
-
 def _slack(s: Scenario) -> float:
     """How far (m) a robot may be from its spot in a successful episode.
 
@@ -264,8 +258,10 @@ def _static(s: Scenario) -> list[tuple[int, ObstacleConfig]]:
 def _blocked_spots(s: Scenario, goal: Sequence[float]) -> list[tuple[int, int, float]]:
     """``(robot, obstacle, depth)`` for every robot body that overlaps a static obstacle at its spot."""
     r = float(s.robots.radius)
+    d = s.formation.position_array()
+    spots = np.asarray(goal, dtype=float) + d - d.mean(axis=0)  # the desired formation, centroid at goal
     out = []
-    for i, q in enumerate(_spots(s, goal)):
+    for i, q in enumerate(spots):
         for k, o in _static(s):
             depth = r - o.signed_distance((float(q[0]), float(q[1])))
             if depth > 0:
@@ -415,15 +411,11 @@ def _planning_errors(s: Scenario) -> list[Problem]:
 # Lidar
 
 
-def _neighbour_distances(s: Scenario) -> list[float]:
-    d = s.formation.position_array()
-    return [float(np.hypot(*(d[j] - d[i]))) for i, j in s.formation.edge_list()]
-
-
 def _lidar_warnings(s: Scenario) -> list[Problem]:
     cfg = s.sensing.lidar
     found: list[Problem] = []
-    far = max(_neighbour_distances(s))
+    d = s.formation.position_array()
+    far = max(float(np.hypot(*(d[j] - d[i]))) for i, j in s.formation.edge_list())  # farthest neighbour
     spacing = float(cfg.fov) / int(cfg.beams)
     shroud = float(cfg.shroud_radius)
     seen = 2.0 * math.asin(min(1.0, shroud / far)) if shroud > 0 else 0.0

@@ -13,9 +13,10 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
+from dataclasses import dataclass
 from typing import Annotated, Any
 
-from pydantic import BaseModel, BeforeValidator, ConfigDict, Strict
+from pydantic import BaseModel, BeforeValidator, ConfigDict, Strict, model_serializer
 from pydantic_core import PydanticCustomError
 
 MODEL_CONFIG = ConfigDict(extra="forbid", frozen=True, allow_inf_nan=False)
@@ -25,6 +26,17 @@ class StrictModel(BaseModel):
     """Base of the scenario models (and the sweep's): their pydantic config is :data:`MODEL_CONFIG`."""
 
     model_config = MODEL_CONFIG
+
+
+class DropNoneModel(StrictModel):
+    """A :class:`StrictModel` whose dump leaves out the fields that are None (the options not given)."""
+
+    @model_serializer(mode="wrap")
+    def _drop_unset(self, handler: Any) -> Any:
+        data = handler(self)
+        if isinstance(data, dict):
+            data = {k: v for k, v in data.items() if v is not None}
+        return data
 
 
 #: A finite real number; integers are accepted, booleans and strings are not.
@@ -124,22 +136,18 @@ def short_repr(value: Any, limit: int = 60) -> str:
     return text
 
 
+@dataclass(slots=True)
 class _Item:
     """A value still to be written by :func:`short_repr`."""
 
-    __slots__ = ("value",)
-
-    def __init__(self, value: Any) -> None:
-        self.value = value
+    value: Any
 
 
+@dataclass(slots=True)
 class _Text:
     """Literal text (brackets, separators) still to be written by :func:`short_repr`."""
 
-    __slots__ = ("text",)
-
-    def __init__(self, text: str) -> None:
-        self.text = text
+    text: str
 
 
 def _open(value: Any, stack: list[Any]) -> str:

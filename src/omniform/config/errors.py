@@ -179,10 +179,7 @@ def _message(err: Any) -> str:
         sym, key = _BOUNDS[kind]
         bound = ctx.get(key)
         # an integer bound is shown exactly (2^62, not 4.61169e+18)
-        if isinstance(bound, int):
-            shown = str(bound)
-        else:
-            shown = fmt_num(bound) if isinstance(bound, float) else str(bound)
+        shown = fmt_num(bound) if isinstance(bound, float) else str(bound)
         return f"must be {sym} {shown}, got {short_repr(value)}"
     if kind == "too_short":
         return f"needs at least {ctx.get('min_length')} items, got {ctx.get('actual_length')}"

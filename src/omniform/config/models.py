@@ -7,11 +7,11 @@ are ``robots.start``, ``formation.positions`` and ``goal`` (``position`` or ``wa
 from __future__ import annotations
 
 import math
-from typing import Any, Literal
+from typing import Literal
 
-from pydantic import Field, model_serializer, model_validator
+from pydantic import Field, model_validator
 
-from .common import Bool, Int, Num, Point, StrictModel, fmt_num, problem
+from .common import Bool, DropNoneModel, Int, Num, Point, StrictModel, fmt_num, problem
 from .formation import FormationConfig as FormationConfig  # the formation section lives in formation.py
 from .limits import MAX_EPISODES, MAX_ROBOTS, MAX_SEED, MAX_START_REDRAWS, MAX_STEPS
 from .planning import DWAConfig
@@ -59,7 +59,7 @@ class RobotsConfig(StrictModel):
         return len(self.start)
 
 
-class GoalConfig(StrictModel):
+class GoalConfig(DropNoneModel):
     """Centroid goal (scenario key ``goal``): exactly one of ``position`` or ``waypoints``."""
 
     position: Point | None = Field(default=None, description="Centroid target [x, y] (m).")
@@ -82,13 +82,6 @@ class GoalConfig(StrictModel):
         if self.waypoints is not None and not self.waypoints:
             raise problem("waypoints", "needs at least one point")
         return self
-
-    @model_serializer(mode="wrap")
-    def _drop_unset(self, handler: Any) -> Any:
-        data = handler(self)
-        if isinstance(data, dict):
-            data = {k: v for k, v in data.items() if v is not None}
-        return data
 
     @property
     def final_goal(self) -> tuple[float, float]:

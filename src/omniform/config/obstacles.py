@@ -33,7 +33,7 @@ from pydantic import (
 
 from omniform.core import registry
 
-from .common import Bool, Num, Point, StrictModel, fmt_point, problem, problems
+from .common import Bool, DropNoneModel, Num, Point, StrictModel, fmt_point, problem, problems
 from .random_obstacles import RandomObstaclesConfig
 
 
@@ -166,7 +166,7 @@ def _segment_distance(p: Sequence[float], a: Sequence[float], b: Sequence[float]
     return math.hypot(p[0] - (a[0] + t * dx), p[1] - (a[1] + t * dy))
 
 
-class ObstacleConfig(StrictModel):
+class ObstacleConfig(DropNoneModel):
     """One obstacle: exactly one of ``circle``, ``polygon``, ``segment``; optional ``motion``."""
 
     circle: CircleShape | None = Field(default=None, description="A disc (see CircleShape).")
@@ -194,13 +194,6 @@ class ObstacleConfig(StrictModel):
             got = ", ".join(given) if given else "none"
             raise problem("", f"give exactly one shape key of 'circle', 'polygon', 'segment' (got {got})")
         return self
-
-    @model_serializer(mode="wrap")
-    def _drop_unset(self, handler: Any) -> Any:
-        data = handler(self)
-        if isinstance(data, dict):
-            data = {k: v for k, v in data.items() if v is not None}
-        return data
 
     @property
     def kind(self) -> Literal["circle", "polygon", "segment"]:

@@ -36,17 +36,11 @@ def _one_of(kind: str, choices: Any) -> Any:
     return check
 
 
-def _controllers() -> tuple[str, ...]:
-    return registry.names("controller")
-
-
-def _plants() -> tuple[str, ...]:
-    return registry.names("plant")
-
-
 #: ``controller.type``: a registered controller
-ControllerName = Annotated[str, Strict(), AfterValidator(_one_of("controller", _controllers))]
+ControllerName = Annotated[
+    str, Strict(), AfterValidator(_one_of("controller", lambda: registry.names("controller")))
+]
 #: ``sensing.mode``: a registered sensing part
 SensingName = Annotated[str, Strict(), AfterValidator(_one_of("sensing mode", sensing_modes))]
 #: ``backend``: a registered plant
-BackendName = Annotated[str, Strict(), AfterValidator(_one_of("backend", _plants))]
+BackendName = Annotated[str, Strict(), AfterValidator(_one_of("backend", lambda: registry.names("plant")))]
