@@ -72,8 +72,7 @@ def _cmd_run(args: argparse.Namespace) -> int:
         for p in paths:
             log.info("wrote %s", p)
     if args.json:
-        json.dump(summary, sys.stdout)
-        sys.stdout.write("\n")
+        print(json.dumps(summary))
     else:
         print(summary_table(batch))
         if args.out:

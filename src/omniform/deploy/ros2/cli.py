@@ -108,8 +108,7 @@ def _cmd_sim(args: argparse.Namespace) -> int:
     )
     summary = run_bridge(BridgeSim(s), opts, summary_path=args.summary)
     if args.json:
-        json.dump(summary, sys.stdout)
-        sys.stdout.write("\n")
+        print(json.dumps(summary))
     else:
         r = summary["results"][0]
         ros = summary["ros"]
@@ -165,8 +164,7 @@ def _cmd_launch(args: argparse.Namespace) -> int:
     )
     summary = launch(opts, s.n_robots)
     if args.json:
-        json.dump(summary, sys.stdout)
-        sys.stdout.write("\n")
+        print(json.dumps(summary))
     else:
         r = summary["results"][0]
         ros = summary["ros"]
