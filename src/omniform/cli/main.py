@@ -45,7 +45,7 @@ def _cmd_run(args: argparse.Namespace) -> int:
     view = _live_view(args, scenario)
     episodes = args.episodes if args.episodes is not None else scenario.sim.episodes
     episodes = 1 if view is not None else episodes
-    show = (not args.quiet and sys.stderr.isatty()) or args.progress
+    show = show_progress(args)
     log_eps = tuple(range(min(episodes, args.log_episodes))) if args.out else ()
     hold = 0.0  # the live view serves on after the episode, not after an error
     try:
@@ -167,29 +167,31 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument(
         "--animation", choices=("gif", "mp4"), default="gif", help="animation format (default gif)"
     )
+    progress_options(p)
+    _live_options(p)
+    p.set_defaults(func=_cmd_run)
+
+    from omniform.cli.warmup import add_subcommand as add_warmup
+    from omniform.deploy.ros2.cli import add_subcommands as add_ros
+    from omniform.experiments.compare_cli import add_subcommand as add_compare
+    from omniform.experiments.sweep_cli import add_subcommands as add_sweeps
+
+    for add in (add_sweeps, add_compare, add_ros, add_warmup):
+        add(sub)
+    return parser
+
+
+def progress_options(p: argparse.ArgumentParser) -> None:
+    """``--progress`` and ``--quiet``, which :func:`show_progress` reads."""
     p.add_argument(
         "--progress", action="store_true", help="show the progress bar even when stderr is not a terminal"
     )
     p.add_argument("--quiet", "-q", action="store_true", help="no progress bar")
-    _live_options(p)
-    p.set_defaults(func=_cmd_run)
 
-    from omniform.experiments.sweep_cli import add_subcommands
 
-    add_subcommands(sub)
-
-    from omniform.experiments.compare_cli import add_subcommand as add_compare
-
-    add_compare(sub)
-
-    from omniform.deploy.ros2.cli import add_subcommands as add_ros_subcommands
-
-    add_ros_subcommands(sub)
-
-    from omniform.cli.warmup import add_subcommand as add_warmup
-
-    add_warmup(sub)
-    return parser
+def show_progress(args: argparse.Namespace) -> bool:
+    """Whether a command shows its progress bar: with ``--progress``, or on a terminal without ``--quiet``."""
+    return bool(args.progress or (not args.quiet and sys.stderr.isatty()))
 
 
 def _live_options(p: argparse.ArgumentParser) -> None:
@@ -204,27 +206,12 @@ def _live_options(p: argparse.ArgumentParser) -> None:
         help="WebSocket port (default 8765, Foxglove's; 0: any free one)",
     )
     g.add_argument("--live-host", default="127.0.0.1", help="address to listen on (default 127.0.0.1)")
-    g.add_argument(
-        "--live-speed",
-        type=float,
-        default=1.0,
-        metavar="X",
-        help="sim seconds per wall second (default 1; 0: no pacing)",
-    )
-    g.add_argument(
-        "--live-wait",
-        type=float,
-        default=0.0,
-        metavar="S",
-        help="wait up to S s for a client before starting (default 0)",
-    )
-    g.add_argument(
-        "--live-hold",
-        type=float,
-        default=0.0,
-        metavar="S",
-        help="keep serving S s after the episode ends (default 0)",
-    )
+    for opt, default, metavar, text in (
+        ("--live-speed", 1.0, "X", "sim seconds per wall second (default 1; 0: no pacing)"),
+        ("--live-wait", 0.0, "S", "wait up to S s for a client before starting (default 0)"),
+        ("--live-hold", 0.0, "S", "keep serving S s after the episode ends (default 0)"),
+    ):
+        g.add_argument(opt, type=float, default=default, metavar=metavar, help=text)
 
 
 def main(argv: Sequence[str] | None = None) -> int:

@@ -7,6 +7,8 @@ import logging
 import sys
 from pathlib import Path
 
+from omniform.cli.main import progress_options, show_progress
+
 log = logging.getLogger("omniform")
 
 #: the scenarios of thesis Table 5.3 (experiments 1–4 of §5.2)
@@ -24,7 +26,7 @@ def _cmd_compare(args: argparse.Namespace) -> int:
     if not sources:
         raise ValueError("give at least one scenario (built-in name or YAML file), or --thesis-table-5-3")
     approaches = tuple(a.strip() for a in args.approaches.split(",")) if args.approaches else APPROACHES
-    show = (not args.quiet and sys.stderr.isatty()) or args.progress
+    show = show_progress(args)
     total = args.episodes * len(sources) * len(approaches)
     with tqdm(total=total, desc="compare", unit="ep", file=sys.stderr, disable=not show) as bar:
         text, comparisons, paths = run_compare(
@@ -74,8 +76,5 @@ def add_subcommand(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> 
         help="add the thesis' experiments 1-4 (exp1-square ... exp4-narrow-corridor): Table 5.3 next to "
         "the thesis values",
     )
-    p.add_argument(
-        "--progress", action="store_true", help="show the progress bar even when stderr is not a terminal"
-    )
-    p.add_argument("--quiet", "-q", action="store_true", help="no progress bar")
+    progress_options(p)
     p.set_defaults(func=_cmd_compare)

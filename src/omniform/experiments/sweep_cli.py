@@ -14,13 +14,11 @@ import time
 from pathlib import Path
 from typing import Any
 
+from omniform.cli.main import progress_options, show_progress
+
 log = logging.getLogger("omniform")
 
 DEFAULT_STORE = "results.db"
-
-
-def _show_progress(args: argparse.Namespace) -> bool:
-    return bool(args.progress or (not args.quiet and sys.stderr.isatty()))
 
 
 def _warn(scenarios: list[Any]) -> None:
@@ -99,7 +97,7 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
 
     from omniform.experiments.store import StoreError
 
-    show = _show_progress(args)
+    show = show_progress(args)
     workers = args.workers if args.workers is not None else default_workers()
     where = (
         f"scheduler {args.scheduler}" if args.scheduler else f"{workers} worker{'s' if workers != 1 else ''}"
@@ -187,7 +185,7 @@ def _cmd_tune(args: argparse.Namespace) -> int:
         storage=args.storage,
         study_name=args.study,
         validate=args.validate,
-        progress=_show_progress(args),
+        progress=show_progress(args),
     )
     print(format_result(result))
     return 0
@@ -208,10 +206,7 @@ def add_subcommands(sub: Any) -> None:
     p.add_argument("--scheduler", metavar="tcp://HOST:PORT", help="run the chunks on this Dask scheduler")
     p.add_argument("--list", action="store_true", help="list the built-in sweeps")
     p.add_argument("--dry-run", action="store_true", help="validate, print the cells and exit")
-    p.add_argument(
-        "--progress", action="store_true", help="show the progress bar even when stderr is not a terminal"
-    )
-    p.add_argument("--quiet", "-q", action="store_true", help="no progress bar")
+    progress_options(p)
     p.set_defaults(func=_cmd_sweep)
 
     p = sub.add_parser("report", help="tables (markdown, CSV) and heatmaps of the sweeps in a results store")
@@ -253,10 +248,7 @@ def add_subcommands(sub: Any) -> None:
         metavar="B",
         help="re-run the best gains on B fresh seeds after the search (default 0 = off)",
     )
-    p.add_argument(
-        "--progress", action="store_true", help="show the progress bar even when stderr is not a terminal"
-    )
-    p.add_argument("--quiet", "-q", action="store_true", help="no progress bar")
+    progress_options(p)
     p.set_defaults(func=_cmd_tune)
 
 
