@@ -122,13 +122,11 @@ def _cmd_sim(args: argparse.Namespace) -> int:
 def _parse_kill(items: list[str] | None) -> list[tuple[int, float]]:
     out = []
     for k in items or []:
-        robot, sep, t = k.partition("@")
+        robot, _, t = k.partition("@")  # without "@" t is "", not a number
         try:
             out.append((int(robot), float(t)))
         except ValueError:
             raise ValueError(f"--kill expects ROBOT@SECONDS (e.g. 2@5.0), got {k!r}") from None
-        if not sep:
-            raise ValueError(f"--kill expects ROBOT@SECONDS (e.g. 2@5.0), got {k!r}")
     return out
 
 

@@ -51,14 +51,10 @@ def _ring(cx: float, cy: float, r: float) -> list:
     return [point(cx + r * math.cos(x), cy + r * math.sin(x), 0.01) for x in a]
 
 
-def _offset_chain(segs: np.ndarray, grow: float, closed: bool) -> list:
+def _offset_chain(segs: np.ndarray, grow: float) -> list:
     """Outline of a polyline grown by ``grow``: the boundary of its Minkowski sum with a disc (sampled)."""
-    pts = []
-    for x0, y0, x1, y1 in segs:
-        for s in np.linspace(0.0, 1.0, 9):
-            px, py = x0 + s * (x1 - x0), y0 + s * (y1 - y0)
-            pts.append((px, py))
-    arr = np.asarray(pts)
+    a, b = segs[:, None, :2], segs[:, None, 2:]
+    arr = (a + np.linspace(0.0, 1.0, 9)[None, :, None] * (b - a)).reshape(-1, 2)  # 9 points a segment
     ang = np.linspace(0.0, 2.0 * math.pi, 33)[:-1]
     ring = arr[:, None, :] + grow * np.stack([np.cos(ang), np.sin(ang)], axis=1)[None]
     cand = ring.reshape(-1, 2)
@@ -108,7 +104,7 @@ def world_markers(sim: BridgeSim, scans: np.ndarray | None = None, lifetime: flo
             ms.append(m)
             s = _marker("safe", k, Marker.POINTS, t, _color(1.0, 0.6, 0.0, 0.8), lifetime)
             s.scale.x = s.scale.y = 0.03
-            s.points = _offset_chain(segs, safe, w.kinds[k] == KIND_POLYGON)
+            s.points = _offset_chain(segs, safe)
             ms.append(s)
     body = sim.radius if sim.radius > 0 else sim.lidar.shroud_radius
     p = sim.position
