@@ -338,10 +338,9 @@ class FormationConfig(StrictModel):
 
     def weight_array(self) -> np.ndarray:
         """Edge weights as an ``(E,)`` float array (aligned with :meth:`edge_array`)."""
-        n_edges = len(self.edge_list())
         if isinstance(self.weights, list):
             return np.asarray(self.weights, dtype=float)
-        return np.full(n_edges, float(self.weights))
+        return np.full(len(self.edge_list()), float(self.weights))
 
     def position_array(self) -> np.ndarray:
         """Desired positions as an ``(N, 2)`` float array."""

@@ -62,13 +62,16 @@ class _StrictLoader(yaml.CSafeLoader):
         return self.construct_document(node)
 
 
+def _children(node: yaml.Node) -> list[yaml.Node]:
+    """The nodes directly under ``node``: a mapping's keys and values, a sequence's items."""
+    if isinstance(node, yaml.MappingNode):
+        return [n for pair in node.value for n in pair]
+    return list(node.value) if isinstance(node, yaml.SequenceNode) else []
+
+
 def _containers(node: yaml.Node) -> list[yaml.Node]:
     """The collection nodes directly under ``node`` (scalars are leaves: one node, one level)."""
-    if isinstance(node, yaml.MappingNode):
-        return [n for pair in node.value for n in pair if not isinstance(n, yaml.ScalarNode)]
-    if isinstance(node, yaml.SequenceNode):
-        return [n for n in node.value if not isinstance(n, yaml.ScalarNode)]
-    return []
+    return [n for n in _children(node) if not isinstance(n, yaml.ScalarNode)]
 
 
 def _too_deep(node: yaml.Node) -> yaml.composer.ComposerError:
@@ -91,14 +94,6 @@ def _check_tree(root: yaml.Node) -> None:
 _HUGE = 10**18
 
 
-def _leaves(node: yaml.Node) -> int:
-    if isinstance(node, yaml.MappingNode):
-        return sum(isinstance(n, yaml.ScalarNode) for pair in node.value for n in pair)
-    if isinstance(node, yaml.SequenceNode):
-        return sum(isinstance(n, yaml.ScalarNode) for n in node.value)
-    return 0
-
-
 def _check_graph(root: yaml.Node) -> None:
     """Refuse a node graph (a document with aliases) that is too deep, recursive, or whose aliases
     expand it by more than ``MAX_ALIAS_NODES`` nodes.
@@ -117,7 +112,7 @@ def _check_graph(root: yaml.Node) -> None:
         kids = _containers(node)
         if finished:
             entered.discard(key)
-            leaves = _leaves(node)
+            leaves = len(_children(node)) - len(kids)  # the scalars directly under it
             distinct += 1 + leaves
             size[key] = min(_HUGE, 1 + leaves + sum(size[id(k)] for k in kids))
             depth[key] = 1 + max((depth[id(k)] for k in kids), default=0)  # levels of collections

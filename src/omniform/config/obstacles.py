@@ -288,8 +288,7 @@ class WorldConfig(StrictModel):
                     loc = ".".join(str(x) for x in e["loc"])
                     found.append((f"obstacles[{k}].{key}" + (f".{loc}" if loc else ""), e["msg"]))
                 continue
-            for prim in prims:
-                out.append({**prim, **({"motion": item["motion"]} if "motion" in item else {})})
+            out.extend({**prim, **({"motion": item["motion"]} if "motion" in item else {})} for prim in prims)
         if found:
             raise problems(found)
         return {**data, "obstacles": out}
