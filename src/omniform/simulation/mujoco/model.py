@@ -215,15 +215,12 @@ def scene_xml(scenario: Any, start: np.ndarray | None = None) -> str:
                              float(scenario.robot.wheel_base))
         robots.append(body)
         qpos0.append(q)
-    acts = []
-    for i in range(len(p0)):
-        kv, f = float(cfg.servo_gain), float(cfg.force_limit)
-        for axis in ("x", "y"):
-            acts.append(f'<velocity name="robot{i}_v{axis}" joint="robot{i}_{axis}" kv="{kv:.6g}" '
-                        f'forcerange="{_f(-f, f)}" forcelimited="true"/>')
-        kw, tq = float(cfg.yaw_servo_gain), float(cfg.torque_limit)
-        acts.append(f'<velocity name="robot{i}_wz" joint="robot{i}_yaw" kv="{kw:.6g}" '
-                    f'forcerange="{_f(-tq, tq)}" forcelimited="true"/>')
+    kv, f = float(cfg.servo_gain), float(cfg.force_limit)
+    kw, tq = float(cfg.yaw_servo_gain), float(cfg.torque_limit)
+    acts = [f'<velocity name="robot{i}_{a}" joint="robot{i}_{joint}" kv="{gain:.6g}" '
+            f'forcerange="{_f(-limit, limit)}" forcelimited="true"/>'
+            for i in range(len(p0))
+            for a, joint, gain, limit in (("vx", "x", kv, f), ("vy", "y", kv, f), ("wz", "yaw", kw, tq))]
     fr = float(cfg.friction)
     pairs = [f'<pair geom1="robot{i}_chassis" geom2="obs{k}" margin="0" gap="{CLEARANCE_RANGE:.6g}" '
              f'condim="3" friction="{_f(fr, fr, 0.005, 0.0001, 0.0001)}"/>'
@@ -261,18 +258,15 @@ def scene_extent(scenario: Any, start: np.ndarray) -> tuple[np.ndarray, np.ndarr
     """(2,) lower and upper corners of everything worth seeing: starts, goal points, obstacles."""
     pts = [np.asarray(start, dtype=float).reshape(-1, 2), np.asarray(scenario.goal.points, dtype=float)]
     for o in scenario.world.obstacles:
-        d = o.model_dump(by_alias=True)
-        if d.get("circle") is not None:
-            c = np.asarray(d["circle"]["center"], dtype=float)
-            r = float(d["circle"]["radius"])
+        if o.circle is not None:
+            c, r = np.asarray(o.circle.center, dtype=float), float(o.circle.radius)
             pts.append(np.array([c - r, c + r]))
-        elif d.get("polygon") is not None:
-            pts.append(np.asarray(d["polygon"], dtype=float))
+        elif o.polygon is not None:
+            pts.append(np.asarray(o.polygon, dtype=float))
         else:
-            pts.append(np.asarray([d["segment"]["from"], d["segment"]["to"]], dtype=float))
-        m = d.get("motion")
-        if m and m.get("waypoints"):
-            pts.append(np.asarray(m["waypoints"], dtype=float))
+            pts.append(np.asarray([o.segment.from_, o.segment.to], dtype=float))
+        if o.motion is not None and o.motion.waypoints:
+            pts.append(np.asarray(o.motion.waypoints, dtype=float))
     allp = np.vstack(pts)
     return allp.min(axis=0) - 1.0, allp.max(axis=0) + 1.0
 
