@@ -216,18 +216,17 @@ def verdict(a: ApproachResult, b: ApproachResult) -> tuple[str | None, str]:
             f"higher success ({rate}; Wilson intervals disjoint); {lose.approach} fails by {why}",
         )
     metrics = [
-        ("formation RMSE", a.formation_rmse, b.formation_rmse, -1, ".4f", " m"),
-        ("time to goal", a.time_to_goal, b.time_to_goal, -1, ".1f", " s"),
-        ("min clearance", a.min_clearance, b.min_clearance, +1, ".3f", " m"),
+        ("lower", "formation RMSE", a.formation_rmse, b.formation_rmse, -1, ".4f", " m"),
+        ("shorter", "time to goal", a.time_to_goal, b.time_to_goal, -1, ".1f", " s"),
+        ("larger", "min clearance", a.min_clearance, b.min_clearance, +1, ".3f", " m"),
     ]
     score = {a.approach: 0, b.approach: 0}
     wins: dict[str, list[str]] = {a.approach: [], b.approach: []}
-    for label, va, vb, sign, spec, unit in metrics:
+    for word, label, va, vb, sign, spec, unit in metrics:
         if va is None or vb is None or va == vb:
             continue
         w = a.approach if (va - vb) * sign > 0 else b.approach
         score[w] += 1
-        word = {"formation RMSE": "lower", "time to goal": "shorter", "min clearance": "larger"}[label]
         wins[w].append(f"{word} {label} ({va:{spec}} vs {vb:{spec}}{unit})")
     if score[a.approach] == score[b.approach]:
         ra, rb = a.formation_rmse or 0.0, b.formation_rmse or 0.0

@@ -204,14 +204,10 @@ def cell_stats(store: ResultStore, cell: CellRecord) -> CellStats:
     s.median_formation_rmse = statistics.median(rmse) if rmse else None
     ttg = [r["time_to_goal"] for r in rows if r["time_to_goal"] is not None]
     s.median_time_to_goal = statistics.median(ttg) if ttg else None
-    dist = [r["distance_rmse_to_robot0"] for r in rows if r["distance_rmse_to_robot0"]]
-    sds = [r["distance_sd_to_robot0"] for r in rows if r["distance_sd_to_robot0"]]
-    if dist:
-        m = min(len(d) for d in dist)
-        s.distance_rmse = [statistics.fmean(d[j] for d in dist) for j in range(m)]
-    if sds:
-        m = min(len(d) for d in sds)
-        s.distance_sd = [statistics.fmean(d[j] for d in sds) for j in range(m)]
+    for key, attr in (("distance_rmse_to_robot0", "distance_rmse"), ("distance_sd_to_robot0", "distance_sd")):
+        per_robot = [r[key] for r in rows if r[key]]  # per robot j >= 1: the mean over the episodes
+        m = min((len(d) for d in per_robot), default=0)
+        setattr(s, attr, [statistics.fmean(d[j] for d in per_robot) for j in range(m)])
     return s
 
 

@@ -138,9 +138,7 @@ class Comparison:
         t = self.thesis
         head = [f"{short_key(t.col_key)} =", *(fmt_value(v) for v in t.cols)]
         series = self.series()
-        rows = [head]
-        for label, kn in series:
-            rows.append([label, *(_frac_rate(k, n) for k, n in kn)])
+        rows = [head, *([label, *(_frac_rate(k, n) for k, n in kn)] for label, kn in series)]
         for label, kn in series[1:]:
             marks = []
             for (k, n), (kt, nt) in zip(kn, series[0][1], strict=True):

@@ -234,9 +234,8 @@ def _run_study(
         values = {p.name: trial.suggest_float(p.name, p.low, p.high, log=p.log) for p in space}
         scenario = load_scenario(source, [*overrides, *_gains_overrides(space, values)])
         ev = evaluate(scenario, episodes, seed)
-        trial.set_user_attr("successes", ev.successes)
-        trial.set_user_attr("episodes", ev.episodes)
-        trial.set_user_attr("median_formation_rmse", ev.median_formation_rmse)
+        for key in ("successes", "episodes", "median_formation_rmse"):  # what Evaluation.of_trial reads
+            trial.set_user_attr(key, getattr(ev, key))
         return ev.objective
 
     remaining = max(0, trials - len(finished))
