@@ -27,12 +27,9 @@ def _guard(fn: Any) -> Any:
         try:
             require_ros()
             return int(fn(args))
-        except RosUnavailableError as exc:
+        except RuntimeError as exc:  # RosUnavailableError is one
             print(f"error: {exc}", file=sys.stderr)
-            return 2
-        except RuntimeError as exc:
-            print(f"error: {exc}", file=sys.stderr)
-            return 1
+            return 2 if isinstance(exc, RosUnavailableError) else 1
 
     return run
 
