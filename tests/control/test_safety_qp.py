@@ -12,7 +12,17 @@ from tests.control.safety_reference import reference_qp, safety_params, verdict
 
 from omniform.control.safety import params as S  # noqa: N812
 from omniform.control.safety.barrier import ROW_SIZE
-from omniform.control.safety.qp import clip, nearest_on_boundary, regular_polygon, solve
+from omniform.control.safety.qp import (
+    clip,
+    inside,
+    inside_regular,
+    keeps_regular,
+    nearest_on_boundary,
+    nearest_on_regular,
+    regular_polygon,
+    satisfies,
+    solve,
+)
 
 PRM = safety_params(polygon_sides=16)
 K = int(PRM[S.SIDES])
@@ -116,14 +126,54 @@ def test_the_filters_one_polygon_shortcut_gives_the_solvers_answer(
     for k, (theta, beta) in enumerate(planes):
         rows[k, :3] = (math.cos(theta), math.sin(theta), beta)
         rows[k, 6] = 1.0
+    x, y, ok = _projected(ux, uy, px, py, rows, nb, PRM)
+    event("shortcut" if ok else "solver")
     n = limit_rows(rows, nb, px, py, PRM)
     poly = np.zeros((2, n + 1, 2))
-    m = regular_polygon(poly[0], px, py, PRM[S.A_MAX] * PRM[S.PERIOD], PRM)
-    x, y, ok = _projected(ux, uy, rows, n, poly, m, PRM)
-    event("shortcut" if ok else "solver")
     if ok:
         m = regular_polygon(poly[0], px, py, PRM[S.A_MAX] * PRM[S.PERIOD], PRM)
         sx, sy, feasible = solve(ux, uy, rows, n, poly, m)
         assert feasible
         assert x == pytest.approx(sx, abs=1e-9)
         assert y == pytest.approx(sy, abs=1e-9)
+
+
+@pytest.mark.parametrize("sides", [8, 13, 24, 64])
+def test_the_regular_polygon_forms_answer_as_the_loops_bit_for_bit(sides: int) -> None:
+    """``inside_regular``, ``keeps_regular`` and ``nearest_on_regular`` read 3 edges of a regular
+    K-gon instead of all K: on random points (many within 1e-13 of an edge line or at a vertex)
+    they give the loops' answers (``inside``, ``satisfies`` over the K half-planes as
+    ``filter.limit_rows`` writes them, ``nearest_on_boundary`` on the built polygon) to the bit."""
+    prm = safety_params(polygon_sides=sides)
+    rng = np.random.default_rng(sides)
+    phi = 2 * np.pi * np.arange(sides) / sides
+    inner = math.cos(math.pi / sides)
+    poly = np.zeros((sides, 2))
+    rows = np.zeros((sides, ROW_SIZE))
+    rows[:, 0], rows[:, 1] = np.cos(phi), np.sin(phi)
+    outside = 0
+    for trial in range(4000):
+        cx, cy = (0.0, 0.0) if trial % 5 == 0 else rng.normal(0.0, 0.5, 2)
+        radius = 10 ** rng.uniform(-3, 0.3)
+        regular_polygon(poly, cx, cy, radius, prm)
+        beta0 = radius * inner
+        for j in range(sides):  # limit_rows' arithmetic
+            rows[j, 2] = beta0 + rows[j, 0] * cx + rows[j, 1] * cy
+        j = rng.integers(sides)
+        kind = trial % 4
+        if kind == 0:  # anywhere
+            ang, rr = rng.uniform(-4, 4), radius * rng.uniform(0, 2)
+        elif kind == 1:  # next to a vertex direction
+            ang = phi[j] + math.pi / sides + rng.normal(0, 1e-9)
+            rr = radius * (1 + 10 ** rng.uniform(-15, -1))
+        else:  # within 1e-13 (relative) of an edge line
+            ang = phi[j] + rng.uniform(-math.pi / sides, math.pi / sides)
+            rr = beta0 / math.cos(ang - phi[j]) * (1 + rng.normal(0, 1e-13))
+        x, y = (poly[j, 0], poly[j, 1]) if kind == 3 else (cx + rr * math.cos(ang), cy + rr * math.sin(ang))
+        assert inside_regular(cx, cy, radius, prm, x, y) == inside(poly, sides, x, y)
+        for tol in (0.0, 1e-12):
+            assert keeps_regular(cx, cy, beta0, prm, x, y, tol) == satisfies(rows, sides, x, y, tol)
+        if not inside(poly, sides, x, y):
+            outside += 1
+            assert nearest_on_regular(cx, cy, radius, prm, x, y) == nearest_on_boundary(x, y, poly, sides)
+    assert outside > 1000

@@ -51,7 +51,15 @@ from omniform.control.safety.barrier import (
     least_barrier,
 )
 from omniform.control.safety.profile import realise
-from omniform.control.safety.qp import EPS, inside, nearest_on_boundary, regular_polygon, satisfies, solve
+from omniform.control.safety.qp import (
+    EPS,
+    inside_regular,
+    keeps_regular,
+    nearest_on_regular,
+    regular_polygon,
+    satisfies,
+    solve,
+)
 from omniform.control.safety.tracking import FIRST, UX, UY, track
 from omniform.core.jit import njit_borrowed
 
@@ -98,7 +106,7 @@ def limit_rows(rows: np.ndarray, c: int, vx: float, vy: float, prm: np.ndarray) 
     inner = math.cos(math.pi / k)
     r_acc = prm[S.A_MAX] * prm[S.PERIOD]
     v_in = prm[S.V_MAX] * inner
-    speed_used = 1.0 if math.sqrt(vx * vx + vy * vy) + r_acc > v_in else 0.0
+    speed_used = 1.0 if _speed_used(vx, vy, prm) else 0.0
     for j in range(k):
         nx = prm[S.NORMALS + 2 * j]
         ny = prm[S.NORMALS + 2 * j + 1]
@@ -111,6 +119,29 @@ def limit_rows(rows: np.ndarray, c: int, vx: float, vy: float, prm: np.ndarray) 
         rows[c + k + j, BETA] = r_acc * inner + nx * vx + ny * vy
         rows[c + k + j, USED] = 0.0
     return c + 2 * k
+
+
+@njit(cache=True, inline="always", error_model="numpy")
+def _speed_used(vx: float, vy: float, prm: np.ndarray) -> bool:
+    """Whether the acceleration circle round (vx, vy) reaches beyond the speed K-gon's inscribed
+    circle (else the speed rows cannot cut and the QP leaves them out)."""
+    v_in = prm[S.V_MAX] * math.cos(math.pi / int(prm[S.SIDES]))
+    return math.sqrt(vx * vx + vy * vy) + prm[S.A_MAX] * prm[S.PERIOD] > v_in
+
+
+@njit(cache=True, inline="always", error_model="numpy")
+def _speed_keeps(x: float, y: float, prm: np.ndarray) -> bool:
+    """Whether (x, y) keeps :func:`limit_rows`' speed rows within ``EPS`` — the rows' own test, in
+    O(1) (``qp.keeps_regular``)."""
+    return keeps_regular(0.0, 0.0, prm[S.V_MAX] * math.cos(math.pi / int(prm[S.SIDES])), prm, x, y, EPS)
+
+
+@njit(cache=True, inline="always", error_model="numpy")
+def _limits_keep(x: float, y: float, px: float, py: float, prm: np.ndarray) -> bool:
+    """Whether (x, y) keeps every row of :func:`limit_rows` (px, py) within ``EPS``, in O(1)."""
+    inner = math.cos(math.pi / int(prm[S.SIDES]))
+    r_in = prm[S.A_MAX] * prm[S.PERIOD] * inner
+    return _speed_keeps(x, y, prm) and keeps_regular(px, py, r_in, prm, x, y, EPS)
 
 
 @njit(cache=True, inline="always", error_model="numpy")
@@ -225,13 +256,15 @@ def _filtered(
     """The QP for nominal u and previous command p, given the nb barrier rows: (x, y, status)."""
     if not (math.isfinite(ux) and math.isfinite(uy) and math.isfinite(px) and math.isfinite(py)):
         return 0.0, 0.0, BRAKING
-    n = limit_rows(rows, nb, px, py, prm)
-    if satisfies(rows, n, ux, uy, EPS):
+    # the limit rows are written (and the polygon built) only for the clipping solver: the other
+    # tests read the two K-gons in O(1) (``qp``'s regular forms, the rows' answers bit for bit)
+    if satisfies(rows, nb, ux, uy, EPS) and _limits_keep(ux, uy, px, py, prm):
         return ux, uy, UNCHANGED
-    m = regular_polygon(poly[0], px, py, prm[S.A_MAX] * prm[S.PERIOD], prm)
-    x, y, ok = _projected(ux, uy, rows, n, poly, m, prm)
+    x, y, ok = _projected(ux, uy, px, py, rows, nb, prm)
     if ok:
         return x, y, FILTERED if _barrier_active(rows, nb, x, y) else LIMITED
+    n = limit_rows(rows, nb, px, py, prm)
+    m = regular_polygon(poly[0], px, py, prm[S.A_MAX] * prm[S.PERIOD], prm)
     x, y, ok = solve(ux, uy, rows, n, poly, m)
     if not ok:
         x, y = least_violation(ux, uy, px, py, rows, nb, n, poly, prm)
@@ -250,22 +283,31 @@ def _keeps_used(rows: np.ndarray, n: int, x: float, y: float) -> bool:
 
 @njit(cache=True, inline="always", error_model="numpy")
 def _projected(
-    ux: float, uy: float, rows: np.ndarray, n: int, poly: np.ndarray, m: int, prm: np.ndarray
+    ux: float, uy: float, px: float, py: float, rows: np.ndarray, nb: int, prm: np.ndarray
 ) -> tuple[float, float, bool]:
     """The QP's answer when one polygon alone decides it: u projected onto the acceleration K-gon
-    poly[0, :m], or onto the speed K-gon (its circumradius ``V_MAX`` round 0, built in poly[1]).
+    round the previous command (px, py), or onto the speed K-gon (circumradius ``V_MAX`` round 0).
     Each contains the QP's feasible set (the speed K-gon also where its rows are not used: then the
-    acceleration K-gon lies inside it), so a projection that meets every used row and lies in the
-    acceleration K-gon is the QP's minimiser — in O(K) instead of the clipping's O(K²); else
-    (0, 0, False) and :func:`qp.solve` decides."""
-    x, y = (ux, uy) if inside(poly[0], m, ux, uy) else nearest_on_boundary(ux, uy, poly[0], m)
-    if _keeps_used(rows, n, x, y):
+    acceleration K-gon lies inside it), so a projection that meets every used row (the nb barrier
+    rows and the limit rows the QP uses) and lies in the acceleration K-gon is the QP's minimiser;
+    the polygons are read in O(1) (``qp``'s regular forms) instead of the clipping's O(K²);
+    else (0, 0, False) and :func:`qp.solve` decides."""
+    r_acc = prm[S.A_MAX] * prm[S.PERIOD]
+    speed = _speed_used(px, py, prm)
+    if inside_regular(px, py, r_acc, prm, ux, uy):
+        x, y = ux, uy
+    else:
+        x, y = nearest_on_regular(px, py, r_acc, prm, ux, uy)
+    if _keeps_used(rows, nb, x, y) and (not speed or _speed_keeps(x, y, prm)):
         return x, y, True
-    k = regular_polygon(poly[1], 0.0, 0.0, prm[S.V_MAX], prm)
-    if inside(poly[1], k, ux, uy):
+    if inside_regular(0.0, 0.0, prm[S.V_MAX], prm, ux, uy):
         return 0.0, 0.0, False
-    x, y = nearest_on_boundary(ux, uy, poly[1], k)
-    if inside(poly[0], m, x, y) and _keeps_used(rows, n, x, y):
+    x, y = nearest_on_regular(0.0, 0.0, prm[S.V_MAX], prm, ux, uy)
+    if (
+        inside_regular(px, py, r_acc, prm, x, y)
+        and _keeps_used(rows, nb, x, y)
+        and (not speed or _speed_keeps(x, y, prm))
+    ):
         return x, y, True
     return 0.0, 0.0, False
 

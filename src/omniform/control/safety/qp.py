@@ -12,6 +12,8 @@ the infeasible verdict. Nothing is allocated: the polygon lives in a caller's (2
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 from numba import njit
 
@@ -65,6 +67,26 @@ def clip(src: np.ndarray, m: int, ax: float, ay: float, b: float, dst: np.ndarra
 
 
 @njit(cache=True, inline="always", error_model="numpy")
+def _closer(
+    x: float, y: float, px: float, py: float, qx: float, qy: float, best: float, bx: float, by: float
+) -> tuple[float, float, float]:
+    """(best, bx, by): the squared distance from (x, y) and the nearest point found so far,
+    replaced by the segment (px, py)–(qx, qy)'s nearest point where that is strictly nearer."""
+    ex = qx - px
+    ey = qy - py
+    ee = ex * ex + ey * ey
+    t = 0.0
+    if ee > 0.0:
+        t = min(1.0, max(0.0, ((x - px) * ex + (y - py) * ey) / ee))
+    sx = px + t * ex
+    sy = py + t * ey
+    d = (x - sx) ** 2 + (y - sy) ** 2
+    if d < best:
+        return d, sx, sy
+    return best, bx, by
+
+
+@njit(cache=True, inline="always", error_model="numpy")
 def nearest_on_boundary(x: float, y: float, poly: np.ndarray, m: int) -> tuple[float, float]:
     """The point of the boundary of the convex polygon poly[:m] (m ≥ 1) nearest to (x, y)."""
     bx = poly[0, 0]
@@ -72,21 +94,7 @@ def nearest_on_boundary(x: float, y: float, poly: np.ndarray, m: int) -> tuple[f
     best = (x - bx) ** 2 + (y - by) ** 2
     for k in range(m):
         j = k + 1 if k + 1 < m else 0
-        px = poly[k, 0]
-        py = poly[k, 1]
-        ex = poly[j, 0] - px
-        ey = poly[j, 1] - py
-        ee = ex * ex + ey * ey
-        t = 0.0
-        if ee > 0.0:
-            t = min(1.0, max(0.0, ((x - px) * ex + (y - py) * ey) / ee))
-        qx = px + t * ex
-        qy = py + t * ey
-        e = (x - qx) ** 2 + (y - qy) ** 2
-        if e < best:
-            best = e
-            bx = qx
-            by = qy
+        best, bx, by = _closer(x, y, poly[k, 0], poly[k, 1], poly[j, 0], poly[j, 1], best, bx, by)
     return bx, by
 
 
@@ -112,6 +120,106 @@ def inside(poly: np.ndarray, m: int, x: float, y: float) -> bool:
     return True
 
 
+@njit(cache=True, inline="always", error_model="numpy")
+def _box(poly: np.ndarray, m: int) -> tuple[float, float, float, float, float]:
+    """The bounding box of poly[:m] (x_lo, x_hi, y_lo, y_hi) and 1 + its largest coordinate's size."""
+    x_lo = poly[0, 0]
+    x_hi = x_lo
+    y_lo = poly[0, 1]
+    y_hi = y_lo
+    for k in range(1, m):
+        x_lo = min(x_lo, poly[k, 0])
+        x_hi = max(x_hi, poly[k, 0])
+        y_lo = min(y_lo, poly[k, 1])
+        y_hi = max(y_hi, poly[k, 1])
+    return x_lo, x_hi, y_lo, y_hi, 1.0 + max(max(abs(x_lo), abs(x_hi)), max(abs(y_lo), abs(y_hi)))
+
+
+# The regular K-gon of regular_polygon in O(1), without building it: the same answers bit for bit.
+# Only the ≤ 3 edges facing a point's direction from the centre can decide: another edge's normal
+# lies at least 3π/K from the point's direction, so where the point is within R·cos(π/K)/cos(3π/K)
+# of the centre that edge keeps it by a margin far above rounding, and where it is farther the
+# facing edge breaks by such a margin. The few edges are computed with regular_polygon's and the
+# loops' own arithmetic.
+
+
+@njit(cache=True, inline="always", error_model="numpy")
+def _vertex(cx: float, cy: float, radius: float, prm: np.ndarray, j: int) -> tuple[float, float]:
+    """Vertex j (mod K) of :func:`regular_polygon`'s K-gon, computed as it does."""
+    k = int(prm[S.SIDES])
+    o = S.NORMALS + 2 * k + 2 * (j % k)
+    return cx + radius * prm[o], cy + radius * prm[o + 1]
+
+
+@njit(cache=True, inline="always", error_model="numpy")
+def facing(dx: float, dy: float, prm: np.ndarray) -> int:
+    """The K-gon's edge normal k (angle 2πk/K, ``params.NORMALS``) nearest the direction (dx, dy)
+    (or, where two are about as near, either)."""
+    k = int(prm[S.SIDES])
+    return math.floor(math.atan2(dy, dx) * k / (2.0 * math.pi) + 0.5) % k
+
+
+@njit(cache=True, inline="always", error_model="numpy")
+def inside_regular(cx: float, cy: float, radius: float, prm: np.ndarray, x: float, y: float) -> bool:
+    """``inside(poly, K, x, y)`` for ``poly`` = :func:`regular_polygon` (cx, cy, radius), in O(1)."""
+    dx = x - cx
+    dy = y - cy
+    if dx * dx + dy * dy < (radius * prm[S.NORMALS + 2 * int(prm[S.SIDES])] * (1.0 - 1e-6)) ** 2:
+        return True  # inside the inscribed circle by far more than rounding
+    e = facing(dx, dy, prm) - 1  # the loop's edge e joins vertices e, e + 1: its normal is e + 1
+    for k in range(e - 1, e + 2):
+        qx, qy = _vertex(cx, cy, radius, prm, k)
+        rx, ry = _vertex(cx, cy, radius, prm, k + 1)
+        if (rx - qx) * (y - qy) - (ry - qy) * (x - qx) < 0.0:
+            return False
+    return True
+
+
+@njit(cache=True, inline="always", error_model="numpy")
+def keeps_regular(
+    cx: float, cy: float, beta0: float, prm: np.ndarray, x: float, y: float, tol: float
+) -> bool:
+    """Whether (x, y) keeps every row n_k·u ≤ β0 + n_k·c of a K-gon's half-planes within tol
+    (``filter.limit_rows``' rows: c = (cx, cy) and β0 its inradius), as :func:`satisfies` over
+    them, in O(1)."""
+    dx = x - cx
+    dy = y - cy
+    if dx * dx + dy * dy < (beta0 * (1.0 - 1e-6)) ** 2:
+        return True
+    k = int(prm[S.SIDES])
+    j = facing(dx, dy, prm)
+    for a in range(j - 1, j + 2):
+        o = S.NORMALS + 2 * (a % k)
+        nx = prm[o]
+        ny = prm[o + 1]
+        if nx * x + ny * y > beta0 + nx * cx + ny * cy + tol:
+            return False
+    return True
+
+
+@njit(cache=True, inline="always", error_model="numpy")
+def nearest_on_regular(
+    cx: float, cy: float, radius: float, prm: np.ndarray, x: float, y: float
+) -> tuple[float, float]:
+    """``nearest_on_boundary(x, y, poly, K)`` for a point outside ``poly`` = :func:`regular_polygon`
+    (cx, cy, radius), in O(1): the loop's candidates in its order (vertex 0, then the edges in
+    ascending order) over the edge facing the point and its two neighbours."""
+    k = int(prm[S.SIDES])
+    e = (facing(x - cx, y - cy, prm) - 1) % k
+    a0, a1, a2 = e - 1, e, e + 1
+    if e == 0:
+        a0, a1, a2 = 0, 1, k - 1
+    elif e == k - 1:
+        a0, a1, a2 = 0, k - 2, k - 1
+    bx, by = _vertex(cx, cy, radius, prm, 0)
+    best = (x - bx) ** 2 + (y - by) ** 2
+    for edge in (a0, a1, a2):
+        px, py = _vertex(cx, cy, radius, prm, edge)
+        qx, qy = _vertex(cx, cy, radius, prm, edge + 1)
+        best, bx, by = _closer(x, y, px, py, qx, qy, best, bx, by)
+    return bx, by
+
+
 @njit_borrowed()
 def solve(
     ux: float, uy: float, rows: np.ndarray, n: int, poly: np.ndarray, m: int
@@ -129,11 +237,21 @@ def solve(
     Returns:
         (x, y, feasible): the minimiser, or (0, 0, False) when the set is empty.
     """
+    # every vertex of every clipped polygon lies in the start polygon's bounding box (up to
+    # rounding): a row the whole box keeps by more than the rounding cannot cut, and its clip would
+    # copy the polygon unchanged, so it is skipped (the same answer, bit for bit)
+    x_lo, x_hi, y_lo, y_hi, scale = _box(poly[0], m)
     cur = 0
     for k in range(n):
         if rows[k, USED] < 0.5:
             continue
-        m = clip(poly[cur], m, rows[k, AX], rows[k, AY], rows[k, BETA], poly[1 - cur])
+        ax = rows[k, AX]
+        ay = rows[k, AY]
+        b = rows[k, BETA]
+        reach = ax * (x_hi if ax > 0.0 else x_lo) + ay * (y_hi if ay > 0.0 else y_lo)
+        if reach - b < -(EPS + 1e-9 * (abs(ax) + abs(ay) + abs(b)) * scale):
+            continue
+        m = clip(poly[cur], m, ax, ay, b, poly[1 - cur])
         cur = 1 - cur
         if m == 0:
             return 0.0, 0.0, False
