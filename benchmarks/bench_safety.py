@@ -32,7 +32,7 @@ from tests.control.safety_reference import (
 from omniform.control.safety.filter import BRAKING, safe_command
 
 
-@njit(cache=True)
+@njit  # not cached: its build inlines the filter, whose changes its own source would not show
 def _run_all(
     unom: np.ndarray, vel: np.ndarray, away: np.ndarray, robots: np.ndarray, mate_vel: np.ndarray,
     n_away: np.ndarray, n_rob: np.ndarray, state0: np.ndarray, rows: np.ndarray, poly: np.ndarray,

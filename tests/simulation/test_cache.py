@@ -22,3 +22,30 @@ def test_cache_is_dropped_when_a_compiled_source_changes(tmp_path, monkeypatch):
     (tmp_path / "control/reactive/step.py").write_text("@njit\ndef f(): return 1\n")
     jit.invalidate_stale_cache()  # a law the kernel inlines changed: dropped
     assert not (pyc / "kernel.simulate_batch-1.py311.nbi").exists()
+
+
+def test_cache_is_dropped_when_a_module_of_constants_a_kernel_imports_changes(tmp_path, monkeypatch):
+    """A kernel compiles in the index constants of the modules it imports (``control.safety.params``
+    has no @njit of its own): renumbering them must drop the builds too, else a kernel reads a
+    shifted parameter vector."""
+    (tmp_path / "control/safety").mkdir(parents=True)
+    (tmp_path / "control/safety/params.py").write_text("V_MAX, NORMALS = range(2)\n")
+    (tmp_path / "control/safety/filter.py").write_text(
+        "from omniform.control.safety import params as S\n\n@njit\ndef f(p): return p[S.NORMALS]\n"
+    )
+    (tmp_path / "viz").mkdir()
+    (tmp_path / "viz/plot.py").write_text("x = 1\n")  # imported by nothing compiled
+    monkeypatch.setattr(jit, "_PKG", tmp_path)
+    assert [p.relative_to(tmp_path).as_posix() for p in jit.compiled_sources()] == [
+        "control/safety/filter.py", "control/safety/params.py",
+    ]
+    pyc = tmp_path / "control/safety/__pycache__"
+    jit.invalidate_stale_cache()
+    pyc.mkdir(exist_ok=True)
+    (pyc / "filter.f-4.py311.nbi").write_text("")
+    (tmp_path / "viz/plot.py").write_text("x = 2\n")
+    jit.invalidate_stale_cache()
+    assert (pyc / "filter.f-4.py311.nbi").exists()
+    (tmp_path / "control/safety/params.py").write_text("V_MAX, INNER, NORMALS = range(3)\n")
+    jit.invalidate_stale_cache()
+    assert not (pyc / "filter.f-4.py311.nbi").exists()

@@ -10,6 +10,7 @@ hash changed since the builds were made. It runs once, when :mod:`omniform` is i
 from __future__ import annotations
 
 import hashlib
+import re
 from collections.abc import Callable
 from pathlib import Path
 from typing import Any, TypeVar
@@ -22,16 +23,31 @@ _PKG = Path(__file__).resolve().parent.parent
 _STAMP = "numba.sources.sha256"
 
 
+#: ``from omniform.a.b import x, y as z`` / ``import omniform.a.b``: the package modules a file reads
+_IMPORT = re.compile(
+    r"^\s*(?:from\s+omniform\.([\w.]+)\s+import\s+([\w\s,()]+)|import\s+omniform\.([\w.]+))", re.M
+)
+
+
 def compiled_sources() -> list[Path]:
-    """The package's source files that define numba-compiled functions, in a fixed order."""
-    out = []
+    """The package's source files that define numba-compiled functions and the package modules
+    they import (the index constants a kernel compiles in, e.g. ``control.params``), in a fixed
+    order."""
+    out = set()
     for path in sorted(_PKG.rglob("*.py")):
         try:
-            if "@njit" in path.read_text(encoding="utf-8"):
-                out.append(path)
+            text = path.read_text(encoding="utf-8")
         except OSError:
             continue
-    return out
+        if "@njit" not in text:
+            continue
+        out.add(path)
+        for mod, names, plain in _IMPORT.findall(text):
+            base = _PKG.joinpath(*(mod or plain).split("."))
+            words = names.replace("(", " ").replace(")", " ").replace(",", " ").split()
+            subs = [base / f"{w}.py" for w in words if w != "as"]
+            out.update(c for c in (base.with_suffix(".py"), base / "__init__.py", *subs) if c.is_file())
+    return sorted(out)
 
 
 def fingerprint() -> str:
