@@ -94,7 +94,7 @@ def effective_limits(prm: np.ndarray) -> tuple[float, float, float]:
     inscribed acceleration K-gon can command in every direction, a·cos(π/K)), the hold time T
     (period + latency, s) and the speed the inscribed speed K-gon allows in every direction
     (V·cos(π/K), m/s)."""
-    shrink = math.cos(math.pi / prm[S.SIDES])
+    shrink = prm[S.INNER]
     return prm[S.A_MAX] * shrink * prm[S.BRAKING], prm[S.DELAY], prm[S.V_MAX] * shrink
 
 

@@ -103,7 +103,7 @@ def limit_rows(rows: np.ndarray, c: int, vx: float, vy: float, prm: np.ndarray) 
     row count. The acceleration rows are the QP's start polygon (not clipped again); the speed rows
     are skipped by the solver when the whole acceleration circle lies inside the speed K-gon."""
     k = int(prm[S.SIDES])
-    inner = math.cos(math.pi / k)
+    inner = prm[S.INNER]
     r_acc = prm[S.A_MAX] * prm[S.PERIOD]
     v_in = prm[S.V_MAX] * inner
     speed_used = 1.0 if _speed_used(vx, vy, prm) else 0.0
@@ -125,7 +125,7 @@ def limit_rows(rows: np.ndarray, c: int, vx: float, vy: float, prm: np.ndarray) 
 def _speed_used(vx: float, vy: float, prm: np.ndarray) -> bool:
     """Whether the acceleration circle round (vx, vy) reaches beyond the speed K-gon's inscribed
     circle (else the speed rows cannot cut and the QP leaves them out)."""
-    v_in = prm[S.V_MAX] * math.cos(math.pi / int(prm[S.SIDES]))
+    v_in = prm[S.V_MAX] * prm[S.INNER]
     return math.sqrt(vx * vx + vy * vy) + prm[S.A_MAX] * prm[S.PERIOD] > v_in
 
 
@@ -133,13 +133,13 @@ def _speed_used(vx: float, vy: float, prm: np.ndarray) -> bool:
 def _speed_keeps(x: float, y: float, prm: np.ndarray) -> bool:
     """Whether (x, y) keeps :func:`limit_rows`' speed rows within ``EPS`` — the rows' own test, in
     O(1) (``qp.keeps_regular``)."""
-    return keeps_regular(0.0, 0.0, prm[S.V_MAX] * math.cos(math.pi / int(prm[S.SIDES])), prm, x, y, EPS)
+    return keeps_regular(0.0, 0.0, prm[S.V_MAX] * prm[S.INNER], prm, x, y, EPS)
 
 
 @njit(cache=True, inline="always", error_model="numpy")
 def _limits_keep(x: float, y: float, px: float, py: float, prm: np.ndarray) -> bool:
     """Whether (x, y) keeps every row of :func:`limit_rows` (px, py) within ``EPS``, in O(1)."""
-    inner = math.cos(math.pi / int(prm[S.SIDES]))
+    inner = prm[S.INNER]
     r_in = prm[S.A_MAX] * prm[S.PERIOD] * inner
     return _speed_keeps(x, y, prm) and keeps_regular(px, py, r_in, prm, x, y, EPS)
 

@@ -39,8 +39,9 @@ from omniform.control.gains import LoopTiming
     RANGE,
     ESCAPE,
     EDGE_BOUND,
+    INNER,
     NORMALS,
-) = range(21)
+) = range(22)
 
 
 def safety_enabled(controller: ControllerConfig) -> bool:
@@ -78,6 +79,7 @@ def build_safety_params(scenario: Scenario, timing: LoopTiming | None = None) ->
     p[SHARE] = cfg.share
     p[BRAKING] = cfg.braking_share
     p[SIDES] = k
+    p[INNER] = math.cos(math.pi / k)  # the K-gons' inradius / circumradius (as the kernels computed it)
     p[VEL_GAIN] = cfg.velocity_gain
     p[MATCH_DIST] = cfg.match_distance
     p[V_MAX] = act.max_speed

@@ -164,7 +164,7 @@ def inside_regular(cx: float, cy: float, radius: float, prm: np.ndarray, x: floa
     """``inside(poly, K, x, y)`` for ``poly`` = :func:`regular_polygon` (cx, cy, radius), in O(1)."""
     dx = x - cx
     dy = y - cy
-    if dx * dx + dy * dy < (radius * prm[S.NORMALS + 2 * int(prm[S.SIDES])] * (1.0 - 1e-6)) ** 2:
+    if dx * dx + dy * dy < (radius * prm[S.INNER] * (1.0 - 1e-6)) ** 2:
         return True  # inside the inscribed circle by far more than rounding
     e = facing(dx, dy, prm) - 1  # the loop's edge e joins vertices e, e + 1: its normal is e + 1
     for k in range(e - 1, e + 2):
