@@ -4,9 +4,10 @@ and at least 2 M agent-steps/s at N = 256, B = 10).
 A grid formation (``formation.shape: grid``, 1 m spacing, Delaunay graph) of N robots drives 30 m
 past one post in the fused kernel, B episodes of ``--t-max`` s each (start noise 5 cm, no stall
 stop), with the safety filter on (the default) and off. Each size is run once to compile and warm
-up, then timed (CPU time of this process, best of ``--repeat``); agent-steps are N x the steps each
-episode ran. Prints one line per (N, filter) and the ratio of each N's cost per agent-step to that
-of the smallest N measured in the same run.
+up, then timed (CPU time of this process and wall time, best of ``--repeat``); agent-steps are N x
+the steps each episode ran. The cost ratio is of the CPU rates; with more than one numba thread the
+wall rate is the throughput of the episodes run in parallel. Prints one line per (N, filter) and
+the ratio of each N's cost per agent-step to that of the smallest N measured in the same run.
 
     NUMBA_NUM_THREADS=1 PYTHONPATH=src python benchmarks/bench_scale.py --sizes 4 16 64 256 -B 10
 """
@@ -16,6 +17,8 @@ from __future__ import annotations
 import argparse
 import time
 from typing import Any
+
+import numba
 
 from omniform.config import scenario_from_dict
 from omniform.simulation.engine import run_batch
@@ -35,18 +38,21 @@ def scenario(n: int, t_max: float, safety: bool) -> Any:
     })  # fmt: skip
 
 
-def rate(n: int, episodes: int, t_max: float, safety: bool, repeat: int) -> float:
-    """Agent-steps per CPU-second, best of ``repeat`` timed runs after one warm-up run."""
+def rate(n: int, episodes: int, t_max: float, safety: bool, repeat: int) -> tuple[float, float]:
+    """Agent-steps per CPU-second and per wall-second, each the best of ``repeat`` timed runs after
+    one warm-up run (with several numba threads the episodes run in parallel: the wall rate is then
+    the machine's throughput, the CPU rate the cost)."""
     s = scenario(n, t_max, safety)
     run_batch(s, episodes=episodes, seed=0, log_episodes=(), engine="kernel")
-    best = 0.0
+    best_cpu = best_wall = 0.0
     for _ in range(repeat):
-        t0 = time.process_time()
+        t0, w0 = time.process_time(), time.perf_counter()
         r = run_batch(s, episodes=episodes, seed=0, log_episodes=(), engine="kernel")
-        el = time.process_time() - t0
+        el, wall = time.process_time() - t0, time.perf_counter() - w0
         steps = sum(round(x.end_time / float(s.sim.dt)) for x in r.results) * n
-        best = max(best, steps / el)
-    return best
+        best_cpu = max(best_cpu, steps / el)
+        best_wall = max(best_wall, steps / wall)
+    return best_cpu, best_wall
 
 
 def main() -> None:
@@ -59,11 +65,12 @@ def main() -> None:
     for safety in (True, False):
         base = None
         for n in args.sizes:
-            r = rate(n, args.episodes, args.t_max, safety, args.repeat)
+            r, wall = rate(n, args.episodes, args.t_max, safety, args.repeat)
             base = r if base is None else base
             print(
                 f"N={n:4d}  safety filter {'on ' if safety else 'off'}  {r / 1e6:7.3f} M agent-steps/CPU-s"
-                f"  cost per agent-step x{base / r:5.2f} of N={args.sizes[0]}",
+                f"  cost per agent-step x{base / r:5.2f} of N={args.sizes[0]}"
+                f"  ({wall / 1e6:.3f} M agent-steps/wall-s on {numba.get_num_threads()} thread(s))",
                 flush=True,
             )
 
