@@ -82,7 +82,8 @@ def work_arrays(m: int, r: int, prm: np.ndarray) -> tuple[np.ndarray, np.ndarray
 
     Returns:
         rows: (M + R' + 2K, ROW_SIZE) the constraint table: after a call its first rows are the
-            barrier half-planes, then the speed K-gon, then the acceleration K-gon.
+            barrier half-planes, then (where the clipping solver ran) the speed K-gon and the
+            acceleration K-gon.
         poly: (2, M + R' + 2K + 1, 2) polygon buffers.
     """
     c = row_count(m, r, prm)
