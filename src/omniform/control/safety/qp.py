@@ -20,6 +20,7 @@ from numba import njit
 from omniform.control.safety import params as S  # noqa: N812
 from omniform.control.safety.barrier import AX, AY, BETA, USED
 from omniform.core.jit import njit_borrowed
+from omniform.world.geometry import closest_on_segment
 
 #: A vertex counts as on a half-plane's boundary within this distance (m/s): clipping then keeps
 #: it instead of creating a sliver vertex next to it.
@@ -72,14 +73,7 @@ def _closer(
 ) -> tuple[float, float, float]:
     """(best, bx, by): the squared distance from (x, y) and the nearest point found so far,
     replaced by the segment (px, py)–(qx, qy)'s nearest point where that is strictly nearer."""
-    ex = qx - px
-    ey = qy - py
-    ee = ex * ex + ey * ey
-    t = 0.0
-    if ee > 0.0:
-        t = min(1.0, max(0.0, ((x - px) * ex + (y - py) * ey) / ee))
-    sx = px + t * ex
-    sy = py + t * ey
+    sx, sy = closest_on_segment(x, y, px, py, qx, qy)
     d = (x - sx) ** 2 + (y - sy) ** 2
     if d < best:
         return d, sx, sy
