@@ -127,6 +127,39 @@ def test_split_over_processes_gives_the_same_episodes(mode):
     assert sum(done) == 6
 
 
+class _Breaks(KinematicPlant):
+    """Kinematic, but fails at step 30 in the slice holding episode 0 (its first episode)."""
+
+    steps: list[int] = []  # steps taken by the other slice's plant  # noqa: RUF012
+
+    def __init__(self, setup):
+        super().__init__(setup)
+        self.first = setup.first_episode
+
+    def step(self, step, u, omega, active):
+        if self.first == 0 and step == 30:
+            raise RuntimeError("plant broke at step 30")
+        if self.first != 0:
+            _Breaks.steps.append(step)
+        super().step(step, u, omega, active)
+
+
+def test_a_failing_slice_fails_the_run_and_stops_the_others():
+    """A part's error in one slice is the run's error, and the other slices stop within a few steps
+    instead of running their episodes to the end (here 600 steps)."""
+    from omniform.simulation.compile import compile_scenario
+
+    registry.register("plant", "test-breaks", _Breaks)
+    s = load_scenario("thesis-numerical", [TEN_MS, "sim.t_max=6"])
+    c = compile_scenario(s)
+    seeds = list(range(4))
+    setup = Setup(s, c, np.stack([c.start] * 4), seeds)
+    _Breaks.steps.clear()
+    with pytest.raises(RuntimeError, match="plant broke at step 30"):
+        run_stepped(setup, "ideal", "reactive", "test-breaks", workers=2)
+    assert 0 < len(_Breaks.steps) < 300
+
+
 @pytest.mark.parametrize("controller", ["reactive", "dwa"])
 def test_the_global_plan_reaches_the_trajectory(controller):
     """exp3 plans around the corridor: the logged trajectory carries that path, ending at the goal."""

@@ -64,7 +64,7 @@ def uniform(seed: int, step: int, i: int, k: int, stream: int) -> float:
     return float(z >> _S11) * (1.0 / 9007199254740992.0)
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def new_channel(n: int, kmax: int, fields: int, cprm: np.ndarray) -> tuple[np.ndarray, ...]:
     """An episode's link tables for N receivers with ``kmax`` slots and messages of ``fields``
     floats: (ring_msg (N, K, L, F), ring_sent (N, K, L), ring_due (N, K, L), held (N, K, F),

@@ -27,7 +27,7 @@ from omniform.comms import channel as C  # noqa: N812
 TEAM_SIZE = 3
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def new_team(nbr_w: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """An episode's team tables: (weights (N, K) the current graph's, a copy of ``nbr_w``;
     declared (N,) bool; record (TEAM_SIZE,): hold-until step, rewiring time (s, −1 none), robots
@@ -161,7 +161,7 @@ def hold_rows(
         s_next[i, a] = s_state[i, a]
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def velocity_tables(n: int, kmax: int) -> tuple[np.ndarray, np.ndarray]:
     """Work tables for the velocities a receiver holds of its neighbours (the safety filter's edge
     rows read ``vel[nbr[i, k]]``): (vel (N + N·K, 2): rows 0..N−1 the robots' own, row

@@ -84,4 +84,4 @@ def njit_borrowed(inline: str = "never") -> Callable[[F], F]:
     BENCHMARKS.md). Such a function must not create arrays (no ``np.zeros``, no ``copy()``); the
     caller owns every array it passes. ``inline="always"`` also inlines it into compiled callers.
     """
-    return njit(cache=True, error_model="numpy", inline=inline, _nrt=False)  # type: ignore[call-overload]
+    return njit(cache=True, nogil=True, error_model="numpy", inline=inline, _nrt=False)  # type: ignore[call-overload]

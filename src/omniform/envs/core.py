@@ -46,7 +46,7 @@ from omniform.simulation.stepper import EpisodeStepper, centroids
 TERMINAL = (ST_SUCCESS, ST_COLLISION, ST_WAYPOINT)
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, nogil=True, error_model="numpy")
 def begin(sc: np.ndarray, stepped: np.ndarray, centroid: np.ndarray, before: np.ndarray) -> bool:
     """Before a step: ``stepped`` (B,) the episodes still running (scores ``sc`` (B, ·)), the
     centroids (B, 2) kept as ``before``; True if any episode runs."""
@@ -59,7 +59,7 @@ def begin(sc: np.ndarray, stepped: np.ndarray, centroid: np.ndarray, before: np.
     return anyone
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, nogil=True, error_model="numpy")
 def ends(
     sc: np.ndarray,
     stepped: np.ndarray,
@@ -98,7 +98,7 @@ def ends(
             truncated[b] = True
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, nogil=True, error_model="numpy")
 def copy_commands(action: np.ndarray, out: np.ndarray) -> bool:
     """``action`` (B, N, 2) into ``out`` (float64); False if a value is not finite."""
     for b in range(action.shape[0]):

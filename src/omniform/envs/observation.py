@@ -80,7 +80,7 @@ class ObservationLayout:
         return low, high
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, nogil=True, error_model="numpy")
 def build_observations(
     rel: np.ndarray,
     rel_valid: np.ndarray,

@@ -53,7 +53,7 @@ class StepOutcome:
 RewardFn = Callable[[StepOutcome], np.ndarray]
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, nogil=True, error_model="numpy")
 def _formation_reward(
     before: np.ndarray,
     after: np.ndarray,

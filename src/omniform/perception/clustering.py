@@ -76,7 +76,7 @@ def _joins(r: np.ndarray, px: np.ndarray, py: np.ndarray, a: int, b: int, steps:
     return dx * dx + dy * dy <= thr * thr
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, nogil=True, error_model="numpy")
 def _clusters(
     r: np.ndarray, px: np.ndarray, py: np.ndarray, cp: np.ndarray, order: np.ndarray, start: np.ndarray
 ) -> int:
@@ -142,7 +142,7 @@ def _clusters(
     return kept
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, nogil=True, error_model="numpy")
 def scan_clusters(
     raw: np.ndarray, cos_b: np.ndarray, sin_b: np.ndarray, mount_x: float, mount_y: float, cp: np.ndarray
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray, int]:

@@ -56,14 +56,14 @@ def own_motion(motion: np.ndarray, has_motion: bool) -> tuple[float, float, floa
     return math.cos(motion[2]), math.sin(motion[2]), motion[0], motion[1]
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, nogil=True, error_model="numpy")
 def clear_hypotheses(hyp: np.ndarray) -> None:
     """Empty every hypothesis slot of ``hyp`` (..., 4) (in place)."""
     hyp[..., HEV] = -1.0
     hyp[..., HMISS] = 0.0
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, nogil=True, error_model="numpy")
 def _advance(
     tp: np.ndarray, hyp: np.ndarray, t: int, c: float, s: float, ox: float, oy: float, mx: float,
     my: float, centres: np.ndarray, taken: np.ndarray, at: np.ndarray,
@@ -129,7 +129,7 @@ def _advance(
                 break
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, nogil=True, error_model="numpy")
 def _margin(hyp: np.ndarray, t: int, at: np.ndarray) -> tuple[int, float]:
     """(slot, margin): t's best hypothesis matched this scan and its evidence lead over every other
     live one (−1, −inf if none is matched)."""
@@ -146,7 +146,7 @@ def _margin(hyp: np.ndarray, t: int, at: np.ndarray) -> tuple[int, float]:
     return best, hyp[t, best, HEV] - second
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, nogil=True, error_model="numpy")
 def identify(
     tp: np.ndarray, rows: np.ndarray, hyp: np.ndarray, motion: np.ndarray, has_motion: bool,
     nbr_motion: np.ndarray, centres: np.ndarray, taken: np.ndarray, matched: np.ndarray,
@@ -191,7 +191,7 @@ def identify(
         clear_hypotheses(hyp[t])
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, nogil=True, error_model="numpy")
 def ambiguous(hyp: np.ndarray, distance: float) -> bool:
     """Whether one track's hypotheses (HYP_SLOTS, 4) hold two or more clusters that each moved like
     it for at least ``distance`` (m): identity ambiguous, the neighbour is held (not identified)."""
@@ -208,7 +208,7 @@ def ambiguous(hyp: np.ndarray, distance: float) -> bool:
 ANCHOR_GAIN = 0.05
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, nogil=True, error_model="numpy")
 def verify(
     tp: np.ndarray, hyp: np.ndarray, states: np.ndarray, seen: np.ndarray, misses: np.ndarray,
     told: np.ndarray, motion: np.ndarray, has_motion: bool, nbr_motion: np.ndarray, centres: np.ndarray,

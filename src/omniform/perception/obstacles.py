@@ -41,7 +41,7 @@ from omniform.perception.params import (
 __all__ = ["closest_obstacles", "obstacle_closest"]
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, nogil=True, error_model="numpy")
 def _line(pts: np.ndarray, a: int, b: int) -> tuple[float, float, float, float, float]:
     """Total-least-squares segment of pts[a..b] (inclusive): (x0, y0, x1, y1, rms).
 
@@ -95,7 +95,7 @@ def _closest_on_segment(x0: float, y0: float, x1: float, y1: float) -> tuple[flo
     return x0 + t * ex, y0 + t * ey
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, nogil=True, error_model="numpy")
 def _polyline_closest(pts: np.ndarray, tol: np.ndarray) -> tuple[float, float, float]:
     """(x, y, rms): the closest point to the origin of the split-and-merge polyline of ``pts``
     (n, 2), split tolerance ``tol`` (n,) in m per point, and the RMS residual of the returns."""
@@ -176,7 +176,7 @@ def _polyline_closest(pts: np.ndarray, tol: np.ndarray) -> tuple[float, float, f
     return bx, by, math.sqrt(sq / n)
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, nogil=True, error_model="numpy")
 def _solve3(m: np.ndarray, v: np.ndarray) -> bool:
     """Solve m x = v in place (x in v) by Gaussian elimination with partial pivoting; False if singular."""
     for c in range(3):
@@ -203,7 +203,7 @@ def _solve3(m: np.ndarray, v: np.ndarray) -> bool:
     return True
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, nogil=True, error_model="numpy")
 def _kasa(pts: np.ndarray, mx: float, my: float) -> tuple[float, float, float]:
     """(cx, cy, r²) of the algebraic (Kåsa) circle through ``pts`` relative to their mean (mx, my):
     least squares of [q, 1]·sol = ‖q‖² via the normal equations; r² = 0 when degenerate."""
@@ -253,7 +253,7 @@ def _kasa(pts: np.ndarray, mx: float, my: float) -> tuple[float, float, float]:
     return cx, cy, v[2] + cx * cx + cy * cy
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, nogil=True, error_model="numpy")
 def _gauss_newton_step(
     pts: np.ndarray, mx: float, my: float, cx: float, cy: float, r: float, jm: np.ndarray, g: np.ndarray
 ) -> bool:
@@ -299,7 +299,7 @@ def _gauss_newton_step(
     return _solve3(jm, g)
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, nogil=True, error_model="numpy")
 def _circle(pts: np.ndarray, iterations: int) -> tuple[float, float, float, float]:
     """(cx, cy, r, rms) of the Kåsa fit refined by Gauss–Newton; rms inf if degenerate (collinear)."""
     n = pts.shape[0]
@@ -334,7 +334,7 @@ def _circle(pts: np.ndarray, iterations: int) -> tuple[float, float, float, floa
     return cx + mx, cy + my, abs(r), rms
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, nogil=True, error_model="numpy")
 def obstacle_closest(pts: np.ndarray, ranges: np.ndarray, prm: np.ndarray) -> tuple[float, float]:
     """Closest point (x, y) to the robot of the fitted outline of one obstacle cluster (module docstring).
 
@@ -377,7 +377,7 @@ def obstacle_closest(pts: np.ndarray, ranges: np.ndarray, prm: np.ndarray) -> tu
     return qx, qy
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, nogil=True, error_model="numpy")
 def closest_obstacles(
     pts: np.ndarray, rr: np.ndarray, start: np.ndarray, nc: int, is_robot: np.ndarray, op: np.ndarray,
     closest: np.ndarray,

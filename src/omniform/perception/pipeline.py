@@ -24,7 +24,7 @@ from omniform.perception.tracking import track_neighbours
 __all__ = ["perceive_batch", "perceive_one"]
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, nogil=True, error_model="numpy")
 def perceive_one(
     raw: np.ndarray, cos_b: np.ndarray, sin_b: np.ndarray, mount_x: float, mount_y: float,
     cp: np.ndarray, tp: np.ndarray, op: np.ndarray, n_tracks: int,
@@ -67,7 +67,7 @@ def perceive_one(
     return closest_obstacles(pts, rr, start, nc, is_robot, op, closest)
 
 
-@njit(cache=True, parallel=True, error_model="numpy")
+@njit(cache=True, nogil=True, parallel=True, error_model="numpy")
 def perceive_batch(
     ranges: np.ndarray, cos_b: np.ndarray, sin_b: np.ndarray, mount_x: float, mount_y: float,
     cp: np.ndarray, tp: np.ndarray, op: np.ndarray, n_tracks: np.ndarray,

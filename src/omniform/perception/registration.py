@@ -32,7 +32,7 @@ TRUNCATE = 0.3
 STEP = 0.05
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, nogil=True, error_model="numpy")
 def _fit_cost(prior: np.ndarray, use: np.ndarray, centres: np.ndarray, sx: float, sy: float) -> float:
     """Σ over the predictions in ``use`` of min(distance of prior + (sx, sy) to a centre, TRUNCATE)²."""
     total = 0.0
@@ -46,7 +46,7 @@ def _fit_cost(prior: np.ndarray, use: np.ndarray, centres: np.ndarray, sx: float
     return total
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, nogil=True, error_model="numpy")
 def prior_shift(
     prior: np.ndarray, unseen: np.ndarray, seen: np.ndarray, current: np.ndarray, centres: np.ndarray,
     radius: float,

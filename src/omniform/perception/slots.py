@@ -23,7 +23,7 @@ from omniform.perception.params import (
 __all__ = ["slot_blocked"]
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, nogil=True, error_model="numpy")
 def _outline_blocks(
     pts: np.ndarray, rr: np.ndarray, op: np.ndarray, gx: float, gy: float, margin: float
 ) -> bool:
@@ -56,7 +56,7 @@ def _outline_blocks(
     return inside if c_rms <= 1.5 * poly_rms + 1e-3 else by_points
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, nogil=True, error_model="numpy")
 def slot_blocked(
     raw: np.ndarray,
     cos_b: np.ndarray,

@@ -54,7 +54,7 @@ RECOVERED = int(NeighbourState.RECOVERED)
 _INFEASIBLE = 1e9
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, nogil=True, error_model="numpy")
 def known_circle(pts: np.ndarray, radius: float, iterations: int) -> tuple[float, float]:
     """Centre (x, y) of the circle of known ``radius`` that best fits ``pts`` (n, 2) (robot frame, m).
 
@@ -114,7 +114,7 @@ def known_circle(pts: np.ndarray, radius: float, iterations: int) -> tuple[float
 
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, nogil=True, error_model="numpy")
 def assign(cost: np.ndarray) -> np.ndarray:
     """Minimum-cost assignment of a (R, C) matrix: (R,) column of each row, −1 if unassigned.
 
@@ -177,7 +177,7 @@ def assign(cost: np.ndarray) -> np.ndarray:
     return out
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, nogil=True, error_model="numpy")
 def _small(pts: np.ndarray, limit: float) -> bool:
     """Whether no two points are farther apart than ``limit`` (cluster extent ≤ limit)."""
     n = pts.shape[0]
@@ -191,7 +191,7 @@ def _small(pts: np.ndarray, limit: float) -> bool:
     return True
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, nogil=True, error_model="numpy")
 def _match(
     rows: np.ndarray, refs: np.ndarray, n_refs: int, gates: np.ndarray, centres: np.ndarray,
     taken: np.ndarray, matched: np.ndarray,
@@ -234,7 +234,7 @@ def _match(
             taken[free[b]] = True
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, nogil=True, error_model="numpy")
 def _predict(
     tp: np.ndarray, est: np.ndarray, vel: np.ndarray, yaw: np.ndarray, motion: np.ndarray,
     has_motion: bool, nbr_motion: np.ndarray, has_nbr_motion: bool,
@@ -280,7 +280,7 @@ def _predict(
     return moved, pred, told
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, nogil=True, error_model="numpy")
 def _candidates(pts: np.ndarray, start: np.ndarray, nc: int, tp: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Stage 2: ``(cand, centres)``: the clusters small enough to be a shroud (n_cand,) and their
     known-radius circle centres (n_cand, 2); cluster k is pts[start[k]:start[k + 1]]."""
@@ -298,7 +298,7 @@ def _candidates(pts: np.ndarray, start: np.ndarray, nc: int, tp: np.ndarray) -> 
     return cand[:n_cand], centres
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, nogil=True, error_model="numpy")
 def _prior_offset(
     tp: np.ndarray, rot: np.ndarray, states: np.ndarray, seen: np.ndarray, moved: np.ndarray,
     pred: np.ndarray, centres: np.ndarray,
@@ -320,7 +320,7 @@ def _prior_offset(
     return prior_shift(rot, unseen, seen, now, centres, 0.5 * tp[TP_ACQUIRE])
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, nogil=True, error_model="numpy")
 def _associate(
     tp: np.ndarray, prior: np.ndarray, states: np.ndarray, seen: np.ndarray, yaw: np.ndarray,
     moved: np.ndarray, pred: np.ndarray, told: np.ndarray, centres: np.ndarray, hyp: np.ndarray,
@@ -390,7 +390,7 @@ def _associate(
     return matched
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, nogil=True, error_model="numpy")
 def _update_tracks(
     tp: np.ndarray, matched: np.ndarray, cand: np.ndarray, centres: np.ndarray, moved: np.ndarray,
     pred: np.ndarray, told: np.ndarray, est: np.ndarray, vel: np.ndarray, states: np.ndarray,
@@ -439,7 +439,7 @@ def _update_tracks(
                 vel[t, 1] *= 0.5
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, nogil=True, error_model="numpy")
 def track_neighbours(
     pts: np.ndarray, start: np.ndarray, nc: int, tp: np.ndarray,
     prior: np.ndarray, est: np.ndarray, vel: np.ndarray, states: np.ndarray, misses: np.ndarray,

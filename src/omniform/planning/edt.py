@@ -14,7 +14,7 @@ from numba import njit
 FAR = 1e20
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, nogil=True, error_model="numpy")
 def _edt_1d(f: np.ndarray, n: int, d: np.ndarray, v: np.ndarray, z: np.ndarray) -> None:
     """Lower envelope of the parabolas (q − p)² + f[p] over the finite f[p]: d[q] = min_p (...)."""
     k = -1
@@ -45,7 +45,7 @@ def _edt_1d(f: np.ndarray, n: int, d: np.ndarray, v: np.ndarray, z: np.ndarray) 
         d[q] = (q - p) * (q - p) + f[p]
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, nogil=True, error_model="numpy")
 def squared_edt(occupied: np.ndarray, out: np.ndarray) -> None:
     """Squared distance (in cells²) from every cell centre to the nearest occupied cell centre.
 

@@ -21,7 +21,7 @@ DC = np.array([-1, 0, 1, -1, 1, -1, 0, 1], dtype=np.int64)
 STEP = np.array([SQRT2, 1.0, SQRT2, 1.0, 1.0, SQRT2, 1.0, SQRT2])
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, nogil=True, error_model="numpy")
 def cost_to_go(free: np.ndarray, goal_r: int, goal_c: int) -> np.ndarray:
     """(H, W) shortest 8-connected path length (cells) from every cell to the goal; inf if unreachable.
 
@@ -51,7 +51,7 @@ def cost_to_go(free: np.ndarray, goal_r: int, goal_c: int) -> np.ndarray:
     return dist
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, nogil=True, error_model="numpy")
 def descend(field: np.ndarray, start_r: int, start_c: int) -> np.ndarray:
     """(P, 2) cells from the start to the goal (field 0) following the NF1 field; empty if unreachable.
 
@@ -89,7 +89,7 @@ def descend(field: np.ndarray, start_r: int, start_c: int) -> np.ndarray:
     return out[:n].copy()
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, nogil=True, error_model="numpy")
 def astar(free: np.ndarray, start_r: int, start_c: int, goal_r: int, goal_c: int) -> np.ndarray:
     """(P, 2) cells of a shortest 8-connected path from start to goal by A*; empty if there is none.
 
@@ -144,7 +144,7 @@ def astar(free: np.ndarray, start_r: int, start_c: int, goal_r: int, goal_c: int
     return out
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, nogil=True, error_model="numpy")
 def line_of_sight(free: np.ndarray, r0: int, c0: int, r1: int, c1: int) -> bool:
     """Whether every cell the segment between the two cell centres touches is free (supercover).
 
@@ -187,7 +187,7 @@ def line_of_sight(free: np.ndarray, r0: int, c0: int, r1: int, c1: int) -> bool:
     return True
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, nogil=True, error_model="numpy")
 def shortcut(free: np.ndarray, cells: np.ndarray) -> np.ndarray:
     """(Q, 2) subsequence of the path ``cells`` (P, 2): from each kept cell, jump to the farthest later
     cell in line of sight. Never longer than the input, and every new segment stays in free cells."""

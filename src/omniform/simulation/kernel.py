@@ -37,7 +37,7 @@ MSG_FIELDS = 6  # what a robot broadcasts each step: ζ (2), its centroid estima
 LINK_STATS = CH.STATS_SIZE + T.TEAM_SIZE
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, nogil=True, error_model="numpy")
 def _workspace(
     p0: np.ndarray, kmax: int, n_obs: int, sprm: np.ndarray, payload: tuple, pay: np.ndarray
 ) -> tuple[Any, ...]:
@@ -299,7 +299,7 @@ def _integrate(
         path_len[i] += math.sqrt(v[i, 0] ** 2 + v[i, 1] ** 2) * dt
 
 
-@njit(cache=True, parallel=True, error_model="numpy")
+@njit(cache=True, nogil=True, parallel=True, error_model="numpy")
 def simulate_batch(
     p0: np.ndarray, dofs: np.ndarray, dstar0: np.ndarray, desired_rel: np.ndarray, nbr: np.ndarray,
     nbr_w: np.ndarray, nbr_cnt: np.ndarray, kinds: np.ndarray, circles: np.ndarray, segs: np.ndarray,

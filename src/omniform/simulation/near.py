@@ -54,7 +54,7 @@ def scoring_cutoff(cut: float, least: float) -> float:
     return max(cut, least) if least < math.inf else cut
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, nogil=True, error_model="numpy")
 def new_near(n: int) -> tuple[Any, ...]:
     """The ``near`` tables for a team of ``n`` robots (module docstring)."""
     width = max(n - 1, 1)

@@ -235,7 +235,7 @@ def payload_summary(st: np.ndarray, dt: float) -> dict[str, Any]:
     }
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, nogil=True, error_model="numpy")
 def payload_batch(
     step: int,
     p: np.ndarray,

@@ -14,7 +14,7 @@ from omniform.core.types import Setup
 from omniform.models.actuator import actuate
 
 
-@njit(cache=True, parallel=True, error_model="numpy")
+@njit(cache=True, nogil=True, parallel=True, error_model="numpy")
 def kinematic_step(
     u: np.ndarray,
     omega: np.ndarray,

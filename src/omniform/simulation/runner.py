@@ -1,25 +1,25 @@
 """Run a batch of episodes through the :class:`~omniform.simulation.stepper.EpisodeStepper`, split
-over processes when the batch is large."""
+over threads when the batch is large."""
 
 from __future__ import annotations
 
 import itertools
-import multiprocessing
-import os
 import queue
+import threading
 from collections.abc import Callable, Sequence
-from concurrent.futures import ProcessPoolExecutor
-from typing import Any
+from concurrent.futures import FIRST_EXCEPTION, ThreadPoolExecutor, wait
 
 import numba
 import numpy as np
 
-from omniform.config.plugins import PLUGIN_PREFIX, load_plugins
-from omniform.core import registry
 from omniform.core.types import Setup
 from omniform.simulation.stepper import EpisodeStepper, SteppedRun
 
 PARALLEL_MIN_EPISODES = 64
+
+
+class _StoppedError(Exception):
+    """A slice's stepping was called off (another slice failed, or the caller was interrupted)."""
 
 
 def run_stepped(
@@ -34,34 +34,40 @@ def run_stepped(
 ) -> SteppedRun:
     """Step every episode of ``setup`` to its end with the named parts.
 
-    Episodes are independent, so a large batch is split into contiguous slices stepped in
-    separate processes (one numba thread each): a parallel region per step would cost more to
-    launch than a step takes, and far more on a loaded machine. Results do not depend on the split.
+    Episodes are independent, so a large batch is split into contiguous slices, each stepped by
+    its own :class:`EpisodeStepper` in a thread of this process with one numba thread: the compiled
+    steps release the GIL, so the slices run on separate cores, with nothing to start or copy (a
+    worker process took about 1.3 s to start, longer than a 100-episode run steps), and one
+    parallel region per step would cost more to launch than a step takes, far more on a loaded
+    machine. Results do not depend on the split.
 
     Args:
         setup: scenario, compiled arrays, starts (B, N, 2) and seeds.
         sensing, controller, plant: registered part names.
         logged: episode indices whose trajectories are logged (every ``sim.log_every`` steps).
-        progress: called with the number of episodes that finished since the last call.
-        workers: processes to use; default one per CPU for B ≥ ``PARALLEL_MIN_EPISODES``, else 1.
-        on_step: called with the stepper at the start and after every step (then one process).
+        progress: called (in the calling thread) with the number of episodes that finished since
+            the last call.
+        workers: slices to step at once; default numba's thread count of the calling thread (one per
+            CPU unless set lower, as a sweep's worker processes do) for B ≥
+            ``PARALLEL_MIN_EPISODES``, else 1.
+        on_step: called with the stepper at the start and after every step (then one slice).
     """
     b_total = setup.episodes
     if workers is None:
-        workers = (os.cpu_count() or 1) if b_total >= PARALLEL_MIN_EPISODES else 1
+        workers = numba.get_num_threads() if b_total >= PARALLEL_MIN_EPISODES else 1
     workers = 1 if on_step is not None else max(1, min(int(workers), b_total))
     if workers == 1:
-        threads = numba.get_num_threads()
-        numba.set_num_threads(1)
-        try:
-            return EpisodeStepper(setup, sensing, controller, plant, logged).run(progress, on_step)
-        finally:
-            numba.set_num_threads(threads)
+        return _run_slice(setup, sensing, controller, plant, logged, progress, on_step)
     bounds = np.linspace(0, b_total, workers + 1).round().astype(int)
     slices = [(int(lo), int(hi)) for lo, hi in itertools.pairwise(bounds) if hi > lo]
-    ctx = multiprocessing.get_context("spawn")
-    with ctx.Manager() as manager, ProcessPoolExecutor(len(slices), mp_context=ctx) as pool:
-        events = manager.Queue()
+    events: queue.SimpleQueue[int] = queue.SimpleQueue()
+    stop = threading.Event()
+
+    def watch(_: EpisodeStepper) -> None:
+        if stop.is_set():
+            raise _StoppedError
+
+    with ThreadPoolExecutor(len(slices), thread_name_prefix="omniform-slice") as pool:
         futures = []
         for lo, hi in slices:
             sub = Setup(
@@ -69,21 +75,30 @@ def run_stepped(
                 setup.first_episode + lo,
             )
             mine = [e - lo for e in logged if lo <= e < hi]
-            job = (sub, sensing, controller, plant, mine, events, _portable())
-            futures.append(pool.submit(_run_slice, *job))
-        done = 0
-        while done < b_total:
-            try:
-                k = events.get(timeout=0.5)
-            except queue.Empty:
-                if all(f.done() for f in futures):
+            futures.append(pool.submit(_run_slice, sub, sensing, controller, plant, mine, events.put, watch))
+        try:
+            pending = set(futures)
+            while pending:
+                finished, pending = wait(pending, timeout=0.2, return_when=FIRST_EXCEPTION)
+                _report(events, progress)
+                if any(f.exception() is not None for f in finished):
                     break
-                continue
-            done += k
-            if progress is not None:
-                progress(k)
-        parts = [f.result() for f in futures]
+            parts = [f.result() for f in futures]  # the first failure, raised here
+        except BaseException:
+            stop.set()  # the other slices stop at their next step
+            raise
     return _merge(parts, slices, logged)
+
+
+def _report(events: queue.SimpleQueue[int], progress: Callable[[int], None] | None) -> None:
+    """Pass the slices' finished-episode counts queued so far to ``progress``."""
+    while True:
+        try:
+            k = events.get_nowait()
+        except queue.Empty:
+            return
+        if progress is not None:
+            progress(k)
 
 
 def _run_slice(
@@ -92,27 +107,17 @@ def _run_slice(
     controller: str,
     plant: str,
     logged: Sequence[int],
-    events: Any,
-    table: dict[str, dict[str, registry.Part]],
+    progress: Callable[[int], None] | None,
+    on_step: Callable[[EpisodeStepper], None] | None,
 ) -> SteppedRun:
-    """One process's share of :func:`run_stepped` (single numba thread)."""
-    load_plugins(setup.scenario.plugins, None)  # they register their parts here too
-    registry.restore(table)
+    """One slice of :func:`run_stepped` on a single numba thread (numba's count is per thread; the
+    caller's is restored)."""
+    threads = numba.get_num_threads()
     numba.set_num_threads(1)
-    return EpisodeStepper(setup, sensing, controller, plant, logged).run(events.put)
-
-
-def _portable() -> dict[str, dict[str, registry.Part]]:
-    """The registry without the entries a scenario's plugin files made (a worker process cannot
-    unpickle what a file imported under a generated module name defines; it imports the plugins
-    itself)."""
-
-    def portable(part: registry.Part) -> bool:
-        return not any(
-            getattr(t, "__module__", "").startswith(PLUGIN_PREFIX) for t in (part.batch, part.robot)
-        )
-
-    return {k: {n: p for n, p in v.items() if portable(p)} for k, v in registry.snapshot().items()}
+    try:
+        return EpisodeStepper(setup, sensing, controller, plant, logged).run(progress, on_step)
+    finally:
+        numba.set_num_threads(threads)
 
 
 def _merge(

@@ -80,7 +80,7 @@ def waypoints_missed(sc: np.ndarray, n_waypoints: int, radius: float) -> int:
     return int(np.sum(d2 > radius * radius))
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, nogil=True, error_model="numpy")
 def segment_dist2(px: float, py: float, ax: float, ay: float, bx: float, by: float) -> float:
     """Squared distance (m²) of the point (px, py) from the segment (ax, ay)–(bx, by)."""
     dx = bx - ax
@@ -94,7 +94,7 @@ def segment_dist2(px: float, py: float, ax: float, ay: float, bx: float, by: flo
     return ex * ex + ey * ey
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, nogil=True, error_model="numpy")
 def track_waypoints(first: bool, cx: float, cy: float, goal_path: np.ndarray, sc: np.ndarray) -> None:
     """One step of the waypoint metrics for the centroid (cx, cy): the largest squared deviation from
     the goal polyline (the start centroid, recorded at the ``first`` step, then ``goal_path`` (W, 2))
@@ -122,7 +122,7 @@ def track_waypoints(first: bool, cx: float, cy: float, goal_path: np.ndarray, sc
         sc[M_PATH_DEV_SQ] = dev
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, nogil=True, error_model="numpy")
 def missed_any(sc: np.ndarray, n_waypoints: int, radius: float) -> bool:
     """Whether the centroid never came within ``radius`` of an intermediate waypoint (all but the last)."""
     r2 = radius * radius
@@ -433,7 +433,7 @@ def formation_constants(desired: np.ndarray) -> np.ndarray:
     return dstar0
 
 
-@njit(cache=True, parallel=True, error_model="numpy")
+@njit(cache=True, nogil=True, parallel=True, error_model="numpy")
 def score_batch(
     step: int,
     p: np.ndarray,

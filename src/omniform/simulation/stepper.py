@@ -52,7 +52,7 @@ class SteppedRun:
     planned: dict[int, np.ndarray] = field(default_factory=dict)  # logged episode → its last global plan
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, nogil=True, error_model="numpy")
 def centroids(p: np.ndarray, out: np.ndarray) -> None:
     """(B, 2) mean of each episode's (N, 2) positions, summed in the fused kernel's order."""
     n = p.shape[1]

@@ -36,7 +36,7 @@ from omniform.planning.scenario import goal_points, make_planner, warn_unreachab
 MSG_FIELDS = 2  # what a robot broadcasts each step: its last DWA velocity
 
 
-@njit(cache=True, parallel=True, error_model="numpy")
+@njit(cache=True, nogil=True, parallel=True, error_model="numpy")
 def step_batch(
     odom: np.ndarray, obs: tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray],
     graph: tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray],
@@ -115,7 +115,7 @@ def step_batch(
     _commit_batch(active, state, new_state, s_state, s_next, sprm, no_admissible)
 
 
-@njit(cache=True, parallel=True, error_model="numpy")
+@njit(cache=True, nogil=True, parallel=True, error_model="numpy")
 def _commit_batch(
     active: np.ndarray, state: np.ndarray, new_state: np.ndarray, s_state: np.ndarray, s_next: np.ndarray,
     sprm: np.ndarray, no_admissible: np.ndarray,
@@ -138,7 +138,7 @@ def _commit_batch(
             no_admissible[b] += 1
 
 
-@njit(cache=True, parallel=True, error_model="numpy")
+@njit(cache=True, nogil=True, parallel=True, error_model="numpy")
 def _exchange_batch(
     step: int, links: tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray], nbr: np.ndarray,
     nbr_cnt: np.ndarray, active: np.ndarray, state: np.ndarray, chan: tuple[np.ndarray, ...],
@@ -163,7 +163,7 @@ def _exchange_batch(
                 valid[b, i, k] = valid[b, i, k] and T.link_view(step, i, k, ch, tm[0], cprm)
 
 
-@njit(cache=True, parallel=True, error_model="numpy")
+@njit(cache=True, nogil=True, parallel=True, error_model="numpy")
 def estimates_batch(
     odom: np.ndarray, rel: np.ndarray, valid: np.ndarray, nbr_cnt: np.ndarray, desired_rel: np.ndarray,
     offsets: np.ndarray, n: float, out: np.ndarray,

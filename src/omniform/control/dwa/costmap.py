@@ -30,7 +30,7 @@ def costmap_cells(size: float, resolution: float) -> int:
     return max(10, math.ceil(size / resolution - 1e-9))
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, nogil=True, error_model="numpy")
 def costmap_origin(cx: float, cy: float, n: int, res: float) -> tuple[float, float]:
     """Lower-left corner (m) of the n × n map centred on (cx, cy), snapped to multiples of ``res``."""
     half = 0.5 * n * res
@@ -47,7 +47,7 @@ def field_clearance(field: np.ndarray, x0: float, y0: float, res: float, x: floa
     return field[r, c]
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, nogil=True, error_model="numpy")
 def mark_points(
     q: np.ndarray, normal: np.ndarray, shift: np.ndarray, count: int, lines: bool, x0: float, y0: float,
     res: float, occ: np.ndarray,
@@ -96,7 +96,7 @@ def mark_points(
     return marked
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, nogil=True, error_model="numpy")
 def observation_field(
     q: np.ndarray, normal: np.ndarray, shift: np.ndarray, counts: np.ndarray, cx: float, cy: float,
     lines: bool, res: float, field: np.ndarray, occ: np.ndarray, sq: np.ndarray,

@@ -55,7 +55,7 @@ class ObstacleMemory:
         self.shift = np.pad(self.shift, [*lead, (0, grow)])
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, nogil=True, error_model="numpy")
 def remember(
     frame: int, px: float, py: float, away: np.ndarray, cnt: int, q: np.ndarray, normal: np.ndarray,
     shift: np.ndarray, count: np.ndarray, tau: float, period: float, max_speed: float,

@@ -31,13 +31,13 @@ PASSED = 1e-6
 AHEAD = 2.0
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, nogil=True, error_model="numpy")
 def point_at(path: np.ndarray, cum: np.ndarray, count: int, s: float) -> tuple[float, float]:
     """Point at arc length s of the polyline ``path[:count]`` (clamped to its ends)."""
     return path_point(path[:count], cum[:count], s)
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, nogil=True, error_model="numpy")
 def progress(
     path: np.ndarray, cum: np.ndarray, count: int, x: float, y: float, s_prev: float, ahead: float
 ) -> float:
@@ -67,7 +67,7 @@ def progress(
     return max(s_prev, min(s_best, s_prev + ahead))
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, nogil=True, error_model="numpy")
 def pass_stops(
     path: np.ndarray, cum: np.ndarray, count: int, stops: np.ndarray, n_stops: int, x: float, y: float,
     s_prev: float, s_new: float, radius: float,
@@ -101,7 +101,7 @@ def pass_stops(
     return min(s_new, total), total
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, nogil=True, error_model="numpy")
 def segment_window(cum: np.ndarray, count: int, lo: float, hi: float) -> tuple[int, int]:
     """Segments [k0, k1) of the polyline that overlap the arc-length interval [lo, hi] (at least one)."""
     k0 = 0
@@ -113,7 +113,7 @@ def segment_window(cum: np.ndarray, count: int, lo: float, hi: float) -> tuple[i
     return k0, k1
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, nogil=True, error_model="numpy")
 def locate(
     path: np.ndarray, cum: np.ndarray, count: int, stops: np.ndarray, n_stops: int, x: float, y: float,
     s: float, lookahead: float, reach: float, radius: float,
@@ -146,7 +146,7 @@ def locate(
     return s, k0, k1, end, tx, ty
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, nogil=True, error_model="numpy")
 def goal_progress(
     goal_path: np.ndarray, goal_cum: np.ndarray, x: float, y: float, s_prev: float, tol: float, radius: float
 ) -> float:

@@ -345,7 +345,7 @@ def evaluate(
         )
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, nogil=True, error_model="numpy")
 def choose(
     field: np.ndarray, fx0: float, fy0: float, fres: float, cx: float, cy: float, theta: float, vx0: float,
     vy0: float, w0: float, mx: float, my: float, path: np.ndarray, cum: np.ndarray, k0: int, k1: int,

@@ -77,7 +77,7 @@ def initial_state(rows: int | tuple[int, ...]) -> np.ndarray:
     return s
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, nogil=True, error_model="numpy")
 def centroid_estimate(
     i: int, odom: np.ndarray, rel: np.ndarray, valid: np.ndarray, nbr_cnt: np.ndarray,
     desired_rel: np.ndarray, offsets: np.ndarray, n: float,
@@ -134,7 +134,7 @@ def neighbour_mean(
     return sx / k_n, sy / k_n
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, nogil=True, error_model="numpy")
 def decide(
     i: int, cx: float, cy: float, odom: np.ndarray, valid: np.ndarray, away: np.ndarray,
     n_away: np.ndarray, v_nbr: np.ndarray, nbr_cnt: np.ndarray,
@@ -191,7 +191,7 @@ def decide(
     new_state[i, NO_ADMISSIBLE] = state[i, NO_ADMISSIBLE] + (0.0 if ok else 1.0)
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, nogil=True, error_model="numpy")
 def robot_step(
     i: int, odom: np.ndarray, rel: np.ndarray, valid: np.ndarray, away: np.ndarray, n_away: np.ndarray,
     robots: np.ndarray, n_robots: np.ndarray, v_nbr: np.ndarray, nbr_w: np.ndarray, nbr_cnt: np.ndarray,

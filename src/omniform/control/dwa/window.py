@@ -17,7 +17,7 @@ from numba import njit
 from omniform.control.dwa.params import A_MAX, ALPHA_MAX, N_VX, N_VY, N_W, PERIOD, V_MAX, W_MAX
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, nogil=True, error_model="numpy")
 def make_samples(theta: float, vx0: float, vy0: float, w0: float, prm: np.ndarray) -> np.ndarray:
     """(S, 3) samples (v_x, v_y, ω) of the dynamic window, v in the virtual frame of heading θ.
 

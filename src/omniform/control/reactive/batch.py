@@ -28,7 +28,7 @@ def desired_offsets(desired: np.ndarray) -> np.ndarray:
     return np.array([[cen[a] - desired[i, a] for a in range(2)] for i in range(n)]).reshape(n, 2)
 
 
-@njit(cache=True, parallel=True, error_model="numpy")
+@njit(cache=True, nogil=True, parallel=True, error_model="numpy")
 def step_batch(
     odom: np.ndarray, centroid: np.ndarray, rel: np.ndarray, rel_valid: np.ndarray, away: np.ndarray,
     away_count: np.ndarray, robots: np.ndarray, robots_count: np.ndarray, nbr: np.ndarray,
@@ -37,7 +37,7 @@ def step_batch(
     new_state: np.ndarray, u: np.ndarray, vel: np.ndarray,
     s_tables: tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray], sprm: np.ndarray,
     step: int, links: tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray], chan: tuple[np.ndarray, ...],
-    team: tuple[np.ndarray, np.ndarray, np.ndarray],
+    team: tuple[np.ndarray, np.ndarray, np.ndarray], work: tuple[np.ndarray, ...],
 ) -> None:
     """:func:`~omniform.control.reactive.step.robot_step` for every robot of every running episode.
 
@@ -57,23 +57,22 @@ def step_batch(
         step: the control step; links: (cprm, fail_step, edge_tag, seeds (B,)) of ``comms``;
             chan, team: the episodes' link and team tables (``comms.team.batch_tables``), used
             with comms on only (``control.reactive.step.linked_team_step``).
+        work: each episode's work space, made once (:func:`episode_work`), so that a step
+            allocates nothing.
     """
     n = odom.shape[1]
     linked = links[0][CH.C_ON] > 0.5
     kmax = max(nbr.shape[1], 1)
     mode = int(prm[P.CENTROID])
     s_vel, s_known, s_state, s_next, s_stats, s_static = s_tables
+    w_znb, w_enb, w_wbuf, w_scratch, w_est, w_rows, w_poly = work
     for b in prange(odom.shape[0]):
         if not active[b]:
             continue
-        znb = np.zeros((kmax, 2))
-        enb = np.zeros((kmax, 2))
-        wbuf = np.zeros(kmax)
-        scratch = np.zeros((max(away.shape[2], robots.shape[2], 1), 2))
-        est = np.zeros((n, 2))
+        znb, enb, wbuf, scratch, est = w_znb[b], w_enb[b], w_wbuf[b], w_scratch[b], w_est[b]
         st = state[b]
         nst = new_state[b]
-        s_rows, s_poly = G.episode_work(away.shape[2], robots.shape[2], sprm)
+        s_rows, s_poly = w_rows[b], w_poly[b]
         safety = (vel[b], s_vel[b], s_known[b], s_state[b], s_next[b], s_rows, s_poly, sprm, s_stats[b],
                   s_static[b], nbr)
         if mode == 2:
@@ -100,6 +99,22 @@ def step_batch(
             )
         _commit(st, nst, s_state[b], s_next[b], sprm[SP.ENABLED] > 0.5)
 
+
+
+def episode_work(
+    episodes: int, robots: int, kmax: int, m: int, r: int, sprm: np.ndarray
+) -> tuple[np.ndarray, ...]:
+    """:func:`step_batch`'s work space for B episodes of N robots, K = ``kmax`` neighbour slots and
+    observation widths m (``away``) and r (``robots``): per episode the neighbours' ζ and
+    estimates (K, 2), weights (K,), scratch (max(m, r, 1), 2), centroid estimates (N, 2) (zero
+    unless the robots estimate the centroid) and the safety filter's rows and polygons
+    (``control.safety.guard.episode_work``; the filter writes what it reads)."""
+    rows, poly = G.episode_work(m, r, sprm)
+    b, k = int(episodes), max(int(kmax), 1)
+    return (
+        np.zeros((b, k, 2)), np.zeros((b, k, 2)), np.zeros((b, k)), np.zeros((b, max(m, r, 1), 2)),
+        np.zeros((b, robots, 2)), np.zeros((b, *rows.shape)), np.zeros((b, *poly.shape)),
+    )
 
 
 @njit(cache=True, inline="always", error_model="numpy")
@@ -138,19 +153,24 @@ class ReactiveController:
         lk = c.links
         self.links = (lk.params, lk.fail_step, lk.edge_tag, np.asarray(setup.seeds, dtype=np.int64))
         self.chan, self.team = T.batch_tables(b, c.nbr_w, MSG_FIELDS, lk.params)
+        self._ework: tuple[tuple[int, int], tuple[np.ndarray, ...]] | None = None
 
     def command(
         self, step: int, odom: Odometry, obs: Observation, centroid: np.ndarray, active: np.ndarray
     ) -> tuple[np.ndarray, np.ndarray]:
         c = self.compiled
-        sf = self.safety.for_widths(obs.away.shape[2], obs.robots.shape[2])
+        widths = (obs.away.shape[2], obs.robots.shape[2])
+        sf = self.safety.for_widths(*widths)
+        if self._ework is None or self._ework[0] != widths:
+            b, n = self.state.shape[:2]
+            self._ework = widths, episode_work(b, n, c.nbr.shape[1], *widths, sf.prm)
         step_batch(
             odom.position, centroid, obs.rel, obs.rel_valid, obs.away, obs.away_count, obs.robots,
             obs.robots_count, c.nbr, c.nbr_w, c.nbr_cnt, c.desired_rel, self.dofs, c.ref_path, c.ref_cum,
             c.c_f, c.params, active, self.state, self._work, self.u, odom.velocity,
             (sf.robots_vel, sf.robots_vel_known, sf.state, sf.new_state, sf.stats,
              sf.static_rows(obs.away_static)), sf.prm,
-            step, self.links, self.chan, self.team,
+            step, self.links, self.chan, self.team, self._ework[1],
         )
         return self.u, self.omega
 

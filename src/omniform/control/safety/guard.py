@@ -50,7 +50,7 @@ CALLS, LIMITED_N, FILTERED_N, BRAKING_N, H_MIN = range(5)
 STAT_SIZE = 5
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, nogil=True, error_model="numpy")
 def new_tables(
     n: int, m: int, r: int, prm: np.ndarray
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
@@ -191,7 +191,7 @@ class BatchTables:
         return summary(self.stats[b]) if self.widths is not None and self.enabled else {}
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, nogil=True, error_model="numpy")
 def episode_work(m: int, r: int, prm: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """One episode's work space (rows, poly) of :func:`guard` for table widths m and r (≥ 1)."""
     c = row_count(max(m, 1), max(r, 1), prm)

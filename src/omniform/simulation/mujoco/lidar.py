@@ -27,7 +27,7 @@ from omniform.simulation.sensors.lidar import NORMAL_TABLE, measure_row
 __all__ = ["RayLidar", "range_model"]
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, nogil=True, error_model="numpy")
 def _range_model_kernel(
     ranges: np.ndarray,
     min_range: float,

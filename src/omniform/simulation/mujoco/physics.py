@@ -54,7 +54,7 @@ class Collision:
                 "depth": round(self.depth, 5)}
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, nogil=True, error_model="numpy")
 def _scan_contacts(
     geom: np.ndarray, dist: np.ndarray, robot_of_geom: np.ndarray, obstacle_of_geom: np.ndarray
 ) -> tuple[float, int]:

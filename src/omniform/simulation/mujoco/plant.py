@@ -43,7 +43,7 @@ def physics_for(setup: Any) -> MujocoPhysics:
     return phys
 
 
-@njit(cache=True, parallel=True, error_model="numpy")
+@njit(cache=True, nogil=True, parallel=True, error_model="numpy")
 def _profile(u: np.ndarray, v: np.ndarray, active: np.ndarray, prm: np.ndarray) -> None:
     """v ← the velocity profile of command u given the previous set-point v, in place (B, N, 2)."""
     dt = prm[P.DT]

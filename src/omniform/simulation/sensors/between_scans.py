@@ -16,7 +16,7 @@ from numba import njit
 __all__ = ["observe_between_scans"]
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def observe_between_scans(
     t: float, pos: np.ndarray, act: np.ndarray, scan_rel: np.ndarray, scan_vel: np.ndarray,
     scan_pos: np.ndarray, scan_t: np.ndarray, scan_away: np.ndarray, scan_count: np.ndarray,

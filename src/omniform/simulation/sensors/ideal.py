@@ -11,7 +11,7 @@ from numba import njit, prange
 from omniform.core.types import GroundTruth, Observation, Setup
 
 
-@njit(cache=True, parallel=True, error_model="numpy")
+@njit(cache=True, nogil=True, parallel=True, error_model="numpy")
 def ideal_observation(
     p: np.ndarray,
     cp: np.ndarray,

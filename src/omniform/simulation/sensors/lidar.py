@@ -262,7 +262,7 @@ def measure_row(
         )
 
 
-@njit(cache=True, parallel=True, error_model="numpy")
+@njit(cache=True, nogil=True, parallel=True, error_model="numpy")
 def _scan_kernel(
     kinds: np.ndarray,
     circles: np.ndarray,

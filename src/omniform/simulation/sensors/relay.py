@@ -30,7 +30,7 @@ __all__ = ["OdometryRelay"]
 _TAG = 0x6F646F6D
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def _relay_step(
     step: int, pos: np.ndarray, act: np.ndarray, fail_step: np.ndarray, others: np.ndarray,
     seeds: np.ndarray, cprm: np.ndarray, chan: tuple[np.ndarray, ...], anchor: np.ndarray,
