@@ -128,7 +128,7 @@ def test_split_over_processes_gives_the_same_episodes(mode):
 
 
 class _Breaks(KinematicPlant):
-    """Kinematic, but fails at step 30 in the slice holding episode 0 (its first episode)."""
+    """Kinematic, but fails at step 5 in the slice holding episode 0 (its first episode)."""
 
     steps: list[int] = []  # steps taken by the other slice's plant  # noqa: RUF012
 
@@ -137,8 +137,8 @@ class _Breaks(KinematicPlant):
         self.first = setup.first_episode
 
     def step(self, step, u, omega, active):
-        if self.first == 0 and step == 30:
-            raise RuntimeError("plant broke at step 30")
+        if self.first == 0 and step == 5:
+            raise RuntimeError("plant broke at step 5")
         if self.first != 0:
             _Breaks.steps.append(step)
         super().step(step, u, omega, active)
@@ -146,18 +146,18 @@ class _Breaks(KinematicPlant):
 
 def test_a_failing_slice_fails_the_run_and_stops_the_others():
     """A part's error in one slice is the run's error, and the other slices stop within a few steps
-    instead of running their episodes to the end (here 600 steps)."""
+    instead of running their episodes to the end (here 2000 steps)."""
     from omniform.simulation.compile import compile_scenario
 
     registry.register("plant", "test-breaks", _Breaks)
-    s = load_scenario("thesis-numerical", [TEN_MS, "sim.t_max=6"])
+    s = load_scenario("thesis-numerical", [TEN_MS, "sim.t_max=20"])
     c = compile_scenario(s)
     seeds = list(range(4))
     setup = Setup(s, c, np.stack([c.start] * 4), seeds)
     _Breaks.steps.clear()
-    with pytest.raises(RuntimeError, match="plant broke at step 30"):
+    with pytest.raises(RuntimeError, match="plant broke at step 5"):
         run_stepped(setup, "ideal", "reactive", "test-breaks", workers=2)
-    assert 0 < len(_Breaks.steps) < 300
+    assert 0 < len(_Breaks.steps) < 1000
 
 
 @pytest.mark.parametrize("controller", ["reactive", "dwa"])

@@ -179,9 +179,28 @@ def assign(cost: np.ndarray) -> np.ndarray:
 
 @njit(cache=True, nogil=True, error_model="numpy")
 def _small(pts: np.ndarray, limit: float) -> bool:
-    """Whether no two points are farther apart than ``limit`` (cluster extent ≤ limit)."""
+    """Whether no two points are farther apart than ``limit`` (cluster extent ≤ limit).
+
+    The bounding box decides most clusters without the O(n²) pairs, with the same answer to the
+    bit: no pair is farther apart than the box's diagonal, and the box's wider side is the x or y
+    distance of a pair (rounding is monotonic, so the computed squares keep these orders)."""
     n = pts.shape[0]
     lim2 = limit * limit
+    if n == 0:
+        return True
+    x0 = x1 = pts[0, 0]
+    y0 = y1 = pts[0, 1]
+    for a in range(1, n):
+        x0 = min(x0, pts[a, 0])
+        x1 = max(x1, pts[a, 0])
+        y0 = min(y0, pts[a, 1])
+        y1 = max(y1, pts[a, 1])
+    w = x1 - x0
+    h = y1 - y0
+    if w * w > lim2 or h * h > lim2:
+        return False
+    if w * w + h * h <= lim2:
+        return True
     for a in range(n):
         for b in range(a + 1, n):
             dx = pts[a, 0] - pts[b, 0]

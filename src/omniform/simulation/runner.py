@@ -15,7 +15,11 @@ import numpy as np
 from omniform.core.types import Setup
 from omniform.simulation.stepper import EpisodeStepper, SteppedRun
 
+#: episodes from which the learning environments run numba's parallel regions on every thread (envs.core)
 PARALLEL_MIN_EPISODES = 64
+#: robots in the batch (B·N) from which the default splits it: below, a slice's per-step Python work
+#: (one call per part and step, whatever B) outweighs what the compiled steps leave to share
+PARALLEL_MIN_ROBOTS = 256
 
 
 class _StoppedError(Exception):
@@ -48,13 +52,14 @@ def run_stepped(
         progress: called (in the calling thread) with the number of episodes that finished since
             the last call.
         workers: slices to step at once; default numba's thread count of the calling thread (one per
-            CPU unless set lower, as a sweep's worker processes do) for B ≥
-            ``PARALLEL_MIN_EPISODES``, else 1.
+            CPU unless set lower, as a sweep's worker processes do) for a batch of at least
+            ``PARALLEL_MIN_ROBOTS`` robots in all (B·N) and 2 episodes, else 1.
         on_step: called with the stepper at the start and after every step (then one slice).
     """
     b_total = setup.episodes
     if workers is None:
-        workers = numba.get_num_threads() if b_total >= PARALLEL_MIN_EPISODES else 1
+        big = b_total >= 2 and b_total * setup.robots >= PARALLEL_MIN_ROBOTS
+        workers = numba.get_num_threads() if big else 1
     workers = 1 if on_step is not None else max(1, min(int(workers), b_total))
     if workers == 1:
         return _run_slice(setup, sensing, controller, plant, logged, progress, on_step)
@@ -67,6 +72,13 @@ def run_stepped(
         if stop.is_set():
             raise _StoppedError
 
+    def job(sub: Setup, mine: list[int]) -> SteppedRun:
+        try:
+            return _run_slice(sub, sensing, controller, plant, mine, events.put, watch)
+        except BaseException:
+            stop.set()  # the other slices stop at their next step
+            raise
+
     with ThreadPoolExecutor(len(slices), thread_name_prefix="omniform-slice") as pool:
         futures = []
         for lo, hi in slices:
@@ -75,7 +87,7 @@ def run_stepped(
                 setup.first_episode + lo,
             )
             mine = [e - lo for e in logged if lo <= e < hi]
-            futures.append(pool.submit(_run_slice, sub, sensing, controller, plant, mine, events.put, watch))
+            futures.append(pool.submit(job, sub, mine))
         try:
             pending = set(futures)
             while pending:
@@ -84,8 +96,8 @@ def run_stepped(
                 if any(f.exception() is not None for f in finished):
                     break
             parts = [f.result() for f in futures]  # the first failure, raised here
-        except BaseException:
-            stop.set()  # the other slices stop at their next step
+        except BaseException:  # an interrupt (a slice's failure has set it already)
+            stop.set()
             raise
     return _merge(parts, slices, logged)
 

@@ -18,6 +18,7 @@ comparable across parts; with ideal + reactive + kinematic the stepper reproduce
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from typing import Any
@@ -64,6 +65,25 @@ def centroids(p: np.ndarray, out: np.ndarray) -> None:
             cy += p[b, i, 1] / n
         out[b, 0] = cx
         out[b, 1] = cy
+
+
+@njit(cache=True, nogil=True, error_model="numpy")
+def keep_rows(active: np.ndarray, src: np.ndarray, dst: np.ndarray) -> None:
+    """dst[b] = src[b] for the active episodes b; src, dst (B, N, 2), active (B,) bool."""
+    for b in range(src.shape[0]):
+        if active[b]:
+            for i in range(src.shape[1]):
+                dst[b, i, 0] = src[b, i, 0]
+                dst[b, i, 1] = src[b, i, 1]
+
+
+@njit(cache=True, nogil=True, error_model="numpy")
+def add_path(active: np.ndarray, v: np.ndarray, dt: float, path_len: np.ndarray) -> None:
+    """path_len (B, N) += ‖v‖·dt for the active episodes (v: (B, N, 2) m/s)."""
+    for b in range(v.shape[0]):
+        if active[b]:
+            for i in range(v.shape[1]):
+                path_len[b, i] += math.sqrt(v[b, i, 0] * v[b, i, 0] + v[b, i, 1] * v[b, i, 1]) * dt
 
 
 def _part(kind: str, part: Any, setup: Setup) -> Any:
@@ -211,16 +231,15 @@ class EpisodeStepper:
         ``abort`` (B,) ends episodes with an outcome code (0: go on) before the step.
         """
         active = self.active
-        if abort is not None:
+        if abort is not None and abort.any():
             aborted = (abort != 0) & active
             for code in np.unique(abort[aborted]):
                 self._end(aborted & (abort == code), int(code))
             active = active & ~aborted
         pl = self.plant
-        self._p_old[active] = pl.position[active]
+        keep_rows(active, pl.position, self._p_old)
         pl.step(self.step_index, u, omega, active)
-        speed = np.sqrt(pl.velocity[..., 0] ** 2 + pl.velocity[..., 1] ** 2)
-        self.path_len[active] += speed[active] * self.dt
+        add_path(active, pl.velocity, self.dt, self.path_len)
         if self._row >= 0:
             for e, k in self._slots.items():
                 if active[e]:

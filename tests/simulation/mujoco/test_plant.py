@@ -99,3 +99,29 @@ def test_a_cut_corner_is_scored_as_waypoint_in_mujoco_too():
     assert r.failure == "waypoint" and not r.success
     assert r.waypoints_missed == 3
     assert r.max_path_deviation is not None and r.max_path_deviation > 0.25
+
+
+def test_the_same_setup_run_twice_or_split_gives_the_same_episodes():
+    """A stepped MuJoCo run shares one physics between the plant and the sensing; running the same
+    ``Setup`` again starts a new one from the starts (the second run reused the stepped world and
+    gave other paths), and splitting the batch over two threads changes nothing."""
+    from omniform.core.types import Setup
+    from omniform.simulation.compile import compile_scenario
+    from omniform.simulation.engine import engine_for
+    from omniform.simulation.runner import run_stepped
+    from omniform.simulation.starts import draw_starts
+
+    s = load_scenario("exp2-two-obstacles", ["backend=mujoco", "sensing.mode=lidar", "sim.t_max=1"])
+    c = compile_scenario(s)
+    seeds = [3, 4, 5, 6]
+    starts, _ = draw_starts(c.start, 0.3, float(s.robots.radius), c.world, c.offsets[0], seeds, 10)
+    setup = Setup(s, c, starts, seeds)
+    parts = engine_for(s)
+    first = run_stepped(setup, *parts, workers=1)
+    again = run_stepped(setup, *parts, workers=1)
+    split = run_stepped(setup, *parts, workers=2)
+    for other in (again, split):
+        np.testing.assert_array_equal(first.path_len, other.path_len)
+        np.testing.assert_array_equal(first.score, other.score)
+        assert first.extras == other.extras
+    assert first.path_len.min() > 0.05  # the robots moved

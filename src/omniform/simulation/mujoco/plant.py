@@ -31,10 +31,11 @@ _SHARED: dict[int, tuple[weakref.ref, MujocoPhysics]] = {}
 
 def physics_for(setup: Any) -> MujocoPhysics:
     """The one :class:`MujocoPhysics` of a stepped run (``setup``: a ``core.types.Setup``), made on
-    first use."""
+    first use; one that has stepped already belongs to an earlier run of the same setup (a second
+    ``run_stepped``, an ``EpisodeStepper.reset``), which starts from the starts again."""
     key = id(setup)
     hit = _SHARED.get(key)
-    if hit is not None and hit[0]() is setup:
+    if hit is not None and hit[0]() is setup and hit[1].t == 0.0:
         return hit[1]
     for k in [k for k, (ref, _) in _SHARED.items() if ref() is None]:
         del _SHARED[k]
