@@ -171,3 +171,24 @@ def test_the_global_plan_reaches_the_trajectory(controller):
     assert path[-1] == pytest.approx(list(s.goal.final_goal), abs=0.05)
     plain = run_batch(load_scenario("exp1-square", ["sim.t_max=1"]), log_episodes=(0,)).trajectories[0]
     assert plain.planned_path is None
+
+
+def test_a_large_batch_runs_on_numbas_workqueue_layer_too():
+    """numba's workqueue layer (where neither TBB nor OpenMP loads) aborts the process when two
+    threads run parallel regions at once: there the batch is stepped in one slice."""
+    import os
+    import subprocess
+    import sys
+
+    code = (
+        "from omniform.config import load_scenario\n"
+        "from omniform.simulation.engine import run_batch\n"
+        "import numba\n"
+        "s = load_scenario('exp2-two-obstacles', ['sensing.mode=lidar', 'sim.t_max=1'])\n"
+        "r = run_batch(s, episodes=64, seed=1, log_episodes=())\n"
+        "print(numba.threading_layer(), len(r.results))\n"
+    )
+    env = {**os.environ, "NUMBA_THREADING_LAYER": "workqueue"}
+    out = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True, timeout=600)
+    assert out.returncode == 0, out.stderr[-2000:]
+    assert out.stdout.split() == ["workqueue", "64"]

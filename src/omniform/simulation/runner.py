@@ -39,7 +39,8 @@ def run_stepped(
     """Step every episode of ``setup`` to its end with the named parts.
 
     Episodes are independent, so a large batch is split into contiguous slices, each stepped by
-    its own :class:`EpisodeStepper` in a thread of this process with one numba thread: the compiled
+    its own :class:`EpisodeStepper` in a thread of this process with one numba thread (unless
+    numba's threading layer is not thread-safe, :func:`threads_share_numba`): the compiled
     steps release the GIL, so the slices run on separate cores, with nothing to start or copy (a
     worker process took about 1.3 s to start, longer than a 100-episode run steps), and one
     parallel region per step would cost more to launch than a step takes, far more on a loaded
@@ -61,7 +62,7 @@ def run_stepped(
         big = b_total >= 2 and b_total * setup.robots >= PARALLEL_MIN_ROBOTS
         workers = numba.get_num_threads() if big else 1
     workers = 1 if on_step is not None else max(1, min(int(workers), b_total))
-    if workers == 1:
+    if workers == 1 or not threads_share_numba():
         return _run_slice(setup, sensing, controller, plant, logged, progress, on_step)
     bounds = np.linspace(0, b_total, workers + 1).round().astype(int)
     slices = [(int(lo), int(hi)) for lo, hi in itertools.pairwise(bounds) if hi > lo]
@@ -100,6 +101,16 @@ def run_stepped(
             stop.set()
             raise
     return _merge(parts, slices, logged)
+
+
+def threads_share_numba() -> bool:
+    """Whether numba's threading layer lets several Python threads run its parallel regions at
+    once: tbb and omp do; workqueue (numba's fallback where neither library loads) aborts the
+    process, so there a batch is stepped in one slice."""
+    from numba.np.ufunc import parallel
+
+    parallel._launch_threads()  # picks the layer (numba does so at the first parallel call)
+    return bool(numba.threading_layer() != "workqueue")
 
 
 def _report(events: queue.SimpleQueue[int], progress: Callable[[int], None] | None) -> None:
