@@ -50,7 +50,8 @@ def main() -> None:
         ti, si = cli_wall(a.scenario, a.episodes, a.seed, "ideal")
         tl, sl = cli_wall(a.scenario, a.episodes, a.seed, "lidar")
         ratios.append(tl / ti)
-        print(f"  command, pair {r + 1}: ideal {ti:6.2f} s ({si:.0%})  lidar {tl:6.2f} s ({sl:.0%})  ratio {tl / ti:5.2f}x")
+        print(f"  command, pair {r + 1}: ideal {ti:6.2f} s ({si:.0%})  lidar {tl:6.2f} s ({sl:.0%})  "
+              f"ratio {tl / ti:5.2f}x")
     scen = {m: load_scenario(a.scenario, [f"sensing.mode={m}"]) for m in ("ideal", "lidar")}
     for s in scen.values():
         run_batch(s, episodes=2, seed=a.seed, log_episodes=())
