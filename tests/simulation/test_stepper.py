@@ -128,8 +128,9 @@ def test_split_over_processes_gives_the_same_episodes(mode):
 
 
 class _Breaks(KinematicPlant):
-    """Kinematic, but fails at step 5 in the slice holding episode 0 (its first episode)."""
+    """Kinematic, but fails at step 5 in the slice whose first episode is ``broken``."""
 
+    broken = 0
     steps: list[int] = []  # steps taken by the other slice's plant  # noqa: RUF012
 
     def __init__(self, setup):
@@ -137,16 +138,17 @@ class _Breaks(KinematicPlant):
         self.first = setup.first_episode
 
     def step(self, step, u, omega, active):
-        if self.first == 0 and step == 5:
+        if self.first == _Breaks.broken and step == 5:
             raise RuntimeError("plant broke at step 5")
-        if self.first != 0:
+        if self.first != _Breaks.broken:
             _Breaks.steps.append(step)
         super().step(step, u, omega, active)
 
 
-def test_a_failing_slice_fails_the_run_and_stops_the_others():
-    """A part's error in one slice is the run's error, and the other slices stop within a few steps
-    instead of running their episodes to the end (here 2000 steps)."""
+@pytest.mark.parametrize("broken", [0, 2])
+def test_a_failing_slice_fails_the_run_and_stops_the_others(broken):
+    """A part's error in one slice (the first or the second) is the run's error, and the other
+    slices stop within a few steps instead of running their episodes to the end (here 2000 steps)."""
     from omniform.simulation.compile import compile_scenario
 
     registry.register("plant", "test-breaks", _Breaks)
@@ -155,6 +157,7 @@ def test_a_failing_slice_fails_the_run_and_stops_the_others():
     seeds = list(range(4))
     setup = Setup(s, c, np.stack([c.start] * 4), seeds)
     _Breaks.steps.clear()
+    _Breaks.broken = broken
     with pytest.raises(RuntimeError, match="plant broke at step 5"):
         run_stepped(setup, "ideal", "reactive", "test-breaks", workers=2)
     assert 0 < len(_Breaks.steps) < 1000

@@ -96,11 +96,15 @@ def run_stepped(
                 _report(events, progress)
                 if any(f.exception() is not None for f in finished):
                     break
-            parts = [f.result() for f in futures]  # the first failure, raised here
         except BaseException:  # an interrupt (a slice's failure has set it already)
             stop.set()
             raise
-    return _merge(parts, slices, logged)
+    # every slice has ended here; a failure is raised as itself, not as the stop it caused
+    failures = [e for e in (f.exception() for f in futures) if e is not None]
+    for e in failures:
+        if not isinstance(e, _StoppedError):
+            raise e
+    return _merge([f.result() for f in futures], slices, logged)
 
 
 def threads_share_numba() -> bool:
