@@ -160,7 +160,7 @@ def test_a_failing_slice_fails_the_run_and_stops_the_others(broken):
     _Breaks.broken = broken
     with pytest.raises(RuntimeError, match="plant broke at step 5"):
         run_stepped(setup, "ideal", "reactive", "test-breaks", workers=2)
-    assert 0 < len(_Breaks.steps) < 1000
+    assert len(_Breaks.steps) < 1000  # none at all when the failure came before its first step
 
 
 @pytest.mark.parametrize("controller", ["reactive", "dwa"])
