@@ -57,8 +57,8 @@ def step_batch(
         step: the control step; links: (cprm, fail_step, edge_tag, seeds (B,)) of ``comms``;
             chan, team: the episodes' link and team tables (``comms.team.batch_tables``), used
             with comms on only (``control.reactive.step.linked_team_step``).
-        work: each episode's work space, made once (:func:`episode_work`), so that a step
-            allocates nothing.
+        work: each episode's work space, made once, so that a step allocates nothing: the law's
+            (:func:`episode_work`) and the filter's rows and polygons (``BatchTables.rows, poly``).
     """
     n = odom.shape[1]
     linked = links[0][CH.C_ON] > 0.5
@@ -101,19 +101,15 @@ def step_batch(
 
 
 
-def episode_work(
-    episodes: int, robots: int, kmax: int, m: int, r: int, sprm: np.ndarray
-) -> tuple[np.ndarray, ...]:
-    """:func:`step_batch`'s work space for B episodes of N robots, K = ``kmax`` neighbour slots and
-    observation widths m (``away``) and r (``robots``): per episode the neighbours' ζ and
-    estimates (K, 2), weights (K,), scratch (max(m, r, 1), 2), centroid estimates (N, 2) (zero
-    unless the robots estimate the centroid) and the safety filter's rows and polygons
-    (``control.safety.guard.episode_work``; the filter writes what it reads)."""
-    rows, poly = G.episode_work(m, r, sprm)
+def episode_work(episodes: int, robots: int, kmax: int, m: int, r: int) -> tuple[np.ndarray, ...]:
+    """The law's part of :func:`step_batch`'s work space for B episodes of N robots, K = ``kmax``
+    neighbour slots and observation widths m (``away``) and r (``robots``): per episode the
+    neighbours' ζ and estimates (K, 2), weights (K,), scratch (max(m, r, 1), 2) and centroid
+    estimates (N, 2) (zero unless the robots estimate the centroid)."""
     b, k = int(episodes), max(int(kmax), 1)
     return (
         np.zeros((b, k, 2)), np.zeros((b, k, 2)), np.zeros((b, k)), np.zeros((b, max(m, r, 1), 2)),
-        np.zeros((b, robots, 2)), np.zeros((b, *rows.shape)), np.zeros((b, *poly.shape)),
+        np.zeros((b, robots, 2)),
     )
 
 
@@ -163,7 +159,7 @@ class ReactiveController:
         sf = self.safety.for_widths(*widths)
         if self._ework is None or self._ework[0] != widths:
             b, n = self.state.shape[:2]
-            self._ework = widths, episode_work(b, n, c.nbr.shape[1], *widths, sf.prm)
+            self._ework = widths, (*episode_work(b, n, c.nbr.shape[1], *widths), sf.rows, sf.poly)
         step_batch(
             odom.position, centroid, obs.rel, obs.rel_valid, obs.away, obs.away_count, obs.robots,
             obs.robots_count, c.nbr, c.nbr_w, c.nbr_cnt, c.desired_rel, self.dofs, c.ref_path, c.ref_cum,

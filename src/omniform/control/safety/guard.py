@@ -156,6 +156,8 @@ class BatchTables:
         prm: the parameter vector; enabled: whether the filter runs.
         robots_vel, robots_vel_known, state, new_state, stats: (B, ...) stacks of
             :func:`new_tables`' (the simulators broadcast no velocities: all estimated).
+        rows, poly: (B, ...) each episode's work space of :func:`guard` (for a part that filters
+            an episode's robots one after the other).
         away_static: (B, N, M) bool, all False: the rows taken as static when the observation
             marks none (:meth:`static_rows`).
     """
@@ -177,6 +179,8 @@ class BatchTables:
             self.state = np.repeat(one[2][None], b, axis=0)
             self.new_state = self.state.copy()
             self.stats = np.repeat(one[6][None], b, axis=0)
+            self.rows = np.zeros((b, *one[4].shape))
+            self.poly = np.zeros((b, *one[5].shape))
             self.away_static = np.zeros((b, self.robots, max(m, 1)), dtype=np.bool_)
             self.widths = (m, r)
         return self
