@@ -129,7 +129,8 @@ def _positions(name: str, overrides: list[str]) -> tuple[list[np.ndarray], dict[
 def test_auto_runs_exactly_as_false_on_a_free_line_and_as_true_on_a_blocked_one() -> None:
     free, info = _positions("wall-gap", SHORT)
     assert info == {"enabled": "auto", "engaged": False, "reason": "line free", "line_clearance": 1.5,
-                    "footprint": round(math.sqrt(0.5) + 0.15, 4), "margin": 0.0, "squeeze": None}  # fmt: skip
+                    "footprint": round(math.sqrt(0.5) + 0.15, 4), "margin": 0.0, "squeeze": None,
+                    "takeover": 10.0, "takeovers": 0}  # fmt: skip
     off, info_off = _positions("wall-gap", [*SHORT, "planning.enabled=false"])
     assert info_off["reason"] == "disabled"
     for a, b in zip(free, off, strict=True):

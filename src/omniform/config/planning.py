@@ -302,6 +302,16 @@ class PlanningConfig(StrictModel):
         gt=0,
         description="How often a changed map (lidar mode) triggers re-planning (s); default 1.",
     )
+    takeover: Num | None = Field(
+        default=10.0,
+        gt=0,
+        description="With enabled: auto and the straight line free, the reactive controller runs alone "
+        "until its team makes no progress (success.stall_progress) for this long (s); then the planner "
+        "takes over: a path from where the team is, on the static obstacles and the moving ones where "
+        "they are then, becomes its reference (at most planning.takeover.MAX_TAKEOVERS times per "
+        "episode; the fused kernel, ideal sensing). Only acts if shorter than success.stall_time. "
+        "null = never; default 10.",
+    )
     squeeze: Bool = Field(
         default=True,
         description="Let the reactive formation rotate and scale down (to min_scale) to pass an opening "

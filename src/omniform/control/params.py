@@ -12,6 +12,7 @@ are then never true, so "off" needs no branch of its own in any engine.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -89,8 +90,9 @@ def robot_safe_distance(s: Scenario) -> float:
     LOOKAHEAD,
     WAYPOINT_RADIUS,
     IDENT_GAIN,
+    TAKEOVER,
     N_PARAMS,
-) = range(40)
+) = range(41)
 
 CENTROID_SOURCES = {"coordinator": 0, "local": 1, "consensus": 2}
 
@@ -213,6 +215,7 @@ def build_params(scenario: Scenario) -> np.ndarray:
     p[LOOKAHEAD] = 1.0
     p[WAYPOINT_RADIUS] = waypoint_radius(float(s.goal.tolerance))
     p[IDENT_GAIN] = identify_gain(s)
+    p[TAKEOVER] = math.inf  # armed by simulation.compile (planning.takeover)
     return p
 
 

@@ -9,7 +9,7 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from dataclasses import dataclass, field
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -176,6 +176,8 @@ class Compiled:
         goal_path: (W', 2) the goal's waypoints the scorer checks, (0, 2) for a point goal.
         payload: the kinematic payload check's tables (``simulation.payload.payload_tables``);
             None = no payload.
+        takeover: the fused kernel's takeover planner tables (``planning.takeover.takeover_tables``)
+            when ``params[TAKEOVER]`` arms it; None = no takeover.
     """
 
     world: World
@@ -196,6 +198,7 @@ class Compiled:
     links: LinkPlan
     goal_path: np.ndarray = field(default_factory=lambda: np.zeros((0, 2)))
     payload: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None
+    takeover: tuple[Any, ...] | None = None
 
 
 @dataclass

@@ -8,6 +8,7 @@ import numpy as np
 
 from omniform.comms.plan import link_plan, rewire_edges
 from omniform.config import Scenario
+from omniform.control import params as P  # noqa: N812
 from omniform.control.gains import formation_gains
 from omniform.control.params import build_params
 from omniform.control.reference import cumulative_length
@@ -50,9 +51,11 @@ def planned_reference_path(scenario: Scenario) -> np.ndarray | None:
     return reference_path(s, np.asarray(s.robots.start, dtype=np.float64).mean(axis=0), world)
 
 
-def compile_scenario(scenario: Scenario) -> Compiled:
+def compile_scenario(scenario: Scenario, takeover: float | None = None) -> Compiled:
     """Arrays for :func:`omniform.simulation.kernel.simulate_batch` from a validated scenario (its
-    ``planning.enabled: auto`` resolved first, ``planning.engage``)."""
+    ``planning.enabled: auto`` resolved first, ``planning.engage``); with ``takeover`` (s, from
+    ``planning.takeover.takeover_after``) the fused kernel's planner takes over a stalled team after
+    that long (``planning.takeover``; not armed when no path could ever be planned)."""
     s, _ = resolve_planning(scenario)
     f = s.formation
     start = np.asarray(s.robots.start, dtype=np.float64)
@@ -78,6 +81,14 @@ def compile_scenario(scenario: Scenario) -> Compiled:
         offsets = np.zeros((n_steps + 1, world.n_obstacles, 2))
     ref = reference_path(s, start.mean(axis=0), world)
     cum = cumulative_length(ref)
+    params = build_params(s)
+    tables = None
+    if takeover is not None and ref.shape[1] == 2:
+        from omniform.planning.takeover import takeover_tables
+
+        tables = takeover_tables(s, world)
+        if tables is not None:
+            params[P.TAKEOVER] = float(takeover)
     return Compiled(
         world=world,
         start=start,
@@ -89,7 +100,7 @@ def compile_scenario(scenario: Scenario) -> Compiled:
         offsets=np.ascontiguousarray(offsets),
         ref_path=np.ascontiguousarray(ref),
         ref_cum=cum,
-        params=build_params(s),
+        params=params,
         c_f=formation_gains(s),
         safety=build_safety_params(s),
         n_steps=n_steps,
@@ -97,4 +108,5 @@ def compile_scenario(scenario: Scenario) -> Compiled:
         links=link_plan(s, nbr, nbr_cnt),
         goal_path=goal_waypoints(s.goal.waypoints),
         payload=payload_tables(s) if s.payload is not None else None,
+        takeover=tables,
     )

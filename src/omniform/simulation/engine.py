@@ -28,6 +28,7 @@ from omniform.control.safety import guard as G  # noqa: N812
 from omniform.core.registry import names
 from omniform.core.types import ST_SUCCESS, ST_UNREACHABLE, STATUS_NAMES
 from omniform.models.mecanum import wheel_speeds
+from omniform.planning import takeover as TK  # noqa: N812
 from omniform.planning.engage import resolve_planning
 from omniform.simulation import kernel as K  # noqa: N812
 from omniform.simulation import payload as PL  # noqa: N812
@@ -228,6 +229,9 @@ def _run_kernel(
     lk = c.links
     link_stats = np.zeros((b_total, K.LINK_STATS))
     seed_arr = np.asarray(seeds, dtype=np.int64)
+    tk = c.takeover if c.takeover is not None else TK.no_tables()
+    taken = np.zeros((b_total, 3))
+    taken[:, 1] = np.nan
     for lo in range(0, b_total, chunk):
         hi = min(b_total, lo + chunk)
         # episodes end at different times: small chunks keep both threads busy to the end
@@ -266,21 +270,26 @@ def _run_kernel(
                 (lk.params, lk.fail_step, lk.edge_tag, lk.score_from),
                 seed_arr[lo:hi],
                 link_stats[lo:hi],
+                tk,
+                taken[lo:hi],
             )
         if progress is not None:
             progress(hi - lo)
     extras = [{**G.summary(x), **episode_summary(lk, link_stats[b])} for b, x in enumerate(sstats)]
+    if c.takeover is not None:
+        extras = [e | TK.episode_summary(taken[b]) for b, e in enumerate(extras)]
     if c.payload is not None:
         dt = float(c.params[P.DT])
         extras = [e | PL.payload_summary(pay[b], dt) for b, e in enumerate(extras)]
     return metrics, path_len, dist_err, log, log_zeta, log_ref, extras
 
 
-def _compile_or_unreachable(s: Scenario) -> tuple[Any, str | None]:
-    """The compiled scenario, and the planner's message when no path exists for the formation (then
-    compiled without planning: every episode ends at its start as ``unreachable``)."""
+def _compile_or_unreachable(s: Scenario, takeover: float | None = None) -> tuple[Any, str | None]:
+    """The compiled scenario (``takeover`` as :func:`compile_scenario`'s), and the planner's message
+    when no path exists for the formation (then compiled without planning: every episode ends at its
+    start as ``unreachable``)."""
     try:
-        return compile_scenario(s), None
+        return compile_scenario(s, takeover), None
     except ValueError as err:
         from omniform.planning.scenario import UnreachableGoalError
 
@@ -399,7 +408,9 @@ def run_batch(
     parts, use_kernel = _choose_engine(s, engine, watched=on_step is not None)
     logged = sorted({e for e in log_episodes if 0 <= e < b_total})
     check_run(s, b_total, logged)
-    c, unreachable = _compile_or_unreachable(s)
+    take = TK.takeover_after(scenario, decision) if use_kernel else None
+    c, unreachable = _compile_or_unreachable(s, take)
+    used["takeover"] = take if c.takeover is not None else None
     t0 = time.perf_counter()
     seeds = [episode_seed(base, b) for b in range(b_total)]
     starts, redraws = draw_starts(
@@ -431,6 +442,8 @@ def run_batch(
         )
         for b in range(b_total)
     ]
+    if c.takeover is not None:
+        used["takeovers"] = sum(1 for r in results if r.extras.get("takeovers", 0) > 0)
     if c.links.enabled:
         for r in results:
             r.extras["robots_failed"] = failed_by(c.links, r.end_time, float(c.params[P.DT]))

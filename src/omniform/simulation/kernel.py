@@ -26,6 +26,7 @@ from omniform.control.safety import guard as G  # noqa: N812
 from omniform.control.safety import params as SP  # noqa: N812
 from omniform.core.jit import njit_borrowed
 from omniform.models.actuator import actuate
+from omniform.planning import takeover as TK  # noqa: N812
 from omniform.simulation import payload as PL  # noqa: N812
 from omniform.simulation import scoring as S  # noqa: N812
 from omniform.simulation.near import new_near, observe_obstacles, pair_cutoff, robot_pairs, scoring_cutoff
@@ -121,9 +122,16 @@ def _episode_loop(
     ref_cum: np.ndarray, goal_path: np.ndarray, prm: np.ndarray, c_f: np.ndarray, sprm: np.ndarray,
     n_steps: int, log_every: int, sc: np.ndarray, path_len: np.ndarray, dist_err: np.ndarray,
     sstats: np.ndarray, log: np.ndarray, log_zeta: np.ndarray, log_ref: np.ndarray, logging: bool,
-) -> None:
+    start: int, take_after: float, since: float,
+) -> int:
     """Run one episode to its end on the work arrays of :func:`_workspace`, writing its score and
-    (optionally) a log. Arguments as :func:`simulate_batch` for one episode.
+    (optionally) a log; returns −1. Arguments as :func:`simulate_batch` for one episode.
+
+    ``start``: the step to go on from (0: a new episode; else the step :func:`_episode_loop` returned,
+    whose observation and score are in the work arrays and ``sc`` already). ``take_after``: with the
+    centroid's progress stalled for longer than this (s, since the later of its last progress and
+    ``since``) the loop returns that step instead, its state in the work tuple's own tables, for the
+    planner to take over (``planning.takeover``); inf: never.
 
     Compiled without numba's reference counting (it allocates nothing): in a loop this hot the
     atomic reference-count updates of every array handed to a function or sliced cost as much as
@@ -142,19 +150,28 @@ def _episode_loop(
     fail_step = links[1]
     survivors = (fail_step, links[3], dofs)
     cut = pair_cutoff(prm, sprm)
-    score_init(sc)
-    _reset_stats(sstats)
-    for step in range(n_steps + 1):
-        observe_obstacles(p, kinds, circles, segs, seg_range, offsets[step], cp)
-        robot_pairs(p, scoring_cutoff(cut, sc[S.M_MIN_SEPARATION]), near)
+    if start == 0:
+        score_init(sc)
+        _reset_stats(sstats)
+    for step in range(start, n_steps + 1):
+        fresh = start == 0 or step > start
+        if fresh:
+            observe_obstacles(p, kinds, circles, segs, seg_range, offsets[step], cp)
+            robot_pairs(p, scoring_cutoff(cut, sc[S.M_MIN_SEPARATION]), near)
         ref_min = _ref_min(step, state, fail_step)
-        if not PL.carried(step, p, carry, score_step(  # the payload check sees every scored step
-            step, p, p_old, cp, near, kinds, circles, segs, seg_range, offsets[step], nbr, nbr_cnt,
-            desired_rel, dstar0, survivors, ref_min, ref_path, ref_cum, goal_path, prm, sc, dist_err,
-        )):
-            break
-        if step == n_steps:
-            break
+        if fresh:
+            if not PL.carried(step, p, carry, score_step(  # the payload check sees every scored step
+                step, p, p_old, cp, near, kinds, circles, segs, seg_range, offsets[step], nbr, nbr_cnt,
+                desired_rel, dstar0, survivors, ref_min, ref_path, ref_cum, goal_path, prm, sc, dist_err,
+            )):
+                break
+            if step == n_steps:
+                break
+            if step * prm[P.DT] - max(sc[S.S_BEST_T], since) > take_after:
+                if step % 2 == 1:  # an odd number of swaps: the current tables are the others
+                    _copy(state, work[4])
+                    _copy(s_state, work[21])
+                return step
         cx, cy = _broadcasts(p, state, dofs, prm, est, ref_path, ref_cum)
         _observe(p, kinds.shape[0], cp, near, nbr, nbr_cnt, prm, sprm, rel, away, n_away, robots, n_robots)
         # --- control, robot by robot, from local information (the law's one per-robot step); the
@@ -179,6 +196,15 @@ def _episode_loop(
         state, new_state = new_state, state
         s_state, s_next = s_next, s_state
     score_finish(sc, p, prm)
+    return -1
+
+
+@njit(cache=True, inline="always", error_model="numpy")
+def _copy(src: np.ndarray, dst: np.ndarray) -> None:
+    """dst[:] = src for two tables of one shape, element by element (no reference counting)."""
+    for i in range(src.shape[0]):
+        for a in range(src.shape[1]):
+            dst[i, a] = src[i, a]
 
 
 @njit(cache=True, inline="always", error_model="numpy")
@@ -308,7 +334,7 @@ def simulate_batch(
     log_slot: np.ndarray, sc: np.ndarray, path_len: np.ndarray, dist_err: np.ndarray, sstats: np.ndarray,
     payload: tuple[np.ndarray, np.ndarray, np.ndarray], pay: np.ndarray, log: np.ndarray,
     log_zeta: np.ndarray, log_ref: np.ndarray, links: tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray],
-    seeds: np.ndarray, link_stats: np.ndarray,
+    seeds: np.ndarray, link_stats: np.ndarray, takeover: tuple[Any, ...], taken: np.ndarray,
 ) -> None:
     """Every episode of a batch, in parallel, each stepped until it ends.
 
@@ -334,6 +360,9 @@ def simulate_batch(
         log: (L, T, N, 6), log_zeta: (L, T, N, 2), log_ref: (L, T, 2) outputs of the logged episodes.
         links: (cprm, fail_step, edge_tag, score_from) of ``comms.plan.LinkPlan``; seeds: (B,) the
             episodes' seeds; link_stats: (B, LINK_STATS) output link counters and team record.
+        takeover: the planner's tables (``planning.takeover.takeover_tables``; used only with
+            prm[TAKEOVER] finite); taken: (B, 3) output, per episode the takeovers, the time of the
+            first (NaN: none; set by the caller) and the attempts that found no path.
     """
     kmax = nbr.shape[1]
     n_obs = kinds.shape[0]
@@ -350,11 +379,36 @@ def simulate_batch(
         ep_links = (
             cprm, fail_step, edge_tag, score_from, seeds[b], np.zeros((n, MSG_FIELDS)), chan, team, tvel, tnbr
         )
-        _episode_loop(
-            work, ep_links, dofs, dstar0, desired_rel, nbr, nbr_w, nbr_cnt, kinds, circles, segs, seg_range,
-            offsets, ref_path, ref_cum, goal_path, prm, c_f, sprm, n_steps, log_every, sc[b], path_len[b],
-            dist_err[b], sstats[b], log[s], log_zeta[s], log_ref[s], slot >= 0,
-        )
+        take = prm[P.TAKEOVER]
+        rp = ref_path
+        rc = ref_cum
+        k = 0
+        since = -math.inf
+        while k >= 0:
+            k = _episode_loop(
+                work, ep_links, dofs, dstar0, desired_rel, nbr, nbr_w, nbr_cnt, kinds, circles, segs,
+                seg_range, offsets, rp, rc, goal_path, prm, c_f, sprm, n_steps, log_every, sc[b], path_len[b],
+                dist_err[b], sstats[b], log[s], log_zeta[s], log_ref[s], slot >= 0, k, take, since,
+            )
+            if k < 0:
+                break
+            # the planner takes over (planning.takeover): a path from the centroid as it is now
+            since = k * prm[P.DT]
+            cx, cy = TK.centroid_at(k, work[0], (fail_step, score_from, dofs))
+            first = TK.first_goal(sc[b], goal_path.shape[0], prm[P.WAYPOINT_RADIUS])
+            path, cum = TK.plan_from(takeover, cx, cy, first, kinds, circles, segs, seg_range, offsets[k])
+            if path.shape[0] > 0:
+                rp = path
+                rc = cum
+                R.restart_reference(work[4])
+                TK.restart_stall(sc[b], since)
+                taken[b, 0] += 1.0
+                if taken[b, 0] == 1.0:
+                    taken[b, 1] = since
+            else:
+                taken[b, 2] += 1.0
+            if taken[b, 0] + taken[b, 2] >= TK.MAX_TAKEOVERS:
+                take = math.inf
         for a in range(CH.STATS_SIZE):
             link_stats[b, a] = chan[6][a]
         for a in range(T.TEAM_SIZE):

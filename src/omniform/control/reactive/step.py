@@ -49,6 +49,19 @@ def initial_state(rows: int | tuple[int, ...]) -> np.ndarray:
 
 
 @njit(cache=True, inline="always", error_model="numpy")
+def restart_reference(state: np.ndarray) -> None:
+    """Every robot of a state table (R, STATE_SIZE) on a new reference (``planning.takeover``): its
+    arc length back to the path's start, its group PID's integral and filtered derivative to zero
+    and the next step a first one (no derivative kick from the jump of the error); ζ and the
+    consensus correction go on."""
+    for i in range(state.shape[0]):
+        state[i, REF_S] = 0.0
+        for a in (GAMMA_X, GAMMA_Y, RHO_X, RHO_Y, EPREV_X, EPREV_Y):
+            state[i, a] = 0.0
+        state[i, FIRST] = 1.0
+
+
+@njit(cache=True, inline="always", error_model="numpy")
 def estimate(
     i: int,
     state: np.ndarray,
