@@ -157,7 +157,21 @@ def test_who_takes_over() -> None:
     assert TK.takeover_after(u, decide(u)) is None
     short = load_scenario("closing-door", ["sensing.mode=lidar", "sim.t_max=1"])
     lidar = run_batch(short, episodes=1, seed=1)
-    assert lidar.planning["takeover"] is None  # the stepped engine has no takeover
+    assert lidar.planning["takeover"] == 10.0  # the stepped engine takes over as well
+
+
+def test_the_stepped_engine_takes_over_as_the_kernel_does() -> None:
+    """Ideal sensing through the stepped engine is the fused kernel bit for bit (tests/simulation/
+    test_stepper.py), takeovers included: the same step, the same path, the same run after it."""
+    # without the safety filter (the engines hand it different rows) and at 0.4 m/s, at which the law
+    # alone keeps clear of the disc (at 0.7 m/s it runs into it at 19 s)
+    s = load_scenario("closing-door", ["controller.safety.enabled=false", "actuator.max_speed=0.4"])
+    a = run_batch(s, episodes=3, seed=5, log_episodes=(1,), engine="kernel")
+    b = run_batch(s, episodes=3, seed=5, log_episodes=(1,), engine="stepper")
+    assert [r.extras["takeovers"] for r in a.results] == [1, 1, 1]
+    assert a.results == b.results
+    np.testing.assert_array_equal(a.trajectories[1].positions, b.trajectories[1].positions)
+    np.testing.assert_array_equal(a.trajectories[1].centroid_reference, b.trajectories[1].centroid_reference)
 
 
 @pytest.mark.parametrize("value", ["0", "-3", "fast", "nan"])

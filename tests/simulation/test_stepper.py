@@ -43,11 +43,6 @@ def test_stepper_reproduces_fused_kernel(name, overrides):
     a = run_batch(s, episodes=5, seed=11, log_episodes=(2,), engine="kernel")
     b = run_batch(s, episodes=5, seed=11, log_episodes=(2,), engine="stepper")
     assert [r.failure for r in a.results] == [r.failure for r in b.results]
-    # the kernel's planner may take over a stalled team (planning.takeover), the stepper's not: here
-    # none stalls, and the kernel's takeover keys are the only difference
-    for r in a.results:
-        assert r.extras.pop("takeovers", 0) == 0 and r.extras.pop("takeover_no_path", 0) == 0
-        assert r.extras.pop("takeover_time_s", None) is None
     assert a.results == b.results
     ta, tb = a.trajectories[2], b.trajectories[2]
     np.testing.assert_array_equal(ta.positions, tb.positions)

@@ -308,8 +308,8 @@ class PlanningConfig(StrictModel):
         description="With enabled: auto and the straight line free, the reactive controller runs alone "
         "until its team makes no progress (success.stall_progress) for this long (s); then the planner "
         "takes over: a path from where the team is, on the static obstacles and the moving ones where "
-        "they are then, becomes its reference (at most planning.takeover.MAX_TAKEOVERS times per "
-        "episode; the fused kernel, ideal sensing). Only acts if shorter than success.stall_time. "
+        "they are then, becomes its reference (at most 3 times per episode; the reactive controller, "
+        "every engine). Only acts if shorter than success.stall_time. "
         "null = never; default 10.",
     )
     squeeze: Bool = Field(

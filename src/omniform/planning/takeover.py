@@ -103,6 +103,31 @@ def takeover_tables(scenario: Scenario, world: World) -> tuple[Any, ...] | None:
     )
 
 
+class References:
+    """Every episode's centroid reference for the stepped engine: ``paths`` (B, P, C) and ``cums``
+    (B, P), each episode's polyline and arc lengths, all the compiled one until the planner takes
+    over an episode (:meth:`set`); a shorter path is padded with its last vertex (a zero-length
+    tail that ``control.reference.path_point`` reads as the end)."""
+
+    def __init__(self, path: np.ndarray, cum: np.ndarray, episodes: int) -> None:
+        p = np.asarray(path, dtype=np.float64)
+        self.paths = np.ascontiguousarray(np.broadcast_to(p, (episodes, *p.shape)))
+        q = np.asarray(cum, dtype=np.float64)
+        self.cums = np.ascontiguousarray(np.broadcast_to(q, (episodes, *q.shape)))
+
+    def set(self, b: int, path: np.ndarray, cum: np.ndarray) -> None:
+        """Episode b's reference becomes ``path`` (M, 2) with arc lengths ``cum`` (M,)."""
+        m = path.shape[0]
+        if m > self.paths.shape[1]:  # grow every episode's table, padding with its own end
+            grow = m - self.paths.shape[1]
+            self.paths = np.concatenate([self.paths, np.repeat(self.paths[:, -1:], grow, axis=1)], axis=1)
+            self.cums = np.concatenate([self.cums, np.repeat(self.cums[:, -1:], grow, axis=1)], axis=1)
+        self.paths[b, :m, :2] = path
+        self.paths[b, m:, :2] = path[-1]
+        self.cums[b, :m] = cum
+        self.cums[b, m:] = cum[-1]
+
+
 def episode_summary(taken: np.ndarray) -> dict[str, Any]:
     """An episode's takeover keys from the kernel's (3,) record: ``takeovers`` (paths the planner
     handed over), ``takeover_time_s`` (the first, s; None without one) and ``takeover_no_path``

@@ -408,7 +408,7 @@ def run_batch(
     parts, use_kernel = _choose_engine(s, engine, watched=on_step is not None)
     logged = sorted({e for e in log_episodes if 0 <= e < b_total})
     check_run(s, b_total, logged)
-    take = TK.takeover_after(scenario, decision) if use_kernel else None
+    take = TK.takeover_after(scenario, decision)
     c, unreachable = _compile_or_unreachable(s, take)
     used["takeover"] = take if c.takeover is not None else None
     t0 = time.perf_counter()

@@ -449,8 +449,8 @@ def score_batch(
     dstar0: np.ndarray,
     survivors: tuple[np.ndarray, np.ndarray, np.ndarray],
     ref_min: np.ndarray,
-    ref_path: np.ndarray,
-    ref_cum: np.ndarray,
+    ref_paths: np.ndarray,
+    ref_cums: np.ndarray,
     goal_path: np.ndarray,
     prm: np.ndarray,
     sc: np.ndarray,
@@ -462,7 +462,9 @@ def score_batch(
     """:func:`observe_world` and :func:`score_step` for every running episode of a batch.
 
     Shapes: p, p_old (B, N, 2); off (K, 2) for this step; survivors as :func:`score_step`;
-    ref_min (B,); goal_path (W, 2);
+    ref_min (B,); ref_paths (B, P, 2 or 4) and ref_cums (B, P) each episode's reference and its arc
+    lengths (``simulation.stepper``: the same for all but where the planner took over, padded with
+    the last vertex); goal_path (W, 2);
     sc (B, score_size(W));
     dist_err (B, N, 2); cp (B, N, K, 3) and pair (B, N, N) outputs (the ideal observation);
     near: the tables of ``simulation.near.new_near`` with a leading B axis (work space).
@@ -477,5 +479,5 @@ def score_batch(
         score_step(
             step, p[b], p_old[b], cp[b], nb, kinds, circles, segs, seg_range, off, nbr, nbr_cnt,
             desired_rel,
-            dstar0, survivors, ref_min[b], ref_path, ref_cum, goal_path, prm, sc[b], dist_err[b],
+            dstar0, survivors, ref_min[b], ref_paths[b], ref_cums[b], goal_path, prm, sc[b], dist_err[b],
         )

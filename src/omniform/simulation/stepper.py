@@ -31,6 +31,7 @@ from omniform.control.reactive.batch import desired_offsets
 from omniform.control.reference import path_point
 from omniform.core.registry import make_part
 from omniform.core.types import ST_COLLISION, ST_RUNNING, GroundTruth, Observation, Odometry, Setup
+from omniform.planning import takeover as TK  # noqa: N812
 from omniform.simulation import payload as PL  # noqa: N812
 from omniform.simulation import scoring as S  # noqa: N812
 from omniform.simulation.near import new_near
@@ -149,6 +150,17 @@ class EpisodeStepper:
         self.log_ref = np.zeros((slots, rows, 2))
         self._kinds = c.world.kinds if c.world.n_obstacles else np.zeros(0, dtype=np.int64)
         self._ref_end = np.full(b, float(c.ref_cum[-1]))
+        ctrl = self.controller
+        # the scorer's references: the reactive law's own (the planner may hand one a new path), else
+        # the compiled one for every episode
+        own = getattr(ctrl, "references", None)
+        self.refs = own if isinstance(own, TK.References) else TK.References(c.ref_path, c.ref_cum, b)
+        # the planner takes over a stalled team (planning.takeover) where a controller can be handed a path
+        armed = c.takeover is not None and hasattr(ctrl, "take_over")
+        self._take = float(c.params[P.TAKEOVER]) if armed else math.inf
+        self.taken = np.zeros((b, 3))
+        self.taken[:, 1] = np.nan
+        self._since = np.full(b, -math.inf)
         self._p_old = self.plant.position.copy()
         # a plant that detects collisions physically (MuJoCo contacts) is their only judge: the scorer
         # then treats the robots as points, and the plant reports the bodies' clearances itself
@@ -215,7 +227,8 @@ class EpisodeStepper:
                     self.log[k, self._row, :, 0:2] = pl.position[e]
                     if self.controller is not None:
                         self.log_zeta[k, self._row] = self.controller.zeta[e]
-                    self.log_ref[k, self._row] = path_point(c.ref_path, c.ref_cum, float(ref_min[e]))
+                    ref = self.refs
+                    self.log_ref[k, self._row] = path_point(ref.paths[e], ref.cums[e], float(ref_min[e]))
                     self.log_yaw[k, self._row] = pl.yaw[e]
         return self.odometry(), obs
 
@@ -298,6 +311,9 @@ class EpisodeStepper:
         if self._payload is not None:
             for b, keys in enumerate(extras):
                 keys.update(PL.payload_summary(self.payload_state[b], self.dt))
+        if self._take < math.inf:
+            for b, keys in enumerate(extras):
+                keys.update(TK.episode_summary(self.taken[b]))
         planned = {}
         ctrl = self.controller
         if ctrl is not None and hasattr(ctrl, "planned_path"):
@@ -325,13 +341,44 @@ class EpisodeStepper:
         S.score_batch(
             self.step_index, pl.position, self._p_old, self._kinds, w.circles, w.segments, w.seg_range,
             c.offsets[self.step_index], c.nbr, c.nbr_cnt, c.desired_rel, self._dstar0, self._survivors,
-            self.ref_min(), c.ref_path, c.ref_cum, c.goal_path, self._score_prm, self.score, self.dist_err,
-            self._cp, self._pair, self._near,
+            self.ref_min(), self.refs.paths, self.refs.cums, c.goal_path, self._score_prm, self.score,
+            self.dist_err, self._cp, self._pair, self._near,
         )
         if running is not None and self._payload is not None:
             PL.payload_batch(self.step_index, pl.position, running, *self._payload, self.payload_state)
         if pl.contact is not None:
             self._end(pl.contact & self.active, ST_COLLISION)
+        if self._take < math.inf and self.step_index < c.n_steps:
+            self._take_over()
+
+    def _take_over(self) -> None:
+        """The planner takes over every running episode whose team made no progress for
+        ``planning.takeover`` s (``planning.takeover``; the fused kernel's rule, step for step)."""
+        c = self.setup.compiled
+        tables, ctrl = c.takeover, self.controller
+        assert tables is not None and ctrl is not None
+        t = self.t
+        sc = self.score
+        taken = self.taken
+        due = self.active & (t - np.maximum(sc[:, S.S_BEST_T], self._since) > self._take)
+        due &= taken[:, 0] + taken[:, 2] < TK.MAX_TAKEOVERS
+        w = c.world
+        for b in np.flatnonzero(due):
+            self._since[b] = t
+            cx, cy = TK.centroid_at(self.step_index, self.plant.position[b], self._survivors)
+            first = TK.first_goal(sc[b], len(c.goal_path), float(c.params[P.WAYPOINT_RADIUS]))
+            path, cum = TK.plan_from(
+                tables, cx, cy, first, self._kinds, w.circles, w.segments, w.seg_range,
+                c.offsets[self.step_index],
+            )  # fmt: skip
+            if path.shape[0] == 0:
+                taken[b, 2] += 1
+                continue
+            ctrl.take_over(int(b), path, cum)
+            TK.restart_stall(sc[b], t)
+            taken[b, 0] += 1
+            if taken[b, 0] == 1:
+                taken[b, 1] = t
 
     def _end(self, mask: np.ndarray, status: int) -> None:
         """End the episodes in ``mask`` with ``status`` at their current centroid."""

@@ -285,13 +285,14 @@ class LiveView:
     def _paths(self, stepper: Any, episode: int, stamp: Any) -> list[Any]:
         from omniform.control.reference import path_point
 
-        c = stepper.setup.compiled
         out = [
             self._entity(f"path/{i}", stamp, lines=[self._strip(np.asarray(t), (0.3, 0.6, 1.0, 0.8), 0.02)])
             for i, t in enumerate(self.trails)
         ]
-        ref = np.asarray(c.ref_path, dtype=float)[:, :2]  # a squeeze's scale and rotation not drawn
-        now = path_point(c.ref_path, c.ref_cum, float(stepper.ref_min()[episode]))
+        # the episode's reference: the compiled one, or the planner's after it took over
+        path, cum = stepper.refs.paths[episode], stepper.refs.cums[episode]
+        ref = np.asarray(path, dtype=float)[:, :2]  # a squeeze's scale and rotation not drawn
+        now = path_point(path, cum, float(stepper.ref_min()[episode]))
         m = self._fx.messages
         dot = m.SpherePrimitive(pose=_pose(m, now[0], now[1], 0.05), size=m.Vector3(x=0.1, y=0.1, z=0.1),
                                 color=_color(m, (0.6, 0.2, 0.8, 1)))  # fmt: skip

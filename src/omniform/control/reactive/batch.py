@@ -16,6 +16,7 @@ from omniform.control.reactive import step as R  # noqa: N812
 from omniform.control.safety import guard as G  # noqa: N812
 from omniform.control.safety import params as SP  # noqa: N812
 from omniform.core.types import Observation, Odometry, Setup
+from omniform.planning.takeover import References
 
 MSG_FIELDS = 6  # what a robot broadcasts each step: ζ (2), its centroid estimate (2), its velocity (2)
 
@@ -32,8 +33,8 @@ def desired_offsets(desired: np.ndarray) -> np.ndarray:
 def step_batch(
     odom: np.ndarray, centroid: np.ndarray, rel: np.ndarray, rel_valid: np.ndarray, away: np.ndarray,
     away_count: np.ndarray, robots: np.ndarray, robots_count: np.ndarray, nbr: np.ndarray,
-    nbr_w: np.ndarray, nbr_cnt: np.ndarray, desired_rel: np.ndarray, dofs: np.ndarray, ref_path: np.ndarray,
-    ref_cum: np.ndarray, c_f: np.ndarray, prm: np.ndarray, active: np.ndarray, state: np.ndarray,
+    nbr_w: np.ndarray, nbr_cnt: np.ndarray, desired_rel: np.ndarray, dofs: np.ndarray, ref_paths: np.ndarray,
+    ref_cums: np.ndarray, c_f: np.ndarray, prm: np.ndarray, active: np.ndarray, state: np.ndarray,
     new_state: np.ndarray, u: np.ndarray, vel: np.ndarray,
     s_tables: tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray], sprm: np.ndarray,
     step: int, links: tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray], chan: tuple[np.ndarray, ...],
@@ -45,7 +46,8 @@ def step_batch(
         odom: (B, N, 2) each robot's own position; centroid: (B, 2) the coordinator's centroid.
         rel ... robots_count: the observation (``core.types.Observation``).
         nbr, nbr_w, nbr_cnt, desired_rel: the graph; dofs: (N, 2) p*_cen − p*_i.
-        ref_path, ref_cum: the centroid reference; c_f: (N,) effective formation gains.
+        ref_paths, ref_cums: (B, P, 2 or 4) and (B, P) each episode's centroid reference and its arc
+            lengths (:class:`References`); c_f: (N,) effective formation gains.
         prm: parameters; active: (B,) bool.
         state: (B, N, STATE_SIZE) updated in place (``new_state`` is work space of the same shape).
         u: (B, N, 2) output commands.
@@ -73,6 +75,7 @@ def step_batch(
         st = state[b]
         nst = new_state[b]
         s_rows, s_poly = w_rows[b], w_poly[b]
+        ref_path, ref_cum = ref_paths[b], ref_cums[b]
         safety = (vel[b], s_vel[b], s_known[b], s_state[b], s_next[b], s_rows, s_poly, sprm, s_stats[b],
                   s_static[b], nbr)
         if mode == 2:
@@ -131,6 +134,8 @@ class ReactiveController:
     Attributes:
         state: (B, N, STATE_SIZE) every robot's state row (``control.reactive.step``).
         zeta: (B, N, 2) ζ (a view of ``state``); ref_s: (B, N) reference progress (a view).
+        references: every episode's reference (``planning.takeover.References``; the stepper scores
+            on it).
     """
 
     def __init__(self, setup: Setup):
@@ -149,6 +154,7 @@ class ReactiveController:
         lk = c.links
         self.links = (lk.params, lk.fail_step, lk.edge_tag, np.asarray(setup.seeds, dtype=np.int64))
         self.chan, self.team = T.batch_tables(b, c.nbr_w, MSG_FIELDS, lk.params)
+        self.references = References(c.ref_path, c.ref_cum, b)
         self._ework: tuple[tuple[int, int], tuple[np.ndarray, ...]] | None = None
 
     def command(
@@ -162,13 +168,19 @@ class ReactiveController:
             self._ework = widths, (*episode_work(b, n, c.nbr.shape[1], *widths), sf.rows, sf.poly)
         step_batch(
             odom.position, centroid, obs.rel, obs.rel_valid, obs.away, obs.away_count, obs.robots,
-            obs.robots_count, c.nbr, c.nbr_w, c.nbr_cnt, c.desired_rel, self.dofs, c.ref_path, c.ref_cum,
-            c.c_f, c.params, active, self.state, self._work, self.u, odom.velocity,
+            obs.robots_count, c.nbr, c.nbr_w, c.nbr_cnt, c.desired_rel, self.dofs, self.references.paths,
+            self.references.cums, c.c_f, c.params, active, self.state, self._work, self.u, odom.velocity,
             (sf.robots_vel, sf.robots_vel_known, sf.state, sf.new_state, sf.stats,
              sf.static_rows(obs.away_static)), sf.prm,
             step, self.links, self.chan, self.team, self._ework[1],
         )
         return self.u, self.omega
+
+    def take_over(self, b: int, path: np.ndarray, cum: np.ndarray) -> None:
+        """Episode b's robots on a new reference ``path`` (M, 2), arc lengths ``cum`` (M,): the planner
+        took over (``planning.takeover``; each robot's progress and group PID start again)."""
+        self.references.set(b, path, cum)
+        R.restart_reference(self.state[b])
 
     def episode_extras(self, b: int) -> dict[str, Any]:
         stats = T.batch_summary(self.chan, self.team, b)
