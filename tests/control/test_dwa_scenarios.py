@@ -122,3 +122,19 @@ def test_dwa_drives_every_corner_of_exp1() -> None:
         assert e.max_path_deviation is not None and e.max_path_deviation < 0.25
         # start centroid (within a few cm of (0, 0)) → (0,0) → (2,0) → (2,2) → (0,2) → (0,0): ≥ 8 m
         assert e.time_to_goal is not None and e.time_to_goal >= 8.0 / v_max
+
+
+@pytest.mark.parametrize("sets", [[], ["robots.start_noise_sd=4"], ["sensing.mode=lidar"]])
+def test_a_planned_dwa_episode_does_not_depend_on_its_batch(sets: list[str]) -> None:
+    """An episode's seed alone reproduces it (``Trajectory.seed``), with the DWA's planner too: its
+    grid is laid around the scenario's nominal start (or the episode's own, when that lies outside:
+    a start noise of 4 m puts some there), not around every start of the batch, which made an
+    episode's plan, and so its run, depend on the episodes beside it."""
+    s = load_scenario("u-trap", ["controller.type=dwa", "sim.t_max=4", *sets])
+    batch = run_batch(s, episodes=4, seed=20, log_episodes=(2,))
+    alone = run_batch(s, episodes=1, seed=22, log_episodes=(0,))
+    a, b = batch.results[2], alone.results[0]
+    assert (a.seed, b.seed) == (22, 22)
+    assert {**vars(a), "episode": 0} == vars(b)
+    np.testing.assert_array_equal(batch.trajectories[2].positions, alone.trajectories[0].positions)
+    np.testing.assert_array_equal(batch.trajectories[2].planned_path, alone.trajectories[0].planned_path)

@@ -23,6 +23,8 @@ FAMILIES: dict[str, tuple[tuple[str, tuple[str, ...], str], ...]] = {
     "stepped engine, ideal and lidar sensing": (
         ("exp2-two-obstacles", ("sim.t_max=0.5",), "stepper"),
         ("exp2-two-obstacles", ("sim.t_max=0.5", "sensing.mode=lidar"), "stepper"),
+        # the planner taking over (planning.takeover), which the stepped engine calls from Python
+        ("closing-door", ("sim.t_max=0.3", "planning.takeover=0.05"), "stepper"),
     ),
     "DWA": (("exp2-two-obstacles", ("sim.t_max=0.5", "controller.type=dwa"), "auto"),),
     "MuJoCo": (("exp2-two-obstacles", ("sim.t_max=0.1", "backend=mujoco"), "auto"),),

@@ -44,10 +44,8 @@ def run_stepped(
     steps release the GIL, so the slices run on separate cores, with nothing to start or copy (a
     worker process took about 1.3 s to start, longer than a 100-episode run steps), and one
     parallel region per step would cost more to launch than a step takes, far more on a loaded
-    machine. Results do not depend on the split — except with the DWA's global planner, whose grid
-    spans every start of the batch it is made for (``control.dwa.batch``), so a DWA episode with
-    planning on depends on the batch it ran in (the split, and B; a known issue, also with the
-    worker processes before).
+    machine. Results do not depend on the split (nor on the batch: the DWA's planning grid is laid
+    around the scenario's nominal start, or an episode's own start outside it, ``control.dwa.batch``).
 
     Args:
         setup: scenario, compiled arrays, starts (B, N, 2) and seeds.

@@ -31,7 +31,7 @@ from omniform.control.safety import params as SP  # noqa: N812
 from omniform.core.types import ST_UNREACHABLE, Observation, Odometry, Setup
 from omniform.planning.engage import resolve_planning
 from omniform.planning.planner import PlannedPath
-from omniform.planning.scenario import goal_points, make_planner, warn_unreachable
+from omniform.planning.scenario import goal_points, make_planner, planning_frame, warn_unreachable
 
 MSG_FIELDS = 2  # what a robot broadcasts each step: its last DWA velocity
 
@@ -234,11 +234,18 @@ class DWAController:
         starts = setup.starts.mean(axis=1)
         if not self.planning:
             return [initial_reference(s, None, starts[e])[0] for e in range(self.b)]
-        robots = setup.starts.reshape(-1, 2)
-        shared = None if self.observed_map else make_planner(s, world, robots, False)
+        # the planning grid around the nominal start (the scenario's), or, for an episode whose start
+        # lies outside it, around its own: an episode's plan depends on nothing else in the batch
+        nominal = np.asarray(s.robots.start, dtype=np.float64)
+        frame = planning_frame(s, world, nominal)
+        shared = None if self.observed_map else make_planner(s, world, nominal, False)
         paths = []
         for e in range(self.b):
-            pl = make_planner(s, world, robots, True) if self.observed_map else shared
+            inside = all(frame.contains(frame.cell_of(q)) for q in setup.starts[e])
+            if self.observed_map:
+                pl = make_planner(s, world, nominal if inside else setup.starts[e], True)
+            else:
+                pl = shared if inside else make_planner(s, world, setup.starts[e], False)
             self.planners.append(pl)
             points, reachable = initial_reference(s, pl, starts[e], e)
             if not reachable:
