@@ -25,6 +25,13 @@ CHANGED: dict[str, tuple[float, str]] = {
     # identification manoeuvre, sensing.perception.identify_speed); data regenerated with
     # tests/reference/capture.py at each change, compared exactly
     "thesis-numerical-lidar-noise": (0.0, "issue 15: identification by motion and manoeuvre"),
+    # the DWA with planning on: its planning grid lies around the scenario's nominal start, not
+    # around every start of the batch (an episode no longer depends on its batch, 2026-12-24); the
+    # planned paths' cells moved, the runs with them (up to 0.36 m in the first 6 s); data
+    # regenerated with tests/reference/capture.py, compared exactly
+    "exp3-corridor-dwa": (0.0, "DWA planning grid from the nominal start"),
+    "dense-dwa": (0.0, "DWA planning grid from the nominal start"),
+    "exp3-corridor-dwa-lidar": (0.0, "DWA planning grid from the nominal start"),
 }
 PREFIX = 6.0  # s of the stepped-engine cases that are compared
 

@@ -30,6 +30,8 @@ import numpy as np
 from numba import njit
 
 from omniform.config import Scenario
+from omniform.control import params as P  # noqa: N812
+from omniform.control.reactive import step as R  # noqa: N812
 from omniform.planning.engage import PlanningDecision
 from omniform.planning.grid import cspace_from_world
 from omniform.planning.search import cost_to_go, descend, shortcut
@@ -138,6 +140,32 @@ def episode_summary(taken: np.ndarray) -> dict[str, Any]:
         "takeover_time_s": None if math.isnan(first) else round(first, 4),
         "takeover_no_path": int(taken[2]),
     }
+
+
+@njit(cache=True, nogil=True, error_model="numpy")
+def hand_over(
+    tables: tuple[Any, ...], step: int, p: np.ndarray, state: np.ndarray,
+    survivors: tuple[np.ndarray, np.ndarray, np.ndarray], sc: np.ndarray, goal_path: np.ndarray,
+    prm: np.ndarray, kinds: np.ndarray, circles: np.ndarray, segs: np.ndarray, seg_range: np.ndarray,
+    off: np.ndarray, taken: np.ndarray,
+) -> tuple[np.ndarray, np.ndarray]:
+    """One takeover of the fused kernel at ``step``: the path from the centroid of p (N, 2) (as
+    :func:`plan_from`; (0, …) when none), and on success the robots' state table (N, STATE_SIZE)
+    restarted on it and the episode's stall clock too; ``taken`` (3,) counts it (the run summary's
+    :func:`episode_summary` record)."""
+    t = step * prm[P.DT]
+    cx, cy = centroid_at(step, p, survivors)
+    first = first_goal(sc, goal_path.shape[0], prm[P.WAYPOINT_RADIUS])
+    path, cum = plan_from(tables, cx, cy, first, kinds, circles, segs, seg_range, off)
+    if path.shape[0] == 0:
+        taken[2] += 1.0
+        return path, cum
+    R.restart_reference(state)
+    restart_stall(sc, t)
+    taken[0] += 1.0
+    if taken[0] == 1.0:
+        taken[1] = t
+    return path, cum
 
 
 @njit(cache=True, nogil=True, error_model="numpy")

@@ -237,42 +237,13 @@ def _run_kernel(
         # episodes end at different times: small chunks keep both threads busy to the end
         with numba.parallel_chunksize(4):
             K.simulate_batch(
-                starts[lo:hi],
-                dofs,
-                dstar0,
-                c.desired_rel,
-                c.nbr,
-                c.nbr_w,
-                c.nbr_cnt,
-                w.kinds,
-                w.circles,
-                w.segments,
-                w.seg_range,
-                c.offsets,
-                c.ref_path,
-                c.ref_cum,
-                c.goal_path,
-                c.params,
-                c.c_f,
-                c.safety,
-                c.n_steps,
-                c.log_every,
-                slot[lo:hi],
-                metrics[lo:hi],
-                path_len[lo:hi],
-                dist_err[lo:hi],
-                sstats[lo:hi],
-                payload,
-                pay[lo:hi],
-                log,
-                log_zeta,
-                log_ref,
-                (lk.params, lk.fail_step, lk.edge_tag, lk.score_from),
-                seed_arr[lo:hi],
-                link_stats[lo:hi],
-                tk,
-                taken[lo:hi],
-            )
+                starts[lo:hi], dofs, dstar0, c.desired_rel, c.nbr, c.nbr_w, c.nbr_cnt, w.kinds, w.circles,
+                w.segments, w.seg_range, c.offsets, c.ref_path, c.ref_cum, c.goal_path, c.params, c.c_f,
+                c.safety, c.n_steps, c.log_every, slot[lo:hi], metrics[lo:hi], path_len[lo:hi],
+                dist_err[lo:hi], sstats[lo:hi], payload, pay[lo:hi], log, log_zeta, log_ref,
+                (lk.params, lk.fail_step, lk.edge_tag, lk.score_from), seed_arr[lo:hi], link_stats[lo:hi],
+                tk, taken[lo:hi],
+            )  # fmt: skip
         if progress is not None:
             progress(hi - lo)
     extras = [{**G.summary(x), **episode_summary(lk, link_stats[b])} for b, x in enumerate(sstats)]
@@ -431,9 +402,8 @@ def run_batch(
     else:
         out = _run_stepper(s, c, starts, seeds, parts, logged, progress, on_step)
         metrics, path_len, dist_err = out.score, out.path_len, out.dist_err
-        log, log_zeta, log_ref, extras, log_yaw, planned = (
-            out.log, out.log_zeta, out.log_ref, out.extras, out.log_yaw, out.planned
-        )
+        log, log_zeta, log_ref = out.log, out.log_zeta, out.log_ref
+        extras, log_yaw, planned = out.extras, out.log_yaw, out.planned
     wall = time.perf_counter() - t0
     results = [
         _episode_result(

@@ -168,10 +168,7 @@ def _episode_loop(
             if step == n_steps:
                 break
             if step * prm[P.DT] - max(sc[S.S_BEST_T], since) > take_after:
-                if step % 2 == 1:  # an odd number of swaps: the current tables are the others
-                    _copy(state, work[4])
-                    _copy(s_state, work[21])
-                return step
+                return _hand_back(step, state, s_state, work)
         cx, cy = _broadcasts(p, state, dofs, prm, est, ref_path, ref_cum)
         _observe(p, kinds.shape[0], cp, near, nbr, nbr_cnt, prm, sprm, rel, away, n_away, robots, n_robots)
         # --- control, robot by robot, from local information (the law's one per-robot step); the
@@ -200,11 +197,17 @@ def _episode_loop(
 
 
 @njit(cache=True, inline="always", error_model="numpy")
-def _copy(src: np.ndarray, dst: np.ndarray) -> None:
-    """dst[:] = src for two tables of one shape, element by element (no reference counting)."""
-    for i in range(src.shape[0]):
-        for a in range(src.shape[1]):
-            dst[i, a] = src[i, a]
+def _hand_back(step: int, state: np.ndarray, s_state: np.ndarray, work: tuple[Any, ...]) -> int:
+    """``step``, with the current law and filter state tables copied into the work tuple's own
+    (``work[4]``, ``work[21]``) after an odd number of swaps, element by element (no reference
+    counting): where :func:`_episode_loop` goes on from after a takeover."""
+    if step % 2 == 1:
+        for i in range(state.shape[0]):
+            for a in range(state.shape[1]):
+                work[4][i, a] = state[i, a]
+            for a in range(s_state.shape[1]):
+                work[21][i, a] = s_state[i, a]
+    return step
 
 
 @njit(cache=True, inline="always", error_model="numpy")
@@ -380,8 +383,7 @@ def simulate_batch(
             cprm, fail_step, edge_tag, score_from, seeds[b], np.zeros((n, MSG_FIELDS)), chan, team, tvel, tnbr
         )
         take = prm[P.TAKEOVER]
-        rp = ref_path
-        rc = ref_cum
+        rp, rc = ref_path, ref_cum
         k = 0
         since = -math.inf
         while k >= 0:
@@ -394,19 +396,12 @@ def simulate_batch(
                 break
             # the planner takes over (planning.takeover): a path from the centroid as it is now
             since = k * prm[P.DT]
-            cx, cy = TK.centroid_at(k, work[0], (fail_step, score_from, dofs))
-            first = TK.first_goal(sc[b], goal_path.shape[0], prm[P.WAYPOINT_RADIUS])
-            path, cum = TK.plan_from(takeover, cx, cy, first, kinds, circles, segs, seg_range, offsets[k])
+            path, cum = TK.hand_over(
+                takeover, k, work[0], work[4], (fail_step, score_from, dofs), sc[b], goal_path, prm, kinds,
+                circles, segs, seg_range, offsets[k], taken[b],
+            )
             if path.shape[0] > 0:
-                rp = path
-                rc = cum
-                R.restart_reference(work[4])
-                TK.restart_stall(sc[b], since)
-                taken[b, 0] += 1.0
-                if taken[b, 0] == 1.0:
-                    taken[b, 1] = since
-            else:
-                taken[b, 2] += 1.0
+                rp, rc = path, cum
             if taken[b, 0] + taken[b, 2] >= TK.MAX_TAKEOVERS:
                 take = math.inf
         for a in range(CH.STATS_SIZE):

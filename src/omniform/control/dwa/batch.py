@@ -242,10 +242,9 @@ class DWAController:
         paths = []
         for e in range(self.b):
             inside = all(frame.contains(frame.cell_of(q)) for q in setup.starts[e])
-            if self.observed_map:
-                pl = make_planner(s, world, nominal if inside else setup.starts[e], True)
-            else:
-                pl = shared if inside else make_planner(s, world, setup.starts[e], False)
+            around = nominal if inside else setup.starts[e]
+            own = shared is None or not inside
+            pl = make_planner(s, world, around, self.observed_map) if own else shared
             self.planners.append(pl)
             points, reachable = initial_reference(s, pl, starts[e], e)
             if not reachable:
