@@ -6,7 +6,7 @@ import math
 
 import numpy as np
 import pytest
-from hypothesis import assume, event, given, settings
+from hypothesis import assume, event, example, given, settings
 from hypothesis import strategies as st
 from tests.control.safety_reference import reference_qp, safety_params, verdict
 
@@ -114,6 +114,10 @@ def test_regular_polygon_vertices_lie_on_its_edges():
     py=st.floats(-0.8, 0.8),
     planes=st.lists(st.tuples(st.floats(0.0, 2 * math.pi), st.floats(-0.5, 1.0)), max_size=6),
 )
+# found by hypothesis in a CI run: the optimum (0, y) lies on the K-gon's flat top edge, which the
+# plane x <= 1e-9 cuts 1e-9 beside it; the solver answered that vertex (its distance to u differs
+# by 5e-19 m²), the shortcut the exact foot of the perpendicular
+@example(ux=0.0, uy=1.0, px=0.0, py=0.0, planes=[(0.0, 1e-09)])
 def test_the_filters_one_polygon_shortcut_gives_the_solvers_answer(
     ux: float, uy: float, px: float, py: float, planes: list[tuple[float, float]]
 ) -> None:
@@ -134,8 +138,17 @@ def test_the_filters_one_polygon_shortcut_gives_the_solvers_answer(
         m = regular_polygon(poly[0], px, py, PRM[S.A_MAX] * PRM[S.PERIOD], PRM)
         sx, sy, feasible = solve(ux, uy, rows, n, poly, m)
         assert feasible
-        assert x == pytest.approx(sx, abs=1e-9)
-        assert y == pytest.approx(sy, abs=1e-9)
+        # the same minimiser: equal distances to u (the objective is strictly convex, its minimiser
+        # unique), the shortcut's point within every row, and the points within the solver's
+        # clipping tolerance of each other (a vertex within 1e-9 of the optimum may be its answer)
+        d_short = (x - ux) ** 2 + (y - uy) ** 2
+        d_solver = (sx - ux) ** 2 + (sy - uy) ** 2
+        assert d_short == pytest.approx(d_solver, rel=1e-12, abs=1e-15)
+        assert d_short <= d_solver + 1e-15
+        used = rows[:n, 6] > 0.5
+        assert np.all((rows[:n, 0] * x + rows[:n, 1] * y <= rows[:n, 2] + 1e-9) | ~used)
+        assert x == pytest.approx(sx, abs=1e-8)
+        assert y == pytest.approx(sy, abs=1e-8)
 
 
 @pytest.mark.parametrize("sides", [8, 13, 24, 64])
