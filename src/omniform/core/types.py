@@ -176,7 +176,7 @@ class Compiled:
         goal_path: (W', 2) the goal's waypoints the scorer checks, (0, 2) for a point goal.
         payload: the kinematic payload check's tables (``simulation.payload.payload_tables``);
             None = no payload.
-        takeover: the fused kernel's takeover planner tables (``planning.takeover.takeover_tables``)
+        takeover: the takeover planner's tables (``planning.takeover.takeover_tables``)
             when ``params[TAKEOVER]`` arms it; None = no takeover.
     """
 

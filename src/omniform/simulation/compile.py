@@ -54,8 +54,8 @@ def planned_reference_path(scenario: Scenario) -> np.ndarray | None:
 def compile_scenario(scenario: Scenario, takeover: float | None = None) -> Compiled:
     """Arrays for :func:`omniform.simulation.kernel.simulate_batch` from a validated scenario (its
     ``planning.enabled: auto`` resolved first, ``planning.engage``); with ``takeover`` (s, from
-    ``planning.takeover.takeover_after``) the fused kernel's planner takes over a stalled team after
-    that long (``planning.takeover``; not armed when no path could ever be planned)."""
+    ``planning.takeover.takeover_after``) the planner takes over a stalled team after that long
+    (``planning.takeover``; not armed when no path could ever be planned)."""
     s, _ = resolve_planning(scenario)
     f = s.formation
     start = np.asarray(s.robots.start, dtype=np.float64)
