@@ -149,7 +149,7 @@ def hand_over(
     prm: np.ndarray, kinds: np.ndarray, circles: np.ndarray, segs: np.ndarray, seg_range: np.ndarray,
     off: np.ndarray, taken: np.ndarray,
 ) -> tuple[np.ndarray, np.ndarray]:
-    """One takeover of the fused kernel at ``step``: the path from the centroid of p (N, 2) (as
+    """One takeover at ``step`` (either engine): the path from the centroid of p (N, 2) (as
     :func:`plan_from`; (0, …) when none), and on success the robots' state table (N, STATE_SIZE)
     restarted on it and the episode's stall clock too; ``taken`` (3,) counts it (the run summary's
     :func:`episode_summary` record)."""

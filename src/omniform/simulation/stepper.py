@@ -365,20 +365,15 @@ class EpisodeStepper:
         w = c.world
         for b in np.flatnonzero(due):
             self._since[b] = t
-            cx, cy = TK.centroid_at(self.step_index, self.plant.position[b], self._survivors)
-            first = TK.first_goal(sc[b], len(c.goal_path), float(c.params[P.WAYPOINT_RADIUS]))
-            path, cum = TK.plan_from(
-                tables, cx, cy, first, self._kinds, w.circles, w.segments, w.seg_range,
-                c.offsets[self.step_index],
+            # the kernel's bookkeeping (path, restarted state and stall clock, counts), then the path
+            # becomes the law's reference for this episode
+            path, cum = TK.hand_over(
+                tables, self.step_index, self.plant.position[b], ctrl.state[b], self._survivors, sc[b],
+                c.goal_path, c.params, self._kinds, w.circles, w.segments, w.seg_range,
+                c.offsets[self.step_index], taken[b],
             )  # fmt: skip
-            if path.shape[0] == 0:
-                taken[b, 2] += 1
-                continue
-            ctrl.take_over(int(b), path, cum)
-            TK.restart_stall(sc[b], t)
-            taken[b, 0] += 1
-            if taken[b, 0] == 1:
-                taken[b, 1] = t
+            if path.shape[0] > 0:
+                ctrl.take_over(int(b), path, cum)
 
     def _end(self, mask: np.ndarray, status: int) -> None:
         """End the episodes in ``mask`` with ``status`` at their current centroid."""

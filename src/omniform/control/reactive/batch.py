@@ -177,10 +177,10 @@ class ReactiveController:
         return self.u, self.omega
 
     def take_over(self, b: int, path: np.ndarray, cum: np.ndarray) -> None:
-        """Episode b's robots on a new reference ``path`` (M, 2), arc lengths ``cum`` (M,): the planner
-        took over (``planning.takeover``; each robot's progress and group PID start again)."""
+        """Episode b's reference becomes ``path`` (M, 2) with arc lengths ``cum`` (M,): the planner took
+        over (``planning.takeover.hand_over`` restarted the robots' progress and group PID in
+        ``state[b]``)."""
         self.references.set(b, path, cum)
-        R.restart_reference(self.state[b])
 
     def episode_extras(self, b: int) -> dict[str, Any]:
         stats = T.batch_summary(self.chan, self.team, b)
