@@ -10,7 +10,6 @@ controller and backend runs in the stepped engine (:mod:`omniform.simulation.ste
 from __future__ import annotations
 
 import logging
-import math
 import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
@@ -114,33 +113,80 @@ def _episode_result(
     n_waypoints: int = 0,
     waypoint_radius: float = 0.0,
 ) -> EpisodeResult:
-    status = int(m[S.M_STATUS])
-    samples = max(m[S.M_SAMPLES], 1.0)
-    mean_err = dist_err[1:, 0] / samples
-    rmse = np.sqrt(dist_err[1:, 1] / samples)
-    sd = np.sqrt(np.maximum(dist_err[1:, 1] / samples - mean_err**2, 0.0))
-    success = status == ST_SUCCESS
-    return EpisodeResult(
-        episode=b,
-        seed=seed,
-        success=success,
-        failure=STATUS_NAMES[status],
-        time_to_goal=float(m[S.M_TIME_TO_GOAL]) if success else None,
-        min_obstacle_clearance=float(m[S.M_MIN_CLEARANCE]) if has_obstacles else None,
-        min_robot_separation=float(m[S.M_MIN_SEPARATION]),
-        formation_rmse=float(math.sqrt(m[S.M_EF_SUMSQ] / samples)),
-        max_formation_error=float(m[S.M_EF_MAX]),
-        final_formation_error=float(m[S.M_EF_FINAL]),
-        distance_rmse_to_robot0=[float(x) for x in rmse],
-        distance_sd_to_robot0=[float(x) for x in sd],
-        path_length=[float(x) for x in path_len],
-        end_time=float(m[S.M_END_TIME]),
-        failure_position=None if success else [float(m[S.M_EVENT_X]), float(m[S.M_EVENT_Y])],
-        start_redraws=redraws,
-        extras=dict(extras or {}),
-        max_path_deviation=float(math.sqrt(m[S.M_PATH_DEV_SQ])) if n_waypoints else None,
-        waypoints_missed=S.waypoints_missed(m, n_waypoints, waypoint_radius) if n_waypoints else None,
-    )
+    """One episode's :class:`EpisodeResult` from its scores m, path lengths (N,) and distance
+    errors (N, 2) (:func:`_episode_results` for a batch of one)."""
+    return _episode_results(
+        [seed], m[None], path_len[None], dist_err[None], [redraws], has_obstacles, [extras], n_waypoints,
+        waypoint_radius, first=b,
+    )[0]
+
+
+def _episode_results(
+    seeds: Sequence[int],
+    m: np.ndarray,
+    path_len: np.ndarray,
+    dist_err: np.ndarray,
+    redraws: Sequence[int],
+    has_obstacles: bool,
+    extras: Sequence[dict[str, Any] | None],
+    n_waypoints: int = 0,
+    waypoint_radius: float = 0.0,
+    first: int = 0,
+) -> list[EpisodeResult]:
+    """The :class:`EpisodeResult` of every episode of a batch, numbered from ``first``.
+
+    Args:
+        seeds, redraws, extras: per episode (B,).
+        m: (B, score size) the scorer's rows; path_len: (B, N) m; dist_err: (B, N, 2) the sums of the
+            distance errors to robot 0 and of their squares.
+        has_obstacles: the world has obstacles (else no clearance is reported).
+        n_waypoints, waypoint_radius: the goal's waypoints and their radius (m), 0 for a point goal.
+
+    The metrics are computed for the whole batch at once (a run of 10,000 episodes spent a
+    quarter of its time here one episode at a time), with the same operations per element.
+    """
+    status = m[:, S.M_STATUS].astype(np.int64).tolist()
+    samples = np.maximum(m[:, S.M_SAMPLES], 1.0)
+    mean_err = dist_err[:, 1:, 0] / samples[:, None]
+    rmse = np.sqrt(dist_err[:, 1:, 1] / samples[:, None]).tolist()
+    sd = np.sqrt(np.maximum(dist_err[:, 1:, 1] / samples[:, None] - mean_err**2, 0.0)).tolist()
+    ef_rmse = np.sqrt(m[:, S.M_EF_SUMSQ] / samples).tolist()
+    cols = (S.M_TIME_TO_GOAL, S.M_MIN_CLEARANCE, S.M_MIN_SEPARATION, S.M_EF_MAX, S.M_EF_FINAL, S.M_END_TIME,
+            S.M_EVENT_X, S.M_EVENT_Y)  # fmt: skip
+    t_goal, clear, sep, ef_max, ef_final, end, ex, ey = (m[:, k].tolist() for k in cols)
+    paths = path_len.tolist()
+    dev: list[float | None] = [None] * len(status)
+    missed: list[int | None] = [None] * len(status)
+    if n_waypoints:
+        dev = np.sqrt(m[:, S.M_PATH_DEV_SQ]).tolist()
+        missed = [S.waypoints_missed(row, n_waypoints, waypoint_radius) for row in m]
+    out = []
+    for k, code in enumerate(status):
+        success = code == ST_SUCCESS
+        out.append(
+            EpisodeResult(
+                episode=first + k,
+                seed=seeds[k],
+                success=success,
+                failure=STATUS_NAMES[code],
+                time_to_goal=t_goal[k] if success else None,
+                min_obstacle_clearance=clear[k] if has_obstacles else None,
+                min_robot_separation=sep[k],
+                formation_rmse=ef_rmse[k],
+                max_formation_error=ef_max[k],
+                final_formation_error=ef_final[k],
+                distance_rmse_to_robot0=rmse[k],
+                distance_sd_to_robot0=sd[k],
+                path_length=paths[k],
+                end_time=end[k],
+                failure_position=None if success else [ex[k], ey[k]],
+                start_redraws=int(redraws[k]),
+                extras=dict(extras[k] or {}),
+                max_path_deviation=dev[k],
+                waypoints_missed=missed[k],
+            )
+        )
+    return out
 
 
 def _unreachable_result(
@@ -405,13 +451,10 @@ def run_batch(
         log, log_zeta, log_ref = out.log, out.log_zeta, out.log_ref
         extras, log_yaw, planned = out.extras, out.log_yaw, out.planned
     wall = time.perf_counter() - t0
-    results = [
-        _episode_result(
-            b, seeds[b], metrics[b], path_len[b], dist_err[b], int(redraws[b]), w.n_obstacles > 0, extras[b],
-            len(c.goal_path), float(c.params[P.WAYPOINT_RADIUS]),
-        )
-        for b in range(b_total)
-    ]
+    results = _episode_results(
+        seeds, metrics, path_len, dist_err, redraws, w.n_obstacles > 0, extras, len(c.goal_path),
+        float(c.params[P.WAYPOINT_RADIUS]),
+    )
     if c.takeover is not None:
         used["takeovers"] = sum(1 for r in results if r.extras.get("takeovers", 0) > 0)
     if c.links.enabled:
