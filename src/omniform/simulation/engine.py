@@ -126,7 +126,7 @@ def _episode_results(
     m: np.ndarray,
     path_len: np.ndarray,
     dist_err: np.ndarray,
-    redraws: Sequence[int],
+    redraws: Sequence[int] | np.ndarray,
     has_obstacles: bool,
     extras: Sequence[dict[str, Any] | None],
     n_waypoints: int = 0,
