@@ -171,8 +171,10 @@ class EpisodeStepper:
         # the kinematic payload check, unless the plant simulates the payload itself (MuJoCo)
         self._payload = c.payload if not getattr(self.plant, "carries_payload", False) else None
         self.payload_state = np.zeros((b, PL.STATE_SIZE))
+        self._first_death = int(c.links.fail_step.min()) if len(c.links.fail_step) else 0
         self.step_index = 0
         self._row = -1
+        self._active = self.score[:, S.M_STATUS] == ST_RUNNING
         self._score()
 
     @property
@@ -193,8 +195,8 @@ class EpisodeStepper:
         the final goal, the waypoints still checked)."""
         if self.controller is None:
             return self._ref_end
-        alive = self.step_index < self.setup.compiled.links.fail_step
-        if not alive.all():
+        if self.step_index >= self._first_death:  # a robot died: the live ones' references
+            alive = self.step_index < self.setup.compiled.links.fail_step
             return self.controller.ref_s[:, alive].min(axis=1)
         return self.controller.ref_s.min(axis=1)
 
@@ -264,12 +266,12 @@ class EpisodeStepper:
     def step(self) -> int:
         """observe → the controller's command → act; returns how many episodes ended."""
         assert self.controller is not None, "a stepper without a controller is driven with act()"
-        before = int(self.active.sum())
+        before = np.count_nonzero(self._active)
         odom, obs = self.observe()
         ctrl = self.controller
-        u, omega = ctrl.command(self.step_index, odom, obs, self.centroid(), self.active)
+        u, omega = ctrl.command(self.step_index, odom, obs, self.centroid(), self._active)
         self.act(u, omega, ctrl.abort)
-        return before - int(self.active.sum())
+        return int(before - np.count_nonzero(self._active))
 
     def run(
         self,
@@ -303,6 +305,7 @@ class EpisodeStepper:
         c = self.setup.compiled
         for b in range(self.setup.episodes):
             S.score_finish(self.score[b], pl.position[b], c.params)
+        self._active = self.score[:, S.M_STATUS] == ST_RUNNING
         parts = [self.sensing, self.controller, self.plant]
         extras = [
             {k: v for p in parts if p is not None for k, v in p.episode_extras(b).items()}
@@ -330,20 +333,22 @@ class EpisodeStepper:
 
     @property
     def active(self) -> np.ndarray:
-        """(B,) bool, episodes still running."""
-        return self.score[:, S.M_STATUS] == ST_RUNNING
+        """(B,) bool, episodes still running (as of the last scoring: made anew whenever an episode
+        ends, so an array taken earlier keeps what it said; not to be written to)."""
+        return self._active
 
     def _score(self) -> None:
         c = self.setup.compiled
         w = c.world
         pl = self.plant
-        running = self.active.copy() if self._payload is not None else None
+        running = self._active if self._payload is not None else None
         S.score_batch(
             self.step_index, pl.position, self._p_old, self._kinds, w.circles, w.segments, w.seg_range,
             c.offsets[self.step_index], c.nbr, c.nbr_cnt, c.desired_rel, self._dstar0, self._survivors,
             self.ref_min(), self.refs.paths, self.refs.cums, c.goal_path, self._score_prm, self.score,
             self.dist_err, self._cp, self._pair, self._near,
         )
+        self._active = self.score[:, S.M_STATUS] == ST_RUNNING
         if running is not None and self._payload is not None:
             PL.payload_batch(self.step_index, pl.position, running, *self._payload, self.payload_state)
         if pl.contact is not None:
@@ -381,6 +386,7 @@ class EpisodeStepper:
             return
         sc = self.score
         sc[mask, S.M_STATUS] = status
+        self._active = sc[:, S.M_STATUS] == ST_RUNNING
         cen = self.plant.position[mask].mean(axis=1)
         sc[mask, S.M_EVENT_X] = cen[:, 0]
         sc[mask, S.M_EVENT_Y] = cen[:, 1]

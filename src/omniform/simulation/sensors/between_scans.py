@@ -13,7 +13,7 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-__all__ = ["observe_between_scans"]
+__all__ = ["after_scan", "observe_between_scans"]
 
 
 @njit(cache=True, nogil=True)
@@ -87,3 +87,88 @@ def observe_between_scans(
                     q = order[b, i, r]
                     o_robots[b, i, r, 0] = -rel[q, 0]
                     o_robots[b, i, r, 1] = -rel[q, 1]
+
+
+@njit(cache=True, nogil=True)
+def after_scan(
+    t: float, pos: np.ndarray, yaw: np.ndarray, cos_y: np.ndarray, sin_y: np.ndarray, act: np.ndarray,
+    rel: np.ndarray, valid: np.ndarray, away: np.ndarray, count: np.ndarray, edge: np.ndarray,
+    states: np.ndarray, matched: np.ndarray, vel_gain: float, scan_rel: np.ndarray, scan_vel: np.ndarray,
+    scan_fresh: np.ndarray, scan_valid: np.ndarray, scan_away: np.ndarray, scan_count: np.ndarray,
+    scan_static: np.ndarray, scan_pos: np.ndarray, scan_yaw: np.ndarray, scan_t: np.ndarray,
+    slot_track: np.ndarray, slot_ok: np.ndarray, slot_valid: np.ndarray, order: np.ndarray,
+    robots_count: np.ndarray,
+) -> None:
+    """A scan's perception outputs into the last-scan tables of the active episodes (in place).
+
+    Args:
+        t: the scan's time (s); pos: (B, N, 2) true positions; yaw: (B, N) headings, cos_y and
+            sin_y their cosines and sines (numpy's, as the other engines rotate with); act: (B,) bool.
+        rel (B, N, T', 2), valid (B, N, T'), away (B, N, M, 2), count (B, N): the perception's
+            outputs in each robot's frame (``FastPerception.update``), edge (B, N, M) its
+            cluster-edge flags; states (B, N, ≥T') the track states, ``matched`` the states of a
+            track matched at this scan.
+        vel_gain: ``perception.neighbour_velocity_gain`` (0: no velocity estimate).
+        scan_*: the last-scan tables of :func:`observe_between_scans` (scan_fresh (B, N, T): matched
+            at that scan; scan_static (B, N, M): its edge flags; scan_yaw (B, N)), written for the
+            active episodes, rows rotated into world axes.
+        slot_track (N, K), slot_ok (N, K): graph-neighbour slot k's track row and whether it exists;
+            slot_valid (B, N, K), order (B, N, T) (valid tracks first, each group in index order)
+            and robots_count (B, N): recomputed for every episode.
+    """
+    B, N = pos.shape[0], pos.shape[1]
+    T = rel.shape[2]
+    M = scan_away.shape[2]
+    for b in range(B):
+        if not act[b]:
+            continue
+        dt = max(t - scan_t[b], 1e-9)
+        for i in range(N):
+            c = cos_y[b, i]
+            s = sin_y[b, i]
+            for r in range(T):
+                x = c * rel[b, i, r, 0] - s * rel[b, i, r, 1]
+                y = s * rel[b, i, r, 0] + c * rel[b, i, r, 1]
+                if vel_gain > 0.0:
+                    fresh = False
+                    for q in range(matched.shape[0]):
+                        fresh = fresh or states[b, i, r] == matched[q]
+                    vx = 0.0
+                    vy = 0.0
+                    if fresh and scan_fresh[b, i, r]:
+                        rx = ((pos[b, i, 0] + x) - (scan_pos[b, i, 0] + scan_rel[b, i, r, 0])) / dt
+                        ry = ((pos[b, i, 1] + y) - (scan_pos[b, i, 1] + scan_rel[b, i, r, 1])) / dt
+                        vx = vel_gain * rx + (1.0 - vel_gain) * scan_vel[b, i, r, 0]
+                        vy = vel_gain * ry + (1.0 - vel_gain) * scan_vel[b, i, r, 1]
+                    scan_vel[b, i, r, 0] = vx
+                    scan_vel[b, i, r, 1] = vy
+                    scan_fresh[b, i, r] = fresh
+                scan_rel[b, i, r, 0] = x
+                scan_rel[b, i, r, 1] = y
+                scan_valid[b, i, r] = valid[b, i, r]
+            for m in range(M):
+                ax = away[b, i, m, 0]
+                ay = away[b, i, m, 1]
+                scan_away[b, i, m, 0] = c * ax - s * ay
+                scan_away[b, i, m, 1] = s * ax + c * ay
+                scan_static[b, i, m] = edge[b, i, m]
+            scan_count[b, i] = count[b, i]
+            scan_pos[b, i, 0] = pos[b, i, 0]
+            scan_pos[b, i, 1] = pos[b, i, 1]
+            scan_yaw[b, i] = yaw[b, i]
+        scan_t[b] = t
+    R = order.shape[2]
+    for b in range(B):
+        for i in range(N):
+            for k in range(slot_track.shape[1]):
+                slot_valid[b, i, k] = scan_valid[b, i, slot_track[i, k]] and slot_ok[i, k]
+            q = 0
+            for r in range(R):
+                if scan_valid[b, i, r]:
+                    order[b, i, q] = r
+                    q += 1
+            robots_count[b, i] = q
+            for r in range(R):
+                if not scan_valid[b, i, r]:
+                    order[b, i, q] = r
+                    q += 1

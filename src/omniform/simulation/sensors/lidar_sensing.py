@@ -37,7 +37,7 @@ from omniform.config.sensing import SensingConfig
 from omniform.control.reference import squeezes
 from omniform.core.types import Observation
 from omniform.perception import FastPerception, LidarConfig, NeighbourState, ObstacleParams, TrackerParams
-from omniform.simulation.sensors.between_scans import observe_between_scans
+from omniform.simulation.sensors.between_scans import after_scan, observe_between_scans
 from omniform.simulation.sensors.lidar import scan
 from omniform.simulation.sensors.relay import OdometryRelay
 
@@ -48,6 +48,7 @@ FALSE_NEIGHBOUR_ERROR = 0.25
 #: Obstacles are scored within this multiple of ``controller.safe_distance`` (where eq. 3.7 acts).
 SCORE_RANGE_FACTOR = 2.0
 _MATCHED = (int(NeighbourState.TRACKED), int(NeighbourState.RECOVERED))  # track states seen this scan
+_MATCHED_ARR = np.array(_MATCHED, dtype=np.int64)
 _SEED_TAG = 0x6C69646172  # keeps the lidar noise stream apart from the start draws of the same seed
 _NO_TOLD = np.zeros((1, 1, 1, 2))
 
@@ -61,16 +62,6 @@ def lidar_config(sensing: SensingConfig) -> LidarConfig:
         shroud_radius=float(c.shroud_radius), mount_yaw=float(c.mount_yaw),
         mount_offset=(float(c.mount_offset[0]), float(c.mount_offset[1])),
     )
-
-
-def _rotate(v: np.ndarray, c: np.ndarray, s: np.ndarray) -> np.ndarray:
-    """Rotate (B, N, ..., 2) vectors by per-(b, i) angles with cos c and sin s (B, N)."""
-    c = c.reshape(c.shape + (1,) * (v.ndim - 3))
-    s = s.reshape(s.shape + (1,) * (v.ndim - 3))
-    out = np.empty_like(v)
-    out[..., 0] = c * v[..., 0] - s * v[..., 1]
-    out[..., 1] = s * v[..., 0] + c * v[..., 1]
-    return out
 
 
 class LidarSensing:
@@ -205,34 +196,15 @@ class LidarSensing:
             self.ranges[idx] = self._cast(truth, idx)
         self.n_scans += 1
         rel, valid, away, count = self.perception.update(self.ranges, motion, act, neighbour_motion=theirs)
-        c, s = np.cos(yaw), np.sin(yaw)
-        T = rel.shape[2]
-        rel_w = _rotate(rel, c, s)
-        if self.vel_gain > 0.0:
-            # neighbour velocity in the world from two consecutive matches (own odometry + scan)
-            fresh = np.isin(self.perception.states[:, :, :T], _MATCHED)
-            both = fresh & self.scan_fresh[:, :, :T] & act[:, None, None]
-            dt = np.maximum(truth.t - self.scan_t, 1e-9)[:, None, None, None]
-            before = self.scan_pos[:, :, None, :] + self.scan_rel[:, :, :T]
-            v_raw = ((pos[:, :, None, :] + rel_w) - before) / dt
-            g = self.vel_gain
-            upd = np.where(both[..., None], g * v_raw + (1.0 - g) * self.scan_vel[:, :, :T], 0.0)
-            self.scan_vel[act, :, :T] = upd[act]
-            self.scan_fresh[act, :, :T] = fresh[act]
-        self.scan_rel[act, :, :T] = rel_w[act]
-        self.scan_valid[act, :, :T] = valid[act]
-        self.scan_away[act] = _rotate(away, c, s)[act]
-        self.scan_count[act] = count[act]
-        self.away_static[act] = self.perception.away_edge[act]
-        self.scan_pos[act] = pos[act]
-        self.scan_yaw[act] = yaw[act]
-        self.scan_t[act] = truth.t
-        # what only changes at a scan: graph-slot validity and the valid-first teammate order
-        tr = np.broadcast_to(self.slot_track, (self.B, *self.slot_track.shape))
-        self.slot_valid = np.take_along_axis(self.scan_valid, tr, axis=2) & self.slot_ok[None]
-        v = self.scan_valid[:, :, : max(self.N - 1, 1)]
-        self.robot_order = np.ascontiguousarray(np.argsort(~v, axis=2, kind="stable"))
-        self.robot_count = v.sum(axis=2).astype(np.int64)
+        # the scan into the last-scan tables, world-aligned, and what only changes at a scan:
+        # graph-slot validity and the valid-first teammate order (one compiled call)
+        after_scan(
+            float(truth.t), pos, yaw, np.cos(yaw), np.sin(yaw), act, rel, valid, away, count,
+            self.perception.away_edge, self.perception.states, _MATCHED_ARR, self.vel_gain,
+            self.scan_rel, self.scan_vel, self.scan_fresh, self.scan_valid, self.scan_away, self.scan_count,
+            self.away_static, self.scan_pos, self.scan_yaw, self.scan_t, self.slot_track, self.slot_ok,
+            self.slot_valid, self.robot_order, self.robot_count,
+        )  # fmt: skip
         self._score(truth, act)
 
     def _cast(self, truth: Any, idx: np.ndarray) -> np.ndarray:
