@@ -9,9 +9,11 @@ controller and backend runs in the stepped engine (:mod:`omniform.simulation.ste
 
 from __future__ import annotations
 
+import gc
 import logging
 import time
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Iterator, Sequence
+from contextlib import contextmanager
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -102,15 +104,8 @@ class BatchResult:
 
 
 def _episode_result(
-    b: int,
-    seed: int,
-    m: np.ndarray,
-    path_len: np.ndarray,
-    dist_err: np.ndarray,
-    redraws: int,
-    has_obstacles: bool,
-    extras: dict[str, Any] | None = None,
-    n_waypoints: int = 0,
+    b: int, seed: int, m: np.ndarray, path_len: np.ndarray, dist_err: np.ndarray, redraws: int,
+    has_obstacles: bool, extras: dict[str, Any] | None = None, n_waypoints: int = 0,
     waypoint_radius: float = 0.0,
 ) -> EpisodeResult:
     """One episode's :class:`EpisodeResult` from its scores m, path lengths (N,) and distance
@@ -119,6 +114,18 @@ def _episode_result(
         [seed], m[None], path_len[None], dist_err[None], [redraws], has_obstacles, [extras], n_waypoints,
         waypoint_radius, first=b,
     )[0]
+
+
+@contextmanager
+def _collector_paused() -> Iterator[None]:
+    """Python's cyclic garbage collector off for the block (restored as it was)."""
+    collecting = gc.isenabled()
+    gc.disable()
+    try:
+        yield
+    finally:
+        if collecting:
+            gc.enable()
 
 
 def _episode_results(
@@ -145,48 +152,51 @@ def _episode_results(
     The metrics are computed for the whole batch at once (a run of 10,000 episodes spent a
     quarter of its time here one episode at a time), with the same operations per element.
     """
-    status = m[:, S.M_STATUS].astype(np.int64).tolist()
-    samples = np.maximum(m[:, S.M_SAMPLES], 1.0)
-    mean_err = dist_err[:, 1:, 0] / samples[:, None]
-    rmse = np.sqrt(dist_err[:, 1:, 1] / samples[:, None]).tolist()
-    sd = np.sqrt(np.maximum(dist_err[:, 1:, 1] / samples[:, None] - mean_err**2, 0.0)).tolist()
-    ef_rmse = np.sqrt(m[:, S.M_EF_SUMSQ] / samples).tolist()
-    cols = (S.M_TIME_TO_GOAL, S.M_MIN_CLEARANCE, S.M_MIN_SEPARATION, S.M_EF_MAX, S.M_EF_FINAL, S.M_END_TIME,
-            S.M_EVENT_X, S.M_EVENT_Y)  # fmt: skip
-    t_goal, clear, sep, ef_max, ef_final, end, ex, ey = (m[:, k].tolist() for k in cols)
-    paths = path_len.tolist()
-    dev: list[float | None] = [None] * len(status)
-    missed: list[int | None] = [None] * len(status)
-    if n_waypoints:
-        dev = np.sqrt(m[:, S.M_PATH_DEV_SQ]).tolist()
-        missed = [S.waypoints_missed(row, n_waypoints, waypoint_radius) for row in m]
-    out = []
-    for k, code in enumerate(status):
-        success = code == ST_SUCCESS
-        out.append(
-            EpisodeResult(
-                episode=first + k,
-                seed=seeds[k],
-                success=success,
-                failure=STATUS_NAMES[code],
-                time_to_goal=t_goal[k] if success else None,
-                min_obstacle_clearance=clear[k] if has_obstacles else None,
-                min_robot_separation=sep[k],
-                formation_rmse=ef_rmse[k],
-                max_formation_error=ef_max[k],
-                final_formation_error=ef_final[k],
-                distance_rmse_to_robot0=rmse[k],
-                distance_sd_to_robot0=sd[k],
-                path_length=paths[k],
-                end_time=end[k],
-                failure_position=None if success else [ex[k], ey[k]],
-                start_redraws=int(redraws[k]),
-                extras=dict(extras[k] or {}),
-                max_path_deviation=dev[k],
-                waypoints_missed=missed[k],
+    # tens of thousands of small objects in one go: the cyclic collector would otherwise walk every
+    # object of the process several times over while they are made
+    with _collector_paused():
+        status = m[:, S.M_STATUS].astype(np.int64).tolist()
+        samples = np.maximum(m[:, S.M_SAMPLES], 1.0)
+        mean_err = dist_err[:, 1:, 0] / samples[:, None]
+        rmse = np.sqrt(dist_err[:, 1:, 1] / samples[:, None]).tolist()
+        sd = np.sqrt(np.maximum(dist_err[:, 1:, 1] / samples[:, None] - mean_err**2, 0.0)).tolist()
+        ef_rmse = np.sqrt(m[:, S.M_EF_SUMSQ] / samples).tolist()
+        cols = (S.M_TIME_TO_GOAL, S.M_MIN_CLEARANCE, S.M_MIN_SEPARATION, S.M_EF_MAX, S.M_EF_FINAL,
+                S.M_END_TIME, S.M_EVENT_X, S.M_EVENT_Y)  # fmt: skip
+        t_goal, clear, sep, ef_max, ef_final, end, ex, ey = (m[:, k].tolist() for k in cols)
+        paths = path_len.tolist()
+        dev: list[float | None] = [None] * len(status)
+        missed: list[int | None] = [None] * len(status)
+        if n_waypoints:
+            dev = np.sqrt(m[:, S.M_PATH_DEV_SQ]).tolist()
+            missed = [S.waypoints_missed(row, n_waypoints, waypoint_radius) for row in m]
+        out = []
+        for k, code in enumerate(status):
+            success = code == ST_SUCCESS
+            out.append(
+                EpisodeResult(
+                    episode=first + k,
+                    seed=seeds[k],
+                    success=success,
+                    failure=STATUS_NAMES[code],
+                    time_to_goal=t_goal[k] if success else None,
+                    min_obstacle_clearance=clear[k] if has_obstacles else None,
+                    min_robot_separation=sep[k],
+                    formation_rmse=ef_rmse[k],
+                    max_formation_error=ef_max[k],
+                    final_formation_error=ef_final[k],
+                    distance_rmse_to_robot0=rmse[k],
+                    distance_sd_to_robot0=sd[k],
+                    path_length=paths[k],
+                    end_time=end[k],
+                    failure_position=None if success else [ex[k], ey[k]],
+                    start_redraws=int(redraws[k]),
+                    extras=dict(extras[k] or {}),
+                    max_path_deviation=dev[k],
+                    waypoints_missed=missed[k],
+                )
             )
-        )
-    return out
+        return out
 
 
 def _unreachable_result(

@@ -157,9 +157,19 @@ def after_scan(
             scan_pos[b, i, 1] = pos[b, i, 1]
             scan_yaw[b, i] = yaw[b, i]
         scan_t[b] = t
+    _scan_order(scan_valid, slot_track, slot_ok, slot_valid, order, robots_count)
+
+
+@njit(cache=True, nogil=True, inline="always")
+def _scan_order(
+    scan_valid: np.ndarray, slot_track: np.ndarray, slot_ok: np.ndarray, slot_valid: np.ndarray,
+    order: np.ndarray, robots_count: np.ndarray,
+) -> None:
+    """Every episode's graph-slot validity, valid-first track order and valid count (the last three
+    tables of :func:`after_scan`) from the tracks' validity ``scan_valid`` (B, N, T)."""
     R = order.shape[2]
-    for b in range(B):
-        for i in range(N):
+    for b in range(scan_valid.shape[0]):
+        for i in range(scan_valid.shape[1]):
             for k in range(slot_track.shape[1]):
                 slot_valid[b, i, k] = scan_valid[b, i, slot_track[i, k]] and slot_ok[i, k]
             q = 0

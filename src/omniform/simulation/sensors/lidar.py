@@ -374,8 +374,11 @@ def scan(
     if pos.ndim != 3 or pos.shape[2] != 2:
         raise ValueError(f"positions must be (B, N, 2), got shape {pos.shape}")
     B, N = pos.shape[:2]
-    hd = np.zeros((B, N)) if headings is None else np.ascontiguousarray(
-        np.broadcast_to(np.asarray(headings, dtype=np.float64), (B, N)))
+    # copies, always writable: a broadcast view that needs no copy (B = 1) is read-only, which numba
+    # compiles as another signature (a first run of two episodes compiled for 11 s after a warm-up
+    # of one)
+    hd = np.zeros((B, N)) if headings is None else np.broadcast_to(
+        np.asarray(headings, dtype=np.float64), (B, N)).copy()
     kinds_a = np.ascontiguousarray(kinds, dtype=np.int64)
     K = kinds_a.shape[0]
     circ = np.ascontiguousarray(circles, dtype=np.float64).reshape(-1, 3)
@@ -392,7 +395,7 @@ def scan(
         if o.shape[1:] != (K, 2) or o.shape[0] not in (1, B):
             raise ValueError(
                 f"offsets must be (K, 2) or (B, K, 2) with K={K}, B={B}; got {np.shape(offsets)}")
-        off = np.ascontiguousarray(np.broadcast_to(o, (B, K, 2)))
+        off = np.broadcast_to(o, (B, K, 2)).copy()
     if seeds is not None:
         sd = np.asarray(seeds).astype(np.uint64).reshape(-1)
         if sd.shape[0] != B:
