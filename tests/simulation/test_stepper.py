@@ -104,6 +104,31 @@ def test_controller_abort_and_plant_contact_end_episodes():
     assert STATUS_NAMES[ST_UNREACHABLE] == "unreachable"
 
 
+def test_the_running_mask_follows_every_end_and_keeps_what_it_said():
+    """``active`` is the scorer's status (running) after every step, whoever ended the episode (the
+    plant's contact, the controller's abort); a mask taken earlier still says what it said then."""
+    from omniform.simulation.compile import compile_scenario
+    from omniform.simulation.starts import draw_starts
+    from omniform.simulation.stepper import EpisodeStepper
+
+    registry.register("controller", "test-give-up", _GiveUp)
+    registry.register("plant", "test-bump", _Bump)
+    s = load_scenario("thesis-numerical", [*NOISY, "sim.t_max=1"])
+    c = compile_scenario(s)
+    starts, _ = draw_starts(c.start, 1.0, 0.0, c.world, c.offsets[0], [0, 1, 2], 10)
+    st = EpisodeStepper(Setup(s, c, starts, [0, 1, 2]), "ideal", "test-give-up", "test-bump")
+    early = st.active
+    ended = []
+    while not st.done:
+        ended.append(st.step())
+        assert st.active.tolist() == (st.score[:, S.M_STATUS] == S.ST_RUNNING).tolist()
+    assert early.tolist() == [True, True, True]
+    assert st.active.tolist() == [False, False, True]
+    assert ended[19] == 1 and ended[50] == 1 and sum(ended) == 2  # steps 20 and 51 (abort before step 51)
+    st.result()
+    assert not st.active.any()  # the horizon closed the last one (timeout)
+
+
 @pytest.mark.parametrize("mode", ["ideal", "lidar"])
 def test_split_over_processes_gives_the_same_episodes(mode):
     """Episodes are independent: stepping them in two processes changes nothing, logs included."""

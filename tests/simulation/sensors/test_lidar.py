@@ -176,3 +176,22 @@ def test_bad_inputs_raise() -> None:
     with pytest.raises(ValueError, match="min_range"):
         LidarConfig(min_range=13.0)
     assert np.all(np.isinf(scan_world(world, np.zeros((1, 1, 2)), cfg=QUIET)))
+
+
+def test_one_build_for_every_batch_size() -> None:
+    """A batch of one and a batch of three (headings and offsets given as the engine gives them)
+    run the same compiled ray caster: a warm-up of one episode leaves nothing to compile for a run of
+    several (a read-only broadcast view made another signature, 11 s of compiling at a user's first
+    run)."""
+    from omniform.simulation.sensors.lidar import _scan_kernel
+
+    world = World.from_obstacles([{"circle": {"center": [2.0, 0.0], "radius": 0.5},
+                                   "motion": {"velocity": [1.0, 0.0]}}])
+    for b in (1, 3):
+        pos = np.zeros((b, 2, 2))
+        pos[:, 1, 0] = -1.0
+        scan(world.kinds, world.circles, world.segments, world.seg_range, pos, headings=np.zeros((b, 2)),
+             offsets=np.zeros((1, 2)), cfg=QUIET)
+        if b == 1:
+            signatures = list(_scan_kernel.signatures)
+    assert list(_scan_kernel.signatures) == signatures
