@@ -174,7 +174,6 @@ class EpisodeStepper:
         self._first_death = int(c.links.fail_step.min()) if len(c.links.fail_step) else 0
         self.step_index = 0
         self._row = -1
-        self._active = self.score[:, S.M_STATUS] == ST_RUNNING
         self._score()
 
     @property
@@ -266,12 +265,12 @@ class EpisodeStepper:
     def step(self) -> int:
         """observe → the controller's command → act; returns how many episodes ended."""
         assert self.controller is not None, "a stepper without a controller is driven with act()"
-        before = np.count_nonzero(self._active)
+        active = self.active
         odom, obs = self.observe()
         ctrl = self.controller
-        u, omega = ctrl.command(self.step_index, odom, obs, self.centroid(), self._active)
+        u, omega = ctrl.command(self.step_index, odom, obs, self.centroid(), active)
         self.act(u, omega, ctrl.abort)
-        return int(before - np.count_nonzero(self._active))
+        return int(np.count_nonzero(active) - np.count_nonzero(self.active))
 
     def run(
         self,
@@ -305,7 +304,6 @@ class EpisodeStepper:
         c = self.setup.compiled
         for b in range(self.setup.episodes):
             S.score_finish(self.score[b], pl.position[b], c.params)
-        self._active = self.score[:, S.M_STATUS] == ST_RUNNING
         parts = [self.sensing, self.controller, self.plant]
         extras = [
             {k: v for p in parts if p is not None for k, v in p.episode_extras(b).items()}
@@ -333,22 +331,21 @@ class EpisodeStepper:
 
     @property
     def active(self) -> np.ndarray:
-        """(B,) bool, episodes still running (as of the last scoring: made anew whenever an episode
-        ends, so an array taken earlier keeps what it said; not to be written to)."""
-        return self._active
+        """(B,) bool, episodes still running (read from the scores each time: the learning
+        environments end episodes in the scores themselves)."""
+        return self.score[:, S.M_STATUS] == ST_RUNNING
 
     def _score(self) -> None:
         c = self.setup.compiled
         w = c.world
         pl = self.plant
-        running = self._active if self._payload is not None else None
+        running = self.active if self._payload is not None else None
         S.score_batch(
             self.step_index, pl.position, self._p_old, self._kinds, w.circles, w.segments, w.seg_range,
             c.offsets[self.step_index], c.nbr, c.nbr_cnt, c.desired_rel, self._dstar0, self._survivors,
             self.ref_min(), self.refs.paths, self.refs.cums, c.goal_path, self._score_prm, self.score,
             self.dist_err, self._cp, self._pair, self._near,
         )
-        self._active = self.score[:, S.M_STATUS] == ST_RUNNING
         if running is not None and self._payload is not None:
             PL.payload_batch(self.step_index, pl.position, running, *self._payload, self.payload_state)
         if pl.contact is not None:
@@ -386,7 +383,6 @@ class EpisodeStepper:
             return
         sc = self.score
         sc[mask, S.M_STATUS] = status
-        self._active = sc[:, S.M_STATUS] == ST_RUNNING
         cen = self.plant.position[mask].mean(axis=1)
         sc[mask, S.M_EVENT_X] = cen[:, 0]
         sc[mask, S.M_EVENT_Y] = cen[:, 1]
