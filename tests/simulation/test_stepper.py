@@ -87,16 +87,21 @@ class _Bump(KinematicPlant):
         self.contact[0] = step == 19
 
 
-def test_controller_abort_and_plant_contact_end_episodes():
-    registry.register("controller", "test-give-up", _GiveUp)
-    registry.register("plant", "test-bump", _Bump)
-    s = load_scenario("thesis-numerical", [*NOISY, "sim.t_max=5"])
+def _three_episodes(t_max: float) -> Setup:
+    """Three thesis-numerical episodes (seeds 0–2) with the parts above registered."""
     from omniform.simulation.compile import compile_scenario
     from omniform.simulation.starts import draw_starts
 
+    registry.register("controller", "test-give-up", _GiveUp)
+    registry.register("plant", "test-bump", _Bump)
+    s = load_scenario("thesis-numerical", [*NOISY, f"sim.t_max={t_max}"])
     c = compile_scenario(s)
     starts, _ = draw_starts(c.start, 1.0, 0.0, c.world, c.offsets[0], [0, 1, 2], 10)
-    out = run_stepped(Setup(s, c, starts, [0, 1, 2]), "ideal", "test-give-up", "test-bump")
+    return Setup(s, c, starts, [0, 1, 2])
+
+
+def test_controller_abort_and_plant_contact_end_episodes():
+    out = run_stepped(_three_episodes(5), "ideal", "test-give-up", "test-bump")
     status = out.score[:, S.M_STATUS].astype(int).tolist()
     assert status == [ST_COLLISION, ST_UNREACHABLE, ST_TIMEOUT]
     assert out.score[0, S.M_END_TIME] == pytest.approx(0.20)
@@ -107,16 +112,9 @@ def test_controller_abort_and_plant_contact_end_episodes():
 def test_the_running_mask_follows_every_end_and_keeps_what_it_said():
     """``active`` is the scorer's status (running) after every step, whoever ended the episode (the
     plant's contact, the controller's abort); a mask taken earlier still says what it said then."""
-    from omniform.simulation.compile import compile_scenario
-    from omniform.simulation.starts import draw_starts
     from omniform.simulation.stepper import EpisodeStepper
 
-    registry.register("controller", "test-give-up", _GiveUp)
-    registry.register("plant", "test-bump", _Bump)
-    s = load_scenario("thesis-numerical", [*NOISY, "sim.t_max=1"])
-    c = compile_scenario(s)
-    starts, _ = draw_starts(c.start, 1.0, 0.0, c.world, c.offsets[0], [0, 1, 2], 10)
-    st = EpisodeStepper(Setup(s, c, starts, [0, 1, 2]), "ideal", "test-give-up", "test-bump")
+    st = EpisodeStepper(_three_episodes(1), "ideal", "test-give-up", "test-bump")
     early = st.active
     ended = []
     while not st.done:

@@ -47,8 +47,8 @@ __all__ = ["FALSE_NEIGHBOUR_ERROR", "LidarSensing", "lidar_config"]
 FALSE_NEIGHBOUR_ERROR = 0.25
 #: Obstacles are scored within this multiple of ``controller.safe_distance`` (where eq. 3.7 acts).
 SCORE_RANGE_FACTOR = 2.0
-_MATCHED = (int(NeighbourState.TRACKED), int(NeighbourState.RECOVERED))  # track states seen this scan
-_MATCHED_ARR = np.array(_MATCHED, dtype=np.int64)
+#: track states seen this scan
+_MATCHED = np.array([int(NeighbourState.TRACKED), int(NeighbourState.RECOVERED)], dtype=np.int64)
 _SEED_TAG = 0x6C69646172  # keeps the lidar noise stream apart from the start draws of the same seed
 _NO_TOLD = np.zeros((1, 1, 1, 2))
 
@@ -200,7 +200,7 @@ class LidarSensing:
         # graph-slot validity and the valid-first teammate order (one compiled call)
         after_scan(
             float(truth.t), pos, yaw, np.cos(yaw), np.sin(yaw), act, rel, valid, away, count,
-            self.perception.away_edge, self.perception.states, _MATCHED_ARR, self.vel_gain,
+            self.perception.away_edge, self.perception.states, _MATCHED, self.vel_gain,
             self.scan_rel, self.scan_vel, self.scan_fresh, self.scan_valid, self.scan_away, self.scan_count,
             self.away_static, self.scan_pos, self.scan_yaw, self.scan_t, self.slot_track, self.slot_ok,
             self.slot_valid, self.robot_order, self.robot_count,
