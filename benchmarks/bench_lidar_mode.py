@@ -8,7 +8,8 @@ alternated ``--repeat`` times so that the machine's drift hits both alike:
   process; its summary's ``wall_time_s`` (the run from the first step to the records, start-up of
   Python and the import of the package excluded; numba's cached builds are loaded in it);
 * ``run_batch`` inside this process after one warm-up run of each mode (builds loaded), the
-  stepping alone.
+  stepping alone; with its CPU seconds (both threads of each mode counted), which a shared machine's
+  load moves less than the wall time.
 
     PYTHONPATH=src python benchmarks/bench_lidar_mode.py --scenario exp2-two-obstacles -n 100 --repeat 3
 """
@@ -55,18 +56,20 @@ def main() -> None:
     scen = {m: load_scenario(a.scenario, [f"sensing.mode={m}"]) for m in ("ideal", "lidar")}
     for s in scen.values():
         run_batch(s, episodes=2, seed=a.seed, log_episodes=())
-    inproc = []
+    inproc, cpu = [], []
     for r in range(a.repeat):
-        t = {}
+        t, c = {}, {}
         for m, s in scen.items():
-            t0 = time.perf_counter()
+            t0, c0 = time.perf_counter(), time.process_time()
             run_batch(s, episodes=a.episodes, seed=a.seed, log_episodes=())
-            t[m] = time.perf_counter() - t0
+            t[m], c[m] = time.perf_counter() - t0, time.process_time() - c0
         inproc.append(t["lidar"] / t["ideal"])
+        cpu.append(c["lidar"] / c["ideal"])
         print(f"  in-process, pair {r + 1}: ideal {t['ideal']:6.2f} s  lidar {t['lidar']:6.2f} s  "
-              f"ratio {inproc[-1]:5.2f}x")
+              f"ratio {inproc[-1]:5.2f}x  (CPU {c['ideal']:5.2f} s / {c['lidar']:5.2f} s, {cpu[-1]:5.2f}x)")
     print(f"lidar / ideal: command {min(ratios):.2f}-{max(ratios):.2f}x, "
-          f"in-process {min(inproc):.2f}-{max(inproc):.2f}x (target <= 3x)")
+          f"in-process {min(inproc):.2f}-{max(inproc):.2f}x (target <= 3x); "
+          f"CPU seconds in-process {min(cpu):.2f}-{max(cpu):.2f}x")
 
 
 if __name__ == "__main__":
