@@ -89,8 +89,10 @@ def _clusters(
             f += 1
     if f == 0:
         return 0
-    # groups of consecutive returns: gstart[g] .. gstart[g+1] in the finite list
-    gstart = np.empty(f + 1, dtype=np.int64)
+    # groups of consecutive returns: gstart[g] .. gstart[g+1] in the finite list; one block of work
+    # space for gstart (f + 1), the finite beams (f) and the group sizes (at most f)
+    work = np.empty(3 * f + 1, dtype=np.int64)
+    gstart = work[: f + 1]
     g = 0
     gstart[0] = 0
     for k in range(1, f):
@@ -100,8 +102,9 @@ def _clusters(
     g += 1
     gstart[g] = f
     full = cp[CP_FULL] > 0.5
-    fin = order[:f].copy()
-    sizes = np.empty(g, dtype=np.int64)
+    fin = work[f + 1 : 2 * f + 1]
+    fin[:] = order[:f]
+    sizes = work[2 * f + 1 : 2 * f + 1 + g]
     if full and g > 1 and _joins(r, px, py, fin[f - 1], fin[0], fin[0] + beams - fin[f - 1], cp):
         # the last group continues into the first across the seam: it becomes cluster 0
         s_last = gstart[g - 1]
@@ -160,18 +163,22 @@ def scan_clusters(
         cluster k made of the beams ``order[start[k]:start[k + 1]]`` in scan order.
     """
     beams = raw.shape[0]
-    r = np.empty(beams)
-    px = np.empty(beams)
-    py = np.empty(beams)
+    rxy = np.empty((3, beams))
+    r = rxy[0]
+    px = rxy[1]
+    py = rxy[2]
+    lo = cp[CP_MIN_R]  # read once: the stores below could alias cp for all the compiler knows
+    hi = cp[CP_MAX_R]
     for j in range(beams):
         x = raw[j]
-        if math.isnan(x) or x <= 0.0 or x < cp[CP_MIN_R] or (x > cp[CP_MAX_R] and math.isfinite(x)):
+        if math.isnan(x) or x <= 0.0 or x < lo or (x > hi and math.isfinite(x)):
             x = np.inf
         r[j] = x
         if x < np.inf:
             px[j] = x * cos_b[j] + mount_x
             py[j] = x * sin_b[j] + mount_y
-    order = np.empty(beams, dtype=np.int64)
-    start = np.empty(beams + 1, dtype=np.int64)
+    idx = np.empty(2 * beams + 1, dtype=np.int64)
+    order = idx[:beams]
+    start = idx[beams:]
     nc = _clusters(r, px, py, cp, order, start)
     return r, px, py, order, start, nc

@@ -102,10 +102,11 @@ def _polyline_closest(pts: np.ndarray, tol: np.ndarray) -> tuple[float, float, f
     n = pts.shape[0]
     # iterative end-point fit; the stack is processed left subtree first, so the pieces come out
     # in scan order, as the merge below needs
-    stack_a = np.empty(n, dtype=np.int64)
-    stack_b = np.empty(n, dtype=np.int64)
-    piece_a = np.empty(n, dtype=np.int64)
-    piece_b = np.empty(n, dtype=np.int64)
+    work = np.empty((4, n), dtype=np.int64)
+    stack_a = work[0]
+    stack_b = work[1]
+    piece_a = work[2]
+    piece_b = work[3]
     top = 0
     stack_a[0] = 0
     stack_b[0] = n - 1
@@ -144,9 +145,10 @@ def _polyline_closest(pts: np.ndarray, tol: np.ndarray) -> tuple[float, float, f
             piece_a[n_pieces] = a
             piece_b[n_pieces] = b
             n_pieces += 1
-    # merge neighbouring pieces whose joint line fits within half the median tolerance
-    m_a = np.empty(n_pieces, dtype=np.int64)
-    m_b = np.empty(n_pieces, dtype=np.int64)
+    # merge neighbouring pieces whose joint line fits within half the median tolerance (in place:
+    # merged piece n_m − 1 is written where piece p ≥ n_m has been read already)
+    m_a = piece_a
+    m_b = piece_b
     m_a[0] = piece_a[0]
     m_b[0] = piece_b[0]
     n_m = 1
@@ -404,10 +406,11 @@ def closest_obstacles(
     """
     m_max = closest.shape[0]
     flags = closest.shape[1] > 2
-    qx = np.empty(nc)
-    qy = np.empty(nc)
-    qd = np.empty(nc)
-    qe = np.empty(nc)
+    q = np.empty((4, nc))
+    qx = q[0]
+    qy = q[1]
+    qd = q[2]
+    qe = q[3]
     n_obs = 0
     for k in range(nc):
         if is_robot[k]:

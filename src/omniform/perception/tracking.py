@@ -126,13 +126,27 @@ def assign(cost: np.ndarray) -> np.ndarray:
     if rows == 0 or cols == 0:
         return out
     tr = rows > cols
-    a = cost.T.copy() if tr else cost
+    a = cost.T if tr else cost  # read element by element: a transposed view needs no copy
     n, m = a.shape  # n <= m
-    u = np.zeros(n + 1)
-    v = np.zeros(m + 1)
-    p = np.zeros(m + 1, dtype=np.int64)  # p[j]: row (1-based) matched to column j, 0 = free
-    way = np.zeros(m + 1, dtype=np.int64)
-    minv = np.empty(m + 1)
+    if n == 1:
+        # one row: the first cheapest column (what the augmenting path below picks)
+        best = 0
+        for j in range(1, m):
+            if a[0, j] < a[0, best]:
+                best = j
+        if tr:
+            out[best] = 0
+        else:
+            out[0] = best
+        return out
+    # one block of work space: u (n + 1), v and minv (m + 1) as floats, p and way (m + 1) as ints
+    fw = np.zeros(n + 1 + 2 * (m + 1))
+    iw = np.zeros(2 * (m + 1), dtype=np.int64)
+    u = fw[: n + 1]
+    v = fw[n + 1 : n + m + 2]
+    minv = fw[n + m + 2 :]
+    p = iw[: m + 1]  # p[j]: row (1-based) matched to column j, 0 = free
+    way = iw[m + 1 :]
     used = np.empty(m + 1, dtype=np.bool_)
     for i in range(1, n + 1):
         p[0] = i
@@ -221,6 +235,8 @@ def _match(
     """
     nr = rows.shape[0]
     nc = centres.shape[0]
+    if nr == 0 or nc == 0:
+        return
     free = np.empty(nc, dtype=np.int64)
     nf = 0
     for c in range(nc):
@@ -262,8 +278,9 @@ def _predict(
     predictions (T, 2) and whether each neighbour broadcast its displacement (T,). Rotates ``vel``
     and accumulates ``yaw`` by the own rotation motion[2] (in place)."""
     T = est.shape[0]
-    moved = np.empty((T, 2))
-    pred = np.empty((T, 2))
+    both = np.empty((2, T, 2))
+    moved = both[0]
+    pred = both[1]
     c = 1.0
     s = 0.0
     if has_motion:
@@ -360,10 +377,12 @@ def _associate(
             n_act += 1
         elif seen[t] or tp[TP_ACQUIRE] > 0.0:
             n_lost += 1
-    act = np.empty(n_act, dtype=np.int64)
-    lost = np.empty(n_lost, dtype=np.int64)
-    gate_act = np.full(n_act, tp[TP_GATE])
-    gate_lost = np.empty(n_lost)
+    rows = np.empty(n_act + n_lost, dtype=np.int64)
+    act = rows[:n_act]
+    lost = rows[n_act:]
+    gates = np.full(n_act + n_lost, tp[TP_GATE])
+    gate_act = gates[:n_act]
+    gate_lost = gates[n_act:]
     a = 0
     b = 0
     for t in range(T):
@@ -374,13 +393,13 @@ def _associate(
             lost[b] = t
             gate_lost[b] = tp[TP_RECOVER] if seen[t] else tp[TP_ACQUIRE]
             b += 1
-    refs = np.empty((2, T, 2))  # [pred] for active tracks, [moved, prior_now] for lost ones
+    refs = np.empty((3, T, 2))  # [pred] for active tracks, [moved, prior_now] for lost ones; rot
     refs[0] = pred
     _match(act, refs, 1, gate_act, centres, taken, matched)
     # the start predictions in the current robot frame, shifted by the robot's own placement error
     cy = math.cos(yaw[0])
     sy = math.sin(yaw[0])
-    rot = np.empty((T, 2))
+    rot = refs[2]
     for t in range(T):
         rot[t, 0] = prior[t, 0] * cy + prior[t, 1] * sy
         rot[t, 1] = -prior[t, 0] * sy + prior[t, 1] * cy

@@ -39,6 +39,7 @@ from omniform.core.types import Observation
 from omniform.perception import FastPerception, LidarConfig, NeighbourState, ObstacleParams, TrackerParams
 from omniform.simulation.sensors.between_scans import after_scan, observe_between_scans
 from omniform.simulation.sensors.lidar import scan
+from omniform.simulation.sensors.quality import score_scan
 from omniform.simulation.sensors.relay import OdometryRelay
 
 __all__ = ["FALSE_NEIGHBOUR_ERROR", "LidarSensing", "lidar_config"]
@@ -51,6 +52,7 @@ SCORE_RANGE_FACTOR = 2.0
 _MATCHED = np.array([int(NeighbourState.TRACKED), int(NeighbourState.RECOVERED)], dtype=np.int64)
 _SEED_TAG = 0x6C69646172  # keeps the lidar noise stream apart from the start draws of the same seed
 _NO_TOLD = np.zeros((1, 1, 1, 2))
+_NO_CLOSEST = np.zeros((1, 1, 0, 3))  # no true closest point to score against (a world without obstacles)
 
 
 def lidar_config(sensing: SensingConfig) -> LidarConfig:
@@ -140,17 +142,15 @@ class LidarSensing:
         self.slot_valid = np.zeros((B, N, nbr.shape[1]), dtype=np.bool_)
         self.robot_order = np.zeros((B, N, T), dtype=np.int64)
         self.robot_count = np.zeros((B, N), dtype=np.int64)
-        # perception quality accumulators per episode
+        # perception quality accumulators per episode (``sensors.quality.score_scan``): neighbour
+        # samples, missed, false, good samples, robot-scans; error sums and maxima
+        self.q_counts = np.zeros((B, 5), dtype=np.int64)
         self.q_nb_sum = np.zeros(B)
         self.q_nb_max = np.zeros(B)
-        self.q_nb_n = np.zeros(B, dtype=np.int64)
-        self.q_nb_total = np.zeros(B, dtype=np.int64)
-        self.q_missed = np.zeros(B, dtype=np.int64)
-        self.q_false = np.zeros(B, dtype=np.int64)
         self.q_ob_sum = np.zeros(B)
         self.q_ob_max = np.zeros(B)
         self.q_ob_n = np.zeros(B, dtype=np.int64)
-        self.q_scans = np.zeros(B, dtype=np.int64)
+        self._nbr = np.ascontiguousarray(np.where(self.slot_ok, c.nbr, 0), dtype=np.int64)
 
     def _relay(self, setup: Any) -> OdometryRelay | None:
         """With a ``comms`` section the broadcast odometry is a lossy, late message like the others
@@ -223,44 +223,14 @@ class LidarSensing:
 
     def _score(self, truth: Any, act: np.ndarray) -> None:
         """Perception quality of this scan against ground truth (episodes in ``act``)."""
-        c = self.compiled
-        pos = np.asarray(truth.position)
-        N = self.N
-        nbr = np.where(self.slot_ok, c.nbr, 0)  # (N, K)
-        true_rel = pos[:, nbr] - pos[:, :, None, :]  # (B, N, K, 2)
-        tr = np.broadcast_to(self.slot_track, (self.B, *self.slot_track.shape))
-        est = np.take_along_axis(self.scan_rel, tr[..., None], axis=2)
-        val = np.take_along_axis(self.scan_valid, tr, axis=2) & self.slot_ok[None]
-        err = np.hypot(*(est - true_rel).transpose(3, 0, 1, 2))  # (B, N, K)
-        ok = self.slot_ok[None] & act[:, None, None]
-        good = val & ok & (err <= FALSE_NEIGHBOUR_ERROR)
-        self.q_nb_total += ok.sum(axis=(1, 2))
-        self.q_missed += (ok & ~val).sum(axis=(1, 2))
-        self.q_false += (ok & val & (err > FALSE_NEIGHBOUR_ERROR)).sum(axis=(1, 2))
-        self.q_nb_sum += np.where(good, err, 0.0).sum(axis=(1, 2))
-        self.q_nb_n += good.sum(axis=(1, 2))
-        self.q_nb_max = np.maximum(self.q_nb_max, np.where(good, err, 0.0).max(axis=(1, 2), initial=0.0))
-        self.q_scans += act * N
-        if c.world.n_obstacles == 0:
-            return
-        # true closest points of the obstacles the controllers could act on, vs the nearest perceived one
-        cp = np.asarray(truth.closest)  # (B, N, K, 3)
-        near = (cp[..., 2] <= self.score_range) & (cp[..., 2] >= self.cfg.min_range)
-        near &= act[:, None, None]
-        if not near.any():
-            return
-        perceived = pos[:, :, None, :] - self.scan_away  # (B, N, M, 2) world points
-        rows = np.arange(self.max_obstacles)[None, None, :] < self.scan_count[..., None]
-        d = np.hypot(*(perceived[:, :, None, :, :] - cp[:, :, :, None, :2]).transpose(4, 0, 1, 2, 3))
-        d = np.where(rows[:, :, None, :], d, np.inf).min(axis=3)  # (B, N, K)
-        d = np.where(near, d, 0.0)
-        finite = near & np.isfinite(d)
-        self.q_ob_sum += np.where(finite, d, 0.0).sum(axis=(1, 2))
-        self.q_ob_n += near.sum(axis=(1, 2))
-        # an obstacle within range but not perceived at all counts with its distance as error
-        d = np.where(near & ~np.isfinite(d), cp[..., 2], d)
-        self.q_ob_sum += np.where(near & ~finite, d, 0.0).sum(axis=(1, 2))
-        self.q_ob_max = np.maximum(self.q_ob_max, np.where(near, d, 0.0).max(axis=(1, 2)))
+        w = self.compiled.world
+        closest = np.asarray(truth.closest, dtype=np.float64) if w.n_obstacles else _NO_CLOSEST
+        score_scan(
+            np.asarray(truth.position, dtype=np.float64), act, self._nbr, self.slot_ok, self.slot_track,
+            self.scan_rel, self.scan_valid, FALSE_NEIGHBOUR_ERROR, self.q_counts, self.q_nb_sum,
+            self.q_nb_max, closest, self.score_range, self.cfg.min_range, self.scan_away, self.scan_count,
+            self.q_ob_sum, self.q_ob_n, self.q_ob_max,
+        )  # fmt: skip
 
     # --- the Sensing protocol -------------------------------------------------------------------
 
@@ -297,17 +267,17 @@ class LidarSensing:
     def episode_extras(self, b: int) -> dict[str, Any]:
         """Perception quality of episode b (lengths in m, counts in robot-neighbour scan samples)
         and, with the broadcast odometry under ``comms``, its message counters."""
-        n_nb = int(self.q_nb_n[b])
+        total, missed, false, n_nb, scans = (int(x) for x in self.q_counts[b])
         n_ob = int(self.q_ob_n[b])
         relay = {} if self.relay is None else self.relay.episode_extras(b)
         return {
             **relay,
-            "lidar_scans": int(self.q_scans[b]),
+            "lidar_scans": scans,
             "neighbour_error_mean": float(self.q_nb_sum[b] / n_nb) if n_nb else None,
             "neighbour_error_max": float(self.q_nb_max[b]) if n_nb else None,
-            "neighbour_samples": int(self.q_nb_total[b]),
-            "missed_neighbours": int(self.q_missed[b]),
-            "false_neighbours": int(self.q_false[b]),
+            "neighbour_samples": total,
+            "missed_neighbours": missed,
+            "false_neighbours": false,
             "obstacle_error_mean": float(self.q_ob_sum[b] / n_ob) if n_ob else None,
             "obstacle_error_max": float(self.q_ob_max[b]) if n_ob else None,
         }
