@@ -33,6 +33,15 @@ CHANGED: dict[str, tuple[float, str]] = {
     "dense-dwa": (0.0, "DWA planning grid from the nominal start"),
     "exp3-corridor-dwa-lidar": (0.0, "DWA planning grid from the nominal start"),
 }
+# every lidar case: the perception's circle fits take one square root and one division per return
+# instead of hypot and two divisions (2026-12-25, 1.3x faster perception); the fitted centres move
+# in the last bits and the runs with them. Data regenerated with tests/reference/capture.py,
+# compared exactly
+_LIDAR_FITS = "perception fits with one square root per return"
+for _case in CASES:
+    if any(o == "sensing.mode=lidar" for o in _case.overrides):
+        _was = CHANGED.get(_case.name, (0.0, ""))[1]
+        CHANGED[_case.name] = (0.0, f"{_was}; {_LIDAR_FITS}" if _was else _LIDAR_FITS)
 PREFIX = 6.0  # s of the stepped-engine cases that are compared
 
 

@@ -124,13 +124,14 @@ def _polyline_closest(pts: np.ndarray, tol: np.ndarray) -> tuple[float, float, f
         ex = pts[b, 0] - pts[a, 0]
         ey = pts[b, 1] - pts[a, 1]
         en = math.hypot(ex, ey)
+        inv_en = 1.0 / en if en > 1e-12 else 0.0
         best = -np.inf
         kbest = a + 1
         dbest = 0.0
         for k in range(a + 1, b):
             sx = pts[k, 0] - pts[a, 0]
             sy = pts[k, 1] - pts[a, 1]
-            dev = abs(sx * ey - sy * ex) / en if en > 1e-12 else math.hypot(sx, sy)
+            dev = abs(sx * ey - sy * ex) * inv_en if en > 1e-12 else math.hypot(sx, sy)
             if dev - tol[k] > best:
                 best = dev - tol[k]
                 kbest = k
@@ -275,9 +276,10 @@ def _gauss_newton_step(
         dx = pts[k, 0] - mx - cx
         dy = pts[k, 1] - my - cy
         dist = max(math.sqrt(dx * dx + dy * dy), 1e-12)
+        inv = 1.0 / dist
         res = dist - r
-        jx = -dx / dist
-        jy = -dy / dist
+        jx = -dx * inv
+        jy = -dy * inv
         a11 += jx * jx
         a12 += jx * jy
         a13 -= jx
@@ -328,7 +330,9 @@ def _circle(pts: np.ndarray, iterations: int) -> tuple[float, float, float, floa
             break
     sq = 0.0
     for k in range(n):
-        e = math.hypot(pts[k, 0] - mx - cx, pts[k, 1] - my - cy) - r
+        ex = pts[k, 0] - mx - cx
+        ey = pts[k, 1] - my - cy
+        e = math.sqrt(ex * ex + ey * ey) - r
         sq += e * e
     rms = math.sqrt(sq / n)
     if not math.isfinite(rms) or r <= 0.0:
@@ -347,12 +351,13 @@ def obstacle_closest(pts: np.ndarray, ranges: np.ndarray, prm: np.ndarray) -> tu
     """
     n = pts.shape[0]
     kn = 0
-    dn = np.inf
+    dn = np.inf  # the squared distance first: one square root per cluster, not per return
     for k in range(n):
-        d = math.hypot(pts[k, 0], pts[k, 1])
+        d = pts[k, 0] * pts[k, 0] + pts[k, 1] * pts[k, 1]
         if d < dn:
             dn = d
             kn = k
+    dn = math.sqrt(dn)
     nx = pts[kn, 0]
     ny = pts[kn, 1]
     if n < 3 or dn > prm[OP_FIT_RANGE]:

@@ -89,12 +89,11 @@ def known_circle(pts: np.ndarray, radius: float, iterations: int) -> tuple[float
         for k in range(n):
             dx = pts[k, 0] - cx
             dy = pts[k, 1] - cy
-            dist = math.hypot(dx, dy)
-            if dist < 1e-12:
-                dist = 1e-12
-            res = dist - radius
-            jx = -dx / dist
-            jy = -dy / dist
+            # one square root and one division per return (hypot and two divisions cost 3x)
+            inv = 1.0 / math.sqrt(max(dx * dx + dy * dy, 1e-24))
+            res = (dx * dx + dy * dy) * inv - radius
+            jx = -dx * inv
+            jy = -dy * inv
             a11 += jx * jx
             a12 += jx * jy
             a22 += jy * jy
@@ -105,7 +104,7 @@ def known_circle(pts: np.ndarray, radius: float, iterations: int) -> tuple[float
         sy = (a11 * g2 - a12 * g1) / det
         cx += sx
         cy += sy
-        if math.hypot(sx, sy) < 1e-7:
+        if sx * sx + sy * sy < 1e-14:
             break
     # a diverged fit falls back to the start value
     if not (math.isfinite(cx) and math.isfinite(cy)) or math.hypot(cx - c0x, cy - c0y) > 2.0 * radius:
