@@ -129,6 +129,35 @@ def test_known_radius_fit() -> None:
     np.testing.assert_allclose(known_circle(np.array([[1.0, 0.0]]), 0.1, 10), [1.1, 0.0])
 
 
+def test_known_radius_fit_matches_a_general_least_squares_solver() -> None:
+    """Noisy arcs of a 0.1 m shroud seen from the origin: the compiled Gauss–Newton lands where
+    scipy's trust-region solver does from the same start (the mean return pushed outward)."""
+    from scipy.optimize import least_squares
+
+    rng = np.random.default_rng(3)
+    for _ in range(20):
+        c = rng.uniform(0.5, 3.0, 2) * rng.choice([-1.0, 1.0], 2)
+        facing = np.arctan2(-c[1], -c[0])  # the side of the shroud that faces the sensor
+        ang = facing + rng.uniform(-0.7, 0.7, 12)
+        pts = c + 0.1 * np.column_stack([np.cos(ang), np.sin(ang)]) + rng.normal(0.0, 0.003, (12, 2))
+        m = pts.mean(axis=0)
+        start = m + 0.1 * m / np.hypot(*m)
+        want = least_squares(lambda q, p=pts: np.hypot(*(p - q).T) - 0.1, start, xtol=1e-12, ftol=1e-12).x
+        np.testing.assert_allclose(known_circle(pts, 0.1, 10), want, atol=1e-7)
+
+
+def test_the_polyline_merge_takes_numpys_median() -> None:
+    from omniform.perception.obstacles import _median
+
+    rng = np.random.default_rng(0)
+    v = rng.uniform(0.03, 0.2, 50)
+    v[10:20] = 0.03  # ties, as the tolerances clamped at split_tol_min give
+    scratch = np.empty(50)
+    for a in range(0, 50, 7):
+        for b in range(a, 50, 3):
+            assert _median(v, a, b, scratch) == np.median(v[a : b + 1])
+
+
 def test_closest_points_of_a_wall_and_a_circle_feed_the_avoidance() -> None:
     world = World.from_obstacles([
         {"segment": {"from": [-3.0, -1.5], "to": [4.0, -1.5]}},

@@ -96,6 +96,25 @@ def _closest_on_segment(x0: float, y0: float, x1: float, y1: float) -> tuple[flo
 
 
 @njit(cache=True, nogil=True, error_model="numpy")
+def _median(v: np.ndarray, a: int, b: int, scratch: np.ndarray) -> float:
+    """Median of v[a..b] (inclusive), as ``np.median`` gives it (the mean of the two middle values
+    of an even count, (lo + hi) / 2), sorted by insertion in ``scratch`` (≥ b − a + 1): the pieces
+    are a few dozen returns, and np.median would allocate a copy per call."""
+    n = b - a + 1
+    for k in range(n):
+        x = v[a + k]
+        j = k
+        while j > 0 and scratch[j - 1] > x:
+            scratch[j] = scratch[j - 1]
+            j -= 1
+        scratch[j] = x
+    half = n >> 1
+    if n & 1:
+        return scratch[half]
+    return (scratch[half - 1] + scratch[half]) / 2
+
+
+@njit(cache=True, nogil=True, error_model="numpy")
 def _polyline_closest(pts: np.ndarray, tol: np.ndarray) -> tuple[float, float, float]:
     """(x, y, rms): the closest point to the origin of the split-and-merge polyline of ``pts``
     (n, 2), split tolerance ``tol`` (n,) in m per point, and the RMS residual of the returns."""
@@ -150,6 +169,7 @@ def _polyline_closest(pts: np.ndarray, tol: np.ndarray) -> tuple[float, float, f
     # merged piece n_m − 1 is written where piece p ≥ n_m has been read already)
     m_a = piece_a
     m_b = piece_b
+    scratch = np.empty(n)
     m_a[0] = piece_a[0]
     m_b[0] = piece_b[0]
     n_m = 1
@@ -157,7 +177,7 @@ def _polyline_closest(pts: np.ndarray, tol: np.ndarray) -> tuple[float, float, f
         a0 = m_a[n_m - 1]
         b = piece_b[p]
         rms = _line(pts, a0, b)[4]
-        if rms <= 0.5 * np.median(tol[a0 : b + 1]):
+        if rms <= 0.5 * _median(tol, a0, b, scratch):
             m_b[n_m - 1] = b
         else:
             m_a[n_m] = piece_a[p]

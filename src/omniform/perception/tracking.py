@@ -423,7 +423,8 @@ def _associate(
             if states[t] == LOST and not seen[t] and told[t] and matched[t] < 0:
                 unknown[n_id] = t
                 n_id += 1
-        identify(tp, unknown[:n_id], hyp, motion, has_motion, nbr_motion, centres, taken, matched)
+        if n_id > 0:
+            identify(tp, unknown[:n_id], hyp, motion, has_motion, nbr_motion, centres, taken, matched)
     return matched
 
 
