@@ -23,7 +23,7 @@ from omniform.perception.params import (
     obstacle_param_vector,
     tracker_param_vector,
 )
-from omniform.perception.pipeline import perceive_batch
+from omniform.perception.pipeline import perceive_batch, scan_outputs
 
 __all__ = ["FastPerception"]
 
@@ -164,14 +164,9 @@ class FastPerception:
             self.prior, self.est, self.vel, self.states, self.misses, self.seen, self.yaw, motion,
             has_motion, nm, has_nm, act, self.cluster, self.closest, self.n_obstacles, self.hyp,
         )
-        K = self.max_neighbours
-        count = np.minimum(self.n_obstacles, self.max_obstacles)
-        rows = np.arange(self.max_obstacles)[None, None, :] < count[..., None]
-        away = np.where(rows[..., None], -self.closest[..., :2], 0.0)
-        self.away_edge = rows & (self.closest[..., 2] > 0.5)
-        slot = np.arange(K)[None, :] < self.n_tracks[:, None]  # (N, K)
-        valid = (self.states[..., :K] != LOST) & slot[None]
-        rel = np.where(slot[None, ..., None], self.est[:, :, :K], 0.0)
+        rel, valid, away, count, self.away_edge = scan_outputs(
+            self.est, self.states, self.n_tracks, self.max_neighbours, LOST, self.closest, self.n_obstacles
+        )
         return rel, valid, away, count
 
     def ambiguous(self) -> np.ndarray:

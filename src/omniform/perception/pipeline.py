@@ -21,7 +21,7 @@ from omniform.perception.clustering import scan_clusters
 from omniform.perception.obstacles import closest_obstacles
 from omniform.perception.tracking import track_neighbours
 
-__all__ = ["perceive_batch", "perceive_one"]
+__all__ = ["perceive_batch", "perceive_one", "scan_outputs"]
 
 
 @njit(cache=True, nogil=True, error_model="numpy")
@@ -97,3 +97,43 @@ def perceive_batch(
             motion[b, i], has_motion, nbr_motion[b, i], has_nbr_motion, cluster_of[b, i], closest[b, i],
             hyp[b, i],
         )
+
+
+@njit(cache=True, nogil=True, error_model="numpy")
+def scan_outputs(
+    est: np.ndarray, states: np.ndarray, n_tracks: np.ndarray, k_max: int, lost: int, closest: np.ndarray,
+    n_obstacles: np.ndarray,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """The controller's view of a batch's perception after :func:`perceive_batch`, in new arrays.
+
+    Args:
+        est (B, N, T, 2), states (B, N, T): the tracks; n_tracks (N,) the rows in use; k_max: K,
+            the neighbour slots reported; lost: the LOST state's value.
+        closest: (B, N, M, 3) the obstacles' closest points and edge flags; n_obstacles (B, N).
+
+    Returns:
+        ``(rel, valid, away, count, edge)``: rel (B, N, K, 2) the estimates (0 beyond a robot's
+        tracks), valid (B, N, K) not LOST, away (B, N, M, 2) = −closest point on the first
+        ``count`` (B, N) = min(n_obstacles, M) rows and 0 after, edge (B, N, M) the edge flags of
+        those rows.
+    """
+    B, N = est.shape[0], est.shape[1]
+    M = closest.shape[2]
+    rel = np.zeros((B, N, k_max, 2))
+    valid = np.zeros((B, N, k_max), dtype=np.bool_)
+    away = np.zeros((B, N, M, 2))
+    count = np.empty((B, N), dtype=np.int64)
+    edge = np.zeros((B, N, M), dtype=np.bool_)
+    for b in range(B):
+        for i in range(N):
+            for k in range(min(k_max, n_tracks[i])):
+                rel[b, i, k, 0] = est[b, i, k, 0]
+                rel[b, i, k, 1] = est[b, i, k, 1]
+                valid[b, i, k] = states[b, i, k] != lost
+            c = min(n_obstacles[b, i], M)
+            count[b, i] = c
+            for m in range(c):
+                away[b, i, m, 0] = -closest[b, i, m, 0]
+                away[b, i, m, 1] = -closest[b, i, m, 1]
+                edge[b, i, m] = closest[b, i, m, 2] > 0.5
+    return rel, valid, away, count, edge
