@@ -23,7 +23,7 @@ def score_scan(
     row ``slot_track[i, k]`` of the last-scan tables ``scan_rel`` (B, N, T, 2, world axes, m) and
     ``scan_valid`` (B, N, T). Per active episode (``act`` (B,)) and slot: a sample; *missed* if the
     track is not valid; *false* if valid but farther than ``false_error`` (m) from the true
-    p_j − p_i (``pos`` (B, N, 2)); otherwise its error counts in the mean and the maximum.
+    p_j − p_i (``pos`` (B, N, 2)); otherwise (a finite error) it counts in the mean and the maximum.
     ``nb_counts`` (B, 5) int: samples, missed, false, good samples, robot-scans; ``nb_sum``,
     ``nb_max`` (B,).
 
@@ -58,7 +58,7 @@ def score_scan(
                     nb_counts[b, 1] += 1
                 elif err > false_error:
                     nb_counts[b, 2] += 1
-                elif err <= false_error:
+                elif err <= false_error:  # a NaN error counts as neither (as the numpy scoring had it)
                     nb_counts[b, 3] += 1
                     s_nb += err
                     m_nb = max(m_nb, err)
