@@ -218,3 +218,21 @@ def test_a_large_batch_runs_on_numbas_workqueue_layer_too():
     out = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True, timeout=600)
     assert out.returncode == 0, out.stderr[-2000:]
     assert out.stdout.split() == ["workqueue", "64"]
+
+
+def test_the_stepped_engine_records_the_least_barrier_value():
+    """The safety filter's least barrier value h = d - b(c) reaches the summary from the stepped
+    engine too (it was None in every stepped run while the law was inlined into the parallel loop
+    of ``step_batch``). With ideal sensing both engines give the same figure; exp2's robots pass
+    the obstacles on the margin (h = 0 to rounding; seed 6 at -1.2 mm), and the filter is active
+    in every episode, so h <= 0 with the lidar too."""
+    s = load_scenario("exp2-two-obstacles", ["sim.t_max=15"])
+    kernel = run_batch(s, episodes=3, seed=4, engine="kernel")
+    stepped = run_batch(s, episodes=3, seed=4, engine="stepper")
+    lidar_s = load_scenario("exp2-two-obstacles", ["sim.t_max=15", "sensing.mode=lidar"])
+    lidar = run_batch(lidar_s, episodes=3, seed=4)
+    for k, st, li in zip(kernel.results, stepped.results, lidar.results, strict=True):
+        assert k.extras["safety_activity"] > 0
+        assert -0.01 < k.extras["min_barrier"] <= 1e-12
+        assert st.extras["min_barrier"] == k.extras["min_barrier"]
+        assert li.extras["min_barrier"] is not None and li.extras["min_barrier"] <= 1e-12

@@ -87,6 +87,14 @@ def add_path(active: np.ndarray, v: np.ndarray, dt: float, path_len: np.ndarray)
                 path_len[b, i] += math.sqrt(v[b, i, 0] * v[b, i, 0] + v[b, i, 1] * v[b, i, 1]) * dt
 
 
+def _stretch(stepper: EpisodeStepper) -> Any:
+    """The compiled between-scan steps of ``simulation.stretch`` where they apply to the stepper's
+    parts, else None."""
+    from omniform.simulation.stretch import Stretch
+
+    return Stretch(stepper) if Stretch.applies(stepper) else None
+
+
 def _part(kind: str, part: Any, setup: Setup) -> Any:
     return make_part(kind, part, setup) if isinstance(part, str) else part
 
@@ -286,8 +294,13 @@ class EpisodeStepper:
             progress(self.setup.episodes - running)
         if on_step is not None:
             on_step(self)
+        stretch = _stretch(self) if on_step is None else None
         while not self.done:
-            ended = self.step()
+            if stretch is not None and stretch.advance():  # the steps up to the next scan, compiled
+                ended = running - int(np.count_nonzero(self.active))
+            else:
+                ended = self.step()
+            running -= ended
             if progress is not None and ended:
                 progress(ended)
             if on_step is not None:

@@ -15,6 +15,7 @@ from omniform.control import params as P  # noqa: N812
 from omniform.control.reactive import step as R  # noqa: N812
 from omniform.control.safety import guard as G  # noqa: N812
 from omniform.control.safety import params as SP  # noqa: N812
+from omniform.core.jit import njit_borrowed
 from omniform.core.types import Observation, Odometry, Setup
 from omniform.planning.takeover import References
 
@@ -89,18 +90,56 @@ def step_batch(
             tvel, tnbr = T.velocity_tables(n, kmax)
             comms = (links[0], links[1], links[2], links[3][b], np.zeros((n, MSG_FIELDS)), ch,
                      (team[0][b], team[1][b], team[2][b]), tvel, tnbr)  # fmt: skip
-            R.linked_team_step(
+            _linked_episode(
                 step, comms, odom[b], rel[b], rel_valid[b], rel_valid[b].copy(), away[b], away_count[b],
                 robots[b], robots_count[b], centroid[b, 0], centroid[b, 1], nbr, nbr_cnt, desired_rel, dofs,
                 ref_path, ref_cum, c_f, prm, st, nst, est, u[b], safety, znb, enb, wbuf, scratch,
             )
         else:
-            R.team_step(
+            _episode(
                 odom[b], rel[b], rel_valid[b], away[b], away_count[b], robots[b], robots_count[b],
                 centroid[b, 0], centroid[b, 1], nbr, nbr_w, nbr_cnt, desired_rel, dofs, ref_path, ref_cum,
                 c_f, prm, st, nst, est, u[b], safety, znb, enb, wbuf, scratch,
             )
         _commit(st, nst, s_state[b], s_next[b], sprm[SP.ENABLED] > 0.5)
+
+
+# The law of one episode is a function of its own, not inlined into step_batch's parallel loop: in
+# that loop (numba's parfor, with reference counting) the safety filter's least barrier value was
+# never recorded (min_barrier None in every stepped run), and without reference counting the law
+# runs about 7 % faster (the fused kernel's reason, core.jit.njit_borrowed).
+@njit_borrowed()
+def _episode(
+    odom: np.ndarray, rel: np.ndarray, valid: np.ndarray, away: np.ndarray, n_away: np.ndarray,
+    robots: np.ndarray, n_robots: np.ndarray, cx: float, cy: float, nbr: np.ndarray, nbr_w: np.ndarray,
+    nbr_cnt: np.ndarray, desired_rel: np.ndarray, dofs: np.ndarray, ref_path: np.ndarray,
+    ref_cum: np.ndarray, c_f: np.ndarray, prm: np.ndarray, state: np.ndarray, new_state: np.ndarray,
+    est: np.ndarray, u: np.ndarray, safety: tuple[Any, ...], znb: np.ndarray, enb: np.ndarray,
+    wbuf: np.ndarray, scratch: np.ndarray,
+) -> None:
+    """:func:`~omniform.control.reactive.step.team_step` of one episode (its arguments)."""
+    R.team_step(
+        odom, rel, valid, away, n_away, robots, n_robots, cx, cy, nbr, nbr_w, nbr_cnt, desired_rel, dofs,
+        ref_path, ref_cum, c_f, prm, state, new_state, est, u, safety, znb, enb, wbuf, scratch,
+    )
+
+
+@njit_borrowed()
+def _linked_episode(
+    step: int, comms: tuple[Any, ...], odom: np.ndarray, rel: np.ndarray, sees: np.ndarray, valid: np.ndarray,
+    away: np.ndarray, n_away: np.ndarray, robots: np.ndarray, n_robots: np.ndarray, cx: float, cy: float,
+    nbr: np.ndarray, nbr_cnt: np.ndarray, desired_rel: np.ndarray, dofs: np.ndarray, ref_path: np.ndarray,
+    ref_cum: np.ndarray, c_f: np.ndarray, prm: np.ndarray, state: np.ndarray, new_state: np.ndarray,
+    est: np.ndarray, u: np.ndarray, safety: tuple[Any, ...], znb: np.ndarray, enb: np.ndarray,
+    wbuf: np.ndarray, scratch: np.ndarray,
+) -> None:
+    """:func:`~omniform.control.reactive.step.linked_team_step` of one episode (its arguments; the
+    caller allocates its tables)."""
+    R.linked_team_step(
+        step, comms, odom, rel, sees, valid, away, n_away, robots, n_robots, cx, cy, nbr, nbr_cnt,
+        desired_rel, dofs, ref_path, ref_cum, c_f, prm, state, new_state, est, u, safety, znb, enb, wbuf,
+        scratch,
+    )
 
 
 
@@ -160,21 +199,31 @@ class ReactiveController:
     def command(
         self, step: int, odom: Odometry, obs: Observation, centroid: np.ndarray, active: np.ndarray
     ) -> tuple[np.ndarray, np.ndarray]:
+        a, b, c = self.step_args(odom, obs, centroid)
+        step_batch(*a, active, *b, step, *c)  # type: ignore[call-arg]
+        return self.u, self.omega
+
+    def step_args(
+        self, odom: Odometry, obs: Observation, centroid: np.ndarray
+    ) -> tuple[tuple[Any, ...], tuple[Any, ...], tuple[Any, ...]]:
+        """:func:`step_batch`'s arguments before ``active``, between it and ``step``, and after
+        ``step`` (the tables it reads and writes in place; ``simulation.stretch`` steps with them)."""
         c = self.compiled
         widths = (obs.away.shape[2], obs.robots.shape[2])
         sf = self.safety.for_widths(*widths)
         if self._ework is None or self._ework[0] != widths:
             b, n = self.state.shape[:2]
             self._ework = widths, (*episode_work(b, n, c.nbr.shape[1], *widths), sf.rows, sf.poly)
-        step_batch(
+        before = (
             odom.position, centroid, obs.rel, obs.rel_valid, obs.away, obs.away_count, obs.robots,
             obs.robots_count, c.nbr, c.nbr_w, c.nbr_cnt, c.desired_rel, self.dofs, self.references.paths,
-            self.references.cums, c.c_f, c.params, active, self.state, self._work, self.u, odom.velocity,
-            (sf.robots_vel, sf.robots_vel_known, sf.state, sf.new_state, sf.stats,
-             sf.static_rows(obs.away_static)), sf.prm,
-            step, self.links, self.chan, self.team, self._ework[1],
+            self.references.cums, c.c_f, c.params,
         )
-        return self.u, self.omega
+        static = sf.static_rows(obs.away_static)
+        tables = (sf.robots_vel, sf.robots_vel_known, sf.state, sf.new_state, sf.stats, static)
+        return before, (self.state, self._work, self.u, odom.velocity, tables, sf.prm), (
+            self.links, self.chan, self.team, self._ework[1],
+        )
 
     def take_over(self, b: int, path: np.ndarray, cum: np.ndarray) -> None:
         """Episode b's reference becomes ``path`` (M, 2) with arc lengths ``cum`` (M,): the planner took
