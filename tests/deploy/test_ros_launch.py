@@ -118,7 +118,12 @@ def test_killed_agent_the_survivors_stop_hold_and_reach_the_goal() -> None:
     (dec,) = team["declared_dead"]
     # robot 0's neighbours (1, 2) declare it 1 s (neighbour_timeout) after its last message
     assert dec["robot"] == 0 and dec["by"] in (1, 2) and t_kill + 0.9 < dec["t"] < t_kill + 1.0 + 0.5
-    assert set(team["rewired_at"]) == {"1", "2", "3"} and r["rewired_at"] == dec["t"]
+    assert set(team["rewired_at"]) == {"1", "2", "3"}
+    # each agent rewires when it learns of the death, stamped with its own clock (its latest
+    # odometry, 50 Hz): a teammate that handles the declarer's broadcast before its own odometry of
+    # that tick rewires one tick "before" the declaration (seen: 4.00 against 4.02), never more
+    assert r["rewired_at"] == min(team["rewired_at"].values())
+    assert abs(r["rewired_at"] - dec["t"]) <= 0.02 + 1e-9
     # the team stands still during the hold (comms.rewire_hold = 1 s), then moves on
     assert dec["t"] < team["stopped_at"] < dec["t"] + 1.0 < team["moving_again_at"] < dec["t"] + 2.0
     codes = {(e["robot"], e["code"]) for e in d["ros"]["events"]}
