@@ -296,7 +296,8 @@ class EpisodeStepper:
             on_step(self)
         stretch = _stretch(self) if on_step is None else None
         while not self.done:
-            if stretch is not None and stretch.advance():  # the steps up to the next scan, compiled
+            if stretch is not None:  # from a scan step up to the next one in one compiled call
+                stretch.advance()
                 ended = running - int(np.count_nonzero(self.active))
             else:
                 ended = self.step()

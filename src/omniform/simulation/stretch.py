@@ -11,8 +11,10 @@ each other (``simulation.runner``).
 :func:`between_scans` runs those steps in one call: the same compiled functions, called in the
 same order on the same tables as :meth:`EpisodeStepper.step <omniform.simulation.stepper.EpisodeStepper.step>`
 calls them, so every result is the same to the last bit (``tests/simulation/test_stretch.py``
-compares the two). It stops before the next scan step, at the horizon, when no episode runs, or
-after a step at which the planner is due to take over (``planning.takeover``, done in Python).
+compares the two). A scan step's scan and perception stay in Python (``EpisodeStepper.observe``); its
+control, plant and score and those of the steps after it up to the next scan step are one call.
+It stops before the next scan step, at the horizon, when no episode runs, or after a step at
+which the planner is due to take over (``planning.takeover``, done in Python).
 :class:`Stretch` is the stepper's side: which runs it applies to, and the call.
 """
 
@@ -108,13 +110,15 @@ def _takeover_due(
 @njit(cache=True, nogil=True, error_model="numpy")
 def between_scans(
     k: int, next_scan: float, n_steps: int, dt: float, plant: tuple[Any, ...], sense: tuple[Any, ...],
-    law: tuple[Any, ...], score: tuple[Any, ...], book: tuple[Any, ...],
+    law: tuple[Any, ...], score: tuple[Any, ...], book: tuple[Any, ...], observed: bool,
 ) -> tuple[int, bool]:
     """Step the batch from step k up to the next scan step (time ≥ ``next_scan``), the horizon
     ``n_steps`` or the end of every episode, as ``EpisodeStepper.step`` would one step at a time.
 
     Args:
         k: the current step; dt: the time step (s).
+        observed: step k was observed already (``EpisodeStepper.observe``: a scan step's scan,
+            observation and log row); its control, plant and score follow here.
         plant: (position, velocity, yaw, p_old, path_len, omega, params): the kinematic plant's
             tables (B, N, ...), the stepper's previous positions and path lengths, the law's ω
             commands and the plant's parameter vector;
@@ -142,13 +146,15 @@ def between_scans(
             act[e] = sc[e, S.M_STATUS] == S.ST_RUNNING
             running = running or act[e]
         t = k * dt
-        if not running or t >= next_scan - _SCAN_EPS:
+        if not running or (t >= next_scan - _SCAN_EPS and not observed):
             break
-        observe_between_scans(t, pos, act, *sense)
         row = k // log_every if k % log_every == 0 else -1
-        if row >= 0 and slots.shape[0] > 0:
-            _ref_min(k, state, fail_step, first_death, ref_min)
-            _log_state(k, row, slots, act, pos, yaw, state, paths, cums, ref_min, logs)
+        if not observed:
+            observe_between_scans(t, pos, act, *sense)
+            if row >= 0 and slots.shape[0] > 0:
+                _ref_min(k, state, fail_step, first_death, ref_min)
+                _log_state(k, row, slots, act, pos, yaw, state, paths, cums, ref_min, logs)
+        observed = False
         if coordinator:
             centroids(pos, a[1])
         step_batch(*a, act, *b, k, *c)  # type: ignore[call-arg]
@@ -192,12 +198,14 @@ class Stretch:
             and stepper._payload is None and stepper.plant.contact is None
         )  # fmt: skip
 
-    def advance(self) -> bool:
-        """Step up to the next scan step (or the end); False, having done nothing, at a scan step."""
+    def advance(self) -> None:
+        """Step the current step (a scan step: its scan and observation from Python, through
+        ``EpisodeStepper.observe``) and the following ones up to the next scan step, or the end."""
         st = self.st
         sen = st.sensing
-        if st.t >= sen.next_scan - _SCAN_EPS:
-            return False
+        observed = st.t >= sen.next_scan - _SCAN_EPS
+        if observed:
+            st.observe()
         c = st.setup.compiled
         pl = st.plant
         ctrl = st.controller
@@ -225,9 +233,9 @@ class Stretch:
         )  # fmt: skip
         plant = (pl.position, pl.velocity, pl.yaw, st._p_old, st.path_len, ctrl.omega, pl.params)
         k, due = between_scans(
-            st.step_index, float(sen.next_scan), int(c.n_steps), st.dt, plant, sense, law, score, book
+            st.step_index, float(sen.next_scan), int(c.n_steps), st.dt, plant, sense, law, score, book,
+            observed,
         )
         st.step_index = int(k)
         if due:
             st._take_over()
-        return True
