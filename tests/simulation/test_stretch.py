@@ -25,7 +25,7 @@ def build_setup(scenario, episodes, seed, takeover=None):
     return Setup(scenario, c, starts, seeds)
 
 
-def _run(scenario, episodes, seed, logged, compiled, monkeypatch, takeover=None):
+def _run(scenario, episodes, seed, logged, compiled, monkeypatch, takeover=None, workers=1):
     """The stepped run of ``scenario`` with the between-scan steps compiled or stepped from Python."""
     with monkeypatch.context() as m:
         calls = []
@@ -40,7 +40,7 @@ def _run(scenario, episodes, seed, logged, compiled, monkeypatch, takeover=None)
         if not compiled:
             m.setattr(ST.Stretch, "applies", staticmethod(lambda stepper: False))
         setup = build_setup(scenario, episodes, seed, takeover)
-        out = run_stepped(setup, *PARTS, logged=logged, workers=1)
+        out = run_stepped(setup, *PARTS, logged=logged, workers=workers)
     return out, calls
 
 
@@ -84,6 +84,18 @@ def test_the_planner_takes_over_inside_a_stretch_as_it_does_step_by_step(monkeyp
     np.testing.assert_array_equal(a.score, b.score)
     np.testing.assert_array_equal(a.log, b.log)
     np.testing.assert_array_equal(a.log_ref, b.log_ref)
+
+
+def test_the_slices_of_a_split_batch_run_it_too(monkeypatch):
+    """A batch split over two threads (the default from 256 robots) steps each slice with the
+    compiled stretch, and gives the same episodes as one slice stepped from Python."""
+    s = load_scenario("exp2-two-obstacles", ["sensing.mode=lidar", "sim.t_max=6"])
+    a, calls = _run(s, 6, 3, (1, 4), True, monkeypatch, workers=2)
+    b, _ = _run(s, 6, 3, (1, 4), False, monkeypatch, workers=1)
+    assert sum(calls) >= 2 * 0.85 * 600  # both slices, nearly every step
+    for f in ("score", "path_len", "dist_err", "log", "log_zeta", "log_ref"):
+        np.testing.assert_array_equal(getattr(a, f), getattr(b, f), err_msg=f)
+    assert a.extras == b.extras
 
 
 def test_it_applies_only_to_the_parts_it_reproduces():

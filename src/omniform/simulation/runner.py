@@ -64,7 +64,7 @@ def run_stepped(
         workers = numba.get_num_threads() if big else 1
     workers = 1 if on_step is not None else max(1, min(int(workers), b_total))
     if workers == 1 or not threads_share_numba():
-        return _run_slice(setup, sensing, controller, plant, logged, progress, on_step)
+        return _run_slice(setup, sensing, controller, plant, logged, progress, on_step, None)
     bounds = np.linspace(0, b_total, workers + 1).round().astype(int)
     slices = [(int(lo), int(hi)) for lo, hi in itertools.pairwise(bounds) if hi > lo]
     events: queue.SimpleQueue[int] = queue.SimpleQueue()
@@ -76,9 +76,9 @@ def run_stepped(
 
     def job(sub: Setup, mine: list[int]) -> SteppedRun:
         try:
-            return _run_slice(sub, sensing, controller, plant, mine, events.put, watch)
+            return _run_slice(sub, sensing, controller, plant, mine, events.put, None, watch)
         except BaseException:
-            stop.set()  # the other slices stop at their next step
+            stop.set()  # the other slices stop at their next step (or compiled stretch of steps)
             raise
 
     with ThreadPoolExecutor(len(slices), thread_name_prefix="omniform-slice") as pool:
@@ -137,13 +137,14 @@ def _run_slice(
     logged: Sequence[int],
     progress: Callable[[int], None] | None,
     on_step: Callable[[EpisodeStepper], None] | None,
+    check: Callable[[EpisodeStepper], None] | None,
 ) -> SteppedRun:
     """One slice of :func:`run_stepped` on a single numba thread (numba's count is per thread; the
-    caller's is restored)."""
+    caller's is restored); ``check`` as ``EpisodeStepper.run``'s."""
     threads = numba.get_num_threads()
     numba.set_num_threads(1)
     try:
-        return EpisodeStepper(setup, sensing, controller, plant, logged).run(progress, on_step)
+        return EpisodeStepper(setup, sensing, controller, plant, logged).run(progress, on_step, check)
     finally:
         numba.set_num_threads(threads)
 

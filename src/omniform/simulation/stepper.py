@@ -284,10 +284,13 @@ class EpisodeStepper:
         self,
         progress: Callable[[int], None] | None = None,
         on_step: Callable[[EpisodeStepper], None] | None = None,
+        check: Callable[[EpisodeStepper], None] | None = None,
     ) -> SteppedRun:
         """Step to the end (calling ``progress`` with the episodes that finished) and :meth:`result`.
 
-        ``on_step`` is called with the stepper at the start and after every step (a live view).
+        ``on_step`` is called with the stepper at the start and after every step (a live view);
+        ``check`` after every step or compiled stretch of steps (``simulation.stretch``), to call
+        the run off by raising.
         """
         running = int(self.active.sum())
         if progress is not None and running < self.setup.episodes:
@@ -306,6 +309,8 @@ class EpisodeStepper:
                 progress(ended)
             if on_step is not None:
                 on_step(self)
+            if check is not None:
+                check(self)
         left = int(self.active.sum())
         out = self.result()
         if progress is not None and left:
