@@ -1,19 +1,22 @@
-"""The steps between two lidar scans as one compiled loop of the episode stepper.
+"""A lidar run's steps, scans included, as compiled calls of the episode stepper.
 
 In lidar mode (the simulated scan, the reactive law, the kinematic plant) a scan comes every
-~18 control steps (5.5 Hz at dt = 0.01 s). The steps between scans do no perception: each is the
-last scan moved by odometry (``sensors.between_scans``), the law's batch part, the plant, the
-path length and the scorer. Driven from Python one step at a time, each of these is a compiled
-call, and the Python around them (about 70 µs per step, with numba's dispatch of six calls) was
-a fifth of a lidar run, and it holds the GIL, so the slices of a batch on two threads waited on
-each other (``simulation.runner``).
+~18 control steps (5.5 Hz at dt = 0.01 s). A step between scans is the last scan moved by
+odometry (``sensors.between_scans``), the law's batch part, the plant, the path length and the
+scorer; a scan step first casts the rays, runs the perception and scores it
+(``sensors.lidar_sensing.LidarSensing._scan``). Driven from Python one step at a time each of
+these is a compiled call, and the Python around them (about 70 µs per step with numba's dispatch)
+was a fifth of a lidar run; worse, it holds the GIL, so the slices of a batch on two threads
+handed it to each other at every call (``simulation.runner``), which on a VM costs a wake-up of
+the other core each time.
 
-:func:`between_scans` runs those steps in one call: the same compiled functions, called in the
-same order on the same tables as :meth:`EpisodeStepper.step <omniform.simulation.stepper.EpisodeStepper.step>`
-calls them, so every result is the same to the last bit (``tests/simulation/test_stretch.py``
-compares the two). A scan step's scan and perception stay in Python (``EpisodeStepper.observe``); its
-control, plant and score and those of the steps after it up to the next scan step are one call.
-It stops before the next scan step, at the horizon, when no episode runs, or after a step at
+:func:`between_scans` runs up to :data:`MAX_SCANS` scan periods in one call: the same compiled
+functions, called in the same order on the same tables as :meth:`EpisodeStepper.step
+<omniform.simulation.stepper.EpisodeStepper.step>` and the sensing call them (:func:`_scan_step`
+does ``LidarSensing._scan``'s numpy arithmetic element by element in its order), so every result
+is the same to the last bit (``tests/simulation/test_stretch.py`` compares the two). The first
+scan, which builds the perception, is Python's (``EpisodeStepper.observe``). A call returns after
+``MAX_SCANS`` scans, when an episode ends (the progress bar), at the horizon, or after a step at
 which the planner is due to take over (``planning.takeover``, done in Python).
 :class:`Stretch` is the stepper's side: which runs it applies to, and the call.
 """
