@@ -1,4 +1,4 @@
-"""The compiled steps between lidar scans (simulation.stretch) step exactly as the stepper's parts do."""
+"""A lidar run's compiled calls (simulation.stretch) step exactly as the stepper's parts do."""
 
 import dataclasses
 
@@ -26,17 +26,26 @@ def build_setup(scenario, episodes, seed, takeover=None):
 
 
 def _run(scenario, episodes, seed, logged, compiled, monkeypatch, takeover=None, workers=1):
-    """The stepped run of ``scenario`` with the between-scan steps compiled or stepped from Python."""
+    """The stepped run of ``scenario`` with the compiled calls or stepped from Python; also the
+    steps each compiled call made (``calls``)."""
+    from omniform.simulation.stepper import EpisodeStepper
+
     with monkeypatch.context() as m:
         calls = []
         real = ST.between_scans
+        real_step = EpisodeStepper.step
 
         def counted(*a):
             out = real(*a)
             calls.append(int(out[0]) - int(a[0]))
             return out
 
+        def python_step(self):
+            calls.append(0)  # a step from Python
+            return real_step(self)
+
         m.setattr(ST, "between_scans", counted)
+        m.setattr(EpisodeStepper, "step", python_step)
         if not compiled:
             m.setattr(ST.Stretch, "applies", staticmethod(lambda stepper: False))
         setup = build_setup(scenario, episodes, seed, takeover)
@@ -54,16 +63,16 @@ def _run(scenario, episodes, seed, logged, compiled, monkeypatch, takeover=None,
         # the scorer's and the log's reference follow the live robots from then on
         ("hexagon-field", ["sim.t_max=8", "comms.failures=[{robot: 2, at: 3.0}]",
                            "sensing.perception.broadcast_motion=false"]),
+        # to the goal: the episodes end one by one (29-31 s), the later scans cast for some only
+        ("exp2-two-obstacles", []),
     ],
 )
 def test_compiled_stretch_is_the_stepped_loop(name, overrides, monkeypatch):
     s = load_scenario(name, ["sensing.mode=lidar", *overrides])
     a, calls = _run(s, 4, 21, (0, 3), True, monkeypatch)
-    b, none = _run(s, 4, 21, (0, 3), False, monkeypatch)
-    assert none == []
-    # it ran nearly every step: all but the scan steps (a scan every 1 / 5.5 Hz)
-    n_steps = round(float(s.sim.t_max) / float(s.sim.dt))
-    assert sum(calls) > 0.85 * n_steps
+    b, steps = _run(s, 4, 21, (0, 3), False, monkeypatch)
+    # every step compiled (none from Python), and the other run every step from Python
+    assert 0 not in calls and sum(calls) == len(steps) and set(steps) == {0}
     for f in dataclasses.fields(a):
         x, y = getattr(a, f.name), getattr(b, f.name)
         if isinstance(x, np.ndarray):
@@ -92,7 +101,7 @@ def test_the_slices_of_a_split_batch_run_it_too(monkeypatch):
     s = load_scenario("exp2-two-obstacles", ["sensing.mode=lidar", "sim.t_max=6"])
     a, calls = _run(s, 6, 3, (1, 4), True, monkeypatch, workers=2)
     b, _ = _run(s, 6, 3, (1, 4), False, monkeypatch, workers=1)
-    assert sum(calls) >= 2 * 0.85 * 600  # both slices, nearly every step
+    assert 0 not in calls and sum(calls) == 2 * 600  # both slices, every step compiled
     for f in ("score", "path_len", "dist_err", "log", "log_zeta", "log_ref"):
         np.testing.assert_array_equal(getattr(a, f), getattr(b, f), err_msg=f)
     assert a.extras == b.extras
@@ -106,3 +115,18 @@ def test_it_applies_only_to_the_parts_it_reproduces():
     assert not ST.Stretch.applies(EpisodeStepper(lidar, "lidar", "dwa", "batch"))
     ideal = build_setup(load_scenario("exp2-two-obstacles"), 2, 1)
     assert not ST.Stretch.applies(EpisodeStepper(ideal, "ideal", "reactive", "batch"))
+
+
+def test_one_episode_and_many_compile_as_one_signature():
+    """The references of a batch of one are writable copies like those of more: a read-only
+    broadcast view is another numba signature, and after ``omniform warmup`` (batches of one) a
+    user's first lidar run of 100 episodes compiled its stepping calls for 16 s."""
+    import numba
+
+    from omniform.planning.takeover import References
+
+    path, cum = np.zeros((3, 2)), np.arange(3.0)
+    one, many = References(path, cum, 1), References(path, cum, 5)
+    assert one.paths.flags.writeable and one.cums.flags.writeable
+    assert numba.typeof(one.paths) == numba.typeof(many.paths) == numba.typeof(np.zeros((2, 3, 2)))
+    assert numba.typeof(one.cums) == numba.typeof(many.cums) == numba.typeof(np.zeros((2, 3)))

@@ -112,10 +112,13 @@ class References:
     tail that ``control.reference.path_point`` reads as the end)."""
 
     def __init__(self, path: np.ndarray, cum: np.ndarray, episodes: int) -> None:
+        # copies, always writable: for one episode the broadcast view needs no copy and is read-only,
+        # which numba compiles as another signature (after a warm-up of one episode, the first
+        # lidar run of more compiled its stepping calls for 16 s)
         p = np.asarray(path, dtype=np.float64)
-        self.paths = np.ascontiguousarray(np.broadcast_to(p, (episodes, *p.shape)))
+        self.paths = np.broadcast_to(p, (episodes, *p.shape)).copy()
         q = np.asarray(cum, dtype=np.float64)
-        self.cums = np.ascontiguousarray(np.broadcast_to(q, (episodes, *q.shape)))
+        self.cums = np.broadcast_to(q, (episodes, *q.shape)).copy()
 
     def set(self, b: int, path: np.ndarray, cum: np.ndarray) -> None:
         """Episode b's reference becomes ``path`` (M, 2) with arc lengths ``cum`` (M,)."""

@@ -161,6 +161,17 @@ def _cast(
     nb = 0
     for b in range(B):
         nb += 1 if act[b] else 0
+    if nb == B:  # every episode: straight into ``ranges`` (an episode's scan is its own alone)
+        oa = np.empty((B, K, 2))
+        for b in range(B):
+            for m in range(K):
+                oa[b, m, 0] = off[m, 0]
+                oa[b, m, 1] = off[m, 1]
+        _scan_kernel(
+            kinds, circ, segs, sr, oa, pos, yaw, cos_t, sin_t, mx, my, myaw, first, inc, rmin, rmax, shroud,
+            noise, drop, seeds, np.uint64(step), NORMAL_TABLE, ranges,
+        )
+        return
     pa = np.empty((nb, N, 2))
     ya = np.empty((nb, N))
     oa = np.empty((nb, K, 2))
