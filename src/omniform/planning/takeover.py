@@ -133,6 +133,22 @@ class References:
         self.cums[b, m:] = cum[-1]
 
 
+@njit(cache=True, nogil=True, error_model="numpy")
+def due(t: float, active: np.ndarray, sc: np.ndarray, since: np.ndarray, taken: np.ndarray, take: float,
+        out: np.ndarray) -> bool:
+    """Which running episodes the planner takes over at time t: their team made no progress for
+    longer than ``take`` s (since the later of its last progress and ``since`` (B,), the last
+    takeover) and fewer than :data:`MAX_TAKEOVERS` attempts were made (``taken`` (B, 3), the
+    kernel's record); into ``out`` (B,) bool; True if any. The stepped engine's rule, one step at a
+    time (``simulation.stepper``) or in its compiled calls (``simulation.stretch``)."""
+    anyone = False
+    for b in range(sc.shape[0]):
+        stalled = t - max(sc[b, S.S_BEST_T], since[b]) > take
+        out[b] = active[b] and stalled and taken[b, 0] + taken[b, 2] < MAX_TAKEOVERS
+        anyone = anyone or out[b]
+    return anyone
+
+
 def episode_summary(taken: np.ndarray) -> dict[str, Any]:
     """An episode's takeover keys from the kernel's (3,) record: ``takeovers`` (paths the planner
     handed over), ``takeover_time_s`` (the first, s; None without one) and ``takeover_no_path``

@@ -381,8 +381,8 @@ class EpisodeStepper:
         t = self.t
         sc = self.score
         taken = self.taken
-        due = self.active & (t - np.maximum(sc[:, S.S_BEST_T], self._since) > self._take)
-        due &= taken[:, 0] + taken[:, 2] < TK.MAX_TAKEOVERS
+        due = np.zeros(len(sc), dtype=np.bool_)
+        TK.due(t, self.active, sc, self._since, taken, self._take, due)
         w = c.world
         for b in np.flatnonzero(due):
             self._since[b] = t

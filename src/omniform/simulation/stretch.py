@@ -108,18 +108,6 @@ def _log_commands(
 
 
 @njit(cache=True, nogil=True, error_model="numpy")
-def _takeover_due(
-    t: float, act: np.ndarray, sc: np.ndarray, since: np.ndarray, taken: np.ndarray, take: float
-) -> bool:
-    """Whether ``EpisodeStepper._take_over`` would hand a running episode to the planner now."""
-    for b in range(sc.shape[0]):
-        stalled = t - max(sc[b, S.S_BEST_T], since[b]) > take
-        if act[b] and stalled and taken[b, 0] + taken[b, 2] < TK.MAX_TAKEOVERS:
-            return True
-    return False
-
-
-@njit(cache=True, nogil=True, error_model="numpy")
 def _motion(
     pos: np.ndarray, yaw: np.ndarray, scan_pos: np.ndarray, scan_yaw: np.ndarray, others_idx: np.ndarray,
     broadcast: bool, motion: np.ndarray, theirs: np.ndarray,
@@ -285,6 +273,7 @@ def between_scans(
     (kinds, circles, segs, seg_range, offsets, nbr, nbr_cnt, desired_rel, dstar0, survivors, ref_min,
      paths, cums, goal_path, prm, sc, dist_err, cp, pair, near) = score  # fmt: skip
     act, coordinator, log_every, slots, logs, fail_step, first_death, take, since, taken = book
+    due = np.zeros(act.shape[0], dtype=np.bool_)
     tables, period, n_scans, max_scans = scans
     scanned = 0
     started = -1
@@ -329,7 +318,7 @@ def between_scans(
         if take < math.inf and k < n_steps:
             for e in range(sc.shape[0]):
                 act[e] = sc[e, S.M_STATUS] == S.ST_RUNNING
-            if _takeover_due(k * dt, act, sc, since, taken, take):
+            if TK.due(k * dt, act, sc, since, taken, take, due):
                 return k, True, next_scan, n_scans
     return k, False, next_scan, n_scans
 
