@@ -302,7 +302,12 @@ def _run_kernel(
             )  # fmt: skip
         if progress is not None:
             progress(hi - lo)
-    extras = [{**G.summary(x), **episode_summary(lk, link_stats[b])} for b, x in enumerate(sstats)]
+    # the per-episode summaries only where there is something to say (a dict per episode is
+    # most of the time of these lines in a run of 10,000 short episodes)
+    ran = sstats[:, :, G.CALLS].sum(axis=1) > 0.0
+    extras = [G.summary(sstats[b]) if ran[b] else {} for b in range(b_total)]
+    if lk.enabled:
+        extras = [e | episode_summary(lk, link_stats[b]) for b, e in enumerate(extras)]
     if c.takeover is not None:
         extras = [e | TK.episode_summary(taken[b]) for b, e in enumerate(extras)]
     if c.payload is not None:

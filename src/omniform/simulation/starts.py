@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from omniform.simulation.seeds import standard_normals
 from omniform.world.geometry import signed_distances
 from omniform.world.world import World
 
@@ -94,19 +95,15 @@ def draw_starts(
 ) -> tuple[np.ndarray, np.ndarray]:
     """:func:`draw_start` for many episodes: (B, N, 2) starts and (B,) redraw counts.
 
-    The first draws of all episodes are checked in one vectorized call; only episodes with an
-    infeasible draw go through the redraw loop, so each episode's result is exactly the one
-    :func:`draw_start` gives for its seed alone.
+    The first draws of all episodes are made together (the draws of ``default_rng(seed)``, by
+    :func:`omniform.simulation.seeds.standard_normals`) and checked in one vectorized call; only
+    episodes with an infeasible draw go through the redraw loop, so each episode's result is
+    exactly the one :func:`draw_start` gives for its seed alone.
     """
     n = start.shape[0]
     b = len(seeds)
     if sd > 0:
-        noise = (
-            np.stack([np.random.default_rng(s).standard_normal((n, 2)) for s in seeds])
-            if b
-            else np.zeros((0, n, 2))
-        )
-        pos = start[None] + sd * noise
+        pos = start[None] + sd * standard_normals(seeds, (n, 2))
     else:
         pos = np.broadcast_to(start.astype(np.float64), (b, n, 2)).copy()
     redraws = np.zeros(b, dtype=np.int64)
