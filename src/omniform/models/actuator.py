@@ -57,16 +57,22 @@ def actuate(
     tx = 0.0
     ty = 0.0
     if s > 0.0:
-        k = shaped_speed(s, deadzone, min_speed, max_speed, width) / s
-        tx = ux * k
-        ty = uy * k
+        shaped = shaped_speed(s, deadzone, min_speed, max_speed, width)
+        if shaped == s:  # k = s / s = 1 exactly: the command passes unchanged (one division less)
+            tx = ux
+            ty = uy
+        else:
+            k = shaped / s
+            tx = ux * k
+            ty = uy * k
     dx = tx - vx
     dy = ty - vy
-    dv = math.sqrt(dx * dx + dy * dy)
     lim = max_accel * dt
-    if dv > lim:
-        dx *= lim / dv
-        dy *= lim / dv
+    if lim < math.inf:  # no rate limit (inf): no step is scaled, and its norm is not needed
+        dv = math.sqrt(dx * dx + dy * dy)
+        if dv > lim:
+            dx *= lim / dv
+            dy *= lim / dv
     return vx + dx, vy + dy
 
 
