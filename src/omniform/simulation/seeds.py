@@ -44,7 +44,8 @@ class _Hash:
         self.mult = mult
 
     def mix_in(self, words: np.ndarray) -> np.ndarray:
-        """hashmix of uint32 words (B,): the next multiplier, value ^= h; value *= h'; ^= >> 16."""
+        """SeedSequence's hashmix of the uint32 words v (B,) with the running multiplier h:
+        v ^= h; h *= mult; v *= h; v ^= v >> 16 (all mod 2³²)."""
         out = words ^ np.uint32(self.value)
         self.value = (self.value * self.mult) & _MASK32
         out = out * np.uint32(self.value)
@@ -52,7 +53,8 @@ class _Hash:
 
 
 def _mix(x: np.ndarray, y: np.ndarray) -> np.ndarray:
-    r = np.uint32(_MIX_MULT_L) * x - np.uint32(_MIX_MULT_R) * y
+    """SeedSequence's mix of two pool words (B,): r = L·x − R·y; r ^= r >> 16 (mod 2³²)."""
+    r = np.asarray(np.uint32(_MIX_MULT_L) * x - np.uint32(_MIX_MULT_R) * y, dtype=np.uint32)
     return r ^ (r >> np.uint32(_XSHIFT))
 
 
