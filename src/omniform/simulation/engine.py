@@ -288,8 +288,11 @@ def _run_kernel(
     tk = c.takeover if c.takeover is not None else TK.no_tables()
     taken = np.zeros((b_total, 3))
     taken[:, 1] = np.nan
-    for lo in range(0, b_total, chunk):
-        hi = min(b_total, lo + chunk)
+    # chunks are the progress bar's steps; without one, one call (each call's end waits for its
+    # last episode on one thread while the others idle)
+    step = chunk if progress is not None else b_total
+    for lo in range(0, b_total, step):
+        hi = min(b_total, lo + step)
         # episodes end at different times: small chunks keep both threads busy to the end
         with numba.parallel_chunksize(4):
             K.simulate_batch(
@@ -420,7 +423,8 @@ def run_batch(
         episodes: number of episodes B (default ``sim.episodes``).
         seed: base seed S (default ``sim.seed``); episode b uses seed S + b.
         log_episodes: episode indices whose trajectories are logged.
-        chunk: episodes per kernel call (the progress granularity).
+        chunk: episodes per kernel call (the progress granularity; without ``progress`` the fused
+            kernel takes all of them in one call).
         progress: called with the number of episodes finished (after each chunk, or as they end).
         engine: "auto" (the fused kernel where it applies, else the stepped engine), "kernel" or
             "stepper" (to force one; the kernel covers ideal sensing + reactive + 2D only).

@@ -71,7 +71,8 @@ def avoidance_input(
     """
     ax = 0.0
     ay = 0.0
-    gn = math.sqrt(goal_dx * goal_dx + goal_dy * goal_dy)
+    # the goal direction's norm only decides whether there is a tangent side to take
+    gn = math.sqrt(goal_dx * goal_dx + goal_dy * goal_dy) if tangential > 0.0 and count > 0 else 0.0
     for k in range(count):
         dx = away[k, 0]
         dy = away[k, 1]
