@@ -17,6 +17,7 @@ zero here as no body touches another).
 Needs the optional ``bench`` extra (VMAS and a CPU build of torch, not installed by ``make test``):
     pip install -e ".[bench]"      # torch's CPU wheel: add --extra-index-url for the CPU index
 Usage: python benchmarks/bench_vs_vmas.py [--batches 1 10 100 1000 10000] [--threads 2] [--repeat 2]
+       [--pairs 5]
 """
 
 from __future__ import annotations
@@ -173,6 +174,13 @@ def main() -> None:
     ap.add_argument("--batches", type=int, nargs="+", default=[1, 10, 100, 1000, 10000])
     ap.add_argument("--threads", type=int, default=os.cpu_count() or 1, help="numba and torch threads")
     ap.add_argument("--repeat", type=int, default=2, help="omniform runs per batch size (best kept)")
+    ap.add_argument(
+        "--pairs",
+        type=int,
+        default=1,
+        help="omniform/VMAS measurements alternated per batch size; the median ratio and the range are "
+        "printed (a shared machine's load drifts within a run: alternate to compare like with like)",
+    )
     args = ap.parse_args()
     try:
         import torch
@@ -196,12 +204,21 @@ def main() -> None:
         f"same simulation: the noise-free episode's positions at 3 s differ by at most "
         f"{agreement(scenario):.2e} m (VMAS computes in float32)"
     )
-    print("| B | omniform (M agent-steps/s) | VMAS (M agent-steps/s) | ratio |")
-    print("| --- | --- | --- | --- |")
+    if args.repeat < 1 or args.pairs < 1:
+        raise SystemExit("--repeat and --pairs must be at least 1")
+    print("| B | omniform (M agent-steps/s) | VMAS (M agent-steps/s) | ratio (median) | ratio range |")
+    print("| --- | --- | --- | --- | --- |")
     for b in args.batches:
-        ours = omniform_rate(scenario, b, args.repeat)
-        theirs, _ = vmas_run(scenario, b, seed=b)
-        print(f"| {b} | {ours / 1e6:.4g} | {theirs / 1e6:.4g} | {ours / theirs:.1f}x |", flush=True)
+        ours, theirs = [], []
+        for _ in range(args.pairs):
+            ours.append(omniform_rate(scenario, b, args.repeat))
+            theirs.append(vmas_run(scenario, b, seed=b)[0])
+        ratios = np.asarray(ours) / np.asarray(theirs)
+        print(
+            f"| {b} | {np.median(ours) / 1e6:.4g} | {np.median(theirs) / 1e6:.4g} | "
+            f"{np.median(ratios):.1f}x | {ratios.min():.1f}-{ratios.max():.1f}x |",
+            flush=True,
+        )
 
 
 if __name__ == "__main__":
