@@ -33,12 +33,16 @@ def test_standard_normals_equal_default_rng(shape):
     assert np.array_equal(got, want)
 
 
-def test_seeds_beyond_one_word_and_no_seeds():
-    """Seeds ≥ 2³² take numpy's own path (the same draws); a bad seed gets numpy's own error."""
-    seeds = [3, 2**32, 2**40 + 17]
+def test_seeds_beyond_one_word_small_batches_and_no_seeds():
+    """Seeds ≥ 2³² and batches under FAST_FROM take numpy's own path (the same draws); a bad seed
+    gets numpy's own error."""
+    seeds = [3, 2**32, 2**40 + 17] + list(range(SD.FAST_FROM))
     assert not SD.fast_seeds(seeds)
     want = np.stack([np.random.default_rng(s).standard_normal((2, 2)) for s in seeds])
     assert np.array_equal(SD.standard_normals(seeds, (2, 2)), want)
+    small = list(range(50, 50 + SD.FAST_FROM - 1))
+    want = np.stack([np.random.default_rng(s).standard_normal((4, 2)) for s in small])
+    assert np.array_equal(SD.standard_normals(small, (4, 2)), want)
     assert SD.standard_normals([], (4, 2)).shape == (0, 4, 2)
     with pytest.raises(ValueError):
         SD.standard_normals([-1], (2,))
@@ -47,7 +51,7 @@ def test_seeds_beyond_one_word_and_no_seeds():
 def test_other_layout_falls_back(monkeypatch):
     """Where the bit generator's memory is not the layout checked for, the draws are still numpy's."""
     monkeypatch.setattr(SD, "_state_words", lambda bits: None)
-    seeds = [11, 12, 13]
+    seeds = list(range(11, 11 + 2 * SD.FAST_FROM))
     want = np.stack([np.random.default_rng(s).standard_normal((4, 2)) for s in seeds])
     assert np.array_equal(SD.standard_normals(seeds, (4, 2)), want)
 

@@ -112,31 +112,38 @@ def pcg64_states(seeds: Sequence[int]) -> np.ndarray:
     return np.stack([sl, sh, inc_l, inc_h], axis=1)
 
 
+#: below this many seeds numpy's own path is quicker (the vectorized hash costs some 0.3 ms of numpy
+#: calls whatever the batch; ``default_rng`` 15 µs a seed, the vectorized path about 2 µs)
+FAST_FROM = 32
+_layout: list[bool] = []  # whether the state layout check passed (made once per process)
+
+
 def _state_words(bits: np.random.PCG64) -> np.ndarray | None:
     """A writable (4,) uint64 view of a PCG64's 128-bit state and increment in its own memory
     ([state_lo, state_hi, inc_lo, inc_hi], through its documented ``ctypes.state_address``), or
-    None where the layout is not that one (checked by writing a known state and reading it back
-    through the public ``state``)."""
+    None where the layout is not that one (checked once per process by writing a known state and
+    reading it back through the public ``state``)."""
     try:
         addr = ctypes.c_void_p.from_address(bits.ctypes.state_address).value
         if not addr:
             return None
         view = np.ctypeslib.as_array((ctypes.c_uint64 * 4).from_address(addr))
-        want = np.random.PCG64(1).state["state"]
-        words = pcg64_states([1])[0]
-        view[:] = words
-        got = bits.state["state"]
+        if not _layout:
+            view[:] = pcg64_states([1])[0]
+            _layout.append(bits.state["state"] == np.random.PCG64(1).state["state"])
     except (AttributeError, TypeError, ValueError, OSError):
         return None
-    return view if got == want else None
+    return view if _layout[0] else None
 
 
 def standard_normals(seeds: Sequence[int], shape: tuple[int, ...]) -> np.ndarray:
     """(B, *shape): ``np.random.default_rng(seed).standard_normal(shape)`` for each seed."""
     b = len(seeds)
     out = np.empty((b, *shape))
-    bits = np.random.PCG64()
-    view = _state_words(bits) if b and fast_seeds(seeds) else None
+    view = None
+    if b >= FAST_FROM and fast_seeds(seeds):
+        bits = np.random.PCG64(0)  # its state is overwritten for every seed
+        view = _state_words(bits)
     if view is None:
         for k, s in enumerate(seeds):
             out[k] = np.random.default_rng(s).standard_normal(shape)
