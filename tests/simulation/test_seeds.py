@@ -36,7 +36,7 @@ def test_standard_normals_equal_default_rng(shape):
 def test_seeds_beyond_one_word_small_batches_and_no_seeds():
     """Seeds ≥ 2³² and batches under FAST_FROM take numpy's own path (the same draws); a bad seed
     gets numpy's own error."""
-    seeds = [3, 2**32, 2**40 + 17] + list(range(SD.FAST_FROM))
+    seeds = [3, 2**32, 2**40 + 17, *range(SD.FAST_FROM)]
     assert not SD.fast_seeds(seeds)
     want = np.stack([np.random.default_rng(s).standard_normal((2, 2)) for s in seeds])
     assert np.array_equal(SD.standard_normals(seeds, (2, 2)), want)
