@@ -288,8 +288,7 @@ def _run_kernel(
     tk = c.takeover if c.takeover is not None else TK.no_tables()
     taken = np.zeros((b_total, 3))
     taken[:, 1] = np.nan
-    # chunks are the progress bar's steps; without one, one call (each call's end waits for its
-    # last episode on one thread while the others idle)
+    # chunks are the progress bar's steps; without one, one call (no thread idles at each end)
     step = chunk if progress is not None else b_total
     for lo in range(0, b_total, step):
         hi = min(b_total, lo + step)
@@ -305,8 +304,7 @@ def _run_kernel(
             )  # fmt: skip
         if progress is not None:
             progress(hi - lo)
-    # the per-episode summaries only where there is something to say (a dict per episode is
-    # most of the time of these lines in a run of 10,000 short episodes)
+    # summaries only where the filter or the comms ran (a dict each took most of these lines' time)
     ran = sstats[:, :, G.CALLS].sum(axis=1) > 0.0
     extras = [G.summary(sstats[b]) if ran[b] else {} for b in range(b_total)]
     if lk.enabled:
@@ -423,8 +421,7 @@ def run_batch(
         episodes: number of episodes B (default ``sim.episodes``).
         seed: base seed S (default ``sim.seed``); episode b uses seed S + b.
         log_episodes: episode indices whose trajectories are logged.
-        chunk: episodes per kernel call (the progress granularity; without ``progress`` the fused
-            kernel takes all of them in one call).
+        chunk: episodes per kernel call (the progress bar's steps; one call without ``progress``).
         progress: called with the number of episodes finished (after each chunk, or as they end).
         engine: "auto" (the fused kernel where it applies, else the stepped engine), "kernel" or
             "stepper" (to force one; the kernel covers ideal sensing + reactive + 2D only).
