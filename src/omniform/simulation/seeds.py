@@ -4,8 +4,8 @@
 seeding a PCG64 bit generator, which was 15 % of a 10,000-episode run of the fused kernel. The
 same hash and the PCG64 seeding are computed here for all seeds at once with numpy's integer
 arithmetic, and the normals are drawn from one reused generator whose state is written per seed:
-the draws are bit for bit those of ``default_rng`` (numpy documents both algorithms as stable:
-NEP 19; ``tests/simulation/test_seeds.py`` holds them to it).
+the draws are bit for bit those of ``default_rng`` (for the pinned numpy;
+``tests/simulation/test_seeds.py`` holds the two to each other).
 
 The algorithms, as numpy specifies them:
 - ``SeedSequence`` (M. E. O'Neill's ``seed_seq_fe``, pool of 4 uint32 words): the seed's uint32
@@ -24,7 +24,6 @@ from collections.abc import Sequence
 import numpy as np
 
 _MASK32 = 0xFFFFFFFF
-_MASK128 = (1 << 128) - 1
 _INIT_A = 0x43B0D7E5
 _MULT_A = 0x931E8875
 _INIT_B = 0x8B51F9DD
