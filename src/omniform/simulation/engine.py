@@ -14,7 +14,7 @@ import logging
 import time
 from collections.abc import Callable, Iterator, Sequence
 from contextlib import contextmanager
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, fields
 from typing import Any
 
 import numba
@@ -82,6 +82,9 @@ class EpisodeResult:
     def failure_time(self) -> float | None:
         """Time in s at which the episode ended without success (the failure was detected), else None."""
         return None if self.success else self.end_time
+
+
+_RESULT_FIELDS = tuple(f.name for f in fields(EpisodeResult))
 
 
 @dataclass
@@ -170,33 +173,30 @@ def _episode_results(
         if n_waypoints:
             dev = np.sqrt(m[:, S.M_PATH_DEV_SQ]).tolist()
             missed = [S.waypoints_missed(row, n_waypoints, waypoint_radius) for row in m]
-        out = []
-        for k, code in enumerate(status):
-            success = code == ST_SUCCESS
-            out.append(
-                EpisodeResult(
-                    episode=first + k,
-                    seed=seeds[k],
-                    success=success,
-                    failure=STATUS_NAMES[code],
-                    time_to_goal=t_goal[k] if success else None,
-                    min_obstacle_clearance=clear[k] if has_obstacles else None,
-                    min_robot_separation=sep[k],
-                    formation_rmse=ef_rmse[k],
-                    max_formation_error=ef_max[k],
-                    final_formation_error=ef_final[k],
-                    distance_rmse_to_robot0=rmse[k],
-                    distance_sd_to_robot0=sd[k],
-                    path_length=paths[k],
-                    end_time=end[k],
-                    failure_position=None if success else [ex[k], ey[k]],
-                    start_redraws=int(redraws[k]),
-                    extras=dict(extras[k] or {}),
-                    max_path_deviation=dev[k],
-                    waypoints_missed=missed[k],
-                )
-            )
-        return out
+        ok = [code == ST_SUCCESS for code in status]
+        b = len(status)
+        columns = {  # one list per field; the objects are made from them positionally, in field order
+            "episode": range(first, first + b),
+            "seed": seeds,
+            "success": ok,
+            "failure": [STATUS_NAMES[code] for code in status],
+            "time_to_goal": [t if s else None for t, s in zip(t_goal, ok, strict=True)],
+            "min_obstacle_clearance": clear if has_obstacles else [None] * b,
+            "min_robot_separation": sep,
+            "formation_rmse": ef_rmse,
+            "max_formation_error": ef_max,
+            "final_formation_error": ef_final,
+            "distance_rmse_to_robot0": rmse,
+            "distance_sd_to_robot0": sd,
+            "path_length": paths,
+            "end_time": end,
+            "failure_position": [None if s else [x, y] for s, x, y in zip(ok, ex, ey, strict=True)],
+            "start_redraws": [int(r) for r in redraws],
+            "extras": [dict(e or {}) for e in extras],
+            "max_path_deviation": dev,
+            "waypoints_missed": missed,
+        }
+        return [EpisodeResult(*row) for row in zip(*(columns[f] for f in _RESULT_FIELDS), strict=True)]
 
 
 def _unreachable_result(
