@@ -38,6 +38,21 @@ def test_summary_counts_robot_steps() -> None:
     assert G.summary(np.zeros((3, G.STAT_SIZE))) == {}
 
 
+def test_batch_summaries_are_each_episodes_own() -> None:
+    """A batch's summaries: {} for the episodes the filter never ran in, else the episode's own."""
+    st = np.zeros((3, 2, G.STAT_SIZE))
+    st[0, :, G.CALLS] = [50, 50]
+    st[0, :, G.FILTERED_N] = [5, 0]
+    st[0, :, G.H_MIN] = [0.2, 0.1]
+    st[2, 1, G.CALLS] = 7
+    st[2, 1, G.H_MIN] = -0.03
+    out = G.summaries(st)
+    assert out[1] == {}
+    assert out[0]["safety_activity"] == pytest.approx(5 / 100) and out[0]["min_barrier"] == pytest.approx(0.1)
+    assert out[2]["min_barrier"] == pytest.approx(-0.03) and out[2]["safety_activity"] == 0.0
+    assert out == [G.summary(x) for x in st]
+
+
 def test_guard_off_returns_the_nominal_command_and_touches_nothing() -> None:
     prm = build_safety_params(load_scenario("exp1-square", ["controller.safety.enabled=false"]))
     rv, known, state, nxt, rows, poly, stats = G.new_tables(2, 3, 1, prm)

@@ -304,10 +304,8 @@ def _run_kernel(
             )  # fmt: skip
         if progress is not None:
             progress(hi - lo)
-    # summaries only where the filter or the comms ran (a dict each took most of these lines' time)
-    ran = sstats[:, :, G.CALLS].sum(axis=1) > 0.0
-    extras = [G.summary(sstats[b]) if ran[b] else {} for b in range(b_total)]
-    if lk.enabled:
+    extras = G.summaries(sstats)
+    if lk.enabled:  # no comms keys without comms
         extras = [e | episode_summary(lk, link_stats[b]) for b, e in enumerate(extras)]
     if c.takeover is not None:
         extras = [e | TK.episode_summary(taken[b]) for b, e in enumerate(extras)]

@@ -148,6 +148,15 @@ def summary(stats: np.ndarray) -> dict[str, Any]:
     }
 
 
+def summaries(stats: np.ndarray) -> list[dict[str, Any]]:
+    """:func:`summary` of every episode of a batch from its counters (B, N, STAT_SIZE); the
+    episodes in which the filter never ran are found at once and get {} without a call each (a
+    dict per episode was most of the summaries' time in a run of 10,000 short episodes)."""
+    st = np.asarray(stats, dtype=np.float64)
+    ran = st[:, :, CALLS].sum(axis=1) > 0.0
+    return [summary(st[b]) if ran[b] else {} for b in range(st.shape[0])]
+
+
 class BatchTables:
     """The safety filter's tables for B episodes of N robots (the stepped engine's batch parts),
     made for the observation's table widths on first use (:meth:`for_widths`).
