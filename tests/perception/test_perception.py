@@ -147,7 +147,7 @@ def test_known_radius_fit_matches_a_general_least_squares_solver() -> None:
 
 
 def test_the_polyline_merge_takes_numpys_median() -> None:
-    from omniform.perception.obstacles import _median
+    from omniform.perception.outline import _median
 
     rng = np.random.default_rng(0)
     v = rng.uniform(0.03, 0.2, 50)

@@ -10,7 +10,7 @@ import numpy as np
 from numba import njit
 
 from omniform.perception.clustering import scan_clusters
-from omniform.perception.obstacles import _circle, _line, _polyline_closest
+from omniform.perception.outline import fit_circle, fit_line, polyline_closest
 from omniform.perception.params import (
     OP_CIRCLE_RATIO,
     OP_FIT_RANGE,
@@ -39,20 +39,20 @@ def _outline_blocks(
     by_points = near < margin
     if n < 3 or dn > op[OP_FIT_RANGE] or n < op[OP_MIN_CIRCLE_POINTS]:
         return by_points  # a point or a polyline
-    cx, cy, r, c_rms = _circle(pts, 10)
+    cx, cy, r, c_rms = fit_circle(pts, 10)
     inside = math.hypot(gx - cx, gy - cy) < r + margin
     if inside == by_points:
         return inside  # the same answer whichever shape the fit chose
     # otherwise decide the shape as obstacle_closest does (the polyline fit is the expensive part)
     if not (0.0 < r <= op[OP_MAX_R] and math.hypot(cx, cy) > dn):
         return by_points
-    line_rms = _line(pts, 0, n - 1)[4]
+    line_rms = fit_line(pts, 0, n - 1)[4]
     if not c_rms < op[OP_CIRCLE_RATIO] * line_rms:
         return by_points
     tol = np.empty(n)
     for k in range(n):
         tol[k] = max(op[OP_TOL_MIN], op[OP_TOL_REL] * rr[k])
-    poly_rms = _polyline_closest(pts, tol)[2]
+    poly_rms = polyline_closest(pts, tol)[2]
     return inside if c_rms <= 1.5 * poly_rms + 1e-3 else by_points
 
 

@@ -364,8 +364,8 @@ class Stretch:
         sense = (
             sen.scan_rel, sen.scan_vel, sen.scan_pos, sen.scan_t, sen.scan_away, sen.scan_count,
             sen.others_idx, sen.slot_track, sen.slot_valid, sen.robot_order, sen.robot_count, sen.compensate,
-            sen.broadcast, False, sen._told(), o.rel, o.rel_valid, o.away, o.away_count, o.robots,
-            o.robots_count,
+            sen.broadcast, False, sen._told(), sen.away_static, o.rel, o.rel_valid, o.away, o.away_count,
+            o.robots, o.robots_count,
         )  # fmt: skip
         w = c.world
         refs = st.refs

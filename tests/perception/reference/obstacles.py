@@ -16,7 +16,9 @@ The obstacle's closest point to the robot is the closest point of the fitted sha
 (never farther or nearer than the closest return by more than the fit's tolerance, else that
 return), and
 ``away = robot − closest = −closest`` is what :func:`omniform.control.reactive.avoidance_input`
-takes.
+takes. A polyline with several local minima of the distance (feet of the perpendicular inside
+their segments, vertices both segments clamp to), with the outline between two rising more than
+the largest split tolerance above the farther one, gives each (:func:`fit_obstacle_points`).
 """
 
 from __future__ import annotations
@@ -160,6 +162,14 @@ def fit_polyline(points: np.ndarray, tol: np.ndarray | float) -> tuple[np.ndarra
     Args:
         tol: split tolerance in m, scalar or per point.
     """
+    segs, rms, _ = polyline_pieces(points, tol)
+    return segs, rms
+
+
+def polyline_pieces(
+    points: np.ndarray, tol: np.ndarray | float
+) -> tuple[np.ndarray, float, list[tuple[int, int]]]:
+    """:func:`fit_polyline` and its pieces' first and last point indices, in scan order."""
     pts = np.asarray(points, dtype=np.float64)
     n = len(pts)
     t = np.broadcast_to(np.asarray(tol, dtype=np.float64), (n,))
@@ -181,7 +191,7 @@ def fit_polyline(points: np.ndarray, tol: np.ndarray | float) -> tuple[np.ndarra
         seg, rms = fit_line(pts[a : b + 1])
         segs.append(seg)
         sq += rms**2 * (b - a + 1)
-    return np.array(segs).reshape(-1, 4), float(np.sqrt(sq / n))
+    return np.array(segs).reshape(-1, 4), float(np.sqrt(sq / n)), merged
 
 
 def _closest_on_segments(segs: np.ndarray) -> np.ndarray:
@@ -192,6 +202,63 @@ def _closest_on_segments(segs: np.ndarray) -> np.ndarray:
     t = np.where(den > 0.0, np.clip(-(a * e).sum(axis=1) / np.where(den > 0.0, den, 1.0), 0.0, 1.0), 0.0)
     q = a + t[:, None] * e
     return np.asarray(q[int(np.argmin(np.hypot(q[:, 0], q[:, 1])))])
+
+
+def surface_points(pts: np.ndarray, tol: np.ndarray) -> np.ndarray:
+    """(P, 2): the closest point of the polyline of ``pts`` (n, 2) to the origin, then every other
+    local minimum of the distance along it, in scan order: a foot of the perpendicular strictly
+    inside its segment, or a vertex both segments clamp to (not the polyline's two ends); two count
+    apart only where the outline's vertices between them rise more than max(tol) above the farther."""
+    segs, _, pieces = polyline_pieces(pts, tol)
+    slack = float(np.max(tol))
+    # the feet with the fitted orientation (as the closest point), their side in scan order
+    a = segs[:, :2]
+    e = segs[:, 2:] - a
+    den = (e**2).sum(axis=1)
+    raw = np.where(den > 0.0, -(a * e).sum(axis=1) / np.where(den > 0.0, den, 1.0), 0.0)
+    feet = a + np.clip(raw, 0.0, 1.0)[:, None] * e
+    d = np.hypot(feet[:, 0], feet[:, 1])
+    first = pts[[i for i, _ in pieces]]
+    flip = np.hypot(*(segs[:, 2:] - first).T) < np.hypot(*(segs[:, :2] - first).T)
+    ordered = np.where(flip[:, None], segs[:, [2, 3, 0, 1]], segs)
+    a = ordered[:, :2]
+    e = ordered[:, 2:] - a
+    den = (e**2).sum(axis=1)
+    t = np.where(den > 0.0, -(a * e).sum(axis=1) / np.where(den > 0.0, den, 1.0), 0.0)
+    side = np.where(t <= 0.0, -1, np.where(t >= 1.0, 1, 0))
+    ends = np.hypot(ordered[:, [0, 2]], ordered[:, [1, 3]])  # (S, 2) start, end in scan order
+    best = int(np.argmin(d))
+    s = len(segs)
+    vertex = np.zeros(s, dtype=bool)
+    for p in range(s - 1):  # a vertex both segments clamp to: the nearer of the two feet
+        if side[p] == 1 and side[p + 1] == -1:
+            vertex[p if d[p] <= d[p + 1] else p + 1] = True
+    kept: list[int] = []
+    for p in [int(k) for k in np.flatnonzero((side == 0) | vertex | (np.arange(s) == best))]:
+        if kept:
+            k = kept[-1]
+            between = np.concatenate([[ends[k, 1]], ends[k + 1 : p].ravel(), [ends[p, 0]]])
+            if between.max() - max(d[k], d[p]) <= slack:
+                if k != best and (p == best or d[p] < d[k]):
+                    kept[-1] = p
+                continue
+        kept.append(p)
+    return np.array([feet[best]] + [feet[k] for k in kept if k != best])
+
+
+def fit_obstacle_points(cluster: Cluster, params: ObstacleParams | None = None) -> np.ndarray:
+    """(P, 2): :func:`fit_obstacle`'s closest point, then, where the outline is a polyline and that
+    point is its own, the closest points of the other surfaces facing the robot
+    (:func:`surface_points`)."""
+    p = ObstacleParams() if params is None else params
+    shape, closest = fit_obstacle(cluster, params)
+    if shape.kind != "polyline":
+        return closest[None]
+    tol = np.maximum(p.split_tol_min, p.split_tol_rel * cluster.ranges)
+    pts = surface_points(cluster.points, tol)
+    if not np.array_equal(pts[0], closest):  # the fit was not trusted: the closest return alone
+        return closest[None]
+    return pts
 
 
 def fit_obstacle(cluster: Cluster, params: ObstacleParams | None = None) -> tuple[FittedShape, np.ndarray]:
@@ -233,10 +300,11 @@ def detect_obstacles(
     for k, c in enumerate(clusters):
         if k in skip:
             continue
-        shape, q = fit_obstacle(c, params)
-        shapes.append(shape)
-        closest.append(q)
-        index.append(k)
+        shape, _ = fit_obstacle(c, params)
+        for q in fit_obstacle_points(c, params):
+            shapes.append(shape)
+            closest.append(q)
+            index.append(k)
     cl = np.array(closest).reshape(-1, 2)
     dist = np.hypot(cl[:, 0], cl[:, 1])
     order = np.argsort(dist, kind="stable")

@@ -15,6 +15,7 @@ import math
 import numpy as np
 
 from omniform.perception import LidarConfig, NeighbourState, ScanPerception, TrackerParams
+from omniform.perception.obstacles import moved_away_rows
 
 __all__ = ["ScanView", "rot"]
 
@@ -139,7 +140,8 @@ class ScanView:
         if self.compensate:
             m = np.array([x, y]) - self.xy
             rel = rel - m
-            away = away + m
+            # every closest point as its obstacle's supporting half-plane, an edge as a point
+            away = moved_away_rows(np.ascontiguousarray(away, dtype=np.float64), self.away_static, m[0], m[1])
             if self.broadcast:
                 d = others_xy - self.others_xy
                 rel = rel + np.where(np.isnan(d), 0.0, d)

@@ -1,7 +1,8 @@
 """The per-step part of :class:`~omniform.simulation.sensors.lidar_sensing.LidarSensing` as one compiled loop.
 
 Between two scans a robot's observation is the last scan moved by odometry (own displacement, the
-teammates' broadcast displacement, optionally their extrapolated velocity). That is a handful of
+teammates' broadcast displacement, optionally their extrapolated velocity; an obstacle's closest
+point as the half-plane it stands for, ``perception.obstacles.moved_away``). That is a handful of
 additions per neighbour, but as numpy expressions on (B, N, N−1, 2) arrays it cost ~0.5 ms per
 control step in Python overhead (gathers, masks, temporaries) — most of a MuJoCo + lidar step. This
 kernel does the same arithmetic, in the same order (so the same floating-point results), in one
@@ -13,6 +14,8 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
+from omniform.perception.obstacles import moved_away
+
 __all__ = ["after_scan", "observe_between_scans"]
 
 
@@ -22,8 +25,8 @@ def observe_between_scans(
     scan_pos: np.ndarray, scan_t: np.ndarray, scan_away: np.ndarray, scan_count: np.ndarray,
     others_idx: np.ndarray, slot_track: np.ndarray, slot_valid: np.ndarray, order: np.ndarray,
     robots_count: np.ndarray, compensate: bool, broadcast: bool, relayed: bool, told: np.ndarray,
-    o_rel: np.ndarray, o_rel_valid: np.ndarray, o_away: np.ndarray, o_away_count: np.ndarray,
-    o_robots: np.ndarray, o_robots_count: np.ndarray,
+    scan_static: np.ndarray, o_rel: np.ndarray, o_rel_valid: np.ndarray, o_away: np.ndarray,
+    o_away_count: np.ndarray, o_robots: np.ndarray, o_robots_count: np.ndarray,
 ) -> None:
     """Fill the observation arrays ``o_*`` of the active episodes in place.
 
@@ -38,6 +41,9 @@ def observe_between_scans(
         compensate / broadcast: ``perception.compensate_motion`` / ``broadcast_motion``.
         relayed: the broadcast displacements are ``told`` (B, N, T, 2) (``sensors.relay``: the
             odometry messages under ``comms``) instead of the exact p_j − p_j(scan).
+        scan_static: (B, N, M) the scan's edge flags of ``scan_away``: with ``compensate`` every
+            other row is its obstacle's supporting half-plane, moved as the robot's gap to it
+            (``perception.obstacles.moved_away``), an edge row as a point.
         o_rel (B, N, K, 2), o_rel_valid (B, N, K), o_away (B, N, M, 2), o_away_count (B, N),
         o_robots (B, N, R, 2), o_robots_count (B, N): the :class:`Observation` arrays written.
     """
@@ -74,9 +80,10 @@ def observe_between_scans(
                 o_rel[b, i, k, 1] = rel[tr, 1]
                 o_rel_valid[b, i, k] = slot_valid[b, i, k]
             for m in range(M):
-                if compensate:
-                    o_away[b, i, m, 0] = scan_away[b, i, m, 0] + mx
-                    o_away[b, i, m, 1] = scan_away[b, i, m, 1] + my
+                if compensate:  # the supporting half-plane, an edge point as a point (moved_away)
+                    o_away[b, i, m, 0], o_away[b, i, m, 1] = moved_away(
+                        scan_away[b, i, m, 0], scan_away[b, i, m, 1], mx, my, scan_static[b, i, m]
+                    )
                 else:
                     o_away[b, i, m, 0] = scan_away[b, i, m, 0]
                     o_away[b, i, m, 1] = scan_away[b, i, m, 1]

@@ -255,8 +255,8 @@ class LidarSensing:
             np.ascontiguousarray(truth.active, dtype=np.bool_), self.scan_rel, self.scan_vel,
             self.scan_pos, self.scan_t, self.scan_away, self.scan_count, self.others_idx,
             self.slot_track, self.slot_valid, self.robot_order, self.robot_count, self.compensate,
-            self.broadcast, self.relay is not None, self._told(), o.rel, o.rel_valid, o.away, o.away_count,
-            o.robots, o.robots_count,
+            self.broadcast, self.relay is not None, self._told(), self.away_static, o.rel, o.rel_valid,
+            o.away, o.away_count, o.robots, o.robots_count,
         )
         return o
 
