@@ -38,10 +38,15 @@ CHANGED: dict[str, tuple[float, str]] = {
 # in the last bits and the runs with them. Data regenerated with tests/reference/capture.py,
 # compared exactly
 _LIDAR_FITS = "perception fits with one square root per return"
+# and (2026-12-25, later) every surface of a cluster gives its closest point, and between scans a
+# closest point moves as its supporting half-plane (perception.obstacles: a robot in the corner
+# of a wall and a disc, or sliding along a wall, touched it); data regenerated, compared exactly
+_LIDAR_SURFACES = "a closest point per surface, moved as a half-plane between scans"
 for _case in CASES:
     if any(o == "sensing.mode=lidar" for o in _case.overrides):
         _was = CHANGED.get(_case.name, (0.0, ""))[1]
-        CHANGED[_case.name] = (0.0, f"{_was}; {_LIDAR_FITS}" if _was else _LIDAR_FITS)
+        _now = f"{_LIDAR_FITS}; {_LIDAR_SURFACES}"
+        CHANGED[_case.name] = (0.0, f"{_was}; {_now}" if _was else _now)
 PREFIX = 6.0  # s of the stepped-engine cases that are compared
 
 
