@@ -1,6 +1,6 @@
 """A formation stalled in a corridor whose exit a disc closes, in lidar mode with the safety filter
 (the default variant): the robots swing into the corners between the walls and the disc. Two
-faults of the lidar observation let them touch the disc or a wall (11–13 of these 30 episodes
+faults of the lidar observation let them touch the disc or a wall (12 of these 30 episodes
 before): the corner between a wall and the disc was one scan cluster with one closest point (the
 wall's; perception.obstacles.obstacle_points), and between scans a wall's closest point was moved
 as a fixed point, so that sliding along the wall looked like moving away from it

@@ -14,7 +14,9 @@ occlude each other), every scan goes through the perception of :mod:`omniform.pe
 
 Between scans the controller keeps the last scan. With ``perception.compensate_motion`` (default)
 every vector of it is moved by the robot's own odometry since the scan (p_i − q and p_j − p_i
-change with the robot's own motion; the others' motion is only seen at the next scan). With
+change with the robot's own motion; with ``broadcast_motion`` the teammates' by theirs); an
+obstacle's closest point as the half-plane it stands for (``perception.obstacles.moved_away``:
+the gap to a wall, not to a point of it that the robot slides past). With
 ``perception.neighbour_velocity_gain`` > 0 the neighbours are also extrapolated with their
 velocity from consecutive scans; it is off by default because the estimate lags the actuator's
 accelerations and, amplified by c_f, drove thesis-numerical into a limit cycle around the goal
