@@ -58,26 +58,15 @@ def fit_line(pts: np.ndarray, a: int, b: int) -> tuple[float, float, float, floa
 
 
 @njit(cache=True, inline="always", error_model="numpy")
-def _closest_on_segment(x0: float, y0: float, x1: float, y1: float) -> tuple[float, float]:
-    ex = x1 - x0
-    ey = y1 - y0
-    den = ex * ex + ey * ey
-    t = 0.0
-    if den > 0.0:
-        t = min(1.0, max(0.0, -(x0 * ex + y0 * ey) / den))
-    return x0 + t * ex, y0 + t * ey
-
-
-@njit(cache=True, inline="always", error_model="numpy")
-def _foot_side(x0: float, y0: float, x1: float, y1: float) -> int:
-    """Where the foot of the perpendicular from the origin onto the segment (x0, y0)–(x1, y1)
-    falls: −1 before its start, 1 beyond its end (where :func:`_closest_on_segment` clamps it),
-    0 strictly between."""
+def _foot(x0: float, y0: float, x1: float, y1: float) -> tuple[float, float, float]:
+    """(x, y, t): the closest point of the segment (x0, y0)–(x1, y1) to the origin, and where the
+    foot of the perpendicular falls along it before clamping (t ≤ 0: at the start, ≥ 1: the end)."""
     ex = x1 - x0
     ey = y1 - y0
     den = ex * ex + ey * ey
     t = -(x0 * ex + y0 * ey) / den if den > 0.0 else 0.0
-    return -1 if t <= 0.0 else (1 if t >= 1.0 else 0)
+    c = min(1.0, max(0.0, t))
+    return x0 + c * ex, y0 + c * ey, t
 
 
 @njit(cache=True, nogil=True, error_model="numpy")
@@ -193,12 +182,13 @@ def polyline_minima(pts: np.ndarray, tol: np.ndarray, slack: float, out: np.ndar
     for p in range(n_m):
         x0, y0, x1, y1, rms = fit_line(pts, work[2, p], work[3, p])
         sq += rms * rms * (work[3, p] - work[2, p] + 1)
-        qx, qy = _closest_on_segment(x0, y0, x1, y1)
+        qx, qy, t = _foot(x0, y0, x1, y1)
         d = math.hypot(qx, qy)
+        side[p] = -1 if t <= 0.0 else (1 if t >= 1.0 else 0)
         a = work[2, p]
         if (x1 - pts[a, 0]) ** 2 + (y1 - pts[a, 1]) ** 2 < (x0 - pts[a, 0]) ** 2 + (y0 - pts[a, 1]) ** 2:
-            x0, y0, x1, y1 = x1, y1, x0, y0
-        side[p] = _foot_side(x0, y0, x1, y1)
+            x0, y0, x1, y1 = x1, y1, x0, y0  # the ends in scan order
+            side[p] = -side[p]
         for c, v in enumerate((x0, y0, x1, y1, qx, qy, d)):
             seg[p, c] = v
         if d < seg[best, 6]:

@@ -211,7 +211,7 @@ def surface_points(pts: np.ndarray, tol: np.ndarray) -> np.ndarray:
     apart only where the outline's vertices between them rise more than max(tol) above the farther."""
     segs, _, pieces = polyline_pieces(pts, tol)
     slack = float(np.max(tol))
-    # the feet with the fitted orientation (as the closest point), their side in scan order
+    # the feet (as the closest point), and which end they clamp to in scan order
     a = segs[:, :2]
     e = segs[:, 2:] - a
     den = (e**2).sum(axis=1)
@@ -220,12 +220,8 @@ def surface_points(pts: np.ndarray, tol: np.ndarray) -> np.ndarray:
     d = np.hypot(feet[:, 0], feet[:, 1])
     first = pts[[i for i, _ in pieces]]
     flip = np.hypot(*(segs[:, 2:] - first).T) < np.hypot(*(segs[:, :2] - first).T)
+    side = np.where(raw <= 0.0, -1, np.where(raw >= 1.0, 1, 0)) * np.where(flip, -1, 1)
     ordered = np.where(flip[:, None], segs[:, [2, 3, 0, 1]], segs)
-    a = ordered[:, :2]
-    e = ordered[:, 2:] - a
-    den = (e**2).sum(axis=1)
-    t = np.where(den > 0.0, -(a * e).sum(axis=1) / np.where(den > 0.0, den, 1.0), 0.0)
-    side = np.where(t <= 0.0, -1, np.where(t >= 1.0, 1, 0))
     ends = np.hypot(ordered[:, [0, 2]], ordered[:, [1, 3]])  # (S, 2) start, end in scan order
     best = int(np.argmin(d))
     s = len(segs)
