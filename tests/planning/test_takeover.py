@@ -1,6 +1,7 @@
 """``planning.takeover``: with ``enabled: auto`` and the straight line free the reactive controller
-runs alone, and the planner takes over only when the team stalls — a door that closes on the free
-line (the built-in ``closing-door``) is passed, every episode that never stalls runs as before."""
+(or the DWA) runs alone, and the planner takes over only when the team stalls — a door that closes
+on the free line (the built-in ``closing-door``) is passed, every episode that never stalls runs as
+before."""
 
 from __future__ import annotations
 
@@ -48,6 +49,27 @@ def test_closing_door_stalls_alone_and_passes_when_the_planner_takes_over() -> N
     assert k > 100
     np.testing.assert_array_equal(ta.positions[:k], th.positions[:k])
     assert not np.array_equal(ta.positions[k + 50 : k + 60], th.positions[k + 50 : k + 60])
+
+
+def test_the_dwa_team_is_taken_over_as_well() -> None:
+    """The DWA alone stalls in front of the door as the reactive law does; the planner's path out of
+    the U becomes the path it follows (its stops the goal points not yet passed)."""
+    alone = run_batch(load_scenario("closing-door", ["controller.type=dwa", "planning.takeover=null"]),
+                      episodes=3, seed=3, log_episodes=())  # fmt: skip
+    helped = run_batch(load_scenario("closing-door", ["controller.type=dwa"]), episodes=3, seed=3)
+    assert [r.failure for r in alone.results] == ["stalled"] * 3
+    assert alone.planning["takeover"] is None
+    assert helped.planning["takeover"] == 10.0 and helped.planning["takeovers"] == 3
+    for a, h in zip(alone.results, helped.results, strict=True):
+        assert h.success, h.failure
+        assert h.extras["takeovers"] >= 1 and h.extras["takeover_no_path"] == 0
+        # the first takeover comes planning.takeover after the last progress, the lone run's stall
+        # stop stall_time after it: 30 − 10 = 20 s earlier
+        assert a.end_time - h.extras["takeover_time_s"] == pytest.approx(20.0, abs=0.02)
+        assert h.min_obstacle_clearance is not None and h.min_obstacle_clearance > 0.0
+    # the centroid went round an arm of the U (y = ±2), not through the doorway (|y| < 1.5)
+    centroid = helped.trajectories[0].positions.mean(axis=1)
+    assert np.abs(centroid[:, 1]).max() > 2.0
 
 
 def test_episodes_that_never_stall_run_exactly_as_without_a_takeover() -> None:
@@ -149,8 +171,10 @@ def test_the_first_goal_not_reached_and_the_stall_clock() -> None:
 def test_who_takes_over() -> None:
     s = load_scenario("closing-door")
     assert TK.takeover_after(s, decide(s)) == 10.0
+    dwa = load_scenario("closing-door", ["controller.type=dwa"])
+    assert TK.takeover_after(dwa, decide(dwa)) == 10.0
     for sets in (["planning.enabled=false"], ["planning.enabled=true"], ["planning.takeover=null"],
-                 ["controller.type=dwa"]):  # fmt: skip
+                 ["controller.type=dwa", "planning.enabled=true"]):  # fmt: skip
         t = load_scenario("closing-door", sets)
         assert TK.takeover_after(t, decide(t)) is None, sets
     u = load_scenario("u-trap")  # the line is blocked: the planner runs from the start

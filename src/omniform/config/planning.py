@@ -305,11 +305,11 @@ class PlanningConfig(StrictModel):
     takeover: Num | None = Field(
         default=10.0,
         gt=0,
-        description="With enabled: auto and the straight line free, the reactive controller runs alone "
+        description="With enabled: auto and the straight line free, the controller runs alone "
         "until its team makes no progress (success.stall_progress) for this long (s); then the planner "
         "takes over: a path from where the team is, on the static obstacles and the moving ones where "
-        "they are then, becomes its reference (at most 3 times per episode; the reactive controller, "
-        "every engine). Only acts if shorter than success.stall_time. "
+        "they are then, becomes its reference (at most 3 times per episode; the reactive controller "
+        "and the DWA, every engine). Only acts if shorter than success.stall_time. "
         "null = never; default 10.",
     )
     squeeze: Bool = Field(

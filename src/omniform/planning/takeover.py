@@ -1,8 +1,8 @@
-"""The planner taking over from the reactive controller when its team stalls (``planning.takeover``).
+"""The planner taking over from the controller when its team stalls (``planning.takeover``).
 
 ``planning.enabled: auto`` decides once, before the run, on the static map (:mod:`planning.engage`):
-with the straight line to the goal free for the formation footprint, the reactive controller runs
-alone. Its team can still stall on the way — a moving obstacle that parks in front of it and turns a
+with the straight line to the goal free for the formation footprint, the reactive controller (or
+the DWA) runs alone. Its team can still stall on the way — a moving obstacle that parks in front of it and turns a
 free line into a dead end, a walker that herds it against a wall. Then, in either engine (the fused
 kernel, the stepped engine), the planner takes over: when the team's centroid has made no progress
 (``success.stall_progress``, the measure of the stall stop: what is left of its reference plus its
@@ -11,8 +11,8 @@ the centroid through the goal points it has not reached yet becomes the team's r
 (:func:`plan_from`): on the static obstacles and the moving ones where they are at that instant
 (what the robots see then), inflated by the footprint like the planner of ``enabled: true``; when
 no path exists with the moving obstacles, on the static ones alone. Every robot restarts its
-reference at the path's start and its group PID (the integral wound up while it stalled); the stall
-clock restarts. At most :data:`MAX_TAKEOVERS` per episode; an attempt that finds no path leaves the
+reference at the path's start (the reactive law also its group PID, whose integral wound up while
+it stalled; the DWA its progress along the path it follows); the stall clock restarts. At most :data:`MAX_TAKEOVERS` per episode; an attempt that finds no path leaves the
 reference as it was and the stall stop ends the episode as before.
 
 The planner is a team-level service (as the DWA's planner, from the robots' centroid): it watches the
@@ -54,11 +54,12 @@ X0, Y0, RES, BLOCK, SNAP = range(5)
 def takeover_after(scenario: Scenario, decision: PlanningDecision) -> float | None:
     """The takeover time (s) for a scenario as set (before ``planning.engage.resolve_planning``) and
     its decision: ``planning.takeover`` with ``enabled: auto`` and the straight line free, for the
-    reactive controller; None otherwise (planning already engaged, or never asked for)."""
+    reactive controller or the DWA; None otherwise (planning already engaged, or never asked for,
+    or a controller of a plugin)."""
     p = scenario.planning
     if p.enabled != "auto" or decision.engaged or decision.reason != "line free":
         return None
-    if scenario.controller.type != "reactive" or p.takeover is None:
+    if scenario.controller.type not in ("reactive", "dwa") or p.takeover is None:
         return None
     return float(p.takeover)
 
@@ -168,10 +169,25 @@ def hand_over(
     prm: np.ndarray, kinds: np.ndarray, circles: np.ndarray, segs: np.ndarray, seg_range: np.ndarray,
     off: np.ndarray, taken: np.ndarray,
 ) -> tuple[np.ndarray, np.ndarray]:
-    """One takeover at ``step`` (either engine): the path from the centroid of p (N, 2) (as
-    :func:`plan_from`; (0, …) when none), and on success the robots' state table (N, STATE_SIZE)
-    restarted on it and the episode's stall clock too; ``taken`` (3,) counts it (the run summary's
-    :func:`episode_summary` record)."""
+    """One takeover of the reactive controller at ``step`` (the fused kernel's): :func:`plan_takeover`,
+    and on success the robots' reactive state table (N, STATE_SIZE) restarted on the path."""
+    path, cum = plan_takeover(tables, step, p, survivors, sc, goal_path, prm, kinds, circles, segs, seg_range,
+                              off, taken)  # fmt: skip
+    if path.shape[0] > 0:
+        R.restart_reference(state)
+    return path, cum
+
+
+@njit(cache=True, nogil=True, error_model="numpy")
+def plan_takeover(
+    tables: tuple[Any, ...], step: int, p: np.ndarray, survivors: tuple[np.ndarray, np.ndarray, np.ndarray],
+    sc: np.ndarray, goal_path: np.ndarray, prm: np.ndarray, kinds: np.ndarray, circles: np.ndarray,
+    segs: np.ndarray, seg_range: np.ndarray, off: np.ndarray, taken: np.ndarray,
+) -> tuple[np.ndarray, np.ndarray]:
+    """One takeover at ``step`` (either engine, any controller): the path from the centroid of p (N, 2)
+    (as :func:`plan_from`; (0, …) when none), and on success the episode's stall clock restarted;
+    ``taken`` (3,) counts it (the run summary's :func:`episode_summary` record). The controller
+    restarts its own state on the path (``take_over``)."""
     t = step * prm[P.DT]
     cx, cy = centroid_at(step, p, survivors)
     first = first_goal(sc, goal_path.shape[0], prm[P.WAYPOINT_RADIUS])
@@ -179,7 +195,6 @@ def hand_over(
     if path.shape[0] == 0:
         taken[2] += 1.0
         return path, cum
-    R.restart_reference(state)
     restart_stall(sc, t)
     taken[0] += 1.0
     if taken[0] == 1.0:

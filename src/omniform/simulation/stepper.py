@@ -386,12 +386,12 @@ class EpisodeStepper:
         w = c.world
         for b in np.flatnonzero(due):
             self._since[b] = t
-            # the kernel's bookkeeping (path, restarted state and stall clock, counts), then the path
-            # becomes the law's reference for this episode
-            path, cum = TK.hand_over(
-                tables, self.step_index, self.plant.position[b], ctrl.state[b], self._survivors, sc[b],
-                c.goal_path, c.params, self._kinds, w.circles, w.segments, w.seg_range,
-                c.offsets[self.step_index], taken[b],
+            # the kernel's bookkeeping (path, restarted stall clock, counts), then the path becomes
+            # the controller's reference for this episode (it restarts its own state on it)
+            path, cum = TK.plan_takeover(
+                tables, self.step_index, self.plant.position[b], self._survivors, sc[b], c.goal_path,
+                c.params, self._kinds, w.circles, w.segments, w.seg_range, c.offsets[self.step_index],
+                taken[b],
             )  # fmt: skip
             if path.shape[0] > 0:
                 ctrl.take_over(int(b), path, cum)

@@ -305,6 +305,15 @@ class DWAController:
         )
         return self.u, self.omega
 
+    def take_over(self, b: int, path: np.ndarray, cum: np.ndarray) -> None:
+        """Episode b's reference becomes ``path`` (M, 2) (arc lengths ``cum``, which the path table
+        recomputes): the planner took over a stalled team (``planning.takeover``). Its stops are the
+        goal points not yet passed by the episode's slowest robot (those the path was planned
+        through), and every robot's progress along it starts again, as after a re-plan."""
+        goals = remaining_goals(self.scenario, self.compiled.ref_cum, float(self.ref_s[b].min()))
+        self.refs.set(int(b), np.asarray(path, dtype=np.float64), goals)
+        self.state[b, :, S.S_PATH] = 0.0
+
     def planned_path(self, b: int) -> np.ndarray:
         """(P, 2) episode b's current reference path for the centroid (the last plan) in m."""
         return self.refs.path(b)

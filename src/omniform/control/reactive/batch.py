@@ -227,8 +227,9 @@ class ReactiveController:
 
     def take_over(self, b: int, path: np.ndarray, cum: np.ndarray) -> None:
         """Episode b's reference becomes ``path`` (M, 2) with arc lengths ``cum`` (M,): the planner took
-        over (``planning.takeover.hand_over`` restarted the robots' progress and group PID in
-        ``state[b]``)."""
+        over (``planning.takeover.plan_takeover``); every robot restarts its progress and group PID
+        on it (``state[b]``, as the fused kernel's ``hand_over``)."""
+        R.restart_reference(self.state[b])
         self.references.set(b, path, cum)
 
     def episode_extras(self, b: int) -> dict[str, Any]:
