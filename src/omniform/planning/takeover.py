@@ -2,18 +2,19 @@
 
 ``planning.enabled: auto`` decides once, before the run, on the static map (:mod:`planning.engage`):
 with the straight line to the goal free for the formation footprint, the reactive controller (or
-the DWA) runs alone. Its team can still stall on the way — a moving obstacle that parks in front of it and turns a
-free line into a dead end, a walker that herds it against a wall. Then, in either engine (the fused
-kernel, the stepped engine), the planner takes over: when the team's centroid has made no progress
-(``success.stall_progress``, the measure of the stall stop: what is left of its reference plus its
-distance to the reference point) for ``planning.takeover`` seconds, a shortest C-space path from
-the centroid through the goal points it has not reached yet becomes the team's reference
-(:func:`plan_from`): on the static obstacles and the moving ones where they are at that instant
-(what the robots see then), inflated by the footprint like the planner of ``enabled: true``; when
-no path exists with the moving obstacles, on the static ones alone. Every robot restarts its
-reference at the path's start (the reactive law also its group PID, whose integral wound up while
-it stalled; the DWA its progress along the path it follows); the stall clock restarts. At most :data:`MAX_TAKEOVERS` per episode; an attempt that finds no path leaves the
-reference as it was and the stall stop ends the episode as before.
+the DWA) runs alone. Its team can still stall on the way — a moving obstacle that parks in front
+of it and turns a free line into a dead end, a walker that herds it against a wall. Then, in
+either engine (the fused kernel, the stepped engine), the planner takes over: when the team's
+centroid has made no progress (``success.stall_progress``, the measure of the stall stop: what is
+left of its reference plus its distance to the reference point) for ``planning.takeover``
+seconds, a shortest C-space path from the centroid through the goal points it has not reached yet
+becomes the team's reference (:func:`plan_from`): on the static obstacles and the moving ones
+where they are at that instant (what the robots see then), inflated by the footprint like the
+planner of ``enabled: true``; when no path exists with the moving obstacles, on the static ones
+alone. Every robot restarts its reference at the path's start (the reactive law also its group
+PID, whose integral wound up while it stalled; the DWA its progress along the path it follows);
+the stall clock restarts. At most :data:`MAX_TAKEOVERS` per episode; an attempt that finds no path
+leaves the reference as it was and the stall stop ends the episode as before.
 
 The planner is a team-level service (as the DWA's planner, from the robots' centroid): it watches the
 formation's progress and hands it a path; the robots still act on their local observations only.
