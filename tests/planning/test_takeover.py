@@ -72,6 +72,18 @@ def test_the_dwa_team_is_taken_over_as_well() -> None:
     assert np.abs(centroid[:, 1]).max() > 2.0
 
 
+def test_the_run_table_says_the_planner_took_over() -> None:
+    from omniform.experiments.summary import planning_line, summary_table
+
+    batch = run_batch(load_scenario("closing-door"), episodes=2, seed=3, log_episodes=())
+    line = planning_line(batch.planning, 2)
+    assert line.startswith("planning   auto: not engaged (line free:")
+    assert line.endswith("); takeover after 10 s without progress: 2 of 2 episodes")
+    assert line in summary_table(batch).splitlines()
+    off = run_batch(load_scenario("closing-door", ["planning.takeover=null"]), episodes=1, seed=3)
+    assert "takeover" not in planning_line(off.planning, 1)
+
+
 def test_episodes_that_never_stall_run_exactly_as_without_a_takeover() -> None:
     # walkers cross the free line; the team waits for them now and then, never 10 s
     on = run_batch(load_scenario("crossing"), episodes=12, seed=40, log_episodes=())

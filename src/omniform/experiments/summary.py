@@ -107,7 +107,7 @@ def summary_table(batch: BatchResult) -> str:
     if causes:
         lines.append("failures   " + ", ".join(f"{c}: {m}" for c, m in causes.most_common()))
     if batch.planning:
-        lines.append(planning_line(batch.planning))
+        lines.append(planning_line(batch.planning, n))
     rates = delivery_rates(batch)
     if rates:
         d_lo, d_hi = rates["delivered_interval"]
@@ -142,10 +142,11 @@ def summary_table(batch: BatchResult) -> str:
     return "\n".join(lines)
 
 
-def planning_line(p: dict[str, Any]) -> str:
+def planning_line(p: dict[str, Any], episodes: int | None = None) -> str:
     """The table's line on the planner, e.g. ``planning   auto: engaged (line blocked: the straight
     line comes 0.70 m from an obstacle, footprint 0.86 m)``, with a squeeze ``...; the formation
-    turns 80° and scales to 1)``."""
+    turns 80° and scales to 1)``; with a takeover armed (``planning.takeover``) and the run's
+    ``episodes``, ``...); takeover after 10 s without progress: 4 of 4 episodes``."""
     setting = {True: "true", False: "false"}.get(p["enabled"], str(p["enabled"]))
     text = f"planning   {setting}: {'engaged' if p['engaged'] else 'not engaged'} ({p['reason']}"
     if p.get("footprint") is not None:
@@ -157,7 +158,12 @@ def planning_line(p: dict[str, Any]) -> str:
     sq = p.get("squeeze")
     if sq:  # planning.squeeze: what the formation does on the way
         text += f"; the formation turns {sq['rotation_deg']:g}° and scales to {sq['scale']:g}"
-    return text + ")"
+    text += ")"
+    if p.get("takeover") is not None:  # the planner may take over a team that stalls on the free line
+        text += f"; takeover after {p['takeover']:g} s without progress"
+        if episodes is not None:
+            text += f": {p.get('takeovers', 0)} of {episodes} episode{'s' if episodes != 1 else ''}"
+    return text
 
 
 def _when_where(t: float | None, pos: Any) -> str:
