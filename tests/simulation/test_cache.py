@@ -49,3 +49,32 @@ def test_cache_is_dropped_when_a_module_of_constants_a_kernel_imports_changes(tm
     (tmp_path / "control/safety/params.py").write_text("V_MAX, INNER, NORMALS = range(3)\n")
     jit.invalidate_stale_cache()
     assert not (pyc / "filter.f-4.py311.nbi").exists()
+
+
+def test_a_docstring_or_a_comment_alone_keeps_the_builds(tmp_path, monkeypatch):
+    """Only the code counts: a kernel inlining a law whose docstring, comments or layout changed
+    compiles to the same thing, so its build stays (numba recompiles the edited file's own
+    functions by itself); a changed constant in the same file drops them."""
+    law = tmp_path / "control/reactive/step.py"
+    law.parent.mkdir(parents=True)
+    law.write_text('"""The law."""\n\n@njit\ndef f(x):\n    """Twice x."""\n    return 2 * x\n')
+    monkeypatch.setattr(jit, "_PKG", tmp_path)
+    pyc = law.parent / "__pycache__"
+    jit.invalidate_stale_cache()
+    pyc.mkdir()
+    build = pyc / "step.f-4.py311.nbi"
+    build.write_text("")
+    law.write_text(
+        '"""The law, documented at length."""\n\n\n@njit  # a comment\ndef f(x):\n'
+        '    """Twice x, as the thesis\' eq. 3.2 has it."""\n    return 2 * x  # and here\n'
+    )
+    jit.invalidate_stale_cache()
+    assert build.exists()
+    law.write_text('"""The law."""\n\n@njit\ndef f(x):\n    """Twice x."""\n    return 3 * x\n')
+    jit.invalidate_stale_cache()
+    assert not build.exists()
+    # a file that does not parse counts by its bytes
+    build.write_text("")
+    law.write_text("@njit\ndef f(x) return\n")
+    jit.invalidate_stale_cache()
+    assert not build.exists()

@@ -2,13 +2,15 @@
 
 numba keys a cached function on its own source file only: a kernel that inlines a law from another
 file would keep running from a stale build after that law changed. :func:`invalidate_stale_cache`
-hashes every source file of the package that numba compiles and deletes every cached build when the
-hash changed since the builds were made. It runs once, when :mod:`omniform` is imported.
-:func:`njit_borrowed` is the decorator of the hot per-robot loops.
+hashes the code of every source file of the package that numba compiles (not its docstrings or
+comments) and deletes every cached build when the hash changed since the builds were made. It runs
+once, when :mod:`omniform` is imported. :func:`njit_borrowed` is the decorator of the hot per-robot
+loops.
 """
 
 from __future__ import annotations
 
+import ast
 import hashlib
 import re
 from collections.abc import Callable
@@ -50,12 +52,34 @@ def compiled_sources() -> list[Path]:
     return sorted(out)
 
 
+def _code(path: Path) -> bytes:
+    """What of a source file the compiled code depends on: its syntax tree without docstrings
+    (comments, blank lines and layout are not in it), or the raw bytes where it does not parse."""
+    raw = path.read_bytes()
+    try:
+        tree = ast.parse(raw)
+    except (SyntaxError, ValueError):
+        return raw
+    for node in ast.walk(tree):
+        body = getattr(node, "body", None)
+        if (
+            isinstance(node, ast.Module | ast.ClassDef | ast.FunctionDef | ast.AsyncFunctionDef)
+            and body
+            and isinstance(body[0], ast.Expr)
+            and isinstance(body[0].value, ast.Constant)
+            and isinstance(body[0].value.value, str)
+        ):
+            node.body = body[1:] or [ast.Pass()]
+    return ast.dump(tree).encode()
+
+
 def fingerprint() -> str:
-    """sha256 over the compiled sources (their paths and contents)."""
+    """sha256 over the compiled sources: their paths and code (a docstring, a comment or the layout
+    changed alone keeps the builds; numba itself recompiles a changed file's own functions)."""
     h = hashlib.sha256()
     for path in compiled_sources():
         h.update(str(path.relative_to(_PKG)).encode())
-        h.update(path.read_bytes())
+        h.update(_code(path))
     return h.hexdigest()
 
 
