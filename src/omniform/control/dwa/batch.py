@@ -307,9 +307,9 @@ class DWAController:
 
     def take_over(self, b: int, path: np.ndarray, cum: np.ndarray) -> None:
         """Episode b's reference becomes ``path`` (M, 2) (arc lengths ``cum``, which the path table
-        recomputes): the planner took over a stalled team (``planning.takeover``). Its stops are the
-        goal points not yet passed by the episode's slowest robot (those the path was planned
-        through), and every robot's progress along it starts again, as after a re-plan."""
+        recomputes): the planner took over a stalled team (``planning.takeover``). As after one of
+        the DWA's own re-plans, its stops are the goal points the episode's slowest robot has not
+        passed, and every robot's progress along it starts again."""
         goals = remaining_goals(self.scenario, self.compiled.ref_cum, float(self.ref_s[b].min()))
         self.refs.set(int(b), np.asarray(path, dtype=np.float64), goals)
         self.state[b, :, S.S_PATH] = 0.0
