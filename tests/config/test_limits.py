@@ -201,7 +201,17 @@ def test_lidar_warnings_say_why() -> None:
     assert any(p == "sensing.lidar.max_range" for p, _ in scenario_warnings(s))
     s = load_scenario("thesis-numerical", ["sensing.mode=lidar", "sensing.lidar.noise_sd_rel=0.2"])
     assert any(p == "sensing.lidar.noise_sd_rel" for p, _ in scenario_warnings(s))
-    assert scenario_warnings(load_scenario("thesis-numerical", ["sensing.mode=lidar"])) == []
+    # the thesis' point robots: nothing within the lidar's min_range (0.15 m) is seen, body or not
+    s = load_scenario("thesis-numerical", ["sensing.mode=lidar"])
+    assert [p for p, _ in scenario_warnings(s)] == ["sensing.lidar.min_range"]
+    assert "0.15 m reaches 0.15 m beyond the robot's body" in scenario_warnings(s)[0][1]
+    body = load_scenario("thesis-numerical", ["sensing.mode=lidar", "robots.radius=0.15"])
+    assert scenario_warnings(body) == []
+    # the band counts from the lidar: mounted 0.1 m off the centre, the body's near edge is 0.05 m away
+    off = load_scenario("thesis-numerical", ["sensing.mode=lidar", "robots.radius=0.15",
+                                             "sensing.lidar.mount_offset=[0.1,0]"])  # fmt: skip
+    assert "0.15 m reaches 0.1 m beyond" in dict(scenario_warnings(off))["sensing.lidar.min_range"]
+    assert scenario_warnings(load_scenario("exp1-square", ["sensing.mode=lidar"])) == []
 
 
 def test_settle_time_beyond_the_horizon_is_a_warning() -> None:

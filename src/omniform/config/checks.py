@@ -438,6 +438,19 @@ def _lidar_warnings(s: Scenario) -> list[Problem]:
                 f"({fmt_num(far)} m): that neighbour is out of range in formation",
             )
         )
+    # the lidar returns nothing nearer than min_range: beyond the body's edge that is a blind band
+    off = float(np.hypot(*cfg.mount_offset))
+    edge = float(s.robots.radius) - off  # the body's edge seen from the lidar, at its nearest
+    if float(cfg.min_range) > edge + 1e-9:
+        found.append(
+            (
+                "sensing.lidar.min_range",
+                f"{fmt_num(cfg.min_range)} m reaches {fmt_num(float(cfg.min_range) - edge)} m beyond the "
+                f"robot's body (robots.radius {fmt_num(s.robots.radius)} m, the lidar {fmt_num(off)} m "
+                "off its centre): an obstacle that close returns nothing, so a robot can touch what its "
+                "lidar no longer sees (a point robot, radius 0, sees nothing within min_range)",
+            )
+        )
     noise = float(cfg.noise_sd_rel) * far
     if noise > float(s.sensing.perception.gate):
         found.append(
