@@ -130,3 +130,33 @@ def test_observed_map_replans_when_a_new_obstacle_blocks_the_path() -> None:
     # closing the gaps makes the goal unreachable
     planner.observe(np.c_[np.full(120, 5.0), np.linspace(-6.0, 6.0, 120)])
     assert planner.plan(start, goal) is None
+
+
+def test_observed_map_plans_without_the_margin_where_it_leaves_no_path() -> None:
+    """A wall across the way with a 1.6 m opening, reported as points: with an inflation of 0.7 m
+    (footprint 0.45 + margin 0.25) the map stamped cell by cell leaves no room in it (the cells'
+    half-diagonal counts too); the margin is a preference, so the planner goes through on the
+    footprint's 0.45 m (the maze's first opening, 2.5 m for the DWA's 1.16 m, closed the same way on
+    the lidar's map); with no opening, still no path."""
+    from omniform.planning.planner import GlobalPlanner
+
+    frame = GridFrame.covering(np.array([-2.0, -6.0]), np.array([12.0, 6.0]), 0.1)
+    wall = np.concatenate([np.c_[np.full(80, 5.0), np.linspace(-6.0, -0.8, 80)],
+                           np.c_[np.full(80, 5.0), np.linspace(0.8, 6.0, 80)]])  # fmt: skip
+    start, goal = np.array([0.0, 0.0]), np.array([[10.0, 0.0]])
+    strict = GlobalPlanner(frame, inflation=0.7)
+    strict.observe(wall)
+    assert strict.plan(start, goal) is None
+    planner = GlobalPlanner(frame, inflation=0.7, fallback=0.45)
+    planner.observe(wall)
+    path = planner.plan(start, goal)
+    assert path is not None and path.length == pytest.approx(10.0, abs=0.3)
+    d = np.hypot(*(dense(path.points)[:, None, :] - wall[None, :, :]).transpose(2, 0, 1)).min()
+    assert d >= 0.45
+    # the path is judged against the inflation it was planned with: a point off it changes nothing
+    planner.observe(np.array([[2.0, 4.0]]))
+    assert not planner.needs_replan()
+    planner.observe(np.c_[np.full(40, 5.0), np.linspace(-0.8, 0.8, 40)])
+    assert planner.needs_replan() and planner.plan(start, goal) is None
+    # with a world the map is exact: no fallback
+    assert GlobalPlanner(frame, inflation=0.7, world=World.from_obstacles([]), fallback=0.45).fallback is None

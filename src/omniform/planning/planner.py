@@ -135,6 +135,10 @@ class GlobalPlanner:
         smooth: shortcut the grid path.
         world: with a world the map is its static obstacles (fixed); without, the map is built from
             the points passed to :meth:`observe`.
+        fallback: on a map built from sensed points, the inflation (m) to plan with where
+            ``inflation`` leaves no path: the footprint without the margin, which is a preference
+            (an opening the margin leaves a hair of room in on the true map can close on a map
+            stamped cell by cell); None: none. Not used with a world.
     """
 
     def __init__(
@@ -145,9 +149,13 @@ class GlobalPlanner:
         smooth: bool = True,
         world: World | None = None,
         snap_goal: float = 0.3,
+        fallback: float | None = None,
     ) -> None:
         self.frame = frame
         self.inflation = float(inflation)
+        usable = world is None and fallback is not None and fallback < self.inflation
+        self.fallback = float(fallback) if usable and fallback is not None else None
+        self.planned_with = self.inflation  # the inflation of the current path
         self.algorithm = algorithm
         self.smooth = smooth
         self.snap_goal = snap_goal
@@ -195,7 +203,7 @@ class GlobalPlanner:
         r = np.floor((samples[:, 1] - f.y0) / f.resolution).astype(int)
         ok = (r >= 0) & (r < f.shape[0]) & (c >= 0) & (c < f.shape[1])
         clear = cs.clearance[r[ok], c[ok]]
-        return bool(np.any(clear <= self.inflation))
+        return bool(np.any(clear <= self.planned_with))
 
     def plan(self, start: np.ndarray, goals: np.ndarray) -> PlannedPath | None:
         """Plan from ``start`` (2,) through ``goals`` (W, 2) on the current map and keep the result."""
@@ -205,5 +213,10 @@ class GlobalPlanner:
         self.path = plan_path(
             self.cspace, start, goals, self.algorithm, self.smooth, snap_goal=self.snap_goal
         )
+        self.planned_with = self.inflation
+        if self.path is None and self.fallback is not None:
+            narrow = cspace_from_occupancy(self.frame, self.occupied, self.fallback)
+            self.path = plan_path(narrow, start, goals, self.algorithm, self.smooth, snap_goal=self.snap_goal)
+            self.planned_with = self.fallback
         self.replans += 1
         return self.path

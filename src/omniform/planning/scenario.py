@@ -61,16 +61,20 @@ def make_planner(
     scenario: Scenario, world: World, starts: np.ndarray, observed: bool, inflation: float | None = None
 ) -> GlobalPlanner:
     """A planner on the world's static obstacles, or (``observed``) on the points robots report; its
-    C-space inflation is ``inflation`` (m) or :func:`inflation_radius`."""
+    C-space inflation is ``inflation`` (m) or :func:`inflation_radius`. On the points robots
+    report, where the margin leaves no path it plans with the footprint alone
+    (``GlobalPlanner``'s ``fallback``)."""
     p = scenario.planning
     frame = planning_frame(scenario, world, starts)
+    infl = inflation_radius(scenario) if inflation is None else float(inflation)
     return GlobalPlanner(
         frame,
-        inflation_radius(scenario) if inflation is None else float(inflation),
+        infl,
         algorithm=p.algorithm,
         smooth=bool(p.smooth),
         world=None if observed else world,
         snap_goal=max(float(scenario.goal.tolerance), math.sqrt(2.0) * frame.resolution),
+        fallback=infl - float(p.margin) if observed and inflation is None else None,
     )
 
 
