@@ -14,6 +14,34 @@ import numpy as np
 from numba import njit
 
 
+@njit(cache=True, inline="always", error_model="numpy")
+def mean_point(pts: np.ndarray, a: int, b: int) -> tuple[float, float]:
+    """The mean (x, y) of pts[a..b] (inclusive; pts (n, 2)), summed in row order."""
+    mx = 0.0
+    my = 0.0
+    for k in range(a, b + 1):
+        mx += pts[k, 0]
+        my += pts[k, 1]
+    n = b - a + 1
+    return mx / n, my / n
+
+
+@njit(cache=True, inline="always", error_model="numpy")
+def _symmetric3(
+    m: np.ndarray, a11: float, a12: float, a13: float, a22: float, a23: float, a33: float
+) -> None:
+    """m (3, 3) ← [[a11, a12, a13], [a12, a22, a23], [a13, a23, a33]] (normal equations)."""
+    m[0, 0] = a11
+    m[0, 1] = a12
+    m[0, 2] = a13
+    m[1, 0] = a12
+    m[1, 1] = a22
+    m[1, 2] = a23
+    m[2, 0] = a13
+    m[2, 1] = a23
+    m[2, 2] = a33
+
+
 @njit(cache=True, nogil=True, error_model="numpy")
 def fit_line(pts: np.ndarray, a: int, b: int) -> tuple[float, float, float, float, float]:
     """Total-least-squares segment of pts[a..b] (inclusive): (x0, y0, x1, y1, rms).
@@ -23,13 +51,7 @@ def fit_line(pts: np.ndarray, a: int, b: int) -> tuple[float, float, float, floa
     value / √n, without the cancellation of λ_min).
     """
     n = b - a + 1
-    mx = 0.0
-    my = 0.0
-    for k in range(a, b + 1):
-        mx += pts[k, 0]
-        my += pts[k, 1]
-    mx /= n
-    my /= n
+    mx, my = mean_point(pts, a, b)
     sxx = 0.0
     sxy = 0.0
     syy = 0.0
@@ -289,15 +311,7 @@ def _kasa(pts: np.ndarray, mx: float, my: float) -> tuple[float, float, float]:
         bb += bq
     m = np.empty((3, 3))
     v = np.empty(3)
-    m[0, 0] = sxx
-    m[0, 1] = sxy
-    m[0, 2] = sx
-    m[1, 0] = sxy
-    m[1, 1] = syy
-    m[1, 2] = sy
-    m[2, 0] = sx
-    m[2, 1] = sy
-    m[2, 2] = n
+    _symmetric3(m, sxx, sxy, sx, syy, sy, n)
     v[0] = bx
     v[1] = by
     v[2] = bb
@@ -344,15 +358,7 @@ def _gauss_newton_step(
         g1 -= jx * res
         g2 -= jy * res
         g3 += res
-    jm[0, 0] = a11
-    jm[0, 1] = a12
-    jm[0, 2] = a13
-    jm[1, 0] = a12
-    jm[1, 1] = a22
-    jm[1, 2] = a23
-    jm[2, 0] = a13
-    jm[2, 1] = a23
-    jm[2, 2] = n + 1e-12
+    _symmetric3(jm, a11, a12, a13, a22, a23, n + 1e-12)
     g[0] = g1
     g[1] = g2
     g[2] = g3
@@ -363,13 +369,7 @@ def _gauss_newton_step(
 def fit_circle(pts: np.ndarray, iterations: int) -> tuple[float, float, float, float]:
     """(cx, cy, r, rms) of the Kåsa fit refined by Gauss–Newton; rms inf if degenerate (collinear)."""
     n = pts.shape[0]
-    mx = 0.0
-    my = 0.0
-    for k in range(n):
-        mx += pts[k, 0]
-        my += pts[k, 1]
-    mx /= n
-    my /= n
+    mx, my = mean_point(pts, 0, n - 1)
     cx, cy, r2 = _kasa(pts, mx, my)
     if not math.isfinite(r2) or r2 <= 0.0:
         return mx, my, 0.0, np.inf

@@ -31,6 +31,7 @@ from numba import njit
 
 from omniform.perception.assignment import assign
 from omniform.perception.identify import identify, verify
+from omniform.perception.outline import mean_point
 from omniform.perception.params import (
     TP_ACQUIRE,
     TP_GATE,
@@ -63,13 +64,7 @@ def known_circle(pts: np.ndarray, radius: float, iterations: int) -> tuple[float
     (away from the sensor at the origin) by ``radius``; one point gives that start value itself.
     """
     n = pts.shape[0]
-    mx = 0.0
-    my = 0.0
-    for k in range(n):
-        mx += pts[k, 0]
-        my += pts[k, 1]
-    mx /= n
-    my /= n
+    mx, my = mean_point(pts, 0, n - 1)
     nm = math.hypot(mx, my)
     c0x = mx
     c0y = my
