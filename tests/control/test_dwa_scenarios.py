@@ -138,3 +138,17 @@ def test_a_planned_dwa_episode_does_not_depend_on_its_batch(sets: list[str]) -> 
     assert {**vars(a), "episode": 0} == vars(b)
     np.testing.assert_array_equal(batch.trajectories[2].positions, alone.trajectories[0].positions)
     np.testing.assert_array_equal(batch.trajectories[2].planned_path, alone.trajectories[0].planned_path)
+
+
+def test_dwa_in_lidar_mode_drives_through_the_doorway() -> None:
+    """doorway with the lidar: the DWA's map of sensed points keeps the 2 m doorway open for its
+    0.86 m footprint (the true map leaves 7 cm). On the map stamped cell by cell it was closed, and
+    the team went around one of the wall's 6 m ends; three of six episodes (seeds 8800–8805) stalled
+    on the detour, these two among them."""
+    s = load_scenario("doorway", ["controller.type=dwa", "sensing.mode=lidar"])
+    r = run_batch(s, episodes=2, seed=8802, log_episodes=(0, 1))
+    for k, e in enumerate(r.results):
+        assert e.success, (e.failure, e.failure_position)
+        c = r.trajectories[k].positions.mean(axis=1)
+        cross = c[np.argmax(c[:, 0] > 5.0)]
+        assert -0.7 < cross[1] < 1.3  # through the doorway, not around the wall

@@ -8,7 +8,16 @@ import math
 import numpy as np
 import pytest
 
-from omniform.planning.grid import GridFrame, cspace_from_occupancy, cspace_from_world, occupancy_from_points
+from omniform.planning.grid import (
+    CSpace,
+    GridFrame,
+    add_points,
+    cspace_from_occupancy,
+    cspace_from_points,
+    cspace_from_world,
+    new_extents,
+    occupancy_from_points,
+)
 from omniform.planning.planner import plan_path
 from omniform.world.geometry import signed_distances
 from omniform.world.world import World
@@ -106,6 +115,72 @@ def test_map_from_points_is_conservative() -> None:
     assert d.min() > 0.3
 
 
+def _points_map(frame: GridFrame, pts: np.ndarray, rho: float) -> CSpace:
+    occupied = np.zeros(frame.shape, dtype=bool)
+    ext = new_extents(frame)
+    assert add_points(frame, pts, occupied, ext)
+    assert not add_points(frame, pts, occupied, ext)  # the same points again change nothing
+    return cspace_from_points(frame, occupied, ext, rho)
+
+
+def test_map_of_point_boxes_is_conservative_and_exact_where_it_decides() -> None:
+    """Cells with the box of their points: a free centre is never closer than rho to a point, and up
+    to rho + res/√2 the clearance is the distance to the nearest box, computed here by brute force
+    over every box from the points themselves."""
+    rng = np.random.default_rng(1)
+    pts = rng.uniform(0, 6, (400, 2))
+    frame = GridFrame.covering(np.array([-1.0, -1.0]), np.array([7.0, 7.0]), 0.1)
+    rho = 0.3
+    cs = _points_map(frame, pts, rho)
+    centres = frame.centres().reshape(-1, 2)
+    d = np.hypot(centres[:, None, 0] - pts[None, :, 0], centres[:, None, 1] - pts[None, :, 1]).min(axis=1)
+    assert d[cs.free.reshape(-1)].min() > rho
+    cell = np.floor((pts - [frame.x0, frame.y0]) / frame.resolution).astype(int)
+    boxes = []
+    for c in {tuple(x) for x in cell}:
+        inside = pts[(cell == c).all(axis=1)]
+        boxes.append(np.r_[inside.min(axis=0), inside.max(axis=0)])
+    b = np.array(boxes)
+    dx = np.maximum(np.maximum(b[None, :, 0] - centres[:, None, 0], centres[:, None, 0] - b[None, :, 2]), 0.0)
+    dy = np.maximum(np.maximum(b[None, :, 1] - centres[:, None, 1], centres[:, None, 1] - b[None, :, 3]), 0.0)
+    exact = np.hypot(dx, dy).min(axis=1)
+    clear = cs.clearance.reshape(-1)
+    near = exact <= rho + frame.resolution / math.sqrt(2.0)
+    assert near.sum() > 500
+    np.testing.assert_allclose(clear[near], exact[near], rtol=0, atol=1e-12)
+    assert np.all(clear[~near] <= exact[~near] + 1e-12)  # farther: a lower bound, still beyond rho
+
+
+def test_map_of_point_boxes_keeps_an_opening_the_cell_stamps_close() -> None:
+    """The doorway's wall (2 m opening, y = -0.7 .. 1.3) seen as lidar points, for the DWA's
+    footprint of 0.86 m, with the points' noise (1 % of the range put points 1–8 cm past the wall's
+    ends in the runs; here 7 and 1 cm): on the true map the opening leaves room (1.0 − 0.86 − res/√2
+    = 0.07 m); on the cells stamped with the half-diagonal twice over it was closed, and the
+    formation went around one of the wall's 6 m ends (half the episodes stalled on the way); the
+    boxes of the points keep it, and the path goes through with the footprint's clearance from
+    every point."""
+    world = World.from_obstacles(
+        [
+            {"segment": {"from": [5.0, -6.0], "to": [5.0, -0.7]}},
+            {"segment": {"from": [5.0, 1.3], "to": [5.0, 6.0]}},
+        ]
+    )
+    rng = np.random.default_rng(2)
+    ys = np.r_[rng.uniform(-6.0, -0.7, 300), -0.63, rng.uniform(1.3, 6.0, 300), 1.29]
+    pts = np.c_[np.full(len(ys), 5.0), ys]
+    frame = GridFrame.covering(np.array([-2.0, -8.0]), np.array([12.0, 8.0]), 0.1)
+    rho = 0.8557
+    start, goal = np.array([0.0, 0.0]), np.array([[10.0, 0.0]])
+    truth = plan_path(cspace_from_world(world, frame, rho), start, goal)
+    stamped = plan_path(cspace_from_occupancy(frame, occupancy_from_points(frame, pts), rho), start, goal)
+    boxed = plan_path(_points_map(frame, pts, rho), start, goal)
+    assert truth is not None and truth.length < 10.5
+    assert stamped is not None and stamped.length > 17.0  # around an end of the wall
+    assert boxed is not None and boxed.length < 10.5
+    d = np.hypot(*(dense(boxed.points)[:, None, :] - pts[None, :, :]).transpose(2, 0, 1)).min()
+    assert d >= rho
+
+
 def test_observed_map_replans_when_a_new_obstacle_blocks_the_path() -> None:
     """Lidar mode: the map starts empty; reported points of a wall across the path force a detour."""
     from omniform.planning.planner import GlobalPlanner
@@ -134,8 +209,8 @@ def test_observed_map_replans_when_a_new_obstacle_blocks_the_path() -> None:
 
 def test_observed_map_plans_without_the_margin_where_it_leaves_no_path() -> None:
     """A wall across the way with a 1.6 m opening, reported as points: with an inflation of 0.7 m
-    (footprint 0.45 + margin 0.25) the map stamped cell by cell leaves no room in it (the cells'
-    half-diagonal counts too); the margin is a preference, so the planner goes through on the
+    (footprint 0.45 + margin 0.25) the map leaves no room in it (the cells' half-diagonal counts
+    too: 0.8 − 0.05 < 0.7 + 0.07); the margin is a preference, so the planner goes through on the
     footprint's 0.45 m (the maze's first opening, 2.5 m for the DWA's 1.16 m, closed the same way on
     the lidar's map); with no opening, still no path."""
     from omniform.planning.planner import GlobalPlanner
@@ -159,4 +234,61 @@ def test_observed_map_plans_without_the_margin_where_it_leaves_no_path() -> None
     planner.observe(np.c_[np.full(40, 5.0), np.linspace(-0.8, 0.8, 40)])
     assert planner.needs_replan() and planner.plan(start, goal) is None
     # with a world the map is exact: no fallback
-    assert GlobalPlanner(frame, inflation=0.7, world=World.from_obstacles([]), fallback=0.45).fallback is None
+    assert GlobalPlanner(frame, inflation=0.7, world=World.from_obstacles([]), fallback=0.45).fallbacks == ()
+
+
+def test_observed_map_plans_at_the_cells_centres_before_it_gives_up() -> None:
+    """A 1.12 m opening for a 0.45 m footprint, as points: the true opening leaves 0.11 m, but no
+    cell centre in it is farther than 0.45 + res/√2 from the wall's ends (the half-diagonal that
+    makes every segment between free centres safe), so the footprint alone finds no path; the last
+    try keeps the footprint at the cells' centres only, and goes through with at least
+    0.45 − res/√2 everywhere (0.51 m at the wall, measured from the points)."""
+    from omniform.planning.planner import GlobalPlanner
+
+    frame = GridFrame.covering(np.array([-2.0, -6.0]), np.array([12.0, 6.0]), 0.1)
+    wall = np.concatenate([np.c_[np.full(80, 5.0), np.linspace(-6.0, -0.56, 80)],
+                           np.c_[np.full(80, 5.0), np.linspace(0.56, 6.0, 80)]])  # fmt: skip
+    start, goal = np.array([0.0, 0.0]), np.array([[10.0, 0.0]])
+    none = GlobalPlanner(frame, inflation=0.45)
+    none.observe(wall)
+    assert none.plan(start, goal) is None
+    planner = GlobalPlanner(frame, inflation=0.45, fallback=0.45)
+    assert planner.fallbacks == (pytest.approx(0.45 - 0.1 / math.sqrt(2.0)),)
+    planner.observe(wall)
+    path = planner.plan(start, goal)
+    assert path is not None and path.length == pytest.approx(10.0, abs=0.3)
+    assert planner.planned_with == pytest.approx(0.45 - 0.1 / math.sqrt(2.0))
+    d = np.hypot(*(dense(path.points)[:, None, :] - wall[None, :, :]).transpose(2, 0, 1)).min()
+    assert d >= 0.45 - 0.1 / math.sqrt(2.0)
+    assert not planner.needs_replan()
+
+
+def test_observed_map_judges_the_path_at_its_own_points() -> None:
+    """A new point 2 cm beyond the inflation from a diagonal path leaves the plan valid, though the
+    centre of a cell the path crosses lies inside it (judged at the cells' centres, such points
+    turned a formation in the dense field back from a gap it was in, and it stalled); 2 cm inside
+    the inflation it is a re-plan."""
+    from omniform.planning.planner import GlobalPlanner
+
+    frame = GridFrame.covering(np.array([-2.0, -6.0]), np.array([12.0, 6.0]), 0.1)
+    planner = GlobalPlanner(frame, inflation=0.5)
+    path = planner.plan(np.array([0.0, 0.0]), np.array([[10.0, 1.0]]))
+    assert path is not None
+    a, b = path.points[1], path.points[-2]  # the shortcut between the end cells' centres
+    t = (b - a) / np.hypot(*(b - a))
+    normal = np.array([-t[1], t[0]])
+    sample_cells = {frame.cell_of(q) for q in dense(path.points, 0.05)}
+    centres = np.array([frame.centre(c) for c in sample_cells])
+
+    def nearest_centre(gap: float, f: float) -> float:
+        return float(np.hypot(*(centres - (a + f * (b - a) + gap * normal)).T).min())
+
+    # where along the path a cell it crosses has its centre farthest toward the new point
+    foot = a + min(np.linspace(0.3, 0.7, 81), key=lambda f: nearest_centre(0.52, f)) * (b - a)
+    for gap, replan in ((0.52, False), (0.48, True)):
+        q = foot + gap * normal
+        d = np.hypot(*(dense(path.points, 0.001) - q).T).min()
+        assert d == pytest.approx(gap, abs=1e-3)
+        assert min(np.hypot(*(frame.centre(c) - q)) for c in sample_cells) < 0.5
+        assert planner.observe(q[None])
+        assert planner.needs_replan() == replan

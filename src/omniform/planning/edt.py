@@ -7,6 +7,8 @@ how many obstacle points were marked.
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 from numba import njit
 
@@ -90,3 +92,82 @@ def distance_transform(occupied: np.ndarray, resolution: float = 1.0) -> np.ndar
     dist = np.sqrt(out) * resolution
     dist[out >= FAR] = np.inf
     return dist
+
+
+@njit(cache=True, nogil=True, error_model="numpy")
+def _nearest_box(
+    qx: float, qy: float, r: int, c: int, k: int, occupied: np.ndarray, extents: np.ndarray
+) -> float:
+    """Distance (m) from (qx, qy) to the nearest box of the occupied cells within ``k`` cells of
+    cell (r, c) (Chebyshev), inf if none."""
+    h, w = occupied.shape
+    best = math.inf
+    for rr in range(max(r - k, 0), min(r + k + 1, h)):
+        for cc in range(max(c - k, 0), min(c + k + 1, w)):
+            if not occupied[rr, cc]:
+                continue
+            dx = max(extents[0, rr, cc] - qx, qx - extents[2, rr, cc], 0.0)
+            dy = max(extents[1, rr, cc] - qy, qy - extents[3, rr, cc], 0.0)
+            best = min(best, math.sqrt(dx * dx + dy * dy))
+    return best
+
+
+@njit(cache=True, nogil=True, error_model="numpy")
+def extent_clearance(
+    dist: np.ndarray, occupied: np.ndarray, extents: np.ndarray, x0: float, y0: float, res: float,
+    limit: float, out: np.ndarray,
+) -> None:
+    """Distance (m) from every cell centre to the nearest box of the points binned in a cell.
+
+    Args:
+        dist: (H, W) :func:`distance_transform` of ``occupied`` (m, inf where nothing is).
+        occupied: (H, W) bool, the cells holding points.
+        extents: (4, H, W) each occupied cell's box of its points, within the cell: x_lo, y_lo,
+            x_hi, y_hi (m).
+        x0, y0, res: the grid's lower-left corner and cell size (m).
+        limit: exact wherever the distance can be at most ``limit`` (m); farther, ``out`` holds the
+            lower bound dist − res/√2 (> limit).
+        out: (H, W) float64 output.
+
+    A box lies within its cell, so its distance is within res/√2 of the cell centre's: the nearest
+    box lies at most dist + res/√2 away, in a cell whose centre is within dist + 2·res/√2, and only
+    those cells are searched.
+    """
+    h, w = occupied.shape
+    half = res / math.sqrt(2.0)
+    for r in range(h):
+        for c in range(w):
+            low = dist[r, c] - half
+            if low > limit:
+                out[r, c] = low
+                continue
+            k = int((dist[r, c] + 2.0 * half) / res) + 1
+            out[r, c] = _nearest_box(x0 + (c + 0.5) * res, y0 + (r + 0.5) * res, r, c, k, occupied, extents)
+
+
+@njit(cache=True, nogil=True, error_model="numpy")
+def points_clearance(
+    q: np.ndarray, dist: np.ndarray, occupied: np.ndarray, extents: np.ndarray, x0: float, y0: float,
+    res: float, limit: float, out: np.ndarray,
+) -> None:
+    """:func:`extent_clearance` at any points q (Q, 2) of the grid (m) instead of the cell centres:
+    ``out`` (Q,) exact where it can be at most ``limit``, else a lower bound above it; a point
+    off the grid gets inf.
+
+    A point lies within res/√2 of its cell's centre, so its distance is at least dist − 2·res/√2
+    and at most dist + 2·res/√2, and the nearest box's cell centre is within dist + 4·res/√2.
+    """
+    h, w = occupied.shape
+    half = res / math.sqrt(2.0)
+    for i in range(q.shape[0]):
+        c = math.floor((q[i, 0] - x0) / res)
+        r = math.floor((q[i, 1] - y0) / res)
+        if r < 0 or r >= h or c < 0 or c >= w:
+            out[i] = math.inf
+            continue
+        low = dist[r, c] - 2.0 * half
+        if low > limit:
+            out[i] = low
+            continue
+        k = int((dist[r, c] + 4.0 * half) / res) + 1
+        out[i] = _nearest_box(q[i, 0], q[i, 1], r, c, k, occupied, extents)

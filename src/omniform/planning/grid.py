@@ -18,7 +18,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from omniform.planning.edt import distance_transform
+from omniform.planning.edt import distance_transform, extent_clearance, points_clearance
 from omniform.world.geometry import signed_distances
 from omniform.world.world import World
 
@@ -132,6 +132,66 @@ def occupancy_from_points(frame: GridFrame, points: np.ndarray) -> np.ndarray:
     ok = (r >= 0) & (r < frame.shape[0]) & (c >= 0) & (c < frame.shape[1])
     occ[r[ok], c[ok]] = True
     return occ
+
+
+def new_extents(frame: GridFrame) -> np.ndarray:
+    """(4, H, W) the boxes of the points binned into each cell (:func:`add_points`): x_lo, y_lo,
+    x_hi, y_hi in m; (inf, inf, −inf, −inf) for a cell that holds none."""
+    ext = np.empty((4, *frame.shape))
+    ext[:2] = np.inf
+    ext[2:] = -np.inf
+    return ext
+
+
+def add_points(frame: GridFrame, points: np.ndarray, occupied: np.ndarray, extents: np.ndarray) -> bool:
+    """Bin ``points`` (P, 2) into ``occupied`` (H, W) and their cells' boxes ``extents``
+    (:func:`new_extents`), in place (points outside the grid are dropped); True if either changed."""
+    pts = np.asarray(points, dtype=float).reshape(-1, 2)
+    c = np.floor((pts[:, 0] - frame.x0) / frame.resolution).astype(np.int64)
+    r = np.floor((pts[:, 1] - frame.y0) / frame.resolution).astype(np.int64)
+    ok = (r >= 0) & (r < frame.shape[0]) & (c >= 0) & (c < frame.shape[1])
+    if not ok.any():
+        return False
+    flat = r[ok] * frame.shape[1] + c[ok]
+    x, y = pts[ok, 0], pts[ok, 1]
+    cells = np.unique(flat)
+    before = extents.reshape(4, -1)[:, cells].copy()
+    for k, (vals, grow) in enumerate(((x, np.minimum), (y, np.minimum), (x, np.maximum), (y, np.maximum))):
+        grow.at(extents[k].reshape(-1), flat, vals)
+    occupied.reshape(-1)[cells] = True
+    return bool(np.any(extents.reshape(4, -1)[:, cells] != before))
+
+
+def cspace_from_points(
+    frame: GridFrame, occupied: np.ndarray, extents: np.ndarray, inflation: float
+) -> CSpace:
+    """C-space of obstacle points binned into cells, each cell with the box of its points
+    (:func:`add_points`), for a disc footprint of radius ``inflation``: the clearance of a centre
+    is its distance to the nearest box — never more than to any point seen, and exact for points on
+    an axis-parallel wall — where it decides which cells are free (up to ``inflation`` + res/√2),
+    a lower bound farther away. Unlike :func:`cspace_from_occupancy` an opening loses nothing to
+    the binning but the boxes' spread across the wall."""
+    res = frame.resolution
+    dist = distance_transform(occupied, res)
+    clear = np.empty(frame.shape)
+    need = inflation + res / math.sqrt(2.0)
+    extent_clearance(dist, occupied, extents, frame.x0, frame.y0, res, need, clear)
+    free = clear > need
+    return CSpace(frame, free, clear, float(inflation))
+
+
+def clearance_at(
+    frame: GridFrame, occupied: np.ndarray, extents: np.ndarray, points: np.ndarray, limit: float
+) -> np.ndarray:
+    """(Q,) distance (m) from each of ``points`` (Q, 2) to the nearest box of sensed points
+    (:func:`cspace_from_points`' map): exact up to ``limit``, a lower bound above it, inf off the
+    grid. At the points themselves — a cell centre can be res/√2 nearer an obstacle than a path
+    through its cell."""
+    q = np.ascontiguousarray(points, dtype=np.float64).reshape(-1, 2)
+    out = np.empty(len(q))
+    dist = distance_transform(occupied, frame.resolution)
+    points_clearance(q, dist, occupied, extents, frame.x0, frame.y0, frame.resolution, float(limit), out)
+    return out
 
 
 def cspace_from_occupancy(frame: GridFrame, occupied: np.ndarray, inflation: float) -> CSpace:

@@ -17,9 +17,11 @@ import numpy as np
 from omniform.planning.grid import (
     CSpace,
     GridFrame,
-    cspace_from_occupancy,
+    add_points,
+    clearance_at,
+    cspace_from_points,
     cspace_from_world,
-    occupancy_from_points,
+    new_extents,
 )
 from omniform.planning.search import astar, cost_to_go, descend, shortcut
 from omniform.world.world import World
@@ -134,11 +136,16 @@ class GlobalPlanner:
         algorithm: ``dijkstra`` or ``astar``.
         smooth: shortcut the grid path.
         world: with a world the map is its static obstacles (fixed); without, the map is built from
-            the points passed to :meth:`observe`.
+            the points passed to :meth:`observe`: the cells they fall in, each with the box of its
+            points (``grid.cspace_from_points``).
         fallback: on a map built from sensed points, the inflation (m) to plan with where
             ``inflation`` leaves no path: the footprint without the margin, which is a preference
-            (an opening the margin leaves a hair of room in on the true map can close on a map
-            stamped cell by cell); None: none. Not used with a world.
+            (an opening the margin leaves a hair of room in on the true map can close on a map of
+            sensed points); None: none. Where that leaves no path either, the planner tries once
+            more with res/√2 less, so that a path keeps the inflation at the cells' centres only:
+            the points' noise (1 % of the range) is of that size, and an opening the true map
+            leaves room in must not end the episode ``unreachable`` (the DWA's own costmap keeps
+            the robots clear). Not used with a world.
     """
 
     def __init__(
@@ -153,30 +160,36 @@ class GlobalPlanner:
     ) -> None:
         self.frame = frame
         self.inflation = float(inflation)
-        usable = world is None and fallback is not None and fallback < self.inflation
-        self.fallback = float(fallback) if usable and fallback is not None else None
+        if world is None and fallback is not None:
+            last = min(float(fallback), self.inflation) - frame.resolution / math.sqrt(2.0)
+            self.fallbacks = tuple(x for x in (float(fallback), last) if 0.0 <= x < self.inflation)
+        else:
+            self.fallbacks = ()
         self.planned_with = self.inflation  # the inflation of the current path
         self.algorithm = algorithm
         self.smooth = smooth
         self.snap_goal = snap_goal
         self.from_world = world is not None
         self.occupied = np.zeros(frame.shape, dtype=bool)
-        self.cspace = (
-            cspace_from_world(world, frame, self.inflation)
-            if world is not None
-            else cspace_from_occupancy(frame, self.occupied, self.inflation)
-        )
+        self.extents = new_extents(frame) if world is None else np.zeros((4, 0, 0))
+        if world is not None:
+            self.cspace = cspace_from_world(world, frame, self.inflation)
+        else:
+            self.cspace = self._sensed(self.inflation)
         self.dirty = False
         self.path: PlannedPath | None = None
         self.replans = 0
 
+    def _sensed(self, inflation: float) -> CSpace:
+        """The C-space of the points observed so far for a footprint of radius ``inflation``."""
+        return cspace_from_points(self.frame, self.occupied, self.extents, inflation)
+
     def observe(self, points: np.ndarray) -> bool:
-        """Add obstacle points (P, 2) in world coordinates; True if a new cell became occupied."""
+        """Add obstacle points (P, 2) in world coordinates; True if the map changed (a cell became
+        occupied or a cell's box of points grew)."""
         if self.from_world:
             return False
-        new = occupancy_from_points(self.frame, points) & ~self.occupied
-        if new.any():
-            self.occupied |= new
+        if add_points(self.frame, points, self.occupied, self.extents):
             self.dirty = True
             return True
         return False
@@ -187,36 +200,36 @@ class GlobalPlanner:
             return True
         if not self.dirty:
             return False
-        cs = cspace_from_occupancy(self.frame, self.occupied, self.inflation)
-        self.cspace = cs
+        self.cspace = self._sensed(self.inflation)
         self.dirty = False
-        f = self.frame
-        # sample the path at half a cell: blocked samples mean the plan is no longer valid
+        # the path sampled at half a cell: a sample within the inflation it was planned with of a
+        # box of sensed points means the plan is no longer valid. Measured at the samples: their
+        # cells' centres can lie res/√2 nearer, which re-planned valid paths (a formation between
+        # two circles of the dense field turned back there and stalled)
         pts = self.path.points
         seg = np.diff(pts, axis=0)
-        n = np.maximum(1, np.ceil(np.hypot(*seg.T) / (0.5 * f.resolution)).astype(int))
+        n = np.maximum(1, np.ceil(np.hypot(*seg.T) / (0.5 * self.frame.resolution)).astype(int))
         samples = np.concatenate(
             [pts[k] + np.linspace(0.0, 1.0, n[k], endpoint=False)[:, None] * seg[k] for k in range(len(seg))]
             + [pts[-1:]]
         )
-        c = np.floor((samples[:, 0] - f.x0) / f.resolution).astype(int)
-        r = np.floor((samples[:, 1] - f.y0) / f.resolution).astype(int)
-        ok = (r >= 0) & (r < f.shape[0]) & (c >= 0) & (c < f.shape[1])
-        clear = cs.clearance[r[ok], c[ok]]
+        clear = clearance_at(self.frame, self.occupied, self.extents, samples, self.planned_with)
         return bool(np.any(clear <= self.planned_with))
 
     def plan(self, start: np.ndarray, goals: np.ndarray) -> PlannedPath | None:
         """Plan from ``start`` (2,) through ``goals`` (W, 2) on the current map and keep the result."""
         if self.dirty:
-            self.cspace = cspace_from_occupancy(self.frame, self.occupied, self.inflation)
+            self.cspace = self._sensed(self.inflation)
             self.dirty = False
         self.path = plan_path(
             self.cspace, start, goals, self.algorithm, self.smooth, snap_goal=self.snap_goal
         )
         self.planned_with = self.inflation
-        if self.path is None and self.fallback is not None:
-            narrow = cspace_from_occupancy(self.frame, self.occupied, self.fallback)
-            self.path = plan_path(narrow, start, goals, self.algorithm, self.smooth, snap_goal=self.snap_goal)
-            self.planned_with = self.fallback
+        for narrower in self.fallbacks:
+            if self.path is not None:
+                break
+            cs = self._sensed(narrower)
+            self.path = plan_path(cs, start, goals, self.algorithm, self.smooth, snap_goal=self.snap_goal)
+            self.planned_with = narrower
         self.replans += 1
         return self.path
