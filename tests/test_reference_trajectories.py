@@ -31,7 +31,11 @@ CHANGED: dict[str, tuple[float, str]] = {
     # regenerated with tests/reference/capture.py, compared exactly
     "exp3-corridor-dwa": (0.0, "DWA planning grid from the nominal start"),
     "dense-dwa": (0.0, "DWA planning grid from the nominal start"),
-    "exp3-corridor-dwa-lidar": (0.0, "DWA planning grid from the nominal start"),
+    # and (2026-12-25) the DWA's map of sensed points: each cell the box of its points, the path
+    # judged at its own points (planning.grid.cspace_from_points, GlobalPlanner.needs_replan); its
+    # plans differ within the first half second (up to 0.40 m in 25 s); data regenerated with
+    # tests/reference/capture.py, compared exactly
+    "exp3-corridor-dwa-lidar": (0.0, "DWA planning grid from the nominal start; the sensed map's boxes"),
 }
 # every lidar case: the perception's circle fits take one square root and one division per return
 # instead of hypot and two divisions (2026-12-25, 1.3x faster perception); the fitted centres move
