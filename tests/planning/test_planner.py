@@ -12,6 +12,7 @@ from omniform.planning.grid import (
     CSpace,
     GridFrame,
     add_points,
+    clearance_at,
     cspace_from_occupancy,
     cspace_from_points,
     cspace_from_world,
@@ -115,22 +116,29 @@ def test_map_from_points_is_conservative() -> None:
     assert d.min() > 0.3
 
 
-def _points_map(frame: GridFrame, pts: np.ndarray, rho: float) -> CSpace:
+def _boxes(frame: GridFrame, pts: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The occupied cells and their boxes of ``pts``."""
     occupied = np.zeros(frame.shape, dtype=bool)
     ext = new_extents(frame)
     assert add_points(frame, pts, occupied, ext)
     assert not add_points(frame, pts, occupied, ext)  # the same points again change nothing
-    return cspace_from_points(frame, occupied, ext, rho)
+    return occupied, ext
+
+
+def _points_map(frame: GridFrame, pts: np.ndarray, rho: float) -> CSpace:
+    return cspace_from_points(frame, *_boxes(frame, pts), rho)
 
 
 def test_map_of_point_boxes_is_conservative_and_exact_where_it_decides() -> None:
-    """Cells with the box of their points: a free centre is never closer than rho to a point, and up
-    to rho + res/√2 the clearance is the distance to the nearest box, computed here by brute force
-    over every box from the points themselves."""
+    """Cells with the box of their points: a free centre is never closer than rho to a point; a
+    centre is free exactly when its distance to the nearest box (computed here by brute force over
+    every box, from the points themselves) exceeds rho + res/√2; near that limit the clearance is
+    that distance, elsewhere a lower bound; at any point of the grid the same."""
     rng = np.random.default_rng(1)
     pts = rng.uniform(0, 6, (400, 2))
     frame = GridFrame.covering(np.array([-1.0, -1.0]), np.array([7.0, 7.0]), 0.1)
     rho = 0.3
+    limit = rho + frame.resolution / math.sqrt(2.0)
     cs = _points_map(frame, pts, rho)
     centres = frame.centres().reshape(-1, 2)
     d = np.hypot(centres[:, None, 0] - pts[None, :, 0], centres[:, None, 1] - pts[None, :, 1]).min(axis=1)
@@ -141,14 +149,25 @@ def test_map_of_point_boxes_is_conservative_and_exact_where_it_decides() -> None
         inside = pts[(cell == c).all(axis=1)]
         boxes.append(np.r_[inside.min(axis=0), inside.max(axis=0)])
     b = np.array(boxes)
-    dx = np.maximum(np.maximum(b[None, :, 0] - centres[:, None, 0], centres[:, None, 0] - b[None, :, 2]), 0.0)
-    dy = np.maximum(np.maximum(b[None, :, 1] - centres[:, None, 1], centres[:, None, 1] - b[None, :, 3]), 0.0)
-    exact = np.hypot(dx, dy).min(axis=1)
+
+    def to_boxes(q: np.ndarray) -> np.ndarray:
+        dx = np.maximum(np.maximum(b[None, :, 0] - q[:, None, 0], q[:, None, 0] - b[None, :, 2]), 0.0)
+        dy = np.maximum(np.maximum(b[None, :, 1] - q[:, None, 1], q[:, None, 1] - b[None, :, 3]), 0.0)
+        return np.hypot(dx, dy).min(axis=1)
+
+    exact = to_boxes(centres)
     clear = cs.clearance.reshape(-1)
-    near = exact <= rho + frame.resolution / math.sqrt(2.0)
-    assert near.sum() > 500
+    np.testing.assert_array_equal(cs.free.reshape(-1), exact > limit)
+    assert np.all(clear <= exact + 1e-12)
+    near = np.abs(exact - limit) < 0.02
+    assert near.sum() > 100
     np.testing.assert_allclose(clear[near], exact[near], rtol=0, atol=1e-12)
-    assert np.all(clear[~near] <= exact[~near] + 1e-12)  # farther: a lower bound, still beyond rho
+    q = rng.uniform(-1.0, 7.0, (3000, 2))
+    at = clearance_at(frame, *_boxes(frame, pts), q, limit)
+    ex = to_boxes(q)
+    upto = ex <= limit
+    np.testing.assert_allclose(at[upto], ex[upto], rtol=0, atol=1e-12)
+    assert np.all(at[~upto] > limit) and np.all(at <= ex + 1e-12)
 
 
 def test_map_of_point_boxes_keeps_an_opening_the_cell_stamps_close() -> None:

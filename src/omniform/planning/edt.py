@@ -125,21 +125,24 @@ def extent_clearance(
         extents: (4, H, W) each occupied cell's box of its points, within the cell: x_lo, y_lo,
             x_hi, y_hi (m).
         x0, y0, res: the grid's lower-left corner and cell size (m).
-        limit: exact wherever the distance can be at most ``limit`` (m); farther, ``out`` holds the
-            lower bound dist − res/√2 (> limit).
+        limit: the distance that decides (the free test's): exact wherever it can lie on either
+            side of ``limit`` (m); elsewhere ``out`` holds the lower bound max(dist − res/√2, 0),
+            on the same side of ``limit`` as the exact value.
         out: (H, W) float64 output.
 
     A box lies within its cell, so its distance is within res/√2 of the cell centre's: the nearest
     box lies at most dist + res/√2 away, in a cell whose centre is within dist + 2·res/√2, and only
-    those cells are searched.
+    those cells are searched, for the centres with dist within res/√2 of ``limit`` (a band along
+    the inflated obstacles' edge; for a 300 × 300 grid of walls 3.4 ms against the stamped map's
+    0.9 ms, and 25 ms with every centre up to ``limit`` searched).
     """
     h, w = occupied.shape
     half = res / math.sqrt(2.0)
     for r in range(h):
         for c in range(w):
             low = dist[r, c] - half
-            if low > limit:
-                out[r, c] = low
+            if low > limit or dist[r, c] + half <= limit:
+                out[r, c] = max(low, 0.0)
                 continue
             k = int((dist[r, c] + 2.0 * half) / res) + 1
             out[r, c] = _nearest_box(x0 + (c + 0.5) * res, y0 + (r + 0.5) * res, r, c, k, occupied, extents)

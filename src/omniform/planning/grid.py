@@ -166,10 +166,11 @@ def cspace_from_points(
     frame: GridFrame, occupied: np.ndarray, extents: np.ndarray, inflation: float
 ) -> CSpace:
     """C-space of obstacle points binned into cells, each cell with the box of its points
-    (:func:`add_points`), for a disc footprint of radius ``inflation``: the clearance of a centre
-    is its distance to the nearest box — never more than to any point seen, and exact for points on
-    an axis-parallel wall — where it decides which cells are free (up to ``inflation`` + res/√2),
-    a lower bound farther away. Unlike :func:`cspace_from_occupancy` an opening loses nothing to
+    (:func:`add_points`), for a disc footprint of radius ``inflation``: a centre is free when its
+    distance to the nearest box — never more than to any point seen, and exact for points along an
+    axis-parallel wall — exceeds ``inflation`` + res/√2; ``clearance`` is that distance where it
+    decides, a lower bound on the same side elsewhere (:func:`clearance_at` measures it at any
+    point). Unlike :func:`cspace_from_occupancy` an opening loses nothing to
     the binning but the boxes' spread across the wall."""
     res = frame.resolution
     dist = distance_transform(occupied, res)
