@@ -226,6 +226,12 @@ def test_observed_map_replans_when_a_new_obstacle_blocks_the_path() -> None:
     assert planner.plan(start, goal) is None
 
 
+def _wall_with_opening(half: float) -> np.ndarray:
+    """(160, 2) points of the wall x = 5 from y = −6 to 6 with an opening |y| < ``half``."""
+    ys = np.r_[np.linspace(-6.0, -half, 80), np.linspace(half, 6.0, 80)]
+    return np.c_[np.full(160, 5.0), ys]
+
+
 def test_observed_map_plans_without_the_margin_where_it_leaves_no_path() -> None:
     """A wall across the way with a 1.6 m opening, reported as points: with an inflation of 0.7 m
     (footprint 0.45 + margin 0.25) the map leaves no room in it (the cells' half-diagonal counts
@@ -235,8 +241,7 @@ def test_observed_map_plans_without_the_margin_where_it_leaves_no_path() -> None
     from omniform.planning.planner import GlobalPlanner
 
     frame = GridFrame.covering(np.array([-2.0, -6.0]), np.array([12.0, 6.0]), 0.1)
-    wall = np.concatenate([np.c_[np.full(80, 5.0), np.linspace(-6.0, -0.8, 80)],
-                           np.c_[np.full(80, 5.0), np.linspace(0.8, 6.0, 80)]])  # fmt: skip
+    wall = _wall_with_opening(0.8)
     start, goal = np.array([0.0, 0.0]), np.array([[10.0, 0.0]])
     strict = GlobalPlanner(frame, inflation=0.7)
     strict.observe(wall)
@@ -265,8 +270,7 @@ def test_observed_map_plans_at_the_cells_centres_before_it_gives_up() -> None:
     from omniform.planning.planner import GlobalPlanner
 
     frame = GridFrame.covering(np.array([-2.0, -6.0]), np.array([12.0, 6.0]), 0.1)
-    wall = np.concatenate([np.c_[np.full(80, 5.0), np.linspace(-6.0, -0.56, 80)],
-                           np.c_[np.full(80, 5.0), np.linspace(0.56, 6.0, 80)]])  # fmt: skip
+    wall = _wall_with_opening(0.56)
     start, goal = np.array([0.0, 0.0]), np.array([[10.0, 0.0]])
     none = GlobalPlanner(frame, inflation=0.45)
     none.observe(wall)

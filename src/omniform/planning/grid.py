@@ -170,8 +170,8 @@ def cspace_from_points(
     distance to the nearest box — never more than to any point seen, and exact for points along an
     axis-parallel wall — exceeds ``inflation`` + res/√2; ``clearance`` is that distance where it
     decides, a lower bound on the same side elsewhere (:func:`clearance_at` measures it at any
-    point). Unlike :func:`cspace_from_occupancy` an opening loses nothing to
-    the binning but the boxes' spread across the wall."""
+    point). Unlike :func:`cspace_from_occupancy`'s, an opening loses nothing to the binning but
+    the boxes' spread across the wall."""
     res = frame.resolution
     dist = distance_transform(occupied, res)
     clear = np.empty(frame.shape)

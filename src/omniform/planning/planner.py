@@ -171,12 +171,14 @@ class GlobalPlanner:
         self.snap_goal = snap_goal
         self.from_world = world is not None
         self.occupied = np.zeros(frame.shape, dtype=bool)
-        self.extents = new_extents(frame) if world is None else np.zeros((4, 0, 0))
         if world is not None:
+            self.extents = np.zeros((4, 0, 0))
             self.cspace = cspace_from_world(world, frame, self.inflation)
         else:
+            self.extents = new_extents(frame)
             self.cspace = self._sensed(self.inflation)
-        self.dirty = False
+        self.dirty = False  # the map changed since the C-space was built
+        self.unchecked = False  # the map changed since the path was planned or last checked
         self.path: PlannedPath | None = None
         self.replans = 0
 
@@ -191,6 +193,7 @@ class GlobalPlanner:
             return False
         if add_points(self.frame, points, self.occupied, self.extents):
             self.dirty = True
+            self.unchecked = True
             return True
         return False
 
@@ -198,10 +201,9 @@ class GlobalPlanner:
         """Whether the map changed in a way that can matter: a new obstacle on or near the path."""
         if self.path is None:
             return True
-        if not self.dirty:
+        if not self.unchecked:
             return False
-        self.cspace = self._sensed(self.inflation)
-        self.dirty = False
+        self.unchecked = False
         # the path sampled at half a cell: a sample within the inflation it was planned with of a
         # box of sensed points means the plan is no longer valid. Measured at the samples: their
         # cells' centres can lie res/√2 nearer, which re-planned valid paths (a formation between
@@ -231,5 +233,6 @@ class GlobalPlanner:
             cs = self._sensed(narrower)
             self.path = plan_path(cs, start, goals, self.algorithm, self.smooth, snap_goal=self.snap_goal)
             self.planned_with = narrower
+        self.unchecked = False
         self.replans += 1
         return self.path
