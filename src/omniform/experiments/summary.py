@@ -139,7 +139,23 @@ def summary_table(batch: BatchResult) -> str:
         if clear:
             lines.append(f"clearance  min {min(clear):.3f} m, median {float(np.median(clear)):.3f} m")
         lines.append(f"e_f rmse   median {float(np.median([r.formation_rmse for r in rs])):.4f} m")
+    body = body_line(batch)
+    if body:
+        lines.append(body)
     return "\n".join(lines)
+
+
+def body_line(batch: BatchResult) -> str:
+    """With a plant that detects contact physically (MuJoCo, ``body_clearance`` in the episodes'
+    keys): the line that says the clearance above is then centre to boundary (docs/mujoco.md), with
+    the chassis' least clearance of the run; "" otherwise. The same trajectories in ``doorway``
+    showed 0.56 m there against 0.29 m in the batch engine, which scores the body disc."""
+    if not any("body_clearance" in r.extras for r in batch.results):
+        return ""
+    body = [r.extras["body_clearance"] for r in batch.results if r.extras.get("body_clearance") is not None]
+    least = f"{min(body):.3f} m" if body else "never within 1 m"  # mujoco.model.CLEARANCE_RANGE
+    what = "clearance above: centre to boundary (contact checked physically)"
+    return f"body       {what}; chassis' least {least}"
 
 
 def planning_line(p: dict[str, Any], episodes: int | None = None) -> str:

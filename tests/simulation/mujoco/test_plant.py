@@ -125,3 +125,24 @@ def test_the_same_setup_run_twice_or_split_gives_the_same_episodes():
         np.testing.assert_array_equal(first.score, other.score)
         assert first.extras == other.extras
     assert first.path_len.min() > 0.05  # the robots moved
+
+
+def test_the_run_table_says_what_the_clearance_is_in_mujoco():
+    """The table's clearance is centre to boundary with MuJoCo's contact check (the body disc is
+    not scored): a line under it says so and gives the chassis' least clearance; the batch
+    engine's table has no such line."""
+    from omniform.experiments.summary import summary_table
+
+    s = load_scenario("exp2-two-obstacles", ["backend=mujoco", "sim.t_max=12"])
+    phys = run_batch(s, episodes=2, log_episodes=())
+    body = [r.extras["body_clearance"] for r in phys.results]
+    assert all(b is not None for b in body)
+    lines = summary_table(phys).splitlines()
+    assert lines[-1] == (
+        "body       clearance above: centre to boundary (contact checked physically); "
+        f"chassis' least {min(body):.3f} m"
+    )
+    for r, b in zip(phys.results, body, strict=True):  # the chassis lies between centre and boundary
+        assert r.min_obstacle_clearance is not None and 0.0 < b < r.min_obstacle_clearance
+    flat = run_batch(load_scenario("exp2-two-obstacles", ["sim.t_max=12"]), episodes=2, log_episodes=())
+    assert not any(line.startswith("body ") for line in summary_table(flat).splitlines())
