@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import itertools
 import math
+from typing import Any
 
 import numpy as np
 import pytest
@@ -116,6 +117,11 @@ def test_map_from_points_is_conservative() -> None:
     assert d.min() > 0.3
 
 
+def _least_distance(path: np.ndarray, pts: np.ndarray) -> float:
+    """Least distance (m) from the polyline ``path`` (sampled every cm) to the points ``pts``."""
+    return float(np.hypot(*(dense(path)[:, None, :] - pts[None, :, :]).transpose(2, 0, 1)).min())
+
+
 def _boxes(frame: GridFrame, pts: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """The occupied cells and their boxes of ``pts``."""
     occupied = np.zeros(frame.shape, dtype=bool)
@@ -196,7 +202,7 @@ def test_map_of_point_boxes_keeps_an_opening_the_cell_stamps_close() -> None:
     assert truth is not None and truth.length < 10.5
     assert stamped is not None and stamped.length > 17.0  # around an end of the wall
     assert boxed is not None and boxed.length < 10.5
-    d = np.hypot(*(dense(boxed.points)[:, None, :] - pts[None, :, :]).transpose(2, 0, 1)).min()
+    d = _least_distance(boxed.points, pts)
     assert d >= rho
 
 
@@ -219,7 +225,7 @@ def test_observed_map_replans_when_a_new_obstacle_blocks_the_path() -> None:
     second = planner.plan(start, goal)
     assert second is not None and second.length > 10.5
     seen = np.concatenate([wall, [[5.0, 4.5], [5.1, 4.5]]])
-    d = np.hypot(*(dense(second.points)[:, None, :] - seen[None, :, :]).transpose(2, 0, 1)).min()
+    d = _least_distance(second.points, seen)
     assert d >= 0.5
     # closing the gaps makes the goal unreachable
     planner.observe(np.c_[np.full(120, 5.0), np.linspace(-6.0, 6.0, 120)])
@@ -232,6 +238,17 @@ def _wall_with_opening(half: float) -> np.ndarray:
     return np.c_[np.full(160, 5.0), ys]
 
 
+def _through_wall(half: float, inflation: float, fallback: float | None = None) -> tuple[Any, Any]:
+    """A planner (its inflation and fallback) that has seen :func:`_wall_with_opening`'s wall, and
+    its plan from (0, 0) to (10, 0) across it (None: no path)."""
+    from omniform.planning.planner import GlobalPlanner
+
+    frame = GridFrame.covering(np.array([-2.0, -6.0]), np.array([12.0, 6.0]), 0.1)
+    planner = GlobalPlanner(frame, inflation=inflation, fallback=fallback)
+    planner.observe(_wall_with_opening(half))
+    return planner, planner.plan(np.array([0.0, 0.0]), np.array([[10.0, 0.0]]))
+
+
 def test_observed_map_plans_without_the_margin_where_it_leaves_no_path() -> None:
     """A wall across the way with a 1.6 m opening, reported as points: with an inflation of 0.7 m
     (footprint 0.45 + margin 0.25) the map leaves no room in it (the cells' half-diagonal counts
@@ -240,25 +257,20 @@ def test_observed_map_plans_without_the_margin_where_it_leaves_no_path() -> None
     the lidar's map); with no opening, still no path."""
     from omniform.planning.planner import GlobalPlanner
 
-    frame = GridFrame.covering(np.array([-2.0, -6.0]), np.array([12.0, 6.0]), 0.1)
+    assert _through_wall(0.8, 0.7)[1] is None
+    planner, path = _through_wall(0.8, 0.7, 0.45)
     wall = _wall_with_opening(0.8)
-    start, goal = np.array([0.0, 0.0]), np.array([[10.0, 0.0]])
-    strict = GlobalPlanner(frame, inflation=0.7)
-    strict.observe(wall)
-    assert strict.plan(start, goal) is None
-    planner = GlobalPlanner(frame, inflation=0.7, fallback=0.45)
-    planner.observe(wall)
-    path = planner.plan(start, goal)
     assert path is not None and path.length == pytest.approx(10.0, abs=0.3)
-    d = np.hypot(*(dense(path.points)[:, None, :] - wall[None, :, :]).transpose(2, 0, 1)).min()
+    d = _least_distance(path.points, wall)
     assert d >= 0.45
     # the path is judged against the inflation it was planned with: a point off it changes nothing
     planner.observe(np.array([[2.0, 4.0]]))
     assert not planner.needs_replan()
     planner.observe(np.c_[np.full(40, 5.0), np.linspace(-0.8, 0.8, 40)])
-    assert planner.needs_replan() and planner.plan(start, goal) is None
+    assert planner.needs_replan() and planner.plan(np.array([0.0, 0.0]), np.array([[10.0, 0.0]])) is None
     # with a world the map is exact: no fallback
-    assert GlobalPlanner(frame, inflation=0.7, world=World.from_obstacles([]), fallback=0.45).fallbacks == ()
+    exact = GlobalPlanner(planner.frame, inflation=0.7, world=World.from_obstacles([]), fallback=0.45)
+    assert exact.fallbacks == ()
 
 
 def test_observed_map_plans_at_the_cells_centres_before_it_gives_up() -> None:
@@ -267,21 +279,13 @@ def test_observed_map_plans_at_the_cells_centres_before_it_gives_up() -> None:
     makes every segment between free centres safe), so the footprint alone finds no path; the last
     try keeps the footprint at the cells' centres only, and goes through with at least
     0.45 − res/√2 everywhere (0.51 m at the wall, measured from the points)."""
-    from omniform.planning.planner import GlobalPlanner
-
-    frame = GridFrame.covering(np.array([-2.0, -6.0]), np.array([12.0, 6.0]), 0.1)
+    assert _through_wall(0.56, 0.45)[1] is None
+    planner, path = _through_wall(0.56, 0.45, 0.45)
     wall = _wall_with_opening(0.56)
-    start, goal = np.array([0.0, 0.0]), np.array([[10.0, 0.0]])
-    none = GlobalPlanner(frame, inflation=0.45)
-    none.observe(wall)
-    assert none.plan(start, goal) is None
-    planner = GlobalPlanner(frame, inflation=0.45, fallback=0.45)
     assert planner.fallbacks == (pytest.approx(0.45 - 0.1 / math.sqrt(2.0)),)
-    planner.observe(wall)
-    path = planner.plan(start, goal)
     assert path is not None and path.length == pytest.approx(10.0, abs=0.3)
     assert planner.planned_with == pytest.approx(0.45 - 0.1 / math.sqrt(2.0))
-    d = np.hypot(*(dense(path.points)[:, None, :] - wall[None, :, :]).transpose(2, 0, 1)).min()
+    d = _least_distance(path.points, wall)
     assert d >= 0.45 - 0.1 / math.sqrt(2.0)
     assert not planner.needs_replan()
 
