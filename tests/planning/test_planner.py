@@ -14,11 +14,9 @@ from omniform.planning.grid import (
     GridFrame,
     add_points,
     clearance_at,
-    cspace_from_occupancy,
     cspace_from_points,
     cspace_from_world,
     new_extents,
-    occupancy_from_points,
 )
 from omniform.planning.planner import plan_path
 from omniform.world.geometry import signed_distances
@@ -106,17 +104,6 @@ def test_enclosed_goal_is_unreachable() -> None:
         assert (plan_path(cs2, np.array([0.0, 0.0]), np.array([[8.0, 0.0]])) is not None) == ok
 
 
-def test_map_from_points_is_conservative() -> None:
-    """From sampled obstacle points the C-space never admits a centre closer than rho to a point."""
-    rng = np.random.default_rng(0)
-    pts = rng.uniform(0, 6, (400, 2))
-    frame = GridFrame.covering(np.array([-1.0, -1.0]), np.array([7.0, 7.0]), 0.1)
-    cs = cspace_from_occupancy(frame, occupancy_from_points(frame, pts), 0.3)
-    centres = frame.centres()[cs.free]
-    d = np.hypot(centres[:, None, 0] - pts[None, :, 0], centres[:, None, 1] - pts[None, :, 1]).min(axis=1)
-    assert d.min() > 0.3
-
-
 def _least_distance(path: np.ndarray, pts: np.ndarray) -> float:
     """Least distance (m) from the polyline ``path`` (sampled every cm) to the points ``pts``."""
     return float(np.hypot(*(dense(path)[:, None, :] - pts[None, :, :]).transpose(2, 0, 1)).min())
@@ -180,8 +167,9 @@ def test_map_of_point_boxes_keeps_an_opening_the_cell_stamps_close() -> None:
     """The doorway's wall (2 m opening, y = -0.7 .. 1.3) seen as lidar points, for the DWA's
     footprint of 0.86 m, with the points' noise (1 % of the range put points 1–8 cm past the wall's
     ends in the runs; here 7 and 1 cm): on the true map the opening leaves room (1.0 − 0.86 − res/√2
-    = 0.07 m); on the cells stamped with the half-diagonal twice over it was closed, and the
-    formation went around one of the wall's 6 m ends (half the episodes stalled on the way); the
+    = 0.07 m); on the cells stamped whole that the planner used before, with the half-diagonal
+    counted twice, it was closed (a path 17.6 m long, around a wall's end), and the formation went
+    around one of the wall's 6 m ends (half the episodes stalled on the way); the
     boxes of the points keep it, and the path goes through with the footprint's clearance from
     every point."""
     world = World.from_obstacles(
@@ -197,10 +185,8 @@ def test_map_of_point_boxes_keeps_an_opening_the_cell_stamps_close() -> None:
     rho = 0.8557
     start, goal = np.array([0.0, 0.0]), np.array([[10.0, 0.0]])
     truth = plan_path(cspace_from_world(world, frame, rho), start, goal)
-    stamped = plan_path(cspace_from_occupancy(frame, occupancy_from_points(frame, pts), rho), start, goal)
     boxed = plan_path(_points_map(frame, pts, rho), start, goal)
     assert truth is not None and truth.length < 10.5
-    assert stamped is not None and stamped.length > 17.0  # around an end of the wall
     assert boxed is not None and boxed.length < 10.5
     d = _least_distance(boxed.points, pts)
     assert d >= rho

@@ -121,19 +121,6 @@ def cspace_from_world(
     return CSpace(frame, free, clear, float(inflation))
 
 
-def occupancy_from_points(frame: GridFrame, points: np.ndarray) -> np.ndarray:
-    """(H, W) bool: the cells that hold at least one of ``points`` (P, 2) (points outside are dropped)."""
-    occ = np.zeros(frame.shape, dtype=bool)
-    pts = np.asarray(points, dtype=float).reshape(-1, 2)
-    if len(pts) == 0:
-        return occ
-    c = np.floor((pts[:, 0] - frame.x0) / frame.resolution).astype(np.int64)
-    r = np.floor((pts[:, 1] - frame.y0) / frame.resolution).astype(np.int64)
-    ok = (r >= 0) & (r < frame.shape[0]) & (c >= 0) & (c < frame.shape[1])
-    occ[r[ok], c[ok]] = True
-    return occ
-
-
 def new_extents(frame: GridFrame) -> np.ndarray:
     """(4, H, W) the boxes of the points binned into each cell (:func:`add_points`): x_lo, y_lo,
     x_hi, y_hi in m; (inf, inf, −inf, −inf) for a cell that holds none."""
@@ -155,7 +142,7 @@ def add_points(frame: GridFrame, points: np.ndarray, occupied: np.ndarray, exten
     flat = r[ok] * frame.shape[1] + c[ok]
     x, y = pts[ok, 0], pts[ok, 1]
     cells = np.unique(flat)
-    before = extents.reshape(4, -1)[:, cells].copy()
+    before = extents.reshape(4, -1)[:, cells]  # a copy (fancy indexing)
     for k, (vals, grow) in enumerate(((x, np.minimum), (y, np.minimum), (x, np.maximum), (y, np.maximum))):
         grow.at(extents[k].reshape(-1), flat, vals)
     occupied.reshape(-1)[cells] = True
@@ -170,8 +157,8 @@ def cspace_from_points(
     distance to the nearest box — never more than to any point seen, and exact for points along an
     axis-parallel wall — exceeds ``inflation`` + res/√2; ``clearance`` is that distance where it
     decides, a lower bound on the same side elsewhere (:func:`clearance_at` measures it at any
-    point). Unlike :func:`cspace_from_occupancy`'s, an opening loses nothing to the binning but
-    the boxes' spread across the wall."""
+    point). An opening loses nothing to the binning but the boxes' spread across the wall (cells
+    stamped whole, their centres' distances less res/√2, lost 0.14 m on each side)."""
     res = frame.resolution
     dist = distance_transform(occupied, res)
     clear = np.empty(frame.shape)
@@ -193,15 +180,3 @@ def clearance_at(
     dist = distance_transform(occupied, frame.resolution)
     points_clearance(q, dist, occupied, extents, frame.x0, frame.y0, frame.resolution, float(limit), out)
     return out
-
-
-def cspace_from_occupancy(frame: GridFrame, occupied: np.ndarray, inflation: float) -> CSpace:
-    """C-space of an occupancy grid (obstacle points binned into cells) for a disc footprint.
-
-    A point anywhere in an occupied cell is within res/√2 of its centre, so the centre distance is
-    reduced by that much to stay conservative.
-    """
-    res = frame.resolution
-    clear = np.maximum(distance_transform(occupied, res) - res / math.sqrt(2.0), 0.0)
-    free = clear > inflation + res / math.sqrt(2.0)
-    return CSpace(frame, free, clear, float(inflation))
