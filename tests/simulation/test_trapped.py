@@ -10,6 +10,7 @@ from omniform.control import params as P  # noqa: N812
 from omniform.core.types import ST_STALLED, ST_TIMEOUT, ST_TRAPPED, STATUS_NAMES
 from omniform.simulation import scoring as S  # noqa: N812
 from omniform.simulation.compile import compile_scenario
+from omniform.simulation.near import observe_world
 from omniform.simulation.trap import TRAP_STILL, split_around_obstacle
 from omniform.world.geometry import segment_obstacle_distance
 
@@ -32,7 +33,7 @@ def _split(positions, obstacles):  # type: ignore[no-untyped-def]
     cp = np.zeros((len(p), w.n_obstacles, 3))
     pair = np.zeros((len(p), len(p)))
     off = np.zeros((w.n_obstacles, 2))
-    S.observe_world(p, w.kinds, w.circles, w.segments, w.seg_range, off, cp, pair)
+    observe_world(p, w.kinds, w.circles, w.segments, w.seg_range, off, cp, pair)
     return split_around_obstacle(p, cp, w.kinds, w.circles, w.segments, w.seg_range, off, c.params)
 
 

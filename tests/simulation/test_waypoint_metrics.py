@@ -16,7 +16,7 @@ from omniform.core.types import ST_SUCCESS, ST_WAYPOINT, STATUS_NAMES
 from omniform.simulation import scoring as S  # noqa: N812
 from omniform.simulation.compile import compile_scenario
 from omniform.simulation.engine import run_batch
-from omniform.simulation.near import new_near, robot_pairs
+from omniform.simulation.near import new_near, observe_world, robot_pairs
 
 
 def _score_centroid_path(name: str, centroids: np.ndarray, ref_done: bool) -> np.ndarray:
@@ -39,7 +39,7 @@ def _score_centroid_path(name: str, centroids: np.ndarray, ref_done: bool) -> np
     total = float(c.ref_cum[-1])
     for step, cen in enumerate(centroids):
         p = np.ascontiguousarray(cen + shape)
-        S.observe_world(p, kinds, w.circles, w.segments, w.seg_range, c.offsets[0], cp, pair)
+        observe_world(p, kinds, w.circles, w.segments, w.seg_range, c.offsets[0], cp, pair)
         robot_pairs(p, 1.0, near)
         going = S.score_step(
             step, p, p_old, cp, near, kinds, w.circles, w.segments, w.seg_range, c.offsets[0], c.nbr,

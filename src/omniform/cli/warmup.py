@@ -20,6 +20,10 @@ from concurrent.futures import ProcessPoolExecutor, as_completed
 #: first two are the long ones and go first; a family runs its runs in order in one process.
 FAMILIES: dict[str, tuple[tuple[str, tuple[str, ...], str], ...]] = {
     "fused kernel": (("exp2-two-obstacles", ("sim.t_max=0.5",), "kernel"),),
+    # the thesis variant runs without the safety filter: the fused kernel's lean path (simulation.lean)
+    "fused kernel, lean path": (
+        ("exp2-two-obstacles", ("sim.t_max=0.5", "controller.variant=thesis"), "kernel"),
+    ),
     "stepped engine, ideal and lidar sensing": (
         ("exp2-two-obstacles", ("sim.t_max=0.5",), "stepper"),
         ("exp2-two-obstacles", ("sim.t_max=0.5", "sensing.mode=lidar"), "stepper"),

@@ -32,12 +32,13 @@ from omniform.models.mecanum import wheel_speeds
 from omniform.planning import takeover as TK  # noqa: N812
 from omniform.planning.engage import resolve_planning
 from omniform.simulation import kernel as K  # noqa: N812
+from omniform.simulation import lean as L  # noqa: N812
 from omniform.simulation import payload as PL  # noqa: N812
 from omniform.simulation import scoring as S  # noqa: N812
 from omniform.simulation.budget import check_run
 from omniform.simulation.compile import Compiled, compile_scenario, reference_path
 from omniform.simulation.starts import draw_starts, episode_seed
-from omniform.simulation.trajectory import Trajectory
+from omniform.simulation.trajectory import Trajectory, formation_error
 
 __all__ = [
     "BatchResult",
@@ -290,18 +291,29 @@ def _run_kernel(
     taken[:, 1] = np.nan
     # chunks are the progress bar's steps; without one, one call (no thread idles at each end)
     step = chunk if progress is not None else b_total
+    lean = L.ENABLED and L.eligible(c)
+    if lean:
+        sstats[:, :, G.H_MIN] = np.inf  # the general kernel's counters with the filter off
     for lo in range(0, b_total, step):
         hi = min(b_total, lo + step)
         # episodes end at different times: small chunks keep both threads busy to the end
         with numba.parallel_chunksize(4):
-            K.simulate_batch(
-                starts[lo:hi], dofs, dstar0, c.desired_rel, c.nbr, c.nbr_w, c.nbr_cnt, w.kinds, w.circles,
-                w.segments, w.seg_range, c.offsets, c.ref_path, c.ref_cum, c.goal_path, c.params, c.c_f,
-                c.safety, c.n_steps, c.log_every, slot[lo:hi], metrics[lo:hi], path_len[lo:hi],
-                dist_err[lo:hi], sstats[lo:hi], payload, pay[lo:hi], log, log_zeta, log_ref,
-                (lk.params, lk.fail_step, lk.edge_tag, lk.score_from), seed_arr[lo:hi], link_stats[lo:hi],
-                tk, taken[lo:hi],
-            )  # fmt: skip
+            if lean:  # the common case without the general machinery, bit for bit (simulation.lean)
+                L.lean_batch(
+                    starts[lo:hi], dofs, dstar0, c.desired_rel, c.nbr, c.nbr_w, c.nbr_cnt, w.kinds, w.circles,
+                    w.segments, w.seg_range, c.offsets, c.ref_path, c.ref_cum, c.goal_path,
+                    (lk.fail_step, lk.score_from, dofs), c.params, c.c_f, c.n_steps, c.log_every, slot[lo:hi],
+                    metrics[lo:hi], path_len[lo:hi], dist_err[lo:hi], log, log_zeta, log_ref,
+                )  # fmt: skip
+            else:
+                K.simulate_batch(
+                    starts[lo:hi], dofs, dstar0, c.desired_rel, c.nbr, c.nbr_w, c.nbr_cnt, w.kinds, w.circles,
+                    w.segments, w.seg_range, c.offsets, c.ref_path, c.ref_cum, c.goal_path, c.params, c.c_f,
+                    c.safety, c.n_steps, c.log_every, slot[lo:hi], metrics[lo:hi], path_len[lo:hi],
+                    dist_err[lo:hi], sstats[lo:hi], payload, pay[lo:hi], log, log_zeta, log_ref,
+                    (lk.params, lk.fail_step, lk.edge_tag, lk.score_from), seed_arr[lo:hi],
+                    link_stats[lo:hi], tk, taken[lo:hi],
+                )  # fmt: skip
         if progress is not None:
             progress(hi - lo)
     extras = G.summaries(sstats)
@@ -480,19 +492,3 @@ def run_batch(
     }
     return BatchResult(str(s.name), str(s.controller.type), results, wall, trajectories, gains_used(s), used)
 
-
-def formation_error(positions: np.ndarray, desired: np.ndarray, edges: np.ndarray) -> np.ndarray:
-    """e_f = sqrt(mean over edges ‖(p_j − p_i) − (p*_j − p*_i)‖²) (SPEC §5).
-
-    Args:
-        positions: (..., N, 2) robot positions.
-        desired: (N, 2) desired positions.
-        edges: (E, 2) graph edges.
-
-    Returns:
-        (...) formation error in m.
-    """
-    e = np.asarray(edges, dtype=int)
-    p = np.asarray(positions, dtype=np.float64)
-    dev = (p[..., e[:, 1], :] - p[..., e[:, 0], :]) - (desired[e[:, 1]] - desired[e[:, 0]])
-    return np.sqrt(np.mean(np.sum(dev**2, axis=-1), axis=-1))

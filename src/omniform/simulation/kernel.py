@@ -6,7 +6,9 @@ episode every step does, in order: observe (closest obstacle points, neighbour r
 → score (:mod:`omniform.simulation.scoring`) → control each robot from its local observation with
 the reactive law's one per-robot step (:func:`omniform.control.reactive.step.robot_step`, inlined)
 → actuator model → integrate (explicit Euler). The stepped engine (:mod:`omniform.simulation.stepper`)
-calls the same step through the law's batch part with other sensing and plants.
+calls the same step through the law's batch part with other sensing and plants. Runs that use
+none of its comms, failure, safety filter, payload and takeover machinery take its lean path
+instead (:mod:`omniform.simulation.lean`, the same results bit for bit).
 """
 
 from __future__ import annotations

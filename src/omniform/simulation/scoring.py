@@ -22,7 +22,7 @@ import math
 from typing import Any
 
 import numpy as np
-from numba import njit, prange
+from numba import njit
 
 from omniform.control import params as P  # noqa: N812
 from omniform.control.reference import path_point
@@ -36,7 +36,6 @@ from omniform.core.types import (
     ST_TRAPPED,
     ST_WAYPOINT,
 )
-from omniform.simulation.near import observe_world, robot_pairs, scoring_cutoff
 from omniform.simulation.trap import TRAP_SHARE, TRAP_STILL, split_around_obstacle
 from omniform.world.geometry import KIND_SEGMENT, segments_cross
 
@@ -173,7 +172,7 @@ def score_step(
     sc: np.ndarray,
     dist_err: np.ndarray,
 ) -> bool:
-    """Score the state at ``step`` (after :func:`observe_world`); True while the episode goes on.
+    """Score the state at ``step`` (after ``simulation.near.observe_world``); True while the episode goes on.
 
     Collisions (body disc of ``RADIUS`` against obstacle boundaries, wall crossings between
     steps, robot–robot overlap), clearance and separation minima, the formation error e_f
@@ -198,9 +197,27 @@ def score_step(
             (where the whole formation's centroid would be), e_f runs over the scored edges between
             them (a slot counts from its score_from step); a dead body still collides.
     """
-    t = step * prm[P.DT]
     cx, cy = _centroid(step, p, survivors)
     collided = _contacts(step, p, p_old, cp, near, kinds, segs, seg_range, off, prm, sc)
+    return judge_step(
+        step, cx, cy, collided, p, cp, kinds, circles, segs, seg_range, off, nbr, nbr_cnt, desired_rel,
+        dstar0, survivors, ref_min, ref_path, ref_cum, goal_path, prm, sc, dist_err,
+    )  # fmt: skip
+
+
+@njit(cache=True, inline="always", error_model="numpy")
+def judge_step(
+    step: int, cx: float, cy: float, collided: bool, p: np.ndarray, cp: np.ndarray, kinds: np.ndarray,
+    circles: np.ndarray, segs: np.ndarray, seg_range: np.ndarray, off: np.ndarray, nbr: np.ndarray,
+    nbr_cnt: np.ndarray, desired_rel: np.ndarray, dstar0: np.ndarray,
+    survivors: tuple[np.ndarray, np.ndarray, np.ndarray], ref_min: float, ref_path: np.ndarray,
+    ref_cum: np.ndarray, goal_path: np.ndarray, prm: np.ndarray, sc: np.ndarray, dist_err: np.ndarray,
+) -> bool:  # fmt: skip
+    """The rest of :func:`score_step` once the centroid (cx, cy) it judges the goal on and the
+    step's contacts (``collided``, the minima already in ``sc``) are known: the formation and
+    distance errors, the waypoints, the outcome and the trap's evidence; True while the episode
+    goes on. Arguments as :func:`score_step`'s."""
+    t = step * prm[P.DT]
     ef = _shape_errors(step, p, nbr, nbr_cnt, desired_rel, dstar0, survivors, sc, dist_err)
     sc[M_END_TIME] = t
     n_wp = goal_path.shape[0]
@@ -240,26 +257,8 @@ def _contacts(
     least separation of all pairs (exact either way)."""
     n = p.shape[0]
     radius = prm[P.RADIUS]
-    min_clear = sc[M_MIN_CLEARANCE]
+    min_clear, collided = obstacle_contacts(step, p, p_old, cp, kinds, segs, seg_range, off, radius, sc)
     min_sep = sc[M_MIN_SEPARATION]
-    collided = False
-    for i in range(n):
-        for k in range(kinds.shape[0]):
-            clear = cp[i, k, 2] - radius
-            if clear < min_clear:
-                min_clear = clear
-            if clear < 0.0:
-                collided = True
-            if step > 0 and kinds[k] == KIND_SEGMENT:
-                s0 = seg_range[k, 0]
-                ox = off[k, 0]
-                oy = off[k, 1]
-                if segments_cross(
-                    p_old[i, 0], p_old[i, 1], p[i, 0], p[i, 1],
-                    segs[s0, 0] + ox, segs[s0, 1] + oy, segs[s0, 2] + ox, segs[s0, 3] + oy,
-                ):
-                    collided = True
-                    min_clear = min(min_clear, -radius)
     idx, dist, cnt = near[0], near[1], near[2]
     listed = 0
     for i in range(n):
@@ -278,6 +277,44 @@ def _contacts(
     sc[M_MIN_CLEARANCE] = min_clear
     sc[M_MIN_SEPARATION] = min_sep
     return collided
+
+
+@njit(cache=True, inline="always", error_model="numpy")
+def obstacle_contacts(
+    step: int,
+    p: np.ndarray,
+    p_old: np.ndarray,
+    cp: np.ndarray,
+    kinds: np.ndarray,
+    segs: np.ndarray,
+    seg_range: np.ndarray,
+    off: np.ndarray,
+    radius: float,
+    sc: np.ndarray,
+) -> tuple[float, bool]:
+    """The obstacle half of :func:`_contacts`: the least clearance so far with this step's (from
+    ``cp``, bodies of ``radius``) and whether a body overlaps an obstacle or crossed a wall since
+    the last step (p_old → p). ``sc`` is read, not written."""
+    min_clear = sc[M_MIN_CLEARANCE]
+    collided = False
+    for i in range(p.shape[0]):
+        for k in range(kinds.shape[0]):
+            clear = cp[i, k, 2] - radius
+            if clear < min_clear:
+                min_clear = clear
+            if clear < 0.0:
+                collided = True
+            if step > 0 and kinds[k] == KIND_SEGMENT:
+                s0 = seg_range[k, 0]
+                ox = off[k, 0]
+                oy = off[k, 1]
+                if segments_cross(
+                    p_old[i, 0], p_old[i, 1], p[i, 0], p[i, 1],
+                    segs[s0, 0] + ox, segs[s0, 1] + oy, segs[s0, 2] + ox, segs[s0, 3] + oy,
+                ):
+                    collided = True
+                    min_clear = min(min_clear, -radius)
+    return min_clear, collided
 
 
 @njit(cache=True, inline="always", error_model="numpy")
@@ -431,53 +468,3 @@ def formation_constants(desired: np.ndarray) -> np.ndarray:
     dstar0 = np.sqrt(np.sum((desired - desired[0]) ** 2, axis=1))
     dstar0[0] = 0.0
     return dstar0
-
-
-@njit(cache=True, nogil=True, parallel=True, error_model="numpy")
-def score_batch(
-    step: int,
-    p: np.ndarray,
-    p_old: np.ndarray,
-    kinds: np.ndarray,
-    circles: np.ndarray,
-    segs: np.ndarray,
-    seg_range: np.ndarray,
-    off: np.ndarray,
-    nbr: np.ndarray,
-    nbr_cnt: np.ndarray,
-    desired_rel: np.ndarray,
-    dstar0: np.ndarray,
-    survivors: tuple[np.ndarray, np.ndarray, np.ndarray],
-    ref_min: np.ndarray,
-    ref_paths: np.ndarray,
-    ref_cums: np.ndarray,
-    goal_path: np.ndarray,
-    prm: np.ndarray,
-    sc: np.ndarray,
-    dist_err: np.ndarray,
-    cp: np.ndarray,
-    pair: np.ndarray,
-    near: tuple[Any, ...],
-) -> None:
-    """:func:`observe_world` and :func:`score_step` for every running episode of a batch.
-
-    Shapes: p, p_old (B, N, 2); off (K, 2) for this step; survivors as :func:`score_step`;
-    ref_min (B,); ref_paths (B, P, 2 or 4) and ref_cums (B, P) each episode's reference and its arc
-    lengths (``simulation.stepper``: the same for all but where the planner took over, padded with
-    the last vertex); goal_path (W, 2);
-    sc (B, score_size(W));
-    dist_err (B, N, 2); cp (B, N, K, 3) and pair (B, N, N) outputs (the ideal observation);
-    near: the tables of ``simulation.near.new_near`` with a leading B axis (work space).
-    """
-    for b in prange(p.shape[0]):
-        if sc[b, M_STATUS] != ST_RUNNING:
-            continue
-        observe_world(p[b], kinds, circles, segs, seg_range, off, cp[b], pair[b])
-        nb = (near[0][b], near[1][b], near[2][b], near[3][b], near[4][b], near[5][b], near[6][b])
-        cut = scoring_cutoff(2.0 * prm[P.RADIUS] + prm[P.ROBOT_SAFE], sc[b, M_MIN_SEPARATION])
-        robot_pairs(p[b], cut, nb)
-        score_step(
-            step, p[b], p_old[b], cp[b], nb, kinds, circles, segs, seg_range, off, nbr, nbr_cnt,
-            desired_rel,
-            dstar0, survivors, ref_min[b], ref_paths[b], ref_cums[b], goal_path, prm, sc[b], dist_err[b],
-        )

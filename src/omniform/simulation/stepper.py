@@ -24,7 +24,7 @@ from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
-from numba import njit
+from numba import njit, prange
 
 from omniform.control import params as P  # noqa: N812
 from omniform.control.reactive.batch import desired_offsets
@@ -34,7 +34,7 @@ from omniform.core.types import ST_COLLISION, ST_RUNNING, GroundTruth, Observati
 from omniform.planning import takeover as TK  # noqa: N812
 from omniform.simulation import payload as PL  # noqa: N812
 from omniform.simulation import scoring as S  # noqa: N812
-from omniform.simulation.near import new_near
+from omniform.simulation.near import new_near, observe_world, robot_pairs, scoring_cutoff
 
 LOG_FIELDS = 6  # px, py, vx, vy, ux, uy per robot, as in the fused kernel
 
@@ -359,7 +359,7 @@ class EpisodeStepper:
         w = c.world
         pl = self.plant
         running = self.active if self._payload is not None else None
-        S.score_batch(
+        score_batch(
             self.step_index, pl.position, self._p_old, self._kinds, w.circles, w.segments, w.seg_range,
             c.offsets[self.step_index], c.nbr, c.nbr_cnt, c.desired_rel, self._dstar0, self._survivors,
             self.ref_min(), self.refs.paths, self.refs.cums, c.goal_path, self._score_prm, self.score,
@@ -405,3 +405,54 @@ class EpisodeStepper:
         cen = self.plant.position[mask].mean(axis=1)
         sc[mask, S.M_EVENT_X] = cen[:, 0]
         sc[mask, S.M_EVENT_Y] = cen[:, 1]
+
+
+@njit(cache=True, nogil=True, parallel=True, error_model="numpy")
+def score_batch(
+    step: int,
+    p: np.ndarray,
+    p_old: np.ndarray,
+    kinds: np.ndarray,
+    circles: np.ndarray,
+    segs: np.ndarray,
+    seg_range: np.ndarray,
+    off: np.ndarray,
+    nbr: np.ndarray,
+    nbr_cnt: np.ndarray,
+    desired_rel: np.ndarray,
+    dstar0: np.ndarray,
+    survivors: tuple[np.ndarray, np.ndarray, np.ndarray],
+    ref_min: np.ndarray,
+    ref_paths: np.ndarray,
+    ref_cums: np.ndarray,
+    goal_path: np.ndarray,
+    prm: np.ndarray,
+    sc: np.ndarray,
+    dist_err: np.ndarray,
+    cp: np.ndarray,
+    pair: np.ndarray,
+    near: tuple[Any, ...],
+) -> None:
+    """:func:`~omniform.simulation.near.observe_world` and
+    :func:`~omniform.simulation.scoring.score_step` for every running episode of a batch.
+
+    Shapes: p, p_old (B, N, 2); off (K, 2) for this step; survivors as ``score_step``'s;
+    ref_min (B,); ref_paths (B, P, 2 or 4) and ref_cums (B, P) each episode's reference and its arc
+    lengths (``simulation.stepper``: the same for all but where the planner took over, padded with
+    the last vertex); goal_path (W, 2);
+    sc (B, score_size(W));
+    dist_err (B, N, 2); cp (B, N, K, 3) and pair (B, N, N) outputs (the ideal observation);
+    near: the tables of ``simulation.near.new_near`` with a leading B axis (work space).
+    """
+    for b in prange(p.shape[0]):
+        if sc[b, S.M_STATUS] != ST_RUNNING:
+            continue
+        observe_world(p[b], kinds, circles, segs, seg_range, off, cp[b], pair[b])
+        nb = (near[0][b], near[1][b], near[2][b], near[3][b], near[4][b], near[5][b], near[6][b])
+        cut = scoring_cutoff(2.0 * prm[P.RADIUS] + prm[P.ROBOT_SAFE], sc[b, S.M_MIN_SEPARATION])
+        robot_pairs(p[b], cut, nb)
+        S.score_step(
+            step, p[b], p_old[b], cp[b], nb, kinds, circles, segs, seg_range, off, nbr, nbr_cnt,
+            desired_rel,
+            dstar0, survivors, ref_min[b], ref_paths[b], ref_cums[b], goal_path, prm, sc[b], dist_err[b],
+        )

@@ -43,7 +43,7 @@ from omniform.simulation.sensors.between_scans import after_scan, observe_betwee
 from omniform.simulation.sensors.lidar import NORMAL_TABLE, _scan_kernel
 from omniform.simulation.sensors.lidar_sensing import LidarSensing
 from omniform.simulation.sensors.quality import score_scan
-from omniform.simulation.stepper import EpisodeStepper, add_path, centroids, keep_rows
+from omniform.simulation.stepper import EpisodeStepper, add_path, centroids, keep_rows, score_batch
 
 __all__ = ["Stretch", "between_scans"]
 
@@ -258,7 +258,7 @@ def between_scans(
         law: ``ReactiveController.step_args``: ``step_batch``'s arguments before ``active`` (the
             position and the centroid table (B, 2) first), between it and ``step`` (the law's state
             and its u (B, N, 2) commands first and third) and after ``step``;
-        score: ``score_batch``'s arguments from ``kinds`` on, ``offsets`` (n_steps + 1, K, 2) whole in
+        score: ``stepper.score_batch``'s arguments from ``kinds`` on, ``offsets`` (n_steps + 1, K, 2) whole in
             place of one step's, ``ref_min`` (B,) work space in place of the values;
         book: (act (B,) work space, coordinator, log_every, slots (L,), logs (log, log_zeta,
             log_yaw, log_ref), fail_step, first_death, take, since (B,), taken (B, 3)).
@@ -311,7 +311,7 @@ def between_scans(
             _log_commands(row, slots, act, u, vel, logs[0])
         k += 1
         _ref_min(k, state, fail_step, first_death, ref_min)
-        S.score_batch(
+        score_batch(
             k, pos, p_old, kinds, circles, segs, seg_range, offsets[k], nbr, nbr_cnt, desired_rel, dstar0,
             survivors, ref_min, paths, cums, goal_path, prm, sc, dist_err, cp, pair, near,
         )

@@ -65,3 +65,20 @@ class Trajectory:
         kwargs["episode"] = int(kwargs["episode"])
         kwargs["seed"] = int(kwargs["seed"])
         return cls(**kwargs)
+
+
+def formation_error(positions: np.ndarray, desired: np.ndarray, edges: np.ndarray) -> np.ndarray:
+    """e_f = sqrt(mean over edges ‖(p_j − p_i) − (p*_j − p*_i)‖²) (SPEC §5).
+
+    Args:
+        positions: (..., N, 2) robot positions.
+        desired: (N, 2) desired positions.
+        edges: (E, 2) graph edges.
+
+    Returns:
+        (...) formation error in m.
+    """
+    e = np.asarray(edges, dtype=int)
+    p = np.asarray(positions, dtype=np.float64)
+    dev = (p[..., e[:, 1], :] - p[..., e[:, 0], :]) - (desired[e[:, 1]] - desired[e[:, 0]])
+    return np.sqrt(np.mean(np.sum(dev**2, axis=-1), axis=-1))

@@ -196,7 +196,7 @@ def robot_step(
         # identification manoeuvre: along the robot's own formation ray, so its motion differs
         ux -= prm[P.IDENT_GAIN] * dofs[i, 0]
         uy -= prm[P.IDENT_GAIN] * dofs[i, 1]
-    _next_state(i, state, new_state, dzx, dzy, ex, ey, est_x, est_y, est_nbr, nbr_w, nbr_cnt, ref_cum, prm)
+    next_state(i, state, new_state, dzx, dzy, ex, ey, est_x, est_y, est_nbr, nbr_w, nbr_cnt, ref_cum, prm)
     form = (rel, valid, desired_rel, nbr_cnt, a, b)  # the payload's edge bound (B5) reads them
     return guard(i, ux, uy, odom, away, n_away, robots, n_robots, safety, form)
 
@@ -351,7 +351,7 @@ def _command(
 
 
 @njit(cache=True, inline="always", error_model="numpy")
-def _next_state(
+def next_state(
     i: int,
     state: np.ndarray,
     new_state: np.ndarray,

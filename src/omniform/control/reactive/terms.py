@@ -42,6 +42,43 @@ def formation_term(
 
 
 @njit(cache=True, inline="always", error_model="numpy")
+def point_push(
+    ax: float,
+    ay: float,
+    dx: float,
+    dy: float,
+    safe_distance: float,
+    continuous: bool,
+    tangential: float,
+    gn: float,
+    goal_dx: float,
+    goal_dy: float,
+) -> tuple[float, float]:
+    """The running sum (ax, ay) of :func:`avoidance_input` (before the gain c_α) with one boundary
+    point's α_i^k added, for the vector (dx, dy) = p_i − p*_{i,k}; ``gn``: the goal direction's
+    norm (0: no tangent side). Unchanged beyond ``safe_distance`` (and at the point itself)."""
+    d = math.sqrt(dx * dx + dy * dy)
+    if d > safe_distance or d < 1e-9:
+        return ax, ay
+    mag = 1.0 / d
+    if continuous:
+        mag -= d / (safe_distance * safe_distance)
+    nx = dx / d
+    ny = dy / d
+    ax += mag * nx
+    ay += mag * ny
+    if tangential > 0.0 and gn > 0.0:
+        tx = -ny
+        ty = nx
+        if tx * goal_dx + ty * goal_dy < 0.0:
+            tx = -tx
+            ty = -ty
+        ax += tangential * mag * tx
+        ay += tangential * mag * ty
+    return ax, ay
+
+
+@njit(cache=True, inline="always", error_model="numpy")
 def avoidance_input(
     away: np.ndarray,
     count: int,
@@ -74,26 +111,9 @@ def avoidance_input(
     # the goal direction's norm only decides whether there is a tangent side to take
     gn = math.sqrt(goal_dx * goal_dx + goal_dy * goal_dy) if tangential > 0.0 and count > 0 else 0.0
     for k in range(count):
-        dx = away[k, 0]
-        dy = away[k, 1]
-        d = math.sqrt(dx * dx + dy * dy)
-        if d > safe_distance or d < 1e-9:
-            continue
-        mag = 1.0 / d
-        if continuous:
-            mag -= d / (safe_distance * safe_distance)
-        nx = dx / d
-        ny = dy / d
-        ax += mag * nx
-        ay += mag * ny
-        if tangential > 0.0 and gn > 0.0:
-            tx = -ny
-            ty = nx
-            if tx * goal_dx + ty * goal_dy < 0.0:
-                tx = -tx
-                ty = -ty
-            ax += tangential * mag * tx
-            ay += tangential * mag * ty
+        ax, ay = point_push(
+            ax, ay, away[k, 0], away[k, 1], safe_distance, continuous, tangential, gn, goal_dx, goal_dy
+        )
     return c_alpha * ax, c_alpha * ay
 
 
@@ -125,6 +145,14 @@ def zeta_rate(
     for k in range(count):
         dx += w[k] * (zeta_nbr[k, 0] - zx)
         dy += w[k] * (zeta_nbr[k, 1] - zy)
+    return zeta_rate_of(dx, dy, zx, zy, c_zeta, alpha_x, alpha_y, leak)
+
+
+@njit(cache=True, inline="always", error_model="numpy")
+def zeta_rate_of(
+    dx: float, dy: float, zx: float, zy: float, c_zeta: float, alpha_x: float, alpha_y: float, leak: float
+) -> tuple[float, float]:
+    """ζ_i' of :func:`zeta_rate` from the diffusion sum (dx, dy) = Σ_j w_ij (ζ_j − ζ_i)."""
     return c_zeta * dx + alpha_x - leak * zx, c_zeta * dy + alpha_y - leak * zy
 
 
@@ -211,6 +239,18 @@ def centroid_estimate(
 
 
 @njit(cache=True, inline="always", error_model="numpy")
+def body_gap(vx: float, vy: float, inflate: float, limit: float) -> tuple[bool, float, float]:
+    """One row of :func:`body_gaps`: whether the vector (vx, vy) = p_i − q is kept (its gap
+    ‖v‖ − ``inflate`` within ``limit``), and the vector shortened by ``inflate`` (floored at 1 µm)."""
+    nrm = math.sqrt(vx * vx + vy * vy)
+    gap = nrm - inflate
+    if nrm > 1e-12 and gap <= limit:
+        sc = max(gap, 1e-6) / nrm
+        return True, vx * sc, vy * sc
+    return False, 0.0, 0.0
+
+
+@njit(cache=True, inline="always", error_model="numpy")
 def body_gaps(vectors: np.ndarray, count: int, inflate: float, limit: float, out: np.ndarray) -> int:
     """Rows of ``vectors`` (p_i − q) whose gap ‖v‖ − ``inflate`` is within ``limit``, shortened by
     ``inflate`` (floored at 1 µm), written to ``out``; returns how many.
@@ -221,14 +261,10 @@ def body_gaps(vectors: np.ndarray, count: int, inflate: float, limit: float, out
     """
     m = 0
     for k in range(count):
-        vx = vectors[k, 0]
-        vy = vectors[k, 1]
-        nrm = math.sqrt(vx * vx + vy * vy)
-        gap = nrm - inflate
-        if nrm > 1e-12 and gap <= limit:
-            sc = max(gap, 1e-6) / nrm
-            out[m, 0] = vx * sc
-            out[m, 1] = vy * sc
+        kept, sx, sy = body_gap(vectors[k, 0], vectors[k, 1], inflate, limit)
+        if kept:
+            out[m, 0] = sx
+            out[m, 1] = sy
             m += 1
     return m
 
