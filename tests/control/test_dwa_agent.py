@@ -13,7 +13,7 @@ from omniform.core.types import RobotObservation as AgentObservation
 from omniform.models.actuator import actuate
 from omniform.simulation.compile import compile_scenario
 from omniform.simulation.engine import run_batch
-from omniform.simulation.scoring import observe_world
+from omniform.simulation.near import observe_world
 from omniform.simulation.starts import episode_seed
 
 
