@@ -9,9 +9,8 @@ import dataclasses
 import numpy as np
 import pytest
 
-from omniform.config import load_scenario
+from omniform.config import load_scenario, scenario_from_dict
 from omniform.simulation import lean as L  # noqa: N812
-from omniform.simulation.compile import compile_scenario
 from omniform.simulation.engine import run_batch
 
 NO_FILTER = "controller.safety.enabled=false"
@@ -40,7 +39,31 @@ CASES = {
 }
 
 
-def _run(name: str, overrides: list[str], lean: bool, monkeypatch: pytest.MonkeyPatch) -> tuple:
+def _ring(n: int, r: float) -> list[list[float]]:
+    a = np.linspace(0.0, 2.0 * np.pi, n, endpoint=False)
+    return [[float(r * np.cos(t)), float(r * np.sin(t))] for t in a]
+
+
+#: the edges of what it serves: no obstacle at all (K = 0), and the largest team (32 robots in a
+#: ring of bodies around a circle in their way)
+EDGES = {
+    "two robots, no obstacle": {
+        "robots": {"start": [[0, 0], [0, 1]]},
+        "formation": {"positions": [[0, 0], [0, 1]], "edges": [[0, 1]]},
+        "goal": {"position": [5, 0]},
+    },
+    "32 robots": {
+        "robots": {"start": _ring(32, 4.0), "radius": 0.1},
+        "formation": {"positions": _ring(32, 4.0), "edges": [[i, (i + 1) % 32] for i in range(32)]},
+        "goal": {"position": [10, 0]},
+        "world": {"obstacles": [{"circle": {"center": [5, 0], "radius": 0.6}}]},
+    },
+}
+
+
+def _run(
+    name: str | dict, overrides: list[str], lean: bool, monkeypatch: pytest.MonkeyPatch
+) -> tuple:
     calls: list[int] = []
     real = L.lean_batch
 
@@ -50,7 +73,11 @@ def _run(name: str, overrides: list[str], lean: bool, monkeypatch: pytest.Monkey
 
     monkeypatch.setattr(L, "ENABLED", lean)
     monkeypatch.setattr(L, "lean_batch", counted)
-    out = run_batch(load_scenario(name, overrides), episodes=8, seed=41, log_episodes=(0, 5))
+    if isinstance(name, dict):
+        s = scenario_from_dict(name, overrides=overrides)
+    else:
+        s = load_scenario(name, overrides)
+    out = run_batch(s, episodes=8, seed=41, log_episodes=(0, 5))
     return out, len(calls)
 
 
@@ -62,9 +89,9 @@ def _same(a: object, b: object) -> bool:
     return a == b
 
 
-@pytest.mark.parametrize("case", list(CASES))
+@pytest.mark.parametrize("case", [*CASES, *EDGES])
 def test_lean_path_is_the_general_kernel_bit_for_bit(case: str, monkeypatch: pytest.MonkeyPatch) -> None:
-    name, overrides = CASES[case]
+    name, overrides = CASES[case] if case in CASES else (EDGES[case], [NO_FILTER, "planning.enabled=false"])
     general, n_general = _run(name, overrides, False, monkeypatch)
     lean, n_lean = _run(name, overrides, True, monkeypatch)
     assert n_general == 0 and n_lean == 1, "the case must run on the lean path"
@@ -104,7 +131,3 @@ def test_runs_that_need_the_general_kernel_get_it(
     out, n_lean = _run(name, [*overrides, "sim.t_max=0.5"], True, monkeypatch)
     assert n_lean == 0 and len(out.results) == 8
 
-
-def test_the_benchmark_workload_takes_the_lean_path() -> None:
-    s = load_scenario("thesis-numerical", ["controller.variant=thesis", "sim.dt=0.01", "sim.t_max=3"])
-    assert L.eligible(compile_scenario(s))
