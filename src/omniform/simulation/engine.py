@@ -291,9 +291,7 @@ def _run_kernel(
     taken[:, 1] = np.nan
     # chunks are the progress bar's steps; without one, one call (no thread idles at each end)
     step = chunk if progress is not None else b_total
-    lean = L.ENABLED and L.eligible(c)
-    if lean:
-        sstats[:, :, G.H_MIN] = np.inf  # the general kernel's counters with the filter off
+    lean = L.ENABLED and L.eligible(c)  # the filter's counters stay zero: it never ran
     for lo in range(0, b_total, step):
         hi = min(b_total, lo + step)
         # episodes end at different times: small chunks keep both threads busy to the end
