@@ -22,7 +22,8 @@ THESIS = "controller.variant=thesis"
 #: the same run to its end (trapped), consensus and local centroid estimates, walls (the crossing
 #: test) with the thesis law (collisions) and the default one (bodies, teammate avoidance, a
 #: waypoint goal on a polyline reference), a stalling gap, the tangential push, moving obstacles
-#: and a squeezing formation's reference (scale and rotation)
+#: a squeezing formation's reference (scale and rotation) and the planner taking over (the
+#: takeover's return and resumption in the middle of an episode)
 CASES = {
     "the benchmark's Monte-Carlo": (
         "thesis-numerical", [THESIS, "sim.dt=0.01", "sim.t_max=3", "robots.start_noise_sd=1.0"]
@@ -36,6 +37,8 @@ CASES = {
     "tangential push": ("exp2-two-obstacles", [NO_FILTER, "controller.fixes.tangential=0.4"]),
     "moving obstacles": ("moving-crossing", [NO_FILTER, "planning.enabled=false"]),
     "squeezed formation": ("narrow-gate", [NO_FILTER]),
+    "the planner takes over three times": ("closing-door", [THESIS, "planning.takeover=0.5"]),
+    "two takeovers, the first at an odd step": ("wall-gap", [THESIS, "planning.takeover=2"]),
 }
 
 
@@ -107,12 +110,16 @@ def test_lean_path_is_the_general_kernel_bit_for_bit(case: str, monkeypatch: pyt
 
 def test_the_cases_cover_every_outcome_the_step_decides() -> None:
     """The comparison above means something only where the episodes end in every way the step
-    decides: at the goal, in a collision, stalled, trapped and at the horizon."""
+    decides: at the goal, in a collision, stalled, trapped and at the horizon, and episodes the
+    planner took over more than once."""
     seen: set[str] = set()
+    takeovers = 0
     for name, overrides in CASES.values():
         out = run_batch(load_scenario(name, overrides), episodes=8, seed=41, log_episodes=())
         seen |= {r.failure or "success" for r in out.results}
+        takeovers = max([takeovers, *(r.extras.get("takeovers", 0) for r in out.results)])
     assert {"success", "collision", "stalled", "trapped", "timeout"} <= seen, seen
+    assert takeovers >= 2
 
 
 @pytest.mark.parametrize(
@@ -121,7 +128,6 @@ def test_the_cases_cover_every_outcome_the_step_decides() -> None:
         ("exp2-two-obstacles", []),  # the safety filter (on by default)
         ("exp2-two-obstacles", [NO_FILTER, "comms.loss=0.2"]),  # comms: lost messages
         ("dense-plate", [NO_FILTER]),  # a payload
-        ("moving-crossing", [NO_FILTER]),  # the planner may take over (planning.takeover)
         ("grid-100", [NO_FILTER]),  # more robots than the all-pairs lists
     ],
 )

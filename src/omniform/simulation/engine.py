@@ -301,7 +301,8 @@ def _run_kernel(
                     starts[lo:hi], dofs, dstar0, c.desired_rel, c.nbr, c.nbr_w, c.nbr_cnt, w.kinds, w.circles,
                     w.segments, w.seg_range, c.offsets, c.ref_path, c.ref_cum, c.goal_path,
                     (lk.fail_step, lk.score_from, dofs), c.params, c.c_f, c.n_steps, c.log_every, slot[lo:hi],
-                    metrics[lo:hi], path_len[lo:hi], dist_err[lo:hi], log, log_zeta, log_ref,
+                    metrics[lo:hi], path_len[lo:hi], dist_err[lo:hi], log, log_zeta, log_ref, tk,
+                    taken[lo:hi],
                 )  # fmt: skip
             else:
                 K.simulate_batch(

@@ -7,7 +7,7 @@ episode every step does, in order: observe (closest obstacle points, neighbour r
 the reactive law's one per-robot step (:func:`omniform.control.reactive.step.robot_step`, inlined)
 → actuator model → integrate (explicit Euler). The stepped engine (:mod:`omniform.simulation.stepper`)
 calls the same step through the law's batch part with other sensing and plants. Runs that use
-none of its comms, failure, safety filter, payload and takeover machinery take its lean path
+none of its comms, failure, safety filter and payload machinery take its lean path
 instead (:mod:`omniform.simulation.lean`, the same results bit for bit).
 """
 

@@ -1,8 +1,9 @@
 """The fused kernel's lean path: the common Monte-Carlo case, stepped without the general tables.
 
 Most batch runs use none of the fused kernel's optional machinery — no ``comms`` (every message
-arrives, no robot fails), no safety filter, no payload, no planner takeover — and a team small
-enough for the all-pairs lists (``simulation.near.ALL_PAIRS_UP_TO``). For those (:func:`eligible`)
+arrives, no robot fails), no safety filter, no payload — and a team small enough for the
+all-pairs lists (``simulation.near.ALL_PAIRS_UP_TO``); the planner may take over
+(``planning.takeover``, as in the general kernel). For those (:func:`eligible`)
 the engine calls :func:`lean_batch` instead of ``simulation.kernel.simulate_batch``. It steps the
 same law and scores the same metrics, in the same order of floating-point operations, so its
 results are the general kernel's bit for bit (the tests run both on several worlds); what it
@@ -42,6 +43,7 @@ from omniform.control.reference import path_point, path_shape, shaped
 from omniform.control.safety import params as SP  # noqa: N812
 from omniform.core.jit import njit_borrowed
 from omniform.models.actuator import actuate
+from omniform.planning import takeover as TK  # noqa: N812
 from omniform.simulation import scoring as S  # noqa: N812
 from omniform.simulation.near import ALL_PAIRS_UP_TO, observe_obstacles
 
@@ -52,15 +54,13 @@ ENABLED = True
 
 def eligible(c: Any) -> bool:
     """Whether the compiled scenario ``c`` (``simulation.compile.Compiled``) runs on the lean path:
-    no comms, no robot failure, safety filter off, no payload, no planner takeover, and at most
-    ``ALL_PAIRS_UP_TO`` robots."""
+    no comms, no robot failure, safety filter off, no payload, and at most ``ALL_PAIRS_UP_TO``
+    robots (the planner may take over)."""
     return bool(
         not c.links.enabled
         and np.all(c.links.fail_step > c.n_steps)
         and c.safety[SP.ENABLED] < 0.5
         and c.payload is None
-        and c.takeover is None
-        and not np.isfinite(c.params[P.TAKEOVER])
         and c.desired.shape[0] <= ALL_PAIRS_UP_TO
     )
 
@@ -175,6 +175,27 @@ def _robot(
     return ux, uy
 
 
+@njit(cache=True, inline="always", error_model="numpy")
+def _scored(
+    step: int, p: np.ndarray, p_old: np.ndarray, cp: np.ndarray, pair: np.ndarray, cx: float, cy: float,
+    ref_min: float, kinds: np.ndarray, circles: np.ndarray, segs: np.ndarray, seg_range: np.ndarray,
+    off: np.ndarray, nbr: np.ndarray, nbr_cnt: np.ndarray, desired_rel: np.ndarray, dstar0: np.ndarray,
+    survivors: tuple[Any, ...], ref_path: np.ndarray, ref_cum: np.ndarray, goal_path: np.ndarray,
+    prm: np.ndarray, sc: np.ndarray, dist_err: np.ndarray,
+) -> bool:
+    """The step's ideal observation (closest points into ``cp``, pair distances into ``pair``) and
+    its score (``scoring.score_step``'s, with the centroid (cx, cy)); True while the episode goes on."""
+    observe_obstacles(p, kinds, circles, segs, seg_range, off, cp)
+    radius = prm[P.RADIUS]
+    min_clear, collided = S.obstacle_contacts(step, p, p_old, cp, kinds, segs, seg_range, off, radius, sc)
+    sc[S.M_MIN_CLEARANCE] = min_clear
+    collided = _pairs(p, prm, pair, sc, collided)
+    return S.judge_step(
+        step, cx, cy, collided, p, cp, kinds, circles, segs, seg_range, off, nbr, nbr_cnt, desired_rel,
+        dstar0, survivors, ref_min, ref_path, ref_cum, goal_path, prm, sc, dist_err,
+    )
+
+
 @njit_borrowed()
 def _episode(
     work: tuple[Any, ...], dofs: np.ndarray, dstar0: np.ndarray, desired_rel: np.ndarray, nbr: np.ndarray,
@@ -182,20 +203,20 @@ def _episode(
     seg_range: np.ndarray, offsets: np.ndarray, ref_path: np.ndarray, ref_cum: np.ndarray,
     goal_path: np.ndarray, survivors: tuple[Any, ...], prm: np.ndarray, c_f: np.ndarray, n_steps: int,
     log_every: int, sc: np.ndarray, path_len: np.ndarray, dist_err: np.ndarray, log: np.ndarray,
-    log_zeta: np.ndarray, log_ref: np.ndarray, logging: bool,
-) -> None:
-    """One episode to its end on the work arrays of :func:`lean_batch`, its score and (``logging``)
-    its log written; arguments as ``kernel.simulate_batch``'s for one episode."""
+    log_zeta: np.ndarray, log_ref: np.ndarray, logging: bool, start: int, take_after: float, since: float,
+) -> int:
+    """One episode on the work arrays of :func:`lean_batch`, its score and (``logging``) its log
+    written; returns −1 at its end, or the step at which the planner takes over (``start``,
+    ``take_after``, ``since``: as ``kernel._episode_loop``'s). Other arguments as
+    ``kernel.simulate_batch``'s for one episode."""
     p, p_old, v, u, state, new_state, cp, pair, est, enb = work
     n = p.shape[0]
-    radius = prm[P.RADIUS]
     dt = prm[P.DT]
     mode = int(prm[P.CENTROID])
     act_on = prm[P.ACT_ENABLED] > 0.5
-    S.score_init(sc)
-    for step in range(n_steps + 1):
-        off = offsets[step]
-        observe_obstacles(p, kinds, circles, segs, seg_range, off, cp)
+    if start == 0:
+        S.score_init(sc)
+    for step in range(start, n_steps + 1):
         ref_min = state[0, R.REF_S]
         for i in range(1, n):
             ref_min = min(ref_min, state[i, R.REF_S])
@@ -204,16 +225,16 @@ def _episode(
         for i in range(n):
             cx += p[i, 0] / n
             cy += p[i, 1] / n
-        min_clear, collided = S.obstacle_contacts(step, p, p_old, cp, kinds, segs, seg_range, off, radius, sc)
-        sc[S.M_MIN_CLEARANCE] = min_clear
-        collided = _pairs(p, prm, pair, sc, collided)
-        if not S.judge_step(
-            step, cx, cy, collided, p, cp, kinds, circles, segs, seg_range, off, nbr, nbr_cnt, desired_rel,
-            dstar0, survivors, ref_min, ref_path, ref_cum, goal_path, prm, sc, dist_err,
-        ):
-            break
-        if step == n_steps:
-            break
+        if start == 0 or step > start:  # the step a takeover returned at was observed and scored then
+            if not _scored(
+                step, p, p_old, cp, pair, cx, cy, ref_min, kinds, circles, segs, seg_range, offsets[step],
+                nbr, nbr_cnt, desired_rel, dstar0, survivors, ref_path, ref_cum, goal_path, prm, sc, dist_err,
+            ):
+                break
+            if step == n_steps:
+                break
+            if take_after < math.inf and step * dt - max(sc[S.S_BEST_T], since) > take_after:
+                return _hand_back(step, state, work)
         if mode == 2:
             for i in range(n):
                 est[i, 0], est[i, 1] = R.estimate(
@@ -238,6 +259,19 @@ def _episode(
             path_len[i] += math.sqrt(v[i, 0] ** 2 + v[i, 1] ** 2) * dt
         state, new_state = new_state, state
     S.score_finish(sc, p, prm)
+    return -1
+
+
+@njit(cache=True, inline="always", error_model="numpy")
+def _hand_back(step: int, state: np.ndarray, work: tuple[Any, ...]) -> int:
+    """``step``, with the current state table copied into the work tuple's own (``work[4]``) at an
+    odd step, element by element, as ``kernel._hand_back`` does: where :func:`_episode` goes on
+    from after a takeover (the planner restarts that table)."""
+    if step % 2 == 1:
+        for i in range(state.shape[0]):
+            for a in range(state.shape[1]):
+                work[4][i, a] = state[i, a]
+    return step
 
 
 @njit(cache=True, inline="always", error_model="numpy")
@@ -263,11 +297,12 @@ def lean_batch(
     seg_range: np.ndarray, offsets: np.ndarray, ref_path: np.ndarray, ref_cum: np.ndarray,
     goal_path: np.ndarray, survivors: tuple[Any, ...], prm: np.ndarray, c_f: np.ndarray, n_steps: int,
     log_every: int, log_slot: np.ndarray, sc: np.ndarray, path_len: np.ndarray, dist_err: np.ndarray,
-    log: np.ndarray, log_zeta: np.ndarray, log_ref: np.ndarray,
+    log: np.ndarray, log_zeta: np.ndarray, log_ref: np.ndarray, takeover: tuple[Any, ...], taken: np.ndarray,
 ) -> None:
     """Every episode of a batch on the lean path, in parallel (arguments and outputs as
     ``kernel.simulate_batch``'s; ``survivors``: (fail_step, score_from, dofs) as
-    ``scoring.score_step`` takes them)."""
+    ``scoring.score_step`` takes them; ``takeover``, ``taken``: the planner's tables and the
+    episodes' takeover records, as there)."""
     n = p0.shape[1]
     n_obs = max(kinds.shape[0], 1)
     kmax = max(nbr.shape[1], 1)
@@ -282,8 +317,25 @@ def lean_batch(
             np.zeros((n, R.STATE_SIZE)), np.zeros((n, n_obs, 3)), np.zeros((n, n)), np.zeros((n, 2)),
             np.zeros((kmax, 2)),
         )
-        _episode(
-            work, dofs, dstar0, desired_rel, nbr, nbr_w, nbr_cnt, kinds, circles, segs, seg_range, offsets,
-            ref_path, ref_cum, goal_path, survivors, prm, c_f, n_steps, log_every, sc[b], path_len[b],
-            dist_err[b], log[s], log_zeta[s], log_ref[s], slot >= 0,
-        )
+        take = prm[P.TAKEOVER]
+        rp, rc = ref_path, ref_cum
+        k = 0
+        since = -math.inf
+        while k >= 0:
+            k = _episode(
+                work, dofs, dstar0, desired_rel, nbr, nbr_w, nbr_cnt, kinds, circles, segs, seg_range,
+                offsets, rp, rc, goal_path, survivors, prm, c_f, n_steps, log_every, sc[b], path_len[b],
+                dist_err[b], log[s], log_zeta[s], log_ref[s], slot >= 0, k, take, since,
+            )
+            if k < 0:
+                break
+            # the planner takes over (planning.takeover): a path from the centroid as it is now
+            since = k * prm[P.DT]
+            path, cum = TK.hand_over(
+                takeover, k, work[0], work[4], survivors, sc[b], goal_path, prm, kinds, circles, segs,
+                seg_range, offsets[k], taken[b],
+            )
+            if path.shape[0] > 0:
+                rp, rc = path, cum
+            if taken[b, 0] + taken[b, 2] >= TK.MAX_TAKEOVERS:
+                take = math.inf
