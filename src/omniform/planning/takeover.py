@@ -180,6 +180,27 @@ def hand_over(
 
 
 @njit(cache=True, nogil=True, error_model="numpy")
+def take_over(
+    tables: tuple[Any, ...], step: int, p: np.ndarray, state: np.ndarray,
+    survivors: tuple[np.ndarray, np.ndarray, np.ndarray], sc: np.ndarray, goal_path: np.ndarray,
+    prm: np.ndarray, kinds: np.ndarray, circles: np.ndarray, segs: np.ndarray, seg_range: np.ndarray,
+    off: np.ndarray, taken: np.ndarray, ref_path: np.ndarray, ref_cum: np.ndarray, take_after: float,
+) -> tuple[np.ndarray, np.ndarray, float, float]:
+    """A fused kernel's takeover at ``step`` (:func:`hand_over`, arguments as there) and what its
+    episode goes on with: the reference (the planned path and its arc lengths, or ``ref_path``,
+    ``ref_cum`` when none was found), the stall time after which the next takeover comes (inf
+    once ``MAX_TAKEOVERS`` attempts were made) and the time its stall clock starts from (s)."""
+    path, cum = hand_over(
+        tables, step, p, state, survivors, sc, goal_path, prm, kinds, circles, segs, seg_range, off, taken
+    )
+    if path.shape[0] > 0:
+        ref_path, ref_cum = path, cum
+    if taken[0] + taken[2] >= MAX_TAKEOVERS:
+        take_after = math.inf
+    return ref_path, ref_cum, take_after, step * prm[P.DT]
+
+
+@njit(cache=True, nogil=True, error_model="numpy")
 def plan_takeover(
     tables: tuple[Any, ...], step: int, p: np.ndarray, survivors: tuple[np.ndarray, np.ndarray, np.ndarray],
     sc: np.ndarray, goal_path: np.ndarray, prm: np.ndarray, kinds: np.ndarray, circles: np.ndarray,

@@ -397,15 +397,10 @@ def simulate_batch(
             if k < 0:
                 break
             # the planner takes over (planning.takeover): a path from the centroid as it is now
-            since = k * prm[P.DT]
-            path, cum = TK.hand_over(
+            rp, rc, take, since = TK.take_over(
                 takeover, k, work[0], work[4], (fail_step, score_from, dofs), sc[b], goal_path, prm, kinds,
-                circles, segs, seg_range, offsets[k], taken[b],
+                circles, segs, seg_range, offsets[k], taken[b], rp, rc, take,
             )
-            if path.shape[0] > 0:
-                rp, rc = path, cum
-            if taken[b, 0] + taken[b, 2] >= TK.MAX_TAKEOVERS:
-                take = math.inf
         for a in range(CH.STATS_SIZE):
             link_stats[b, a] = chan[6][a]
         for a in range(T.TEAM_SIZE):

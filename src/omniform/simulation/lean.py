@@ -330,12 +330,7 @@ def lean_batch(
             if k < 0:
                 break
             # the planner takes over (planning.takeover): a path from the centroid as it is now
-            since = k * prm[P.DT]
-            path, cum = TK.hand_over(
+            rp, rc, take, since = TK.take_over(
                 takeover, k, work[0], work[4], survivors, sc[b], goal_path, prm, kinds, circles, segs,
-                seg_range, offsets[k], taken[b],
+                seg_range, offsets[k], taken[b], rp, rc, take,
             )
-            if path.shape[0] > 0:
-                rp, rc = path, cum
-            if taken[b, 0] + taken[b, 2] >= TK.MAX_TAKEOVERS:
-                take = math.inf
